@@ -1,0 +1,1 @@
+"""Sub-commands of `hil`; each module has register(subparsers)."""

@@ -1,0 +1,209 @@
+"""Stateful wrappers around the pure model: one vehicle in real time, or a batch as arrays.
+
+The chain per step is the physical one: relay levels -> contacts (after the switch delay)
+-> terminal voltage -> thrust law -> optional first-order thrust lag -> allocation -> RK4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
+from hil.model.frames import euler_from_quaternion, quaternion_from_euler
+from hil.model.integrate import rk4_step, rk4_step_batch
+from hil.model.relays import RelayBank, RelayMode
+from hil.model.thrusters import allocation_matrix, thrust_law
+from hil.model.vehicle import Vehicle
+
+DEFAULT_DT_S = 0.005  # 200 Hz: resolves the 10 ms relay delay and 50 ms dwell
+
+
+def initial_state(
+    position_ned_m: Sequence[float] = (0.0, 0.0, 0.0),
+    euler_rad: Sequence[float] = (0.0, 0.0, 0.0),
+    nu: Sequence[float] = (0.0,) * 6,
+) -> list[float]:
+    """A 13-component state from position, zyx Euler angles and body velocity."""
+    return [*map(float, position_ned_m), *quaternion_from_euler(*euler_rad), *map(float, nu)]
+
+
+@dataclass(frozen=True)
+class SimSnapshot:
+    """What the plant is doing at one instant (inputs to the sensor emulation)."""
+
+    t_s: float
+    position_ned_m: tuple[float, float, float]
+    euler_rad: tuple[float, float, float]
+    nu: tuple[float, float, float, float, float, float]
+    velocity_ned_m_s: tuple[float, float, float]
+    specific_force_body_m_s2: tuple[float, float, float]
+    relay_levels: tuple[int, ...]
+    contact_levels: tuple[int, ...]
+    thrust_N: tuple[float, ...]
+
+
+class Simulator:
+    """One vehicle: holds state, relays and thrust lag; step() advances by dt_s."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        *,
+        dt_s: float = DEFAULT_DT_S,
+        relay_mode: RelayMode = "proportional",
+        state: Sequence[float] | None = None,
+    ) -> None:
+        self.vehicle = vehicle
+        self.dt_s = dt_s
+        self.params: PlantParams = plant_params(vehicle)
+        self.law = thrust_law(vehicle)
+        self._alloc_rows = tuple(tuple(float(c) for c in row) for row in allocation_matrix(vehicle))
+        self.lag_time_constant_s = vehicle.effects.get("thruster_lag", "time_constant_s")
+        n = len(vehicle.thrusters)
+        self.relays = RelayBank(
+            n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s, mode=relay_mode
+        )
+        self.supply_V = vehicle.supply_V
+        self.t_s = 0.0
+        self.x: list[float] = list(state) if state is not None else initial_state()
+        self.thrust_N: list[float] = [0.0] * n
+        self.demands: list[float] = [0.0] * n
+        self._forced = False
+        self.tau_disturbance: Sequence[float] | None = None
+        self._tau = [0.0] * 6
+
+    def reset(self, state: Sequence[float], t_s: float = 0.0) -> None:
+        """Restart from a given state with thrust and relays at rest."""
+        self.x = list(map(float, state))
+        self.t_s = t_s
+        self.thrust_N = [0.0] * len(self.thrust_N)
+
+    def set_demands(self, demands: Sequence[float]) -> None:
+        """Continuous demands in [-1, 1] per thruster; the relay bank quantises them."""
+        self.demands = [float(d) for d in demands]
+        self._forced = False
+
+    def set_levels(self, levels: Sequence[int]) -> None:
+        """Relay levels given directly (replay of a log, or a real board's outputs)."""
+        self._forced = True
+        self.relays.force(self.t_s, levels)
+
+    def step(self) -> None:
+        """Advance the plant by dt_s."""
+        if not self._forced:
+            self.relays.command(self.t_s, self.demands)
+        contacts = self.relays.contacts(self.t_s)
+        target = self.law.thrust_N([c * self.supply_V for c in contacts])
+        tc = self.lag_time_constant_s
+        if tc > 0.0:
+            alpha = 1.0 - math.exp(-self.dt_s / tc)
+            self.thrust_N = [t + alpha * (g - t) for t, g in zip(self.thrust_N, target)]
+        else:
+            self.thrust_N = target
+        thrust = self.thrust_N
+        self._tau = [sum(b * t for b, t in zip(row, thrust)) for row in self._alloc_rows]
+        x = rk4_step(self.x, self._tau, self.dt_s, self.params, self.tau_disturbance)
+        if not all(math.isfinite(c) for c in x):
+            raise FloatingPointError(f"model state became non-finite at t={self.t_s:.3f} s")
+        self.x = x
+        self.t_s += self.dt_s
+
+    def run(self, duration_s: float) -> None:
+        """Step for a duration (rounded to whole steps)."""
+        for _ in range(int(round(duration_s / self.dt_s))):
+            self.step()
+
+    def snapshot(self) -> SimSnapshot:
+        """Current pose, velocities and specific force (what ideal sensors would read)."""
+        x = self.x
+        xdot = rates(x, self._tau, self.params, self.tau_disturbance)
+        return snapshot_from_state(
+            self.t_s, x, xdot, self.vehicle.g_m_s2, self.relays.levels, self.relays.contacts(self.t_s), self.thrust_N
+        )
+
+
+def snapshot_from_state(t_s, x, xdot, g_m_s2, levels, contacts, thrust) -> SimSnapshot:
+    """Assemble a SimSnapshot from a state and its derivative."""
+    qw, qx, qy, qz = x[3:7]
+    u, v, w, p, q, r = x[7:13]
+    du, dv, dw = xdot[7:10]
+    # Gravity direction in body axes = third row of R (NED z is down).
+    gx = 2.0 * (qx * qz - qw * qy)
+    gy = 2.0 * (qy * qz + qw * qx)
+    gz = 1.0 - 2.0 * (qx * qx + qy * qy)
+    # Specific force = inertial acceleration of the body origin minus gravity, in body axes.
+    fx = du + (q * w - r * v) - g_m_s2 * gx
+    fy = dv + (r * u - p * w) - g_m_s2 * gy
+    fz = dw + (p * v - q * u) - g_m_s2 * gz
+    return SimSnapshot(
+        t_s=t_s,
+        position_ned_m=(x[0], x[1], x[2]),
+        euler_rad=tuple(euler_from_quaternion(float(qw), float(qx), float(qy), float(qz))),
+        nu=(u, v, w, p, q, r),
+        velocity_ned_m_s=(xdot[0], xdot[1], xdot[2]),
+        specific_force_body_m_s2=(fx, fy, fz),
+        relay_levels=tuple(levels),
+        contact_levels=tuple(contacts),
+        thrust_N=tuple(thrust),
+    )
+
+
+def simulate_batch(
+    x0: np.ndarray,
+    voltages_V: np.ndarray,
+    dt_s: float,
+    vehicles: Vehicle | Sequence[Vehicle],
+    *,
+    thrust0_N: np.ndarray | None = None,
+) -> np.ndarray:
+    """Step N vehicles at once: x0 (13, N), voltages (steps, n_thr, N) -> states (steps+1, 13, N).
+
+    `vehicles` is one vehicle for all N, or N vehicles (parameter sets) sharing a thruster
+    layout. Voltages are the terminal voltages the contacts apply during each step.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    if x0.ndim != 2 or x0.shape[0] != STATE_SIZE:
+        raise ValueError(f"x0 must have shape (13, N), got {x0.shape}")
+    n = x0.shape[1]
+    steps = voltages_V.shape[0]
+    if isinstance(vehicles, Vehicle):
+        vehicle_list = [vehicles]
+        params = plant_params(vehicles)
+    else:
+        vehicle_list = list(vehicles)
+        if len(vehicle_list) != n:
+            raise ValueError(f"{len(vehicle_list)} vehicles for a batch of {n}")
+        params = stack_params([plant_params(v) for v in vehicle_list])
+    alloc = allocation_matrix(vehicle_list[0])
+    for v in vehicle_list[1:]:
+        if not np.allclose(allocation_matrix(v), alloc):
+            raise ValueError("a batch must share one thruster layout")
+    laws = [thrust_law(v) for v in vehicle_list]
+    k = np.array([law.k_N_per_V for law in laws])[:, None]  # (V, 1) broadcasting over thrusters
+    dead = np.array([law.deadband_V for law in laws])[:, None]
+    ratio = np.array([law.reverse_ratio for law in laws])[:, None]
+    gains = np.array([law.gains for law in laws])
+    tcs = np.array([v.effects.get("thruster_lag", "time_constant_s") for v in vehicle_list])
+    with np.errstate(divide="ignore"):
+        alpha = np.where(tcs > 0, 1.0 - np.exp(-dt_s / np.where(tcs > 0, tcs, 1.0)), 1.0)[:, None]
+    # Shapes below: thrust (n_thr, N); per-vehicle constants transposed to (n_thr or 1, N).
+    k, dead, ratio, gains, alpha = (a.T for a in (k, dead, ratio, gains, alpha))
+
+    out = np.empty((steps + 1, STATE_SIZE, n))
+    out[0] = x0
+    x = x0
+    thrust = np.zeros((alloc.shape[1], n)) if thrust0_N is None else np.array(thrust0_N, dtype=float)
+    for i in range(steps):
+        volts = voltages_V[i]
+        excess = np.maximum(np.abs(volts) - dead, 0.0)
+        target = np.sign(volts) * k * excess * gains
+        target = np.where(volts < 0, target * ratio, target)
+        thrust = thrust + alpha * (target - thrust)
+        tau = alloc @ thrust
+        x = rk4_step_batch(x, tau, dt_s, params)
+        out[i + 1] = x
+    return out

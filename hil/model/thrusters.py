@@ -1,0 +1,67 @@
+"""Thrust law of the bilge-pump thrusters (paper Section 4.3) and thrust allocation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.model.vehicle import Vehicle
+
+
+@dataclass(frozen=True)
+class ThrustLaw:
+    """T = gain * k * sign(V) * max(|V| - V0, 0), scaled by the reverse ratio when V < 0."""
+
+    k_N_per_V: float
+    deadband_V: float
+    reverse_ratio: float
+    gains: tuple[float, ...]
+
+    def thrust_N(self, voltages_V) -> list[float]:
+        """Thrust of each thruster [N] for its terminal voltage [V] (Python floats)."""
+        out = []
+        for volts, gain in zip(voltages_V, self.gains):
+            excess = abs(volts) - self.deadband_V
+            if excess <= 0.0:
+                out.append(0.0)
+            elif volts > 0:
+                out.append(gain * self.k_N_per_V * excess)
+            else:
+                out.append(-gain * self.k_N_per_V * excess * self.reverse_ratio)
+        return out
+
+    def thrust_N_array(self, voltages_V: np.ndarray) -> np.ndarray:
+        """Vectorised thrust for voltages of shape (..., n_thrusters)."""
+        volts = np.asarray(voltages_V, dtype=float)
+        excess = np.maximum(np.abs(volts) - self.deadband_V, 0.0)
+        thrust = np.sign(volts) * self.k_N_per_V * excess * np.asarray(self.gains)
+        return np.where(volts < 0, thrust * self.reverse_ratio, thrust)
+
+
+def thrust_law(vehicle: Vehicle) -> ThrustLaw:
+    """The vehicle's thrust law, with the thruster_gain and reverse_thrust_ratio effects."""
+    fx = vehicle.effects
+    gains = tuple(
+        fx.get("thruster_gain", t.name) if t.name in ("port", "starboard", "vertical") else 1.0
+        for t in vehicle.thrusters
+    )
+    ratio = vehicle.reverse_ratio
+    if "reverse_thrust_ratio" in fx.values:
+        ratio = fx.get("reverse_thrust_ratio", "ratio")
+    return ThrustLaw(vehicle.k_N_per_V, vehicle.deadband_V, ratio, gains)
+
+
+def allocation_matrix(vehicle: Vehicle) -> np.ndarray:
+    """B (6 x n): tau = B @ T, columns [d_i ; r_i x d_i] per thruster."""
+    cols = []
+    for t in vehicle.thrusters:
+        d = np.array(t.direction, dtype=float)
+        r = np.array(t.position_m, dtype=float)
+        cols.append(np.concatenate([d, np.cross(r, d)]))
+    return np.array(cols).T
+
+
+def allocate(matrix_rows: tuple[tuple[float, ...], ...], thrust_N) -> list[float]:
+    """tau = B T on Python floats (B given as a tuple of its 6 rows)."""
+    return [sum(b * t for b, t in zip(row, thrust_N)) for row in matrix_rows]
