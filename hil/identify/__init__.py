@@ -1,0 +1,27 @@
+"""Vehicle coefficients from bench and tank tests, as the seed paper gets them (Section 4).
+
+Pure functions: data in, fit records out. The `hil identify` and `hil estimate` commands
+(hil.commands.identify, hil.commands.estimate) are a thin layer over these.
+"""
+
+from hil.identify.added_mass import AddedMassEstimate, eq13_added_mass_kg, estimate_added_mass, half_inertia_rule
+from hil.identify.drag import DRAG_AXES, DragAxisFit, drag_coefficient, fit_drag, fit_drag_axis, reference_geometry
+from hil.identify.stats import Estimate
+from hil.identify.thrust import ThrustFit, fit_thrust, fit_thrust_by_thruster
+
+__all__ = [
+    "AddedMassEstimate",
+    "DRAG_AXES",
+    "DragAxisFit",
+    "Estimate",
+    "ThrustFit",
+    "drag_coefficient",
+    "eq13_added_mass_kg",
+    "estimate_added_mass",
+    "fit_drag",
+    "fit_drag_axis",
+    "fit_thrust",
+    "fit_thrust_by_thruster",
+    "half_inertia_rule",
+    "reference_geometry",
+]

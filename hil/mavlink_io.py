@@ -1,0 +1,401 @@
+"""The one module that touches pymavlink: encoding, robust framing, and .tlog files.
+
+Everything else in the project speaks hil.telemetry records. Framing is our own, not
+pymavlink's parse_char: after a false start it rescans from the next byte, it never hands
+on a frame whose CRC it could not check (unknown message ids), and it counts what it drops.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO, Iterator
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hil.telemetry import (
+    Attitude,
+    CommandAck,
+    CommandLong,
+    Frame,
+    Heartbeat,
+    HilSensor,
+    LocalPositionNed,
+    ManualControl,
+    OtherMessage,
+    ParamRequestList,
+    ParamRequestRead,
+    ParamSet,
+    ParamValue,
+    Record,
+    ScaledImu,
+    ScaledPressure2,
+    ServoOutputRaw,
+    SetPositionTargetLocalNed,
+    StatusText,
+    SysStatus,
+    VfrHud,
+)
+
+MAGIC_V1 = 0xFE
+MAGIC_V2 = 0xFD
+_SIGNED_FLAG = 0x01
+_SIGNATURE_LEN = 13
+
+
+def _b(text: str) -> bytes:
+    return text.encode("ascii", "replace")
+
+
+def _s(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.split("\x00", 1)[0]
+
+
+class Codec:
+    """Encodes records as MAVLink 2 frames from one system/component."""
+
+    def __init__(self, src_system: int, src_component: int) -> None:
+        self.mav = mavlink2.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.mav.robust_parsing = True
+
+    def encode(self, record: Record) -> bytes:
+        """The frame bytes for a record (advances this sender's sequence number)."""
+        return self.message(record).pack(self.mav)
+
+    def message(self, record: Record):
+        """The pymavlink message object for a record."""
+        m = self.mav
+        if isinstance(record, Heartbeat):
+            return m.heartbeat_encode(record.type, record.autopilot, record.base_mode, record.custom_mode, record.system_status, 3)
+        if isinstance(record, Attitude):
+            return m.attitude_encode(
+                record.time_boot_ms, record.roll_rad, record.pitch_rad, record.yaw_rad,
+                record.rollspeed_rad_s, record.pitchspeed_rad_s, record.yawspeed_rad_s,
+            )
+        if isinstance(record, ScaledImu):
+            return m.scaled_imu_encode(
+                record.time_boot_ms, record.xacc_mG, record.yacc_mG, record.zacc_mG,
+                record.xgyro_mrad_s, record.ygyro_mrad_s, record.zgyro_mrad_s,
+                record.xmag_mgauss, record.ymag_mgauss, record.zmag_mgauss,
+            )
+        if isinstance(record, ScaledPressure2):
+            return m.scaled_pressure2_encode(record.time_boot_ms, record.press_abs_hPa, record.press_diff_hPa, record.temperature_cdegC)
+        if isinstance(record, LocalPositionNed):
+            return m.local_position_ned_encode(
+                record.time_boot_ms, record.x_m, record.y_m, record.z_m, record.vx_m_s, record.vy_m_s, record.vz_m_s
+            )
+        if isinstance(record, ServoOutputRaw):
+            servos = list(record.servo_us[:16]) + [0] * (16 - min(len(record.servo_us), 16))
+            return m.servo_output_raw_encode(record.time_usec & 0xFFFFFFFF, 0, *servos)
+        if isinstance(record, SysStatus):
+            return m.sys_status_encode(0, 0, 0, 0, record.voltage_battery_mV, record.current_battery_cA, -1,
+                                       record.drop_rate_comm, record.errors_comm, 0, 0, 0, 0)
+        if isinstance(record, VfrHud):
+            return m.vfr_hud_encode(record.airspeed_m_s, record.groundspeed_m_s, record.heading_deg,
+                                    record.throttle_pct, record.alt_m, record.climb_m_s)
+        if isinstance(record, StatusText):
+            return m.statustext_encode(record.severity, _b(record.text[:50]))
+        if isinstance(record, ManualControl):
+            return m.manual_control_encode(record.target, record.x, record.y, record.z, record.r, record.buttons)
+        if isinstance(record, CommandLong):
+            return m.command_long_encode(record.target_system, record.target_component, record.command,
+                                         record.confirmation, *record.params)
+        if isinstance(record, CommandAck):
+            return m.command_ack_encode(record.command, record.result)
+        if isinstance(record, ParamValue):
+            return m.param_value_encode(_b(record.param_id), record.value, record.param_type,
+                                        record.param_count, record.param_index)
+        if isinstance(record, ParamSet):
+            return m.param_set_encode(record.target_system, record.target_component, _b(record.param_id),
+                                      record.value, record.param_type)
+        if isinstance(record, ParamRequestList):
+            return m.param_request_list_encode(record.target_system, record.target_component)
+        if isinstance(record, ParamRequestRead):
+            return m.param_request_read_encode(record.target_system, record.target_component,
+                                               _b(record.param_id), record.param_index)
+        if isinstance(record, HilSensor):
+            return m.hil_sensor_encode(record.time_usec, *record.acc_m_s2, *record.gyro_rad_s, *record.mag_gauss,
+                                       record.abs_pressure_hPa, 0.0, 0.0, record.temperature_degC, record.fields_updated)
+        if isinstance(record, SetPositionTargetLocalNed):
+            return m.set_position_target_local_ned_encode(
+                record.time_boot_ms, record.target_system, record.target_component, record.coordinate_frame,
+                record.type_mask, record.x_m, record.y_m, record.z_m, 0, 0, 0, 0, 0, 0, record.yaw_rad, 0,
+            )
+        raise TypeError(f"no MAVLink encoding for {type(record).__name__}")
+
+
+def record_from_message(msg) -> Record:
+    """Typed record of a decoded pymavlink message."""
+    t = msg.get_type()
+    if t == "HEARTBEAT":
+        return Heartbeat(msg.type, msg.autopilot, msg.base_mode, msg.custom_mode, msg.system_status)
+    if t == "ATTITUDE":
+        return Attitude(msg.time_boot_ms, msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
+    if t == "SCALED_IMU":
+        return ScaledImu(msg.time_boot_ms, msg.xacc, msg.yacc, msg.zacc, msg.xgyro, msg.ygyro, msg.zgyro,
+                         msg.xmag, msg.ymag, msg.zmag)
+    if t == "SCALED_PRESSURE2":
+        return ScaledPressure2(msg.time_boot_ms, msg.press_abs, msg.press_diff, msg.temperature)
+    if t == "LOCAL_POSITION_NED":
+        return LocalPositionNed(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+    if t == "SERVO_OUTPUT_RAW":
+        return ServoOutputRaw(msg.time_usec, tuple(getattr(msg, f"servo{i}_raw") for i in range(1, 9)))
+    if t == "SYS_STATUS":
+        return SysStatus(msg.voltage_battery, msg.current_battery, msg.errors_comm, msg.drop_rate_comm)
+    if t == "VFR_HUD":
+        return VfrHud(msg.heading, msg.alt, msg.groundspeed, msg.climb, msg.throttle, msg.airspeed)
+    if t == "STATUSTEXT":
+        return StatusText(msg.severity, _s(msg.text))
+    if t == "MANUAL_CONTROL":
+        return ManualControl(msg.x, msg.y, msg.z, msg.r, msg.buttons, msg.target)
+    if t == "COMMAND_LONG":
+        return CommandLong(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7),
+                           msg.target_system, msg.target_component, msg.confirmation)
+    if t == "COMMAND_ACK":
+        return CommandAck(msg.command, msg.result)
+    if t == "PARAM_VALUE":
+        return ParamValue(_s(msg.param_id), msg.param_value, msg.param_type, msg.param_count, msg.param_index)
+    if t == "PARAM_SET":
+        return ParamSet(_s(msg.param_id), msg.param_value, msg.param_type, msg.target_system, msg.target_component)
+    if t == "PARAM_REQUEST_LIST":
+        return ParamRequestList(msg.target_system, msg.target_component)
+    if t == "PARAM_REQUEST_READ":
+        return ParamRequestRead(_s(msg.param_id), msg.param_index, msg.target_system, msg.target_component)
+    if t == "HIL_SENSOR":
+        return HilSensor(msg.time_usec, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
+                         (msg.xmag, msg.ymag, msg.zmag), msg.abs_pressure, msg.temperature, msg.fields_updated)
+    if t == "SET_POSITION_TARGET_LOCAL_NED":
+        return SetPositionTargetLocalNed(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.yaw, msg.type_mask,
+                                         msg.coordinate_frame, msg.target_system, msg.target_component)
+    return OtherMessage(t, {k: getattr(msg, k) for k in msg.get_fieldnames()})
+
+
+def frame_length(buf: bytes | bytearray | memoryview, start: int = 0) -> int | None:
+    """Total length of the frame starting at buf[start] (from its header), None if unknown yet."""
+    avail = len(buf) - start
+    if avail < 2:
+        return None
+    magic = buf[start]
+    if magic == MAGIC_V2:
+        if avail < 3:
+            return None
+        sig = _SIGNATURE_LEN if buf[start + 2] & _SIGNED_FLAG else 0
+        return 10 + buf[start + 1] + 2 + sig
+    if magic == MAGIC_V1:
+        return 6 + buf[start + 1] + 2
+    raise ValueError("not at a frame start")
+
+
+@dataclass
+class ParserStats:
+    """What the parser dropped, by cause (for the link-health display)."""
+
+    frames: int = 0
+    bad_bytes: int = 0
+    crc_errors: int = 0
+    unknown_ids: int = 0
+    signature_rejects: int = 0
+
+
+class FrameParser:
+    """Turns a byte stream into Frames; garbage is counted, never passed on."""
+
+    def __init__(self, codec: Codec | None = None) -> None:
+        self.codec = codec or Codec(0, 0)
+        self._buf = bytearray()
+        self.stats = ParserStats()
+
+    def feed(self, data: bytes) -> list[Frame]:
+        """Append bytes and return every complete valid frame now available."""
+        buf = self._buf
+        buf += data
+        out: list[Frame] = []
+        pos = 0
+        n = len(buf)
+        while pos < n:
+            v2 = buf.find(MAGIC_V2, pos)
+            v1 = buf.find(MAGIC_V1, pos)
+            starts = [s for s in (v1, v2) if s >= 0]
+            if not starts:
+                self.stats.bad_bytes += n - pos
+                pos = n
+                break
+            start = min(starts)
+            self.stats.bad_bytes += start - pos
+            pos = start
+            length = frame_length(buf, pos)
+            if length is None or pos + length > n:
+                break  # wait for more bytes
+            frame = self._decode(bytes(buf[pos : pos + length]))
+            if frame is None:
+                # A false start: the real frame may begin inside it, so rescan from the next byte.
+                self.stats.bad_bytes += 1
+                pos += 1
+                continue
+            out.append(frame)
+            pos += length
+        del buf[:pos]
+        # A header claiming a long frame that never completes must not stall the stream.
+        if len(buf) > 4096:
+            self.stats.bad_bytes += 1
+            del buf[:1]
+            out.extend(self.feed(b""))
+        return out
+
+    def _decode(self, raw: bytes) -> Frame | None:
+        msgid = (raw[7] | (raw[8] << 8) | (raw[9] << 16)) if raw[0] == MAGIC_V2 else raw[5]
+        if msgid not in mavlink2.mavlink_map:
+            self.stats.unknown_ids += 1
+            return None
+        try:
+            msg = self.codec.mav.decode(bytearray(raw))
+        except mavlink2.MAVError as exc:
+            if "signature" in str(exc).lower():
+                self.stats.signature_rejects += 1
+            else:
+                self.stats.crc_errors += 1
+            return None
+        except Exception:  # a malformed payload pymavlink cannot unpack
+            self.stats.crc_errors += 1
+            return None
+        self.stats.frames += 1
+        if raw[0] == MAGIC_V2:
+            seq, sysid, compid = raw[4], raw[5], raw[6]
+            signed = bool(raw[2] & _SIGNED_FLAG)
+        else:
+            seq, sysid, compid = raw[2], raw[3], raw[4]
+            signed = False
+        return Frame(record_from_message(msg), sysid, compid, seq, raw, signed)
+
+
+# --- .tlog files -------------------------------------------------------------------------
+
+
+class TlogWriter:
+    """Two-way .tlog: 8-byte big-endian wall-clock microseconds + one raw frame, per record.
+
+    Each record goes to the OS at once (unbuffered file), so a crash or kill -9 loses at most
+    the record being written; the reader stops cleanly at a torn last record.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: BinaryIO = open(self.path, "ab", buffering=0)
+        self.records = 0
+
+    def write(self, raw: bytes, t_usec: int | None = None) -> None:
+        """Append one frame stamped with wall-clock time (now unless given)."""
+        if t_usec is None:
+            t_usec = time.time_ns() // 1000
+        self._file.write(struct.pack(">Q", t_usec) + raw)
+        self.records += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            os.fsync(self._file.fileno())
+            self._file.close()
+
+    def __enter__(self) -> "TlogWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class TlogEntry:
+    t_wall_usec: int
+    frame: Frame
+
+
+@dataclass
+class TlogDamage:
+    """Where and how a .tlog was damaged, for the reader's one-line report."""
+
+    bad_records: int = 0
+    first_bad_offset: int | None = None
+    truncated_at: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def clean(self) -> bool:
+        return self.bad_records == 0 and self.truncated_at is None
+
+    def summary(self) -> str:
+        if self.clean:
+            return "log intact"
+        parts = []
+        if self.bad_records:
+            parts.append(f"{self.bad_records} damaged record(s), first at byte {self.first_bad_offset}")
+        if self.truncated_at is not None:
+            parts.append(f"truncated at byte {self.truncated_at}")
+        return "; ".join(parts)
+
+
+def read_tlog(path: str | Path, damage: TlogDamage | None = None) -> Iterator[TlogEntry]:
+    """Yield every valid record of a .tlog; damaged stretches are skipped and noted in `damage`."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such flight log") from None
+    damage = damage if damage is not None else TlogDamage()
+    parser_codec = Codec(0, 0)
+    stats = ParserStats()
+    parser = FrameParser(parser_codec)
+    parser.stats = stats
+    pos, n = 0, len(data)
+    while pos + 8 <= n:
+        start = pos + 8
+        magic = data[start] if start < n else None
+        length = None
+        if magic in (MAGIC_V1, MAGIC_V2):
+            length = frame_length(data, start)
+        if length is not None and start + length <= n:
+            frame = parser._decode(data[start : start + length])
+            if frame is not None:
+                (t_usec,) = struct.unpack(">Q", data[pos:start])
+                yield TlogEntry(t_usec, frame)
+                pos = start + length
+                continue
+        if length is not None and start + length > n and magic is not None:
+            damage.truncated_at = pos
+            return
+        # Damaged record: resynchronise on the next position that holds a valid record.
+        damage.bad_records += 1
+        if damage.first_bad_offset is None:
+            damage.first_bad_offset = pos
+        pos = _resync(data, pos + 1, parser)
+        if pos is None:
+            damage.truncated_at = damage.truncated_at or n
+            return
+    if pos < n:
+        damage.truncated_at = pos
+
+
+def _resync(data: bytes, pos: int, parser: FrameParser) -> int | None:
+    """Offset of the next plausible record (timestamp + valid frame) at or after pos."""
+    n = len(data)
+    while pos + 8 < n:
+        nxt = [i for i in (data.find(bytes([MAGIC_V2]), pos + 8), data.find(bytes([MAGIC_V1]), pos + 8)) if i >= 0]
+        if not nxt:
+            return None
+        start = min(nxt)
+        length = frame_length(data, start)
+        if length is not None and start + length <= n and parser._decode(data[start : start + length]) is not None:
+            return start - 8
+        pos = start - 8 + 1
+    return None
+
+
+def mavlink_version() -> str:
+    """Version string of the pymavlink in use (for bug reports)."""
+    from importlib.metadata import version
+
+    return version("pymavlink")

@@ -1,0 +1,153 @@
+"""Headless simulated flights: scripted relay programmes and replays of recorded flights.
+
+The output is what the vehicle would report (the same sensor emulation and telemetry
+plan as the emulated firmware), as a .tlog, or the true state as CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from pathlib import Path
+from typing import Callable
+
+from hil.flight import Flight, measured_state_at
+from hil.mavlink_io import Codec, TlogWriter
+from hil.model import Simulator, Vehicle, initial_state
+from hil.model.programmes import Programme
+from hil.progress import Progress
+from hil.telemetry import MAV_STATE_ACTIVE, MODES, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Record
+from hil.vehicle_report import SensorNoise, SensorSuite, TelemetryPlan, VehicleStatus, servo_output, vehicle_records
+
+LevelsSource = Callable[[float], tuple[int, int, int]]
+
+
+class FlightSink:
+    """Where a simulated flight goes: a .tlog of vehicle messages or a CSV of true state."""
+
+    def __init__(self, path: str | Path, t0_wall_s: float | None = None) -> None:
+        self.path = Path(path)
+        self.is_csv = self.path.suffix.lower() == ".csv"
+        self.t0_wall_usec = int((t0_wall_s if t0_wall_s is not None else time.time()) * 1e6)
+        self.records = 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if self.is_csv:
+            self._file = open(self.path, "w", newline="")
+            self._csv = csv.writer(self._file)
+            self._csv.writerow(["t_s", "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
+                                "u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s",
+                                "port", "starboard", "vertical", "thrust_port_N", "thrust_starboard_N",
+                                "thrust_vertical_N"])
+        else:
+            if self.path.exists():
+                self.path.unlink()  # a simulated flight replaces, never appends to, an old file
+            self._tlog = TlogWriter(self.path)
+            self._codec = Codec(VEHICLE_SYSTEM, VEHICLE_COMPONENT)
+
+    def messages(self, t_s: float, records: list[Record]) -> None:
+        if self.is_csv:
+            return
+        stamp = self.t0_wall_usec + int(t_s * 1e6)
+        for rec in records:
+            self._tlog.write(self._codec.encode(rec), stamp)
+            self.records += 1
+
+    def state(self, sim: Simulator) -> None:
+        if not self.is_csv:
+            return
+        s = sim.snapshot()
+        self._csv.writerow([f"{s.t_s:.3f}", *(f"{c:.5f}" for c in s.position_ned_m), *(f"{c:.5f}" for c in s.euler_rad),
+                            *(f"{c:.5f}" for c in s.nu), *s.relay_levels, *(f"{c:.4f}" for c in s.thrust_N)])
+        self.records += 1
+
+    def close(self) -> None:
+        if self.is_csv:
+            self._file.close()
+        else:
+            self._tlog.close()
+
+
+def fly(
+    vehicle: Vehicle,
+    levels_source: LevelsSource,
+    duration_s: float,
+    out: str | Path,
+    *,
+    seed: int | None = 0,
+    noise: SensorNoise | None = None,
+    state0: list[float] | None = None,
+    t0_s: float = 0.0,
+    supply_source: Callable[[float], float] | None = None,
+    has_position: bool = True,
+    label: str = "simulating",
+) -> int:
+    """Fly relay levels from levels_source(t) for duration_s; write out; return record count."""
+    sim = Simulator(vehicle, state=state0 if state0 is not None else initial_state((0.0, 0.0, 1.0)))
+    sim.t_s = t0_s
+    sensors = SensorSuite(vehicle, noise, seed)
+    plan = TelemetryPlan(has_position=has_position)
+    sink = FlightSink(out)
+    steps = int(round(duration_s / sim.dt_s))
+    sample_every = max(1, int(round(0.02 / sim.dt_s)))  # 50 Hz, the fastest telemetry
+    last_levels = None
+    try:
+        with Progress(label, steps) as bar:
+            for i in range(steps + 1):
+                t = sim.t_s
+                levels = levels_source(t)
+                if levels != last_levels:
+                    sim.set_levels(levels)
+                if supply_source is not None:
+                    sim.supply_V = supply_source(t)
+                if i % sample_every == 0 or levels != last_levels:
+                    snap = sim.snapshot()
+                    names = plan.due(t) if i % sample_every == 0 else []
+                    if levels != last_levels and "SERVO_OUTPUT_RAW" not in names:
+                        sink.messages(t, [servo_output(levels, int(round(t * 1e6)))])
+                    if names:
+                        status = VehicleStatus(True, MODES["MANUAL"], MAV_STATE_ACTIVE, sim.supply_V,
+                                               current_A=sum(abs(x) for x in levels) * 4.0)
+                        sink.messages(t, vehicle_records(names, snap, status, sensors))
+                    if i % sample_every == 0:
+                        sink.state(sim)
+                last_levels = levels
+                if i < steps:
+                    sim.step()
+                if i % 200 == 0:
+                    bar.update(i)
+    finally:
+        sink.close()
+    return sink.records
+
+
+def fly_programme(vehicle: Vehicle, prog: Programme, duration_s: float, out, **kw) -> int:
+    """Fly a scripted relay programme from rest at 1 m depth."""
+    return fly(vehicle, prog.levels_at, duration_s, out, label=f"simulating {prog.name}", **kw)
+
+
+def replay(vehicle: Vehicle, flight: Flight, out, *, seed: int | None = 0, noise: SensorNoise | None = None) -> int:
+    """Fly a recorded flight's relay states and supply voltage through the model.
+
+    Starts from the flight's first measured state, on the flight's own vehicle clock, so the
+    output lines up sample for sample with the recording.
+    """
+    from hil.flight import levels_at, supply_at
+    import numpy as np
+
+    if len(flight.attitude) == 0 or len(flight.servo) == 0:
+        missing = "ATTITUDE" if len(flight.attitude) == 0 else "SERVO_OUTPUT_RAW"
+        raise ValueError(f"{flight.source}: cannot replay, the log has no {missing} messages")
+    t0 = float(max(flight.attitude.t_s[0], flight.servo.t_s[0]))
+    t1 = float(flight.attitude.t_s[-1])
+    state0 = measured_state_at(flight, t0)
+
+    def levels(t: float) -> tuple[int, int, int]:
+        lv = levels_at(flight, np.array([t]))[0]
+        return (int(lv[0]), int(lv[1]), int(lv[2]))
+
+    def supply(t: float) -> float:
+        return float(supply_at(flight, np.array([t]), vehicle.supply_V)[0])
+
+    return fly(vehicle, levels, t1 - t0, out, seed=seed, noise=noise if noise is not None else SensorNoise.ideal(),
+               state0=state0, t0_s=t0, supply_source=supply, has_position=flight.position is not None,
+               label="replaying")

@@ -1,0 +1,286 @@
+"""Typed records of the ROV link (shared/ROV-LINK.md), independent of pymavlink.
+
+Fields keep the wire's integer units where the wire has them, and say so in their names
+(`zacc_mG`, `voltage_battery_mV`), so a record converts to and from a MAVLink message
+without loss; properties give SI values. Only hil.mavlink_io turns these into bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Union
+
+# ArduSub's mode numbers (ROV-LINK.md)
+MODES: dict[str, int] = {
+    "STABILIZE": 0,
+    "ALT_HOLD": 2,
+    "AUTO": 3,
+    "GUIDED": 4,
+    "SURFACE": 9,
+    "POSHOLD": 16,
+    "MANUAL": 19,
+}
+MODE_NAMES: dict[int, str] = {v: k for k, v in MODES.items()}
+
+MAV_TYPE_SUBMARINE = 12
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_GENERIC = 0
+MAV_AUTOPILOT_INVALID = 8
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+MAV_STATE_CRITICAL = 5
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_DO_SET_MODE = 176
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_DENIED = 2
+MAV_RESULT_FAILED = 4
+MAV_RESULT_UNSUPPORTED = 3
+MAV_PARAM_TYPE_REAL32 = 9
+MAV_SEVERITY_CRITICAL = 2
+MAV_SEVERITY_WARNING = 4
+MAV_SEVERITY_NOTICE = 5
+MAV_SEVERITY_INFO = 6
+
+VEHICLE_SYSTEM, VEHICLE_COMPONENT = 1, 1
+GCS_SYSTEM, GCS_COMPONENT = 255, 190
+
+SEA_LEVEL_HPA = 1013.25
+RHO_DEPTH_KG_M3 = 1000.0
+G_DEPTH_M_S2 = 9.81
+
+SERVO_NEUTRAL_US = 1500
+SERVO_SPAN_US = 400
+
+
+def depth_from_pressure_m(press_abs_hPa: float) -> float:
+    """Depth [m] from absolute pressure by ROV-LINK.md's fixed rule (rho 1000, g 9.81)."""
+    return (press_abs_hPa - SEA_LEVEL_HPA) * 100.0 / (RHO_DEPTH_KG_M3 * G_DEPTH_M_S2)
+
+
+def pressure_from_depth_hPa(depth_m: float) -> float:
+    """Absolute pressure [hPa] at a depth, inverse of depth_from_pressure_m."""
+    return SEA_LEVEL_HPA + depth_m * RHO_DEPTH_KG_M3 * G_DEPTH_M_S2 / 100.0
+
+
+def level_to_servo_us(level: int) -> int:
+    """Relay level -1/0/1 to the reported pulse width 1100/1500/1900 us."""
+    return SERVO_NEUTRAL_US + SERVO_SPAN_US * int(level)
+
+
+def servo_us_to_level(servo_us: int) -> int:
+    """Nearest relay level of a pulse width (a relay vehicle reports only 1100/1500/1900)."""
+    frac = (servo_us - SERVO_NEUTRAL_US) / SERVO_SPAN_US
+    return 1 if frac > 0.5 else -1 if frac < -0.5 else 0
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    type: int
+    autopilot: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES.get(self.custom_mode, f"MODE{self.custom_mode}")
+
+
+@dataclass(frozen=True)
+class Attitude:
+    time_boot_ms: int
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    rollspeed_rad_s: float
+    pitchspeed_rad_s: float
+    yawspeed_rad_s: float
+
+
+@dataclass(frozen=True)
+class ScaledImu:
+    time_boot_ms: int
+    xacc_mG: int
+    yacc_mG: int
+    zacc_mG: int
+    xgyro_mrad_s: int
+    ygyro_mrad_s: int
+    zgyro_mrad_s: int
+    xmag_mgauss: int
+    ymag_mgauss: int
+    zmag_mgauss: int
+
+
+@dataclass(frozen=True)
+class ScaledPressure2:
+    time_boot_ms: int
+    press_abs_hPa: float
+    press_diff_hPa: float = 0.0
+    temperature_cdegC: int = 2000
+
+    @property
+    def depth_m(self) -> float:
+        return depth_from_pressure_m(self.press_abs_hPa)
+
+
+@dataclass(frozen=True)
+class LocalPositionNed:
+    time_boot_ms: int
+    x_m: float
+    y_m: float
+    z_m: float
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float
+
+
+@dataclass(frozen=True)
+class ServoOutputRaw:
+    time_usec: int
+    servo_us: tuple[int, ...]  # servo1 port, servo2 starboard, servo3 vertical, ...
+
+    @property
+    def levels(self) -> tuple[int, int, int]:
+        return tuple(servo_us_to_level(s) for s in self.servo_us[:3])  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class SysStatus:
+    voltage_battery_mV: int
+    current_battery_cA: int
+    errors_comm: int = 0
+    drop_rate_comm: int = 0
+
+    @property
+    def voltage_V(self) -> float:
+        return self.voltage_battery_mV / 1000.0
+
+
+@dataclass(frozen=True)
+class VfrHud:
+    heading_deg: int
+    alt_m: float
+    groundspeed_m_s: float = 0.0
+    climb_m_s: float = 0.0
+    throttle_pct: int = 0
+    airspeed_m_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class StatusText:
+    severity: int
+    text: str
+
+
+@dataclass(frozen=True)
+class ManualControl:
+    x: int  # forward, -1000..1000
+    y: int  # unused (no sway thruster)
+    z: int  # vertical 0..1000, 500 neutral, above 500 = up
+    r: int  # yaw, -1000..1000
+    buttons: int = 0
+    target: int = VEHICLE_SYSTEM
+
+
+@dataclass(frozen=True)
+class CommandLong:
+    command: int
+    params: tuple[float, float, float, float, float, float, float] = (0.0,) * 7
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+    confirmation: int = 0
+
+
+@dataclass(frozen=True)
+class CommandAck:
+    command: int
+    result: int
+
+
+@dataclass(frozen=True)
+class ParamValue:
+    param_id: str
+    value: float
+    param_type: int
+    param_count: int
+    param_index: int
+
+
+@dataclass(frozen=True)
+class ParamSet:
+    param_id: str
+    value: float
+    param_type: int = MAV_PARAM_TYPE_REAL32
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class ParamRequestList:
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class ParamRequestRead:
+    param_id: str
+    param_index: int = -1
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class HilSensor:
+    time_usec: int
+    acc_m_s2: tuple[float, float, float]
+    gyro_rad_s: tuple[float, float, float]
+    mag_gauss: tuple[float, float, float]
+    abs_pressure_hPa: float
+    temperature_degC: float = 20.0
+    fields_updated: int = 0x1FFF
+
+
+@dataclass(frozen=True)
+class SetPositionTargetLocalNed:
+    time_boot_ms: int
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    type_mask: int = 0
+    coordinate_frame: int = 1  # MAV_FRAME_LOCAL_NED
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class OtherMessage:
+    """A valid message of the common dialect that the link has no typed record for."""
+
+    name: str
+    fields: dict = field(default_factory=dict)
+
+
+Record = Union[
+    Heartbeat, Attitude, ScaledImu, ScaledPressure2, LocalPositionNed, ServoOutputRaw, SysStatus,
+    VfrHud, StatusText, ManualControl, CommandLong, CommandAck, ParamValue, ParamSet,
+    ParamRequestList, ParamRequestRead, HilSensor, SetPositionTargetLocalNed, OtherMessage,
+]
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One decoded message with its envelope (who sent it, sequence number, raw bytes)."""
+
+    record: Record
+    src_system: int
+    src_component: int
+    seq: int
+    raw: bytes
+    signed: bool = False
