@@ -9,6 +9,8 @@ import sys
 # Each module exposes register(subparsers) and sets args.func(args) -> exit code.
 COMMAND_MODULES = (
     "hil.commands.sim",
+    "hil.commands.identify",
+    "hil.commands.estimate",
 )
 
 

@@ -152,7 +152,7 @@ def fit_thrust(voltage_V, thrust_N, where: str = "bench data") -> ThrustFit:
     above = int(np.count_nonzero(volts > deadband))
     below_rev = int(np.count_nonzero(volts < -deadband))
     fitted_peak = float(np.max(np.abs(thrust_law_N(volts, *params))))
-    if above == 0 or fitted_peak <= _SIGNAL_TO_NOISE_MIN * max(rms, 1e-300) * (1 if above >= 2 else np.inf):
+    if above < 2 or fitted_peak <= _SIGNAL_TO_NOISE_MIN * rms:
         raise UserError(
             f"{where}: all {n} points look inside the deadband (largest fitted thrust {fitted_peak:.3g} N"
             f" against {rms:.3g} N rms noise), nothing to fit"
