@@ -230,7 +230,15 @@ class FrameParser:
             pos = start
             length = frame_length(buf, pos)
             if length is None or pos + length > n:
-                break  # wait for more bytes
+                # Incomplete: a real frame still arriving, or a false start whose bogus length
+                # would swallow the frames behind it. A complete CRC-valid frame further on
+                # settles it (CRC makes a fake one inside a real payload vanishingly rare).
+                later = self._next_valid_start(buf, pos + 1, n)
+                if later is None:
+                    break  # wait for more bytes
+                self.stats.bad_bytes += later - pos
+                pos = later
+                continue
             frame = self._decode(bytes(buf[pos : pos + length]))
             if frame is None:
                 # A false start: the real frame may begin inside it, so rescan from the next byte.
@@ -246,6 +254,29 @@ class FrameParser:
             del buf[:1]
             out.extend(self.feed(b""))
         return out
+
+    def _next_valid_start(self, buf: bytearray, pos: int, n: int) -> int | None:
+        """Offset of the first complete, valid frame at or after pos, or None."""
+        while pos < n:
+            starts = [s for s in (buf.find(MAGIC_V2, pos), buf.find(MAGIC_V1, pos)) if s >= 0]
+            if not starts:
+                return None
+            start = min(starts)
+            length = frame_length(buf, start)
+            if length is not None and start + length <= n and self._valid(bytes(buf[start : start + length])):
+                return start
+            pos = start + 1
+        return None
+
+    def _valid(self, raw: bytes) -> bool:
+        msgid = (raw[7] | (raw[8] << 8) | (raw[9] << 16)) if raw[0] == MAGIC_V2 else raw[5]
+        if msgid not in mavlink2.mavlink_map:
+            return False
+        try:
+            self.codec.mav.decode(bytearray(raw))
+        except Exception:
+            return False
+        return True
 
     def _decode(self, raw: bytes) -> Frame | None:
         msgid = (raw[7] | (raw[8] << 8) | (raw[9] << 16)) if raw[0] == MAGIC_V2 else raw[5]
