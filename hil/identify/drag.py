@@ -170,16 +170,19 @@ def fit_drag_axis(speed, force, axis: str, where: str = "tank data") -> DragAxis
             )
         names = ("linear", "quadratic")
         held = tuple(names[i] for i in range(2) if i not in free)
-        # Interval of the free coefficient from the reduced model it was refitted with; the held
-        # one's interval runs from 0 to where the unconstrained fit would still allow it.
+        # Interval of the free coefficient from the reduced model it was refitted with. The held
+        # one runs from 0 to the detection limit t*se of the unconstrained fit: the largest term
+        # that could hide in this noise (the unconstrained upper bound is below 0 at times, and
+        # an interval [0, 0] would claim a certainty the data do not have).
         reduced = estimates_from_jacobian(values[free], x[:, free], f - x @ values, lower=np.zeros(free.size))
-        full = estimates_from_jacobian(coef, x, f - x @ coef, lower=np.zeros(2))
+        full = estimates_from_jacobian(coef, x, f - x @ coef)
         est = []
         for i in range(2):
             if i in free:
                 est.append(reduced[list(free).index(i)])
             else:
-                est.append(Estimate(0.0, full[i].stderr, (0.0, full[i].ci95[1])))
+                half_width = (full[i].ci95[1] - full[i].ci95[0]) / 2
+                est.append(Estimate(0.0, full[i].stderr, (0.0, half_width)))
     resid = f - x @ np.array([e.value for e in est])
     return DragAxisFit(
         axis=axis,

@@ -62,34 +62,54 @@ class ThrustFit:
         return out
 
 
-def _design(volts: np.ndarray, deadband: float, reverse: bool) -> np.ndarray:
-    """Columns multiplying k (forward) and k*ratio (reverse) for a fixed deadband."""
-    excess = np.maximum(np.abs(volts) - deadband, 0.0)
-    cols = [np.where(volts > 0, excess, 0.0)]
-    if reverse:
-        cols.append(np.where(volts < 0, -excess, 0.0))
-    return np.column_stack(cols)
+def _profile_start(volts: np.ndarray, thrust: np.ndarray, reverse: bool) -> tuple[float, float, float, np.ndarray]:
+    """Best (k, deadband, ratio, fitted thrust) over a deadband grid, each by linear least squares.
 
-
-def _profile_start(volts: np.ndarray, thrust: np.ndarray, reverse: bool) -> tuple[float, float, float]:
-    """Best (k, deadband, ratio) over a deadband grid, each solved by linear least squares."""
+    For a fixed deadband the forward column (multiplying k) and the reverse column (k*ratio)
+    have disjoint support, so each coefficient is its own one-column regression and the whole
+    grid is solved at once.
+    """
     v_max = float(np.max(np.abs(volts)))
-    best = None
-    for deadband in np.linspace(0.0, v_max, _GRID_POINTS, endpoint=False):
-        x = _design(volts, deadband, reverse)
-        # Keep at least two active points per side, else the column is (nearly) degenerate.
-        if np.count_nonzero(x[:, 0]) < 2 or (reverse and np.count_nonzero(x[:, 1]) < 2):
-            continue
-        coef, *_ = np.linalg.lstsq(x, thrust, rcond=None)
-        rss = float(np.sum((thrust - x @ coef) ** 2))
-        if best is None or rss < best[0]:
-            best = (rss, float(deadband), coef)
-    if best is None:
-        return (float("nan"), float("nan"), float("nan"))
-    _, deadband, coef = best
-    k = float(coef[0])
-    ratio = float(coef[1]) / k if reverse and k != 0 else 1.0
-    return k, deadband, ratio
+    grid = np.linspace(0.0, v_max, _GRID_POINTS, endpoint=False)
+    excess = np.maximum(np.abs(volts)[None, :] - grid[:, None], 0.0)  # (grid, points)
+    fwd = np.where(volts > 0, excess, 0.0)
+    rev = np.where(volts < 0, -excess, 0.0)
+    s_ff, s_ft = np.sum(fwd * fwd, axis=1), fwd @ thrust
+    s_rr, s_rt = np.sum(rev * rev, axis=1), rev @ thrust
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(s_ff > 0, s_ft / s_ff, 0.0)
+        kr = np.where(s_rr > 0, s_rt / s_rr, 0.0) if reverse else np.zeros_like(k)
+    rss = float(thrust @ thrust) - k * s_ft - kr * s_rt
+    # At least two forward points above the deadband, else k is not determined. The reverse
+    # side is not constrained here: reverse data all inside the deadband must be reported as
+    # such, not pull the deadband down until some reverse points are active.
+    rss = np.where(np.count_nonzero(fwd, axis=1) >= 2, rss, np.inf)
+    if not np.any(np.isfinite(rss)):
+        return (float("nan"), float("nan"), float("nan"), np.zeros_like(thrust))
+    i = int(np.argmin(rss))
+    fitted = k[i] * fwd[i] + kr[i] * rev[i]
+    ratio = float(kr[i] / k[i]) if reverse and k[i] != 0 else 1.0
+    return float(k[i]), float(grid[i]), ratio, fitted
+
+
+def _check_signal(where: str, n: int, thrust: np.ndarray, fitted: np.ndarray) -> None:
+    """Refuse a fit whose largest thrust the noise alone could explain."""
+    rms = float(np.sqrt(np.mean((thrust - fitted) ** 2)))
+    peak = float(np.max(np.abs(fitted)))
+    if peak <= _SIGNAL_TO_NOISE_MIN * rms:
+        raise UserError(
+            f"{where}: all {n} points look inside the deadband (largest fitted thrust {peak:.3g} N"
+            f" against {rms:.3g} N rms noise), nothing to fit"
+        )
+
+
+def _check_reverse_points(where: str, volts: np.ndarray, deadband: float) -> None:
+    count = int(np.count_nonzero(volts < -deadband))
+    if count < 2:
+        raise UserError(
+            f"{where}: {count} reverse point(s) beyond the {deadband:.3g} V deadband,"
+            " need at least 2 to fit the reverse ratio"
+        )
 
 
 def fit_thrust(voltage_V, thrust_N, where: str = "bench data") -> ThrustFit:
@@ -110,16 +130,20 @@ def fit_thrust(voltage_V, thrust_N, where: str = "bench data") -> ThrustFit:
     if np.all(thrust == 0.0):
         raise UserError(f"{where}: all {n} points are inside the deadband (no thrust measured), nothing to fit")
 
-    k0, v00, r0 = _profile_start(volts, thrust, reverse)
+    k0, v00, r0, start_fit = _profile_start(volts, thrust, reverse)
     if not math.isfinite(k0):
         raise UserError(f"{where}: too few points away from zero volts to fit {names}")
+    # Noise first: a slope the noise alone could make says nothing about k or its sign.
+    _check_signal(where, n, thrust, start_fit)
     if k0 <= 0:
         raise UserError(f"{where}: thrust does not rise with voltage (fitted k {k0:.3g} N/V); check the column order")
-    if reverse and r0 <= 0:
-        raise UserError(
-            f"{where}: thrust at negative voltages is not negative; give reverse thrust as negative numbers"
-            " (its sign follows the voltage)"
-        )
+    if reverse:
+        _check_reverse_points(where, volts, v00)
+        if r0 <= 0:
+            raise UserError(
+                f"{where}: thrust at negative voltages is not negative; give reverse thrust as negative numbers"
+                " (its sign follows the voltage)"
+            )
 
     v_max = float(np.max(np.abs(volts)))
 
@@ -148,20 +172,13 @@ def fit_thrust(voltage_V, thrust_N, where: str = "bench data") -> ThrustFit:
     resid = residual(params)
     rms = float(np.sqrt(np.mean(resid**2)))
 
-    k, deadband = float(params[0]), float(params[1])
+    deadband = float(params[1])
     above = int(np.count_nonzero(volts > deadband))
-    below_rev = int(np.count_nonzero(volts < -deadband))
-    fitted_peak = float(np.max(np.abs(thrust_law_N(volts, *params))))
-    if above < 2 or fitted_peak <= _SIGNAL_TO_NOISE_MIN * rms:
-        raise UserError(
-            f"{where}: all {n} points look inside the deadband (largest fitted thrust {fitted_peak:.3g} N"
-            f" against {rms:.3g} N rms noise), nothing to fit"
-        )
-    if reverse and below_rev < 2:
-        raise UserError(
-            f"{where}: {below_rev} reverse point(s) beyond the {deadband:.3g} V deadband,"
-            " need at least 2 to fit the reverse ratio"
-        )
+    if above < 2:
+        raise UserError(f"{where}: {above} point(s) above the {deadband:.3g} V deadband, need at least 2 to fit k")
+    _check_signal(where, n, thrust, thrust + resid)
+    if reverse:
+        _check_reverse_points(where, volts, deadband)
     jac = jacobian(params)
     if np.linalg.matrix_rank(jac) < n_params:
         raise UserError(f"{where}: the voltages do not determine {names} (too few distinct voltages)")
@@ -171,7 +188,7 @@ def fit_thrust(voltage_V, thrust_N, where: str = "bench data") -> ThrustFit:
         deadband_V=est[1],
         reverse_ratio=est[2] if reverse else None,
         n_points=n,
-        n_above_deadband=above + below_rev,
+        n_above_deadband=above + int(np.count_nonzero(volts < -deadband)),
         rms_residual_N=rms,
     )
 
