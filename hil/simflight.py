@@ -67,11 +67,14 @@ class FlightSink:
             self._tlog.close()
 
 
+Controller = Callable[[float, list[Record]], tuple[float, float, float]]
+
+
 def fly(
     vehicle: Vehicle,
-    levels_source: LevelsSource,
+    levels_source: LevelsSource | None,
     duration_s: float,
-    out: str | Path,
+    out: str | Path | None,
     *,
     seed: int | None = 0,
     noise: SensorNoise | None = None,
@@ -80,44 +83,68 @@ def fly(
     supply_source: Callable[[float], float] | None = None,
     has_position: bool = True,
     label: str = "simulating",
+    controller: Controller | None = None,
+    mode: str = "MANUAL",
+    observer: Callable[[Simulator], None] | None = None,
+    relay_cycle_s: float | None = None,
 ) -> int:
-    """Fly relay levels from levels_source(t) for duration_s; write out; return record count."""
-    sim = Simulator(vehicle, state=state0 if state0 is not None else initial_state((0.0, 0.0, 1.0)))
+    """Fly for duration_s and write `out` (None: nothing written); return the record count.
+
+    Open loop, relay levels come from levels_source(t). Closed loop, `controller(t, records)`
+    sees the same noisy messages the vehicle reports, at 50 Hz, and returns continuous
+    demands for the relay bank (the onboard autopilot's view of the world).
+    """
+    sim = Simulator(vehicle, state=state0 if state0 is not None else initial_state((0.0, 0.0, 1.0)),
+                    relay_cycle_s=relay_cycle_s)
     sim.t_s = t0_s
     sensors = SensorSuite(vehicle, noise, seed)
     plan = TelemetryPlan(has_position=has_position)
-    sink = FlightSink(out)
+    sink = FlightSink(out) if out is not None else None
     steps = int(round(duration_s / sim.dt_s))
     sample_every = max(1, int(round(0.02 / sim.dt_s)))  # 50 Hz, the fastest telemetry
-    last_levels = None
+    last_levels = sim.relays.levels
+    records_out = 0
+    custom_mode = MODES.get(mode, MODES["MANUAL"])
     try:
         with Progress(label, steps) as bar:
             for i in range(steps + 1):
                 t = sim.t_s
-                levels = levels_source(t)
-                if levels != last_levels:
-                    sim.set_levels(levels)
+                if levels_source is not None:
+                    wanted = levels_source(t)
+                    if wanted != sim.relays.levels:
+                        sim.set_levels(wanted)
                 if supply_source is not None:
                     sim.supply_V = supply_source(t)
-                if i % sample_every == 0 or levels != last_levels:
+                levels = sim.relays.levels
+                tick = i % sample_every == 0
+                if tick or levels != last_levels:
                     snap = sim.snapshot()
-                    names = plan.due(t) if i % sample_every == 0 else []
+                    names = plan.due(t) if tick else []
+                    batch: list[Record] = []
                     if levels != last_levels and "SERVO_OUTPUT_RAW" not in names:
-                        sink.messages(t, [servo_output(levels, int(round(t * 1e6)))])
+                        batch.append(servo_output(levels, int(round(t * 1e6))))
                     if names:
-                        status = VehicleStatus(True, MODES["MANUAL"], MAV_STATE_ACTIVE, sim.supply_V,
+                        status = VehicleStatus(True, custom_mode, MAV_STATE_ACTIVE, sim.supply_V,
                                                current_A=sum(abs(x) for x in levels) * 4.0)
-                        sink.messages(t, vehicle_records(names, snap, status, sensors))
-                    if i % sample_every == 0:
-                        sink.state(sim)
+                        batch += vehicle_records(names, snap, status, sensors)
+                    if sink is not None:
+                        sink.messages(t, batch)
+                        if tick:
+                            sink.state(sim)
+                    records_out += len(batch)
+                    if controller is not None and tick:
+                        sim.set_demands(controller(t, batch))
                 last_levels = levels
+                if observer is not None and tick:
+                    observer(sim)
                 if i < steps:
                     sim.step()
                 if i % 200 == 0:
                     bar.update(i)
     finally:
-        sink.close()
-    return sink.records
+        if sink is not None:
+            sink.close()
+    return records_out
 
 
 def fly_programme(vehicle: Vehicle, prog: Programme, duration_s: float, out, **kw) -> int:

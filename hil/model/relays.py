@@ -40,6 +40,7 @@ class RelayBank:
         mode: RelayMode = "proportional",
         on_threshold: float = 0.5,
         off_threshold: float = 0.25,
+        cycle_s: float | None = None,
     ) -> None:
         if mode not in ("proportional", "threshold"):
             raise ValueError(f"relay mode must be 'proportional' or 'threshold', got {mode!r}")
@@ -48,6 +49,11 @@ class RelayBank:
         self.mode: RelayMode = mode
         self.min_dwell_s = min_dwell_s
         self.switch_delay_s = switch_delay_s
+        # Time-proportioning cycle at a demand of 0.5. The default makes the shortest pulse
+        # (at demands near 0 or 1) equal to the minimum dwell; a longer cycle switches less.
+        self.cycle_s = cycle_s if cycle_s is not None else 4.0 * max(min_dwell_s, 1e-3)
+        if self.cycle_s <= 0:
+            raise ValueError("relay cycle must be positive")
         self.on_threshold = on_threshold
         self.off_threshold = off_threshold
         self._channels = [_Channel(pending=[]) for _ in range(n)]
@@ -107,19 +113,19 @@ class RelayBank:
         if lo == hi:
             ch.error_s = 0.0
             return int(lo)
-        # Keep the error bounded so a long saturated stretch cannot wind it up.
-        bound = 2.0 * max(self.min_dwell_s, 1e-3)
-        ch.error_s = max(-bound, min(bound, ch.error_s))
-        horizon = max(self.min_dwell_s, 1e-3)
-        best, best_cost = ch.level, math.inf
-        # Current level first, so ties keep the relay where it is (fewer switches).
-        for cand in sorted((lo, hi), key=lambda c: c != ch.level):
-            cost = abs(ch.error_s + (d - cand) * horizon)
-            if cost < best_cost - 1e-15:
-                best, best_cost = cand, cost
-        if ch.level not in (lo, hi) and best == ch.level:
-            best = lo if abs(d - lo) < abs(d - hi) else hi
-        return int(best)
+        # First-order sigma-delta with hysteresis h on the error integral: the relay sits at
+        # hi until it has delivered h seconds too much, then at lo until h too little, so the
+        # mean level is the demand and a demand of 0.5 makes one cycle of cycle_s.
+        h = self.cycle_s / 8.0
+        ch.error_s = max(-2.0 * h, min(2.0 * h, ch.error_s))
+        if ch.level not in (lo, hi):
+            # Demand moved past this level (e.g. changed sign): go to the nearer candidate.
+            return int(lo if abs(d - lo) <= abs(d - hi) else hi)
+        if ch.level == hi and ch.error_s < -h:
+            return int(lo)
+        if ch.level == lo and ch.error_s > h:
+            return int(hi)
+        return ch.level
 
     def _threshold(self, ch: _Channel, d: float) -> int:
         mag = abs(d)

@@ -56,6 +56,7 @@ class Simulator:
         dt_s: float = DEFAULT_DT_S,
         relay_mode: RelayMode = "proportional",
         state: Sequence[float] | None = None,
+        relay_cycle_s: float | None = None,
     ) -> None:
         self.vehicle = vehicle
         self.dt_s = dt_s
@@ -65,7 +66,8 @@ class Simulator:
         self.lag_time_constant_s = vehicle.effects.get("thruster_lag", "time_constant_s")
         n = len(vehicle.thrusters)
         self.relays = RelayBank(
-            n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s, mode=relay_mode
+            n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s, mode=relay_mode,
+            cycle_s=relay_cycle_s,
         )
         self.supply_V = vehicle.supply_V
         self.t_s = 0.0

@@ -1,0 +1,101 @@
+"""Mission files: waypoints with depth and speed, in metres in a local NED frame (TOML)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+
+class MissionFileError(ValueError):
+    """A mission file that cannot be flown; the message is one line."""
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    north_m: float
+    east_m: float
+    depth_m: float
+    speed_m_s: float = 0.5
+    acceptance_radius_m: float = 0.5
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    waypoints: tuple[Waypoint, ...]
+
+    def legs(self):
+        """Consecutive waypoint pairs (the straight lines to follow)."""
+        return list(zip(self.waypoints[:-1], self.waypoints[1:]))
+
+    @property
+    def length_m(self) -> float:
+        return sum(math.hypot(b.north_m - a.north_m, b.east_m - a.east_m) for a, b in self.legs())
+
+
+def lawnmower(origin=(0.0, 0.0), lane_length_m=10.0, lane_spacing_m=2.0, lanes=4,
+              depth_m=1.0, speed_m_s=0.5, heading_deg=0.0) -> Mission:
+    """A lawnmower survey pattern: parallel lanes joined by short cross legs."""
+    h = math.radians(heading_deg)
+    ax, ay = math.cos(h), math.sin(h)  # along the lanes
+    cx, cy = -ay, ax  # across
+    pts = []
+    for i in range(lanes):
+        a0, a1 = (0.0, lane_length_m) if i % 2 == 0 else (lane_length_m, 0.0)
+        c = i * lane_spacing_m
+        for a in (a0, a1):
+            pts.append(Waypoint(origin[0] + a * ax + c * cx, origin[1] + a * ay + c * cy, depth_m, speed_m_s))
+    return Mission("lawnmower", tuple(pts))
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file; errors are one line naming the file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise MissionFileError(f"{path}: no such mission file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionFileError(f"{path}: not valid TOML ({exc})") from None
+    meta = data.get("mission", {})
+    wps = data.get("waypoint")
+    if not isinstance(wps, list) or len(wps) < 2:
+        raise MissionFileError(f"{path}: a mission needs at least two [[waypoint]] tables")
+    defaults = {"speed_m_s": float(meta.get("speed_m_s", 0.5)),
+                "acceptance_radius_m": float(meta.get("acceptance_radius_m", 0.5))}
+    out = []
+    for i, wp in enumerate(wps, 1):
+        known = {"north_m", "east_m", "depth_m", "speed_m_s", "acceptance_radius_m"}
+        for key in wp:
+            if key not in known:
+                raise MissionFileError(f"{path}: unknown key '{key}' in waypoint {i}")
+        values = {}
+        for key in known:
+            if key not in wp:
+                if key in defaults:
+                    values[key] = defaults[key]
+                    continue
+                raise MissionFileError(f"{path}: missing key '{key}' in waypoint {i}")
+            v = wp[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise MissionFileError(f"{path}: key '{key}' in waypoint {i} must be a finite number")
+            values[key] = float(v)
+        if values["depth_m"] < 0:
+            raise MissionFileError(f"{path}: depth_m in waypoint {i} must not be negative")
+        if not 0 < values["speed_m_s"] <= 2.0:
+            raise MissionFileError(f"{path}: speed_m_s in waypoint {i} must be in (0, 2]")
+        if values["acceptance_radius_m"] <= 0:
+            raise MissionFileError(f"{path}: acceptance_radius_m in waypoint {i} must be positive")
+        out.append(Waypoint(**values))
+    return Mission(str(meta.get("name", path.stem)), tuple(out))
+
+
+def dump_mission(mission: Mission) -> str:
+    """TOML text of a mission (the inverse of load_mission)."""
+    lines = ["[mission]", f'name = "{mission.name}"', ""]
+    for wp in mission.waypoints:
+        lines += ["[[waypoint]]", f"north_m = {wp.north_m}", f"east_m = {wp.east_m}", f"depth_m = {wp.depth_m}",
+                  f"speed_m_s = {wp.speed_m_s}", f"acceptance_radius_m = {wp.acceptance_radius_m}", ""]
+    return "\n".join(lines)

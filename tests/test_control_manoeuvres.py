@@ -1,0 +1,105 @@
+"""Closed-loop control under relay actuation, in a 0.1 m/s current with sensor noise on."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+from hil.control.autopilot import Autopilot, NavState, PilotInput, mix
+from hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
+from hil.control.pid import Pid, PidGains
+from hil.manoeuvres import MANOEUVRES, fly_manoeuvre
+from hil.model import load_vehicle
+
+CROSS_CURRENT = 0.1  # m/s east, across the survey's north-south lanes
+
+
+@pytest.fixture(scope="module")
+def results():
+    v = load_vehicle()
+    return {name: fly_manoeuvre(name, v, seed=5, current_east_m_s=CROSS_CURRENT)
+            for name in ("depth_hold", "heading_hold", "survey")}
+
+
+def test_depth_hold_settles_within_5_cm_and_spares_the_relays(results):
+    r = results["depth_hold"]
+    assert r.metric("steady depth error") <= 0.05
+    assert r.metric("relay switches per minute") <= 60
+    assert r.metric("settling time") < 30
+
+
+def test_heading_hold_keeps_heading_within_3_degrees_while_driving(results):
+    r = results["heading_hold"]
+    assert r.metric("steady heading error") <= 3.0
+    assert r.metric("settling time") < 20
+
+
+def test_lawnmower_survey_tracks_lanes_within_15_cm_rms_across_a_current(results):
+    r = results["survey"]
+    assert r.metric("cross-track RMSE") <= 0.15
+    assert math.isfinite(r.metric("survey time")), r.notes
+
+
+def test_survey_without_current_compensation_would_miss_the_bar():
+    # The same survey with the drift estimate disabled (no ground velocity) and no ILOS
+    # integral: proves the bar above measures the guidance, not an easy case.
+    from hil.control.autopilot import AutopilotParams
+
+    weak = AutopilotParams(los_integral_gain=0.0, drift_filter_s=1e9)
+    r = fly_manoeuvre("survey", load_vehicle(), seed=5, current_east_m_s=0.2, autopilot_params=weak)
+    assert r.metric("cross-track RMSE") > 0.15
+
+
+def test_pid_boundary_layer_and_deadzone_ask_nothing_for_small_errors():
+    pid = Pid(PidGains(kp=2.0, kd=1.0, boundary=0.05, output_deadzone=0.05))
+    assert pid.update(0.0, 0.04, 0.0) == 0.0
+    assert pid.update(0.1, 0.5, 0.0) == pytest.approx(0.9)
+    assert pid.update(0.2, 5.0, 0.0) == 1.0
+
+
+def test_mixing_keeps_yaw_authority_at_full_surge():
+    port, stbd = mix(1.0, 0.4)
+    assert port - stbd == pytest.approx(0.8)
+    assert max(abs(port), abs(stbd)) <= 1.0
+
+
+def test_surface_mode_drives_up_until_surfaced():
+    ap = Autopilot()
+    deep = NavState(0.0, 2.0, 0.0, 0.0, 0.0)
+    assert ap.update("SURFACE", deep, PilotInput())[2] == -1.0  # negative vertical = up
+    assert ap.update("SURFACE", NavState(1.0, 0.05, 0.0, 0.0, 0.0), PilotInput())[2] == 0.0
+
+
+def test_out_of_range_gain_is_refused():
+    with pytest.raises(ValueError, match="DEPTH_KP must be in"):
+        Autopilot().set_parameter("DEPTH_KP", float("nan"))
+
+
+def test_mission_file_round_trip_and_errors(tmp_path):
+    m = lawnmower(lanes=2)
+    path = tmp_path / "m.toml"
+    path.write_text(dump_mission(m))
+    assert load_mission(path).waypoints == m.waypoints
+    path.write_text(dump_mission(m).replace("depth_m = 1.0", "depth_m = -1.0", 1))
+    with pytest.raises(MissionFileError, match="depth_m in waypoint 1 must not be negative"):
+        load_mission(path)
+
+
+def test_every_manoeuvre_prints_named_metrics(tmp_path):
+    for name in MANOEUVRES:
+        if name in ("depth_hold", "heading_hold", "survey"):
+            continue
+        r = fly_manoeuvre(name, load_vehicle())
+        assert r.metrics and all(":" in m.line() for m in r.metrics)
+
+
+def test_sim_manoeuvre_command_prints_metrics_and_plots(tmp_path):
+    png, tlog = tmp_path / "survey.png", tmp_path / "survey.tlog"
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "sim", "--manoeuvre", "survey", "--current", "0", "0.1",
+                           "--plot", str(png), "--out", str(tlog)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "cross-track RMSE: " in proc.stdout
+    assert png.stat().st_size > 10_000 and tlog.stat().st_size > 100_000
