@@ -1,0 +1,57 @@
+"""Roll and pitch: an artificial horizon drawn in character cells, with the numbers."""
+
+from __future__ import annotations
+
+import math
+
+from rich.text import Text
+from textual.reactive import reactive
+from textual.widget import Widget
+
+from groundstation.state import Snapshot
+
+DEG_PER_ROW = 5.0  # pitch scale of the horizon
+SKY = "on #1d4e89"
+WATER = "on #0b2239"
+
+
+class AttitudeIndicator(Widget):
+    """Horizon tilted by roll and shifted by pitch; the vehicle symbol stays in the middle."""
+
+    roll_deg: reactive[float] = reactive(0.0)
+    pitch_deg: reactive[float] = reactive(0.0)
+    rates_deg_s: reactive[tuple[float, float]] = reactive((0.0, 0.0))
+    valid: reactive[bool] = reactive(False)
+
+    def show(self, snap: Snapshot) -> None:
+        self.valid = snap.have_attitude
+        self.roll_deg = round(math.degrees(snap.roll_rad), 1)
+        self.pitch_deg = round(math.degrees(snap.pitch_rad), 1)
+        self.rates_deg_s = (round(math.degrees(snap.rates_rad_s[0]), 1), round(math.degrees(snap.rates_rad_s[1]), 1))
+
+    def render(self) -> Text:
+        w = max(self.size.width, 11)
+        h = max(self.size.height - 1, 3)
+        out = Text(no_wrap=True, overflow="crop")
+        if not self.valid:
+            out.append("no ATTITUDE yet\n" + "\n" * (h - 1), style="dim")
+        else:
+            cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
+            slope = math.tan(math.radians(max(-80.0, min(80.0, self.roll_deg)))) / 2.0  # cells are 2:1
+            shift = self.pitch_deg / DEG_PER_ROW  # nose up: the horizon moves down
+            mid_row = int(round(cy))
+            for row in range(h):
+                for col in range(w):
+                    # horizon row at this column (screen y grows downwards; roll right lifts the right side)
+                    y_h = cy + shift - slope * (col - cx)
+                    below = row - y_h
+                    style = WATER if below > 0.5 else SKY
+                    ch = "─" if abs(below) <= 0.5 else " "
+                    if row == mid_row and abs(col - cx) <= 3:
+                        ch = "◆" if col == int(cx) else "━"
+                        style += " bold yellow"
+                    out.append(ch, style=style)
+                out.append("\n")
+        p, q = self.rates_deg_s
+        out.append(f"roll {self.roll_deg:+6.1f}°  pitch {self.pitch_deg:+6.1f}°  p {p:+.0f} q {q:+.0f}°/s")
+        return out
