@@ -1,0 +1,33 @@
+"""Every named manoeuvre in a 0.1 m/s cross current with sensor noise: metrics as a table.
+
+Run: python bench/bench_manoeuvres.py [--plot docs/survey.png]. Prints the Markdown rows of
+the README's manoeuvre table and the wall time of each flight.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from hil.manoeuvres import MANOEUVRES, fly_manoeuvre, plot_survey
+from hil.model import load_vehicle
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--plot", default=None)
+    ap.add_argument("--seed", type=int, default=5)
+    args = ap.parse_args()
+    v = load_vehicle()
+    for name in MANOEUVRES:
+        t0 = time.perf_counter()
+        r = fly_manoeuvre(name, v, seed=args.seed, current_east_m_s=0.1)
+        wall = time.perf_counter() - t0
+        sim_s = r.track[-1, 0] - r.track[0, 0]
+        print(f"| `{name}` | " + "; ".join(m.line() for m in r.metrics) + f" | {sim_s / wall:.0f}x real time |")
+        if name == "survey" and args.plot:
+            plot_survey(r, args.plot)
+
+
+if __name__ == "__main__":
+    main()
