@@ -65,6 +65,10 @@ class ReplayLink:
         self._last_hb_replay_s: float | None = None
         self._recent: deque[tuple[float, str]] = deque()
 
+    def frames(self) -> list[Frame]:
+        """Every vehicle frame of the log, in order."""
+        return [e.frame for e in self._entries]
+
     @property
     def finished(self) -> bool:
         return self._i >= len(self._entries)

@@ -9,6 +9,7 @@ import sys
 # Each module exposes register(subparsers) and sets args.func(args) -> exit code.
 COMMAND_MODULES = (
     "hil.commands.sim",
+    "hil.commands.replay",
     "hil.commands.identify",
     "hil.commands.estimate",
 )
