@@ -50,6 +50,7 @@ class ConsoleApp(App):
         self.ticks = 0
         self._last_seq = -1
         self._main: MainScreen | None = None
+        self.exit_after_s: float | None = None  # hil run --duration
 
     def get_default_screen(self) -> MainScreen:
         self._main = MainScreen(pilot=self.pilot, submit=self.pump.submit, nominal_supply_V=self.nominal_supply_V,
@@ -60,6 +61,8 @@ class ConsoleApp(App):
         if self.start_link:
             self.link_worker()
         self.set_interval(1.0 / self.ui_hz, self.redraw)
+        if self.exit_after_s:
+            self.set_timer(self.exit_after_s, self.action_quit)
 
     @work(thread=True, exclusive=True, group="link", exit_on_error=True)
     def link_worker(self) -> None:
@@ -112,11 +115,15 @@ def build_app(link: Link, *, recorder=None, vehicle=None, pilot: PilotInput | No
 
 
 def _tlog_path(link, args) -> Path | None:
-    """The run's .tlog: the link's own log (VehicleLink.tlog.path), else args.tlog."""
-    tlog = getattr(link, "tlog", None)
-    path = getattr(tlog, "path", None)
-    if path:
-        return Path(path)
+    """The run's .tlog: the link's own log (VehicleLink.tlog.path, also through a wrapping
+    link such as the HIL bridge's), else args.tlog."""
+    seen = 0
+    while link is not None and seen < 4:
+        path = getattr(getattr(link, "tlog", None), "path", None)
+        if path:
+            return Path(path)
+        link = next((getattr(link, n) for n in ("link", "_link", "inner") if getattr(link, n, None) is not None), None)
+        seen += 1
     value = getattr(args, "tlog", None)
     return Path(value) if value else None
 
@@ -139,6 +146,9 @@ def run_console(link: Link, args) -> int:
             recorder = None
     app = build_app(link, recorder=recorder, vehicle=vehicle or (recorder.vehicle if recorder else None),
                     read_only=bool(getattr(args, "read_only", False)))
+    duration = getattr(args, "duration", None)
+    if duration:
+        app.exit_after_s = float(duration)
     try:
         app.run()
     finally:

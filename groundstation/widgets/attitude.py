@@ -39,18 +39,24 @@ class AttitudeIndicator(Widget):
             cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
             slope = math.tan(math.radians(max(-80.0, min(80.0, self.roll_deg)))) / 2.0  # cells are 2:1
             shift = self.pitch_deg / DEG_PER_ROW  # nose up: the horizon moves down
-            mid_row = int(round(cy))
+            mid_row, mid_col = int(round(cy)), int(cx)
             for row in range(h):
+                # one run per cell kind: few spans per row keep the repaint cheap
+                runs: list[list] = []
                 for col in range(w):
-                    # horizon row at this column (screen y grows downwards; roll right lifts the right side)
-                    y_h = cy + shift - slope * (col - cx)
-                    below = row - y_h
+                    # horizon row at this column (screen y grows down; roll right lifts the right side)
+                    below = row - (cy + shift - slope * (col - cx))
                     style = WATER if below > 0.5 else SKY
                     ch = "─" if abs(below) <= 0.5 else " "
                     if row == mid_row and abs(col - cx) <= 3:
-                        ch = "◆" if col == int(cx) else "━"
-                        style += " bold yellow"
-                    out.append(ch, style=style)
+                        ch = "◆" if col == mid_col else "━"
+                        style = style + " bold yellow"
+                    if runs and runs[-1][1] == style:
+                        runs[-1][0].append(ch)
+                    else:
+                        runs.append([[ch], style])
+                for chars, style in runs:
+                    out.append("".join(chars), style=style)
                 out.append("\n")
         p, q = self.rates_deg_s
         out.append(f"roll {self.roll_deg:+6.1f}°  pitch {self.pitch_deg:+6.1f}°  p {p:+.0f} q {q:+.0f}°/s")
