@@ -10,6 +10,7 @@ import sys
 COMMAND_MODULES = (
     "hil.commands.sim",
     "hil.commands.replay",
+    "hil.commands.run",
     "hil.commands.identify",
     "hil.commands.estimate",
 )

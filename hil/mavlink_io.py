@@ -1,21 +1,31 @@
-"""The one module that touches pymavlink: encoding, robust framing, and .tlog files.
+"""The one module that touches pymavlink and pyserial: encoding, robust framing, .tlog
+files, the serial port, the UDP forward and the signing hooks.
 
 Everything else in the project speaks hil.telemetry records. Framing is our own, not
 pymavlink's parse_char: after a false start it rescans from the next byte, it never hands
 on a frame whose CRC it could not check (unknown message ids), and it counts what it drops.
+
+SerialPort is the one way the project opens a serial device (a real /dev/ttyACM0 or the
+slave end of a pty to the emulated firmware): pyserial, exclusive, non-blocking, and every
+failure a user can meet turned into a one-line UserError.
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import select
+import socket
 import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, Iterator
 
+import serial
 from pymavlink.dialects.v20 import common as mavlink2
 
+from hil.errors import UserError
 from hil.telemetry import (
     Attitude,
     CommandAck,
@@ -65,7 +75,39 @@ class Codec:
 
     def encode(self, record: Record) -> bytes:
         """The frame bytes for a record (advances this sender's sequence number)."""
-        return self.message(record).pack(self.mav)
+        raw = self.message(record).pack(self.mav)
+        # pack() stamps the current sequence number but only MAVLink.send() advances it;
+        # without this every frame carried seq 0 and receivers could not see loss.
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return raw
+
+    @property
+    def seq(self) -> int:
+        """Sequence number the next encoded frame will carry."""
+        return self.mav.seq
+
+    def enable_signing(self, key: bytes, *, link_id: int = 0, sign_outgoing: bool = True,
+                       allow_unsigned=None) -> None:
+        """MAVLink 2 signing with a 32-byte key: sign what this codec encodes and check what
+        a FrameParser on this codec decodes. allow_unsigned(msg_name) -> bool decides which
+        unsigned messages are still accepted (None: none); the rest count as
+        ParserStats.signature_rejects.
+        """
+        if len(key) != 32:
+            raise ValueError("a MAVLink signing key is 32 bytes")
+        sg = self.mav.signing
+        sg.secret_key = bytes(key)
+        sg.link_id = link_id & 0xFF
+        sg.sign_outgoing = sign_outgoing
+        # 10 us units since 2015-01-01, as the MAVLink signing specification asks.
+        sg.timestamp = int((time.time() - 1420070400) * 100000)
+        if allow_unsigned is None:
+            sg.allow_unsigned_callback = None
+        else:
+            def _allow(_mav, msg_id: int) -> bool:
+                cls = mavlink2.mavlink_map.get(msg_id)
+                return bool(cls is not None and allow_unsigned(cls.msgname))
+            sg.allow_unsigned_callback = _allow
 
     def message(self, record: Record):
         """The pymavlink message object for a record."""
@@ -423,6 +465,212 @@ def _resync(data: bytes, pos: int, parser: FrameParser) -> int | None:
             return start - 8
         pos = start - 8 + 1
     return None
+
+
+def signing_key_from_text(text: str) -> bytes:
+    """A 32-byte signing key from 64 hex digits, or the SHA-256 of a passphrase (as MAVProxy)."""
+    import hashlib
+
+    t = text.strip()
+    if len(t) == 64:
+        try:
+            return bytes.fromhex(t)
+        except ValueError:
+            pass
+    return hashlib.sha256(t.encode("utf-8")).digest()
+
+
+# --- serial ports -------------------------------------------------------------------------
+
+
+class PortLost(UserError):
+    """The open port went away (board unplugged, emulated firmware gone): a runtime failure."""
+
+
+DIALOUT_HINT = "add yourself to the dialout group: sudo usermod -aG dialout $USER, then log in again"
+
+
+def _available_ports() -> list[str]:
+    try:
+        from serial.tools import list_ports
+
+        return sorted(p.device for p in list_ports.comports())
+    except Exception:  # listing is a courtesy; never let it hide the real error
+        return []
+
+
+def port_error(path: str, exc: BaseException) -> UserError:
+    """One-line UserError for a failure to open a serial port."""
+    code = getattr(exc, "errno", None)
+    text = str(exc)
+    low = text.lower()
+    if code == errno.ENOENT or "no such file" in low:
+        ports = _available_ports()
+        hint = f"ports found: {', '.join(ports)}" if ports else "no serial ports found: is the board plugged in?"
+        return UserError(f"no such port {path} ({hint})")
+    if code in (errno.EACCES, errno.EPERM) or "permission denied" in low:
+        return UserError(f"permission denied on {path}: {DIALOUT_HINT}")
+    if code in (errno.EBUSY, errno.EAGAIN) or "exclusively lock" in low or "busy" in low:
+        return UserError(f"port {path} is busy: another program has it open "
+                         "(QGroundControl, MAVProxy, another hil run?); close it and try again")
+    if code == errno.ENOTTY or "inappropriate ioctl" in low:
+        return UserError(f"{path} is not a serial port")
+    if code == errno.EISDIR:
+        return UserError(f"{path} is a directory, not a serial port")
+    reason = getattr(exc, "strerror", None) or text.split(": ", 1)[-1] or type(exc).__name__
+    return UserError(f"cannot open port {path}: {reason}")
+
+
+class SerialPort:
+    """A serial device opened through pyserial: exclusive, non-blocking reads.
+
+    The same class opens a real board (/dev/ttyACM0, /dev/ttyUSB0) and the slave end of the
+    pty pair that `hil run --sim` makes for the emulated firmware, so both go through one
+    code path. Opening errors are one-line UserErrors; a port that disappears while open
+    raises PortLost.
+    """
+
+    def __init__(self, path: str, baud: int = 115200, *, exclusive: bool = True) -> None:
+        self.path = str(path)
+        if not isinstance(baud, int) or baud <= 0:
+            raise UserError(f"baud rate must be a positive whole number, got {baud!r}")
+        self.baud = baud
+        try:
+            self._ser = serial.Serial(self.path, baud, timeout=0, write_timeout=2.0, exclusive=exclusive)
+        except (serial.SerialException, OSError) as exc:
+            raise port_error(self.path, exc) from None
+        except ValueError as exc:
+            raise UserError(f"cannot open port {self.path} at {baud} baud: {exc}") from None
+        self.rx_bytes = 0
+        self.tx_bytes = 0
+
+    def fileno(self) -> int:
+        return self._ser.fileno()
+
+    @property
+    def is_open(self) -> bool:
+        return bool(self._ser.is_open)
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        """Wait until bytes are available (or timeout_s passes)."""
+        if self._ser.in_waiting:
+            return True
+        try:
+            ready, _, _ = select.select([self._ser.fileno()], [], [], max(timeout_s, 0.0))
+        except (OSError, ValueError):
+            return False
+        return bool(ready)
+
+    def read(self, max_bytes: int = 4096) -> bytes:
+        """Whatever bytes have arrived, without waiting (b"" when none)."""
+        try:
+            data = self._ser.read(max_bytes)
+        except (serial.SerialException, OSError) as exc:
+            raise PortLost(f"lost the port {self.path} (unplugged, or the other end closed): {exc}") from None
+        self.rx_bytes += len(data)
+        return bytes(data)
+
+    def write(self, data: bytes) -> None:
+        try:
+            self._ser.write(data)
+        except serial.SerialTimeoutException:
+            raise PortLost(f"writing to {self.path} timed out (flow control, or nothing reading?)") from None
+        except (serial.SerialException, OSError) as exc:
+            raise PortLost(f"lost the port {self.path} while writing: {exc}") from None
+        self.tx_bytes += len(data)
+
+    def write_nowait(self, data: bytes) -> int:
+        """Write what the OS accepts now, without waiting; return the count (a UART's view:
+        bytes that find no room are lost, as on a line nobody reads)."""
+        try:
+            n = os.write(self._ser.fileno(), data)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:
+            if exc.errno in (errno.EIO, errno.EAGAIN):
+                n = 0
+            else:
+                raise PortLost(f"lost the port {self.path} while writing: {exc}") from None
+        self.tx_bytes += n
+        return n
+
+    def close(self) -> None:
+        try:
+            self._ser.close()
+        except Exception:
+            pass
+
+    def __enter__(self) -> "SerialPort":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# --- UDP forward ----------------------------------------------------------------------------
+
+
+def parse_udp_target(text: str) -> tuple[str, int]:
+    """HOST:PORT, :PORT or PORT (loopback when the host is left out) -> (host, port)."""
+    t = text.strip()
+    host, sep, port_s = t.rpartition(":")
+    if not sep:
+        host, port_s = "", t
+    host = host.strip("[]") or "127.0.0.1"
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise UserError(f"--udp-out wants HOST:PORT (e.g. 127.0.0.1:14550), got {text!r}") from None
+    if not 0 < port < 65536:
+        raise UserError(f"--udp-out port must be 1..65535, got {port}")
+    return host, port
+
+
+class UdpForward:
+    """A UDP peer for QGroundControl or MAVProxy, as MAVProxy's --out: what the vehicle sends
+    goes out as one datagram per frame; datagrams that come back (the other ground station's
+    commands) are handed to the caller to pass on to the vehicle."""
+
+    def __init__(self, host: str, port: int) -> None:
+        try:
+            infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+        except socket.gaierror as exc:
+            raise UserError(f"--udp-out: cannot resolve host {host!r}: {exc.strerror}") from None
+        self.address = infos[0][4]
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setblocking(False)
+        self.sent = 0
+        self.received = 0
+        self.send_errors = 0
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def send(self, raw: bytes) -> None:
+        try:
+            self._sock.sendto(raw, self.address)
+            self.sent += 1
+        except OSError:  # nobody listening yet, network down: forwarding is best effort
+            self.send_errors += 1
+
+    def receive(self) -> list[bytes]:
+        """Datagrams waiting on the socket (never blocks)."""
+        out = []
+        while True:
+            try:
+                data, _addr = self._sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                # ECONNREFUSED from an earlier send to a closed port: not fatal.
+                self.send_errors += 1
+                break
+            self.received += 1
+            out.append(data)
+        return out
+
+    def close(self) -> None:
+        self._sock.close()
 
 
 def mavlink_version() -> str:

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from hil.model.dynamics import PlantParams, normalise_quaternion, rates
 
@@ -55,6 +54,8 @@ def simulate_reference(
     The input is piecewise constant, so integration restarts at each breakpoint rather than
     stepping blindly across a discontinuity.
     """
+    from scipy.integrate import solve_ivp  # here, not at import: it costs ~1 s of start-up
+
     edges = [0.0] + sorted(b for b in breakpoints if 0.0 < b < t_end_s) + [t_end_s]
     ts, xs = [], []
     state = np.asarray(x0, dtype=float)

@@ -1,0 +1,80 @@
+"""`python -m firmware_sim --port DEVICE [--baud 115200] [--vehicle FILE] [--seed N] [--speed X]`.
+
+DEVICE is a serial device path (a pty slave, a USB-serial adapter), opened through
+hil.mavlink_io.SerialPort, or `fd:N`, an inherited file descriptor such as the master end of
+a pty pair (what hil.pty_pair.SimVehicle passes, so that the ground station opens the slave
+path through the same pyserial code as a real /dev/ttyACM0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m firmware_sim",
+                                description="Emulated firmware of AMC ROV-IV's board on a serial device.")
+    p.add_argument("--port", required=True, metavar="DEVICE", help="serial device path, or fd:N (inherited descriptor)")
+    p.add_argument("--baud", type=int, default=115200, help="UART baud rate the firmware paces to (default 115200)")
+    p.add_argument("--vehicle", type=Path, default=None, metavar="FILE", help="vehicle file (default AMC ROV-IV)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="vehicle clock / wall clock (default 1)")
+    p.add_argument("--hil-sensors", action="store_true",
+                   help="hardware-in-the-loop board: internal plant off, read HIL_SENSOR from the bridge")
+    p.add_argument("--no-noise", action="store_true", help="ideal sensors")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set a parameter at boot")
+    p.add_argument("--signing-key", default=None, metavar="KEY",
+                   help="MAVLink 2 signing: 64 hex digits or a passphrase; unsigned commands are then ignored")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S wall seconds")
+    p.add_argument("--stats-json", default=None, metavar="PATH", help="write run statistics here at exit")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from hil.errors import UserError
+    from hil.mavlink_io import signing_key_from_text
+    from hil.model import VehicleFileError, load_vehicle
+    from hil.vehicle_report import SensorNoise
+
+    from firmware_sim.board import Board
+    from firmware_sim.runner import Runner, die_with_parent, install_signal_handlers, write_stats
+    from firmware_sim.uart import FdTransport, PortTransport, Uart
+
+    def fail(msg: str) -> int:
+        print(f"firmware_sim: {msg}", file=sys.stderr)
+        return 2
+
+    if args.baud <= 0:
+        return fail("--baud must be positive")
+    if not args.speed > 0:
+        return fail("--speed must be positive")
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        key = signing_key_from_text(args.signing_key) if args.signing_key else None
+        board = Board(vehicle, seed=args.seed, hil_sensors=args.hil_sensors, speed=args.speed, signing_key=key,
+                      noise=SensorNoise.ideal() if args.no_noise else None)
+        board.params.override(args.param)
+        if args.port.startswith("fd:"):
+            try:
+                transport = FdTransport(int(args.port[3:]))
+            except (ValueError, OSError) as exc:
+                return fail(f"--port {args.port}: not an open file descriptor ({exc})")
+        else:
+            transport = PortTransport(args.port, args.baud)
+    except (UserError, VehicleFileError, ValueError) as exc:
+        return fail(str(exc))
+    die_with_parent()
+    uart = Uart(transport, args.baud)
+    runner = Runner(board, uart, speed=board.params["SIM_SPEED"])
+    install_signal_handlers(runner)
+    stats = runner.run(args.duration)
+    transport.close()
+    write_stats(stats, args.stats_json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

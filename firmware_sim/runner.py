@@ -1,0 +1,232 @@
+"""The firmware's main loop: the vehicle clock, the 200 Hz step, the UART and the sleeping.
+
+The vehicle clock runs `speed` times the wall clock (time.monotonic). The loop steps the
+board whenever the vehicle clock has passed the next 5 ms step, services the UART, and
+otherwise sleeps in select() on the device until the next step, the end of the frame on the
+line or the arrival of input, so at 1x it leaves nearly all of a core idle. When the
+machine cannot keep up (a very high --speed) the board runs flat out and the achieved
+speed is reported; the vehicle clock never jumps.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+from hil.telemetry import ServoOutputRaw
+
+from firmware_sim.board import Board
+from firmware_sim.uart import LineClosed, Uart
+
+MAX_CATCHUP_STEPS = 40  # steps per loop pass before input is looked at again
+PEER_CHECK_S = 0.01  # wall seconds between looks at the other end's baud rate (and parent)
+
+
+@dataclass
+class RunStats:
+    wall_s: float = 0.0
+    vehicle_s: float = 0.0
+    steps: int = 0
+    wakeups: int = 0
+    cpu_s: float = 0.0
+    tx_bytes: int = 0
+    tx_frames: int = 0
+    tx_skipped: int = 0
+    tx_lost_bytes: int = 0
+    rx_bytes: int = 0
+    rx_frames: int = 0
+    rx_bad_bytes: int = 0
+    rx_crc_errors: int = 0
+    handler_errors: int = 0
+    requested_speed: float = 1.0
+    stop_reason: str = ""
+
+    @property
+    def achieved_speed(self) -> float:
+        return self.vehicle_s / self.wall_s if self.wall_s > 0 else 0.0
+
+
+class Runner:
+    def __init__(self, board: Board, uart: Uart, *, speed: float = 1.0) -> None:
+        self.board = board
+        self.uart = uart
+        self.speed = speed
+        self.stop_reason: str | None = None
+        self._anchor_wall = time.monotonic()
+        self._anchor_vehicle = board.t_s
+        board.on_speed = self.set_speed
+        uart.encode = board.codec.encode  # records are encoded as they go on the line, in order
+        self._due_window: list[int] = [0, 0]  # telemetry due / skipped in the current second
+        self._window_end = 1.0
+        self.stats = RunStats(requested_speed=speed)
+
+    def set_speed(self, speed: float) -> None:
+        now = time.monotonic()
+        self._anchor_vehicle = self._vehicle_time(now)
+        self._anchor_wall = now
+        self.speed = speed
+
+    def _vehicle_time(self, wall: float) -> float:
+        return self._anchor_vehicle + (wall - self._anchor_wall) * self.speed
+
+    def _wall_time(self, vehicle: float) -> float:
+        return self._anchor_wall + (vehicle - self._anchor_vehicle) / self.speed
+
+    def stop(self, reason: str) -> None:
+        self.stop_reason = reason
+
+    def run(self, duration_wall_s: float | None = None) -> RunStats:
+        board, uart = self.board, self.uart
+        start_wall = time.monotonic()
+        start_vehicle = board.t_s
+        cpu0 = time.process_time()
+        parent = os.getppid()
+        next_peer_check = 0.0
+        fd = uart.transport.fileno()
+        dt = board.dt_s
+        try:
+            while self.stop_reason is None:
+                now = time.monotonic()
+                if duration_wall_s is not None and now - start_wall >= duration_wall_s:
+                    self.stop("duration reached")
+                    break
+                if now >= next_peer_check:
+                    next_peer_check = now + PEER_CHECK_S
+                    uart.check_peer_baud()
+                    if os.getppid() != parent:
+                        self.stop("parent process gone")
+                        break
+                target = self._vehicle_time(now)
+                uart.poll_input(min(board.t_s, target))
+                steps = 0
+                while board.t_s + dt <= target + 1e-9 and steps < MAX_CATCHUP_STEPS:
+                    data = uart.received(board.t_s)
+                    if data:
+                        board.receive(data, board.t_s)
+                    self._flush_urgent()
+                    board.step()
+                    self._send_telemetry()
+                    uart.service(board.t_s)
+                    steps += 1
+                self.stats.steps += steps
+                if steps == MAX_CATCHUP_STEPS and board.t_s + dt <= self._vehicle_time(time.monotonic()):
+                    # Cannot keep up: let the vehicle clock run as fast as we can step it,
+                    # never jump it (timing on the vehicle clock stays right).
+                    lag = self._vehicle_time(time.monotonic()) - board.t_s
+                    if lag > 0.2 * self.speed:
+                        self._anchor_vehicle = board.t_s
+                        self._anchor_wall = time.monotonic()
+                    continue
+                # Sleep until the next step, the end of the frame on the line, or input.
+                deadlines = [board.t_s + dt]
+                nxt = uart.service(target)
+                if nxt is not None:
+                    deadlines.append(nxt)
+                rx = uart.next_rx_time()
+                if rx is not None:
+                    deadlines.append(rx)
+                wake = self._wall_time(min(deadlines))
+                timeout = max(0.0, wake - time.monotonic())
+                if timeout > 0:
+                    try:
+                        select.select([fd], [], [], timeout)
+                    except InterruptedError:
+                        pass
+                self.stats.wakeups += 1
+        except LineClosed:
+            self.stop("the other end closed the line")
+        self._collect(start_wall, start_vehicle, cpu0)
+        return self.stats
+
+    def _flush_urgent(self) -> None:
+        board, uart = self.board, self.uart
+        if board.urgent:
+            t = board.t_s
+            for rec in board.urgent:
+                if isinstance(rec, ServoOutputRaw):
+                    # A relay change overtakes the queue: older reports must not follow it.
+                    uart.drop_queued(ServoOutputRaw)
+                uart.send_urgent(rec, t)
+            board.urgent.clear()
+
+    def _send_telemetry(self) -> None:
+        board, uart = self.board, self.uart
+        t = board.t_s
+        self._flush_urgent()
+        urgent, normal = board.telemetry()
+        for rec in urgent:
+            uart.send_urgent(rec, t)
+        due = len(normal)
+        skipped = 0
+        for rec in normal:
+            if uart.has_room():
+                uart.send(rec, t)
+            else:
+                skipped += 1
+        if skipped:
+            uart.skip(skipped)
+        # Parameter stream: fills the line's spare room, never crowds telemetry out.
+        while board.param_stream_pending and uart.has_room(0.25):
+            uart.send(board.next_param(), t)
+        w = self._due_window
+        w[0] += due
+        w[1] += skipped
+        if t >= self._window_end:
+            board.drop_rate_comm = int(round(10000 * w[1] / w[0])) if w[0] else 0
+            self._due_window = [0, 0]
+            self._window_end = t + 1.0
+
+    def _collect(self, start_wall: float, start_vehicle: float, cpu0: float) -> None:
+        s = self.stats
+        s.wall_s = time.monotonic() - start_wall
+        s.vehicle_s = self.board.t_s - start_vehicle
+        s.cpu_s = time.process_time() - cpu0
+        u = self.uart.stats
+        s.tx_bytes, s.tx_frames, s.tx_skipped, s.tx_lost_bytes, s.rx_bytes = (
+            u.tx_bytes, u.tx_frames, u.tx_skipped, u.tx_lost_bytes, u.rx_bytes)
+        ps = self.board.parser.stats
+        s.rx_frames, s.rx_bad_bytes, s.rx_crc_errors = ps.frames, ps.bad_bytes, ps.crc_errors
+        s.handler_errors = self.board.handler_errors
+        s.stop_reason = self.stop_reason or ""
+
+
+def install_signal_handlers(runner: Runner) -> None:
+    def _stop(signum, _frame):
+        runner.stop(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    try:
+        signal.signal(signal.SIGHUP, _stop)
+    except (AttributeError, ValueError):
+        pass
+
+
+def die_with_parent() -> None:
+    """Ask Linux to send SIGTERM when the parent process dies (best effort)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except Exception:
+        pass
+
+
+def write_stats(stats: RunStats, path: str | None) -> None:
+    d = asdict(stats)
+    d["achieved_speed"] = stats.achieved_speed
+    line = (f"firmware_sim: {stats.vehicle_s:.2f} s vehicle in {stats.wall_s:.2f} s wall "
+            f"({stats.achieved_speed:.1f}x, asked {stats.requested_speed:g}x), cpu {stats.cpu_s:.2f} s, "
+            f"tx {stats.tx_bytes} B / {stats.tx_frames} frames, skipped {stats.tx_skipped}, "
+            f"rx {stats.rx_bytes} B / {stats.rx_frames} frames, bad {stats.rx_bad_bytes} B; {stats.stop_reason}")
+    print(line, file=sys.stderr)
+    if path:
+        with open(path, "w") as f:
+            json.dump(d, f, indent=1)

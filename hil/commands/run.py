@@ -1,0 +1,239 @@
+"""`hil run`: fly the vehicle over its MAVLink link, the real board or the emulated firmware.
+
+    hil run --port /dev/ttyACM0 [--baud 115200]     the real board
+    hil run --sim                                    emulated firmware on a pty pair
+    hil run --port /dev/ttyACM0 --hil                real board, simulated water
+    --headless --duration S, --tlog PATH, --udp-out HOST:PORT
+
+With a terminal and without --headless the pilot console (groundstation.app.run_console)
+takes over, if it is installed; otherwise, and with --headless, one status line a second:
+armed, mode, depth, heading, relays, link health. Every run writes a two-way .tlog
+(default logs/YYYYmmdd-HHMMSS.tlog).
+
+Errors a user can fix are one line `hil run: ...` and exit code 2 (no such port, permission,
+port busy, no heartbeat, only unreadable data); a failure during the run (port lost, the
+emulated firmware died) exits with 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import math
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from hil.errors import UserError
+
+DEFAULT_LOGS = Path("logs")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "run", help="fly the vehicle over MAVLink (real board, or --sim for the emulated firmware)",
+        description="Connect to the vehicle over its serial MAVLink link (ROV-LINK.md), record a two-way .tlog, "
+                    "and show the pilot console or, headless, a status line a second.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--port", metavar="DEVICE", help="serial device of the board, e.g. /dev/ttyACM0")
+    src.add_argument("--sim", action="store_true",
+                     help="start the emulated firmware on a pty pair and fly it through the same serial code")
+    p.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200)")
+    p.add_argument("--headless", action="store_true", help="status lines instead of the console")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    p.add_argument("--tlog", type=Path, default=None, metavar="PATH",
+                   help="flight log (default: logs/YYYYmmdd-HHMMSS.tlog)")
+    p.add_argument("--udp-out", default=None, metavar="HOST:PORT",
+                   help="forward to QGroundControl/MAVProxy over UDP, both ways (host defaults to 127.0.0.1)")
+    p.add_argument("--hil", action="store_true",
+                   help="hardware in the loop: run the model here, feed the board HIL_SENSOR, "
+                        "drive the simulated thrusters from its relays")
+    p.add_argument("--vehicle", type=Path, default=None, metavar="FILE", help="vehicle file (default AMC ROV-IV)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated sensor noise")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X",
+                   help="with --sim: run the emulated vehicle X times faster than real time")
+    p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+                   help="seconds to wait for the vehicle's first heartbeat (default 5)")
+    p.add_argument("--signing-key", default=None, metavar="KEY",
+                   help="MAVLink 2 signing key (64 hex digits or a passphrase); with --sim the firmware gets it too")
+    if importlib.util.find_spec("groundstation") is not None:
+        # The console's recording options (groundstation.recording reads them from args).
+        p.add_argument("--rerun-spawn", action="store_true", help="console: stream the flight to a live Rerun viewer")
+        p.add_argument("--no-rrd", action="store_true", help="console: do not write a .rrd beside the .tlog")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hil.mavlink_io import PortLost
+    from hil.model import VehicleFileError
+
+    try:
+        return _run(args)
+    except RunFailure as exc:
+        print(f"hil run: {exc}", file=sys.stderr)
+        return 1
+    except PortLost as exc:
+        print(f"hil run: {exc}", file=sys.stderr)
+        return 1
+    except (UserError, VehicleFileError) as exc:
+        print(f"hil run: {exc}", file=sys.stderr)
+        return 2
+
+
+class RunFailure(Exception):
+    """Something broke during the run (exit code 1)."""
+
+
+def default_tlog_path(folder: Path = DEFAULT_LOGS) -> Path:
+    return folder / f"{datetime.now().strftime('%Y%m%d-%H%M%S')}.tlog"
+
+
+def _check(args: argparse.Namespace) -> None:
+    if args.baud <= 0:
+        raise UserError(f"--baud must be positive, got {args.baud}")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError("--duration must be positive")
+    if not (args.speed > 0 and math.isfinite(args.speed)):
+        raise UserError("--speed must be positive")
+    if args.speed != 1.0 and not args.sim:
+        raise UserError("--speed only applies to --sim: a real board runs in real time")
+    if not args.connect_timeout > 0:
+        raise UserError("--connect-timeout must be positive")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hil.link import VehicleLink
+    from hil.mavlink_io import parse_udp_target, signing_key_from_text
+    from hil.model import load_vehicle
+    from hil.pty_pair import SimVehicle
+
+    _check(args)
+    vehicle = load_vehicle(args.vehicle)
+    udp = parse_udp_target(args.udp_out) if args.udp_out else None
+    tlog_path = args.tlog or default_tlog_path()
+    key = signing_key_from_text(args.signing_key) if args.signing_key else None
+
+    sim = None
+    link = None
+    previous = signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        if args.sim:
+            sim = SimVehicle(baud=args.baud, speed=args.speed, vehicle=args.vehicle, seed=args.seed,
+                             hil_sensors=args.hil, signing_key=args.signing_key)
+            path = sim.start()
+        else:
+            path = args.port
+        link = VehicleLink.open(path, args.baud, tlog=tlog_path, udp_out=udp, heartbeat_period_s=1.0 / args.speed,
+                                signing_key=key)
+        try:
+            hb = link.wait_heartbeat(args.connect_timeout)
+        except UserError:
+            if sim is not None and not sim.alive:
+                raise RunFailure(f"the emulated firmware exited: {sim.last_error() or 'no message'}") from None
+            raise
+        where = "emulated firmware on " + path if sim else path
+        print(f"hil run: vehicle {hb.mode_name} {'ARMED' if hb.armed else 'disarmed'} on {where} at {args.baud} baud; "
+              f"tlog {tlog_path}" + (f"; forwarding to udp {udp[0]}:{udp[1]}" if udp else ""), flush=True)
+        bridge = None
+        consumer_link = link
+        if args.hil:
+            from hil.hil_bridge import BridgedLink, HilBridge
+
+            bridge = HilBridge(link, vehicle, seed=args.seed, speed=args.speed)
+            consumer_link = BridgedLink(link, bridge)
+        console = None if args.headless else _console()
+        if console is not None:
+            args.vehicle_obj = vehicle
+            return int(console(consumer_link, args) or 0)
+        return _headless(link, bridge, sim, args)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if link is not None:
+            records = link.tlog.records if link.tlog is not None else 0
+            link.close()
+            print(f"hil run: {records} records in {tlog_path}", flush=True)
+        if sim is not None:
+            sim.stop()
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _console():
+    """groundstation.app.run_console when a terminal is attached and the console exists."""
+    if not (sys.stdout.isatty() and sys.stdin.isatty()):
+        return None
+    try:
+        mod = importlib.import_module("groundstation.app")
+    except ModuleNotFoundError as exc:
+        if exc.name in ("groundstation", "groundstation.app"):
+            print("hil run: no console installed (groundstation.app): status lines instead", file=sys.stderr)
+            return None
+        raise
+    return getattr(mod, "run_console", None)
+
+
+def _headless(link, bridge, sim, args) -> int:
+    from hil.telemetry import StatusText
+
+    start = time.monotonic()
+    end = start + args.duration if args.duration else math.inf
+    next_status = start + 1.0
+    while True:
+        now = time.monotonic()
+        if now >= end:
+            break
+        frames = link.poll(min(0.02, max(0.0, end - now)))
+        if bridge is not None:
+            bridge.update(frames)
+        for f in frames:
+            if isinstance(f.record, StatusText) and f.src_system == link.target_system:
+                print(f"vehicle: {f.record.text}", flush=True)
+        if sim is not None and not sim.alive:
+            raise RunFailure(f"the emulated firmware exited: {sim.last_error() or 'no message'}")
+        if now >= next_status:
+            next_status += 1.0
+            print(status_line(link, bridge, now - start), flush=True)
+    return 0
+
+
+def status_line(link, bridge, t_s: float) -> str:
+    """armed, mode, depth, heading, relays, link health: one line."""
+    from hil.telemetry import Attitude, Heartbeat, ScaledPressure2, ServoOutputRaw, VfrHud
+
+    hb = link.latest(Heartbeat)
+    sp = link.latest(ScaledPressure2)
+    att = link.latest(Attitude)
+    hud = link.latest(VfrHud)
+    srv = link.latest(ServoOutputRaw)
+    h = link.health()
+    state = ("ARMED" if hb.armed else "disarmed") + f" {hb.mode_name}" if hb else "no heartbeat"
+    if hb is not None and hb.system_status == 5:
+        state += " FAILSAFE"
+    depth = f"{sp.depth_m:5.2f} m" if sp else "  -  "
+    if att is not None:
+        heading = f"{round(math.degrees(att.yaw_rad)) % 360:3d} deg"
+    elif hud is not None:
+        heading = f"{hud.heading_deg:3d} deg"
+    else:
+        heading = " - "
+    relays = " ".join(f"{lv:+d}" if lv else " 0" for lv in srv.levels) if srv else "-"
+    total = sum(h.rates_hz.values())
+    hb_age = "never" if h.heartbeat_age_s is None else f"{h.heartbeat_age_s:.1f} s"
+    rtt = "-" if h.command_rtt_s is None else f"{h.command_rtt_s * 1000:.0f} ms"
+    line = (f"t {t_s:6.1f} s | {state} | depth {depth} | heading {heading} | relays {relays} | "
+            f"link: hb {hb_age}, {total:.0f} msg/s, loss {h.loss_pct:.1f} %, bad {h.bad_bytes + h.crc_errors}, "
+            f"rtt {rtt}")
+    if h.link_lost:
+        line += " | LINK LOST"
+    if bridge is not None:
+        s = bridge.snapshot()
+        n, e, d = s.position_ned_m
+        line += f" | hil model N {n:.2f} E {e:.2f} D {d:.2f} m, {bridge.sensor_messages} HIL_SENSOR"
+    return line

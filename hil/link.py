@@ -1,0 +1,474 @@
+"""VehicleLink: the ground station's end of the ROV link (hil.link_types.Link).
+
+One object owns the serial port (hil.mavlink_io.SerialPort, the same for a real board and
+for the emulated firmware's pty), the two-way .tlog, the optional UDP forward to
+QGroundControl/MAVProxy, and the link-health figures. Consumers see typed records
+(hil.telemetry) and a small send API; nothing here exposes a pymavlink object.
+
+    link = VehicleLink.open("/dev/ttyACM0", 115200, tlog="logs/flight.tlog")
+    link.wait_heartbeat(5.0)
+    link.arm(); link.manual_control(600, 0, 500, 0)
+    for frame in link.poll(0.05): ...
+
+Threads: poll() may run in one thread (a console worker) while another calls arm(),
+param_set() and friends; the blocking helpers then wait for the reply that the polling
+thread reads. Used from a single thread, the helpers read the port themselves and keep
+what they read for the next poll(), so a consumer never misses a frame.
+
+A GCS HEARTBEAT goes out every heartbeat_period_s from poll() and from the helpers (the
+vehicle's GCS failsafe watches it); pass None to send none.
+"""
+
+from __future__ import annotations
+
+import select
+import threading
+import time
+from collections import deque
+from pathlib import Path
+from typing import Callable
+
+from hil.errors import UserError
+from hil.link_types import LinkHealth
+from hil.mavlink_io import Codec, FrameParser, PortLost, SerialPort, TlogWriter, UdpForward
+from hil.telemetry import (
+    GCS_COMPONENT,
+    GCS_SYSTEM,
+    MAV_AUTOPILOT_INVALID,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_STATE_ACTIVE,
+    MAV_TYPE_GCS,
+    MODES,
+    VEHICLE_COMPONENT,
+    VEHICLE_SYSTEM,
+    CommandAck,
+    CommandLong,
+    Frame,
+    Heartbeat,
+    ManualControl,
+    ParamRequestList,
+    ParamRequestRead,
+    ParamSet,
+    ParamValue,
+    Record,
+    StatusText,
+)
+
+RATE_WINDOW_S = 2.0
+BACKLOG_MAX = 20000
+
+
+class LinkTimeout(UserError):
+    """The vehicle did not answer in time (no COMMAND_ACK, no PARAM_VALUE, no heartbeat)."""
+
+
+def _int16(v) -> int:
+    return max(-32768, min(32767, int(round(v))))
+
+
+class _Waiter:
+    __slots__ = ("match", "result")
+
+    def __init__(self, match: Callable[[Frame], bool]) -> None:
+        self.match = match
+        self.result: Frame | None = None
+
+
+class VehicleLink:
+    """The link to one vehicle over one port (implements hil.link_types.Link)."""
+
+    def __init__(self, port, *, tlog: str | Path | TlogWriter | None = None,
+                 udp_out: tuple[str, int] | None = None, heartbeat_period_s: float | None = 1.0,
+                 signing_key: bytes | None = None, system: int = GCS_SYSTEM, component: int = GCS_COMPONENT) -> None:
+        self.port = port
+        self.codec = Codec(system, component)
+        if signing_key is not None:
+            # Accept the vehicle's unsigned messages (the vehicle decides what it accepts).
+            self.codec.enable_signing(signing_key, allow_unsigned=lambda name: True)
+        self.parser = FrameParser(self.codec)
+        if isinstance(tlog, TlogWriter) or tlog is None:
+            self.tlog = tlog
+        else:
+            self.tlog = TlogWriter(tlog)
+        self.udp = UdpForward(*udp_out) if udp_out else None
+        self._udp_parser = FrameParser(Codec(0, 0)) if self.udp else None
+        self.heartbeat_period_s = heartbeat_period_s
+        self._next_heartbeat = 0.0
+        self.target_system = VEHICLE_SYSTEM
+        self.target_component = VEHICLE_COMPONENT
+        self._read_lock = threading.Lock()
+        self._write_lock = threading.Lock()
+        self._cond = threading.Condition()
+        self._waiters: list[_Waiter] = []
+        self._backlog: deque[Frame] = deque(maxlen=BACKLOG_MAX)
+        self._latest: dict[type, Record] = {}
+        self._arrivals: dict[str, deque[float]] = {}
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._lost_by_source: dict[tuple[int, int], int] = {}
+        self._received = 0
+        self._lost = 0
+        self._first_rx_at: float | None = None
+        self._vehicle_heartbeat_at: float | None = None
+        self._rtt: float | None = None
+        self._closed = False
+        self._lost_port: str | None = None
+        self.forwarded_from_udp = 0
+
+    @classmethod
+    def open(cls, device: str, baud: int = 115200, **kw) -> "VehicleLink":
+        """Open a serial device (real board or pty slave); UserError with one line on failure."""
+        return cls(SerialPort(device, baud), **kw)
+
+    @property
+    def path(self) -> str:
+        return getattr(self.port, "path", "?")
+
+    @property
+    def baud(self) -> int:
+        return getattr(self.port, "baud", 0)
+
+    # --- Link protocol ------------------------------------------------------------------
+
+    def poll(self, timeout_s: float = 0.05) -> list[Frame]:
+        """Frames that arrived (waiting at most timeout_s for the first); all are logged."""
+        self._maybe_heartbeat()
+        with self._read_lock:
+            out = list(self._backlog)
+            self._backlog.clear()
+            out += self._read_some(0.0 if out else timeout_s)
+        self._maybe_heartbeat()
+        return out
+
+    def send(self, record: Record) -> None:
+        """Encode, write and log one record to the vehicle."""
+        with self._write_lock:
+            raw = self.codec.encode(record)
+            self._write_raw(raw)
+
+    def health(self) -> LinkHealth:
+        now = time.monotonic()
+        rates = {}
+        # Over the last RATE_WINDOW_S, or since the first frame (at least 1 s) when more recent.
+        window = max(1.0, min(RATE_WINDOW_S, now - self._first_rx_at)) if self._first_rx_at is not None else 0.0
+        for name, times in list(self._arrivals.items()):
+            while times and times[0] < now - RATE_WINDOW_S:
+                times.popleft()
+            if times and window > 0:
+                rates[name] = len(times) / window
+        st = self.parser.stats
+        total = self._received + self._lost
+        return LinkHealth(
+            connected=not self._closed and self._lost_port is None,
+            heartbeat_age_s=None if self._vehicle_heartbeat_at is None else now - self._vehicle_heartbeat_at,
+            rates_hz=rates,
+            received=self._received,
+            lost=self._lost,
+            loss_pct=100.0 * self._lost / total if total else 0.0,
+            bad_bytes=st.bad_bytes,
+            crc_errors=st.crc_errors + st.unknown_ids,
+            signature_rejects=st.signature_rejects,
+            command_rtt_s=self._rtt,
+            tx_bytes=getattr(self.port, "tx_bytes", 0),
+            rx_bytes=getattr(self.port, "rx_bytes", 0),
+        )
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.port.close()
+        finally:
+            if self.tlog is not None:
+                self.tlog.close()
+            if self.udp is not None:
+                self.udp.close()
+
+    def __enter__(self) -> "VehicleLink":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- state --------------------------------------------------------------------------
+
+    def latest(self, record_type: type) -> Record | None:
+        """The last record of this type received from the vehicle (None if never)."""
+        return self._latest.get(record_type)
+
+    # --- reading ------------------------------------------------------------------------
+
+    def _read_some(self, timeout_s: float) -> list[Frame]:
+        """Read once (waiting up to timeout_s); caller holds the read lock."""
+        if self._closed:
+            return []
+        fds = [self.port.fileno()]
+        if self.udp is not None:
+            fds.append(self.udp.fileno())
+        if timeout_s > 0:
+            try:
+                select.select(fds, [], [], timeout_s)
+            except (OSError, ValueError):
+                pass
+        out: list[Frame] = []
+        try:
+            data = self.port.read(65536)
+        except PortLost as exc:
+            self._lost_port = str(exc)
+            raise
+        if data:
+            now_us = time.time_ns() // 1000
+            for frame in self.parser.feed(data):
+                self._ingest(frame, now_us)
+                out.append(frame)
+        if self.udp is not None:
+            self._pump_udp()
+        return out
+
+    def _ingest(self, frame: Frame, now_us: int) -> None:
+        now = time.monotonic()
+        if self.tlog is not None:
+            self.tlog.write(frame.raw, now_us)
+        rec = frame.record
+        key = (frame.src_system, frame.src_component)
+        last = self._last_seq.get(key)
+        if last is None:
+            self._last_seq[key] = frame.seq
+        else:
+            gap = (frame.seq - last - 1) & 0xFF
+            if gap < 128:
+                self._lost += gap
+                self._lost_by_source[key] = self._lost_by_source.get(key, 0) + gap
+                self._last_seq[key] = frame.seq
+            elif (last - frame.seq) & 0xFF <= 8:
+                # Just behind the newest: a late frame (reordered on the way), not lost after all.
+                if self._lost_by_source.get(key, 0) > 0:
+                    self._lost_by_source[key] -= 1
+                    self._lost -= 1
+            else:
+                self._last_seq[key] = frame.seq  # the sender restarted its count (a reboot)
+        self._received += 1
+        if self._first_rx_at is None:
+            self._first_rx_at = now
+        self._arrivals.setdefault(_msg_name(rec), deque()).append(now)
+        if isinstance(rec, Heartbeat) and rec.type != MAV_TYPE_GCS:
+            self._vehicle_heartbeat_at = now
+            self.target_system = frame.src_system
+            self.target_component = frame.src_component
+        if frame.src_system == self.target_system:
+            self._latest[type(rec)] = rec
+        if self.udp is not None:
+            self.udp.send(frame.raw)
+        if self._waiters:
+            with self._cond:
+                for w in self._waiters:
+                    if w.result is None and w.match(frame):
+                        w.result = frame
+                self._cond.notify_all()
+
+    def _pump_udp(self) -> None:
+        """Pass what the other ground station sent on to the vehicle (and log it)."""
+        for datagram in self.udp.receive():
+            for frame in self._udp_parser.feed(datagram):
+                with self._write_lock:
+                    self._write_raw(frame.raw)
+                self.forwarded_from_udp += 1
+
+    def _write_raw(self, raw: bytes) -> None:
+        try:
+            self.port.write(raw)
+        except PortLost as exc:
+            self._lost_port = str(exc)
+            raise
+        if self.tlog is not None:
+            self.tlog.write(raw)
+
+    def _maybe_heartbeat(self) -> None:
+        if self.heartbeat_period_s is None or self._closed:
+            return
+        now = time.monotonic()
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = now + self.heartbeat_period_s
+            self.send(Heartbeat(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_ACTIVE))
+
+    def wait_for(self, match: Callable[[Frame], bool], timeout_s: float,
+                 before: Callable[[], None] | None = None) -> Frame | None:
+        """Wait for a frame matching `match` (after calling `before`, e.g. a send)."""
+        waiter = _Waiter(match)
+        with self._cond:
+            self._waiters.append(waiter)
+        try:
+            if before is not None:
+                before()
+            deadline = time.monotonic() + timeout_s
+            while waiter.result is None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                if self._read_lock.acquire(blocking=False):
+                    try:
+                        self._backlog.extend(self._read_some(min(0.02, left)))
+                    finally:
+                        self._read_lock.release()
+                else:
+                    with self._cond:
+                        if waiter.result is None:
+                            self._cond.wait(min(0.02, left))
+                self._maybe_heartbeat()
+        finally:
+            with self._cond:
+                self._waiters.remove(waiter)
+        return waiter.result
+
+    # --- convenience --------------------------------------------------------------------
+
+    def wait_heartbeat(self, timeout_s: float = 5.0) -> Heartbeat:
+        """The vehicle's first heartbeat; a one-line UserError when none comes."""
+        frame = self.wait_for(lambda f: isinstance(f.record, Heartbeat) and f.record.type != MAV_TYPE_GCS, timeout_s)
+        if frame is not None:
+            return frame.record  # type: ignore[return-value]
+        st = self.parser.stats
+        rx = getattr(self.port, "rx_bytes", 0)
+        if rx and (st.frames == 0 or st.bad_bytes > rx // 2):
+            what = "no valid MAVLink frame" if st.frames == 0 else f"{100 * st.bad_bytes // rx} % unreadable"
+            raise LinkTimeout(
+                f"only unreadable data on {self.path} at {self.baud} baud ({rx} bytes, {what} "
+                f"in {timeout_s:g} s): wrong --baud? (ROV-LINK.md's default is 115200)")
+        if st.frames:
+            raise LinkTimeout(f"MAVLink on {self.path} but no vehicle heartbeat within {timeout_s:g} s "
+                              f"({st.frames} frames from something else): wrong board?")
+        raise LinkTimeout(f"no heartbeat from a vehicle on {self.path} within {timeout_s:g} s, nothing received "
+                          "(wrong board, firmware not running, or wrong --baud?)")
+
+    def command(self, command: int, params=(0.0,) * 7, *, timeout_s: float = 2.0, retries: int = 1) -> CommandAck:
+        """COMMAND_LONG to the vehicle and its COMMAND_ACK (round trip kept for health())."""
+        p = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
+        for attempt in range(retries + 1):
+            sent_at = [0.0]
+
+            def _send(attempt=attempt):
+                sent_at[0] = time.monotonic()
+                self.send(CommandLong(command, p[:7], self.target_system, self.target_component, attempt))
+
+            frame = self.wait_for(lambda f: isinstance(f.record, CommandAck) and f.record.command == command,
+                                  timeout_s, before=_send)
+            if frame is not None:
+                self._rtt = time.monotonic() - sent_at[0]
+                return frame.record  # type: ignore[return-value]
+        raise LinkTimeout(f"no COMMAND_ACK for command {command} within {timeout_s:g} s ({retries + 1} tries)")
+
+    def arm(self, *, timeout_s: float = 2.0) -> CommandAck:
+        """MAV_CMD_COMPONENT_ARM_DISARM param1 = 1; check ack.result == MAV_RESULT_ACCEPTED."""
+        return self.command(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), timeout_s=timeout_s)
+
+    def disarm(self, *, timeout_s: float = 2.0) -> CommandAck:
+        return self.command(MAV_CMD_COMPONENT_ARM_DISARM, (0.0,), timeout_s=timeout_s)
+
+    def set_mode(self, name: str, *, timeout_s: float = 2.0) -> CommandAck:
+        """MAV_CMD_DO_SET_MODE with ArduSub's custom mode for `name` (MANUAL, ALT_HOLD, ...)."""
+        key = name.strip().upper()
+        if key not in MODES:
+            raise UserError(f"unknown mode {name!r}; modes: {', '.join(MODES)}")
+        return self.command(MAV_CMD_DO_SET_MODE, (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(MODES[key])),
+                            timeout_s=timeout_s)
+
+    def manual_control(self, x: float, y: float, z: float, r: float, buttons: int = 0) -> None:
+        """MANUAL_CONTROL (ArduSub: x, r in -1000..1000; z 0..1000, 500 neutral; y unused)."""
+        self.send(ManualControl(_int16(x), _int16(y), _int16(z), _int16(r), int(buttons) & 0xFFFF,
+                                self.target_system))
+
+    def param_get(self, name: str, *, timeout_s: float = 2.0, retries: int = 2) -> ParamValue:
+        for _ in range(retries + 1):
+            frame = self.wait_for(
+                lambda f: self._param_reply(f, name), timeout_s,
+                before=lambda: self.send(ParamRequestRead(name, -1, self.target_system, self.target_component)))
+            if frame is not None:
+                return self._param_result(frame, name)
+        raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+
+    def param_set(self, name: str, value: float, *, timeout_s: float = 2.0, retries: int = 2) -> ParamValue:
+        """PARAM_SET and the vehicle's PARAM_VALUE reply: the new value, or the old one when
+        the vehicle refused the set (it then also says why in a STATUSTEXT)."""
+        for _ in range(retries + 1):
+            frame = self.wait_for(
+                lambda f: self._param_reply(f, name), timeout_s,
+                before=lambda: self.send(ParamSet(name, float(value), target_system=self.target_system,
+                                                  target_component=self.target_component)))
+            if frame is not None:
+                return self._param_result(frame, name)
+        raise LinkTimeout(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+
+    @staticmethod
+    def _param_reply(f: Frame, name: str) -> bool:
+        r = f.record
+        if isinstance(r, ParamValue):
+            return r.param_id == name
+        return isinstance(r, StatusText) and r.text.startswith(f"unknown parameter {name}")
+
+    @staticmethod
+    def _param_result(frame: Frame, name: str) -> ParamValue:
+        if isinstance(frame.record, StatusText):
+            raise UserError(f"the vehicle has no parameter {name}")
+        return frame.record  # type: ignore[return-value]
+
+    def param_list(self, *, timeout_s: float = 10.0) -> dict[str, ParamValue]:
+        """Every parameter of the vehicle (PARAM_REQUEST_LIST; gaps re-read by index)."""
+        got: dict[int, ParamValue] = {}
+        count = [None]
+
+        def collect(f: Frame) -> bool:
+            r = f.record
+            if isinstance(r, ParamValue) and r.param_index >= 0:
+                got[r.param_index] = r
+                count[0] = r.param_count
+                return count[0] is not None and len(got) >= count[0]
+            return False
+
+        deadline = time.monotonic() + timeout_s
+        self.wait_for(collect, min(timeout_s, 3.0),
+                      before=lambda: self.send(ParamRequestList(self.target_system, self.target_component)))
+        while (count[0] is None or len(got) < count[0]) and time.monotonic() < deadline:
+            missing = [i for i in range(count[0] or 0) if i not in got]
+            if count[0] is None:  # nothing at all yet: ask again
+                self.wait_for(collect, min(2.0, deadline - time.monotonic()),
+                              before=lambda: self.send(ParamRequestList(self.target_system, self.target_component)))
+                continue
+            for i in missing[:10]:
+                self.send(ParamRequestRead("", i, self.target_system, self.target_component))
+            self.wait_for(collect, min(1.0, max(0.0, deadline - time.monotonic())))
+        if count[0] is None or len(got) < count[0]:
+            raise LinkTimeout(f"parameter list incomplete after {timeout_s:g} s: "
+                              f"{len(got)} of {count[0] if count[0] is not None else '?'}")
+        return {p.param_id: p for _, p in sorted(got.items())}
+
+
+def _msg_name(rec: Record) -> str:
+    """MAVLink name of a record (HEARTBEAT, ATTITUDE, ...)."""
+    name = getattr(rec, "name", None)
+    if isinstance(name, str) and type(rec).__name__ == "OtherMessage":
+        return name
+    return _RECORD_NAMES.get(type(rec), type(rec).__name__.upper())
+
+
+_RECORD_NAMES: dict[type, str] = {}
+
+
+def _init_names() -> None:
+    from hil import telemetry as t
+
+    for cls, name in (
+        (t.Heartbeat, "HEARTBEAT"), (t.Attitude, "ATTITUDE"), (t.ScaledImu, "SCALED_IMU"),
+        (t.ScaledPressure2, "SCALED_PRESSURE2"), (t.LocalPositionNed, "LOCAL_POSITION_NED"),
+        (t.ServoOutputRaw, "SERVO_OUTPUT_RAW"), (t.SysStatus, "SYS_STATUS"), (t.VfrHud, "VFR_HUD"),
+        (t.StatusText, "STATUSTEXT"), (t.ManualControl, "MANUAL_CONTROL"), (t.CommandLong, "COMMAND_LONG"),
+        (t.CommandAck, "COMMAND_ACK"), (t.ParamValue, "PARAM_VALUE"), (t.ParamSet, "PARAM_SET"),
+        (t.ParamRequestList, "PARAM_REQUEST_LIST"), (t.ParamRequestRead, "PARAM_REQUEST_READ"),
+        (t.HilSensor, "HIL_SENSOR"), (t.SetPositionTargetLocalNed, "SET_POSITION_TARGET_LOCAL_NED"),
+    ):
+        _RECORD_NAMES[cls] = name
+
+
+_init_names()
+message_name = _msg_name

@@ -1,0 +1,96 @@
+"""The parameter protocol of the emulated firmware: list, read, set, refuse, apply."""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import pytest
+
+from hil.errors import UserError
+from hil.pty_pair import collect, sim_link
+from hil.telemetry import MAV_PARAM_TYPE_REAL32, Attitude, ParamSet, ParamValue, StatusText, SysStatus
+
+SPEED = 5.0
+
+
+@pytest.fixture
+def link():
+    with sim_link(speed=SPEED) as (sim, link):
+        yield link
+
+
+def test_param_list_returns_every_parameter_once_with_count_index_and_defaults(link):
+    params = link.param_list()
+    assert len(params) >= 20
+    values = list(params.values())
+    assert sorted(p.param_index for p in values) == list(range(len(values)))
+    assert {p.param_count for p in values} == {len(values)}
+    assert all(p.param_type == MAV_PARAM_TYPE_REAL32 for p in values)
+    assert params["FS_GCS_TIMEOUT"].value == 5.0
+    assert params["FS_PILOT_TIMEOUT"].value == 3.0
+    assert params["RELAY_MODE"].value == 0.0
+    assert params["SIM_SPEED"].value == SPEED
+    assert params["RELAY_DWELL_S"].value == pytest.approx(0.05)
+    assert {"SENS_ACC_NSE", "SENS_GYR_NSE", "SENS_PRS_NSE", "SIM_SUPPLY_V", "SIM_THR_K"} <= set(params)
+
+
+def test_param_set_round_trips_through_set_read_and_list(link):
+    echo = link.param_set("FS_GCS_TIMEOUT", 7.5)
+    assert (echo.param_id, echo.value) == ("FS_GCS_TIMEOUT", 7.5)
+    assert link.param_get("FS_GCS_TIMEOUT").value == 7.5
+    assert link.param_list()["FS_GCS_TIMEOUT"].value == 7.5
+    assert link.param_set("RELAY_DWELL_S", 0.1).value == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("name, bad, why", [
+    ("FS_GCS_TIMEOUT", math.nan, "not finite"),
+    ("FS_GCS_TIMEOUT", math.inf, "not finite"),
+    ("FS_GCS_TIMEOUT", -1.0, "range"),
+    ("FS_PILOT_TIMEOUT", 1e9, "range"),
+    ("RELAY_MODE", 0.5, "not whole"),
+    ("RELAY_MODE", 2.0, "range"),
+    ("RELAY_OFF_THR", 0.9, "> RELAY_ON_THR"),
+])
+def test_a_bad_value_is_refused_the_old_value_echoed_and_the_reason_given(link, name, bad, why):
+    old = link.param_get(name).value
+    echo = link.wait_for(lambda f: isinstance(f.record, ParamValue) and f.record.param_id == name, 2.0,
+                         before=lambda: link.send(ParamSet(name, bad)))
+    assert echo is not None, "a refused PARAM_SET must still be answered with PARAM_VALUE"
+    assert echo.record.value == old
+    # Frames read while waiting stay queued for the next poll: the STATUSTEXT is among them.
+    texts = [f.record.text for f in collect(link, 0.3) if isinstance(f.record, StatusText)]
+    assert any(t.startswith(f"{name}=") and "refused" in t and why in t for t in texts), texts
+    assert link.param_get(name).value == old
+
+
+def test_an_unknown_parameter_is_reported_not_ignored(link):
+    with pytest.raises(UserError, match="no parameter NO_SUCH_PARAM"):
+        link.param_set("NO_SUCH_PARAM", 1.0)
+
+
+def test_zero_noise_parameters_make_the_sensors_ideal(link):
+    # At rest, noisy attitude samples scatter; with every sigma 0 they repeat exactly.
+    rolls = [r.roll_rad for r in _of(collect(link, 1.0 / SPEED), Attitude)]
+    assert statistics.pstdev(rolls) > 1e-4
+    for name in ("SENS_ATT_NSE", "SENS_GYR_NSE", "SENS_ACC_NSE", "SENS_MAG_NSE", "SENS_PRS_NSE"):
+        assert link.param_set(name, 0.0).value == 0.0
+    rolls = [r.roll_rad for r in _of(collect(link, 1.0 / SPEED), Attitude)]
+    assert len(rolls) > 20 and statistics.pstdev(rolls[5:]) < 1e-6
+
+
+def test_supply_parameter_changes_the_reported_battery_voltage(link):
+    assert link.param_set("SENS_VOLT_NSE", 0.0).value == 0.0
+    assert link.param_set("SIM_SUPPLY_V", 14.0).value == 14.0
+    frames = collect(link, 2.5 / SPEED)
+    assert _of(frames, SysStatus)[-1].voltage_battery_mV == 14000
+
+
+def test_boot_parameters_given_on_the_firmware_command_line_are_in_effect():
+    with sim_link(speed=SPEED, params={"FS_GCS_TIMEOUT": 9, "RELAY_MODE": 1}) as (sim, link):
+        assert link.param_get("FS_GCS_TIMEOUT").value == 9.0
+        assert link.param_get("RELAY_MODE").value == 1.0
+
+
+def _of(frames, cls):
+    return [f.record for f in frames if isinstance(f.record, cls) and f.src_system == 1]
