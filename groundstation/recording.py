@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun.sinks  # noqa: F401  (rr.sinks.spawn)
 
 from hil.telemetry import (
     GCS_COMPONENT,
@@ -176,8 +177,13 @@ def open_stream(rrd_path: str | Path | None = None, *, spawn: bool = False,
     bp = default_blueprint()
     sinks = []
     if spawn:
-        rec.spawn(connect=False)
-        sinks.append(rr.GrpcSink())
+        # the viewer bundled beside this Python (the venv's bin need not be on PATH)
+        try:
+            rr.sinks.spawn(connect=False, executable_path=rerun_cli(), hide_welcome_screen=True, recording=rec)
+            sinks.append(rr.GrpcSink())
+        except (RuntimeError, OSError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            print(f"hil: could not start the Rerun viewer ({first}); recording to the file only", file=sys.stderr)
     if rrd_path is not None:
         Path(rrd_path).parent.mkdir(parents=True, exist_ok=True)
         sinks.append(rr.FileSink(str(rrd_path)))
@@ -250,6 +256,7 @@ class Recorder:
         self.clock = VehicleClock()
         self.pose_rows = 0
         self.path: Path | None = None  # the .rrd, when open_recorder made one
+        self.errors: list[str] = []  # what went wrong while closing (a live viewer gone, say)
         # buffered rows, sent as columns by flush()
         self._att_t: list[float] = []
         self._att: list[tuple] = []  # (north, east, down, roll, pitch, yaw)
@@ -267,6 +274,7 @@ class Recorder:
         self._depth: float | None = None
         self._supply_V = float(self.vehicle.supply_V)
         self._levels: tuple[int, ...] | None = None
+        self._servo_us: tuple[int, ...] | None = None
         self._arrow_key: tuple | None = None
         self._segment_index = 0
         self._segment: list[tuple[float, float, float]] = []
@@ -372,12 +380,15 @@ class Recorder:
 
     def _on_servo(self, r: ServoOutputRaw) -> None:
         t = self.clock.usec32(r.time_usec)
-        levels = r.levels
+        us = r.servo_us[:3]
         self._srv_t.append(t)
-        self._srv.append(levels)
-        if levels != self._levels:
-            self._levels = levels
-            self._arrows(t)
+        self._srv.append(us)  # pulse widths; relay levels are taken at flush, vectorised
+        if us != self._servo_us:
+            self._servo_us = us
+            levels = r.levels
+            if levels != self._levels:
+                self._levels = levels
+                self._arrows(t)
 
     def _on_sys_status(self, r: SysStatus) -> None:
         t = self.clock.now_s
@@ -469,7 +480,10 @@ class Recorder:
             self._send("plots/depth", self._dep_t, rr.Scalars.columns(scalars=np.asarray(self._dep)))
             self._dep_t, self._dep = [], []
         if self._srv_t:
-            self._send("plots/relays", self._srv_t, rr.Scalars.columns(scalars=np.asarray(self._srv, dtype=np.float64)))
+            us = np.asarray(self._srv, dtype=np.float64)
+            frac = (us - 1500.0) / 400.0  # the nearest relay level, as servo_us_to_level
+            levels = np.where(frac > 0.5, 1.0, np.where(frac < -0.5, -1.0, 0.0))
+            self._send("plots/relays", self._srv_t, rr.Scalars.columns(scalars=levels))
             self._srv_t, self._srv = [], []
         if self._sup_t:
             self._send("plots/supply", self._sup_t, rr.Scalars.columns(scalars=np.asarray(self._sup)))
@@ -489,7 +503,10 @@ class Recorder:
         self._closed = True
         self.drain()
         self._send_segment(self._segment_t)
-        self.rec.flush()
+        try:
+            self.rec.flush(timeout_sec=10.0)
+        except RuntimeError as exc:  # a live viewer that went away: the file sink is unaffected
+            self.errors.append(str(exc).splitlines()[0])
         if self.path is not None:
             self.rec.disconnect()  # close the file sink: the .rrd is complete on disk
 
