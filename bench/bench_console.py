@@ -253,7 +253,9 @@ def report(c: dict | None, r: dict | None, args) -> str:
             f"| console process CPU (UI + link worker) | {c['cpu_pct']:.1f} % of one core | "
             f"<= 30 %: {'pass' if ok_cpu else 'MISS'} |",
             f"| of which the link worker | {c['link_cpu_pct']:.1f} % | |",
-            f"| MANUAL_CONTROL sent | {c['controls_sent']} in {c['wall_s'] + 2:.0f} s | >= 10 Hz |",
+            f"| MANUAL_CONTROL sent | {c['controls_sent']} in {c['wall_s'] + 2:.0f} s "
+            f"({c['controls_sent'] / (c['wall_s'] + 2):.0f} Hz) | >= 10 Hz: "
+            f"{'pass' if c['controls_sent'] / (c['wall_s'] + 2) >= 10 else 'MISS'} |",
         ]
     if r is not None:
         ok = r["recorder_share_pct"] <= 10
