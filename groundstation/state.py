@@ -181,7 +181,10 @@ class VehicleState:
         with self._lock:
             lost = health.link_lost
             was_lost = self._s.get("link_lost", None)
-            if was_lost is not None and lost != was_lost:
+            if not lost and not self._s.get("ever_linked"):
+                self._s["ever_linked"] = True
+                self._log(MAV_SEVERITY_INFO, "link up: vehicle heard", "console")
+            elif was_lost is not None and lost != was_lost:
                 if lost:
                     age = health.heartbeat_age_s
                     why = "disconnected" if not health.connected else (

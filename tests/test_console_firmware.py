@@ -119,7 +119,7 @@ def test_telemetry_reaches_the_panels(vehicle_link):
             assert health is not None and health[0] is True  # connected
             assert not app.screen.query_one(LinkBanner).has_class("-lost")
             text = screen_text(app)
-            assert "mode MANUAL" in text and "DISARMED" in text and "LINK LOST" not in text
+            assert "DISARMED  MANUAL" in text and "LINK LOST" not in text
             # the panels redraw on a steady timer while telemetry streams in (the bench measures the rate)
             before = app.redraws
             await pilot.pause(1.0)

@@ -75,7 +75,7 @@ def test_link_loss_and_return_are_logged_once_each():
     s.set_health(LinkHealth(True, 4.0))
     s.set_health(LinkHealth(True, 0.1))
     texts = [m.text for m in s.snapshot().messages]
-    assert texts == ["LINK LOST: no heartbeat for 3.5 s", "link regained"]
+    assert texts == ["link up: vehicle heard", "LINK LOST: no heartbeat for 3.5 s", "link regained"]
     assert not s.snapshot().link_lost
 
 

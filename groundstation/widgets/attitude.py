@@ -20,14 +20,12 @@ class AttitudeIndicator(Widget):
 
     roll_deg: reactive[float] = reactive(0.0)
     pitch_deg: reactive[float] = reactive(0.0)
-    rates_deg_s: reactive[tuple[float, float]] = reactive((0.0, 0.0))
     valid: reactive[bool] = reactive(False)
 
     def show(self, snap: Snapshot) -> None:
         self.valid = snap.have_attitude
         self.roll_deg = round(math.degrees(snap.roll_rad), 1)
         self.pitch_deg = round(math.degrees(snap.pitch_rad), 1)
-        self.rates_deg_s = (round(math.degrees(snap.rates_rad_s[0]), 1), round(math.degrees(snap.rates_rad_s[1]), 1))
 
     def render(self) -> Text:
         w = max(self.size.width, 11)
@@ -58,6 +56,5 @@ class AttitudeIndicator(Widget):
                 for chars, style in runs:
                     out.append("".join(chars), style=style)
                 out.append("\n")
-        p, q = self.rates_deg_s
-        out.append(f"roll {self.roll_deg:+6.1f}°  pitch {self.pitch_deg:+6.1f}°  p {p:+.0f} q {q:+.0f}°/s")
+        out.append(f"roll {self.roll_deg:+5.1f}°  pitch {self.pitch_deg:+5.1f}°")
         return out

@@ -52,5 +52,5 @@ class HeadingTape(Widget):
         out.append("".join(marks) + "\n", style="bold")
         out.append("".join(ticks) + "\n", style="cyan")
         out.append(f"HDG {hdg:03d}°", style="bold")
-        out.append(f"   yaw rate {self.yaw_rate_deg_s:+5.1f}°/s")
+        out.append(f"  r {self.yaw_rate_deg_s:+5.1f}°/s")
         return out

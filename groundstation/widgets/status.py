@@ -34,7 +34,7 @@ class StatusPanel(Widget):
         else:
             out.append(" DISARMED ", style="bold black on green")
         if self.heard:
-            out.append(f"  mode {self.mode}\n", style="bold")
+            out.append(f" {self.mode}\n", style="bold")
         if self.failsafe:
             out.append(" FAILSAFE ", style="bold white on red")
             out.append(" ")

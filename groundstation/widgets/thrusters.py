@@ -13,6 +13,7 @@ from groundstation.state import THRUSTER_NAMES, Snapshot
 # what +1 means for each thruster (ROV-LINK.md: port/starboard push forward, vertical pushes down)
 POSITIVE = {"port": "FWD", "starboard": "FWD", "vertical": "DOWN"}
 NEGATIVE = {"port": "REV", "starboard": "REV", "vertical": "UP"}
+SHORT = {"port": "port", "starboard": "stbd", "vertical": "vert"}
 
 
 class ThrusterPanel(Widget):
@@ -37,19 +38,19 @@ class ThrusterPanel(Widget):
             for i, name in enumerate(THRUSTER_NAMES):
                 us = self.servo_us[i]
                 level = 1 if us > 1700 else -1 if us < 1300 else 0
-                out.append(f"{name:<9} ")
+                out.append(f"{SHORT[name]:<5}")
                 if level > 0:
-                    out.append(f" ▶ {POSITIVE[name]:<4} ", style="bold black on green")
+                    out.append(f"▶{POSITIVE[name]:<4}", style="bold black on green")
                 elif level < 0:
-                    out.append(f" ◀ {NEGATIVE[name]:<4} ", style="bold black on dark_orange")
+                    out.append(f"◀{NEGATIVE[name]:<4}", style="bold black on dark_orange")
                 else:
-                    out.append("  off   ", style="dim on grey15")
-                volt = "" if self.volts is None else f" {self.volts[i]:+5.1f} V"
-                out.append(f" {us:4d} µs{volt}\n")
+                    out.append(" off ", style="dim on grey15")
+                volt = "" if self.volts is None else f" {self.volts[i]:+5.1f}V"
+                out.append(f" {us:4d}µs{volt}\n")
         d = self.demand
         if d is None:
-            out.append("demand  —", style="dim")
+            out.append("demand  —\n", style="dim")
         else:
-            out.append(f"demand  fwd {d.x:+5d}  up {d.z - 500:+4d}  yaw {d.r:+5d}", style="cyan")
-        out.append(f"   gain {self.gain:.1f}", style="bold cyan")
+            out.append(f"fwd{d.x:+5d} up{d.z - 500:+4d} yaw{d.r:+5d}\n", style="cyan")
+        out.append(f"pilot gain {self.gain:.1f}", style="bold cyan")
         return out

@@ -57,5 +57,5 @@ class TrackPlot(Widget):
                 out.append("".join(line[col + 1:]) + "\n", style="cyan")
             else:
                 out.append("".join(line) + "\n", style="cyan")
-        out.append(f"N↑  {m_per_row:.2f} m/row  N {n:+.1f} E {e:+.1f} m", style="dim")
+        out.append(f"N↑ {m_per_row:.2f} m/row", style="dim")
         return out
