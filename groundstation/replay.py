@@ -102,7 +102,9 @@ class ReplayLink:
             self._received += 1
             self._rx_bytes += len(f.raw)
             if self._last_seq is not None:
-                self._lost += (f.seq - self._last_seq - 1) % 256
+                gap = (f.seq - self._last_seq - 1) & 0xFF
+                if gap < 128:  # a larger "gap" is a restart or a reordering, not loss
+                    self._lost += gap
             self._last_seq = f.seq
             name = type(f.record).__name__
             self._recent.append((t, name))
