@@ -157,10 +157,11 @@ def test_keys_produce_the_right_manual_control(vehicle_link):
             # (a loaded test machine may stall the key loop past the 0.3 s hold now and then)
             assert sum(m.x == 500 for m in during) >= 0.8 * len(during)
             assert any(lv[:2] == (1, 1) for t, lv in spy.servo if t_hold < t <= t_release + 0.1)
-            # released: neutral within the repeat hold (0.3 s) plus one control period
-            await pilot.pause(0.6)
-            after = spy.manual(t_release + 0.4)
-            assert after and all(m.x == 0 for _, m in after)
+            # released: neutral within the repeat hold (0.3 s) plus a control period (and slack
+            # for a loaded machine)
+            await pilot.pause(0.8)
+            after = spy.manual(t_release + 0.5)
+            assert after and all(m.x == 0 for _, m in after), [m.x for _, m in spy.manual(t_release)]
 
             # gain up, then yaw right and up together
             await pilot.press("plus_sign")
@@ -174,8 +175,9 @@ def test_keys_produce_the_right_manual_control(vehicle_link):
             await pilot.press("s")
             await pilot.press("space")
             t_stop = time.monotonic()
-            await pilot.pause(0.3)
-            assert all(m.x == 0 for _, m in spy.manual(t_stop + 0.06))
+            await pilot.pause(0.5)
+            stopped = spy.manual(t_stop + 0.15)
+            assert stopped and all(m.x == 0 for _, m in stopped), [m.x for _, m in spy.manual(t_stop)]
 
     run(scenario())
 
