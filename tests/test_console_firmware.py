@@ -84,12 +84,27 @@ async def until(pilot, condition, timeout_s: float = 6.0, step_s: float = 0.05) 
     return condition()
 
 
-async def hold(pilot, key: str, seconds: float, repeat_s: float = 0.04) -> None:
-    """A held key as a terminal reports it: a press, then auto-repeats."""
+async def hold(pilot, key: str, seconds: float, repeat_s: float = 0.04) -> list[tuple[float, float]]:
+    """A held key as a terminal reports it: a press, then auto-repeats. Returns, per press,
+    the interval in which the app handled it (the press call's start and return)."""
     end = time.monotonic() + seconds
+    presses = []
     while time.monotonic() < end:
+        start = time.monotonic()
         await pilot.press(key)
+        presses.append((start, time.monotonic()))
         await pilot.pause(repeat_s)
+    return presses
+
+
+def held_at(t: float, presses: list[tuple[float, float]]) -> bool | None:
+    """Must a demand be up (True) or down (False) at t, given when the presses were handled
+    (a press holds >= 0.3 s and <= 0.7 s)? None when timing alone cannot say."""
+    if any(e <= t <= s + 0.3 for s, e in presses):
+        return True
+    if all(t > e + 0.7 for s, e in presses if s <= t):
+        return False
+    return None
 
 
 def run(coro) -> None:
@@ -150,18 +165,21 @@ def test_keys_produce_the_right_manual_control(vehicle_link):
 
             # forward, held: x = 1000 * gain (0.5) while held, both main relays forward
             t_hold = time.monotonic()
-            await hold(pilot, "w", 1.0)
+            presses = await hold(pilot, "w", 1.0)
             t_release = time.monotonic()
-            during = [m for t, m in spy.manual(t_hold + 0.1) if t <= t_release]
-            assert during and all(m.x in (0, 500) and m.z == 500 and m.r == 0 for m in during)
-            # (a loaded test machine may stall the key loop past the 0.3 s hold now and then)
-            assert sum(m.x == 500 for m in during) >= 0.8 * len(during)
-            assert any(lv[:2] == (1, 1) for t, lv in spy.servo if t_hold < t <= t_release + 0.1)
-            # released: neutral within the repeat hold (0.3 s) plus a control period (and slack
-            # for a loaded machine)
-            await pilot.pause(0.8)
-            after = spy.manual(t_release + 0.5)
-            assert after and all(m.x == 0 for _, m in after), [m.x for _, m in spy.manual(t_release)]
+            during = [(t, m) for t, m in spy.manual(t_hold) if t <= t_release + 1.5]
+            for t, m in during:  # each demand sent agrees with the keys pressed before it
+                assert m.z == 500 and m.r == 0 and m.x in (0, 500)
+                want = held_at(t, presses)
+                if want is not None:
+                    assert (m.x == 500) == want, (t - t_hold, m.x, [(a - t_hold, b - t_hold) for a, b in presses])
+            assert sum(m.x == 500 for _, m in during) >= 5  # the demand went out while the key was held
+            # released: neutral within the hold (0.3 s after a repeat, 0.7 s at most) and a control period
+            await pilot.pause(1.2)
+            after = spy.manual(presses[-1][1] + 0.8)
+            assert len(after) >= 5 and all(m.x == 0 for _, m in after), [m.x for _, m in spy.manual(t_release)]
+            # both main relays went forward while it was held (the firmware acted on it)
+            assert any(lv[:2] == (1, 1) for t, lv in spy.servo if t_hold < t <= t_release + 0.8)
 
             # gain up, then yaw right and up together
             await pilot.press("plus_sign")
