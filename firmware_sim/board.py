@@ -425,7 +425,8 @@ class Board:
     # --- control step -------------------------------------------------------------------
 
     def step(self) -> None:
-        """One 5 ms control step: failsafes, the mode's controller, relays, plant."""
+        """One 5 ms control tick at t_s: failsafes, the mode's controller, relays; then the
+        plant advances to t_s + dt_s."""
         t = self.t_s
         p = self.params
         self._events(self.failsafes.check(
@@ -457,7 +458,8 @@ class Board:
         levels = tuple(self.relays.levels)
         if levels != self._reported_levels:
             self._reported_levels = levels
-            self.urgent.append(servo_output(levels, int(round(self.t_s * 1e6))))
+            # Stamped with the tick's time: the relays switched at t, before the plant step.
+            self.urgent.append(servo_output(levels, int(round(t * 1e6))))
 
     def _relays_off(self) -> None:
         if any(self.relays.levels):

@@ -24,6 +24,7 @@ from firmware_sim.board import Board
 from firmware_sim.uart import LineClosed, Uart
 
 MAX_CATCHUP_STEPS = 40  # steps per loop pass before input is looked at again
+WAKE_MARGIN_S = 50e-6
 PEER_CHECK_S = 0.01  # wall seconds between looks at the other end's baud rate (and parent)
 
 
@@ -88,7 +89,6 @@ class Runner:
         parent = os.getppid()
         next_peer_check = 0.0
         fd = uart.transport.fileno()
-        dt = board.dt_s
         try:
             while self.stop_reason is None:
                 now = time.monotonic()
@@ -102,19 +102,23 @@ class Runner:
                         self.stop("parent process gone")
                         break
                 target = self._vehicle_time(now)
-                uart.poll_input(min(board.t_s, target))
+                uart.poll_input(target)  # bytes cannot have arrived before they were read
                 steps = 0
-                while board.t_s + dt <= target + 1e-9 and steps < MAX_CATCHUP_STEPS:
-                    data = uart.received(board.t_s)
+                # The tick at t runs once the vehicle clock reaches t: it reads what arrived by
+                # t, acts at t (replies, relay changes leave from t), and the plant then
+                # advances to t + dt (telemetry of that state cannot leave before t + dt).
+                while board.t_s <= target + 1e-9 and steps < MAX_CATCHUP_STEPS:
+                    t = board.t_s
+                    data = uart.received(t)
                     if data:
-                        board.receive(data, board.t_s)
-                    self._flush_urgent()
+                        board.receive(data, t)
                     board.step()
+                    self._flush_urgent(t)
                     self._send_telemetry()
-                    uart.service(board.t_s)
+                    uart.service(target)
                     steps += 1
                 self.stats.steps += steps
-                if steps == MAX_CATCHUP_STEPS and board.t_s + dt <= self._vehicle_time(time.monotonic()):
+                if steps == MAX_CATCHUP_STEPS and board.t_s <= self._vehicle_time(time.monotonic()):
                     # Cannot keep up: let the vehicle clock run as fast as we can step it,
                     # never jump it (timing on the vehicle clock stays right).
                     lag = self._vehicle_time(time.monotonic()) - board.t_s
@@ -122,16 +126,17 @@ class Runner:
                         self._anchor_vehicle = board.t_s
                         self._anchor_wall = time.monotonic()
                     continue
-                # Sleep until the next step, the end of the frame on the line, or input.
-                deadlines = [board.t_s + dt]
+                # Sleep until the next step or the end of the frame on the line, or until input
+                # arrives (read at once; handed to the board at its next step, as a 200 Hz loop
+                # on a real board would).
+                deadlines = [board.t_s]
                 nxt = uart.service(target)
                 if nxt is not None:
                     deadlines.append(nxt)
-                rx = uart.next_rx_time()
-                if rx is not None:
-                    deadlines.append(rx)
                 wake = self._wall_time(min(deadlines))
-                timeout = max(0.0, wake - time.monotonic())
+                # select() rounds its timeout down to microseconds: wake a little late rather
+                # than early, or the loop would spin through the last microseconds.
+                timeout = max(0.0, wake - time.monotonic()) + WAKE_MARGIN_S
                 if timeout > 0:
                     try:
                         select.select([fd], [], [], timeout)
@@ -143,10 +148,9 @@ class Runner:
         self._collect(start_wall, start_vehicle, cpu0)
         return self.stats
 
-    def _flush_urgent(self) -> None:
+    def _flush_urgent(self, t: float) -> None:
         board, uart = self.board, self.uart
         if board.urgent:
-            t = board.t_s
             for rec in board.urgent:
                 if isinstance(rec, ServoOutputRaw):
                     # A relay change overtakes the queue: older reports must not follow it.
@@ -157,7 +161,7 @@ class Runner:
     def _send_telemetry(self) -> None:
         board, uart = self.board, self.uart
         t = board.t_s
-        self._flush_urgent()
+        self._flush_urgent(t)
         urgent, normal = board.telemetry()
         for rec in urgent:
             uart.send_urgent(rec, t)

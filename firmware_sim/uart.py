@@ -241,7 +241,12 @@ class Uart:
         self.stats.tx_skipped += count
 
     def service(self, t: float) -> float | None:
-        """Write every frame whose transmission has ended by t; return the next end time."""
+        """Write every frame whose transmission has ended by t; return the next end time.
+
+        Frames that finished together go out in one write (a pty write costs tens of
+        microseconds, which matters at --speed 20 and above)."""
+        done: list[bytes] = []
+        nxt = None
         while True:
             if self._current is None:
                 if self._urgent:
@@ -250,7 +255,7 @@ class Uart:
                     item, t_enq, n = self._normal.popleft()
                     self._normal_bytes -= n
                 else:
-                    return None
+                    break
                 if isinstance(item, (bytes, bytearray)):
                     frame = bytes(item)
                 else:
@@ -260,18 +265,23 @@ class Uart:
                 self._current = (frame, start + len(frame) * self.byte_s)
             frame, end = self._current
             if end > t:
-                return end
-            self._emit(frame)
+                nxt = end
+                break
+            done.append(frame)
             self._busy_until = end
             self._current = None
+        if done:
+            self._emit(done)
+        return nxt
 
-    def _emit(self, frame: bytes) -> None:
-        wire = frame
+    def _emit(self, frames: list[bytes]) -> None:
+        data = b"".join(frames)
+        wire = data
         if self.peer_baud is not None and self.peer_baud != self.baud:
-            wire = resample(frame, self.baud, self.peer_baud)
+            wire = resample(data, self.baud, self.peer_baud)
         written = self.transport.write(wire) if wire else 0
-        self.stats.tx_frames += 1
-        self.stats.tx_bytes += len(frame)
+        self.stats.tx_frames += len(frames)
+        self.stats.tx_bytes += len(data)
         self.stats.tx_lost_bytes += len(wire) - written
 
     # --- RX -----------------------------------------------------------------------------

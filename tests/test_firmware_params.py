@@ -94,3 +94,15 @@ def test_boot_parameters_given_on_the_firmware_command_line_are_in_effect():
 
 def _of(frames, cls):
     return [f.record for f in frames if isinstance(f.record, cls) and f.src_system == 1]
+
+
+def test_sim_speed_changes_the_vehicle_clock_rate_while_running(link):
+    def clock_rate(wall_s):
+        att = _of(collect(link, wall_s), Attitude)
+        return (att[-1].time_boot_ms - att[0].time_boot_ms) / 1000.0 / wall_s
+
+    assert clock_rate(0.6) == pytest.approx(SPEED, rel=0.15)
+    assert link.param_set("SIM_SPEED", 2 * SPEED).value == 2 * SPEED
+    link.heartbeat_period_s = 1.0 / (2 * SPEED)
+    collect(link, 0.1)
+    assert clock_rate(0.6) == pytest.approx(2 * SPEED, rel=0.15)

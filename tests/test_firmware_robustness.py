@@ -26,6 +26,7 @@ from hil.telemetry import (
     ManualControl,
     ParamRequestRead,
     ParamSet,
+    ServoOutputRaw,
     SetPositionTargetLocalNed,
     StatusText,
     SysStatus,
@@ -83,8 +84,6 @@ def test_non_manual_modes_hold_the_thrusters_neutral_until_they_have_a_controlle
     assert link.set_mode("ALT_HOLD").result == MAV_RESULT_ACCEPTED
     assert link.arm().result == MAV_RESULT_ACCEPTED
     frames = collect(link, 1.0 / SPEED, manual=(1000, 0, 0, 0))
-    from hil.telemetry import ServoOutputRaw
-
     servos = [f.record for f in frames if isinstance(f.record, ServoOutputRaw)]
     assert servos and all(s.servo_us[:3] == (1500, 1500, 1500) for s in servos)
 

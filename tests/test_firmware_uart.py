@@ -4,6 +4,7 @@ counted, and a wrong baud rate on the other end gives only garbage."""
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 
@@ -61,6 +62,19 @@ def test_a_ground_station_at_the_wrong_baud_sees_only_unreadable_data():
             link.close()
 
 
+def read_all(f, n: int, timeout_s: float = 2.0) -> bytes:
+    """Read n bytes from a non-blocking file (a pty hands data over asynchronously)."""
+    out = b""
+    end = time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < end:
+        chunk = f.read(n - len(out))
+        if chunk:
+            out += chunk
+        else:
+            time.sleep(0.005)
+    return out
+
+
 def test_a_frame_leaves_the_uart_only_after_its_time_on_the_line():
     with PtyPair() as pty:
         uart = Uart(FdTransport(os.dup(pty.master)), 115200)
@@ -69,9 +83,10 @@ def test_a_frame_leaves_the_uart_only_after_its_time_on_the_line():
         assert uart.service(0.080) == pytest.approx(1024 * 10 / 115200)
         with open(pty.path, "rb", buffering=0) as slave:
             os.set_blocking(slave.fileno(), False)
+            time.sleep(0.05)
             assert slave.read(2048) is None  # nothing written yet
             assert uart.service(0.090) is None
-            assert slave.read(2048) == frame
+            assert read_all(slave, len(frame)) == frame
         uart.transport.close()
 
 
@@ -84,7 +99,8 @@ def test_urgent_frames_overtake_queued_telemetry_but_not_the_frame_on_the_line()
         uart.send_urgent(b"U" * 10, 0.001)
         uart.service(1.0)
         with open(pty.path, "rb", buffering=0) as slave:
-            assert slave.read(4096) == b"A" * 100 + b"U" * 10 + b"B" * 100
+            os.set_blocking(slave.fileno(), False)
+            assert read_all(slave, 210) == b"A" * 100 + b"U" * 10 + b"B" * 100
         uart.transport.close()
 
 

@@ -9,6 +9,10 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
+from hil.errors import UserError
+from hil.mavlink_io import parse_udp_target
 from hil.pty_pair import collect, sim_link
 from hil.telemetry import ParamValue
 
@@ -74,3 +78,13 @@ def test_nobody_listening_on_the_udp_port_does_not_disturb_the_link():
         collect(link, 0.5)
         assert link.arm().result == 0
         assert link.health().lost == 0
+
+
+def test_udp_targets_default_to_loopback_and_bad_ones_are_one_line():
+    assert parse_udp_target("14550") == ("127.0.0.1", 14550)
+    assert parse_udp_target(":14551") == ("127.0.0.1", 14551)
+    assert parse_udp_target("192.168.2.1:14550") == ("192.168.2.1", 14550)
+    with pytest.raises(UserError, match="HOST:PORT"):
+        parse_udp_target("qgc")
+    with pytest.raises(UserError, match="1..65535"):
+        parse_udp_target("127.0.0.1:70000")
