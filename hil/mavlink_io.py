@@ -35,6 +35,12 @@ from hil.telemetry import (
     HilSensor,
     LocalPositionNed,
     ManualControl,
+    MissionAck,
+    MissionCount,
+    MissionCurrent,
+    MissionItemInt,
+    MissionRequestInt,
+    NavControllerOutput,
     OtherMessage,
     ParamRequestList,
     ParamRequestRead,
@@ -168,6 +174,21 @@ class Codec:
                 record.time_boot_ms, record.target_system, record.target_component, record.coordinate_frame,
                 record.type_mask, record.x_m, record.y_m, record.z_m, 0, 0, 0, 0, 0, 0, record.yaw_rad, 0,
             )
+        if isinstance(record, MissionCount):
+            return m.mission_count_encode(record.target_system, record.target_component, record.count)
+        if isinstance(record, MissionRequestInt):
+            return m.mission_request_int_encode(record.target_system, record.target_component, record.seq)
+        if isinstance(record, MissionItemInt):
+            return m.mission_item_int_encode(record.target_system, record.target_component, record.seq, record.frame,
+                                             record.command, record.current, record.autocontinue, *record.params,
+                                             record.x, record.y, record.z)
+        if isinstance(record, MissionAck):
+            return m.mission_ack_encode(record.target_system, record.target_component, record.result)
+        if isinstance(record, MissionCurrent):
+            return m.mission_current_encode(record.seq, record.total)
+        if isinstance(record, NavControllerOutput):
+            return m.nav_controller_output_encode(0.0, 0.0, record.nav_bearing_deg, record.target_bearing_deg,
+                                                  record.wp_dist_m, record.alt_error_m, 0.0, record.xtrack_error_m)
         raise TypeError(f"no MAVLink encoding for {type(record).__name__}")
 
 
@@ -214,6 +235,19 @@ def record_from_message(msg) -> Record:
     if t == "SET_POSITION_TARGET_LOCAL_NED":
         return SetPositionTargetLocalNed(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.yaw, msg.type_mask,
                                          msg.coordinate_frame, msg.target_system, msg.target_component)
+    if t == "MISSION_COUNT":
+        return MissionCount(msg.count, msg.target_system, msg.target_component)
+    if t == "MISSION_REQUEST_INT":
+        return MissionRequestInt(msg.seq, msg.target_system, msg.target_component)
+    if t == "MISSION_ITEM_INT":
+        return MissionItemInt(msg.seq, msg.command, msg.x, msg.y, msg.z, (msg.param1, msg.param2, msg.param3, msg.param4),
+                              msg.frame, msg.current, msg.autocontinue, msg.target_system, msg.target_component)
+    if t == "MISSION_ACK":
+        return MissionAck(msg.type, msg.target_system, msg.target_component)
+    if t == "MISSION_CURRENT":
+        return MissionCurrent(msg.seq, msg.total)
+    if t == "NAV_CONTROLLER_OUTPUT":
+        return NavControllerOutput(msg.nav_bearing, msg.target_bearing, msg.wp_dist, msg.xtrack_error, msg.alt_error)
     return OtherMessage(t, {k: getattr(msg, k) for k in msg.get_fieldnames()})
 
 

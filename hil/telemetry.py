@@ -284,3 +284,70 @@ class Frame:
     seq: int
     raw: bytes
     signed: bool = False
+
+
+# --- the mission protocol (MAVLink's, with local NED items) ------------------------------
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_FRAME_LOCAL_NED = 1
+MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_ERROR = 1
+MAV_MISSION_INVALID = 5
+MAV_MISSION_INVALID_SEQUENCE = 13
+MAV_MISSION_DENIED = 14
+# MISSION_ITEM_INT carries local x/y as integers: metres * 1e4 (the MAVLink convention).
+LOCAL_XY_SCALE = 1e4
+
+
+@dataclass(frozen=True)
+class MissionCount:
+    count: int
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class MissionRequestInt:
+    seq: int
+    target_system: int = GCS_SYSTEM
+    target_component: int = GCS_COMPONENT
+
+
+@dataclass(frozen=True)
+class MissionItemInt:
+    seq: int
+    command: int
+    x: int
+    y: int
+    z: float
+    params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    frame: int = MAV_FRAME_LOCAL_NED
+    current: int = 0
+    autocontinue: int = 1
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class MissionAck:
+    result: int
+    target_system: int = GCS_SYSTEM
+    target_component: int = GCS_COMPONENT
+
+
+@dataclass(frozen=True)
+class MissionCurrent:
+    seq: int
+    total: int = 0
+
+
+@dataclass(frozen=True)
+class NavControllerOutput:
+    """What the guidance is doing: bearing to the target, distance, cross-track error."""
+
+    nav_bearing_deg: int
+    target_bearing_deg: int
+    wp_dist_m: int
+    xtrack_error_m: float
+    alt_error_m: float = 0.0
