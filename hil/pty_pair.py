@@ -221,22 +221,15 @@ def sim_link(*, connect_timeout_s: float = 10.0, tlog=None, udp_out=None, heartb
 
     if signing_key_text is not None:
         sim_options["signing_key"] = signing_key_text
-    sim = SimVehicle(**sim_options)
-    sim.start()
-    link = None
-    try:
+    with SimVehicle(**sim_options) as sim:
         link = VehicleLink.open(sim.path, link_baud or sim.baud, tlog=tlog, udp_out=udp_out,
                                 heartbeat_period_s=(1.0 / sim.speed) if heartbeat else None,
                                 signing_key=signing_key)
-        link.wait_heartbeat(connect_timeout_s)
-        yield sim, link
-    finally:
-        if link is not None:
+        try:
+            link.wait_heartbeat(connect_timeout_s)
+            yield sim, link
+        finally:
             link.close()
-        sim.stop()
-        if sim._stderr is not None:
-            sim._stderr.close()
-            sim._stderr = None
 
 
 def collect(link, wall_s: float, *, manual: tuple[float, float, float, float] | None = None,

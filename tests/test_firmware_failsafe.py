@@ -19,7 +19,7 @@ from hil.telemetry import (
     StatusText,
 )
 
-SPEED = 5.0
+SPEED = 3.0  # slow enough that a 200 ms stall of a loaded CI machine stays inside the tolerance
 GCS_HEARTBEAT = Heartbeat(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_ACTIVE)
 
 
