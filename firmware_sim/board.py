@@ -79,6 +79,7 @@ from hil.vehicle_report import (
 )
 
 from firmware_sim.ahrs import ComplementaryAhrs
+from firmware_sim.autopilot import OnboardAutopilot, autopilot_param_specs
 from firmware_sim.failsafe import Failsafes
 from firmware_sim.params import ParamSpec, ParamTable
 
@@ -132,7 +133,10 @@ def param_specs(vehicle: Vehicle, speed: float, hil_sensors: bool) -> list[Param
                   "minimum time between two switchings of one relay [s]"),
         ParamSpec("RELAY_ON_THR", 0.5, 0.01, 1.0, "threshold mode: |demand| that switches a relay on"),
         ParamSpec("RELAY_OFF_THR", 0.25, 0.0, 1.0, "threshold mode: |demand| below which it switches off"),
+        ParamSpec("RELAY_CYCLE_S", 4.0 * max(vehicle.min_dwell_s, 1e-3), 0.01, 10.0,
+                  "time-proportioning cycle at half demand [s]"),
         ParamSpec("SIM_SPEED", speed, 0.01, max(1000.0, speed), "vehicle clock / wall clock"),
+        *autopilot_param_specs(),
     ]
     if hil_sensors:
         specs.append(ParamSpec("AHRS_TAU_S", 0.5, 0.01, 60.0, "attitude filter time constant [s]"))
@@ -210,6 +214,8 @@ class Board:
         self.drop_rate_comm = 0  # set by the runner: telemetry skipped, in 1/100 %
         self.handler_errors = 0
         self.model_resets = 0
+        # Every mode but MANUAL flies through the onboard autopilot (hil.control).
+        self.autopilot = OnboardAutopilot(self)
 
     # --- clock --------------------------------------------------------------------------
 
@@ -236,6 +242,10 @@ class Board:
         rec = frame.record
         if frame.src_system == VEHICLE_SYSTEM and frame.src_component == VEHICLE_COMPONENT:
             return  # our own echo
+        replies = self.autopilot.handle(frame, t_s)
+        if replies is not None:
+            self.urgent.extend(replies)
+            return
         if isinstance(rec, Heartbeat):
             if rec.type == MAV_TYPE_GCS:
                 self._events(self.failsafes.gcs_heartbeat(t_s))
@@ -389,6 +399,10 @@ class Board:
             rb.off_threshold = value
         elif name == "SIM_SW_DELAY_S":
             rb.switch_delay_s = value
+        elif name == "RELAY_CYCLE_S":
+            rb.cycle_s = value
+        elif self.autopilot.autopilot.set_parameter(name, value):
+            pass
         elif name == "SIM_SPEED":
             self.speed = value
             if self.on_speed is not None:
@@ -500,8 +514,10 @@ class Board:
             records = vehicle_records(names, self.sim.snapshot(), self.status(), self.sensors)
         else:
             records = self._hil_records(names)
+        self.autopilot.observe(records, self.t_s)
         urgent = [r for r in records if isinstance(r, (Heartbeat, SysStatus))]
         normal = [r for r in records if not isinstance(r, (Heartbeat, SysStatus))]
+        normal += self.autopilot.guidance_telemetry(self.t_s, self.custom_mode)
         return urgent, normal
 
     def _hil_records(self, names: list[str]) -> list[Record]:

@@ -80,12 +80,12 @@ def test_an_unknown_mode_and_a_bad_arm_argument_are_denied(link):
     assert not link.latest(Heartbeat).armed
 
 
-def test_non_manual_modes_hold_the_thrusters_neutral_until_they_have_a_controller(link):
-    assert link.set_mode("ALT_HOLD").result == MAV_RESULT_ACCEPTED
+def test_auto_without_a_mission_drives_nowhere_whatever_the_sticks_say(link):
+    assert link.set_mode("AUTO").result == MAV_RESULT_ACCEPTED
     assert link.arm().result == MAV_RESULT_ACCEPTED
     frames = collect(link, 1.0 / SPEED, manual=(1000, 0, 0, 0))
     servos = [f.record for f in frames if isinstance(f.record, ServoOutputRaw)]
-    assert servos and all(s.servo_us[:3] == (1500, 1500, 1500) for s in servos)
+    assert servos and all(s.servo_us[:2] == (1500, 1500) for s in servos)
 
 
 def test_commands_addressed_to_another_system_are_ignored(link):

@@ -1,0 +1,172 @@
+"""The onboard autopilot on the emulated board: controllers for every mode but MANUAL,
+the mission protocol, and the guidance telemetry (MISSION_CURRENT, NAV_CONTROLLER_OUTPUT).
+
+It sees the vehicle only through the messages the board itself reports (attitude,
+pressure depth, external position), as an autopilot on the real Arduino would.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hil.control.autopilot import PARAMETERS, Autopilot, PilotInput
+from hil.control.navigation import Navigator
+from hil.mission_protocol import mission_from_items
+from hil.telemetry import (
+    MAV_MISSION_ACCEPTED,
+    MAV_MISSION_DENIED,
+    MAV_MISSION_INVALID,
+    MAV_SEVERITY_INFO,
+    MAV_SEVERITY_WARNING,
+    MODES,
+    Attitude,
+    Frame,
+    LocalPositionNed,
+    ManualControl,
+    MissionAck,
+    MissionCount,
+    MissionCurrent,
+    MissionItemInt,
+    MissionRequestInt,
+    NavControllerOutput,
+    Record,
+    ScaledPressure2,
+    SetPositionTargetLocalNed,
+    StatusText,
+)
+
+from firmware_sim.params import ParamSpec
+
+MAX_MISSION_ITEMS = 200
+GUIDANCE_PERIOD_S = 0.5  # MISSION_CURRENT / NAV_CONTROLLER_OUTPUT at 2 Hz in AUTO and GUIDED
+# SET_POSITION_TARGET_LOCAL_NED type_mask bits: position ignored (0x7) and yaw ignored (0x400).
+_IGNORE_POSITION = 0x7
+_IGNORE_YAW = 0x400
+
+
+def pilot_input(pilot: ManualControl) -> PilotInput:
+    """MANUAL_CONTROL as stick demands (z above 500 = up)."""
+    clamp = lambda v: max(-1.0, min(1.0, v))
+    return PilotInput(clamp(pilot.x / 1000.0), clamp(pilot.r / 1000.0), clamp((pilot.z - 500) / 500.0))
+
+
+def autopilot_param_specs() -> list[ParamSpec]:
+    """The autopilot's gains and limits as parameters of the parameter protocol."""
+    defaults = Autopilot().params
+    return [ParamSpec(pid, getattr(defaults, name), lo, hi, f"autopilot {name.replace('_', ' ')}")
+            for name, (pid, lo, hi) in PARAMETERS.items()]
+
+
+class MissionReceiver:
+    """The vehicle side of MAVLink's mission upload: COUNT, then REQUEST_INT per item, ACK."""
+
+    def __init__(self) -> None:
+        self.expected = 0
+        self.items: list[MissionItemInt] = []
+        self.active = False
+
+    def start(self, count: int) -> list[Record]:
+        if not 2 <= count <= MAX_MISSION_ITEMS:
+            self.active = False
+            return [MissionAck(MAV_MISSION_DENIED)]
+        self.expected, self.items, self.active = count, [], True
+        return [MissionRequestInt(0)]
+
+    def item(self, item: MissionItemInt) -> tuple[list[Record], Mission | None, str | None]:
+        """Reply to one item; when the last arrives, the Mission (or an error text)."""
+        if not self.active:
+            return [], None, None
+        if item.seq != len(self.items):
+            return [MissionRequestInt(len(self.items))], None, None  # resend what we still need
+        self.items.append(item)
+        if len(self.items) < self.expected:
+            return [MissionRequestInt(len(self.items))], None, None
+        self.active = False
+        try:
+            mission = mission_from_items(self.items)
+        except ValueError as exc:
+            return [MissionAck(MAV_MISSION_INVALID)], None, str(exc)
+        return [MissionAck(MAV_MISSION_ACCEPTED)], mission, None
+
+
+class OnboardAutopilot:
+    """Attached to a Board: registers the mode controllers and answers the mission protocol."""
+
+    def __init__(self, board) -> None:
+        self.board = board
+        self.autopilot = Autopilot()
+        self.nav = Navigator()
+        self.missions = MissionReceiver()
+        self._target_seen: SetPositionTargetLocalNed | None = None
+        self._next_guidance_s = 0.0
+        for mode in ("STABILIZE", "ALT_HOLD", "POSHOLD", "GUIDED", "AUTO", "SURFACE"):
+            board.register_controller(MODES[mode], self._controller(mode))
+
+    def _controller(self, mode: str):
+        def control(board, t_s: float) -> tuple[float, float, float]:
+            target = board.position_target
+            if target is not None and target is not self._target_seen:
+                self._target_seen = target
+                north, east, depth = target.x_m, target.y_m, target.z_m
+                if target.type_mask & _IGNORE_POSITION:
+                    north, east = (self.nav.north_m or 0.0), (self.nav.east_m or 0.0)
+                yaw = None if target.type_mask & _IGNORE_YAW else target.yaw_rad
+                self.autopilot.set_guided_target(north, east, depth, yaw)
+            return self.autopilot.update(mode, self.nav.state(t_s), pilot_input(board.pilot))
+        return control
+
+    def observe(self, records: list[Record], t_s: float) -> None:
+        """The board's own sensor messages, as the autopilot's navigation inputs."""
+        for rec in records:
+            if isinstance(rec, Attitude):
+                self.nav.attitude(rec.yaw_rad, rec.yawspeed_rad_s)
+            elif isinstance(rec, ScaledPressure2):
+                self.nav.depth(t_s, rec.depth_m)
+            elif isinstance(rec, LocalPositionNed):
+                self.nav.position(rec.x_m, rec.y_m, rec.vx_m_s, rec.vy_m_s)
+
+    def handle(self, frame: Frame, t_s: float) -> list[Record] | None:
+        """Replies to a mission-protocol frame, or None when the frame is not ours."""
+        rec = frame.record
+        if isinstance(rec, MissionCount):
+            return self.missions.start(rec.count)
+        if isinstance(rec, MissionItemInt):
+            replies, mission, error = self.missions.item(rec)
+            if mission is not None:
+                self.autopilot.set_mission(mission)
+                replies.append(self.board_text(MAV_SEVERITY_INFO,
+                                               f"Mission: {len(mission.waypoints)} waypoints, {mission.length_m:.0f} m"))
+            elif error is not None:
+                # The reason first, so the ground station has it when the NACK arrives.
+                replies.insert(0, self.board_text(MAV_SEVERITY_WARNING, f"Mission refused: {error}"))
+            return replies
+        return None
+
+    @staticmethod
+    def board_text(severity: int, text: str) -> StatusText:
+        return StatusText(severity, text[:50])
+
+    def guidance_telemetry(self, t_s: float, mode: int) -> list[Record]:
+        """MISSION_CURRENT and NAV_CONTROLLER_OUTPUT while a guided mode runs (2 Hz)."""
+        if mode not in (MODES["AUTO"], MODES["GUIDED"], MODES["POSHOLD"]) or t_s < self._next_guidance_s:
+            return []
+        self._next_guidance_s = t_s + GUIDANCE_PERIOD_S
+        ap = self.autopilot
+        out: list[Record] = []
+        nav = self.nav.state(t_s)
+        target = None
+        if mode == MODES["AUTO"] and ap.mission is not None:
+            seq = ap.guidance.active_waypoint or 0
+            out.append(MissionCurrent(min(seq, len(ap.mission.waypoints) - 1), len(ap.mission.waypoints)))
+            wp = ap.mission.waypoints[min(seq, len(ap.mission.waypoints) - 1)]
+            target = (wp.north_m, wp.east_m)
+        elif ap.position_target is not None:
+            target = ap.position_target
+        if target is not None and nav.north_m is not None:
+            dn, de = target[0] - nav.north_m, target[1] - nav.east_m
+            bearing = round(math.degrees(math.atan2(de, dn))) % 360
+            heading = round(math.degrees(ap.heading_target_rad if ap.heading_target_rad is not None else nav.yaw_rad)) % 360
+            depth_err = (ap.depth_target_m - nav.depth_m) if ap.depth_target_m is not None else 0.0
+            out.append(NavControllerOutput(heading, bearing, min(65535, round(math.hypot(dn, de))),
+                                           ap.guidance.cross_track_m if mode == MODES["AUTO"] else 0.0, depth_err))
+        return out

@@ -1,0 +1,97 @@
+"""The onboard autopilot in the emulated firmware, driven over a real pty: depth hold,
+heading hold, GUIDED go-to, a mission uploaded by the mission protocol and flown in AUTO."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from hil.control.mission import Mission, Waypoint, lawnmower
+from hil.errors import UserError
+from hil.mission_protocol import mission_to_items, upload_items, upload_mission
+from hil.pty_pair import collect, sim_link
+from hil.telemetry import (
+    MAV_RESULT_ACCEPTED,
+    Attitude,
+    LocalPositionNed,
+    MissionCurrent,
+    NavControllerOutput,
+    ScaledPressure2,
+    SetPositionTargetLocalNed,
+    StatusText,
+)
+
+SPEED = 10.0
+
+
+def of(frames, cls):
+    return [f.record for f in frames if isinstance(f.record, cls) and f.src_system == 1]
+
+
+@pytest.fixture
+def link():
+    with sim_link(speed=SPEED) as (sim, link):
+        assert link.arm().result == MAV_RESULT_ACCEPTED
+        yield link
+
+
+def fly(link, vehicle_seconds, manual=(0, 0, 500, 0), until=None):
+    return collect(link, vehicle_seconds / SPEED, manual=manual, until=until)
+
+
+def test_alt_hold_keeps_the_depth_the_pilot_leaves_it_at(link):
+    assert link.set_mode("ALT_HOLD").result == MAV_RESULT_ACCEPTED
+    fly(link, 3.0, manual=(0, 0, 200, 0))  # stick down for 3 s: dive, target follows
+    frames = fly(link, 20.0)
+    depths = [p.depth_m for p in of(frames, ScaledPressure2)]
+    held = depths[len(depths) // 2:]
+    assert max(depths) > 1.4  # it really dived from 1 m
+    assert max(held) - min(held) < 0.08
+
+
+def test_stabilize_holds_heading_while_the_pilot_drives_forward(link):
+    assert link.set_mode("STABILIZE").result == MAV_RESULT_ACCEPTED
+    frames = fly(link, 15.0, manual=(600, 0, 500, 0))
+    yaws = [math.degrees(a.yaw_rad) for a in of(frames, Attitude)][100:]
+    assert max(abs(y) for y in yaws) < 3.0
+    assert of(frames, LocalPositionNed)[-1].x_m > 3.0
+
+
+def test_guided_goes_to_a_position_target(link):
+    assert link.set_mode("GUIDED").result == MAV_RESULT_ACCEPTED
+    link.send(SetPositionTargetLocalNed(0, 4.0, 3.0, 1.5, 0.0))
+    frames = fly(link, 40.0, manual=None)
+    pos = of(frames, LocalPositionNed)[-1]
+    assert math.hypot(pos.x_m - 4.0, pos.y_m - 3.0) < 0.5
+    assert of(frames, ScaledPressure2)[-1].depth_m == pytest.approx(1.5, abs=0.1)
+    assert of(frames, NavControllerOutput)
+
+
+def test_uploaded_mission_is_flown_in_auto_with_waypoint_and_cross_track_reported(link):
+    mission = lawnmower(lanes=2, lane_length_m=5.0, lane_spacing_m=2.0, depth_m=1.2, speed_m_s=0.45)
+    assert upload_mission(link, mission) == len(mission_to_items(mission))
+    assert link.set_mode("AUTO").result == MAV_RESULT_ACCEPTED
+    frames = fly(link, 60.0, manual=None)
+    seqs = [m.seq for m in of(frames, MissionCurrent)]
+    assert seqs[0] <= 1 and seqs == sorted(seqs) and max(seqs) == len(mission.waypoints) - 1
+    xtrack = [n.xtrack_error_m for n in of(frames, NavControllerOutput)]
+    assert xtrack and max(abs(x) for x in xtrack) < 0.6
+    last = mission.waypoints[-1]
+    pos = of(frames, LocalPositionNed)[-1]
+    assert math.hypot(pos.x_m - last.north_m, pos.y_m - last.east_m) < 1.0
+
+
+def test_a_mission_the_vehicle_cannot_fly_is_refused_with_a_reason(link):
+    items = mission_to_items(Mission("fast", (Waypoint(0, 0, 1.0), Waypoint(5, 0, 1.0))))
+    items[0] = dataclasses.replace(items[0], params=(0.0, 9.0, -1.0, 0.0))  # a 9 m/s speed item
+    with pytest.raises(UserError, match="refused by the vehicle.*speed 9 m/s out of range"):
+        upload_items(link, items)
+
+
+def test_autopilot_gains_are_parameters(link):
+    assert link.param_get("DEPTH_KP").value == pytest.approx(4.0)
+    assert link.param_set("DEPTH_KP", 3.0).value == pytest.approx(3.0)
+    refused = link.param_set("HDG_KD", float("nan"))
+    assert refused.value == pytest.approx(0.6)
