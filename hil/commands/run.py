@@ -55,6 +55,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated sensor noise")
     p.add_argument("--speed", type=float, default=1.0, metavar="X",
                    help="with --sim: run the emulated vehicle X times faster than real time")
+    p.add_argument("--script", default=None, metavar="NAME",
+                   help="fly a named manoeuvre headless and print its metrics (hil.scripts.SCRIPTS)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                    help="seconds to wait for the vehicle's first heartbeat (default 5)")
     p.add_argument("--signing-key", default=None, metavar="KEY",
@@ -102,6 +104,11 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError("--speed only applies to --sim: a real board runs in real time")
     if not args.connect_timeout > 0:
         raise UserError("--connect-timeout must be positive")
+    if args.script:
+        from hil.scripts import SCRIPTS
+
+        if args.script not in SCRIPTS:
+            raise UserError(f"unknown script '{args.script}'; choose one of: {', '.join(SCRIPTS)}")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -144,6 +151,11 @@ def _run(args: argparse.Namespace) -> int:
 
             bridge = HilBridge(link, vehicle, seed=args.seed, speed=args.speed)
             consumer_link = BridgedLink(link, bridge)
+        if args.script:
+            from hil.scripts import run_script
+
+            run_script(link, args.script, speed=args.speed)
+            return 0
         console = None if args.headless else _console()
         if console is not None:
             args.vehicle_obj = vehicle

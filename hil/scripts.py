@@ -1,0 +1,165 @@
+"""Named manoeuvres flown over a live link (`hil run --sim --script NAME`, or a real board).
+
+Unlike `hil sim --manoeuvre`, which measures the model's true track, these see only what
+the vehicle reports, as an operator at the pool would: metrics come from telemetry.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from hil.control.mission import lawnmower
+from hil.errors import UserError
+from hil.manoeuvres import Metric
+from hil.mission_protocol import upload_mission
+from hil.telemetry import (
+    MAV_RESULT_ACCEPTED,
+    Attitude,
+    LocalPositionNed,
+    ScaledPressure2,
+    ServoOutputRaw,
+    SetPositionTargetLocalNed,
+)
+
+SCRIPTS: dict[str, str] = {
+    "straight": "straight run: full forward for 20 s, then 10 s neutral (MANUAL)",
+    "turn": "turn: full yaw to starboard for 10 s (MANUAL)",
+    "dive": "dive: full down 6 s, neutral 3 s, full up 6 s (MANUAL)",
+    "depth_hold": "depth hold: GUIDED to 0.8 m deeper where it is, hold 40 s",
+    "heading_hold": "heading hold: STABILIZE at half forward demand for 30 s",
+    "survey": "lawnmower survey: upload 4 lanes of 8 m, 2 m apart, fly AUTO",
+}
+
+
+class _Recorder:
+    """Collects the vehicle's telemetry (on its own clock) while a script flies."""
+
+    def __init__(self) -> None:
+        self.pos: list[tuple[float, float, float, float]] = []
+        self.depth: list[tuple[float, float]] = []
+        self.yaw: list[tuple[float, float]] = []
+        self.servo_changes = 0
+        self._last_servo = None
+
+    def take(self, frames) -> None:
+        for f in frames:
+            r = f.record
+            if f.src_system != 1:
+                continue
+            if isinstance(r, LocalPositionNed):
+                self.pos.append((r.time_boot_ms / 1000.0, r.x_m, r.y_m, r.z_m))
+            elif isinstance(r, ScaledPressure2):
+                self.depth.append((r.time_boot_ms / 1000.0, r.depth_m))
+            elif isinstance(r, Attitude):
+                self.yaw.append((r.time_boot_ms / 1000.0, r.yaw_rad))
+            elif isinstance(r, ServoOutputRaw):
+                levels = r.servo_us[:3]
+                if self._last_servo is not None:
+                    self.servo_changes += sum(a != b for a, b in zip(levels, self._last_servo))
+                self._last_servo = levels
+
+
+def _fly(link, rec: _Recorder, vehicle_s: float, speed: float, manual=None, until: Callable[[], bool] | None = None):
+    end = time.monotonic() + vehicle_s / speed
+    next_manual = 0.0
+    while time.monotonic() < end:
+        now = time.monotonic()
+        if manual is not None and now >= next_manual:
+            link.manual_control(*manual)
+            next_manual = now + 0.05
+        rec.take(link.poll(0.01))
+        if until is not None and until():
+            return
+
+
+def _require(ack, what: str) -> None:
+    if ack.result != MAV_RESULT_ACCEPTED:
+        raise UserError(f"script: the vehicle refused {what} (result {ack.result})")
+
+
+def run_script(link, name: str, *, speed: float = 1.0, print_fn=print) -> list[Metric]:
+    """Fly a named script over a connected link; print and return its metrics."""
+    if name not in SCRIPTS:
+        raise UserError(f"unknown script '{name}'; choose one of: {', '.join(SCRIPTS)}")
+    rec = _Recorder()
+    print_fn(f"{name}: {SCRIPTS[name]}")
+    _require(link.set_mode("MANUAL"), "MANUAL")
+    _require(link.arm(), "arming")
+    metrics: list[Metric] = []
+    try:
+        if name == "straight":
+            _fly(link, rec, 20.0, speed, manual=(1000, 0, 500, 0))
+            p = np.array(rec.pos)
+            late = p[p[:, 0] > p[0, 0] + 15]
+            v = np.hypot(np.diff(late[:, 1]), np.diff(late[:, 2])).sum() / max(late[-1, 0] - late[0, 0], 1e-9)
+            metrics.append(Metric("steady speed", float(v), "m/s"))
+            _fly(link, rec, 10.0, speed, manual=(0, 0, 500, 0))
+            p = np.array(rec.pos)
+            metrics.append(Metric("run distance", float(np.hypot(p[-1, 1] - p[0, 1], p[-1, 2] - p[0, 2])), "m"))
+        elif name == "turn":
+            _fly(link, rec, 10.0, speed, manual=(0, 0, 500, 1000))
+            y = np.array(rec.yaw)
+            late = y[y[:, 0] > y[0, 0] + 5]
+            rate = np.diff(np.unwrap(late[:, 1])).sum() / max(late[-1, 0] - late[0, 0], 1e-9)
+            metrics.append(Metric("steady yaw rate", math.degrees(rate), "deg/s"))
+        elif name == "dive":
+            _fly(link, rec, 6.0, speed, manual=(0, 0, 0, 0))
+            d = np.array(rec.depth)
+            metrics.append(Metric("descent rate", float((d[-1, 1] - d[len(d) // 2, 1]) / (d[-1, 0] - d[len(d) // 2, 0])), "m/s"))
+            _fly(link, rec, 3.0, speed, manual=(0, 0, 500, 0))
+            _fly(link, rec, 6.0, speed, manual=(0, 0, 1000, 0))
+            metrics.append(Metric("maximum depth", float(np.max(np.array(rec.depth)[:, 1])), "m"))
+        elif name == "depth_hold":
+            _fly(link, rec, 1.0, speed)
+            here = rec.pos[-1]
+            target = rec.depth[-1][1] + 0.8
+            _require(link.set_mode("GUIDED"), "GUIDED")
+            link.send(SetPositionTargetLocalNed(0, here[1], here[2], target, rec.yaw[-1][1]))
+            t0 = rec.depth[-1][0]
+            switches0 = rec.servo_changes
+            _fly(link, rec, 40.0, speed)
+            d = np.array(rec.depth)
+            d = d[d[:, 0] >= t0]
+            err = d[:, 1] - target
+            outside = np.nonzero(np.abs(err) > 0.05)[0]
+            settle = float(d[outside[-1], 0] - t0) if len(outside) else 0.0
+            steady = err[d[:, 0] > t0 + 20]
+            metrics += [Metric("settling time", settle, "s"),
+                        Metric("steady depth error", float(np.mean(np.abs(steady))), "m"),
+                        Metric("relay switches per minute", (rec.servo_changes - switches0) / 40.0 * 60.0, "per minute")]
+        elif name == "heading_hold":
+            _fly(link, rec, 1.0, speed)
+            target = rec.yaw[-1][1]
+            _require(link.set_mode("STABILIZE"), "STABILIZE")
+            t0 = rec.yaw[-1][0]
+            _fly(link, rec, 30.0, speed, manual=(500, 0, 500, 0))
+            y = np.array(rec.yaw)
+            err = np.degrees((y[y[:, 0] > t0 + 10, 1] - target + np.pi) % (2 * np.pi) - np.pi)
+            metrics += [Metric("steady heading error", float(np.mean(np.abs(err))), "deg"),
+                        Metric("heading RMSE", float(np.sqrt(np.mean(err ** 2))), "deg")]
+        else:  # survey
+            _fly(link, rec, 1.0, speed)
+            start = rec.pos[-1]
+            mission = lawnmower(origin=(start[1], start[2]), lanes=4, lane_length_m=8.0, lane_spacing_m=2.0,
+                                depth_m=max(1.0, rec.depth[-1][1]), speed_m_s=0.45)
+            upload_mission(link, mission)
+            _require(link.set_mode("AUTO"), "AUTO")
+            t0 = rec.pos[-1][0]
+            _fly(link, rec, 120.0, speed)
+            p = np.array(rec.pos)
+            p = p[p[:, 0] >= t0]
+            from hil.manoeuvres import _survey_errors
+
+            xte, depth_err, _ = _survey_errors(np.column_stack([p[:, 0], p[:, 1], p[:, 2], p[:, 3], np.zeros(len(p))]),
+                                               mission)
+            metrics += [Metric("cross-track RMSE", float(np.sqrt(np.mean(xte ** 2))) if len(xte) else float("nan"), "m"),
+                        Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else float("nan"), "m")]
+    finally:
+        link.disarm()
+    for m in metrics:
+        print_fn(m.line())
+    return metrics

@@ -1,0 +1,53 @@
+"""Named manoeuvres flown over a live link to the emulated firmware (metrics from telemetry)."""
+
+from __future__ import annotations
+
+import pytest
+
+from hil.errors import UserError
+from hil.pty_pair import sim_link
+from hil.scripts import run_script
+
+SPEED = 20.0
+
+
+@pytest.fixture
+def link():
+    with sim_link(speed=SPEED) as (sim, link):
+        yield link
+
+
+def test_straight_script_reports_the_steady_speed_over_the_link(link):
+    lines = []
+    metrics = {m.name: m.value for m in run_script(link, "straight", speed=SPEED, print_fn=lines.append)}
+    assert metrics["steady speed"] == pytest.approx(0.78, abs=0.05)
+    assert lines[0].startswith("straight:") and any(line.startswith("steady speed: ") for line in lines)
+
+
+def test_survey_script_uploads_a_mission_and_tracks_it_over_the_link(link):
+    metrics = {m.name: m.value for m in run_script(link, "survey", speed=SPEED, print_fn=lambda s: None)}
+    assert metrics["cross-track RMSE"] <= 0.15
+
+
+def test_depth_hold_script_holds_within_5_cm(link):
+    metrics = {m.name: m.value for m in run_script(link, "depth_hold", speed=SPEED, print_fn=lambda s: None)}
+    assert metrics["steady depth error"] <= 0.05
+    assert metrics["relay switches per minute"] <= 60
+
+
+def test_unknown_script_is_one_line(link):
+    with pytest.raises(UserError, match="unknown script 'loop'; choose one of"):
+        run_script(link, "loop")
+
+
+def test_hil_run_script_flies_headless_and_prints_metrics(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--speed", "20", "--script", "turn",
+                           "--tlog", str(tmp_path / "turn.tlog")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "steady yaw rate: " in proc.stdout
+    bad = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--script", "loop"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "unknown script 'loop'" in bad.stderr
