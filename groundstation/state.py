@@ -34,6 +34,8 @@ from hil.telemetry import (
     Heartbeat,
     LocalPositionNed,
     ManualControl,
+    MissionCurrent,
+    NavControllerOutput,
     Record,
     ScaledPressure2,
     ServoOutputRaw,
@@ -90,6 +92,11 @@ class Snapshot:
     position_ned_m: tuple[float, float, float] | None = None
     velocity_ned_m_s: tuple[float, float, float] | None = None
     track_ne: tuple[tuple[float, float], ...] = ()
+    # MISSION_CURRENT / NAV_CONTROLLER_OUTPUT (AUTO, GUIDED, POSHOLD)
+    mission_seq: int | None = None
+    mission_total: int | None = None
+    xtrack_m: float | None = None
+    wp_dist_m: float | None = None
     # SERVO_OUTPUT_RAW
     servo_us: tuple[int, int, int] | None = None
     # SYS_STATUS
@@ -236,6 +243,12 @@ class VehicleState:
             tr = self._track
             if not tr or math.hypot(r.x_m - tr[-1][0], r.y_m - tr[-1][1]) >= 0.01:
                 tr.append((r.x_m, r.y_m))
+        elif isinstance(r, MissionCurrent):
+            s["mission_seq"], s["mission_total"] = r.seq, r.total
+        elif isinstance(r, NavControllerOutput):
+            s["xtrack_m"], s["wp_dist_m"] = r.xtrack_error_m, float(r.wp_dist_m)
+            if s.get("mode") in ("AUTO", "GUIDED", "POSHOLD") and s.get("depth_m") is not None:
+                s["depth_target_m"] = s["depth_m"] + r.alt_error_m
         elif isinstance(r, ServoOutputRaw):
             s["servo_us"] = tuple(r.servo_us[:3]) + (SERVO_NEUTRAL_US,) * (3 - len(r.servo_us[:3]))
         elif isinstance(r, SysStatus):
@@ -312,6 +325,10 @@ class VehicleState:
                 velocity_ned_m_s=s.get("velocity_ned_m_s"),
                 track_ne=tuple(self._track),
                 servo_us=s.get("servo_us"),
+                mission_seq=s.get("mission_seq") if s.get("mode") == "AUTO" else None,
+                mission_total=s.get("mission_total"),
+                xtrack_m=s.get("xtrack_m") if s.get("mode") in ("AUTO", "GUIDED", "POSHOLD") else None,
+                wp_dist_m=s.get("wp_dist_m") if s.get("mode") in ("AUTO", "GUIDED", "POSHOLD") else None,
                 battery_V=s.get("battery_V"),
                 current_A=s.get("current_A"),
                 errors_comm=s.get("errors_comm", 0),

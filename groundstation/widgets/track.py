@@ -17,8 +17,17 @@ class TrackPlot(Widget):
     points: reactive[tuple[tuple[float, float], ...]] = reactive(())  # (north, east), rounded
     heading_deg: reactive[float] = reactive(0.0)
     have_position: reactive[bool] = reactive(False)
+    guidance: reactive[str] = reactive("")  # active waypoint and cross-track error
 
     def show(self, snap: Snapshot) -> None:
+        parts = []
+        if snap.mission_seq is not None:
+            parts.append(f"WP {snap.mission_seq + 1}/{snap.mission_total or '?'}")
+        if snap.xtrack_m is not None:
+            parts.append(f"xtrack {snap.xtrack_m:+.2f} m")
+        if snap.wp_dist_m is not None:
+            parts.append(f"to go {snap.wp_dist_m:.0f} m")
+        self.guidance = "  ".join(parts)
         self.have_position = snap.position_ned_m is not None
         if snap.position_ned_m is not None:
             n, e, _ = snap.position_ned_m
@@ -32,7 +41,7 @@ class TrackPlot(Widget):
             out.append("no external positioning:\nno track", style="dim")
             return out
         w = max(self.size.width, 8)
-        h = max(self.size.height - 1, 3)
+        h = max(self.size.height - (2 if self.guidance else 1), 3)
         ns = [p[0] for p in self.points]
         es = [p[1] for p in self.points]
         cn, ce = (max(ns) + min(ns)) / 2, (max(es) + min(es)) / 2
@@ -58,4 +67,6 @@ class TrackPlot(Widget):
             else:
                 out.append("".join(line) + "\n", style="cyan")
         out.append(f"N↑ {m_per_row:.2f} m/row", style="dim")
+        if self.guidance:
+            out.append("\n" + self.guidance, style="bold cyan")
         return out

@@ -1,0 +1,85 @@
+"""`hil mission`: write, check and upload waypoint missions (local NED, metres)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
+from hil.errors import UserError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("mission", help="write, check and upload waypoint missions",
+                       description="Missions are TOML files of [[waypoint]] tables (north_m, east_m, depth_m, "
+                                   "speed_m_s, acceptance_radius_m) in a local NED frame.")
+    msub = p.add_subparsers(dest="mission_command", metavar="ACTION", required=True)
+    up = msub.add_parser("upload", help="upload a mission file to the vehicle by the MAVLink mission protocol")
+    up.add_argument("file", type=Path)
+    up.add_argument("--port", required=True, metavar="DEVICE", help="serial device of the board")
+    up.add_argument("--baud", type=int, default=115200)
+    up.add_argument("--signing-key", default=None, metavar="KEY", help="key file of `hil keygen` (signed link)")
+    up.add_argument("--connect-timeout", type=float, default=5.0, metavar="S")
+    up.set_defaults(func=_upload)
+    show = msub.add_parser("show", help="check a mission file and list its waypoints")
+    show.add_argument("file", type=Path)
+    show.set_defaults(func=_show)
+    mow = msub.add_parser("lawnmower", help="write a lawnmower survey mission file")
+    mow.add_argument("--out", type=Path, required=True)
+    mow.add_argument("--lanes", type=int, default=4)
+    mow.add_argument("--lane-length", type=float, default=10.0, metavar="M")
+    mow.add_argument("--spacing", type=float, default=2.0, metavar="M")
+    mow.add_argument("--depth", type=float, default=1.5, metavar="M")
+    mow.add_argument("--speed", type=float, default=0.45, metavar="M/S")
+    mow.add_argument("--heading", type=float, default=0.0, metavar="DEG", help="direction of the first lane")
+    mow.add_argument("--origin", type=float, nargs=2, default=(0.0, 0.0), metavar=("NORTH", "EAST"))
+    mow.set_defaults(func=_lawnmower)
+
+
+def _fail(exc: Exception) -> int:
+    print(f"hil mission: {exc}", file=sys.stderr)
+    return 2
+
+
+def _show(args: argparse.Namespace) -> int:
+    try:
+        m = load_mission(args.file)
+    except MissionFileError as exc:
+        return _fail(exc)
+    print(f"{m.name}: {len(m.waypoints)} waypoints, {m.length_m:.1f} m")
+    for i, w in enumerate(m.waypoints):
+        print(f"{i:3d}  N {w.north_m:8.2f}  E {w.east_m:8.2f}  depth {w.depth_m:5.2f} m  "
+              f"{w.speed_m_s:.2f} m/s  radius {w.acceptance_radius_m:.2f} m")
+    return 0
+
+
+def _lawnmower(args: argparse.Namespace) -> int:
+    if args.lanes < 1 or args.lane_length <= 0 or args.spacing <= 0 or args.depth < 0 or not 0 < args.speed <= 2:
+        return _fail(UserError("lanes >= 1, lengths > 0, depth >= 0 and speed in (0, 2] m/s"))
+    m = lawnmower(tuple(args.origin), args.lane_length, args.spacing, args.lanes, args.depth, args.speed, args.heading)
+    args.out.write_text(dump_mission(m))
+    print(f"{len(m.waypoints)} waypoints, {m.length_m:.1f} m -> {args.out}")
+    return 0
+
+
+def _upload(args: argparse.Namespace) -> int:
+    from hil.link import VehicleLink
+    from hil.mavlink_io import signing_key_from_text
+    from hil.mission_protocol import upload_mission
+
+    try:
+        mission = load_mission(args.file)
+        key = None
+        if args.signing_key:
+            from hil.signing import load_key_file
+
+            key_path = Path(args.signing_key)
+            key = load_key_file(key_path) if key_path.exists() else signing_key_from_text(args.signing_key)
+        with VehicleLink.open(args.port, args.baud, signing_key=key) as link:
+            link.wait_heartbeat(args.connect_timeout)
+            count = upload_mission(link, mission)
+    except (MissionFileError, UserError) as exc:
+        return _fail(exc)
+    print(f"uploaded {len(mission.waypoints)} waypoints ({count} items) from {args.file}; fly it in AUTO")
+    return 0
