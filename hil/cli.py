@@ -13,6 +13,8 @@ COMMAND_MODULES = (
     "hil.commands.run",
     "hil.commands.identify",
     "hil.commands.estimate",
+    "hil.commands.keygen",
+    "hil.commands.mission",
 )
 
 
