@@ -19,9 +19,7 @@ from hil.telemetry import (
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_WARNING,
     MODES,
-    Attitude,
     Frame,
-    LocalPositionNed,
     ManualControl,
     MissionAck,
     MissionCount,
@@ -30,7 +28,6 @@ from hil.telemetry import (
     MissionRequestInt,
     NavControllerOutput,
     Record,
-    ScaledPressure2,
     SetPositionTargetLocalNed,
     StatusText,
 )
@@ -117,13 +114,7 @@ class OnboardAutopilot:
 
     def observe(self, records: list[Record], t_s: float) -> None:
         """The board's own sensor messages, as the autopilot's navigation inputs."""
-        for rec in records:
-            if isinstance(rec, Attitude):
-                self.nav.attitude(rec.yaw_rad, rec.yawspeed_rad_s)
-            elif isinstance(rec, ScaledPressure2):
-                self.nav.depth(t_s, rec.depth_m)
-            elif isinstance(rec, LocalPositionNed):
-                self.nav.position(rec.x_m, rec.y_m, rec.vx_m_s, rec.vy_m_s)
+        self.nav.observe(records, t_s)
 
     def handle(self, frame: Frame, t_s: float) -> list[Record] | None:
         """Replies to a mission-protocol frame, or None when the frame is not ours."""

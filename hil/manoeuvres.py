@@ -21,10 +21,9 @@ from hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
 from hil.control.mission import Mission, lawnmower
 from hil.control.navigation import Navigator
 from hil.model import Simulator, Vehicle, initial_state
-from hil.model.effects import Effects
 from hil.model.programmes import programme
 from hil.simflight import fly
-from hil.telemetry import Attitude, LocalPositionNed, Record, ScaledPressure2
+from hil.telemetry import Record
 from hil.vehicle_report import SensorNoise
 
 
@@ -63,13 +62,7 @@ class OnboardController:
         self.nav = Navigator()
 
     def __call__(self, t_s: float, records: list[Record]) -> tuple[float, float, float]:
-        for rec in records:
-            if isinstance(rec, Attitude):
-                self.nav.attitude(rec.yaw_rad, rec.yawspeed_rad_s)
-            elif isinstance(rec, ScaledPressure2):
-                self.nav.depth(t_s, rec.depth_m)
-            elif isinstance(rec, LocalPositionNed):
-                self.nav.position(rec.x_m, rec.y_m, rec.vx_m_s, rec.vy_m_s)
+        self.nav.observe(records, t_s)
         pilot = self.pilot(t_s) if callable(self.pilot) else self.pilot
         return self.autopilot.update(self.mode, self.nav.state(t_s), pilot)
 
@@ -311,4 +304,3 @@ def plot_survey(result: ManoeuvreResult, path: str | Path) -> None:
 
 
 __all__ = ["MANOEUVRES", "ManoeuvreResult", "Metric", "OnboardController", "fly_manoeuvre", "plot_survey", "with_current"]
-_ = Effects

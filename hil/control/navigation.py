@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from hil.control.autopilot import NavState
+from hil.telemetry import Attitude, LocalPositionNed, ScaledPressure2
 
 
 class Navigator:
@@ -34,6 +35,16 @@ class Navigator:
     def position(self, north_m: float, east_m: float, vn_m_s: float | None = None, ve_m_s: float | None = None) -> None:
         self.north_m, self.east_m = north_m, east_m
         self.vn_m_s, self.ve_m_s = vn_m_s, ve_m_s
+
+    def observe(self, records, t_s: float) -> None:
+        """Take the navigation inputs out of a batch of the vehicle's own messages."""
+        for rec in records:
+            if isinstance(rec, Attitude):
+                self.attitude(rec.yaw_rad, rec.yawspeed_rad_s)
+            elif isinstance(rec, ScaledPressure2):
+                self.depth(t_s, rec.depth_m)
+            elif isinstance(rec, LocalPositionNed):
+                self.position(rec.x_m, rec.y_m, rec.vx_m_s, rec.vy_m_s)
 
     def state(self, t_s: float) -> NavState:
         return NavState(t_s, self._depth if self._depth is not None else 0.0, self.depth_rate_m_s,
