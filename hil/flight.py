@@ -30,6 +30,7 @@ from hil.telemetry import (
 )
 
 G0_M_S2 = 9.80665
+USEC32_WRAP_S = 2**32 / 1e6  # a uint32 microsecond counter wraps after 4294.97 s
 
 
 @dataclass
@@ -142,8 +143,12 @@ def read_flight(path: str | Path, *, system: int = VEHICLE_SYSTEM) -> Flight:
             t = last_t = clock(rec.time_boot_ms / 1000.0)
             pos.append((t, rec.x_m, rec.y_m, rec.z_m, rec.vx_m_s, rec.vy_m_s, rec.vz_m_s))
         elif isinstance(rec, ServoOutputRaw):
-            # time_usec is 32-bit on the wire here: unwrap against the running clock.
-            t = last_t = clock(rec.time_usec / 1e6)
+            # SERVO_OUTPUT_RAW.time_usec is a uint32 on the wire: it wraps every 71.6 min.
+            # Unwrap it against the millisecond clock of the other messages.
+            raw_s = rec.time_usec / 1e6
+            if clock.last_raw_s is not None:
+                raw_s += round((clock.last_raw_s - raw_s) / USEC32_WRAP_S) * USEC32_WRAP_S
+            t = last_t = clock(raw_s)
             srv.append((t, *rec.levels))
         elif isinstance(rec, SysStatus):
             sup.append((last_t, rec.voltage_V))
