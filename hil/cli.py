@@ -15,6 +15,7 @@ COMMAND_MODULES = (
     "hil.commands.estimate",
     "hil.commands.keygen",
     "hil.commands.mission",
+    "hil.commands.diagnose",
 )
 
 

@@ -7,7 +7,7 @@ The chain per step is the physical one: relay levels -> contacts (after the swit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Sequence
 
 import numpy as np
@@ -154,6 +154,20 @@ def snapshot_from_state(t_s, x, xdot, g_m_s2, levels, contacts, thrust) -> SimSn
     )
 
 
+def _take_params(p: PlantParams, index: np.ndarray) -> PlantParams:
+    """Columns `index` of a stacked PlantParams (flags stay as they are)."""
+    out = {}
+    for f in fields(PlantParams):
+        val = getattr(p, f.name)
+        if f.name in ("lin", "quad"):
+            out[f.name] = tuple(np.asarray(c)[index] for c in val)
+        elif f.name.startswith("has_"):
+            out[f.name] = val
+        else:
+            out[f.name] = np.asarray(val)[index]
+    return PlantParams(**out)
+
+
 def simulate_batch(
     x0: np.ndarray,
     voltages_V: np.ndarray,
@@ -175,21 +189,31 @@ def simulate_batch(
     if isinstance(vehicles, Vehicle):
         vehicle_list = [vehicles]
         params = plant_params(vehicles)
+        inverse = np.zeros(1, dtype=int)
     else:
-        vehicle_list = list(vehicles)
-        if len(vehicle_list) != n:
-            raise ValueError(f"{len(vehicle_list)} vehicles for a batch of {n}")
-        params = stack_params([plant_params(v) for v in vehicle_list])
+        given = list(vehicles)
+        if len(given) != n:
+            raise ValueError(f"{len(given)} vehicles for a batch of {n}")
+        # Per-vehicle set-up once per distinct vehicle object: a batch of log segments x
+        # parameter sets repeats each vehicle many times.
+        slot: dict[int, int] = {}
+        vehicle_list = []
+        for v in given:
+            if id(v) not in slot:
+                slot[id(v)] = len(vehicle_list)
+                vehicle_list.append(v)
+        inverse = np.array([slot[id(v)] for v in given], dtype=int)
+        params = _take_params(stack_params([plant_params(v) for v in vehicle_list]), inverse)
     alloc = allocation_matrix(vehicle_list[0])
     for v in vehicle_list[1:]:
         if not np.allclose(allocation_matrix(v), alloc):
             raise ValueError("a batch must share one thruster layout")
     laws = [thrust_law(v) for v in vehicle_list]
-    k = np.array([law.k_N_per_V for law in laws])[:, None]  # (V, 1) broadcasting over thrusters
-    dead = np.array([law.deadband_V for law in laws])[:, None]
-    ratio = np.array([law.reverse_ratio for law in laws])[:, None]
-    gains = np.array([law.gains for law in laws])
-    tcs = np.array([v.effects.get("thruster_lag", "time_constant_s") for v in vehicle_list])
+    k = np.array([law.k_N_per_V for law in laws])[inverse, None]  # (V, 1) broadcasting over thrusters
+    dead = np.array([law.deadband_V for law in laws])[inverse, None]
+    ratio = np.array([law.reverse_ratio for law in laws])[inverse, None]
+    gains = np.array([law.gains for law in laws])[inverse]
+    tcs = np.array([v.effects.get("thruster_lag", "time_constant_s") for v in vehicle_list])[inverse]
     with np.errstate(divide="ignore"):
         alpha = np.where(tcs > 0, 1.0 - np.exp(-dt_s / np.where(tcs > 0, tcs, 1.0)), 1.0)[:, None]
     # Shapes below: thrust (n_thr, N); per-vehicle constants transposed to (n_thr or 1, N).

@@ -1,0 +1,202 @@
+"""Blind benchmark of `hil diagnose`: confusion matrix, parameter errors, gap shrink, speed.
+
+Flights are made with the emulated vehicle carrying one effect drawn at random from the
+library (random magnitude, seeds the workflow never sees) plus sensor noise, and flights
+with no effect; the diagnosis gets only the .tlog. Flights run in parallel over both cores.
+
+    python bench/bench_diagnose.py              # >= 10 flights per effect + the 6-minute speed run
+    python bench/bench_diagnose.py --quick      # 3 flights per effect, shorter flights
+    python bench/bench_diagnose.py --record     # also append the results to bench/RESULTS.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import math
+import multiprocessing
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
+
+LABELS = (*HARNESS_EFFECTS, "none")
+PARAM_REL_TOL = 0.10
+CURRENT_ABS_TOL_M_S = 0.02
+
+
+def _one(job: tuple[str, int, float, str]) -> dict:
+    """Fly one hidden-effect flight and diagnose it (runs in a worker process)."""
+    from hil.diagnose.workflow import Options, diagnose
+    from hil.model import load_vehicle
+
+    effect, seed, duration, tmp = job
+    path = Path(tmp) / f"{effect}_{seed}.tlog"
+    truth = fly_hidden(effect, seed, path, duration_s=duration)
+    t0 = time.perf_counter()
+    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    seconds = time.perf_counter() - t0
+    path.unlink(missing_ok=True)
+    fitted = {}
+    if d.chosen is not None:
+        fitted = dict(zip(d.chosen.params, map(float, d.chosen.theta)))
+        if d.chosen.effect == "damping_scale":
+            fitted = {f"{k}_{kind}": v for k, v in fitted.items() for kind in ("linear", "quadratic")}
+    change = {c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0}
+    return {
+        "truth": effect, "seed": seed, "truth_params": truth.parameters, "named": d.decision.effect,
+        "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted,
+        "gap_before": d.gap_before.total, "gap_after": d.gap_after.total,
+        "worst_channel_change": max(change.values()) if change else 0.0,
+        "worst_channel": max(change, key=change.get) if change else "",
+        "unrevealed": d.unrevealed, "seconds": seconds,
+    }
+
+
+def parameter_errors(r: dict) -> dict[str, tuple[float, bool]]:
+    """Per drawn parameter: error (relative, or absolute for currents) and whether within the bar."""
+    out = {}
+    if r["named"] != r["truth"] or r["truth"] == "none":
+        return out
+    for k, true in r["truth_params"].items():
+        got = r["fitted"].get(k)
+        if got is None:
+            out[k] = (math.inf, False)
+        elif r["truth"] == "current":
+            err = abs(got - true)
+            out[k] = (err, err <= CURRENT_ABS_TOL_M_S)
+        else:
+            err = abs(got - true) / abs(true) if true else abs(got)
+            out[k] = (err, err <= PARAM_REL_TOL)
+    return out
+
+
+def summarise(results: list[dict]) -> tuple[str, dict]:
+    lines = []
+    width = max(len(x) for x in LABELS) + 1
+    named = sorted({r["named"] for r in results} | set(LABELS), key=lambda x: (x not in LABELS, LABELS.index(x) if x in LABELS else 0))
+    short = {n: (n[:9] if n not in ("ambiguous",) else "ambig.") for n in named}
+    lines.append("confusion matrix (rows: hidden effect, columns: named)")
+    lines.append(" " * width + " ".join(f"{short[n]:>9s}" for n in named))
+    bars = {}
+    for truth in LABELS:
+        rows = [r for r in results if r["truth"] == truth]
+        if not rows:
+            continue
+        counts = [sum(r["named"] == n for r in rows) for n in named]
+        lines.append(f"{truth:<{width}s}" + " ".join(f"{c:>9d}" for c in counts))
+        right = sum(r["named"] == truth for r in rows)
+        perr = [parameter_errors(r) for r in rows if r["named"] == truth and truth != "none"]
+        p_ok = sum(all(ok for _, ok in pe.values()) for pe in perr)
+        gap_ok = sum(1 for r in rows if r["named"] == truth and truth != "none"
+                     and r["gap_after"] <= 0.5 * r["gap_before"] and r["worst_channel_change"] <= 0.05)
+        bars[truth] = {"flights": len(rows), "right": right, "params_ok": p_ok, "gap_ok": gap_ok,
+                       "param_errors": [{k: round(e, 4) for k, (e, _) in pe.items()} for pe in perr]}
+    lines.append("")
+    lines.append(f"{'effect':<{width}s} right  params-ok  gap-ok(>=50%, no channel +5%)  median |param error|")
+    for truth, b in bars.items():
+        errs = sorted(e for pe in b["param_errors"] for e in pe.values() if math.isfinite(e))
+        med = f"{errs[len(errs) // 2]:.4f}" if errs else "-"
+        unit = " m/s" if truth == "current" else ""
+        if truth == "none":
+            lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}")
+        else:
+            lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}  {b['params_ok']:>3d}/{b['right']:<3d}"
+                         f"      {b['gap_ok']:>3d}/{b['right']:<3d}                        {med}{unit}")
+    misses = [r for r in results if r["named"] != r["truth"]]
+    if misses:
+        lines.append("")
+        lines.append("misses:")
+        for r in misses:
+            tp = ", ".join(f"{k}={v:.4g}" for k, v in r["truth_params"].items())
+            lines.append(f"  {r['truth']} ({tp}) seed {r['seed']} -> {r['named']} {r['tied'] or ''} "
+                         f"gap {r['gap_before']:.2f}->{r['gap_after']:.2f}")
+    secs = [r["seconds"] for r in results]
+    lines.append("")
+    lines.append(f"diagnosis time per flight: median {sorted(secs)[len(secs) // 2]:.1f} s, max {max(secs):.1f} s (one core each)")
+    return "\n".join(lines), bars
+
+
+def speed_run(duration_s: float, tmp: str) -> dict:
+    """The whole `hil diagnose` command on one long flight (both cores), wall clock."""
+    path = Path(tmp) / "long.tlog"
+    truth = fly_hidden("thruster_gain", 4242, path, duration_s=duration_s)
+    out = Path(tmp) / "long-diagnosis"
+    env = {**os.environ, "RERUN_ANALYTICS": "0"}
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "diagnose", str(path), "--out", str(out)],
+                          capture_output=True, text=True, env=env, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    js = json.loads((out / "report.json").read_text()) if proc.returncode == 0 else {}
+    return {"duration_s": duration_s, "wall_s": wall, "rc": proc.returncode, "stdout": proc.stdout.strip(),
+            "stderr": proc.stderr.strip()[-500:], "truth": truth.parameters, "effect": js.get("effect"),
+            "timing_s": js.get("timing_s")}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="3 flights per effect of 90 s (a smaller check)")
+    ap.add_argument("--flights", type=int, default=None, help="flights per effect (default 10, quick 3)")
+    ap.add_argument("--duration", type=float, default=None, help="seconds per flight (default 120, quick 90)")
+    ap.add_argument("--seed", type=int, default=20261214, help="master seed of the blind run")
+    ap.add_argument("--workers", type=int, default=2, help="processes (default 2: both cores)")
+    ap.add_argument("--no-speed", action="store_true", help="skip the 6-minute speed run")
+    ap.add_argument("--only-speed", action="store_true", help="only the 6-minute speed run")
+    ap.add_argument("--effects", default=None, help="comma-separated subset of effects (and none)")
+    ap.add_argument("--record", action="store_true", help="append the results to bench/RESULTS.md")
+    ap.add_argument("--json", type=Path, default=None, help="write every flight's result here")
+    args = ap.parse_args()
+    n = args.flights or (3 if args.quick else 10)
+    duration = args.duration or (90.0 if args.quick else 120.0)
+    labels = LABELS if args.effects is None else tuple(args.effects.split(","))
+    text_parts = []
+    with tempfile.TemporaryDirectory() as tmp:
+        if not args.only_speed:
+            jobs = [(e, args.seed + 1000 * i + j, duration, tmp) for i, e in enumerate(labels) for j in range(n)]
+            t0 = time.perf_counter()
+            results = []
+            with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+                for k, r in enumerate(pool.imap_unordered(_one, jobs), 1):
+                    results.append(r)
+                    print(f"[{k}/{len(jobs)}] {r['truth']:>22s} -> {r['named']:<22s} gap {r['gap_before']:7.2f} -> "
+                          f"{r['gap_after']:6.2f}  {r['seconds']:5.1f} s", flush=True)
+            wall = time.perf_counter() - t0
+            text, bars = summarise(results)
+            text = (f"blind run: {len(jobs)} flights ({n} per effect, {duration:g} s each, mixed relay programme, "
+                    f"sensor noise, master seed {args.seed}), {wall / 60:.1f} min on {args.workers} processes\n\n" + text)
+            print("\n" + text)
+            text_parts.append(text)
+            if args.json:
+                args.json.write_text(json.dumps(results, indent=1, default=str))
+        if not args.no_speed and not args.quick or args.only_speed:
+            sp = speed_run(360.0, tmp)
+            text = (f"speed: 6-minute flight at 50 Hz (thruster_gain hidden), `hil diagnose` wall clock "
+                    f"{sp['wall_s']:.1f} s (bar 60 s), rc {sp['rc']}, named {sp['effect']}; stages {sp['timing_s']}\n"
+                    f"  {sp['stdout']}")
+            print("\n" + text)
+            text_parts.append(text)
+    if args.record:
+        cpu = platform.processor() or platform.machine()
+        try:
+            model = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+        except (OSError, StopIteration):
+            model = cpu
+        head = (f"\n## hil diagnose: blind benchmark ({dt.date.today().isoformat()})\n\n"
+                f"Machine: {model}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+                f"Command: `python bench/bench_diagnose.py{' --quick' if args.quick else ''}`.\n\n")
+        with open(ROOT / "bench" / "RESULTS.md", "a", encoding="utf-8") as fh:
+            fh.write(head + "```\n" + "\n\n".join(text_parts) + "\n```\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""Writing the finding back: the vehicle file with the named effect added as [effects.NAME].
+
+The input vehicle file is edited with tomlkit, so its comments (the provenance of every
+value) survive; the result is validated by the same loader `hil sim` uses.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import tomlkit
+
+from hil.model.effects import EFFECT_PARAMETERS
+from hil.model.vehicle import Vehicle, default_vehicle_path, vehicle_from_dict
+
+
+def effect_table(vehicle: Vehicle, effect: str, revealed: dict[str, bool] | None = None) -> dict[str, float]:
+    """The [effects.NAME] table of an augmented vehicle: non-neutral values, and every one
+    the fit estimated (neutral keys it could not estimate are left out)."""
+    values = dict(vehicle.effects.values.get(effect, {}))
+    neutral = EFFECT_PARAMETERS[effect]
+    out = {}
+    for key, value in values.items():
+        estimated = revealed is None or any(revealed.get(p, False) for p in (key, key.rsplit("_", 1)[0]))
+        if value != neutral[key] or estimated:
+            out[key] = round(float(value), 6)
+    return out
+
+
+def augmented_vehicle_text(base: Vehicle, augmented: Vehicle, effect: str | None, header: str,
+                           revealed: dict[str, bool] | None = None) -> str:
+    """Text of the vehicle file with the effect's table set (or unchanged for no effect)."""
+    src = Path(base.source)
+    text = src.read_text(encoding="utf-8") if src.exists() else default_vehicle_path().read_text(encoding="utf-8")
+    doc = tomlkit.parse(text)
+    if effect is not None:
+        effects = doc.get("effects")
+        if effects is None:
+            effects = tomlkit.table(is_super_table=True)
+            doc.add(tomlkit.nl())
+            doc.add("effects", effects)
+        table = tomlkit.table()
+        for line in header.splitlines():
+            table.add(tomlkit.comment(line))
+        for key, value in effect_table(augmented, effect, revealed).items():
+            table.add(key, value)
+        if effect in effects:
+            del effects[effect]
+        effects.add(effect, table)
+    out = tomlkit.dumps(doc)
+    if effect is None:
+        out = "".join(f"# {line}\n" for line in header.splitlines()) + out
+    vehicle_from_dict(tomllib.loads(out), source="<augmented vehicle>")  # must load as `hil sim` would
+    return out

@@ -1,0 +1,167 @@
+"""The candidate effects a diagnosis tries, and what a flight must contain to reveal each.
+
+Each candidate is one effect of the library (hil.model.effects) with the parameters the fit
+estimates. Two are fitted in a reduced form, said so in the report: damping_scale uses one
+multiplier per degree of freedom on both its linear and quadratic terms, and tether_drag
+fits its coefficient with the anchor where the vehicle file puts it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from hil.diagnose.data import FlightData
+from hil.diagnose.segments import Variant
+from hil.model.effects import EFFECT_PARAMETERS
+from hil.model.vehicle import DOF_NAMES, Vehicle
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One effect to fit: parameter names, start, bounds, difference step, plausible size."""
+
+    effect: str
+    params: tuple[str, ...]
+    start: tuple[float, ...]
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    step: tuple[float, ...]
+    plausible: tuple[float, ...]  # a change the flight should show if the parameter matters
+    to_effect: Callable[[np.ndarray], dict[str, float]]  # fitted vector -> [effects.NAME] table
+    note: str = ""
+
+    @property
+    def k(self) -> int:
+        return len(self.params)
+
+    @property
+    def resolution(self) -> tuple[float, ...]:
+        """Smallest change from the vehicle file worth reporting (a tenth of the plausible size)."""
+        return tuple(p / 10.0 for p in self.plausible)
+
+    def vehicle(self, base: Vehicle, theta) -> Vehicle:
+        """The base vehicle with this effect at theta (merged over any effects it carries)."""
+        table = self.to_effect(np.asarray(theta, dtype=float))
+        return dataclasses.replace(base, effects=base.effects.with_effect(self.effect, table))
+
+    def variant(self, base: Vehicle, theta) -> Variant:
+        return variant_of(self.vehicle(base, theta))
+
+    def subset(self, keep: np.ndarray) -> "Candidate":
+        """The candidate with only some parameters free (others held at their start)."""
+        keep = np.asarray(keep, dtype=bool)
+        full_start = np.array(self.start)
+        idx = np.nonzero(keep)[0]
+
+        def to_effect(theta, _f=self.to_effect, _s=full_start, _i=idx):
+            full = _s.copy()
+            full[_i] = theta
+            return _f(full)
+
+        pick = lambda t: tuple(np.array(t)[idx].tolist())  # noqa: E731
+        return Candidate(self.effect, pick(self.params), pick(self.start), pick(self.lo), pick(self.hi),
+                         pick(self.step), pick(self.plausible), to_effect, self.note)
+
+
+def variant_of(vehicle: Vehicle) -> Variant:
+    """A replay variant of a vehicle: its gyro bias (if any) goes to the sensor side."""
+    fx = vehicle.effects
+    bias = (fx.get("gyro_bias", "p_rad_s"), fx.get("gyro_bias", "q_rad_s"), fx.get("gyro_bias", "r_rad_s"))
+    return Variant(vehicle, bias)
+
+
+def _direct(names: tuple[str, ...]):
+    return lambda theta: {n: float(v) for n, v in zip(names, theta)}
+
+
+def _per_dof_damping(theta) -> dict[str, float]:
+    return {f"{d}_{kind}": float(s) for d, s in zip(DOF_NAMES, theta) for kind in ("linear", "quadratic")}
+
+
+def _base(base: Vehicle, effect: str, name: str) -> float:
+    return base.effects.get(effect, name)
+
+
+def library(base: Vehicle, data: FlightData) -> tuple[list[Candidate], dict[str, str]]:
+    """Candidates worth fitting on this flight, and effects the flight cannot reveal (why)."""
+    cands: list[Candidate] = []
+    unrevealed: dict[str, str] = {}
+    levels = data.servo_levels
+    t = data.servo_t_s
+    if len(t) > 1:
+        dwell = np.diff(np.concatenate([t, [t[-1]]]))[:, None]
+        rev_s = (dwell * (levels < 0)).sum(axis=0)
+        on_s = (dwell * (levels != 0)).sum(axis=0)
+        transitions = int(np.sum(np.any(np.diff(levels, axis=0) != 0, axis=1)))
+    else:
+        rev_s = on_s = np.zeros(3)
+        transitions = 0
+
+    if data.has_position:
+        names = ("north_m_s", "east_m_s", "down_m_s")
+        cands.append(Candidate("current", names, tuple(_base(base, "current", n) for n in names),
+                               (-1.0,) * 3, (1.0,) * 3, (0.005,) * 3, (0.03,) * 3, _direct(names)))
+    elif "depth_m" in data.channels:
+        cands.append(Candidate("current", ("down_m_s",), (_base(base, "current", "down_m_s"),), (-1.0,), (1.0,),
+                               (0.005,), (0.03,), lambda th: {"down_m_s": float(th[0])},
+                               note="horizontal current not identifiable without LOCAL_POSITION_NED"))
+    else:
+        unrevealed["current"] = "needs LOCAL_POSITION_NED or a depth sensor"
+
+    cands.append(Candidate("buoyancy_offset", ("net_buoyancy_N",), (_base(base, "buoyancy_offset", "net_buoyancy_N"),),
+                           (-10.0,), (10.0,), (0.05,), (0.3,), _direct(("net_buoyancy_N",))))
+    cands.append(Candidate("cb_offset", ("x_m", "y_m"), (_base(base, "cb_offset", "x_m"), _base(base, "cb_offset", "y_m")),
+                           (-0.1, -0.1), (0.1, 0.1), (0.001, 0.001), (0.005, 0.005), _direct(("x_m", "y_m"))))
+
+    reverse_ratio0 = base.effects.get("reverse_thrust_ratio", "ratio") if "reverse_thrust_ratio" in base.effects.values \
+        else base.reverse_ratio
+    if rev_s.sum() >= 2.0:
+        cands.append(Candidate("reverse_thrust_ratio", ("ratio",), (reverse_ratio0,), (0.1,), (1.6,), (0.02,),
+                               (0.15,), _direct(("ratio",))))
+    else:
+        unrevealed["reverse_thrust_ratio"] = (f"no thruster ran in reverse (reverse time {rev_s.sum():.1f} s): "
+                                              "reverse thrust asymmetry cannot show")
+
+    if transitions >= 4:
+        cands.append(Candidate("thruster_lag", ("time_constant_s",), (_base(base, "thruster_lag", "time_constant_s"),),
+                               (0.0,), (2.0,), (0.02,), (0.1,), _direct(("time_constant_s",))))
+    else:
+        unrevealed["thruster_lag"] = f"only {transitions} relay transitions: a thrust lag cannot show"
+
+    gain_names = tuple(n for n in ("port", "starboard", "vertical") if n in base.thruster_names)
+    used = [n for n in gain_names if on_s[base.thruster_names.index(n)] >= 2.0]
+    if used:
+        cands.append(Candidate("thruster_gain", tuple(used), tuple(_base(base, "thruster_gain", n) for n in used),
+                               (0.2,) * len(used), (2.5,) * len(used), (0.01,) * len(used), (0.1,) * len(used),
+                               _direct(tuple(used)),
+                               note="" if len(used) == len(gain_names) else
+                               f"gain of {', '.join(sorted(set(gain_names) - set(used)))} not identifiable: never ran"))
+    else:
+        unrevealed["thruster_gain"] = "no thruster ran: thrust gains cannot show"
+
+    dof_start = tuple(_base(base, "damping_scale", f"{d}_linear") for d in DOF_NAMES)
+    cands.append(Candidate("damping_scale", DOF_NAMES, dof_start, (0.1,) * 6, (8.0,) * 6, (0.02,) * 6, (0.5,) * 6,
+                           _per_dof_damping,
+                           note="one multiplier per degree of freedom on both its linear and quadratic damping"))
+    am_start = tuple(_base(base, "added_mass_scale", d) for d in DOF_NAMES)
+    cands.append(Candidate("added_mass_scale", DOF_NAMES, am_start, (0.1,) * 6, (8.0,) * 6, (0.02,) * 6, (0.5,) * 6,
+                           _direct(DOF_NAMES)))
+
+    gnames = ("p_rad_s", "q_rad_s", "r_rad_s")
+    cands.append(Candidate("gyro_bias", gnames, tuple(_base(base, "gyro_bias", n) for n in gnames),
+                           (-0.3,) * 3, (0.3,) * 3, (0.001,) * 3, (0.003,) * 3, _direct(gnames)))
+
+    if data.has_position:
+        cands.append(Candidate("tether_drag", ("coefficient_N_s2_m3",),
+                               (_base(base, "tether_drag", "coefficient_N_s2_m3"),), (0.0,), (50.0,), (0.05,), (0.5,),
+                               lambda th: {"coefficient_N_s2_m3": float(th[0])},
+                               note="anchor held where the vehicle file puts it (default: tracker origin)"))
+    else:
+        unrevealed["tether_drag"] = "needs LOCAL_POSITION_NED: the drag grows with the distance from the anchor"
+    for name in EFFECT_PARAMETERS:
+        assert name in unrevealed or any(c.effect == name for c in cands), name
+    return cands, unrevealed

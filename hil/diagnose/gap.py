@@ -1,0 +1,44 @@
+"""The gap between model and flight: per-channel RMSE and one normalised total.
+
+Each channel's RMSE is divided by that channel's sensor noise (estimated from the flight), so
+the total is in units of noise: about 1 when the model explains the flight down to the
+sensors, and N when the model misses by N times what the sensors can resolve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.diagnose.data import CHANNELS, FlightData
+
+
+@dataclass(frozen=True)
+class Gap:
+    """Held-out RMSE per channel (its own unit), the same over noise, and the total."""
+
+    rmse: dict[str, float]
+    normalised: dict[str, float]
+    total: float
+
+    def as_json(self) -> dict:
+        out: dict = {c: round(v, 6) for c, v in self.rmse.items()}
+        out["total"] = round(self.total, 4)
+        return out
+
+
+def gap_of(stats: dict[str, tuple[float, float, int]], data: FlightData) -> Gap:
+    """Gap from per-channel (mse, kappa, n) statistics of a replay."""
+    rmse = {c: float(np.sqrt(s[0])) for c, s in stats.items() if s[2] > 0}
+    norm = {c: v / data.channels[c].noise for c, v in rmse.items()}
+    total = float(np.sqrt(np.mean([z * z for z in norm.values()]))) if norm else float("nan")
+    return Gap(rmse, norm, total)
+
+
+def total_of(stats: dict[str, tuple[float, float, int]], data: FlightData) -> float:
+    return gap_of(stats, data).total
+
+
+def unit_of(channel: str) -> str:
+    return CHANNELS[channel][1]

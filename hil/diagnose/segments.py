@@ -1,0 +1,347 @@
+"""Multiple shooting: short segments of a flight, each re-started from the measured state.
+
+All segments of a flight, for every model variant (parameter set) asked for, run as one
+`simulate_batch` call: N = variants x segments columns. Restarting every few seconds keeps
+drift from smearing the picture: a segment's error is the model's error over that segment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_rows, smoothed_at
+from hil.errors import UserError
+from hil.model.effects import Effects
+from hil.model.frames import euler_from_quaternion, wrap_pi
+from hil.model.simulator import simulate_batch
+from hil.model.thrusters import thrust_law
+from hil.model.vehicle import Vehicle
+
+DEFAULT_SEGMENT_S = 3.0
+DEFAULT_DT_S = 0.01
+RATE_CHANNELS = ("p_rad_s", "q_rad_s", "r_rad_s")
+# Where each compared channel lives in the 13-state (angles are computed from the quaternion).
+_STATE_INDEX = {"north_m": 0, "east_m": 1, "depth_m": 2, "u_m_s": 7, "v_m_s": 8, "w_m_s": 9,
+                "p_rad_s": 10, "q_rad_s": 11, "r_rad_s": 12}
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One model to replay: a vehicle (plant effects) and a gyro bias (a sensor effect)."""
+
+    vehicle: Vehicle
+    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class SegmentPlan:
+    """Segment windows on the vehicle clock; the model runs warmup_s before each window."""
+
+    t0_s: np.ndarray
+    length_s: float
+    warmup_s: float
+    dt_s: float
+    held_out: np.ndarray  # bool per segment: never used for fitting
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.length_s / self.dt_s))
+
+    @property
+    def warmup_steps(self) -> int:
+        return int(round(self.warmup_s / self.dt_s))
+
+    @property
+    def train(self) -> np.ndarray:
+        return np.nonzero(~self.held_out)[0]
+
+    @property
+    def test(self) -> np.ndarray:
+        return np.nonzero(self.held_out)[0]
+
+
+def plan_segments(data: FlightData, *, length_s: float = DEFAULT_SEGMENT_S, dt_s: float = DEFAULT_DT_S,
+                  hold_out_every: int = 3, warmup_s: float | None = None) -> SegmentPlan:
+    """Tile the valid spans with segments; every hold_out_every-th one is held out."""
+    if warmup_s is None:
+        # Without external positioning the start velocities are unmeasured, but the per-segment
+        # start corrections estimate them (tested as good as a model warm-up, at half the cost).
+        warmup_s = 0.0
+    starts = []
+    for a, b in data.valid_s:
+        t = a + warmup_s + 0.2  # margin so the smoothing window of the start state is inside
+        while t + length_s <= b - 0.05:
+            starts.append(t)
+            t += length_s
+    if len(starts) < 3:
+        raise UserError(f"{data.source}: too little usable flight for a diagnosis "
+                        f"({sum(b - a for a, b in data.valid_s):.1f} s valid; need 3 segments of {length_s:g} s)")
+    idx = np.arange(len(starts))
+    held = (idx % hold_out_every) == (hold_out_every - 1)
+    return SegmentPlan(np.array(starts), length_s, warmup_s, dt_s, held)
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Measured samples of one channel inside a set of segments, located on the step grid."""
+
+    channel: str
+    seg: np.ndarray  # local index into the segment subset
+    step: np.ndarray  # int step index into the simulated trajectory (warm-up included)
+    frac: np.ndarray  # fraction of a step past `step`
+    y: np.ndarray
+    t_s: np.ndarray
+
+
+@dataclass
+class SegmentSet:
+    """A subset of the plan's segments, with everything precomputed for repeated replays."""
+
+    plan: SegmentPlan
+    index: np.ndarray  # plan segment numbers
+    samples: dict[str, Samples]
+    x0: np.ndarray  # (13, S) measured state at the simulation start
+    anchor: np.ndarray | None  # (13, S) measured state at the window start (warm-up only)
+    volts: np.ndarray  # (steps_total, 3, S) terminal voltage per step
+    t_grid0_s: np.ndarray  # (S,) time of simulation step 0
+    cache: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.index)
+
+    def truncated(self, horizon_s: float) -> "SegmentSet":
+        """The same segments compared only over their first horizon_s (a shorter replay)."""
+        plan = self.plan
+        total = plan.warmup_steps + min(int(round(horizon_s / plan.dt_s)), plan.steps)
+        samples = {}
+        for name, sm in self.samples.items():
+            keep = sm.step < total - 1
+            samples[name] = Samples(name, sm.seg[keep], sm.step[keep], sm.frac[keep], sm.y[keep], sm.t_s[keep])
+        return SegmentSet(plan, self.index, samples, self.x0, self.anchor, self.volts[:total], self.t_grid0_s)
+
+
+def _level_integrals(data: FlightData, delay_s: float):
+    t = data.servo_t_s + delay_s
+    lv = data.servo_levels
+    pos, neg = np.maximum(lv, 0.0), np.maximum(-lv, 0.0)
+    dt = np.diff(t)
+    ipos = np.concatenate([np.zeros((1, 3)), np.cumsum(pos[:-1] * dt[:, None], axis=0)])
+    ineg = np.concatenate([np.zeros((1, 3)), np.cumsum(neg[:-1] * dt[:, None], axis=0)])
+
+    def integral(times: np.ndarray):
+        j = np.clip(np.searchsorted(t, times, side="right") - 1, 0, None)
+        before = times < t[0]
+        dtt = np.where(before, 0.0, times - t[j])[..., None]
+        return ipos[j] + pos[j] * dtt, ineg[j] + neg[j] * dtt
+
+    return integral
+
+
+def voltage_grid(data: FlightData, t_start_s: np.ndarray, steps: int, dt_s: float, vehicle: Vehicle) -> np.ndarray:
+    """Per-step terminal voltages (steps, 3, S) from the relay history, contacts delayed.
+
+    A relay that switches inside a step gets the voltage whose thrust equals the step's mean
+    thrust, so a coarse step does not move every switching instant onto its grid.
+    """
+    integral = _level_integrals(data, vehicle.switch_delay_s)
+    edges = t_start_s[None, :] + dt_s * np.arange(steps + 1)[:, None]  # (steps+1, S)
+    ip, ineg = integral(edges)
+    fpos = np.diff(ip, axis=0) / dt_s  # (steps, S, 3)
+    fneg = np.diff(ineg, axis=0) / dt_s
+    net = np.clip(fpos - fneg, -1.0, 1.0)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    supply = np.interp(mid, data.supply_t_s, data.supply_V)[..., None]
+    v0 = vehicle.deadband_V
+    mag = np.where(np.abs(net) > 1e-9, v0 + np.abs(net) * (supply - v0), 0.0)
+    return np.transpose(np.sign(net) * mag, (0, 2, 1)).copy()
+
+
+def measured_states(data: FlightData, t_s: np.ndarray) -> np.ndarray:
+    """(13, S) model states from smoothed measurements; unmeasured velocities start at rest."""
+    ch = data.channels
+    n = len(t_s)
+    euler = np.stack([smoothed_at(ch[c], t_s, 0.15) for c in ("roll_rad", "pitch_rad", "yaw_rad")], axis=1)
+    rates = np.stack([smoothed_at(ch[c], t_s, 0.15) for c in RATE_CHANNELS], axis=0)
+    x = np.zeros((13, n))
+    x[3:7] = quaternion_rows(euler)
+    x[10:13] = rates
+    if "depth_m" in ch:
+        x[2] = smoothed_at(ch["depth_m"], t_s, 0.35)
+    if data.has_position:
+        x[0] = smoothed_at(ch["north_m"], t_s, 0.25)
+        x[1] = smoothed_at(ch["east_m"], t_s, 0.25)
+        x[7] = smoothed_at(ch["u_m_s"], t_s, 0.25)
+        x[8] = smoothed_at(ch["v_m_s"], t_s, 0.25)
+        x[9] = smoothed_at(ch["w_m_s"], t_s, 0.25)
+    elif "depth_m" in ch:
+        # Heave velocity from the depth rate: the one velocity the pressure sensor gives.
+        d = ch["depth_m"]
+        h = 0.4
+        rate = (np.interp(t_s + h, d.t_s, d.values) - np.interp(t_s - h, d.t_s, d.values)) / (2 * h)
+        vel_ned = np.stack([np.zeros(n), np.zeros(n), rate], axis=1)
+        x[7:10] = body_velocity(vel_ned, euler).T * np.array([[0.0], [0.0], [1.0]])
+    return x
+
+
+def segment_set(data: FlightData, plan: SegmentPlan, index: Sequence[int], vehicle: Vehicle) -> SegmentSet:
+    """Precompute samples, start states and voltages of the chosen segments."""
+    index = np.asarray(index, dtype=int)
+    t0 = plan.t0_s[index]
+    t_sim0 = t0 - plan.warmup_s
+    w, steps = plan.warmup_steps, plan.steps
+    total = w + steps
+    samples: dict[str, Samples] = {}
+    for name, ch in data.channels.items():
+        segs, steps_i, fracs, ys, ts = [], [], [], [], []
+        for k, ts0 in enumerate(t0):
+            a = np.searchsorted(ch.t_s, ts0 + 1e-9, side="left")
+            b = np.searchsorted(ch.t_s, ts0 + plan.length_s - 1e-9, side="right")
+            tt = ch.t_s[a:b]
+            pos = (tt - t_sim0[k]) / plan.dt_s
+            i0 = np.clip(np.floor(pos).astype(int), 0, total - 1)
+            segs.append(np.full(len(tt), k))
+            steps_i.append(i0)
+            fracs.append(pos - i0)
+            ys.append(ch.values[a:b])
+            ts.append(tt)
+        samples[name] = Samples(name, np.concatenate(segs), np.concatenate(steps_i), np.concatenate(fracs),
+                                np.concatenate(ys), np.concatenate(ts))
+    x0 = measured_states(data, t_sim0)
+    anchor = measured_states(data, t0) if w > 0 else None
+    volts = voltage_grid(data, t_sim0, total, plan.dt_s, vehicle)
+    return SegmentSet(plan, index, samples, x0, anchor, volts, t_sim0)
+
+
+_NO_LAG_CACHE: dict[int, tuple[Vehicle, Vehicle]] = {}
+
+
+def _without_lag(vehicle: Vehicle) -> Vehicle:
+    """The vehicle with its thrust lag removed (the lag is then applied to the voltages)."""
+    hit = _NO_LAG_CACHE.get(id(vehicle))
+    if hit is not None and hit[0] is vehicle:
+        return hit[1]
+    values = {k: dict(v) for k, v in vehicle.effects.values.items() if k != "thruster_lag"}
+    out = dataclasses.replace(vehicle, effects=Effects(values))
+    if len(_NO_LAG_CACHE) > 4096:
+        _NO_LAG_CACHE.clear()
+    _NO_LAG_CACHE[id(vehicle)] = (vehicle, out)
+    return out
+
+
+def lagged_voltages(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> np.ndarray:
+    """Voltages (steps, 3, S) whose thrust is the step mean of the lagged thrust.
+
+    The thrust follows its relay target through a first-order lag; the mean over each step
+    is exact for a target held over the step, so the coarse replay step adds no lead (the
+    batch simulator's own filter would apply the end-of-step value, leading by a step).
+    The filter starts well before the segment so the thrust state at its start is right.
+    """
+    tc = vehicle.effects.get("thruster_lag", "time_constant_s")
+    dt = sset.plan.dt_s
+    total = sset.volts.shape[0]
+    pre = int(min(8.0 * tc, 20.0) / dt) + 1
+    grid = voltage_grid(data, sset.t_grid0_s - pre * dt, pre + total, dt, vehicle)  # (pre+total, 3, S)
+    law = thrust_law(vehicle)
+    target = law.thrust_N_array(np.transpose(grid, (0, 2, 1)))  # (steps, S, 3)
+    decay = np.exp(-dt / tc)
+    mean_gain = tc / dt * (1.0 - decay)
+    thrust = target[0].copy()
+    mean = np.empty((total,) + thrust.shape)
+    for i in range(1, pre + total):
+        if i >= pre:
+            mean[i - pre] = target[i] + (thrust - target[i]) * mean_gain
+        thrust = target[i] + (thrust - target[i]) * decay
+    # Back to the voltage the lag-free thrust law turns into that thrust.
+    gains = np.asarray(law.gains)[None, None, :]
+    scale = law.k_N_per_V * gains * np.where(mean < 0, law.reverse_ratio, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mag = np.where(np.abs(mean) > 1e-12, law.deadband_V + np.abs(mean) / scale, 0.0)
+    volts = np.sign(mean) * np.nan_to_num(mag)
+    return np.transpose(volts, (0, 2, 1)).copy()
+
+
+def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
+             offsets: Sequence[np.ndarray | None] | None = None) -> dict[str, np.ndarray]:
+    """Replay every segment of the set under every variant; channel -> predictions (K, M).
+
+    offsets[k] (13, S) is added to variant k's state at each window start (the per-segment
+    initial-state corrections that multiple shooting estimates alongside the effect).
+    """
+    K, S = len(variants), sset.n
+    plan = sset.plan
+    bias = np.array([v.gyro_bias_rad_s for v in variants], dtype=float)  # (K, 3)
+    x0 = np.tile(sset.x0, (1, K))
+    x0[10:13] -= np.repeat(bias.T, S, axis=1)
+    volts = np.tile(sset.volts, (1, 1, K))
+    vehicles = []
+    for k, v in enumerate(variants):
+        veh = v.vehicle
+        if veh.effects.get("thruster_lag", "time_constant_s") > 0:
+            volts[:, :, k * S:(k + 1) * S] = lagged_voltages(data, sset, veh)
+            veh = _without_lag(veh)
+        vehicles.extend([veh] * S)
+
+    off = None
+    if offsets is not None and any(o is not None for o in offsets):
+        off = np.concatenate([o if o is not None else np.zeros((13, S)) for o in offsets], axis=1)
+    w = plan.warmup_steps
+    if w > 0:
+        warm = simulate_batch(x0, volts[:w], plan.dt_s, vehicles)
+        x1 = warm[-1].copy()
+        # Re-anchor the measured part of the state; keep the model's own velocity estimate.
+        anchor = np.tile(sset.anchor, (1, K))
+        anchor[10:13] -= np.repeat(bias.T, S, axis=1)
+        x1[0:7] = anchor[0:7]
+        x1[10:13] = anchor[10:13]
+        if off is not None:
+            x1 = x1 + off
+        main = simulate_batch(x1, volts[w:], plan.dt_s, vehicles)
+        traj = np.concatenate([warm[:-1], main], axis=0)
+    else:
+        if off is not None:
+            x0 = x0 + off
+        traj = simulate_batch(x0, volts, plan.dt_s, vehicles)
+    return predictions(traj, sset, bias)
+
+
+def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[str, np.ndarray]:
+    """Model values at each measured sample: linear interpolation between steps."""
+    K = bias.shape[0]
+    S = sset.n
+    out: dict[str, np.ndarray] = {}
+    koff = (np.arange(K) * S)[:, None]
+    last = traj.shape[0] - 1
+    for name, sm in sset.samples.items():
+        cols = koff + sm.seg[None, :]
+        i0 = sm.step[None, :]
+        i1 = np.minimum(i0 + 1, last)
+        f = sm.frac[None, :]
+        if name in _STATE_INDEX:
+            j = _STATE_INDEX[name]
+            val = traj[i0, j, cols] * (1 - f) + traj[i1, j, cols] * f
+            if name in RATE_CHANNELS:
+                val = val + bias[:, RATE_CHANNELS.index(name)][:, None]
+            out[name] = val
+        else:
+            q = traj[i0, 3:7, cols] * (1 - f[..., None]) + traj[i1, 3:7, cols] * f[..., None]  # (K, M, 4)
+            roll, pitch, yaw = euler_from_quaternion(q[..., 0], q[..., 1], q[..., 2], q[..., 3])
+            out[name] = {"roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw}[name]
+    return out
+
+
+def residuals(pred: dict[str, np.ndarray], sset: SegmentSet) -> dict[str, np.ndarray]:
+    """Model minus measurement per channel (K, M); angles wrapped to [-pi, pi)."""
+    out = {}
+    for name, p in pred.items():
+        r = p - sset.samples[name].y[None, :]
+        out[name] = wrap_pi(r) if name in ("roll_rad", "pitch_rad", "yaw_rad") else r
+    return out
+
+
+__all__ = ["CHANNELS", "SegmentPlan", "SegmentSet", "Variant", "plan_segments", "predictions",
+           "residuals", "segment_set", "simulate", "voltage_grid", "measured_states"]

@@ -1,0 +1,175 @@
+"""The model-gap workflow end to end: read, replay, localise, name, add, and measure again."""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hil.diagnose.candidates import Candidate, library
+from hil.diagnose.data import FlightData, prepare
+from hil.diagnose.fit import CandidateFit, Context, Replay, fit_candidates, make_context, replay_frozen
+from hil.diagnose.fitting import nuisance_for
+from hil.diagnose.gap import Gap, gap_of
+from hil.diagnose.localise import Localisation, localise
+from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
+from hil.diagnose.select import Decision, Score, decide, score
+from hil.errors import UserError
+from hil.flight import read_flight
+from hil.model.vehicle import Vehicle
+from hil.progress import Progress
+
+REPLAY_DT_S = 0.02  # replay step: the gap it adds is far below sensor noise (tested)
+
+
+@dataclass(frozen=True)
+class Options:
+    segment_s: float = DEFAULT_SEGMENT_S
+    dt_s: float = REPLAY_DT_S
+    hold_out_every: int = 3
+    workers: int = 2
+    progress: bool = True
+
+
+@dataclass
+class Diagnosis:
+    """Everything a report needs about one diagnosed flight."""
+
+    source: str
+    vehicle: Vehicle
+    augmented: Vehicle
+    data: FlightData
+    plan: SegmentPlan
+    ctx: Context
+    nominal_train: Replay
+    nominal_test: Replay
+    candidates: list[Candidate]
+    fits: list[CandidateFit]
+    scores: list[Score]
+    decision: Decision
+    chosen: CandidateFit | None
+    gap_before: Gap
+    gap_after: Gap
+    before: Localisation
+    after: Localisation
+    unrevealed: dict[str, str]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def chosen_candidate(self) -> Candidate | None:
+        if self.chosen is None:
+            return None
+        return next(c for c in self.candidates if c.effect == self.chosen.effect)
+
+
+_POOL_ARGS: dict = {}
+
+
+def _chunk_worker(i: int) -> tuple[int, list[CandidateFit] | str]:
+    ctx, cands, chunks, ntr, nte = _POOL_ARGS["args"]
+    try:
+        return i, fit_candidates(ctx, [cands[j] for j in chunks[i]], ntr, nte)
+    except Exception as exc:  # noqa: BLE001 - reported per candidate, the others still count
+        return i, f"{type(exc).__name__}: {exc}"
+
+
+def _chunks(cands: list[Candidate], m: int, n: int) -> list[list[int]]:
+    """Greedy split by replay columns (1 + parameters + corrections) into n balanced chunks."""
+    load = [0] * n
+    out: list[list[int]] = [[] for _ in range(n)]
+    for i in sorted(range(len(cands)), key=lambda j: -cands[j].k):
+        b = min(range(n), key=lambda j: load[j])
+        out[b].append(i)
+        load[b] += 1 + cands[i].k + m
+    return [c for c in out if c]
+
+
+def _fit_all(ctx: Context, cands: list[Candidate], ntr: Replay, nte: Replay, workers: int,
+             on_chunk) -> list[CandidateFit]:
+    m = ctx.nuis.m
+    parallel = workers > 1 and not multiprocessing.current_process().daemon and len(cands) > 1
+    if not parallel:
+        chunks = _chunks(cands, m, min(len(cands), 3))
+        fits: dict[int, CandidateFit] = {}
+        for n, chunk in enumerate(chunks):
+            for j, f in zip(chunk, fit_candidates(ctx, [cands[j] for j in chunk], ntr, nte)):
+                fits[j] = f
+            on_chunk(n + 1, len(chunks))
+        return [fits[j] for j in range(len(cands))]
+    chunks = _chunks(cands, m, min(len(cands), 2 * workers))
+    _POOL_ARGS["args"] = (ctx, cands, chunks, ntr, nte)
+    fits = {}
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            for done, (i, result) in enumerate(pool.imap_unordered(_chunk_worker, range(len(chunks))), 1):
+                for j in chunks[i]:
+                    if isinstance(result, str):
+                        c = cands[j]
+                        fits[j] = CandidateFit(c.effect, c.params, np.array(c.start), np.full((c.k, 2), np.nan),
+                                               {p: False for p in c.params}, None, None, failed=result)
+                    else:
+                        fits[j] = result[chunks[i].index(j)]
+                on_chunk(done, len(chunks))
+    finally:
+        _POOL_ARGS.clear()
+    return [fits[j] for j in range(len(cands))]
+
+
+def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Options()) -> Diagnosis:
+    """Run the whole workflow on one .tlog; raises UserError when the flight cannot be used."""
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    with Progress("diagnosing", 100.0, force=False) as bar:
+        if not options.progress:
+            bar.enabled = False
+        flight = read_flight(flight_path)
+        data = prepare(flight, vehicle)
+        for needed in ("roll_rad", "r_rad_s"):
+            if needed not in data.channels:
+                raise UserError(f"{flight_path}: {data.unavailable.get(needed, 'no attitude')}: nothing to compare")
+        if len(data.servo_t_s) == 0:
+            raise UserError(f"{flight_path}: no SERVO_OUTPUT_RAW: the thruster states to replay are unknown")
+        plan = plan_segments(data, length_s=options.segment_s, dt_s=options.dt_s,
+                             hold_out_every=options.hold_out_every)
+        ctx = make_context(data, vehicle, plan)
+        timings["read_s"] = time.perf_counter() - t0
+        bar.update(5)
+
+        t1 = time.perf_counter()
+        ntr = replay_frozen(ctx, "train", [(None, None)])[0]
+        bar.update(12)
+        nte = replay_frozen(ctx, "test", [(None, None)])[0]
+        if isinstance(ntr, Exception) or isinstance(nte, Exception):
+            raise UserError(f"{flight_path}: the nominal model does not run from this flight's states")
+        timings["nominal_s"] = time.perf_counter() - t1
+        bar.update(20)
+
+        t2 = time.perf_counter()
+        cands, unrevealed = library(vehicle, data)
+        fits = _fit_all(ctx, cands, ntr, nte, options.workers, lambda d, n: bar.update(20 + 70 * d / n))
+        timings["candidates_s"] = time.perf_counter() - t2
+        for f in fits:
+            if f.failed and "no sensitivity" in f.failed:
+                unrevealed.setdefault(f.effect, "this flight shows no sensitivity to it")
+        scores = [score(f, ntr, nte, data) for f in fits]
+        decision = decide(scores)
+        chosen = next((f for f in fits if f.effect == decision.chosen), None)
+        if chosen is not None:
+            cand = next(c for c in cands if c.effect == chosen.effect)
+            augmented = cand.vehicle(vehicle, chosen.theta)
+            after_test, after_train = chosen.test, chosen.train
+        else:
+            augmented, after_test, after_train = vehicle, nte, ntr
+        gap_before, gap_after = gap_of(nte.stats, data), gap_of(after_test.stats, data)
+        before = localise(data, [(ctx.train, ntr.raw), (ctx.test, nte.raw)], plan.t0_s, plan.length_s)
+        after = localise(data, [(ctx.train, after_train.raw), (ctx.test, after_test.raw)], plan.t0_s, plan.length_s)
+        bar.update(95)
+    timings["total_s"] = time.perf_counter() - t0
+    return Diagnosis(str(flight_path), vehicle, augmented, data, plan, ctx, ntr, nte, cands, fits, scores,
+                     decision, chosen, gap_before, gap_after, before, after, unrevealed, timings)
+
+
+__all__ = ["Diagnosis", "Options", "diagnose", "nuisance_for", "DEFAULT_DT_S"]

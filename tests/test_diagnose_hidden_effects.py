@@ -1,0 +1,114 @@
+"""The model-gap workflow on flights in which an effect is hidden.
+
+Each flight is flown by the emulated vehicle carrying one effect drawn by the harness (random
+magnitude, seeds the diagnosis never sees) with sensor noise; the diagnosis gets only the
+.tlog and the nominal vehicle. A small set here; bench/bench_diagnose.py runs >= 10 per effect.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from hil.diagnose.harness import fly_hidden
+from hil.diagnose.workflow import Options, diagnose
+from hil.model import load_vehicle
+
+DURATION_S = 75.0
+SEEDS = {"none": 101, "current": 102, "buoyancy_offset": 103, "gyro_bias": 104, "thruster_gain": 105,
+         "thruster_lag": 106}
+
+
+@pytest.fixture(scope="module")
+def diagnosed(tmp_path_factory):
+    """Fly every CI flight once and diagnose it (the tests below only read the outcome)."""
+    tmp = tmp_path_factory.mktemp("hidden")
+    vehicle = load_vehicle()
+    cache = {}
+
+    def get(effect: str):
+        if effect not in cache:
+            truth = fly_hidden(effect, SEEDS[effect], tmp / f"{effect}.tlog", duration_s=DURATION_S)
+            cache[effect] = (truth, diagnose(truth.path, vehicle, Options(progress=False)))
+        return cache[effect]
+
+    return get
+
+
+def fitted(d) -> dict[str, float]:
+    return dict(zip(d.chosen.params, map(float, d.chosen.theta)))
+
+
+def assert_within(d, truth, rel=0.10):
+    got = fitted(d)
+    for name, value in truth.parameters.items():
+        assert got[name] == pytest.approx(value, rel=rel), (name, got[name], value)
+
+
+def test_flight_without_an_effect_is_diagnosed_none(diagnosed):
+    truth, d = diagnosed("none")
+    assert d.decision.effect == "none", d.decision.reason
+    assert d.chosen is None
+    assert d.gap_before.total < 1.3  # the nominal model explains it down to the sensor noise
+    assert d.augmented is d.vehicle
+
+
+def test_hidden_current_is_named_and_measured_within_2_cm_s(diagnosed):
+    truth, d = diagnosed("current")
+    assert d.decision.effect == "current", d.decision.reason
+    got = fitted(d)
+    for name, value in truth.parameters.items():
+        assert abs(got[name] - value) <= 0.02, (name, got[name], value)
+
+
+def test_hidden_buoyancy_offset_is_named_within_10_percent(diagnosed):
+    truth, d = diagnosed("buoyancy_offset")
+    assert d.decision.effect == "buoyancy_offset", d.decision.reason
+    assert_within(d, truth)
+
+
+def test_hidden_gyro_bias_is_named_within_10_percent_on_every_axis(diagnosed):
+    truth, d = diagnosed("gyro_bias")
+    assert d.decision.effect == "gyro_bias", d.decision.reason
+    assert_within(d, truth)
+
+
+def test_hidden_thruster_gain_is_named_within_10_percent_on_every_thruster(diagnosed):
+    truth, d = diagnosed("thruster_gain")
+    assert d.decision.effect == "thruster_gain", d.decision.reason
+    assert_within(d, truth)
+
+
+def test_hidden_thruster_lag_is_named_within_10_percent(diagnosed):
+    truth, d = diagnosed("thruster_lag")
+    assert d.decision.effect == "thruster_lag", d.decision.reason
+    assert_within(d, truth)
+
+
+@pytest.mark.parametrize("effect", ["current", "buoyancy_offset", "gyro_bias", "thruster_gain", "thruster_lag"])
+def test_adding_the_named_effect_halves_the_held_out_gap_and_worsens_no_channel(diagnosed, effect):
+    _, d = diagnosed(effect)
+    assert d.gap_after.total <= 0.5 * d.gap_before.total
+    for channel, before in d.gap_before.rmse.items():
+        assert d.gap_after.rmse[channel] <= 1.05 * before, channel
+
+
+@pytest.mark.parametrize("effect", ["current", "thruster_gain"])
+def test_the_95_percent_interval_brackets_the_estimate_and_the_candidates_are_all_scored(diagnosed, effect):
+    truth, d = diagnosed(effect)
+    for name, (lo, hi), value in zip(d.chosen.params, d.chosen.ci95, d.chosen.theta):
+        if d.chosen.snapped.get(name):  # held at the vehicle file's value: no interval
+            continue
+        assert lo <= value <= hi
+    assert {s.effect for s in d.scores} >= {"current", "buoyancy_offset", "cb_offset", "reverse_thrust_ratio",
+                                            "thruster_lag", "thruster_gain", "damping_scale", "added_mass_scale",
+                                            "gyro_bias", "tether_drag"}
+
+
+def test_the_localisation_points_at_the_degrees_of_freedom_the_effect_acts_on(diagnosed):
+    _, d = diagnosed("gyro_bias")
+    # A rate-gyro bias shows in the rate channels, not in position or depth.
+    worst = next(iter(d.before.channels))
+    assert worst in ("p_rad_s", "q_rad_s", "r_rad_s")
+    _, d = diagnosed("buoyancy_offset")
+    dofs = sorted((v, k) for k, v in d.before.dof_total.items() if v is not None)
+    assert dofs[-1][1] == "heave" or d.before.dof_by_regime["heave"]["thrusters off"] > 5.0

@@ -1,0 +1,130 @@
+"""Pieces of the diagnosis on their own: noise estimates, relay voltages, start states, the
+naming rules, the localisation's regimes, the harness's draws."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hil.diagnose.data import Channel, FlightData, noise_sigma, smoothed_at
+from hil.diagnose.harness import HARNESS_EFFECTS, draw_effect
+from hil.diagnose.localise import regimes_at
+from hil.diagnose.segments import voltage_grid
+from hil.diagnose.select import Score, decide
+from hil.model import load_vehicle
+from hil.model.effects import check_effect
+
+
+def _data(servo_t, levels, supply=12.0) -> FlightData:
+    return FlightData("<test>", {}, {}, np.asarray(servo_t, float), np.asarray(levels, float),
+                      np.array([0.0]), np.array([supply]), [(0.0, 100.0)])
+
+
+@settings(max_examples=25, deadline=None)
+@given(sigma=st.floats(1e-4, 1e-1), seed=st.integers(0, 10**6))
+def test_noise_estimate_recovers_white_noise_on_a_smooth_signal(sigma, seed):
+    rng = np.random.default_rng(seed)
+    t = np.arange(0, 60, 0.02)
+    y = 0.3 * np.sin(0.7 * t) + 0.05 * t + rng.normal(0, sigma, t.size)
+    assert noise_sigma(y) == pytest.approx(sigma, rel=0.15)
+
+
+def test_a_relay_switching_inside_a_step_gets_the_voltage_of_the_step_mean_thrust():
+    vehicle = load_vehicle()  # switch delay 10 ms, deadband 2 V
+    data = _data([0.0, 1.005], [[0, 0, 0], [1, 0, -1]])
+    v = voltage_grid(data, np.array([0.0]), 100, 0.02, vehicle)  # (steps, 3, 1)
+    # Contacts close at 1.015 s: the step [1.00, 1.02) is on for 25% of it.
+    step = 50
+    assert v[step - 1, :, 0] == pytest.approx([0, 0, 0])
+    assert v[step, 0, 0] == pytest.approx(2.0 + 0.25 * (12.0 - 2.0))
+    assert v[step, 2, 0] == pytest.approx(-(2.0 + 0.25 * (12.0 - 2.0)))
+    assert v[step + 1, :, 0] == pytest.approx([12.0, 0.0, -12.0])
+
+
+def test_start_state_smoothing_is_unbiased_on_a_curve_and_quieter_than_a_sample():
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 10, 0.02)
+    truth = 0.2 * np.sin(3.0 * t)  # a roll oscillation
+    ch = Channel("p_rad_s", t, truth + rng.normal(0, 0.002, t.size), 0.002)
+    at = np.linspace(1, 9, 200)
+    err = smoothed_at(ch, at, 0.15) - 0.2 * np.sin(3.0 * at)
+    assert abs(err.mean()) < 3e-4
+    assert err.std() < 0.7 * 0.002
+
+
+def _score(effect, total, bic=-100.0, status="fitted"):
+    return Score(effect, status, total, 1.0 - total / 10.0, bic, bic, 1)
+
+
+def test_nothing_beating_the_nominal_model_by_the_margin_is_none():
+    d = decide([_score("current", 9.0), _score("buoyancy_offset", 9.5)])  # 10% better only
+    assert d.effect == "none" and d.chosen is None
+
+
+def test_a_clear_improvement_without_bic_evidence_is_still_none():
+    d = decide([_score("current", 5.0, bic=+3.0)])
+    assert d.effect == "none"
+
+
+def test_a_clear_winner_is_named():
+    d = decide([_score("current", 1.05), _score("buoyancy_offset", 3.0), _score("tether_drag", 9.9)])
+    assert d.effect == "current" and d.chosen == "current" and not d.tied
+
+
+def test_two_candidates_explaining_the_data_equally_well_are_ambiguous():
+    d = decide([_score("current", 1.05, bic=-500), _score("tether_drag", 1.07, bic=-495), _score("gyro_bias", 9.0)])
+    assert d.effect == "ambiguous"
+    assert d.tied == ["current", "tether_drag"]
+    assert d.chosen == "current"  # the vehicle file gets the better of the two
+
+
+def test_regimes_are_read_from_the_relay_states():
+    data = _data([0, 1, 2, 3, 4, 5], [[0, 0, 0], [1, 1, 0], [-1, -1, 0], [1, -1, 0], [0, 0, 1], [0, 0, -1]])
+    r = regimes_at(data, np.array([0.5, 1.5, 2.5, 3.5, 4.5, 5.5]))
+    assert r["thrusters off"].tolist() == [True, False, False, False, False, False]
+    assert r["forward"].tolist() == [False, True, False, False, False, False]
+    assert r["reverse"].tolist() == [False, False, True, False, False, False]
+    assert r["turning"].tolist() == [False, False, False, True, False, False]
+    assert r["diving"].tolist() == [False, False, False, False, True, False]
+    assert r["surfacing"].tolist() == [False, False, False, False, False, True]
+
+
+@pytest.mark.parametrize("effect", HARNESS_EFFECTS)
+def test_the_harness_draws_valid_effect_tables_of_the_library(effect):
+    rng = random.Random(7)
+    for _ in range(20):
+        table = draw_effect(effect, rng)
+        check_effect(effect, table)  # names and bounds of the library
+        assert table
+
+
+def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_than_sensor_noise(tmp_path):
+    from hil.diagnose.data import prepare
+    from hil.diagnose.fit import make_context, replay_frozen
+    from hil.diagnose.segments import plan_segments
+    from hil.diagnose.workflow import REPLAY_DT_S
+    from hil.flight import read_flight
+    from hil.model.programmes import programme
+    from hil.model.simulator import initial_state
+    from hil.simflight import fly_programme
+    from hil.vehicle_report import SensorNoise
+
+    vehicle = load_vehicle()
+    path = tmp_path / "clean.tlog"
+    fly_programme(vehicle, programme("mixed", seed=7), 60.0, path, seed=1, noise=SensorNoise.ideal(),
+                  state0=initial_state((0.0, 0.0, 5.0)))
+    data = prepare(read_flight(path), vehicle)
+    ctx = make_context(data, vehicle, plan_segments(data, dt_s=REPLAY_DT_S))
+    (rep,) = replay_frozen(ctx, "train", [(None, None)])
+    noise = SensorNoise()  # what a real flight's sensors add
+    sensor = {"depth_m": noise.pressure_hPa * 100 / (1000 * 9.81), "north_m": noise.position_m,
+              "east_m": noise.position_m, "u_m_s": noise.velocity_m_s, "v_m_s": noise.velocity_m_s,
+              "w_m_s": noise.velocity_m_s, "roll_rad": noise.attitude_rad, "pitch_rad": noise.attitude_rad,
+              "yaw_rad": noise.attitude_rad, "p_rad_s": noise.gyro_rad_s, "q_rad_s": noise.gyro_rad_s,
+              "r_rad_s": noise.gyro_rad_s}
+    for channel, rmse in rep.rmse.items():
+        assert rmse < 0.5 * sensor[channel], channel
