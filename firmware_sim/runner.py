@@ -6,6 +6,13 @@ otherwise sleeps in select() on the device until the next step, the end of the f
 line or the arrival of input, so at 1x it leaves nearly all of a core idle. When the
 machine cannot keep up (a very high --speed) the board runs flat out and the achieved
 speed is reported; the vehicle clock never jumps.
+
+Nothing the line brings, and nothing the model does, may stop the process: a fault in a
+step or in the telemetry (a state gone non-finite, a value that cannot be encoded) resets
+the plant to rest, is announced in a STATUSTEXT (at most one a vehicle second) and counted
+(RunStats.model_faults); the vehicle clock still advances. With signing on, refused
+messages are announced the same way ("Signing refused N: unsigned COMMAND_LONG") and
+counted in SYS_STATUS.errors_comm, so the ground station sees that someone was refused.
 """
 
 from __future__ import annotations
@@ -18,12 +25,13 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 
-from hil.telemetry import ServoOutputRaw
+from hil.telemetry import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_WARNING, ServoOutputRaw, StatusText
 
 from firmware_sim.board import Board
 from firmware_sim.uart import LineClosed, Uart
 
 MAX_CATCHUP_STEPS = 40  # steps per loop pass before input is looked at again
+PTY_BUFFER_BYTES = 20_480  # what a Linux pty holds from the firmware before writes fail
 WAKE_MARGIN_S = 50e-6
 PEER_CHECK_S = 0.01  # wall seconds between looks at the other end's baud rate (and parent)
 
@@ -44,6 +52,17 @@ class RunStats:
     rx_bad_bytes: int = 0
     rx_crc_errors: int = 0
     handler_errors: int = 0
+    model_faults: int = 0
+    encode_errors: int = 0
+    signature_rejects: int = 0
+    urgent_queue: int = 0  # frames waiting, at the last look
+    normal_queue_bytes: int = 0
+    rx_queue: int = 0
+    max_urgent_queue: int = 0
+    max_normal_queue_bytes: int = 0
+    spill_bytes: int = 0  # line bytes the device has not taken yet (a slow reader)
+    max_spill_bytes: int = 0
+    rss_kb: int = 0
     requested_speed: float = 1.0
     stop_reason: str = ""
 
@@ -62,15 +81,26 @@ class Runner:
         self._anchor_vehicle = board.t_s
         board.on_speed = self.set_speed
         uart.encode = board.codec.encode  # records are encoded as they go on the line, in order
+        uart.spill_limit_bytes = spill_limit(speed)
         self._due_window: list[int] = [0, 0]  # telemetry due / skipped in the current second
         self._window_end = 1.0
         self.stats = RunStats(requested_speed=speed)
+        self._faults_announced = 0
+        self._next_fault_note = 0.0
+        self._last_fault = ""
+        self._rejects_announced = 0
+        self._rejects_seen: dict[str, int] = {}
+        self._next_reject_note = 0.0
+        self._encode_errors_seen = 0
+        self.stats_path: str | None = None  # with stats_every_s: where snapshots go
+        self.stats_every_s: float | None = None
 
     def set_speed(self, speed: float) -> None:
         now = time.monotonic()
         self._anchor_vehicle = self._vehicle_time(now)
         self._anchor_wall = now
         self.speed = speed
+        self.uart.spill_limit_bytes = spill_limit(speed)
 
     def _vehicle_time(self, wall: float) -> float:
         return self._anchor_vehicle + (wall - self._anchor_wall) * self.speed
@@ -88,6 +118,7 @@ class Runner:
         cpu0 = time.process_time()
         parent = os.getppid()
         next_peer_check = 0.0
+        next_stats = start_wall + self.stats_every_s if self.stats_every_s else None
         fd = uart.transport.fileno()
         try:
             while self.stop_reason is None:
@@ -101,7 +132,13 @@ class Runner:
                     if os.getppid() != parent:
                         self.stop("parent process gone")
                         break
+                    self._note_queues()
+                if next_stats is not None and now >= next_stats:
+                    next_stats = now + self.stats_every_s
+                    self._collect(start_wall, start_vehicle, cpu0)
+                    write_stats(self.stats, self.stats_path, quiet=True)
                 target = self._vehicle_time(now)
+                uart.flush_spill()
                 uart.poll_input(target)  # bytes cannot have arrived before they were read
                 steps = 0
                 # The tick at t runs once the vehicle clock reaches t: it reads what arrived by
@@ -112,9 +149,7 @@ class Runner:
                     data = uart.received(t)
                     if data:
                         board.receive(data, t)
-                    board.step()
-                    self._flush_urgent(t)
-                    self._send_telemetry()
+                    self._step(t)
                     uart.service(target)
                     steps += 1
                 self.stats.steps += steps
@@ -147,6 +182,70 @@ class Runner:
             self.stop("the other end closed the line")
         self._collect(start_wall, start_vehicle, cpu0)
         return self.stats
+
+    def _step(self, t: float) -> None:
+        """One tick, guarded: a fault resets the plant and is announced, never fatal."""
+        board = self.board
+        try:
+            board.step()
+            self._flush_urgent(t)
+            self._send_telemetry()
+        except Exception as exc:  # noqa: BLE001 - the firmware process must not die of it
+            self._model_fault(exc, t)
+        self._announce(board.t_s)
+
+    def _model_fault(self, exc: Exception, t: float) -> None:
+        from hil.model import initial_state
+
+        from firmware_sim.board import START_DEPTH_M
+
+        board = self.board
+        self.stats.model_faults += 1
+        board.model_resets += 1
+        self._last_fault = str(exc) or type(exc).__name__
+        board.urgent.clear()  # whatever the broken step queued may not be encodable
+        nxt = max(board.t_s, t + board.dt_s)  # the vehicle clock always moves on
+        try:
+            if board.sim is not None:
+                board.sim.reset(initial_state((0.0, 0.0, START_DEPTH_M)), nxt)
+            else:
+                board._t_s = nxt
+        except Exception as again:  # noqa: BLE001
+            self._last_fault = f"reset failed: {again}"
+        print(f"firmware_sim: model fault at t={t:.3f} s, plant reset: {self._last_fault}", file=sys.stderr)
+
+    def _announce(self, t: float) -> None:
+        """STATUSTEXT for model faults and refused (signing) traffic, one a vehicle second."""
+        st = self.stats
+        if self.uart.stats.encode_errors > self._encode_errors_seen:
+            # The state holds a value no message can carry: as bad as a non-finite one.
+            self._encode_errors_seen = self.uart.stats.encode_errors
+            self._model_fault(ValueError(self.uart.last_encode_error), t)
+        if st.model_faults > self._faults_announced and t >= self._next_fault_note:
+            n = st.model_faults - self._faults_announced
+            self._faults_announced = st.model_faults
+            self._next_fault_note = t + 1.0
+            text = f"Model fault x{n}, plant reset: {self._last_fault}"
+            self.uart.send_urgent(StatusText(MAV_SEVERITY_CRITICAL, text[:50]), t)
+        ps = self.board.parser.stats
+        if ps.signature_rejects > self._rejects_announced and t >= self._next_reject_note:
+            # One line per kind refused since the last note: "Signing refused 3: unsigned COMMAND_LONG".
+            self._rejects_announced = ps.signature_rejects
+            self._next_reject_note = t + 1.0
+            seen = self._rejects_seen
+            for kind, count in ps.rejects_by_kind.items():
+                n = count - seen.get(kind, 0)
+                if n > 0:
+                    seen[kind] = count
+                    self.uart.send_urgent(StatusText(MAV_SEVERITY_WARNING, f"Signing refused {n}: {kind}"[:50]), t)
+
+    def _note_queues(self) -> None:
+        s, u = self.stats, self.uart
+        s.urgent_queue, s.normal_queue_bytes, s.rx_queue = u.urgent_len, u.normal_backlog_bytes, u.rx_len
+        s.spill_bytes = u.spill_bytes
+        s.max_urgent_queue = max(s.max_urgent_queue, s.urgent_queue)
+        s.max_normal_queue_bytes = max(s.max_normal_queue_bytes, s.normal_queue_bytes)
+        s.max_spill_bytes = max(s.max_spill_bytes, s.spill_bytes)
 
     def _flush_urgent(self, t: float) -> None:
         board, uart = self.board, self.uart
@@ -193,10 +292,31 @@ class Runner:
         u = self.uart.stats
         s.tx_bytes, s.tx_frames, s.tx_skipped, s.tx_lost_bytes, s.rx_bytes = (
             u.tx_bytes, u.tx_frames, u.tx_skipped, u.tx_lost_bytes, u.rx_bytes)
+        s.encode_errors = u.encode_errors
         ps = self.board.parser.stats
         s.rx_frames, s.rx_bad_bytes, s.rx_crc_errors = ps.frames, ps.bad_bytes, ps.crc_errors
+        s.signature_rejects = ps.signature_rejects
         s.handler_errors = self.board.handler_errors
+        s.rss_kb = rss_kb()
         s.stop_reason = self.stop_reason or ""
+
+
+def spill_limit(speed: float) -> int:
+    """Bytes the firmware holds for a slow reader, so that at `speed` the far end has as much
+    line time buffered as a pty gives at 1x (uart.Uart.spill_limit_bytes)."""
+    return int(PTY_BUFFER_BYTES * max(0.0, speed - 1.0))
+
+
+def rss_kb(pid: int | str = "self") -> int:
+    """Resident memory of a process [kB] (VmRSS in /proc; 0 when unknown)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
 
 
 def install_signal_handlers(runner: Runner) -> None:
@@ -223,14 +343,22 @@ def die_with_parent() -> None:
         pass
 
 
-def write_stats(stats: RunStats, path: str | None) -> None:
+def write_stats(stats: RunStats, path: str | None, *, quiet: bool = False) -> None:
+    """The run's figures as JSON at `path` (replaced atomically), and a summary line on
+    stderr unless quiet (the periodic snapshots of --stats-every)."""
     d = asdict(stats)
     d["achieved_speed"] = stats.achieved_speed
-    line = (f"firmware_sim: {stats.vehicle_s:.2f} s vehicle in {stats.wall_s:.2f} s wall "
-            f"({stats.achieved_speed:.1f}x, asked {stats.requested_speed:g}x), cpu {stats.cpu_s:.2f} s, "
-            f"tx {stats.tx_bytes} B / {stats.tx_frames} frames, skipped {stats.tx_skipped}, "
-            f"rx {stats.rx_bytes} B / {stats.rx_frames} frames, bad {stats.rx_bad_bytes} B; {stats.stop_reason}")
-    print(line, file=sys.stderr)
+    if not quiet:
+        line = (f"firmware_sim: {stats.vehicle_s:.2f} s vehicle in {stats.wall_s:.2f} s wall "
+                f"({stats.achieved_speed:.1f}x, asked {stats.requested_speed:g}x), cpu {stats.cpu_s:.2f} s, "
+                f"tx {stats.tx_bytes} B / {stats.tx_frames} frames, skipped {stats.tx_skipped}, "
+                f"rx {stats.rx_bytes} B / {stats.rx_frames} frames, bad {stats.rx_bad_bytes} B"
+                + (f", refused {stats.signature_rejects} (signing)" if stats.signature_rejects else "")
+                + (f", model faults {stats.model_faults}" if stats.model_faults else "")
+                + f"; {stats.stop_reason}")
+        print(line, file=sys.stderr)
     if path:
-        with open(path, "w") as f:
+        tmp = f"{path}.tmp"
+        with open(tmp, "w") as f:
             json.dump(d, f, indent=1)
+        os.replace(tmp, path)

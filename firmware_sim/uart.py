@@ -12,6 +12,11 @@ the emulated firmware models its UART itself (ROV-LINK.md):
   piling up: a plan that does not fit the line falls behind visibly, it never bursts.
 - RX: what the ground station wrote is handed to the firmware only once it would have
   arrived over the line (bytes / (baud / 10) after it was read, in order).
+- The far end's buffer: bytes the device will not take (nobody reading) are lost, as on a
+  line nobody listens to. A pty buffers about 20 KB, which is 1.8 s of a 115200 line in
+  real time but only 1.8 s / speed of vehicle time when the firmware runs `speed` times
+  faster; `spill_limit_bytes` (set by the runner to 20 KB x (speed - 1)) holds the rest in
+  the firmware, so a ground station has the same 1.8 vehicle seconds of slack at any speed.
 - Baud mismatch: on a pty the firmware can see the baud the other end configured (the
   slave's termios); when it differs from the firmware's own, both directions are
   resampled bit by bit the way a UART at the wrong rate would sample them, which yields the
@@ -172,6 +177,7 @@ class UartStats:
     tx_skipped: int = 0  # telemetry frames not sent because the line was full
     tx_lost_bytes: int = 0  # written while nobody read the other end
     rx_bytes: int = 0
+    encode_errors: int = 0  # records that could not be encoded (dropped, never sent half-made)
     baud_mismatch: int | None = None  # the other end's baud when it differs from ours
 
 
@@ -197,6 +203,9 @@ class Uart:
         self._rx: deque[tuple[float, bytes]] = deque()
         self._rx_free = 0.0
         self.stats = UartStats()
+        self.last_encode_error = ""
+        self._spill = bytearray()  # written to the line, not yet taken by the device
+        self.spill_limit_bytes = 0
         self.peer_baud: int | None = None  # updated by check_peer_baud()
 
     # --- TX -----------------------------------------------------------------------------
@@ -204,6 +213,14 @@ class Uart:
     @property
     def normal_backlog_bytes(self) -> int:
         return self._normal_bytes
+
+    @property
+    def urgent_len(self) -> int:
+        return len(self._urgent)
+
+    @property
+    def rx_len(self) -> int:
+        return len(self._rx)
 
     def has_room(self, share: float = 1.0) -> bool:
         """True while the normal queue holds less than share * the backlog limit."""
@@ -259,7 +276,12 @@ class Uart:
                 if isinstance(item, (bytes, bytearray)):
                     frame = bytes(item)
                 else:
-                    frame = self.encode(item)
+                    try:
+                        frame = self.encode(item)
+                    except Exception as exc:  # noqa: BLE001 - e.g. a value too large for its field
+                        self.stats.encode_errors += 1
+                        self.last_encode_error = f"{type(item).__name__} not encodable ({exc})"
+                        continue
                     self._size_guess[type(item)] = len(frame)
                 start = max(self._busy_until, t_enq)
                 self._current = (frame, start + len(frame) * self.byte_s)
@@ -279,10 +301,31 @@ class Uart:
         wire = data
         if self.peer_baud is not None and self.peer_baud != self.baud:
             wire = resample(data, self.baud, self.peer_baud)
-        written = self.transport.write(wire) if wire else 0
         self.stats.tx_frames += len(frames)
         self.stats.tx_bytes += len(data)
-        self.stats.tx_lost_bytes += len(wire) - written
+        if self._spill:
+            self.flush_spill()
+        if self._spill:  # still behind: queue behind what waits, in order
+            room = self.spill_limit_bytes - len(self._spill)
+            self._spill += wire[: max(0, room)]
+            self.stats.tx_lost_bytes += max(0, len(wire) - max(0, room))
+            return
+        written = self.transport.write(wire) if wire else 0
+        rest = len(wire) - written
+        if rest:
+            keep = min(rest, self.spill_limit_bytes)
+            self._spill += wire[written : written + keep]
+            self.stats.tx_lost_bytes += rest - keep
+
+    def flush_spill(self) -> None:
+        """Hand the device what it would not take before (call often)."""
+        if self._spill:
+            n = self.transport.write(bytes(self._spill))
+            del self._spill[:n]
+
+    @property
+    def spill_bytes(self) -> int:
+        return len(self._spill)
 
     # --- RX -----------------------------------------------------------------------------
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 
+from hil.errors import UserError
 from hil.link import VehicleLink
 from hil.model import SimSnapshot, Simulator, Vehicle, initial_state
 from hil.telemetry import HilSensor, ServoOutputRaw
@@ -106,7 +107,11 @@ class BridgedLink:
 
     def poll(self, timeout_s: float = 0.05):
         # Short waits keep the model and HIL_SENSOR on time whatever the consumer asks.
-        frames = self._link.poll(min(timeout_s, 0.01))
+        try:
+            frames = self._link.poll(min(timeout_s, 0.01))
+        except UserError:  # the port went away: the water goes on (HIL_SENSOR is dropped meanwhile)
+            self.bridge.update(())
+            raise
         self.bridge.update(frames)
         return frames
 

@@ -13,6 +13,9 @@ failure a user can meet turned into a one-line UserError.
 from __future__ import annotations
 
 import errno
+import hashlib
+import hmac
+import ipaddress
 import os
 import select
 import socket
@@ -78,9 +81,20 @@ class Codec:
     def __init__(self, src_system: int, src_component: int) -> None:
         self.mav = mavlink2.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
         self.mav.robust_parsing = True
+        # Decoding goes through a second codec object that never has a key: pymavlink's own
+        # signature check updates the stream's timestamp BEFORE it checks the signature (a
+        # forged frame with a huge timestamp would lock the real sender out), so signatures
+        # are checked here, by Signing, with no state change until one has verified.
+        self.decoder = mavlink2.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.decoder.robust_parsing = True
+        self.signing: Signing | None = None
 
     def encode(self, record: Record) -> bytes:
         """The frame bytes for a record (advances this sender's sequence number)."""
+        if self.signing is not None and self.mav.signing.sign_outgoing:
+            # The signing timestamp follows the wall clock (MAVLink spec), never going back.
+            sg = self.mav.signing
+            sg.timestamp = max(sg.timestamp, signing_timestamp_now(), self.signing.newest_seen)
         raw = self.message(record).pack(self.mav)
         # pack() stamps the current sequence number but only MAVLink.send() advances it;
         # without this every frame carried seq 0 and receivers could not see loss.
@@ -93,10 +107,14 @@ class Codec:
         return self.mav.seq
 
     def enable_signing(self, key: bytes, *, link_id: int = 0, sign_outgoing: bool = True,
-                       allow_unsigned=None) -> None:
+                       allow_unsigned=None, lock_verified_sources: bool = False) -> None:
         """MAVLink 2 signing with a 32-byte key: sign what this codec encodes and check what
         a FrameParser on this codec decodes. allow_unsigned(msg_name) -> bool decides which
-        unsigned messages are still accepted (None: none); the rest count as
+        messages are still accepted without a valid signature (None: none): unsigned, wrongly
+        signed or replayed. lock_verified_sources: once a (system, component) has sent one
+        frame whose signature verified, nothing without a valid signature is accepted from
+        it any more (a ground station that must cope with an unsigned vehicle, but must not
+        be fooled by a forger once it knows the vehicle signs). The rest count as
         ParserStats.signature_rejects.
         """
         if len(key) != 32:
@@ -105,15 +123,9 @@ class Codec:
         sg.secret_key = bytes(key)
         sg.link_id = link_id & 0xFF
         sg.sign_outgoing = sign_outgoing
-        # 10 us units since 2015-01-01, as the MAVLink signing specification asks.
-        sg.timestamp = int((time.time() - 1420070400) * 100000)
-        if allow_unsigned is None:
-            sg.allow_unsigned_callback = None
-        else:
-            def _allow(_mav, msg_id: int) -> bool:
-                cls = mavlink2.mavlink_map.get(msg_id)
-                return bool(cls is not None and allow_unsigned(cls.msgname))
-            sg.allow_unsigned_callback = _allow
+        sg.timestamp = signing_timestamp_now()
+        sg.allow_unsigned_callback = None  # pymavlink's decode never sees the key (self.decoder)
+        self.signing = Signing(bytes(key), allow_unsigned, lock_verified_sources=lock_verified_sources)
 
     def message(self, record: Record):
         """The pymavlink message object for a record."""
@@ -190,6 +202,67 @@ class Codec:
             return m.nav_controller_output_encode(0.0, 0.0, record.nav_bearing_deg, record.target_bearing_deg,
                                                   record.wp_dist_m, record.alt_error_m, 0.0, record.xtrack_error_m)
         raise TypeError(f"no MAVLink encoding for {type(record).__name__}")
+
+
+
+SIGNING_EPOCH_UNIX_S = 1420070400  # 2015-01-01, MAVLink's signing epoch
+NEW_STREAM_WINDOW = 60 * 100_000  # a new stream may start up to one minute behind us [10 us]
+
+
+def signing_timestamp_now() -> int:
+    """MAVLink signing timestamp: 10 us units since 2015-01-01."""
+    return int((time.time() - SIGNING_EPOCH_UNIX_S) * 100_000)
+
+
+class Signing:
+    """Checks MAVLink 2 signatures on received frames, replay-safe.
+
+    verify() is pure: it says whether a frame's signature is good and its timestamp newer
+    than the last accepted one of its stream (link_id, system, component), and changes
+    nothing. accept() then records the timestamp, and is called only for frames whose
+    signature verified and which are handed on. A forged frame (any timestamp) or a
+    speculative decode during resynchronisation therefore never moves a stream's clock.
+    """
+
+    GOOD, UNSIGNED, BAD_SIGNATURE, REPLAYED = "good", "unsigned", "bad signature", "replayed"
+
+    def __init__(self, key: bytes, allow_unsigned=None, *, lock_verified_sources: bool = False) -> None:
+        self.key = key
+        self.allow_unsigned = allow_unsigned
+        self.lock_verified_sources = lock_verified_sources
+        self.stream_timestamps: dict[tuple[int, int, int], int] = {}
+        self.verified_sources: set[tuple[int, int]] = set()
+        self.newest_seen = 0  # newest timestamp of a verified frame
+
+    def allows(self, name: str, source: tuple[int, int]) -> bool:
+        """Whether a frame without a valid signature is still accepted."""
+        if self.lock_verified_sources and source in self.verified_sources:
+            return False
+        return self.allow_unsigned is not None and bool(self.allow_unsigned(name))
+
+    def verify(self, raw: bytes) -> str:
+        """GOOD, UNSIGNED, BAD_SIGNATURE or REPLAYED for a CRC-valid frame; no state change."""
+        if raw[0] != MAGIC_V2 or not raw[2] & _SIGNED_FLAG or len(raw) < 10 + _SIGNATURE_LEN + 2:
+            return self.UNSIGNED
+        digest = hashlib.sha256(self.key + raw[:-6]).digest()[:6]
+        if not hmac.compare_digest(digest, raw[-6:]):
+            return self.BAD_SIGNATURE
+        stamp = int.from_bytes(raw[-12:-6], "little")
+        last = self.stream_timestamps.get((raw[-13], raw[5], raw[6]))
+        if last is not None:
+            if stamp <= last:
+                return self.REPLAYED
+        elif stamp + NEW_STREAM_WINDOW < max(signing_timestamp_now(), self.newest_seen):
+            return self.REPLAYED  # a "new" stream from more than a minute ago: an old capture
+        return self.GOOD
+
+    def accept(self, raw: bytes) -> None:
+        """Record the timestamp of a frame that verified GOOD (call only then)."""
+        stamp = int.from_bytes(raw[-12:-6], "little")
+        self.stream_timestamps[(raw[-13], raw[5], raw[6])] = stamp
+        self.verified_sources.add((raw[5], raw[6]))
+        if stamp > self.newest_seen:
+            self.newest_seen = stamp
 
 
 def record_from_message(msg) -> Record:
@@ -275,7 +348,15 @@ class ParserStats:
     bad_bytes: int = 0
     crc_errors: int = 0
     unknown_ids: int = 0
-    signature_rejects: int = 0
+    signature_rejects: int = 0  # with signing: frames refused (the three causes below)
+    unsigned_rejects: int = 0
+    bad_signature_rejects: int = 0
+    replay_rejects: int = 0
+    last_reject: str = ""  # e.g. "unsigned COMMAND_LONG from 255/190"
+    rejects_by_kind: dict[str, int] = field(default_factory=dict)  # "unsigned COMMAND_LONG" -> count
+
+
+REFUSED = object()  # FrameParser._decode: CRC-valid, but refused by signing
 
 
 class FrameParser:
@@ -285,6 +366,10 @@ class FrameParser:
         self.codec = codec or Codec(0, 0)
         self._buf = bytearray()
         self.stats = ParserStats()
+
+    def reset(self) -> None:
+        """Forget a partial frame (the line was cut: its rest will never come)."""
+        self._buf.clear()
 
     def feed(self, data: bytes) -> list[Frame]:
         """Append bytes and return every complete valid frame now available."""
@@ -316,6 +401,9 @@ class FrameParser:
                 pos = later
                 continue
             frame = self._decode(bytes(buf[pos : pos + length]))
+            if frame is REFUSED:  # a well-formed frame that signing refused: skip it whole
+                pos += length
+                continue
             if frame is None:
                 # A false start: the real frame may begin inside it, so rescan from the next byte.
                 self.stats.bad_bytes += 1
@@ -345,11 +433,13 @@ class FrameParser:
         return None
 
     def _valid(self, raw: bytes) -> bool:
+        """CRC check only (a speculative look during resynchronisation): changes no state,
+        in particular no signing stream timestamp."""
         msgid = (raw[7] | (raw[8] << 8) | (raw[9] << 16)) if raw[0] == MAGIC_V2 else raw[5]
         if msgid not in mavlink2.mavlink_map:
             return False
         try:
-            self.codec.mav.decode(bytearray(raw))
+            self.codec.decoder.decode(bytearray(raw))
         except Exception:
             return False
         return True
@@ -360,24 +450,42 @@ class FrameParser:
             self.stats.unknown_ids += 1
             return None
         try:
-            msg = self.codec.mav.decode(bytearray(raw))
-        except mavlink2.MAVError as exc:
-            if "signature" in str(exc).lower():
-                self.stats.signature_rejects += 1
-            else:
-                self.stats.crc_errors += 1
-            return None
-        except Exception:  # a malformed payload pymavlink cannot unpack
+            msg = self.codec.decoder.decode(bytearray(raw))
+        except Exception:  # bad CRC, bad length, or a malformed payload pymavlink cannot unpack
             self.stats.crc_errors += 1
             return None
-        self.stats.frames += 1
         if raw[0] == MAGIC_V2:
             seq, sysid, compid = raw[4], raw[5], raw[6]
             signed = bool(raw[2] & _SIGNED_FLAG)
         else:
             seq, sysid, compid = raw[2], raw[3], raw[4]
             signed = False
+        signing = self.codec.signing
+        if signing is not None:
+            verdict = signing.verify(raw)
+            if verdict == Signing.GOOD:
+                signing.accept(raw)
+            else:
+                signed = False  # not a verified signature: treated as unsigned
+                name = mavlink2.mavlink_map[msgid].msgname
+                if not signing.allows(name, (sysid, compid)):
+                    self._reject(verdict, name, sysid, compid)
+                    return REFUSED  # type: ignore[return-value]
+        self.stats.frames += 1
         return Frame(record_from_message(msg), sysid, compid, seq, raw, signed)
+
+    def _reject(self, verdict: str, name: str, sysid: int, compid: int) -> None:
+        st = self.stats
+        st.signature_rejects += 1
+        if verdict == Signing.UNSIGNED:
+            st.unsigned_rejects += 1
+        elif verdict == Signing.BAD_SIGNATURE:
+            st.bad_signature_rejects += 1
+        else:
+            st.replay_rejects += 1
+        st.last_reject = f"{verdict} {name} from {sysid}/{compid}"
+        kind = f"{verdict} {name}"
+        st.rejects_by_kind[kind] = st.rejects_by_kind.get(kind, 0) + 1
 
 
 # --- .tlog files -------------------------------------------------------------------------
@@ -387,7 +495,9 @@ class TlogWriter:
     """Two-way .tlog: 8-byte big-endian wall-clock microseconds + one raw frame, per record.
 
     Each record goes to the OS at once (unbuffered file), so a crash or kill -9 loses at most
-    the record being written; the reader stops cleanly at a torn last record.
+    the record being written; the reader stops cleanly at a torn last record. write_many()
+    hands a batch (the frames of one read) to the OS in one system call: one call per frame
+    would make a busy reader give up Python's GIL, and wait to get it back, once per frame.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -402,6 +512,20 @@ class TlogWriter:
             t_usec = time.time_ns() // 1000
         self._file.write(struct.pack(">Q", t_usec) + raw)
         self.records += 1
+
+    def write_many(self, raws, t_usec: int | None = None) -> None:
+        """Append frames that arrived together, all stamped t_usec (now unless given)."""
+        if not raws:
+            return
+        if t_usec is None:
+            t_usec = time.time_ns() // 1000
+        stamp = struct.pack(">Q", t_usec)
+        data = b"".join(stamp + raw for raw in raws)
+        view = memoryview(data)
+        while view:  # an unbuffered file may take less than all (a full disk raises)
+            n = self._file.write(view)
+            view = view[n:]
+        self.records += len(raws)
 
     def close(self) -> None:
         if not self._file.closed:
@@ -663,7 +787,14 @@ def parse_udp_target(text: str) -> tuple[str, int]:
 class UdpForward:
     """A UDP peer for QGroundControl or MAVProxy, as MAVProxy's --out: what the vehicle sends
     goes out as one datagram per frame; datagrams that come back (the other ground station's
-    commands) are handed to the caller to pass on to the vehicle."""
+    commands) are handed to the caller to pass on to the vehicle.
+
+    What comes back can drive the vehicle, so the socket is exposed as little as it can be:
+    it is connected to the target (the kernel then delivers datagrams from that address and
+    port only), and bound to loopback when the target is on this machine. A target on the
+    network is what tells it otherwise: the socket then sits on the one interface that
+    routes there, and `warning` says so (callers print it).
+    """
 
     def __init__(self, host: str, port: int) -> None:
         try:
@@ -671,18 +802,37 @@ class UdpForward:
         except socket.gaierror as exc:
             raise UserError(f"--udp-out: cannot resolve host {host!r}: {exc.strerror}") from None
         self.address = infos[0][4]
+        self.loopback = ipaddress.ip_address(self.address[0]).is_loopback
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            if self.loopback:
+                self._sock.bind(("127.0.0.1", 0))
+            self._sock.connect(self.address)
+        except OSError as exc:
+            self._sock.close()
+            raise UserError(f"--udp-out: cannot reach {self.address[0]}:{port}: {exc.strerror or exc}") from None
         self._sock.setblocking(False)
+        self.local_address = self._sock.getsockname()
         self.sent = 0
         self.received = 0
         self.send_errors = 0
+
+    @property
+    def warning(self) -> str | None:
+        """One line for the user when the forward is reachable from the network, else None."""
+        if self.loopback:
+            return None
+        host, port = self.address
+        return (f"warning: --udp-out {host}:{port} is not on this machine: UDP port {self.local_address[1]} on "
+                f"{self.local_address[0]} takes commands for the vehicle from {host}:{port}; "
+                "set --signing-key so that no one else can command it")
 
     def fileno(self) -> int:
         return self._sock.fileno()
 
     def send(self, raw: bytes) -> None:
         try:
-            self._sock.sendto(raw, self.address)
+            self._sock.send(raw)
             self.sent += 1
         except OSError:  # nobody listening yet, network down: forwarding is best effort
             self.send_errors += 1
@@ -692,7 +842,7 @@ class UdpForward:
         out = []
         while True:
             try:
-                data, _addr = self._sock.recvfrom(65535)
+                data = self._sock.recv(65535)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError:

@@ -98,12 +98,13 @@ class SimVehicle:
 
     `path` is the slave device to open like a real port. Options map to firmware_sim's:
     baud, speed, vehicle (file), seed, hil_sensors, no_noise, params {NAME: value},
-    signing_key (text), extra_args.
+    signing_key (a key file written by `hil keygen`, or the 32 key bytes, which are then
+    written to an owner-only temporary key file), extra_args.
     """
 
     def __init__(self, *, baud: int = 115200, speed: float = 1.0, vehicle: str | Path | None = None,
                  seed: int = 0, hil_sensors: bool = False, no_noise: bool = False,
-                 params: dict[str, float] | None = None, signing_key: str | None = None,
+                 params: dict[str, float] | None = None, signing_key: bytes | str | Path | None = None,
                  extra_args: tuple[str, ...] = (), python: str = sys.executable,
                  stats_json: str | Path | None = None) -> None:
         self.baud = baud
@@ -120,7 +121,22 @@ class SimVehicle:
         self.pty: PtyPair | None = None
         self.process: subprocess.Popen | None = None
         self._stderr = None
+        self._key_dir: tempfile.TemporaryDirectory | None = None
         self.path = ""
+
+    def _key_file(self) -> str | None:
+        key = self.signing_key
+        if key is None or key == b"" or key == "":
+            return None
+        if isinstance(key, (bytes, bytearray)):
+            if self._key_dir is None:
+                self._key_dir = tempfile.TemporaryDirectory(prefix="rov-hil-key-")
+            path = Path(self._key_dir.name) / "signing.key"
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(fd, "w") as f:
+                f.write(bytes(key).hex() + "\n")
+            return str(path)
+        return str(key)
 
     def command(self, port_arg: str) -> list[str]:
         cmd = [self.python, "-m", "firmware_sim", "--port", port_arg, "--baud", str(self.baud),
@@ -133,8 +149,9 @@ class SimVehicle:
             cmd.append("--no-noise")
         for name, value in self.params.items():
             cmd += ["--param", f"{name}={value}"]
-        if self.signing_key:
-            cmd += ["--signing-key", self.signing_key]
+        key_file = self._key_file()
+        if key_file:
+            cmd += ["--signing-key", key_file]
         if self.stats_json:
             cmd += ["--stats-json", self.stats_json]
         return cmd + list(self.extra_args)
@@ -202,6 +219,124 @@ class SimVehicle:
         if self._stderr is not None:
             self._stderr.close()
             self._stderr = None
+        if self._key_dir is not None:
+            self._key_dir.cleanup()
+            self._key_dir = None
+
+
+class UnpluggableLine:
+    """A serial device that can be unplugged and plugged back, in front of a SimVehicle.
+
+        with SimVehicle(speed=5) as sim, UnpluggableLine(sim.path, tmp / "ttyROV") as line:
+            link = VehicleLink.open(line.path)        # the stable path, e.g. /dev/ttyACM0
+            line.unplug()    # the device vanishes: reads on it fail (EIO), the path is gone
+            line.plug()      # a NEW device node appears at the same path, as after a
+                             # USB re-enumeration (a udev symlink points at it)
+
+    A relay thread carries bytes between the firmware's pty and the current device's pty;
+    while unplugged nothing crosses in either direction and the firmware runs on alone, as
+    a board does when its cable is pulled.
+    """
+
+    def __init__(self, target: str, link_path: str | Path, baud: int = 115200) -> None:
+        import threading
+
+        from hil.mavlink_io import SerialPort
+
+        self.path = str(link_path)
+        self.baud = baud
+        self._far = SerialPort(target, baud)
+        self._device: PtyPair | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.unplugs = 0
+        self.unheard = bytearray()  # what the firmware sent while unplugged (the first MB)
+        self.plug()
+        self._thread = threading.Thread(target=self._relay, name="unpluggable-line", daemon=True)
+        self._thread.start()
+
+    @property
+    def plugged(self) -> bool:
+        return self._device is not None
+
+    def plug(self) -> None:
+        """A fresh device node at `path` (an atomic symlink swap)."""
+        with self._lock:
+            if self._device is not None:
+                return
+            dev = PtyPair(self.baud)
+            tmp = f"{self.path}.new"
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            os.symlink(dev.path, tmp)
+            os.replace(tmp, self.path)
+            self._device = dev
+
+    def unplug(self) -> None:
+        """The device vanishes: its node closes (the other side's reads fail) and the path goes."""
+        with self._lock:
+            dev, self._device = self._device, None
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.path)
+            if dev is not None:
+                dev.close()
+                self.unplugs += 1
+
+    def _relay(self) -> None:
+        import select as _select
+
+        far = self._far
+        while not self._stop.is_set():
+            with self._lock:
+                dev = self._device
+                fds = [far.fileno()] + ([dev.master] if dev is not None else [])
+            try:
+                ready, _, _ = _select.select(fds, [], [], 0.02)
+            except (OSError, ValueError):
+                continue
+            with self._lock:
+                dev = self._device
+                if far.fileno() in ready:
+                    try:
+                        data = far.read(65536)
+                    except Exception:
+                        return
+                    if data and dev is not None:
+                        _write_all(dev.master, data)
+                    elif data and len(self.unheard) < 1_000_000:
+                        self.unheard += data
+                if dev is not None and dev.master in ready:
+                    data = dev.read_master()
+                    if data:
+                        with contextlib.suppress(Exception):
+                            far.write(data)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.unplug()
+        self._far.close()
+
+    def __enter__(self) -> "UnpluggableLine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _write_all(fd: int, data: bytes, timeout_s: float = 0.5) -> None:
+    """Write everything to a non-blocking fd unless it stays full (then the rest is lost)."""
+    end = time.monotonic() + timeout_s
+    view = memoryview(data)
+    while view and time.monotonic() < end:
+        try:
+            n = os.write(fd, view)
+        except BlockingIOError:
+            time.sleep(0.001)
+            continue
+        except OSError:
+            return
+        view = view[n:]
 
 
 @contextlib.contextmanager
@@ -215,12 +350,14 @@ def sim_link(*, connect_timeout_s: float = 10.0, tlog=None, udp_out=None, heartb
     The GCS heartbeat is sent once a vehicle second (1 / speed wall seconds) unless
     heartbeat=False. link_baud opens the ground-station end at another baud than the
     firmware's (to emulate a wrong --baud). signing_key (32 bytes) signs the link's side;
-    signing_key_text gives the firmware its key (hex or passphrase).
+    signing_key_text gives the firmware its key (hex or passphrase; a SimVehicle option
+    signing_key, bytes or a key file, does the same).
     """
     from hil.link import VehicleLink
+    from hil.mavlink_io import signing_key_from_text
 
     if signing_key_text is not None:
-        sim_options["signing_key"] = signing_key_text
+        sim_options["signing_key"] = signing_key_from_text(signing_key_text)
     with SimVehicle(**sim_options) as sim:
         link = VehicleLink.open(sim.path, link_baud or sim.baud, tlog=tlog, udp_out=udp_out,
                                 heartbeat_period_s=(1.0 / sim.speed) if heartbeat else None,
