@@ -10,14 +10,22 @@ takes over, if it is installed; otherwise, and with --headless, one status line 
 armed, mode, depth, heading, relays, link health. Every run writes a two-way .tlog
 (default logs/YYYYmmdd-HHMMSS.tlog).
 
+Headless runs also write the 3D recording (.rrd) beside the .tlog, as the console does
+(--no-rrd: none).
+
+Unplugging: when the port goes away mid-run (USB cable, board reset) the run says so at
+once, keeps the .tlog (every record is on disk as it is written) and opens the same path
+again when the device is back; the vehicle's own GCS failsafe disarms it meanwhile.
+
 Errors a user can fix are one line `hil run: ...` and exit code 2 (no such port, permission,
-port busy, no heartbeat, only unreadable data); a failure during the run (port lost, the
-emulated firmware died) exits with 1.
+port busy, no heartbeat, only unreadable data, wrong options); a failure during the run
+(the emulated firmware died) exits with 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import importlib.util
 import math
@@ -59,13 +67,19 @@ def register(sub) -> None:
                    help="fly a named manoeuvre headless and print its metrics (hil.scripts.SCRIPTS)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                    help="seconds to wait for the vehicle's first heartbeat (default 5)")
-    p.add_argument("--signing-key", default=None, metavar="KEY",
-                   help="MAVLink 2 signing key (64 hex digits or a passphrase); with --sim the firmware gets it too")
+    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key file (make one with `hil keygen FILE`); the board needs the same "
+                        "key; with --sim the emulated firmware gets it too")
     if importlib.util.find_spec("groundstation") is not None:
         # The console's recording options (groundstation.recording reads them from args).
         p.add_argument("--rerun-spawn", action="store_true", help="console: stream the flight to a live Rerun viewer")
-        p.add_argument("--no-rrd", action="store_true", help="console: do not write a .rrd beside the .tlog")
+        p.add_argument("--no-rrd", action="store_true", help="do not write a .rrd beside the .tlog")
     p.set_defaults(func=run)
+
+    def one_line_error(message: str):  # argparse's usage + error, as one line like every other error
+        p.exit(2, f"hil run: {message} (see hil run --help)\n")
+
+    p.error = one_line_error  # type: ignore[method-assign]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,15 +127,16 @@ def _check(args: argparse.Namespace) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from hil.link import VehicleLink
-    from hil.mavlink_io import parse_udp_target, signing_key_from_text
+    from hil.mavlink_io import parse_udp_target
     from hil.model import load_vehicle
     from hil.pty_pair import SimVehicle
+    from hil.signing import load_key_file
 
     _check(args)
     vehicle = load_vehicle(args.vehicle)
     udp = parse_udp_target(args.udp_out) if args.udp_out else None
     tlog_path = args.tlog or default_tlog_path()
-    key = signing_key_from_text(args.signing_key) if args.signing_key else None
+    key = load_key_file(args.signing_key) if args.signing_key else None
 
     sim = None
     link = None
@@ -135,6 +150,9 @@ def _run(args: argparse.Namespace) -> int:
             path = args.port
         link = VehicleLink.open(path, args.baud, tlog=tlog_path, udp_out=udp, heartbeat_period_s=1.0 / args.speed,
                                 signing_key=key)
+        warning = link.udp.warning if link.udp is not None else None
+        if warning:
+            print(f"hil run: {warning}", file=sys.stderr, flush=True)
         try:
             hb = link.wait_heartbeat(args.connect_timeout)
         except UserError:
@@ -159,8 +177,14 @@ def _run(args: argparse.Namespace) -> int:
         console = None if args.headless else _console()
         if console is not None:
             args.vehicle_obj = vehicle
+            args.tlog = tlog_path  # the console records its .rrd beside it, also through a BridgedLink
+            if importlib.util.find_spec("groundstation.recording") is not None:
+                importlib.import_module("groundstation.recording")  # Rerun's objects, before settling
+            settle_heap()
             return int(console(consumer_link, args) or 0)
-        return _headless(link, bridge, sim, args)
+        rec = _recorder(args, tlog_path, vehicle)
+        settle_heap()
+        return _headless(link, bridge, sim, args, rec)
     except KeyboardInterrupt:
         return 0
     finally:
@@ -177,6 +201,16 @@ def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
 
+def settle_heap() -> None:
+    """Keep the start-up's objects (modules of Textual, Rerun, numpy, pymavlink's tables) out
+    of the garbage collector's full passes: those never become garbage, and walking them
+    made every full pass stop all threads, the link loop too, for 120-160 ms (measured in
+    bench/bench_soak.py at 20x, where that is 3 vehicle seconds: the pilot-input failsafe);
+    with them frozen a full pass takes 10-35 ms."""
+    gc.collect()
+    gc.freeze()
+
+
 def _console():
     """groundstation.app.run_console when a terminal is attached and the console exists."""
     if not (sys.stdout.isatty() and sys.stdin.isatty()):
@@ -191,7 +225,32 @@ def _console():
     return getattr(mod, "run_console", None)
 
 
-def _headless(link, bridge, sim, args) -> int:
+def _recorder(args, tlog_path: Path, vehicle):
+    """The headless run's .rrd beside the .tlog, as the console records it (None: --no-rrd,
+    or no groundstation installed). A recording that cannot start must not stop the run."""
+    if getattr(args, "no_rrd", True) or importlib.util.find_spec("groundstation") is None:
+        return None
+    try:
+        from groundstation.recording import recorder_for_run
+
+        return recorder_for_run(args, tlog_path, vehicle=vehicle)
+    except Exception as exc:  # noqa: BLE001
+        print(f"hil run: no 3D recording: {exc}", file=sys.stderr)
+        return None
+
+
+def _headless(link, bridge, sim, args, rec=None) -> int:
+    try:
+        return _headless_loop(link, bridge, sim, args, rec)
+    finally:
+        if rec is not None:
+            rec.close()
+            if getattr(rec, "path", None):
+                print(f"3D recording: {rec.path}", flush=True)
+
+
+def _headless_loop(link, bridge, sim, args, rec) -> int:
+    from hil.mavlink_io import PortLost
     from hil.telemetry import StatusText
 
     start = time.monotonic()
@@ -201,9 +260,18 @@ def _headless(link, bridge, sim, args) -> int:
         now = time.monotonic()
         if now >= end:
             break
-        frames = link.poll(min(0.02, max(0.0, end - now)))
+        try:
+            frames = link.poll(min(0.02, max(0.0, end - now)))
+        except PortLost:
+            frames = []
+            if sim is not None:
+                _wait_for_exit(sim, 1.0)  # a vanished pty usually means the firmware died
+        for note in link.take_notices():
+            print(f"hil run: {note}", flush=True)
         if bridge is not None:
             bridge.update(frames)
+        if rec is not None and frames:
+            rec.on_frames(frames)
         for f in frames:
             if isinstance(f.record, StatusText) and f.src_system == link.target_system:
                 print(f"vehicle: {f.record.text}", flush=True)
@@ -213,6 +281,12 @@ def _headless(link, bridge, sim, args) -> int:
             next_status += 1.0
             print(status_line(link, bridge, now - start), flush=True)
     return 0
+
+
+def _wait_for_exit(sim, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while sim.alive and time.monotonic() < deadline:
+        time.sleep(0.02)
 
 
 def status_line(link, bridge, t_s: float) -> str:
@@ -242,7 +316,11 @@ def status_line(link, bridge, t_s: float) -> str:
     line = (f"t {t_s:6.1f} s | {state} | depth {depth} | heading {heading} | relays {relays} | "
             f"link: hb {hb_age}, {total:.0f} msg/s, loss {h.loss_pct:.1f} %, bad {h.bad_bytes + h.crc_errors}, "
             f"rtt {rtt}")
-    if h.link_lost:
+    if h.signature_rejects:
+        line += f", refused {h.signature_rejects} (signing)"
+    if not h.connected:
+        line += " | DISCONNECTED, reconnecting"
+    elif h.link_lost:
         line += " | LINK LOST"
     if bridge is not None:
         s = bridge.snapshot()
