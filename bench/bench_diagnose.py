@@ -46,18 +46,23 @@ def _one(job: tuple[str, int, float, str]) -> dict:
     d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
-    fitted = {}
+    fitted, ci95 = {}, {}
     if d.chosen is not None:
         fitted = dict(zip(d.chosen.params, map(float, d.chosen.theta)))
+        ci95 = {p: [float(lo), float(hi)] for p, (lo, hi) in zip(d.chosen.params, d.chosen.ci95)}
         if d.chosen.effect == "damping_scale":
             fitted = {f"{k}_{kind}": v for k, v in fitted.items() for kind in ("linear", "quadratic")}
+            ci95 = {f"{k}_{kind}": v for k, v in ci95.items() for kind in ("linear", "quadratic")}
+    from hil.diagnose.gap import channels_made_worse
+
     change = {c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0}
     return {
         "truth": effect, "seed": seed, "truth_params": truth.parameters, "named": d.decision.effect,
-        "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted,
+        "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted, "ci95": ci95,
         "gap_before": d.gap_before.total, "gap_after": d.gap_after.total,
         "worst_channel_change": max(change.values()) if change else 0.0,
         "worst_channel": max(change, key=change.get) if change else "",
+        "worse_beyond_floor": channels_made_worse(d.gap_before, d.gap_after),
         "unrevealed": d.unrevealed, "seconds": seconds,
     }
 
@@ -97,12 +102,17 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
         right = sum(r["named"] == truth for r in rows)
         perr = [parameter_errors(r) for r in rows if r["named"] == truth and truth != "none"]
         p_ok = sum(all(ok for _, ok in pe.values()) for pe in perr)
-        gap_ok = sum(1 for r in rows if r["named"] == truth and truth != "none"
-                     and r["gap_after"] <= 0.5 * r["gap_before"] and r["worst_channel_change"] <= 0.05)
+        named = [r for r in rows if r["named"] == truth and truth != "none"]
+        halved = sum(r["gap_after"] <= 0.5 * r["gap_before"] for r in named)
+        strict = sum(r["worst_channel_change"] <= 0.05 for r in named)
+        floor = sum(not r["worse_beyond_floor"] for r in named)
+        gap_ok = sum(r["gap_after"] <= 0.5 * r["gap_before"] and not r["worse_beyond_floor"] for r in named)
         bars[truth] = {"flights": len(rows), "right": right, "params_ok": p_ok, "gap_ok": gap_ok,
+                       "halved": halved, "no_channel_worse_strict": strict, "no_channel_worse_floor": floor,
                        "param_errors": [{k: round(e, 4) for k, (e, _) in pe.items()} for pe in perr]}
     lines.append("")
-    lines.append(f"{'effect':<{width}s} right  params-ok  gap-ok(>=50%, no channel +5%)  median |param error|")
+    lines.append(f"{'effect':<{width}s} right  params-ok  gap-halved  no-channel-worse(+5%: floor-aware / strict)"
+                 f"  median |param error|")
     for truth, b in bars.items():
         errs = sorted(e for pe in b["param_errors"] for e in pe.values() if math.isfinite(e))
         med = f"{errs[len(errs) // 2]:.4f}" if errs else "-"
@@ -111,7 +121,8 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
             lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}")
         else:
             lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}  {b['params_ok']:>3d}/{b['right']:<3d}"
-                         f"      {b['gap_ok']:>3d}/{b['right']:<3d}                        {med}{unit}")
+                         f"      {b['halved']:>3d}/{b['right']:<3d}     {b['no_channel_worse_floor']:>3d}/{b['right']:<3d} / "
+                         f"{b['no_channel_worse_strict']:>3d}/{b['right']:<3d}                    {med}{unit}")
     misses = [r for r in results if r["named"] != r["truth"]]
     if misses:
         lines.append("")
@@ -120,6 +131,12 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
             tp = ", ".join(f"{k}={v:.4g}" for k, v in r["truth_params"].items())
             lines.append(f"  {r['truth']} ({tp}) seed {r['seed']} -> {r['named']} {r['tied'] or ''} "
                          f"gap {r['gap_before']:.2f}->{r['gap_after']:.2f}")
+    inside = [lo <= r["truth_params"][k] <= hi for r in results if r["named"] == r["truth"] and r["truth"] != "none"
+              for k, (lo, hi) in r.get("ci95", {}).items() if k in r["truth_params"] and math.isfinite(lo)]
+    if inside:
+        lines.append("")
+        lines.append(f"95% intervals that contain the hidden value: {sum(inside)}/{len(inside)} "
+                     f"({100 * sum(inside) / len(inside):.0f}%)")
     secs = [r["seconds"] for r in results]
     lines.append("")
     lines.append(f"diagnosis time per flight: median {sorted(secs)[len(secs) // 2]:.1f} s, max {max(secs):.1f} s (one core each)")
@@ -161,7 +178,8 @@ def main() -> int:
     text_parts = []
     with tempfile.TemporaryDirectory() as tmp:
         if not args.only_speed:
-            jobs = [(e, args.seed + 1000 * i + j, duration, tmp) for i, e in enumerate(labels) for j in range(n)]
+            # A flight's seed depends on its effect and number only, so a subset re-runs the same flights.
+            jobs = [(e, args.seed + 1000 * LABELS.index(e) + j, duration, tmp) for e in labels for j in range(n)]
             t0 = time.perf_counter()
             results = []
             with multiprocessing.get_context("fork").Pool(args.workers) as pool:

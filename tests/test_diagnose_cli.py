@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from hil.diagnose.harness import fly_hidden
-from hil.model import load_vehicle
+from hil.diagnose.harness import draw_effect, fly_hidden
+from hil.model import default_vehicle_path, load_vehicle
 from hil.model.programmes import programme
 from hil.simflight import fly_programme
 
@@ -30,12 +32,24 @@ def rerun_cli() -> str:
     return str(Path(sys.executable).with_name("rerun"))
 
 
+@dataclass
+class Truth:
+    parameters: dict
+
+
 @pytest.fixture(scope="module")
 def current_run(tmp_path_factory):
+    """The round trip a user makes: a vehicle file WITH an effect flies a flight (`hil sim`),
+    and `hil diagnose` gets only the log and the nominal vehicle."""
     tmp = tmp_path_factory.mktemp("cli")
-    truth = fly_hidden("current", 202, tmp / "flight.tlog", duration_s=75.0)
+    truth = Truth(draw_effect("current", random.Random(202)))
+    text = default_vehicle_path().read_text() + "\n[effects.current]\n" + "".join(
+        f"{k} = {v!r}\n" for k, v in truth.parameters.items())
+    (tmp / "with_current.toml").write_text(text)
+    hil("sim", "--vehicle", tmp / "with_current.toml", "--programme", "mixed", "--seed", "202", "--duration", "75",
+        "--out", tmp / "flight.tlog")
     out = tmp / "diag"
-    proc = hil("diagnose", truth.path, "--out", out)
+    proc = hil("diagnose", tmp / "flight.tlog", "--out", out)
     return truth, out, proc, json.loads((out / "report.json").read_text())
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import pytest
 
+from hil.diagnose.gap import channels_made_worse
 from hil.diagnose.harness import fly_hidden
 from hil.diagnose.workflow import Options, diagnose
 from hil.model import load_vehicle
@@ -88,8 +89,8 @@ def test_hidden_thruster_lag_is_named_within_10_percent(diagnosed):
 def test_adding_the_named_effect_halves_the_held_out_gap_and_worsens_no_channel(diagnosed, effect):
     _, d = diagnosed(effect)
     assert d.gap_after.total <= 0.5 * d.gap_before.total
-    for channel, before in d.gap_before.rmse.items():
-        assert d.gap_after.rmse[channel] <= 1.05 * before, channel
+    # "Worse" beyond 5%, where a channel already at the sensor-noise floor may move within 5% of it.
+    assert channels_made_worse(d.gap_before, d.gap_after) == []
 
 
 @pytest.mark.parametrize("effect", ["current", "thruster_gain"])

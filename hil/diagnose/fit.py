@@ -20,6 +20,7 @@ from hil.diagnose.fitting import (
     LMResult,
     Nuisance,
     Problem,
+    Race,
     Request,
     channel_statistics,
     evaluate_many,
@@ -106,7 +107,7 @@ def _replay(res: LMResult, prob: Problem) -> Replay:
 
 
 def replay_frozen(ctx: Context, which: str, models: list[tuple[Candidate | None, np.ndarray | None]],
-                  starts: tuple[np.ndarray, ...] = (), max_iter: int = 12) -> list[Replay | Exception]:
+                  starts: tuple[np.ndarray, ...] = (), max_iter: int = 10) -> list[Replay | Exception]:
     """Replay frozen models over the train or test segments, fitting only start corrections
     (from the measured states with continuation, and at full length also from `starts`,
     segment by segment whichever fits better), all models in lockstep."""
@@ -115,13 +116,16 @@ def replay_frozen(ctx: Context, which: str, models: list[tuple[Candidate | None,
     for h in CONTINUATION_S:
         sset = ctx.shortened(which, h)
         probs = [_problem(ctx, sset, c, th) for c, th in models]
-        out = run_lockstep(probs, [lm_segments(p, e, max_iter=max_iter) for p, e in zip(probs, etas)])
+        # The shorter horizons only provide a starting point: a few iterations do.
+        out = run_lockstep(probs, [lm_segments(p, e, max_iter=5) for p, e in zip(probs, etas)])
         etas = [o.eta if not isinstance(o, Exception) else e for o, e in zip(out, etas)]
         for c, o in zip(costs, out):
             c[h] = o.cost if not isinstance(o, Exception) else float("inf")
     sset = ctx.train if which == "train" else ctx.test
     probs = [_problem(ctx, sset, c, th) for c, th in models]
-    out = run_lockstep(probs, [lm_segments(p, e, starts=starts, max_iter=max_iter) for p, e in zip(probs, etas)])
+    race = Race() if len(models) > 1 else None
+    out = run_lockstep(probs, [lm_segments(p, e, starts=starts, max_iter=max_iter, race=race)
+                               for p, e in zip(probs, etas)])
     reps = [o if isinstance(o, Exception) else _replay(o, p) for o, p in zip(out, probs)]
     for r, c in zip(reps, costs):
         if not isinstance(r, Exception):
@@ -214,8 +218,10 @@ def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, 
     # at what they reached (their start corrections refitted), so every one gets a score.
     idx = [i for i in live if not fits[i].failed]
     probs = [_problem(ctx, ctx.train, cands[i], thetas[i] if i in stopped else None) for i in idx]
+    race = Race()
     gens = [lm_segments(p, etas[i], max_iter=6) if i in stopped else
-            lm(p, thetas[i], eta0=etas[i], active=masks[i][0], max_iter=max_iter) for p, i in zip(probs, idx)]
+            lm(p, thetas[i], eta0=etas[i], active=masks[i][0], max_iter=max_iter, race=race)
+            for p, i in zip(probs, idx)]
     final: dict[int, tuple] = {}
     for i, p, res in zip(idx, probs, run_lockstep(probs, gens)):
         if isinstance(res, Exception):

@@ -110,7 +110,8 @@ class Evaluation:
         if not np.all(np.isfinite(self.r)):
             return float("inf")
         prior = (self.eta / np.array(nuis.prior_sigma)) ** 2
-        return float(self.r @ self.r + prior.sum())
+        with np.errstate(over="ignore"):
+            return float(self.r @ self.r + prior.sum())
 
     def strip(self) -> "Evaluation":
         """Without the Jacobians (to send across processes cheaply)."""
@@ -148,6 +149,8 @@ class Problem:
 
     def columns(self, req: Request) -> tuple[list[Variant], list[np.ndarray], list[float]]:
         """Variants (and start offsets) to replay for one request: base, then differences."""
+        if not (np.all(np.isfinite(req.theta)) and np.all(np.isfinite(req.eta))):
+            raise FloatingPointError("the fit left the finite numbers")
         base = self.make_variant(req.theta)
         variants, offsets, steps = [base], [self._offsets(req.eta)], []
         if req.jac:
@@ -169,6 +172,10 @@ class Problem:
 
     def evaluation(self, req: Request, res: dict[str, np.ndarray], steps: list[float]) -> Evaluation:
         """Turn replayed residuals (K, M) per channel into weighted rows and Jacobians."""
+        with np.errstate(all="ignore"):  # a diverged replay is non-finite; it is rejected, not an error
+            return self._evaluation(req, res, steps)
+
+    def _evaluation(self, req: Request, res: dict[str, np.ndarray], steps: list[float]) -> Evaluation:
         n = self.rows.n
         K = next(iter(res.values())).shape[0]
         stacked = np.empty((K, n))
@@ -195,8 +202,14 @@ def evaluate_many(problems: Sequence[Problem], requests: Sequence[Request]) -> l
     if not problems:
         return []
     data, sset = problems[0].data, problems[0].sset
-    plans = [p.columns(r) for p, r in zip(problems, requests)]
-    out: list[Evaluation | None] = [None] * len(problems)
+    out: list[Evaluation | Exception | None] = [None] * len(problems)
+    plans = []
+    for i, (p, r) in enumerate(zip(problems, requests)):
+        try:
+            plans.append(p.columns(r))
+        except (FloatingPointError, ValueError) as exc:  # one fit gone astray; the others go on
+            out[i] = exc if isinstance(exc, FloatingPointError) else FloatingPointError(str(exc))
+            plans.append(None)
     chunk: list[int] = []
     width = 0
 
@@ -217,6 +230,8 @@ def evaluate_many(problems: Sequence[Problem], requests: Sequence[Request]) -> l
         chunk, width = [], 0
 
     for i, plan in enumerate(plans):
+        if plan is None:
+            continue
         cols = len(plan[0]) * sset.n
         if chunk and width + cols > MAX_BATCH_COLUMNS:
             flush()
@@ -241,6 +256,9 @@ def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int,
                      row_scale: np.ndarray | None = None) -> Normal:
     """J^T J and J^T r with the per-segment structure (rows optionally rescaled)."""
     jt, je, r = ev.j_theta, ev.j_eta, ev.r
+    # A replay on the edge of diverging has enormous derivatives: bound them so the normal
+    # equations stay finite (the step is then tiny, and the damping takes care of the rest).
+    jt, je = np.clip(jt, -1e120, 1e120), np.clip(je, -1e120, 1e120)
     if row_scale is not None:
         jt, je, r = jt * row_scale[:, None], je * row_scale[:, None], r * row_scale
     k, m = jt.shape[1], je.shape[1]
@@ -312,8 +330,23 @@ class LMResult:
 LMGenerator = Generator[Request, Evaluation, LMResult]
 
 
+class Race:
+    """Shared by fits run side by side: the best cost so far. A fit whose cost stays many
+    times the leader's stops refining (it cannot be named, nor tie with the leader)."""
+
+    FACTOR = 4.0  # in cost: twice the leader's gap
+
+    def __init__(self) -> None:
+        self.best = float("inf")
+
+    def behind(self, cost: float) -> bool:
+        self.best = min(self.best, cost)
+        return cost > self.FACTOR * self.best
+
+
 def lm(problem: Problem, theta0: Sequence[float], *, eta0: np.ndarray | None = None,
-       active: np.ndarray | None = None, max_iter: int = 25, rtol: float = 1e-3) -> LMGenerator:
+       active: np.ndarray | None = None, max_iter: int = 25, rtol: float = 1e-3,
+       race: Race | None = None) -> LMGenerator:
     """Levenberg-Marquardt as a generator: yields Requests, receives Evaluations.
 
     Minimises the weighted residuals plus the corrections' prior over (theta, eta); frozen
@@ -330,7 +363,13 @@ def lm(problem: Problem, theta0: Sequence[float], *, eta0: np.ndarray | None = N
     lam, history, converged, it = 1e-3, [cost], False, 0
     for it in range(1, max_iter + 1):
         ne = normal_equations(ev, problem.rows, problem.nuis, S)
-        d_theta, d_eta = _solve(ne, lam, problem.lo, problem.hi, theta, active)
+        with np.errstate(all="ignore"):
+            d_theta, d_eta = _solve(ne, lam, problem.lo, problem.hi, theta, active)
+        if not (np.all(np.isfinite(d_theta)) and np.all(np.isfinite(d_eta))):
+            lam *= 8.0  # an overflowing Jacobian (a replay on the edge of diverging): damp harder
+            if lam > 1e8:
+                break
+            continue
         trial = yield Request(theta + d_theta, eta + d_eta, active)
         new_cost = trial.cost(problem.nuis)
         if new_cost < cost:
@@ -340,6 +379,8 @@ def lm(problem: Problem, theta0: Sequence[float], *, eta0: np.ndarray | None = N
             lam = max(lam / 4.0, 1e-7)
             if gain < rtol:
                 converged = True
+                break
+            if race is not None and race.behind(cost) and it >= 3:
                 break
         else:
             lam *= 8.0
@@ -363,6 +404,10 @@ def run_lockstep(problems: Sequence[Problem], generators: Sequence[LMGenerator])
         evs = evaluate_many([problems[i] for i in idx], [pending[i] for i in idx])
         nxt: dict[int, Request] = {}
         for i, ev in zip(idx, evs):
+            if isinstance(ev, Exception):
+                results[i] = ev
+                generators[i].close()
+                continue
             try:
                 nxt[i] = generators[i].send(ev)
             except StopIteration as stop:
@@ -375,8 +420,9 @@ def run_lockstep(problems: Sequence[Problem], generators: Sequence[LMGenerator])
 
 def segment_costs(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int) -> np.ndarray:
     """Each segment's share of the cost: its weighted residuals and its corrections' prior."""
-    r = np.where(np.isfinite(ev.r), ev.r, 1e150)
-    own = np.bincount(rows.seg, weights=r * r, minlength=S)
+    r = np.where(np.isfinite(ev.r), np.clip(ev.r, -1e150, 1e150), 1e150)
+    with np.errstate(over="ignore"):
+        own = np.bincount(rows.seg, weights=r * r, minlength=S)
     return own + ((ev.eta / np.array(nuis.prior_sigma)) ** 2).sum(axis=1)
 
 
@@ -395,7 +441,7 @@ def _merge(base: Evaluation, new: Evaluation, take: np.ndarray, rows: Rows) -> E
 
 
 def lm_segments(problem: Problem, eta0: np.ndarray | None = None, *, starts: Sequence[np.ndarray] = (),
-                max_iter: int = 12, rtol: float = 1e-3) -> LMGenerator:
+                max_iter: int = 10, rtol: float = 3e-3, race: Race | None = None) -> LMGenerator:
     """LM over the start corrections only (a frozen model): segments are then independent, so
     each keeps its own damping and accepts its own steps, and may take the best of several
     starting points. One slow segment on the unstable branch no longer holds the others."""
@@ -416,12 +462,19 @@ def lm_segments(problem: Problem, eta0: np.ndarray | None = None, *, starts: Seq
     if not np.all(np.isfinite(cost)) or cost.sum() >= 1e149:
         raise FloatingPointError("the model does not run from the flight's measured states")
     lam = np.full(S, 1e-3)
+    done = np.zeros(S, dtype=bool)
     history, it = [float(cost.sum())], 0
     eye = np.eye(m)[None]
     for it in range(1, max_iter + 1):
         ne = normal_equations(ev, problem.rows, problem.nuis, S)
         Dd = ne.D + lam[:, None, None] * np.einsum("sii->si", ne.D)[:, :, None] * eye + 1e-12 * eye
-        step = -np.linalg.solve(Dd, ne.g_eta[..., None])[..., 0]
+        with np.errstate(all="ignore"):
+            try:
+                step = -np.linalg.solve(Dd, ne.g_eta[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                step = np.zeros_like(ev.eta)
+        bad = ~np.all(np.isfinite(step), axis=1)
+        step[bad] = 0.0  # such a segment just does not move this round
         trial = yield Request(theta, ev.eta + step, none)
         c2 = segment_costs(trial, problem.rows, problem.nuis, S)
         take = c2 < cost
@@ -431,8 +484,10 @@ def lm_segments(problem: Problem, eta0: np.ndarray | None = None, *, starts: Seq
             cost = np.where(take, c2, cost)
         lam = np.where(take, np.maximum(lam / 4.0, 1e-7), lam * 8.0)
         history.append(float(cost.sum()))
-        settled = (take & (gain < rtol)) | (lam > 1e8)
-        if np.all(settled | (~take & (lam > 1e3))) and it >= 2:
+        # A segment is done when its step gains almost nothing, or when steps keep failing
+        # after the damping has grown to where the step is a short gradient step.
+        done = done | (take & (gain < rtol)) | (~take & (lam >= 1.0))
+        if np.all(done) or (race is not None and race.behind(float(cost.sum())) and it >= 3):
             break
     return LMResult(theta, ev.eta, ev, float(cost.sum()), it, True, history)
 
@@ -465,22 +520,28 @@ def channel_statistics(ev: Evaluation, rows: Rows, S: int) -> dict[str, tuple[fl
 
 def parameter_covariance(problem: Problem, ev: Evaluation, stats: dict[str, tuple[float, float, int]],
                          active: np.ndarray) -> np.ndarray:
-    """Covariance of the free effect parameters: rows weighted by the channel's own residual
-    variance and inflated for the residuals' correlation in time (else the 95% interval of a
-    smooth residual would be far too narrow)."""
-    rows = problem.rows
-    scale = np.empty(rows.n)
-    for name in rows.channels:
-        mse, kappa, _ = stats[name]
-        w = rows.weight[rows.slices[name]]
-        scale[rows.slices[name]] = 1.0 / (w * np.sqrt(max(mse, 1e-30) * kappa))
+    """Covariance of the free effect parameters: a cluster-robust sandwich with one cluster a
+    segment. The model error left in a segment is smooth, so its samples are far from
+    independent; the scatter of the segments' own pulls on the parameters (after each one's
+    start correction has absorbed what it can) is what the data really say."""
+    del stats  # the sandwich needs no residual-variance model
     act = np.nonzero(active)[0]
     if ev.j_theta is None or len(act) == 0:
         return np.zeros((0, 0))
+    rows, S = problem.rows, problem.sset.n
     sub = Evaluation(ev.theta, ev.eta, ev.r, ev.raw, ev.j_theta[:, act], ev.j_eta)
-    ne = normal_equations(sub, rows, problem.nuis, problem.sset.n, row_scale=scale)
-    info = schur_information(ne)
+    ne = normal_equations(sub, rows, problem.nuis, S)
+    bread = schur_information(ne)
+    # Per-segment profiled score: its pull on theta minus what its own correction takes up.
+    jt = np.clip(sub.j_theta, -1e120, 1e120)
+    k = len(act)
+    g_theta = np.stack([np.bincount(rows.seg, weights=jt[:, a] * ev.r, minlength=S) for a in range(k)], axis=1)
+    Dinv = np.linalg.inv(ne.D)
+    g = g_theta - np.einsum("skm,smn,sn->sk", ne.B, Dinv, ne.g_eta)
+    g = g - g.mean(axis=0)  # at the optimum the pulls sum to ~0; centring removes the remainder
+    meat = g.T @ g * S / max(S - k, 1)
     try:
-        return np.linalg.inv(info)
+        inv = np.linalg.inv(bread)
     except np.linalg.LinAlgError:
-        return np.linalg.pinv(info)
+        inv = np.linalg.pinv(bread)
+    return inv @ meat @ inv

@@ -42,3 +42,11 @@ def total_of(stats: dict[str, tuple[float, float, int]], data: FlightData) -> fl
 
 def unit_of(channel: str) -> str:
     return CHANNELS[channel][1]
+
+
+def channels_made_worse(before: Gap, after: Gap, tolerance: float = 0.05) -> list[str]:
+    """Channels whose held-out RMSE grew by more than `tolerance`, counting a channel at the
+    noise floor as no worse while it stays within the tolerance of the floor (RMSE at the
+    floor moves with the start corrections' fit, not with the model)."""
+    return [c for c, b in before.normalised.items()
+            if c in after.normalised and after.normalised[c] > (1.0 + tolerance) * max(b, 1.0)]

@@ -15,12 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from hil.diagnose.augment import augmented_vehicle_text
-from hil.diagnose.data import CHANNELS
-from hil.diagnose.gap import unit_of
+from hil.diagnose.gap import channels_made_worse, unit_of
 from hil.diagnose.localise import DOFS, REGIMES
 from hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT
 from hil.diagnose.workflow import Diagnosis
-from hil.model.effects import EFFECT_PARAMETERS
 
 PLOTS = ("tracks.png", "residuals.png", "gap_map.png", "gap_by_channel.png", "candidates.png")
 
@@ -103,6 +101,7 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
         "gap_normalised_after": {c: _num(v, 3) for c, v in d.gap_after.normalised.items()},
         "gap_reduction": _num(reduction, 4),
         "channel_change": worse,
+        "channels_made_worse": channels_made_worse(d.gap_before, d.gap_after),
         "candidates": candidates,
         "disagreement": d.before.as_json(),
         "disagreement_after": d.after.as_json(),
@@ -303,14 +302,28 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
                 ci = f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}]"
             L.append(f"| `{d.chosen.effect}.{name}` | {p['value']:.4g} | {ci} |")
         L.append("")
-    L.append(f"Held-out gap: **{d.gap_before.total:.2f} -> {d.gap_after.total:.2f}** times sensor noise "
-             f"({100 * js['gap_reduction']:.0f}% smaller; 1.0 is the noise floor).\n")
+    if d.chosen is None:
+        L.append(f"Nothing was added: on the held-out segments the nominal model is off by "
+                 f"**{d.gap_before.total:.2f}** times the sensor noise (1.0 is the noise floor), and "
+                 "`vehicle.toml` is the input vehicle unchanged.\n")
+    else:
+        L.append(f"Held-out gap: **{d.gap_before.total:.2f} -> {d.gap_after.total:.2f}** times sensor noise "
+                 f"({100 * js['gap_reduction']:.0f}% smaller; 1.0 is the noise floor).\n")
     L.append("| channel | unit | noise | nominal RMSE | augmented RMSE | change |\n|---|---|---|---|---|---|")
     for c in d.gap_before.rmse:
         ch = js["channel_change"].get(c)
         L.append(f"| {c} | {unit_of(c)} | {d.data.channels[c].noise:.3g} | {d.gap_before.rmse[c]:.4g} | "
                  f"{d.gap_after.rmse.get(c, float('nan')):.4g} | {'' if ch is None else f'{100 * ch:+.0f}%'} |")
     L.append("")
+    if d.chosen is not None:
+        floor = [c for c, ch in js["channel_change"].items() if ch is not None and ch > 0.05
+                 and c not in js["channels_made_worse"]]
+        if js["channels_made_worse"]:
+            L.append(f"Made worse by more than 5%: {', '.join(js['channels_made_worse'])}.\n")
+        else:
+            L.append("No channel made worse by more than 5%"
+                     + (f" ({', '.join(floor)} moved by more, but stayed within 5% of its sensor-noise floor)"
+                        if floor else "") + ".\n")
     if d.data.unavailable:
         L.append("Channels not compared: " + "; ".join(f"{c} ({why})" for c, why in d.data.unavailable.items()) + ".\n")
     if d.data.notes:
@@ -399,4 +412,4 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True) -> dict
     return js
 
 
-__all__ = ["PLOTS", "report_json", "write_report", "CHANNELS", "EFFECT_PARAMETERS"]
+__all__ = ["PLOTS", "report_json", "write_report"]

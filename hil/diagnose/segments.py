@@ -22,7 +22,7 @@ from hil.model.thrusters import thrust_law
 from hil.model.vehicle import Vehicle
 
 DEFAULT_SEGMENT_S = 3.0
-DEFAULT_DT_S = 0.01
+DEFAULT_DT_S = 0.02
 RATE_CHANNELS = ("p_rad_s", "q_rad_s", "r_rad_s")
 # Where each compared channel lives in the 13-state (angles are computed from the quaternion).
 _STATE_INDEX = {"north_m": 0, "east_m": 1, "depth_m": 2, "u_m_s": 7, "v_m_s": 8, "w_m_s": 9,

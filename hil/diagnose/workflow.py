@@ -12,7 +12,6 @@ import numpy as np
 from hil.diagnose.candidates import Candidate, library
 from hil.diagnose.data import FlightData, prepare
 from hil.diagnose.fit import CandidateFit, Context, Replay, fit_candidates, make_context, replay_frozen
-from hil.diagnose.fitting import nuisance_for
 from hil.diagnose.gap import Gap, gap_of
 from hil.diagnose.localise import Localisation, localise
 from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
@@ -22,7 +21,7 @@ from hil.flight import read_flight
 from hil.model.vehicle import Vehicle
 from hil.progress import Progress
 
-REPLAY_DT_S = 0.02  # replay step: the gap it adds is far below sensor noise (tested)
+REPLAY_DT_S = DEFAULT_DT_S  # replay step: the gap it adds is far below sensor noise (tested)
 
 
 @dataclass(frozen=True)
@@ -76,6 +75,11 @@ def _chunk_worker(i: int) -> tuple[int, list[CandidateFit] | str]:
         return i, f"{type(exc).__name__}: {exc}"
 
 
+def _failed(c: Candidate, why: str) -> CandidateFit:
+    return CandidateFit(c.effect, c.params, np.array(c.start), np.full((c.k, 2), np.nan),
+                        {p: False for p in c.params}, None, None, failed=why)
+
+
 def _chunks(cands: list[Candidate], m: int, n: int) -> list[list[int]]:
     """Greedy split by replay columns (1 + parameters + corrections) into n balanced chunks."""
     load = [0] * n
@@ -95,8 +99,13 @@ def _fit_all(ctx: Context, cands: list[Candidate], ntr: Replay, nte: Replay, wor
         chunks = _chunks(cands, m, min(len(cands), 3))
         fits: dict[int, CandidateFit] = {}
         for n, chunk in enumerate(chunks):
-            for j, f in zip(chunk, fit_candidates(ctx, [cands[j] for j in chunk], ntr, nte)):
-                fits[j] = f
+            _POOL_ARGS["args"] = (ctx, cands, chunks, ntr, nte)
+            try:
+                _, result = _chunk_worker(n)
+            finally:
+                _POOL_ARGS.clear()
+            for j in chunk:
+                fits[j] = _failed(cands[j], result) if isinstance(result, str) else result[chunk.index(j)]
             on_chunk(n + 1, len(chunks))
         return [fits[j] for j in range(len(cands))]
     chunks = _chunks(cands, m, min(len(cands), 2 * workers))
@@ -106,12 +115,7 @@ def _fit_all(ctx: Context, cands: list[Candidate], ntr: Replay, nte: Replay, wor
         with multiprocessing.get_context("fork").Pool(workers) as pool:
             for done, (i, result) in enumerate(pool.imap_unordered(_chunk_worker, range(len(chunks))), 1):
                 for j in chunks[i]:
-                    if isinstance(result, str):
-                        c = cands[j]
-                        fits[j] = CandidateFit(c.effect, c.params, np.array(c.start), np.full((c.k, 2), np.nan),
-                                               {p: False for p in c.params}, None, None, failed=result)
-                    else:
-                        fits[j] = result[chunks[i].index(j)]
+                    fits[j] = _failed(cands[j], result) if isinstance(result, str) else result[chunks[i].index(j)]
                 on_chunk(done, len(chunks))
     finally:
         _POOL_ARGS.clear()
@@ -172,4 +176,4 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                      decision, chosen, gap_before, gap_after, before, after, unrevealed, timings)
 
 
-__all__ = ["Diagnosis", "Options", "diagnose", "nuisance_for", "DEFAULT_DT_S"]
+__all__ = ["Diagnosis", "Options", "diagnose"]
