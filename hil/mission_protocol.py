@@ -69,22 +69,23 @@ def upload_mission(link, mission: Mission, *, timeout_s: float = 3.0) -> int:
 
 def upload_items(link, items: list[MissionItemInt], *, timeout_s: float = 3.0) -> int:
     """Upload raw mission items by the protocol; see upload_mission."""
-    def wanted(f) -> bool:
-        rec = f.record
-        return isinstance(rec, (MissionRequestInt, MissionAck)) or (
-            isinstance(rec, StatusText) and rec.text.startswith("Mission"))
-
     reason = ""
+
+    def wanted(f) -> bool:
+        # One waiter sees every frame: the vehicle's reason (STATUSTEXT, sent just before a
+        # NACK) is noted on the way, so a reason and its NACK in one read are both seen.
+        nonlocal reason
+        rec = f.record
+        if isinstance(rec, StatusText) and rec.text.startswith("Mission"):
+            reason = rec.text
+        return isinstance(rec, (MissionRequestInt, MissionAck))
+
     reply = link.wait_for(wanted, timeout_s, before=lambda: link.send(MissionCount(len(items))))
     sent = 0
     while True:
         if reply is None:
             raise UserError(f"mission upload: the vehicle stopped answering after {sent} of {len(items)} items")
         rec = reply.record
-        if isinstance(rec, StatusText):
-            reason = rec.text
-            reply = link.wait_for(wanted, timeout_s)
-            continue
         if isinstance(rec, MissionAck):
             if rec.result != MAV_MISSION_ACCEPTED:
                 why = f": {reason}" if reason else ""
