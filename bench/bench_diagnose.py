@@ -102,11 +102,11 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
         right = sum(r["named"] == truth for r in rows)
         perr = [parameter_errors(r) for r in rows if r["named"] == truth and truth != "none"]
         p_ok = sum(all(ok for _, ok in pe.values()) for pe in perr)
-        named = [r for r in rows if r["named"] == truth and truth != "none"]
-        halved = sum(r["gap_after"] <= 0.5 * r["gap_before"] for r in named)
-        strict = sum(r["worst_channel_change"] <= 0.05 for r in named)
-        floor = sum(not r["worse_beyond_floor"] for r in named)
-        gap_ok = sum(r["gap_after"] <= 0.5 * r["gap_before"] and not r["worse_beyond_floor"] for r in named)
+        hits = [r for r in rows if r["named"] == truth and truth != "none"]
+        halved = sum(r["gap_after"] <= 0.5 * r["gap_before"] for r in hits)
+        strict = sum(r["worst_channel_change"] <= 0.05 for r in hits)
+        floor = sum(not r["worse_beyond_floor"] for r in hits)
+        gap_ok = sum(r["gap_after"] <= 0.5 * r["gap_before"] and not r["worse_beyond_floor"] for r in hits)
         bars[truth] = {"flights": len(rows), "right": right, "params_ok": p_ok, "gap_ok": gap_ok,
                        "halved": halved, "no_channel_worse_strict": strict, "no_channel_worse_floor": floor,
                        "param_errors": [{k: round(e, 4) for k, (e, _) in pe.items()} for pe in perr]}
@@ -171,7 +171,12 @@ def main() -> int:
     ap.add_argument("--effects", default=None, help="comma-separated subset of effects (and none)")
     ap.add_argument("--record", action="store_true", help="append the results to bench/RESULTS.md")
     ap.add_argument("--json", type=Path, default=None, help="write every flight's result here")
+    ap.add_argument("--summarise", type=Path, default=None, metavar="RESULTS.json",
+                    help="only print the summary of a previous run's --json file")
     args = ap.parse_args()
+    if args.summarise:
+        print(summarise(json.loads(args.summarise.read_text()))[0])
+        return 0
     n = args.flights or (3 if args.quick else 10)
     duration = args.duration or (90.0 if args.quick else 120.0)
     labels = LABELS if args.effects is None else tuple(args.effects.split(","))
