@@ -214,6 +214,7 @@ class Board:
         self.drop_rate_comm = 0  # set by the runner: telemetry skipped, in 1/100 %
         self.handler_errors = 0
         self.model_resets = 0
+        self._last_reset_text_s = -math.inf
         # Every mode but MANUAL flies through the onboard autopilot (hil.control).
         self.autopilot = OnboardAutopilot(self)
 
@@ -466,7 +467,11 @@ class Board:
             except FloatingPointError as exc:
                 self.model_resets += 1
                 self.sim.reset(initial_state((0.0, 0.0, START_DEPTH_M)), t + self.dt_s)
-                self._text(MAV_SEVERITY_CRITICAL, f"model reset: {exc}"[:50])
+                # A fault that persists (a parameter the model cannot live with) would reset
+                # every step: say so at most once a vehicle second, with the count.
+                if t - self._last_reset_text_s >= 1.0:
+                    self._last_reset_text_s = t
+                    self._text(MAV_SEVERITY_CRITICAL, f"model reset x{self.model_resets}: {exc}"[:50])
         else:
             self._t_s = t + self.dt_s
         levels = tuple(self.relays.levels)
