@@ -162,3 +162,29 @@ def test_thruster_lag_slows_the_thrust_rise(vehicle):
     laggy = dataclasses.replace(vehicle, effects=Effects({"thruster_lag": {"time_constant_s": 0.5}}))
     sim = _fly(laggy, (1, 1, 0), 0.5)
     assert sim.thrust_N[0] == pytest.approx(FULL_THRUST_N * (1 - math.exp(-0.49 / 0.5)), rel=0.03)
+
+
+def test_thrust_lag_is_the_same_lag_at_any_step_size(vehicle):
+    # The force of a step is the lag's mean over it: a 5 ms plant flies as a 0.5 ms one.
+    # (Using the end-of-step value led the true lag by half a step: 0.3 % more surge speed.)
+    laggy = dataclasses.replace(vehicle, effects=Effects({"thruster_lag": {"time_constant_s": 0.3}}))
+    speeds = []
+    for dt_s in (0.005, 0.0005):
+        sim = Simulator(laggy, dt_s=dt_s, state=initial_state((0, 0, 2.0)))
+        sim.set_levels((1, 1, 0))
+        sim.run(0.6)
+        speeds.append(sim.x[7])
+    assert speeds[0] == pytest.approx(speeds[1], rel=2e-4)
+
+
+def test_batch_simulator_applies_the_lag_as_the_single_vehicle_simulator(vehicle):
+    laggy = dataclasses.replace(vehicle, effects=Effects({"thruster_lag": {"time_constant_s": 0.3}}))
+    sim = Simulator(laggy, state=initial_state((0, 0, 2.0)))
+    sim.set_levels((1, -1, 1))
+    x0 = np.array(sim.x)[:, None]
+    volts = []
+    for _ in range(120):  # the voltages the relay contacts (with their delay) really gave
+        volts.append([c * sim.supply_V for c in sim.relays.contacts(sim.t_s)])
+        sim.step()
+    batch = simulate_batch(x0, np.array(volts)[:, :, None], sim.dt_s, [laggy])
+    np.testing.assert_allclose(batch[-1, :, 0], sim.x, rtol=1e-9, atol=1e-12)

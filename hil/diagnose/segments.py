@@ -237,9 +237,9 @@ def lagged_voltages(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> np.
     """Voltages (steps, 3, S) whose thrust is the step mean of the lagged thrust.
 
     The thrust follows its relay target through a first-order lag; the mean over each step
-    is exact for a target held over the step, so the coarse replay step adds no lead (the
-    batch simulator's own filter would apply the end-of-step value, leading by a step).
-    The filter starts well before the segment so the thrust state at its start is right.
+    is exact for a target held over the step (as the simulators apply it), so the coarse
+    replay step adds no lead. The filter starts well before the segment so the thrust state
+    at its start is right (a segment replayed alone would start its lag from zero).
     """
     tc = vehicle.effects.get("thruster_lag", "time_constant_s")
     dt = sset.plan.dt_s

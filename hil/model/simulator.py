@@ -102,11 +102,14 @@ class Simulator:
         target = self.law.thrust_N([c * self.supply_V for c in contacts])
         tc = self.lag_time_constant_s
         if tc > 0.0:
-            alpha = 1.0 - math.exp(-self.dt_s / tc)
-            self.thrust_N = [t + alpha * (g - t) for t, g in zip(self.thrust_N, target)]
+            # The step's force is the lag's exact mean over the step (target held); the
+            # end-of-step value would lead the true lag by half a step.
+            decay = math.exp(-self.dt_s / tc)
+            mean_gain = tc / self.dt_s * (1.0 - decay)
+            thrust = [g + (t - g) * mean_gain for t, g in zip(self.thrust_N, target)]
+            self.thrust_N = [g + (t - g) * decay for t, g in zip(self.thrust_N, target)]
         else:
-            self.thrust_N = target
-        thrust = self.thrust_N
+            thrust = self.thrust_N = target
         self._tau = [sum(b * t for b, t in zip(row, thrust)) for row in self._alloc_rows]
         x = rk4_step(self.x, self._tau, self.dt_s, self.params, self.tau_disturbance)
         if not all(math.isfinite(c) for c in x):
@@ -214,10 +217,13 @@ def simulate_batch(
     ratio = np.array([law.reverse_ratio for law in laws])[inverse, None]
     gains = np.array([law.gains for law in laws])[inverse]
     tcs = np.array([v.effects.get("thruster_lag", "time_constant_s") for v in vehicle_list])[inverse]
-    with np.errstate(divide="ignore"):
-        alpha = np.where(tcs > 0, 1.0 - np.exp(-dt_s / np.where(tcs > 0, tcs, 1.0)), 1.0)[:, None]
+    # The step's force is the lag's exact mean over the step (as Simulator.step); without
+    # a lag both factors are 0 and the force is the target itself.
+    safe_tc = np.where(tcs > 0, tcs, 1.0)
+    decay = np.where(tcs > 0, np.exp(-dt_s / safe_tc), 0.0)[:, None]
+    mean_gain = np.where(tcs > 0, safe_tc / dt_s * (1.0 - decay[:, 0]), 0.0)[:, None]
     # Shapes below: thrust (n_thr, N); per-vehicle constants transposed to (n_thr or 1, N).
-    k, dead, ratio, gains, alpha = (a.T for a in (k, dead, ratio, gains, alpha))
+    k, dead, ratio, gains, decay, mean_gain = (a.T for a in (k, dead, ratio, gains, decay, mean_gain))
 
     out = np.empty((steps + 1, STATE_SIZE, n))
     out[0] = x0
@@ -228,8 +234,9 @@ def simulate_batch(
         excess = np.maximum(np.abs(volts) - dead, 0.0)
         target = np.sign(volts) * k * excess * gains
         target = np.where(volts < 0, target * ratio, target)
-        thrust = thrust + alpha * (target - thrust)
-        tau = alloc @ thrust
+        step_thrust = target + (thrust - target) * mean_gain
+        thrust = target + (thrust - target) * decay
+        tau = alloc @ step_thrust
         x = rk4_step_batch(x, tau, dt_s, params)
         out[i + 1] = x
     return out
