@@ -46,19 +46,17 @@ def _one(job: tuple[str, int, float, str]) -> dict:
     d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
-    fitted, ci95 = {}, {}
+    fitted, ci95, tied = {}, {}, {}
     if d.chosen is not None:
         fitted = dict(zip(d.chosen.params, map(float, d.chosen.theta)))
         ci95 = {p: [float(lo), float(hi)] for p, (lo, hi) in zip(d.chosen.params, d.chosen.ci95)}
-        if d.chosen.effect == "damping_scale":
-            fitted = {f"{k}_{kind}": v for k, v in fitted.items() for kind in ("linear", "quadratic")}
-            ci95 = {f"{k}_{kind}": v for k, v in ci95.items() for kind in ("linear", "quadratic")}
+        tied = dict(d.chosen.tied)
     from hil.diagnose.gap import channels_made_worse
 
     change = {c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0}
     return {
         "truth": effect, "seed": seed, "truth_params": truth.parameters, "named": d.decision.effect,
-        "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted, "ci95": ci95,
+        "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted, "ci95": ci95, "tied_params": tied,
         "gap_before": d.gap_before.total, "gap_after": d.gap_after.total,
         "worst_channel_change": max(change.values()) if change else 0.0,
         "worst_channel": max(change, key=change.get) if change else "",

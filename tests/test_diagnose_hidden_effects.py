@@ -16,7 +16,7 @@ from hil.model import load_vehicle
 
 DURATION_S = 75.0
 SEEDS = {"none": 101, "current": 102, "buoyancy_offset": 103, "gyro_bias": 104, "thruster_gain": 105,
-         "thruster_lag": 106}
+         "thruster_lag": 106, "damping_scale": 107}
 
 
 @pytest.fixture(scope="module")
@@ -77,6 +77,17 @@ def test_hidden_thruster_gain_is_named_within_10_percent_on_every_thruster(diagn
     truth, d = diagnosed("thruster_gain")
     assert d.decision.effect == "thruster_gain", d.decision.reason
     assert_within(d, truth)
+
+
+def test_hidden_damping_change_is_named_with_both_terms_and_says_which_it_could_not_separate(diagnosed):
+    from hil.diagnose.report import parameters_json
+
+    truth, d = diagnosed("damping_scale")
+    assert d.decision.effect == "damping_scale", d.decision.reason
+    assert_within(d, truth)  # both terms of the degree of freedom, linear and quadratic
+    params = parameters_json(d)
+    for name, partner in d.chosen.tied.items():  # a 75 s flight may not separate them: said so
+        assert params[name]["tied_to"] == partner and params[name]["value"] == params[partner]["value"]
 
 
 def test_hidden_thruster_lag_is_named_within_10_percent(diagnosed):

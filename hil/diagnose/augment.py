@@ -22,7 +22,7 @@ def effect_table(vehicle: Vehicle, effect: str, revealed: dict[str, bool] | None
     neutral = EFFECT_PARAMETERS[effect]
     out = {}
     for key, value in values.items():
-        estimated = revealed is None or any(revealed.get(p, False) for p in (key, key.rsplit("_", 1)[0]))
+        estimated = revealed is None or revealed.get(key, False)
         if value != neutral[key] or estimated:
             out[key] = round(float(value), 6)
     return out

@@ -1,9 +1,11 @@
 """The candidate effects a diagnosis tries, and what a flight must contain to reveal each.
 
 Each candidate is one effect of the library (hil.model.effects) with the parameters the fit
-estimates. Two are fitted in a reduced form, said so in the report: damping_scale uses one
-multiplier per degree of freedom on both its linear and quadratic terms, and tether_drag
-fits its coefficient with the anchor where the vehicle file puts it.
+estimates. damping_scale has a linear and a quadratic multiplier per degree of freedom;
+where a flight cannot tell the two apart (too narrow a range of speeds) the linear one is
+tied to the quadratic one, so the degree of freedom gets one multiplier on both terms, and
+the report says so. tether_drag fits its coefficient with the anchor where the vehicle file
+puts it.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ class Candidate:
     plausible: tuple[float, ...]  # a change the flight should show if the parameter matters
     to_effect: Callable[[np.ndarray], dict[str, float]]  # fitted vector -> [effects.NAME] table
     note: str = ""
+    # ties[i] = j: parameter i may be tied to parameter j (follow its value) when the flight
+    # cannot separate the two; -1: never tied.
+    ties: tuple[int, ...] = ()
 
     @property
     def k(self) -> int:
@@ -66,6 +71,26 @@ class Candidate:
         return Candidate(self.effect, pick(self.params), pick(self.start), pick(self.lo), pick(self.hi),
                          pick(self.step), pick(self.plausible), to_effect, self.note)
 
+    def tied(self, tie: np.ndarray) -> "Candidate":
+        """The candidate with parameters i where tie[i] >= 0 following parameter tie[i]."""
+        tie = np.asarray(tie, dtype=int)
+        if not (tie >= 0).any():
+            return self
+        pairs = [(i, int(j)) for i, j in enumerate(tie) if j >= 0]
+
+        def to_effect(theta, _f=self.to_effect, _pairs=pairs):
+            return _f(expand_ties(theta, _pairs))
+
+        return dataclasses.replace(self, to_effect=to_effect)
+
+
+def expand_ties(theta, pairs) -> np.ndarray:
+    """theta with each tied parameter set to the value of the one it follows."""
+    full = np.array(theta, dtype=float)
+    for i, j in pairs:
+        full[i] = full[j]
+    return full
+
 
 def variant_of(vehicle: Vehicle) -> Variant:
     """A replay variant of a vehicle: its gyro bias (if any) goes to the sensor side."""
@@ -78,8 +103,7 @@ def _direct(names: tuple[str, ...]):
     return lambda theta: {n: float(v) for n, v in zip(names, theta)}
 
 
-def _per_dof_damping(theta) -> dict[str, float]:
-    return {f"{d}_{kind}": float(s) for d, s in zip(DOF_NAMES, theta) for kind in ("linear", "quadratic")}
+DAMPING_PARAMS = tuple(f"{d}_{kind}" for d in DOF_NAMES for kind in ("linear", "quadratic"))
 
 
 def _base(base: Vehicle, effect: str, name: str) -> float:
@@ -143,10 +167,12 @@ def library(base: Vehicle, data: FlightData) -> tuple[list[Candidate], dict[str,
     else:
         unrevealed["thruster_gain"] = "no thruster ran: thrust gains cannot show"
 
-    dof_start = tuple(_base(base, "damping_scale", f"{d}_linear") for d in DOF_NAMES)
-    cands.append(Candidate("damping_scale", DOF_NAMES, dof_start, (0.1,) * 6, (8.0,) * 6, (0.02,) * 6, (0.5,) * 6,
-                           _per_dof_damping,
-                           note="one multiplier per degree of freedom on both its linear and quadratic damping"))
+    # Each linear multiplier may be tied to its degree of freedom's quadratic one (the one the
+    # vehicle's damping mostly rests on at the speeds it flies).
+    damping_ties = tuple(i + 1 if name.endswith("_linear") else -1 for i, name in enumerate(DAMPING_PARAMS))
+    cands.append(Candidate("damping_scale", DAMPING_PARAMS, tuple(_base(base, "damping_scale", n) for n in DAMPING_PARAMS),
+                           (0.1,) * 12, (8.0,) * 12, (0.02,) * 12, (0.5,) * 12, _direct(DAMPING_PARAMS),
+                           ties=damping_ties))
     am_start = tuple(_base(base, "added_mass_scale", d) for d in DOF_NAMES)
     cands.append(Candidate("added_mass_scale", DOF_NAMES, am_start, (0.1,) * 6, (8.0,) * 6, (0.02,) * 6, (0.5,) * 6,
                            _direct(DOF_NAMES)))

@@ -28,6 +28,7 @@ from hil.diagnose.fitting import (
     lm_segments,
     normal_equations,
     nuisance_for,
+    interval_quantile,
     parameter_covariance,
     row_layout,
     run_lockstep,
@@ -150,34 +151,73 @@ class CandidateFit:
     sensitivity: list[float] = field(default_factory=list)
     stopped_early: bool = False  # no gain over the nominal model at the shorter horizons
     snapped: dict[str, bool] = field(default_factory=dict)  # held at the vehicle file's value
+    tied: dict[str, str] = field(default_factory=dict)  # parameter -> the one it follows (not separable)
 
 
-def screen(ctx: Context, cands: list[Candidate], eta0: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+def screen(ctx: Context, cands: list[Candidate], eta0: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Which parameters this flight can reveal: the cost rise a plausible change would cause,
-    after the start corrections have absorbed what they can (Schur complement)."""
+    after the start corrections have absorbed what they can (Schur complement). Also which
+    tieable parameters must follow their partner: (free, rise, tie) per candidate."""
     probs = [_problem(ctx, ctx.train, c) for c in cands]
     reqs = [Request(np.array(c.start, dtype=float), eta0, np.ones(c.k, dtype=bool)) for c in cands]
     out = []
     for c, p, ev in zip(cands, probs, evaluate_many(probs, reqs)):
         ne = normal_equations(ev, p.rows, ctx.nuis, ctx.train.n)
-        rise = np.diag(schur_information(ne)) * np.array(c.plausible) ** 2
+        info = schur_information(ne)
         threshold = max(25.0, 0.01 * p.rows.n)
-        out.append((rise >= threshold, rise))
+        out.append(tie_plan(c, info, threshold))
     return out
+
+
+def tie_plan(c: Candidate, info: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Free parameters, their cost rise, and ties (-1: none) from the Schur information.
+
+    A pair that may be tied is fitted apart only when each member still shows a plausible
+    change after the other has taken up what it can (its conditional information); else
+    the pair moves as one (the tied parameter follows its partner) if that shows."""
+    pl = np.array(c.plausible)
+    rise = np.diag(info) * pl**2
+    free = rise >= threshold
+    tie = np.full(c.k, -1, dtype=int)
+    for i, j in enumerate(c.ties):
+        if j < 0:
+            continue
+        a, b, x = info[i, i], info[j, j], info[i, j]
+        cond_i = (a - x * x / b) * pl[i] ** 2 if b > 0 else rise[i]
+        cond_j = (b - x * x / a) * pl[j] ** 2 if a > 0 else rise[j]
+        if free[i] and free[j] and cond_i >= threshold and cond_j >= threshold:
+            continue  # separable
+        together = (a + 2.0 * x + b) * pl[j] ** 2
+        free[i] = False
+        tie[i] = j
+        free[j] = together >= threshold
+        rise[j] = max(rise[j], together)
+    return free, rise, tie
 
 
 def _set_interval(fit: CandidateFit, prob: Problem, res: LMResult, keep: np.ndarray, S: int,
                   keep_others: bool = False) -> None:
     """Fitted values and 95% intervals of the free parameters from the final Jacobian."""
     stats = channel_statistics(res.evaluation, prob.rows, S)
-    cov = parameter_covariance(prob, res.evaluation, stats, keep)
+    cov, clusters = parameter_covariance(prob, res.evaluation, stats, keep)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     if keep_others:
         fit.theta = np.where(keep, res.theta, fit.theta)
     else:
         fit.theta = res.theta.copy()
-    fit.ci95[keep, 0] = res.theta[keep] - 1.96 * sd
-    fit.ci95[keep, 1] = res.theta[keep] + 1.96 * sd
+    q = interval_quantile(clusters, int(np.count_nonzero(keep)))
+    fit.ci95[keep, 0] = res.theta[keep] - q * sd
+    fit.ci95[keep, 1] = res.theta[keep] + q * sd
+
+
+def _expand_ties(fit: CandidateFit) -> None:
+    """A tied parameter takes its partner's value, interval and held-at-file flag."""
+    for name, partner in fit.tied.items():
+        i, j = fit.params.index(name), fit.params.index(partner)
+        fit.theta[i] = fit.theta[j]
+        fit.ci95[i] = fit.ci95[j]
+        if fit.snapped.get(partner):
+            fit.snapped[name] = True
 
 
 def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, nominal_test: Replay,
@@ -185,11 +225,15 @@ def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, 
     """Fit candidates in lockstep on the training segments, then score them held out."""
     t0 = time.perf_counter()
     fits: list[CandidateFit] = []
-    masks = screen(ctx, cands, nominal_train.eta)
+    plans = screen(ctx, cands, nominal_train.eta)
+    masks = [(keep, rise) for keep, rise, _ in plans]
+    cands = [c.tied(tie) for c, (_, _, tie) in zip(cands, plans)]
     live = []
-    for c, (keep, rise) in zip(cands, masks):
+    for c, (keep, rise, tie) in zip(cands, plans):
+        revealed = {p: bool(k or (t >= 0 and keep[t])) for p, k, t in zip(c.params, keep, tie)}
         fit = CandidateFit(c.effect, c.params, np.array(c.start, dtype=float), np.full((c.k, 2), np.nan),
-                           {p: bool(k) for p, k in zip(c.params, keep)}, None, None, sensitivity=rise.tolist())
+                           revealed, None, None, sensitivity=rise.tolist(),
+                           tied={c.params[i]: c.params[t] for i, t in enumerate(tie) if t >= 0 and keep[t]})
         if not keep.any():
             fit.failed = "this flight shows no sensitivity to it"
         else:
@@ -271,6 +315,8 @@ def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, 
     for i, (p, res) in final.items():
         if not fits[i].failed:
             fits[i].train = _replay(res, p)
+    for f in fits:
+        _expand_ties(f)
 
     done = [i for i in live if not fits[i].failed]
     # Held out: each segment's start correction from the measured state, or from where the

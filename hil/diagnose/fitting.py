@@ -518,30 +518,71 @@ def channel_statistics(ev: Evaluation, rows: Rows, S: int) -> dict[str, tuple[fl
     return out
 
 
+def segment_blocks(sset: SegmentSet) -> np.ndarray:
+    """Cluster number of each segment: runs of segments that follow each other without a
+    gap (between two held-out ones) form one block, since the model error and the start
+    corrections carry over from one segment into the next."""
+    plan = sset.plan
+    starts = plan.t0_s[sset.index]
+    block = np.zeros(sset.n, dtype=int)
+    for i in range(1, sset.n):
+        contiguous = sset.index[i] == sset.index[i - 1] + 1 and abs(starts[i] - starts[i - 1] - plan.length_s) < 1e-6
+        block[i] = block[i - 1] + (0 if contiguous else 1)
+    return block
+
+
 def parameter_covariance(problem: Problem, ev: Evaluation, stats: dict[str, tuple[float, float, int]],
-                         active: np.ndarray) -> np.ndarray:
-    """Covariance of the free effect parameters: a cluster-robust sandwich with one cluster a
-    segment. The model error left in a segment is smooth, so its samples are far from
-    independent; the scatter of the segments' own pulls on the parameters (after each one's
-    start correction has absorbed what it can) is what the data really say."""
-    del stats  # the sandwich needs no residual-variance model
+                         active: np.ndarray) -> tuple[np.ndarray, int]:
+    """Covariance of the free effect parameters, and the number of clusters it rests on: a
+    cluster jackknife with one cluster a block of contiguous segments.
+
+    The model error left in a segment is smooth and runs on into the next one, so samples
+    are far from independent; the scatter of the blocks' own pulls on the parameters (after
+    each segment's start correction has absorbed what it can) is what the data really say.
+    Each pull is scaled by the information left without its block (the one-step
+    leave-one-block-out estimate, "CR3"). The plain per-segment sandwich came out narrow:
+    its 95 % intervals held the hidden value in 86 % of the blind run's flights.
+    """
+    del stats  # the jackknife needs no residual-variance model
     act = np.nonzero(active)[0]
     if ev.j_theta is None or len(act) == 0:
-        return np.zeros((0, 0))
+        return np.zeros((0, 0)), 0
     rows, S = problem.rows, problem.sset.n
     sub = Evaluation(ev.theta, ev.eta, ev.r, ev.raw, ev.j_theta[:, act], ev.j_eta)
     ne = normal_equations(sub, rows, problem.nuis, S)
     bread = schur_information(ne)
-    # Per-segment profiled score: its pull on theta minus what its own correction takes up.
     jt = np.clip(sub.j_theta, -1e120, 1e120)
     k = len(act)
-    g_theta = np.stack([np.bincount(rows.seg, weights=jt[:, a] * ev.r, minlength=S) for a in range(k)], axis=1)
+    seg = rows.seg
+    # Per-segment profiled score and information: its pull on theta and its share of the
+    # Schur information, each net of what its own correction takes up.
     Dinv = np.linalg.inv(ne.D)
-    g = g_theta - np.einsum("skm,smn,sn->sk", ne.B, Dinv, ne.g_eta)
-    g = g - g.mean(axis=0)  # at the optimum the pulls sum to ~0; centring removes the remainder
-    meat = g.T @ g * S / max(S - k, 1)
+    BD = np.einsum("skm,smn->skn", ne.B, Dinv)
+    g = np.stack([np.bincount(seg, weights=jt[:, a] * ev.r, minlength=S) for a in range(k)], axis=1)
+    g = g - np.einsum("skn,sn->sk", BD, ne.g_eta)
+    info = np.empty((S, k, k))
+    for a in range(k):
+        for b in range(a, k):
+            info[:, a, b] = info[:, b, a] = np.bincount(seg, weights=jt[:, a] * jt[:, b], minlength=S)
+    info -= np.einsum("skn,sjn->skj", BD, ne.B)
+    block = segment_blocks(problem.sset)
+    G = int(block.max()) + 1
+    g_b = np.zeros((G, k))
+    info_b = np.zeros((G, k, k))
+    np.add.at(g_b, block, g)
+    np.add.at(info_b, block, info)
+    left = bread[None] - info_b  # (G, k, k): the information without block b
     try:
-        inv = np.linalg.inv(bread)
+        d = np.linalg.solve(left, g_b[:, :, None])[:, :, 0]
     except np.linalg.LinAlgError:
-        inv = np.linalg.pinv(bread)
-    return inv @ meat @ inv
+        d = np.einsum("gkj,gj->gk", np.linalg.pinv(left), g_b)
+    d = d - d.mean(axis=0)  # at the optimum the pulls sum to ~0; centring removes the remainder
+    return d.T @ d * (G - 1) / max(G, 1), G
+
+
+def interval_quantile(n_clusters: int, n_params: int) -> float:
+    """The two-sided 95 % quantile for an interval estimated from n_clusters clusters:
+    Student's t with n_clusters - n_params degrees of freedom (few clusters, heavy tails)."""
+    from scipy.stats import t as student_t
+
+    return float(student_t.ppf(0.975, max(n_clusters - n_params, 1)))

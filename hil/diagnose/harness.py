@@ -45,9 +45,11 @@ def draw_effect(effect: str, rng: random.Random) -> dict[str, float]:
         gains[which] = rng.choice((rng.uniform(0.6, 0.85), rng.uniform(1.15, 1.4)))
         return gains
     if effect == "damping_scale":
+        # Both terms of one degree of freedom scaled, each by its own factor in the same sense
+        # (a bigger or smaller body than modelled); the fit must tell them apart or tie them.
         dof = rng.choice(REVEALED_DOFS)
-        s = rng.choice((rng.uniform(0.4, 0.7), rng.uniform(1.5, 2.5)))
-        return {f"{dof}_linear": s, f"{dof}_quadratic": s}
+        lo, hi = (0.4, 0.7) if rng.random() < 0.5 else (1.5, 2.5)
+        return {f"{dof}_linear": rng.uniform(lo, hi), f"{dof}_quadratic": rng.uniform(lo, hi)}
     if effect == "added_mass_scale":
         dof = rng.choice(REVEALED_DOFS)
         return {dof: rng.choice((rng.uniform(0.2, 0.5), rng.uniform(1.8, 3.0)))}

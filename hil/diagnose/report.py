@@ -43,12 +43,10 @@ def parameters_json(d: Diagnosis) -> dict:
         if held:
             # Fitted within its resolution of the vehicle file's value: kept at that value.
             entry["held_at_vehicle_value"] = True
-        if fit.effect == "damping_scale":
-            # One multiplier per degree of freedom scales both of its damping terms.
-            out[f"{name}_linear"] = dict(entry)
-            out[f"{name}_quadratic"] = dict(entry)
-        else:
-            out[name] = entry
+        if name in fit.tied:
+            # The flight cannot separate it from its partner: it moves with it.
+            entry["tied_to"] = fit.tied[name]
+        out[name] = entry
     return out
 
 
@@ -300,6 +298,8 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
                 ci = "not revealed by this flight"
             else:
                 ci = f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}]"
+            if p.get("tied_to"):
+                ci += f"; moves with `{p['tied_to']}` (this flight cannot separate the two)"
             L.append(f"| `{d.chosen.effect}.{name}` | {p['value']:.4g} | {ci} |")
         L.append("")
     if d.chosen is None:

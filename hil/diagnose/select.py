@@ -66,7 +66,7 @@ def information_criteria(train: Replay, nominal_train: Replay, k: int) -> tuple[
 
 def score(fit: CandidateFit, nominal_train: Replay, nominal_test: Replay, data: FlightData) -> Score:
     base = total_of(nominal_test.stats, data)
-    k = sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False))
+    k = sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False) and p not in fit.tied)
     if fit.failed or fit.train is None or fit.test is None:
         status = "not revealed" if "no sensitivity" in fit.failed else "failed"
         return Score(fit.effect, status, base, 0.0, 0.0, 0.0, k, fit.failed)
