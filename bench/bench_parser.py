@@ -26,7 +26,6 @@ import argparse
 import datetime
 import os
 import platform
-import random
 import sys
 import time
 from pathlib import Path
@@ -37,54 +36,10 @@ sys.path.insert(0, str(ROOT))
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from hil.mavlink_io import Codec, FrameParser  # noqa: E402
+from hil.fuzz_streams import SUB_HEARTBEAT, attitude, ber_stream, rounds_stream  # noqa: E402,F401
 from hil.telemetry import Attitude, CommandLong, Heartbeat  # noqa: E402
 
-SUB_HEARTBEAT = Heartbeat(12, 0, 129, 19, 4)
 CHUNK = 64
-
-
-def attitude(i: int) -> Attitude:
-    return Attitude(i, 0.1, -0.2, 0.3, 0.01, 0.02, 0.03)
-
-
-def rounds_stream(n: int, seed: int = 7) -> bytes:
-    """garbage + heartbeat + corrupted frame + truncated frame + intact ATTITUDE, n times
-    (the same construction as tests/test_parser_robustness.py)."""
-    rng = random.Random(seed)
-    codec = Codec(1, 1)
-    stream = bytearray()
-    for i in range(n):
-        stream += bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 40)))
-        stream += codec.encode(SUB_HEARTBEAT)
-        bad = bytearray(codec.encode(attitude(10_000 + i)))
-        bad[rng.randrange(10, len(bad))] ^= 1 << rng.randrange(8)
-        stream += bad
-        stream += codec.encode(attitude(20_000 + i))[: rng.randint(3, 20)]
-        stream += codec.encode(attitude(i))
-    return bytes(stream)
-
-
-def ber_stream(megabytes: float, seed: int = 11) -> tuple[bytes, set[int], int]:
-    rng = random.Random(seed)
-    codec = Codec(1, 1)
-    stream = bytearray()
-    clean: set[int] = set()
-    sent = 0
-    while len(stream) < megabytes * 1_000_000:
-        frame = bytearray(codec.encode(attitude(sent)))
-        hit = False
-        for i in range(len(frame)):
-            for b in range(8):
-                if rng.random() < 1e-3:
-                    frame[i] ^= 1 << b
-                    hit = True
-        if not hit:
-            clean.add(sent)
-        stream += frame
-        if rng.random() < 0.05:
-            stream += bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 30)))
-        sent += 1
-    return bytes(stream), clean, sent
 
 
 def run_pymavlink(data: bytes) -> dict:

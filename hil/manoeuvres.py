@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
-from hil.control.mission import Mission, lawnmower
+from hil.control.mission import Mission, lawnmower, survey_errors
 from hil.control.navigation import Navigator
 from hil.model import Simulator, Vehicle, initial_state
 from hil.model.programmes import programme
@@ -235,7 +235,7 @@ def fly_manoeuvre(
         ctrl = OnboardController(ap, "AUTO")
         fly(v, None, 240.0, out, controller=ctrl, mode="AUTO", state0=start, **common)
         tr = rec.track
-        xte, depth_err, legs_t = _survey_errors(tr, mission)
+        xte, depth_err, legs_t = survey_errors(tr, mission)
         done_t = float(legs_t[-1]) if ap.guidance.finished else float("inf")
         if not ap.guidance.finished:
             notes.append("the survey did not finish within 240 s")
@@ -251,33 +251,6 @@ def fly_manoeuvre(
 
 def wrap_array(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def _survey_errors(track: np.ndarray, mission: Mission):
-    """Cross-track error to the lane being flown (lanes only, after the first waypoint)."""
-    wps = mission.waypoints
-    first = np.nonzero(np.hypot(track[:, 1] - wps[0].north_m, track[:, 2] - wps[0].east_m) < wps[0].acceptance_radius_m)[0]
-    if len(first) == 0:
-        return np.zeros(0), np.zeros(0), np.zeros(1)
-    xte, depth_err = [], []
-    i = int(first[0])
-    leg = 0
-    legs = mission.legs()
-    end_t = track[-1, 0]
-    while i < len(track) and leg < len(legs):
-        a, b = legs[leg]
-        alpha = math.atan2(b.east_m - a.east_m, b.north_m - a.north_m)
-        length = math.hypot(b.east_m - a.east_m, b.north_m - a.north_m)
-        rn, re = track[i, 1] - a.north_m, track[i, 2] - a.east_m
-        along = rn * math.cos(alpha) + re * math.sin(alpha)
-        if along >= length - b.acceptance_radius_m * 0.5:
-            leg += 1
-            end_t = track[i, 0]
-            continue
-        xte.append(-rn * math.sin(alpha) + re * math.cos(alpha))
-        depth_err.append(track[i, 3] - b.depth_m)
-        i += 1
-    return np.array(xte), np.array(depth_err), np.array([end_t])
 
 
 def plot_survey(result: ManoeuvreResult, path: str | Path) -> None:

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from hil.control.mission import lawnmower
+from hil.control.mission import lawnmower, survey_errors
 from hil.errors import UserError
 from hil.manoeuvres import Metric
 from hil.mission_protocol import upload_mission
@@ -152,9 +152,7 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print) -> list[M
             _fly(link, rec, 120.0, speed)
             p = np.array(rec.pos)
             p = p[p[:, 0] >= t0]
-            from hil.manoeuvres import _survey_errors
-
-            xte, depth_err, _ = _survey_errors(np.column_stack([p[:, 0], p[:, 1], p[:, 2], p[:, 3], np.zeros(len(p))]),
+            xte, depth_err, _ = survey_errors(np.column_stack([p[:, 0], p[:, 1], p[:, 2], p[:, 3], np.zeros(len(p))]),
                                                mission)
             metrics += [Metric("cross-track RMSE", float(np.sqrt(np.mean(xte ** 2))) if len(xte) else float("nan"), "m"),
                         Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else float("nan"), "m")]

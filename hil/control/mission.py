@@ -7,6 +7,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 
 class MissionFileError(ValueError):
     """A mission file that cannot be flown; the message is one line."""
@@ -99,3 +101,31 @@ def dump_mission(mission: Mission) -> str:
         lines += ["[[waypoint]]", f"north_m = {wp.north_m}", f"east_m = {wp.east_m}", f"depth_m = {wp.depth_m}",
                   f"speed_m_s = {wp.speed_m_s}", f"acceptance_radius_m = {wp.acceptance_radius_m}", ""]
     return "\n".join(lines)
+
+
+def survey_errors(track: np.ndarray, mission: Mission) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cross-track and depth errors to the lane being flown, from the first waypoint reached;
+    track rows are (t_s, north_m, east_m, depth_m, ...). Also [time the last lane ended]."""
+    wps = mission.waypoints
+    first = np.nonzero(np.hypot(track[:, 1] - wps[0].north_m, track[:, 2] - wps[0].east_m) < wps[0].acceptance_radius_m)[0]
+    if len(first) == 0:
+        return np.zeros(0), np.zeros(0), np.zeros(1)
+    xte, depth_err = [], []
+    i = int(first[0])
+    leg = 0
+    legs = mission.legs()
+    end_t = track[-1, 0]
+    while i < len(track) and leg < len(legs):
+        a, b = legs[leg]
+        alpha = math.atan2(b.east_m - a.east_m, b.north_m - a.north_m)
+        length = math.hypot(b.east_m - a.east_m, b.north_m - a.north_m)
+        rn, re = track[i, 1] - a.north_m, track[i, 2] - a.east_m
+        along = rn * math.cos(alpha) + re * math.sin(alpha)
+        if along >= length - b.acceptance_radius_m * 0.5:
+            leg += 1
+            end_t = track[i, 0]
+            continue
+        xte.append(-rn * math.sin(alpha) + re * math.cos(alpha))
+        depth_err.append(track[i, 3] - b.depth_m)
+        i += 1
+    return np.array(xte), np.array(depth_err), np.array([end_t])
