@@ -12,10 +12,10 @@ one-minute pattern (forward, yaw, dive, climb, yaw back, hover) over and over, w
 auto-repeating key presses through the console's own key handling.
 
 Sampled every --sample-s wall seconds: resident memory of both processes (VmRSS from
-/proc), the queues (the link's backlog, the console's outbox, the recorder's pending frames
-and rows, the firmware's UART queues, its receive queue), telemetry counters (frames
-received, sequence-number loss, bad bytes; the firmware's skipped telemetry and bytes the
-pty would not take), the console's redraws. Bars: memory growth after warm-up <= 10 MB in
+/proc), the queues (the link's backlog, the console's outbox, the recorder's queue as deep
+as it was when last emptied (frames per fold) and its rows, the firmware's UART queues, its
+receive queue), telemetry counters (frames received, sequence-number loss, bad bytes; the
+firmware's skipped telemetry and bytes the pty would not take), the console's redraws. Bars: memory growth after warm-up <= 10 MB in
 each process, no queue that grows, no telemetry dropped that the line could carry (the plan
 is 49 % of the line, so: none skipped, none lost).
 
@@ -45,7 +45,7 @@ PATTERN = (  # (vehicle seconds, key); None: hands off (neutral MANUAL_CONTROL s
     (20.0, "w"), (10.0, "d"), (5.0, "f"), (5.0, "r"), (10.0, "a"), (10.0, None),
 )
 GROWTH_BAR_KB = 10 * 1024
-QUEUE_NAMES = {"link_backlog": "link backlog", "outbox": "console outbox", "recorder_pending": "recorder frames",
+QUEUE_NAMES = {"link_backlog": "link backlog", "outbox": "console outbox", "recorder_fold": "recorder frames per fold",
                "recorder_rows": "recorder rows", "state_messages": "message log", "fw_urgent_queue": "firmware urgent",
                "fw_normal_queue_bytes": "firmware normal [B]", "fw_rx_queue": "firmware rx"}
 
@@ -117,7 +117,7 @@ async def soak(args, tmp: Path) -> dict:
             "ui_ticks": app.ticks,
             "gcs_rss_kb": rss_kb(), "fw_rss_kb": rss_kb(sim.pid),
             "link_backlog": len(link._backlog), "outbox": pump._outbox.qsize(),
-            "recorder_pending": len(rec._pending) if rec else 0,
+            "recorder_fold": rec.last_fold_frames if rec else 0,
             "recorder_rows": len(rec._att) + len(rec._srv) + len(rec._dep) if rec else 0,
             "state_messages": len(snap.messages),
             "received": h.received, "lost": h.lost, "bad": h.bad_bytes + h.crc_errors,
@@ -179,6 +179,7 @@ async def soak(args, tmp: Path) -> dict:
     if rec is not None:
         rec.close()
     close_s = time.process_time() - c0
+    folds = (rec.folds, rec.fold_s_max, list(rec.errors)) if rec is not None else (0, 0.0, [])
     link.close()
     sim.stop()
     fw_final = fw_stats()
@@ -209,7 +210,7 @@ async def soak(args, tmp: Path) -> dict:
     return {"samples": samples, "wall_s": wall, "close_cpu_s": close_s, "fw": fw_final, "tlog_damage": damage.summary(),
             "failsafe_texts": [t for t in texts if "failsafe:" in t.lower()], "disarms": disarm_events,
             "attitude_frames": att, "tlog_bytes": tlog.stat().st_size, "rearms": rearms[0],
-            "load_start": load_start, "load_end": os.getloadavg(),
+            "load_start": load_start, "load_end": os.getloadavg(), "recorder_folds": folds,
             "manual_gaps": sorted(manual_gaps)[-5:], "manual_gaps_over_150ms": sum(g > 0.15 for g in manual_gaps),
             "manual_gaps_over_100ms": sum(g > 0.10 for g in manual_gaps),
             "rrd_bytes": tlog.with_suffix(".rrd").stat().st_size if tlog.with_suffix(".rrd").exists() else 0}
@@ -234,7 +235,7 @@ def analyse(res: dict, args) -> dict:
         g, spread, first, last = growth(key)
         out[key] = {"first": first, "last": last, "growth": g, "spread": spread}
     queues = {}
-    for key in ("link_backlog", "outbox", "recorder_pending", "recorder_rows", "state_messages", "fw_urgent_queue",
+    for key in ("link_backlog", "outbox", "recorder_fold", "recorder_rows", "state_messages", "fw_urgent_queue",
                 "fw_normal_queue_bytes", "fw_rx_queue"):
         early, late = thirds(key)
         queues[key] = {"max": max(x[key] for x in s), "early_max": early, "late_max": late}
@@ -323,6 +324,8 @@ def report(res: dict, a: dict, args) -> str:
         f"| ground-station stalls: MANUAL_CONTROL gaps > 100 ms / > 150 ms wall (longest) | "
         f"{res['manual_gaps_over_100ms']} / {res['manual_gaps_over_150ms']} "
         f"({max(res['manual_gaps'] or [0]) * 1000:.0f} ms) | 150 ms wall = the 3 s pilot failsafe at {args.speed:g}x | |",
+        f"| recorder: folds on its own thread, longest fold + send, errors | {res['recorder_folds'][0]}, "
+        f"{res['recorder_folds'][1] * 1000:.0f} ms, {len(res['recorder_folds'][2])} | off the link thread | |",
         f"| machine load average at start / end (other work on this shared machine) | "
         f"{res['load_start'][0]:.1f} / {res['load_end'][0]:.1f} | | |",
         f"| .tlog / .rrd written | {res['tlog_bytes'] / 1e6:.0f} MB / {res['rrd_bytes'] / 1e6:.0f} MB "

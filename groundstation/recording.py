@@ -13,21 +13,23 @@ rr.RecordingStream:
   the vehicle stays at north = east = 0;
 - world/vehicle/thrusters: one arrow per thruster, along its direction, as long as its
   nominal force (relay level x supply voltage through the vehicle file's thrust constants);
-- world/trajectory/NNNN: the track, in 5 s segments (each segment re-logged while it grows);
+- world/trajectory/NNNN: the track, in 30 s segments (each segment re-sent while it grows
+  with a live viewer, sent once when it closes to a file);
 - plots/...: depth, heading, roll/pitch, relay states, supply, the pilot's demand; log: text.
 
 Frames are queued, then folded in and sent as columns (send_columns) every 2 s (five
-times a second with a live viewer): much cheaper than one log call per message, and it
-keeps the link loop's cost near zero; a live viewer lags by <= 0.2 s.
+times a second with a live viewer): much cheaper than one log call per message. With
+threaded=True (what a run uses) the folding happens on the recorder's own thread, so the
+link loop only appends to a list: at 20x a fold of 2 s of frames takes tens of ms, which
+on the link thread was a stall the pilot failsafe could see. A live viewer lags <= 0.2 s.
 The recorder reads the vehicle FILE for static geometry only; it never runs the model.
 """
 
 from __future__ import annotations
 
 import math
-import shutil
-import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -36,6 +38,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 import rerun.sinks  # noqa: F401  (rr.sinks.spawn)
 
+from groundstation.vehicle_clock import VehicleClock
+from hil.rerun_cli import disable_analytics, rerun_cli
 from hil.telemetry import (
     GCS_COMPONENT,
     GCS_SYSTEM,
@@ -58,9 +62,10 @@ APPLICATION_ID = "rov-hil"
 TIMELINE = "vehicle_time"
 FLUSH_EVERY_S = 2.0  # wall time, to a file
 LIVE_FLUSH_EVERY_S = 0.2  # with a live viewer
-SEGMENT_S = 5.0
+# Each entity path costs the SDK a few kB for the life of the stream, so the track is cut
+# into few, long segments (120 an hour), not one per few seconds.
+SEGMENT_S = 30.0
 ARROW_M_PER_N = 0.05  # a 3.7 N thruster draws a 0.19 m arrow
-SERVO_WRAP_S = 2**32 / 1e6
 
 POSE = "world/vehicle"
 HULL = "world/vehicle/hull"
@@ -102,45 +107,6 @@ def quaternion_xyzw_array(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) 
         cr * cp * sy - sr * sp * cy,
         cr * cp * cy + sr * sp * sy,
     ])
-
-
-# -- analytics and the CLI ----------------------------------------------------------------
-
-_analytics_checked = False
-
-
-def rerun_cli() -> str | None:
-    """The bundled `rerun` CLI: beside sys.executable, else rerun_cli's, else on PATH."""
-    beside = Path(sys.executable).with_name("rerun")
-    if beside.exists():
-        return str(beside)
-    try:
-        import rerun_cli  # the package that ships the binary
-
-        bundled = Path(rerun_cli.__file__).with_name("rerun")
-        if bundled.exists():
-            return str(bundled)
-    except ImportError:
-        pass
-    return shutil.which("rerun")
-
-
-def disable_analytics() -> bool:
-    """Turn Rerun's usage analytics off (the SDK and the viewer read the same config);
-    idempotent, once per process. False when the CLI is not found."""
-    global _analytics_checked
-    if _analytics_checked:
-        return True
-    cli = rerun_cli()
-    if cli is None:
-        return False
-    try:
-        subprocess.run([cli, "analytics", "disable"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       timeout=20, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return False
-    _analytics_checked = True
-    return True
 
 
 # -- the blueprint and the stream ---------------------------------------------------------
@@ -197,43 +163,6 @@ def rrd_path_for(tlog_path: str | Path) -> Path:
     return Path(tlog_path).with_suffix(".rrd")
 
 
-# -- the vehicle clock --------------------------------------------------------------------
-
-
-class VehicleClock:
-    """Seconds on the vehicle's clock, monotonic across reboots (which leave a 1 s gap)."""
-
-    def __init__(self) -> None:
-        self.offset_s = 0.0
-        self.last_raw_s: float | None = None
-        self.now_s: float | None = None  # latest time seen
-        self.resets = 0
-
-    def ms(self, time_boot_ms: int) -> float:
-        return self._t(time_boot_ms / 1000.0)
-
-    def usec32(self, time_usec: int) -> float:
-        """SERVO_OUTPUT_RAW's 32-bit time_usec, unwrapped near the latest time seen."""
-        raw = time_usec / 1e6
-        if self.last_raw_s is not None:
-            wraps = round((self.last_raw_s - raw) / SERVO_WRAP_S)
-            raw += max(wraps, 0) * SERVO_WRAP_S
-        return self._t(raw)
-
-    def _t(self, raw_s: float) -> float:
-        last = self.last_raw_s
-        if last is None or raw_s >= last:
-            self.last_raw_s = raw_s
-        elif raw_s < last - 1.0:  # a reboot: continue 1 s after the latest time seen
-            self.offset_s = (self.now_s or 0.0) + 1.0 - raw_s
-            self.last_raw_s = raw_s
-            self.resets += 1
-        t = raw_s + self.offset_s
-        if self.now_s is None or t > self.now_s:
-            self.now_s = t
-        return t
-
-
 # -- the recorder -------------------------------------------------------------------------
 
 
@@ -243,10 +172,11 @@ class Recorder:
 
     flush_every_s: how much wall time to queue frames before folding them in and sending
     columns (small for a live viewer, larger for a file: each send has a fixed cost).
+    threaded: fold and send on a thread of the recorder's own (callers only queue).
     """
 
     def __init__(self, rec: rr.RecordingStream, *, vehicle=None, vehicle_system: int = VEHICLE_SYSTEM,
-                 flush_every_s: float = FLUSH_EVERY_S) -> None:
+                 flush_every_s: float = FLUSH_EVERY_S, threaded: bool = False) -> None:
         self.rec = rec
         self.vehicle = vehicle if vehicle is not None else _default_vehicle()
         self.vehicle_system = vehicle_system
@@ -268,6 +198,10 @@ class Recorder:
         self._sup: list[float] = []
         self._pil_t: list[float] = []
         self._pil: list[tuple] = []
+        self._arw_t: list[float] = []
+        self._arw: list[tuple] = []  # (origins, vectors, labels) of one thruster-arrow update
+        self._txt_t: list[float] = []
+        self._txt: list[tuple[str, str]] = []
         self._xyz = (0.0, 0.0, 0.0)  # translation of the next pose
         self._north_east: tuple[float, float] | None = None
         self._down_pos: float | None = None
@@ -282,8 +216,13 @@ class Recorder:
         self._segment_start_s: float | None = None
         self._segment_t = 0.0
         self._pending: list[Frame] = []
+        self._pending_lock = threading.Lock()  # the queue is shared with the caller's thread
+        self._fold_lock = threading.Lock()  # one fold at a time (the thread, or close())
         self._batch_frames = 4096
         self._next_drain = time.monotonic() + flush_every_s
+        self.folds = 0
+        self.fold_s_max = 0.0  # longest fold + send, wall seconds
+        self.last_fold_frames = 0  # how deep the queue was when last emptied
         self._last_hb: Heartbeat | None = None
         self._closed = False
         self._dispatch = {
@@ -296,6 +235,26 @@ class Recorder:
             Heartbeat: self._on_heartbeat,
         }
         self._log_static()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        if threaded:
+            self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.flush_every_s):
+            try:
+                self.drain()
+            except Exception as exc:  # never take the link down with the recording; say why once
+                self.errors.append(f"recording stopped: {type(exc).__name__}: {exc}")
+                with self._pending_lock:
+                    self._pending = []
+                return
+
+    @property
+    def pending(self) -> int:
+        """Frames queued and not yet folded in."""
+        return len(self._pending)
 
     # -- static scene ---------------------------------------------------------------------
 
@@ -314,9 +273,10 @@ class Recorder:
     def on_frames(self, frames) -> None:
         """Frames from the link. They are only queued here (the link loop pays next to
         nothing); every flush_every_s of wall time they are folded in and sent as columns."""
-        pending = self._pending
-        pending.extend(frames)
-        if len(pending) >= self._batch_frames or time.monotonic() >= self._next_drain:
+        with self._pending_lock:
+            self._pending.extend(frames)
+            n = len(self._pending)
+        if self._thread is None and (n >= self._batch_frames or time.monotonic() >= self._next_drain):
             self.drain()
 
     def on_frame(self, frame: Frame) -> None:
@@ -328,11 +288,21 @@ class Recorder:
 
     def note_sent(self, r: Record) -> None:
         """Something the ground station sent (queued in order with the vehicle's frames)."""
-        self._pending.append(Frame(r, GCS_SYSTEM, GCS_COMPONENT, 0, b""))
+        with self._pending_lock:
+            self._pending.append(Frame(r, GCS_SYSTEM, GCS_COMPONENT, 0, b""))
 
     def drain(self) -> None:
         """Fold every queued frame into rows and send them."""
-        pending, self._pending = self._pending, []
+        with self._fold_lock:
+            t0 = time.perf_counter()
+            self._fold()
+            self.folds += 1
+            self.fold_s_max = max(self.fold_s_max, time.perf_counter() - t0)
+
+    def _fold(self) -> None:
+        with self._pending_lock:
+            pending, self._pending = self._pending, []
+        self.last_fold_frames = len(pending)
         vs, vc = self.vehicle_system, VEHICLE_COMPONENT
         dispatch = self._dispatch
         for f in pending:
@@ -426,9 +396,8 @@ class Recorder:
 
     def _send_segment(self, t: float) -> None:
         if len(self._segment) >= 2 and self._segment_dirty:
-            self.rec.set_time(TIMELINE, duration=t)
-            self.rec.log(f"{TRAJECTORY}/{self._segment_index:04d}",
-                         rr.LineStrips3D([self._segment], colors=[(0, 200, 255)], radii=[0.005]))
+            self._send(f"{TRAJECTORY}/{self._segment_index:04d}", [t],
+                       rr.LineStrips3D.columns(strips=[self._segment], colors=[(0, 200, 255)], radii=[0.005]))
             self._segment_dirty = False
 
     def _arrows(self, t: float) -> None:
@@ -445,9 +414,8 @@ class Recorder:
             origins.append(th.position_m)
             vectors.append(tuple(d * force * ARROW_M_PER_N for d in th.direction))
             labels.append(f"{th.name} {force:+.1f} N")
-        self.rec.set_time(TIMELINE, duration=t)
-        self.rec.log(THRUSTERS, rr.Arrows3D(origins=origins, vectors=vectors, labels=labels,
-                                            colors=THRUSTER_COLOURS[: len(origins)], radii=0.006))
+        self._arw_t.append(t)
+        self._arw.append((origins, vectors, labels))
 
     def thrust_N(self, volts: float) -> float:
         """The vehicle file's nominal thrust law: k * sign(V) * max(|V| - deadband, 0)."""
@@ -457,9 +425,8 @@ class Recorder:
 
     def _text(self, text: str, level: str) -> None:
         t = self.clock.now_s
-        if t is not None:
-            self.rec.set_time(TIMELINE, duration=t)
-        self.rec.log("log", rr.TextLog(text, level=level))
+        self._txt_t.append(t if t is not None else 0.0)  # before any vehicle time: at its start
+        self._txt.append((text, level))
 
     # -- sending columns ------------------------------------------------------------------
 
@@ -493,6 +460,19 @@ class Recorder:
             p = np.column_stack([p[:, 0] / 1000.0, (p[:, 1] - 500.0) / 500.0, p[:, 2] / 1000.0])
             self._send("plots/pilot", self._pil_t, rr.Scalars.columns(scalars=p))
             self._pil_t, self._pil = [], []
+        if self._arw_t:
+            # Sent as columns like the rest: one log call per update made the SDK's memory grow.
+            n = len(self._arw_t)
+            arrows = len(self._arw[0][0])
+            self._send(THRUSTERS, self._arw_t, rr.Arrows3D.columns(
+                origins=[o for row in self._arw for o in row[0]], vectors=[v for row in self._arw for v in row[1]],
+                labels=[lb for row in self._arw for lb in row[2]],
+                colors=THRUSTER_COLOURS[:arrows] * n, radii=[0.006] * (arrows * n)).partition([arrows] * n))
+            self._arw_t, self._arw = [], []
+        if self._txt_t:
+            self._send("log", self._txt_t, rr.TextLog.columns(text=[x[0] for x in self._txt],
+                                                              level=[x[1] for x in self._txt]))
+            self._txt_t, self._txt = [], []
         if self._segment_dirty and self.live_segments:
             self._send_segment(self._segment_t)
 
@@ -501,6 +481,9 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
         self.drain()
         self._send_segment(self._segment_t)
         try:
@@ -544,7 +527,7 @@ def open_recorder(rrd_path: str | Path | None, *, spawn: bool = False, vehicle=N
         vehicle = load_vehicle(vehicle_path)
     name = Path(rrd_path).stem if rrd_path is not None else None
     recorder = Recorder(open_stream(rrd_path, spawn=spawn, recording_name=name), vehicle=vehicle,
-                        flush_every_s=LIVE_FLUSH_EVERY_S if spawn else FLUSH_EVERY_S)
+                        flush_every_s=LIVE_FLUSH_EVERY_S if spawn else FLUSH_EVERY_S, threaded=True)
     recorder.path = Path(rrd_path) if rrd_path is not None else None
     return recorder
 

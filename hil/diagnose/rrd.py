@@ -8,43 +8,15 @@ so they break at segment boundaries. With external positioning, the tracks are a
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from hil.diagnose.workflow import Diagnosis
+from hil.rerun_cli import disable_analytics
 
 APPLICATION_ID = "rov_hil_diagnose"
 TRACK_COLOURS = {"measured": (90, 90, 90), "nominal": (214, 39, 40), "augmented": (31, 119, 180)}
-_analytics_done = False
-
-
-def rerun_cli() -> str | None:
-    """The `rerun` CLI bundled with rerun-sdk (beside the interpreter), else on PATH."""
-    beside = Path(sys.executable).with_name("rerun")
-    return str(beside) if beside.exists() else shutil.which("rerun")
-
-
-def disable_analytics() -> None:
-    """Rerun's usage analytics off (the SDK and CLI read one config), once per process."""
-    global _analytics_done
-    if _analytics_done:
-        return
-    _analytics_done = True
-    cli = rerun_cli()
-    if cli is None:
-        return
-    try:
-        subprocess.run([cli, "analytics", "disable"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       timeout=20, check=False, env={**os.environ, "RERUN_ANALYTICS": "0"})
-    except (OSError, subprocess.SubprocessError):
-        pass
-
-
 def _series(d: Diagnosis, name: str):
     """(t, values) of the measured channel and of both model tracks (NaN between segments)."""
     ch = d.data.channels[name]
