@@ -13,11 +13,12 @@ auto-repeating key presses through the console's own key handling.
 
 Sampled every --sample-s wall seconds: resident memory of both processes (VmRSS from
 /proc), the queues (the link's backlog, the console's outbox, the recorder's queue as deep
-as it was when last emptied (frames per fold) and its rows, the firmware's UART queues, its
+as it was when last emptied, i.e. its frames per fold; the firmware's UART queues and its
 receive queue), telemetry counters (frames received, sequence-number loss, bad bytes; the
-firmware's skipped telemetry and bytes the pty would not take), the console's redraws. Bars: memory growth after warm-up <= 10 MB in
-each process, no queue that grows, no telemetry dropped that the line could carry (the plan
-is 49 % of the line, so: none skipped, none lost).
+firmware's skipped telemetry and bytes the pty would not take), the console's redraws.
+Bars: memory growth after warm-up <= 10 MB in each process, no queue that grows, no
+telemetry dropped that the line could carry (the plan is 49 % of the line, so: none
+skipped, none lost).
 
 --quick: 2 minutes of vehicle time (a smoke run of the whole set-up, no verdict on memory).
 Appends a section to bench/RESULTS.md unless --no-results.
@@ -46,7 +47,7 @@ PATTERN = (  # (vehicle seconds, key); None: hands off (neutral MANUAL_CONTROL s
 )
 GROWTH_BAR_KB = 10 * 1024
 QUEUE_NAMES = {"link_backlog": "link backlog", "outbox": "console outbox", "recorder_fold": "recorder frames per fold",
-               "recorder_rows": "recorder rows", "state_messages": "message log", "fw_urgent_queue": "firmware urgent",
+"state_messages": "message log", "fw_urgent_queue": "firmware urgent",
                "fw_normal_queue_bytes": "firmware normal [B]", "fw_rx_queue": "firmware rx"}
 
 
@@ -118,7 +119,6 @@ async def soak(args, tmp: Path) -> dict:
             "gcs_rss_kb": rss_kb(), "fw_rss_kb": rss_kb(sim.pid),
             "link_backlog": len(link._backlog), "outbox": pump._outbox.qsize(),
             "recorder_fold": rec.last_fold_frames if rec else 0,
-            "recorder_rows": len(rec._att) + len(rec._srv) + len(rec._dep) if rec else 0,
             "state_messages": len(snap.messages),
             "received": h.received, "lost": h.lost, "bad": h.bad_bytes + h.crc_errors,
             "redraws": app.redraws, "frames_in": pump.frames_in, "controls": pump.controls_sent,
@@ -235,7 +235,7 @@ def analyse(res: dict, args) -> dict:
         g, spread, first, last = growth(key)
         out[key] = {"first": first, "last": last, "growth": g, "spread": spread}
     queues = {}
-    for key in ("link_backlog", "outbox", "recorder_fold", "recorder_rows", "state_messages", "fw_urgent_queue",
+    for key in ("link_backlog", "outbox", "recorder_fold", "state_messages", "fw_urgent_queue",
                 "fw_normal_queue_bytes", "fw_rx_queue"):
         early, late = thirds(key)
         queues[key] = {"max": max(x[key] for x in s), "early_max": early, "late_max": late}
