@@ -189,3 +189,25 @@ def test_quaternion_matches_the_zyx_euler_rotation():
     r20 = 2 * (x * z - w * y)
     assert np.allclose([r00, r10, r20], [math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch),
                                          -math.sin(pitch)])
+
+
+def test_a_threaded_recorder_folds_on_its_own_thread_and_the_caller_only_queues(tmp_path):
+    from hil.telemetry import VEHICLE_COMPONENT, Frame, StatusText
+
+    rrd = tmp_path / "threaded.rrd"
+    recorder = open_recorder(rrd, vehicle=load_vehicle())  # as a run opens it: threaded
+    frames = [Frame(Attitude(20 * i, 0.0, 0.0, 0.001 * i, 0.0, 0.0, 0.0), VEHICLE_SYSTEM, VEHICLE_COMPONENT, 0, b"")
+              for i in range(1, 5001)]
+    frames.append(Frame(StatusText(4, "battery low"), VEHICLE_SYSTEM, VEHICLE_COMPONENT, 0, b""))
+    recorder.on_frames(frames)
+    assert recorder.folds == 0 and recorder.pending == len(frames)  # nothing folded on the caller's thread
+    deadline = time.monotonic() + 10
+    while recorder.folds == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert recorder.folds >= 1 and recorder.pending == 0
+    recorder.close()
+    assert recorder.errors == []
+    poses = recorded_poses(rrd)
+    assert len(poses) == 5000 and poses[-1][0] == pytest.approx(100.0)
+    texts = [r.values for r in rrd_check.entity_rows(rrd, "/log") if r.times]
+    assert any("battery low" in str(v) for v in texts)
