@@ -27,6 +27,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+
 from hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
 
 LABELS = (*HARNESS_EFFECTS, "none")
@@ -54,6 +56,19 @@ def _one(job: tuple[str, int, float, str]) -> dict:
     from hil.diagnose.gap import channels_made_worse
 
     change = {c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0}
+    truth_change = {}
+    if d.chosen is not None and d.chosen.effect == effect and change and max(change.values()) > 0.05:
+        # Would the hidden effect at its true value make the same channel worse? Then the
+        # nominal model fitted that channel better by chance, and no diagnosis could avoid it.
+        from hil.diagnose.fit import replay_frozen
+        from hil.diagnose.gap import gap_of
+
+        cand = next(c for c in d.candidates if c.effect == effect)
+        th = [truth.parameters.get(n, s) for n, s in zip(cand.params, cand.start)]
+        (rep,) = replay_frozen(d.ctx, "test", [(cand, np.array(th, dtype=float))], starts=(d.nominal_test.eta,))
+        if not isinstance(rep, Exception):
+            g = gap_of(rep.stats, d.data)
+            truth_change = {c: g.rmse[c] / d.gap_before.rmse[c] - 1.0 for c, ch in change.items() if ch > 0.05}
     return {
         "truth": effect, "seed": seed, "truth_params": truth.parameters, "named": d.decision.effect,
         "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted, "ci95": ci95, "tied_params": tied,
@@ -61,6 +76,7 @@ def _one(job: tuple[str, int, float, str]) -> dict:
         "worst_channel_change": max(change.values()) if change else 0.0,
         "worst_channel": max(change, key=change.get) if change else "",
         "worse_beyond_floor": channels_made_worse(d.gap_before, d.gap_after),
+        "worse_with_true_parameters": truth_change,
         "unrevealed": d.unrevealed, "seconds": seconds,
     }
 
@@ -121,6 +137,15 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
             lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}  {b['params_ok']:>3d}/{b['right']:<3d}"
                          f"      {b['halved']:>3d}/{b['right']:<3d}     {b['no_channel_worse_floor']:>3d}/{b['right']:<3d} / "
                          f"{b['no_channel_worse_strict']:>3d}/{b['right']:<3d}                    {med}{unit}")
+    worse = [r for r in results if r["named"] == r["truth"] and r["truth"] != "none"
+             and r["worst_channel_change"] > 0.05]
+    if worse:
+        lines.append("")
+        lines.append("channels worse by > 5% (strict), and the same channel replayed with the hidden true values:")
+        for r in worse:
+            tc = r.get("worse_with_true_parameters", {}).get(r["worst_channel"])
+            lines.append(f"  {r['truth']} seed {r['seed']}: {r['worst_channel']} {100 * r['worst_channel_change']:+.1f}%"
+                         + ("" if tc is None else f"; with the true values {100 * tc:+.1f}%"))
     misses = [r for r in results if r["named"] != r["truth"]]
     if misses:
         lines.append("")
