@@ -178,11 +178,14 @@ def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: 
         pump.step()
     pump.cpu_s = pump.recorder_cpu_s = 0.0
     pump.frames_in = 0
+    fold0 = recorder.fold_cpu_s if recorder is not None else 0.0
     c0, t0 = time.process_time(), time.monotonic()
     while time.monotonic() - t0 < seconds:
         pump.step()
     cpu = time.process_time() - c0
     wall = time.monotonic() - t0
+    # The recorder's cost: queueing in the link loop plus folding and sending on its own thread.
+    fold_cpu = (recorder.fold_cpu_s - fold0) if recorder is not None else 0.0
     close_s = 0.0
     if recorder is not None:  # after the run: the last flush and closing the file, once
         r0 = time.process_time()
@@ -190,7 +193,8 @@ def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: 
         close_s = time.process_time() - r0
     link.close()
     return {"record": record, "wall_s": wall, "process_cpu_s": cpu, "loop_cpu_s": pump.cpu_s,
-            "recorder_cpu_s": pump.recorder_cpu_s, "frames": pump.frames_in, "close_cpu_s": close_s}
+            "recorder_cpu_s": pump.recorder_cpu_s + fold_cpu, "recorder_queue_cpu_s": pump.recorder_cpu_s,
+            "frames": pump.frames_in, "close_cpu_s": close_s}
 
 
 def bench_recording(seconds: float, repeats: int) -> dict:
@@ -264,8 +268,8 @@ def report(c: dict | None, r: dict | None, args) -> str:
             f"(process {r['base_process_ms_s']:.1f} ms/s) | |",
             f"| link loop CPU, recording a .rrd | {r['rec_loop_ms_s']:.1f} ms/s "
             f"(process {r['rec_process_ms_s']:.1f} ms/s) | |",
-            f"| the recorder's own CPU in the link loop | {r['recorder_ms_s']:.2f} ms/s = "
-            f"{r['recorder_share_pct']:.1f} % of the loop | <= 10 %: {'pass' if ok else 'MISS'} |",
+            f"| the recorder's own CPU (queueing in the loop + folding on its thread) | {r['recorder_ms_s']:.2f} ms/s "
+            f"= {r['recorder_share_pct']:.1f} % of the loop | <= 10 %: {'pass' if ok else 'MISS'} |",
             f"| whole-process CPU, recording vs not (all threads, rerun's included) | "
             f"{r['process_overhead_pct']:+.1f} % | <= 10 %: {'pass' if r['process_overhead_pct'] <= 10 else 'MISS'} |",
             f"| closing the .rrd at the end of a run (once) | {r['close_ms']:.0f} ms CPU | |",
@@ -273,7 +277,7 @@ def report(c: dict | None, r: dict | None, args) -> str:
     lines += ["", "How: the console pushes a state snapshot into its panels on a 12 Hz timer; each "
               "panel's reactive attributes are rounded to what it shows, so only changed panels "
               "repaint. The link loop runs in one worker thread. The recorder only queues frames "
-              "in the loop and folds them into columns (send_columns) every 2 s."]
+              "in the loop; its own thread folds them into columns (send_columns) every 2 s."]
     return "\n".join(lines) + "\n"
 
 

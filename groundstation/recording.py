@@ -223,6 +223,7 @@ class Recorder:
         self.folds = 0
         self.fold_s_max = 0.0  # longest fold + send, wall seconds
         self.last_fold_frames = 0  # how deep the queue was when last emptied
+        self.fold_cpu_s = 0.0  # CPU of folding and sending (on whichever thread did it)
         self._last_hb: Heartbeat | None = None
         self._closed = False
         self._dispatch = {
@@ -294,10 +295,11 @@ class Recorder:
     def drain(self) -> None:
         """Fold every queued frame into rows and send them."""
         with self._fold_lock:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             self._fold()
             self.folds += 1
             self.fold_s_max = max(self.fold_s_max, time.perf_counter() - t0)
+            self.fold_cpu_s += time.thread_time() - c0
 
     def _fold(self) -> None:
         with self._pending_lock:
