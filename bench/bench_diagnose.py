@@ -7,6 +7,7 @@ with no effect; the diagnosis gets only the .tlog. Flights run in parallel over 
     python bench/bench_diagnose.py              # >= 10 flights per effect + the 6-minute speed run
     python bench/bench_diagnose.py --quick      # 3 flights per effect, shorter flights
     python bench/bench_diagnose.py --record     # also append the results to bench/RESULTS.md
+    python bench/bench_diagnose.py --flights 0 --pairs 10 --no-speed   # two hidden effects a flight
 """
 
 from __future__ import annotations
@@ -34,6 +35,66 @@ from hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
 LABELS = (*HARNESS_EFFECTS, "none")
 PARAM_REL_TOL = 0.10
 CURRENT_ABS_TOL_M_S = 0.02
+
+
+# Effect pairs of the two-effect blind set: the mission's example first, then pairs of
+# effects that act on different channels (so each can be told from the other).
+PAIRS = (("tether_drag", "gyro_bias"), ("current", "gyro_bias"), ("buoyancy_offset", "thruster_gain"),
+         ("thruster_lag", "cb_offset"), ("current", "buoyancy_offset"))
+
+
+def _pair(job: tuple[int, int, float, str]) -> dict:
+    """Fly one flight carrying two hidden effects and diagnose it (a worker process)."""
+    import random
+
+    from hil.diagnose.harness import draw_effect
+    from hil.diagnose.workflow import Options, diagnose
+    from hil.model import load_vehicle
+
+    k, seed, duration, tmp = job
+    first, second = PAIRS[k % len(PAIRS)]
+    second_params = draw_effect(second, random.Random(seed + 1))
+    path = Path(tmp) / f"pair_{seed}.tlog"
+    truth = fly_hidden(first, seed, path, duration_s=duration, also={second: second_params})
+    t0 = time.perf_counter()
+    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    seconds = time.perf_counter() - t0
+    path.unlink(missing_ok=True)
+    found = {d.decision.chosen: d.chosen} if d.chosen is not None else {}
+    found.update({f.fit.effect: f.fit for f in d.further})
+    errors = {}
+    for effect, params in ((first, truth.parameters), (second, second_params)):
+        fit = found.get(effect)
+        if fit is None:
+            continue
+        for name, true in params.items():
+            got = float(fit.theta[fit.params.index(name)])
+            errors[f"{effect}.{name}"] = abs(got - true) if effect == "current" else abs(got - true) / abs(true)
+    return {"pair": [first, second], "seed": seed, "named": d.effects, "gap_before": d.gap_before.total,
+            "gap_after": d.gap_after.total, "errors": errors, "seconds": seconds, "search": d.further_search}
+
+
+def summarise_pairs(results: list[dict]) -> str:
+    lines = ["two hidden effects per flight (first drawn as in the blind run, second drawn the same way):",
+             f"{'pair':<34s} flights  both named  nothing else  params within 10% (current 0.02 m/s)"]
+    for pair in PAIRS:
+        rows = [r for r in results if tuple(r["pair"]) == pair]
+        if not rows:
+            continue
+        both = sum(set(pair) <= set(r["named"]) for r in rows)
+        only = sum(set(r["named"]) <= set(pair) for r in rows)
+        ok = sum(set(pair) <= set(r["named"]) and all(
+            e <= (CURRENT_ABS_TOL_M_S if k.startswith("current.") else PARAM_REL_TOL) for k, e in r["errors"].items())
+            for r in rows)
+        lines.append(f"{' + '.join(pair):<34s} {len(rows):>7d}  {both:>5d}/{len(rows):<4d}  {only:>6d}/{len(rows):<5d}"
+                     f" {ok:>5d}/{len(rows)}")
+    for r in results:
+        if not set(r["pair"]) <= set(r["named"]):
+            lines.append(f"  seed {r['seed']}: {' + '.join(r['pair'])} -> named {r['named']}; {r['search']}")
+    lines.append(f"held-out gap after (x noise): {min(r['gap_after'] for r in results):.2f}-"
+                 f"{max(r['gap_after'] for r in results):.2f}; diagnosis time median "
+                 f"{sorted(r['seconds'] for r in results)[len(results) // 2]:.1f} s")
+    return "\n".join(lines)
 
 
 def _one(job: tuple[str, int, float, str]) -> dict:
@@ -77,6 +138,7 @@ def _one(job: tuple[str, int, float, str]) -> dict:
         "worst_channel": max(change, key=change.get) if change else "",
         "worse_beyond_floor": channels_made_worse(d.gap_before, d.gap_after),
         "worse_with_true_parameters": truth_change,
+        "further": [f.fit.effect for f in d.further],
         "unrevealed": d.unrevealed, "seconds": seconds,
     }
 
@@ -146,6 +208,10 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
             tc = r.get("worse_with_true_parameters", {}).get(r["worst_channel"])
             lines.append(f"  {r['truth']} seed {r['seed']}: {r['worst_channel']} {100 * r['worst_channel_change']:+.1f}%"
                          + ("" if tc is None else f"; with the true values {100 * tc:+.1f}%"))
+    extra = [r for r in results if r.get("further")]
+    lines.append("")
+    lines.append(f"further effects named after the first on these one-effect flights: {len(extra)}"
+                 + "".join(f"\n  {r['truth']} seed {r['seed']}: + {', '.join(r['further'])}" for r in extra))
     misses = [r for r in results if r["named"] != r["truth"]]
     if misses:
         lines.append("")
@@ -194,18 +260,20 @@ def main() -> int:
     ap.add_argument("--effects", default=None, help="comma-separated subset of effects (and none)")
     ap.add_argument("--record", action="store_true", help="append the results to bench/RESULTS.md")
     ap.add_argument("--json", type=Path, default=None, help="write every flight's result here")
+    ap.add_argument("--pairs", type=int, default=0, metavar="N",
+                    help="also N flights with two hidden effects each (pairs in PAIRS, in turn)")
     ap.add_argument("--summarise", type=Path, default=None, metavar="RESULTS.json",
                     help="only print the summary of a previous run's --json file")
     args = ap.parse_args()
     if args.summarise:
         print(summarise(json.loads(args.summarise.read_text()))[0])
         return 0
-    n = args.flights or (3 if args.quick else 10)
+    n = args.flights if args.flights is not None else (3 if args.quick else 10)
     duration = args.duration or (90.0 if args.quick else 120.0)
     labels = LABELS if args.effects is None else tuple(args.effects.split(","))
     text_parts = []
     with tempfile.TemporaryDirectory() as tmp:
-        if not args.only_speed:
+        if not args.only_speed and n > 0:
             # A flight's seed depends on its effect and number only, so a subset re-runs the same flights.
             jobs = [(e, args.seed + 1000 * LABELS.index(e) + j, duration, tmp) for e in labels for j in range(n)]
             t0 = time.perf_counter()
@@ -223,6 +291,17 @@ def main() -> int:
             text_parts.append(text)
             if args.json:
                 args.json.write_text(json.dumps(results, indent=1, default=str))
+        if args.pairs and not args.only_speed:
+            jobs = [(k, args.seed + 50_000 + k, duration, tmp) for k in range(args.pairs)]
+            with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+                pairs = []
+                for k, r in enumerate(pool.imap_unordered(_pair, jobs), 1):
+                    pairs.append(r)
+                    print(f"[pair {k}/{len(jobs)}] {' + '.join(r['pair']):>34s} -> {' + '.join(r['named']) or 'none'}",
+                          flush=True)
+            text = summarise_pairs(pairs)
+            print("\n" + text)
+            text_parts.append(text)
         if not args.no_speed and not args.quick or args.only_speed:
             sp = speed_run(360.0, tmp)
             text = (f"speed: 6-minute flight at 50 Hz (thruster_gain hidden), `hil diagnose` wall clock "

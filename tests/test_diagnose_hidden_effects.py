@@ -16,7 +16,8 @@ from hil.model import load_vehicle
 
 DURATION_S = 75.0
 SEEDS = {"none": 101, "current": 102, "buoyancy_offset": 103, "gyro_bias": 104, "thruster_gain": 105,
-         "thruster_lag": 106, "damping_scale": 107}
+         "thruster_lag": 106, "damping_scale": 107, "tether_drag+gyro_bias": 108}
+TWO_EFFECTS_ALSO = {"gyro_bias": {"p_rad_s": 0.012, "q_rad_s": -0.008, "r_rad_s": 0.015}}
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +29,9 @@ def diagnosed(tmp_path_factory):
 
     def get(effect: str):
         if effect not in cache:
-            truth = fly_hidden(effect, SEEDS[effect], tmp / f"{effect}.tlog", duration_s=DURATION_S)
+            also = TWO_EFFECTS_ALSO if effect == "tether_drag+gyro_bias" else None
+            first = effect.split("+")[0]
+            truth = fly_hidden(first, SEEDS[effect], tmp / f"{first}.tlog", duration_s=DURATION_S, also=also)
             cache[effect] = (truth, diagnose(truth.path, vehicle, Options(progress=False)))
         return cache[effect]
 
@@ -124,3 +127,25 @@ def test_the_localisation_points_at_the_degrees_of_freedom_the_effect_acts_on(di
     _, d = diagnosed("buoyancy_offset")
     dofs = sorted((v, k) for k, v in d.before.dof_total.items() if v is not None)
     assert dofs[-1][1] == "heave" or d.before.dof_by_regime["heave"]["thrusters off"] > 5.0
+
+
+def test_a_flight_with_a_tethers_drag_and_a_gyro_bias_names_both_and_writes_both(diagnosed, tmp_path):
+    from hil.diagnose.report import write_report
+    from hil.model import load_vehicle
+
+    truth, d = diagnosed("tether_drag+gyro_bias")
+    assert d.effects == ["tether_drag", "gyro_bias"], (d.decision.reason, d.further_search)
+    assert_within(d, truth)
+    bias = d.further[0].fit
+    for name, value in TWO_EFFECTS_ALSO["gyro_bias"].items():
+        assert float(bias.theta[bias.params.index(name)]) == pytest.approx(value, rel=0.10)
+    assert d.gap_after.total < d.further[0].gap_before.total < d.gap_before.total  # each one shrinks the gap
+    js = write_report(d, tmp_path / "out", rrd=False)
+    assert js["effects"] == ["tether_drag", "gyro_bias"] and js["further_effects"][0]["effect"] == "gyro_bias"
+    written = load_vehicle(tmp_path / "out" / "vehicle.toml")  # as `hil sim --vehicle` reads it
+    assert set(written.effects.active()) == {"tether_drag", "gyro_bias"}
+
+
+def test_a_single_effect_found_down_to_the_noise_floor_stops_the_search(diagnosed):
+    _, d = diagnosed("current")
+    assert d.effects == ["current"] and "noise floor" in d.further_search

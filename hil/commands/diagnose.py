@@ -57,6 +57,10 @@ def _run(args: argparse.Namespace) -> int:
     verdict = d.decision.effect + (f" ({params})" if params else "")
     if d.decision.effect == "ambiguous":
         verdict += f": {' or '.join(d.decision.tied)}"
+    for f in js["further_effects"]:
+        more = ", ".join(f"{k}={v['value']:.4g}" for k, v in f["parameters"].items()
+                         if v["revealed"] and not v.get("held_at_vehicle_value"))
+        verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
     print(f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
           f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md")
     return 0

@@ -29,25 +29,29 @@ def effect_table(vehicle: Vehicle, effect: str, revealed: dict[str, bool] | None
 
 
 def augmented_vehicle_text(base: Vehicle, augmented: Vehicle, effect: str | None, header: str,
-                           revealed: dict[str, bool] | None = None) -> str:
-    """Text of the vehicle file with the effect's table set (or unchanged for no effect)."""
+                           revealed: dict[str, bool] | None = None,
+                           more: list[tuple[str, str, dict[str, bool] | None]] = ()) -> str:
+    """Text of the vehicle file with the effect's table set (or unchanged for no effect);
+    `more`: further effects found, each (effect, header, revealed), in the order found."""
     src = Path(base.source)
     text = src.read_text(encoding="utf-8") if src.exists() else default_vehicle_path().read_text(encoding="utf-8")
     doc = tomlkit.parse(text)
-    if effect is not None:
+    tables = ([(effect, header, revealed)] if effect is not None else []) + list(more)
+    if tables:
         effects = doc.get("effects")
         if effects is None:
             effects = tomlkit.table(is_super_table=True)
             doc.add(tomlkit.nl())
             doc.add("effects", effects)
-        table = tomlkit.table()
-        for line in header.splitlines():
-            table.add(tomlkit.comment(line))
-        for key, value in effect_table(augmented, effect, revealed).items():
-            table.add(key, value)
-        if effect in effects:
-            del effects[effect]
-        effects.add(effect, table)
+        for name, head, shown in tables:
+            table = tomlkit.table()
+            for line in head.splitlines():
+                table.add(tomlkit.comment(line))
+            for key, value in effect_table(augmented, name, shown).items():
+                table.add(key, value)
+            if name in effects:
+                del effects[name]
+            effects.add(name, table)
     out = tomlkit.dumps(doc)
     if effect is None:
         out = "".join(f"# {line}\n" for line in header.splitlines()) + out

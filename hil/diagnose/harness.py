@@ -81,13 +81,17 @@ def vehicle_with(effect: str, parameters: dict[str, float], base: Vehicle | None
 
 
 def fly_hidden(effect: str, seed: int, out: str | Path, *, duration_s: float = 90.0,
-               has_position: bool = True, programme_name: str = "mixed") -> HiddenFlight:
-    """Fly the mixed relay programme with one randomly drawn effect (or none) into out."""
+               has_position: bool = True, programme_name: str = "mixed",
+               also: dict[str, dict[str, float]] | None = None) -> HiddenFlight:
+    """Fly the mixed relay programme with one randomly drawn effect (or none) into out;
+    `also`: further effects the vehicle carries, with given parameters."""
     from hil.simflight import fly_programme
 
     rng = random.Random(seed)
     params = draw_effect(effect, rng) if effect != "none" else {}
     vehicle = vehicle_with(effect, params)
+    for name, values in (also or {}).items():
+        vehicle = vehicle_with(name, values, vehicle)
     prog_seed, noise_seed = rng.randrange(1, 10**6), rng.randrange(1, 10**6)
     fly_programme(vehicle, programme(programme_name, seed=prog_seed), duration_s, out, seed=noise_seed,
                   has_position=has_position, state0=initial_state((0.0, 0.0, 5.0)))

@@ -31,7 +31,11 @@ def _num(v, nd=6):
 
 def parameters_json(d: Diagnosis) -> dict:
     """The chosen effect's parameters in library names: value, 95% interval, revealed."""
-    fit = d.chosen
+    return fit_parameters_json(d.chosen)
+
+
+def fit_parameters_json(fit) -> dict:
+    """One fitted effect's parameters: value, 95% interval, revealed (held, tied)."""
     if fit is None:
         return {}
     out = {}
@@ -92,6 +96,12 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
         "ambiguous_between": d.decision.tied,
         "written_effect": d.decision.chosen,
         "parameters": parameters_json(d),
+        "effects": d.effects,
+        "further_effects": [{
+            "effect": f.fit.effect, "reason": f.decision.reason, "parameters": fit_parameters_json(f.fit),
+            "gap_before_total": _num(f.gap_before.total, 4), "gap_after_total": _num(f.gap_after.total, 4),
+        } for f in d.further],
+        "further_search": d.further_search,
         "gap_before": d.gap_before.as_json(),
         "gap_after": d.gap_after.as_json(),
         "gap_units": {c: unit_of(c) for c in d.gap_before.rmse} | {"total": "RMS over channels of RMSE / sensor noise"},
@@ -127,8 +137,8 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
 def _tracks(d: Diagnosis, name: str):
     """Per segment set: (t, measured, nominal, augmented) of a channel, model = measured + residual."""
     out = []
-    aug_train = d.chosen.train if d.chosen is not None else d.nominal_train
-    aug_test = d.chosen.test if d.chosen is not None else d.nominal_test
+    aug_train = d.after_train if d.after_train is not None else d.nominal_train
+    aug_test = d.after_test if d.after_test is not None else d.nominal_test
     for sset, nom, aug in ((d.ctx.train, d.nominal_train, aug_train), (d.ctx.test, d.nominal_test, aug_test)):
         sm = sset.samples[name]
         if name not in nom.raw:
@@ -280,6 +290,23 @@ def plot_candidates(d: Diagnosis, path: Path) -> None:
 # -- markdown ---------------------------------------------------------------------------------
 
 
+def _parameter_table(effect: str, params: dict) -> list[str]:
+    L = []
+    L.append("| parameter | value | 95% interval |\n|---|---|---|")
+    for name, p in params.items():
+        if p.get("held_at_vehicle_value"):
+            ci = "no change from the vehicle file (fit within its resolution)"
+        elif p["ci95"] is None:
+            ci = "not revealed by this flight"
+        else:
+            ci = f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}]"
+        if p.get("tied_to"):
+            ci += f"; moves with `{p['tied_to']}` (this flight cannot separate the two)"
+        L.append(f"| `{effect}.{name}` | {p['value']:.4g} | {ci} |")
+    L.append("")
+    return L
+
+
 def report_markdown(d: Diagnosis, js: dict) -> str:
     L = []
     L.append(f"# Model-gap diagnosis of `{Path(d.source).name}`\n")
@@ -290,18 +317,13 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
                  f"`vehicle.toml` carries the best-scoring one, `{d.decision.chosen}`; a flight that exercises "
                  "the difference between them (see below) would settle it.\n")
     if d.chosen is not None:
-        L.append("| parameter | value | 95% interval |\n|---|---|---|")
-        for name, p in js["parameters"].items():
-            if p.get("held_at_vehicle_value"):
-                ci = "no change from the vehicle file (fit within its resolution)"
-            elif p["ci95"] is None:
-                ci = "not revealed by this flight"
-            else:
-                ci = f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}]"
-            if p.get("tied_to"):
-                ci += f"; moves with `{p['tied_to']}` (this flight cannot separate the two)"
-            L.append(f"| `{d.chosen.effect}.{name}` | {p['value']:.4g} | {ci} |")
-        L.append("")
+        L += _parameter_table(d.chosen.effect, js["parameters"])
+    for f in js["further_effects"]:
+        L.append(f"**Also: `{f['effect']}`** - against the model with the effects above added: {f['reason']} "
+                 f"(held-out gap {f['gap_before_total']:.2f} -> {f['gap_after_total']:.2f} x noise).\n")
+        L += _parameter_table(f["effect"], f["parameters"])
+    if d.further_search and d.chosen is not None:
+        L.append(f"Further effects: {d.further_search}.\n")
     if d.chosen is None:
         L.append(f"Nothing was added: on the held-out segments the nominal model is off by "
                  f"**{d.gap_before.total:.2f}** times the sensor noise (1.0 is the noise floor), and "
@@ -390,13 +412,23 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True) -> dict
         ci = ", ".join(f"{p}={v:.4g}" for p, v in zip(d.chosen.params, d.chosen.theta)
                        if d.chosen.revealed.get(p) and not d.chosen.snapped.get(p))
         header = (f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {d.decision.effect} ({ci});\n"
-                  f"held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x sensor noise")
+                  f"held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x sensor noise"
+                  + (f" with {' and '.join(d.effects)}" if d.further else ""))
     else:
         header = f"`hil diagnose` on {stamp} from {Path(d.source).name}: no effect found; vehicle unchanged"
     revealed = ({p: ok and not d.chosen.snapped.get(p, False) for p, ok in d.chosen.revealed.items()}
                 if d.chosen is not None else None)
+    more = []
+    for f in d.further:
+        vals = ", ".join(f"{p}={v:.4g}" for p, v in zip(f.fit.params, f.fit.theta)
+                         if f.fit.revealed.get(p) and not f.fit.snapped.get(p))
+        more.append((f.fit.effect,
+                     f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {f.fit.effect} ({vals}),\n"
+                     f"found after {', '.join(d.effects[:d.effects.index(f.fit.effect)])}; held-out gap "
+                     f"{f.gap_before.total:.2f} -> {f.gap_after.total:.2f} x sensor noise",
+                     {p: ok and not f.fit.snapped.get(p, False) for p, ok in f.fit.revealed.items()}))
     (out / "vehicle.toml").write_text(
-        augmented_vehicle_text(d.vehicle, d.augmented, d.decision.chosen, header, revealed), encoding="utf-8")
+        augmented_vehicle_text(d.vehicle, d.augmented, d.decision.chosen, header, revealed, more), encoding="utf-8")
     js = report_json(d, out)
     plot_tracks(d, out / "tracks.png")
     plot_residuals(d, out / "residuals.png")

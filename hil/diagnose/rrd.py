@@ -22,8 +22,8 @@ def _series(d: Diagnosis, name: str):
     ch = d.data.channels[name]
     y = np.unwrap(ch.values) if name == "yaw_rad" else ch.values
     tracks = {"measured": (ch.t_s, y)}
-    aug_train = d.chosen.train if d.chosen is not None else d.nominal_train
-    aug_test = d.chosen.test if d.chosen is not None else d.nominal_test
+    aug_train = d.after_train if d.after_train is not None else d.nominal_train
+    aug_test = d.after_test if d.after_test is not None else d.nominal_test
     for label, parts in (("nominal", (d.nominal_train, d.nominal_test)), ("augmented", (aug_train, aug_test))):
         ts, vs = [], []
         for sset, rep in zip((d.ctx.train, d.ctx.test), parts):
@@ -53,7 +53,7 @@ def write_rrd(d: Diagnosis, path: str | Path) -> Path:
     path = Path(path)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"diagnose-{Path(d.source).stem}")
     rec.save(str(path))
-    rec.log("verdict", rr.TextDocument(f"effect: {d.decision.effect}\n{d.decision.reason}\n"
+    rec.log("verdict", rr.TextDocument(f"effect: {' + '.join(d.effects) or d.decision.effect}\n{d.decision.reason}\n"
                                        f"held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise"),
             static=True)
     for name in sorted(d.data.channels):

@@ -15,13 +15,19 @@ from hil.diagnose.fit import CandidateFit, Context, Replay, fit_candidates, make
 from hil.diagnose.gap import Gap, gap_of
 from hil.diagnose.localise import Localisation, localise
 from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
-from hil.diagnose.select import Decision, Score, decide, score
+from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, score
 from hil.errors import UserError
 from hil.flight import read_flight
 from hil.model.vehicle import Vehicle
 from hil.progress import Progress
 
 REPLAY_DT_S = DEFAULT_DT_S  # replay step: the gap it adds is far below sensor noise (tested)
+# After the first effect, look for more (a real vehicle may miss a tether's drag *and* have a
+# gyro bias), each against the model augmented so far, by the same naming rules.
+MAX_FURTHER_EFFECTS = 2
+# A held-out gap below this (in sensor-noise units) cannot fall by the naming margin without
+# going under the noise floor: nothing is left to find.
+NOTHING_LEFT_GAP = 1.0 / (1.0 - MIN_IMPROVEMENT)
 
 
 @dataclass(frozen=True)
@@ -31,6 +37,20 @@ class Options:
     hold_out_every: int = 3
     workers: int = 2
     progress: bool = True
+    max_further_effects: int = MAX_FURTHER_EFFECTS
+
+
+@dataclass
+class FurtherEffect:
+    """An effect found after the first, against the model with the earlier ones added."""
+
+    decision: Decision
+    fit: CandidateFit
+    candidate: Candidate
+    scores: list[Score]
+    fits: list[CandidateFit]
+    gap_before: Gap
+    gap_after: Gap
 
 
 @dataclass
@@ -56,6 +76,17 @@ class Diagnosis:
     after: Localisation
     unrevealed: dict[str, str]
     timings_s: dict[str, float] = field(default_factory=dict)
+    further: list[FurtherEffect] = field(default_factory=list)
+    # the augmented model's replays (all effects found): what "after" plots and gaps use
+    after_train: Replay | None = None
+    after_test: Replay | None = None
+    further_search: str = ""  # how the search for a further effect ended
+
+    @property
+    def effects(self) -> list[str]:
+        """Every effect added to the vehicle, in the order found."""
+        first = [self.decision.chosen] if self.chosen is not None else []
+        return first + [f.fit.effect for f in self.further]
 
     @property
     def chosen_candidate(self) -> Candidate | None:
@@ -168,12 +199,53 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
         else:
             augmented, after_test, after_train = vehicle, nte, ntr
         gap_before, gap_after = gap_of(nte.stats, data), gap_of(after_test.stats, data)
+        further: list[FurtherEffect] = []
+        search = ""
+        while chosen is not None and len(further) < options.max_further_effects:
+            if gap_after.total < NOTHING_LEFT_GAP:
+                search = (f"no further effect sought: the held-out gap ({gap_after.total:.2f} x noise) is within "
+                          f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor")
+                break
+            t3 = time.perf_counter()
+            step = _further_effect(data, plan, augmented, [decision.chosen, *(f.fit.effect for f in further)], options)
+            timings[f"further_{len(further) + 1}_s"] = time.perf_counter() - t3
+            if isinstance(step, str):
+                search = step
+                break
+            further.append(step)
+            augmented = step.candidate.vehicle(augmented, step.fit.theta)
+            after_test, after_train = step.fit.test, step.fit.train
+            gap_after = step.gap_after
+        bar.update(90)
         before = localise(data, [(ctx.train, ntr.raw), (ctx.test, nte.raw)], plan.t0_s, plan.length_s)
         after = localise(data, [(ctx.train, after_train.raw), (ctx.test, after_test.raw)], plan.t0_s, plan.length_s)
         bar.update(95)
     timings["total_s"] = time.perf_counter() - t0
     return Diagnosis(str(flight_path), vehicle, augmented, data, plan, ctx, ntr, nte, cands, fits, scores,
-                     decision, chosen, gap_before, gap_after, before, after, unrevealed, timings)
+                     decision, chosen, gap_before, gap_after, before, after, unrevealed, timings,
+                     further, after_train, after_test, search)
 
 
-__all__ = ["Diagnosis", "Options", "diagnose"]
+def _further_effect(data: FlightData, plan: SegmentPlan, model: Vehicle, found: list[str],
+                    options: Options) -> FurtherEffect | str:
+    """One more round of the library against `model` (the vehicle with the effects found so
+    far): the named effect, or why none was added."""
+    ctx = make_context(data, model, plan)
+    ntr = replay_frozen(ctx, "train", [(None, None)])[0]
+    nte = replay_frozen(ctx, "test", [(None, None)])[0]
+    if isinstance(ntr, Exception) or isinstance(nte, Exception):
+        return "no further effect sought: the augmented model does not run from this flight's states"
+    cands = [c for c in library(model, data)[0] if c.effect not in found]
+    if not cands:
+        return "no further effect sought: every candidate is already in the model"
+    fits = _fit_all(ctx, cands, ntr, nte, options.workers, lambda d, n: None)
+    scores = [score(f, ntr, nte, data) for f in fits]
+    decision = decide(scores)
+    if decision.effect in ("none", "ambiguous"):
+        return f"searched for a further effect: {decision.effect} ({decision.reason})"
+    fit = next(f for f in fits if f.effect == decision.chosen)
+    cand = next(c for c in cands if c.effect == fit.effect)
+    return FurtherEffect(decision, fit, cand, scores, fits, gap_of(nte.stats, data), gap_of(fit.test.stats, data))
+
+
+__all__ = ["Diagnosis", "FurtherEffect", "Options", "diagnose"]
