@@ -311,7 +311,8 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     L = []
     L.append(f"# Model-gap diagnosis of `{Path(d.source).name}`\n")
     verdict = d.decision.effect
-    L.append(f"**Verdict: `{verdict}`** - {d.decision.reason}.\n")
+    also = "".join(f", then `{f.fit.effect}`" for f in d.further)
+    L.append(f"**Verdict: `{verdict}`{also}** - {d.decision.reason}.\n")
     if verdict == "ambiguous":
         L.append(f"The candidates that explain the flight equally well: {', '.join(d.decision.tied)}. "
                  f"`vehicle.toml` carries the best-scoring one, `{d.decision.chosen}`; a flight that exercises "
