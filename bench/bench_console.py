@@ -23,7 +23,6 @@ import datetime
 import fcntl
 import json
 import os
-import platform
 import pty
 import resource
 import select
@@ -38,6 +37,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
 COLS, ROWS = 120, 36
 
@@ -236,10 +236,6 @@ def bench_recording(seconds: float, repeats: int) -> dict:
 # -- report -------------------------------------------------------------------------------
 
 
-def machine() -> str:
-    return f"`{' '.join(platform.uname())}`, nproc {os.cpu_count()}, Python {platform.python_version()}"
-
-
 def report(c: dict | None, r: dict | None, args) -> str:
     today = datetime.date.today().isoformat()
     lines = [f"\n## Pilot console and Rerun recording (`python bench/bench_console.py`), {today}",
@@ -303,8 +299,7 @@ def main() -> int:
     text = report(c, r, args)
     print(text)
     if not args.no_results:
-        with open(ROOT / "bench" / "RESULTS.md", "a", encoding="utf-8") as f:
-            f.write(text)
+        append_results(text)
     return 0
 
 

@@ -27,6 +27,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from _results import append_results  # noqa: E402  (bench/ is the script's folder)
 
 import numpy as np  # noqa: E402
 
@@ -318,8 +319,7 @@ def main() -> int:
         head = (f"\n## hil diagnose: blind benchmark ({dt.date.today().isoformat()})\n\n"
                 f"Machine: {model}, {os.cpu_count()} cores, Python {platform.python_version()}. "
                 f"Command: `python bench/bench_diagnose.py{' --quick' if args.quick else ''}`.\n\n")
-        with open(ROOT / "bench" / "RESULTS.md", "a", encoding="utf-8") as fh:
-            fh.write(head + "```\n" + "\n\n".join(text_parts) + "\n```\n")
+        append_results(head + "```\n" + "\n\n".join(text_parts) + "\n```\n")
     return 0
 
 

@@ -19,9 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -29,6 +26,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
 from hil.link import VehicleLink  # noqa: E402
 from hil.pty_pair import SimVehicle, collect  # noqa: E402
@@ -67,15 +65,10 @@ def run(speed: float, seconds: float) -> dict:
     return stats
 
 
-def machine() -> str:
-    uname = subprocess.run(["uname", "-a"], capture_output=True, text=True).stdout.strip()
-    return f"`{uname}`, nproc {os.cpu_count()}, Python {platform.python_version()}"
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="wall seconds per run")
-    ap.add_argument("--results", type=Path, default=Path(__file__).with_name("RESULTS.md"))
+    ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--no-results", action="store_true")
     ap.add_argument("--note", default="", help="a remark appended under the results table")
     a = ap.parse_args()
@@ -113,11 +106,7 @@ def main() -> int:
 """
         if a.note:
             section += f"\n{a.note}\n"
-        with open(a.results, "a") as f:
-            if f.tell() == 0:
-                f.write("# Benchmark results\n")
-            f.write(section)
-        print(f"appended to {a.results}")
+        append_results(section, a.results)
     return 0 if (speed_ok and idle_ok) else 1
 
 

@@ -23,11 +23,8 @@ firmware's 5 ms loop and of its telemetry bursts. Bar: median and 99th percentil
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import random
 import statistics
-import subprocess
 import sys
 import time
 from collections import defaultdict
@@ -35,6 +32,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
 from firmware_sim.board import Board  # noqa: E402
 from hil.link import VehicleLink  # noqa: E402
@@ -143,17 +141,12 @@ def pct(values: list[float], q: float) -> float:
     return s[lo] + (s[hi] - s[lo]) * (k - lo)
 
 
-def machine() -> str:
-    uname = subprocess.run(["uname", "-a"], capture_output=True, text=True).stdout.strip()
-    return f"`{uname}`, nproc {os.cpu_count()}, Python {platform.python_version()}"
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--commands", type=int, default=1000)
     ap.add_argument("--baud", type=int, default=115200)
     ap.add_argument("--seconds", type=float, default=8.0, help="line-share measurement length")
-    ap.add_argument("--results", type=Path, default=Path(__file__).with_name("RESULTS.md"))
+    ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--no-results", action="store_true")
     ap.add_argument("--note", default="", help="a remark appended under the results table")
     a = ap.parse_args()
@@ -196,11 +189,7 @@ def main() -> int:
 """
         if a.note:
             section += f"\n{a.note}\n"
-        with open(a.results, "a") as f:
-            if f.tell() == 0:
-                f.write("# Benchmark results\n")
-            f.write(section)
-        print(f"appended to {a.results}")
+        append_results(section, a.results)
     return 0 if ok else 1
 
 

@@ -24,19 +24,18 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from hil.mavlink_io import Codec, FrameParser  # noqa: E402
-from hil.fuzz_streams import SUB_HEARTBEAT, attitude, ber_stream, rounds_stream  # noqa: E402,F401
+from hil.fuzz_streams import ber_stream, rounds_stream  # noqa: E402
 from hil.telemetry import Attitude, CommandLong, Heartbeat  # noqa: E402
 
 CHUNK = 64
@@ -112,10 +111,6 @@ def signing_lockout() -> dict:
     return {"pymavlink_accepts_real": "COMMAND_LONG" in got_theirs, "ours_accepts_real": got_ours == ["CommandLong"]}
 
 
-def machine() -> str:
-    return f"`{' '.join(platform.uname())}`, nproc {os.cpu_count()}, Python {platform.python_version()}"
-
-
 def report(n: int, theirs: dict, ours: dict, mb: float, ber: dict, sig: dict) -> str:
     from importlib.metadata import version
 
@@ -124,7 +119,7 @@ def report(n: int, theirs: dict, ours: dict, mb: float, ber: dict, sig: dict) ->
              f"Machine: {machine()}; pymavlink {version('pymavlink')}. Stream 1: {n} rounds of garbage (1-40 B) + "
              "HEARTBEAT + ATTITUDE with one flipped bit + truncated ATTITUDE + intact ATTITUDE, in 64-byte reads. "
              f"Stream 2: {mb:g} MB of ATTITUDE with bit errors at 1e-3 and garbage between frames.", "",
-             f"| figure | pymavlink parse_buffer (robust_parsing) | FrameParser | bar |", "|---|---|---|---|",
+             "| figure | pymavlink parse_buffer (robust_parsing) | FrameParser | bar |", "|---|---|---|---|",
              f"| heartbeats kept (of {n}) | {theirs['heartbeats']} | {ours['heartbeats']} | >= 99 % |",
              f"| intact ATTITUDE kept (of {n}) | {theirs['intact']} | {ours['intact']} | >= 99 % |",
              f"| corrupted frames passed on | {theirs['corrupted_passed']} | {ours['corrupted_passed']} | 0 |",
@@ -170,8 +165,7 @@ def main() -> int:
     text = report(args.rounds, theirs, ours, args.megabytes, ber, sig)
     print(text)
     if not args.no_results:
-        with open(ROOT / "bench" / "RESULTS.md", "a", encoding="utf-8") as f:
-            f.write(text)
+        append_results(text)
     return 0
 
 

@@ -31,7 +31,6 @@ import asyncio
 import datetime
 import json
 import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -40,6 +39,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
+from firmware_sim.runner import rss_kb  # noqa: E402
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 PATTERN = (  # (vehicle seconds, key); None: hands off (neutral MANUAL_CONTROL still flows)
@@ -49,17 +50,6 @@ GROWTH_BAR_KB = 10 * 1024
 QUEUE_NAMES = {"link_backlog": "link backlog", "outbox": "console outbox", "recorder_fold": "recorder frames per fold",
 "state_messages": "message log", "fw_urgent_queue": "firmware urgent",
                "fw_normal_queue_bytes": "firmware normal [B]", "fw_rx_queue": "firmware rx"}
-
-
-def rss_kb(pid: int | str = "self") -> int:
-    try:
-        with open(f"/proc/{pid}/status") as f:
-            for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return 0
 
 
 def key_at(vehicle_s: float) -> str | None:
@@ -274,10 +264,6 @@ def analyse(res: dict, args) -> dict:
     return out
 
 
-def machine() -> str:
-    return f"`{' '.join(platform.uname())}`, nproc {os.cpu_count()}, Python {platform.python_version()}"
-
-
 def report(res: dict, a: dict, args) -> str:
     today = datetime.date.today().isoformat()
     hours = a["vehicle_s"] / 3600
@@ -358,8 +344,7 @@ def main() -> int:
     text = report(res, a, args)
     print(text)
     if not args.no_results:
-        with open(ROOT / "bench" / "RESULTS.md", "a", encoding="utf-8") as f:
-            f.write(text)
+        append_results(text)
     return 0
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from hil.control.autopilot import PARAMETERS, Autopilot, PilotInput
+from hil.control.mission import Mission
 from hil.control.navigation import Navigator
 from hil.mission_protocol import mission_from_items
 from hil.telemetry import (

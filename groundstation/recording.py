@@ -167,8 +167,8 @@ def rrd_path_for(tlog_path: str | Path) -> Path:
 
 
 class Recorder:
-    """Logs telemetry on `rec`. Call on_frames/on_record for what the vehicle sent,
-    on_sent for what the ground station sent, close() at the end.
+    """Logs telemetry on `rec`. Call on_frames for what the link received, note_sent for
+    what the ground station sent, close() at the end.
 
     flush_every_s: how much wall time to queue frames before folding them in and sending
     columns (small for a live viewer, larger for a file: each send has a fixed cost).
@@ -237,6 +237,7 @@ class Recorder:
         }
         self._log_static()
         self._stop = threading.Event()
+        self._stopped = False
         self._thread: threading.Thread | None = None
         if threaded:
             self._thread = threading.Thread(target=self._run, name="rerun-recorder", daemon=True)
@@ -248,6 +249,7 @@ class Recorder:
                 self.drain()
             except Exception as exc:  # never take the link down with the recording; say why once
                 self.errors.append(f"recording stopped: {type(exc).__name__}: {exc}")
+                self._stopped = True  # callers stop queueing: the queue would only grow
                 with self._pending_lock:
                     self._pending = []
                 return
@@ -274,21 +276,18 @@ class Recorder:
     def on_frames(self, frames) -> None:
         """Frames from the link. They are only queued here (the link loop pays next to
         nothing); every flush_every_s of wall time they are folded in and sent as columns."""
+        if self._stopped:  # the recording failed (see errors): keep nothing
+            return
         with self._pending_lock:
             self._pending.extend(frames)
             n = len(self._pending)
         if self._thread is None and (n >= self._batch_frames or time.monotonic() >= self._next_drain):
             self.drain()
 
-    def on_frame(self, frame: Frame) -> None:
-        self.on_frames((frame,))
-
-    def on_record(self, r: Record) -> None:
-        """One record the vehicle sent (no envelope)."""
-        self.on_frames((Frame(r, self.vehicle_system, VEHICLE_COMPONENT, 0, b""),))
-
     def note_sent(self, r: Record) -> None:
         """Something the ground station sent (queued in order with the vehicle's frames)."""
+        if self._stopped:
+            return
         with self._pending_lock:
             self._pending.append(Frame(r, GCS_SYSTEM, GCS_COMPONENT, 0, b""))
 

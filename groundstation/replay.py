@@ -17,7 +17,7 @@ from hil.link_types import LinkHealth
 from hil.mavlink_io import TlogDamage, read_tlog
 from hil.telemetry import MAV_TYPE_GCS, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Frame, Heartbeat, Record
 
-from groundstation.recording import Recorder, open_recorder, rrd_path_for
+from groundstation.recording import open_recorder, rrd_path_for
 
 
 def tlog_to_rrd(tlog: str | Path, rrd: str | Path | None = None, *, vehicle=None, spawn: bool = False,

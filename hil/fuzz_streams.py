@@ -37,6 +37,18 @@ def rounds_stream(n: int, seed: int = 7) -> bytes:
     return bytes(stream)
 
 
+def flip_bits(frame: bytes, rng: random.Random, bit_error_rate: float = 1e-3) -> tuple[bytes, bool]:
+    """Each bit of frame flipped with probability bit_error_rate: (bytes, whether any was)."""
+    out = bytearray(frame)
+    hit = False
+    for i in range(len(out)):
+        for b in range(8):
+            if rng.random() < bit_error_rate:
+                out[i] ^= 1 << b
+                hit = True
+    return bytes(out), hit
+
+
 def ber_stream(megabytes: float, seed: int = 11, bit_error_rate: float = 1e-3) -> tuple[bytes, set[int], int]:
     """ATTITUDE frames (numbered from 0) with every bit flipped at bit_error_rate, and 1-30
     random bytes after 5 % of them: (stream, numbers of the frames left intact, frames sent)."""
@@ -46,13 +58,7 @@ def ber_stream(megabytes: float, seed: int = 11, bit_error_rate: float = 1e-3) -
     clean: set[int] = set()
     sent = 0
     while len(stream) < megabytes * 1_000_000:
-        frame = bytearray(codec.encode(attitude(sent)))
-        hit = False
-        for i in range(len(frame)):
-            for b in range(8):
-                if rng.random() < bit_error_rate:
-                    frame[i] ^= 1 << b
-                    hit = True
+        frame, hit = flip_bits(codec.encode(attitude(sent)), rng, bit_error_rate)
         if not hit:
             clean.add(sent)
         stream += frame

@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
-from hil.control.mission import Mission, lawnmower, survey_errors
+from hil.control.mission import lawnmower, survey_errors
 from hil.control.navigation import Navigator
 from hil.model import Simulator, Vehicle, initial_state
 from hil.model.programmes import programme

@@ -259,7 +259,6 @@ def test_help_screen_lists_every_key():
     from groundstation.piloting import AXIS_KEYS
     from groundstation.screens.help import HelpScreen
     from groundstation.screens.keys import MODE_KEYS
-    from groundstation.replay import ReplayLink  # noqa: F401  (import check only)
 
     class Silent:
         def poll(self, timeout_s=0.05):

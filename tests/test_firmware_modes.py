@@ -20,7 +20,6 @@ from hil.telemetry import (
     NavControllerOutput,
     ScaledPressure2,
     SetPositionTargetLocalNed,
-    StatusText,
 )
 
 SPEED = 10.0

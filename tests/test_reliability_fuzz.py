@@ -13,6 +13,7 @@ import random
 import threading
 import time
 
+from hil.fuzz_streams import flip_bits
 from hil.link import VehicleLink
 from hil.mavlink_io import Codec
 from hil.pty_pair import PtyPair, sim_link
@@ -20,18 +21,6 @@ from hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, P
 
 MEGABYTE = 1_000_000
 BIT_ERROR_RATE = 1e-3
-
-
-def flip_bits(frame: bytes, rng: random.Random) -> tuple[bytes, bool]:
-    """Each bit flipped with probability BIT_ERROR_RATE; (bytes, whether any was)."""
-    out = bytearray(frame)
-    hit = False
-    for i in range(len(out)):
-        for b in range(8):
-            if rng.random() < BIT_ERROR_RATE:
-                out[i] ^= 1 << b
-                hit = True
-    return bytes(out), hit
 
 
 def bad_stream(make_frame, n_bytes: int, seed: int, garbage=(1, 200)):
@@ -44,7 +33,7 @@ def bad_stream(make_frame, n_bytes: int, seed: int, garbage=(1, 200)):
         if rng.random() < 0.3:
             cut = make_frame(-1 - i)
             junk += cut[: rng.randint(2, len(cut) - 1)]  # a frame cut short
-        frame, hit = flip_bits(make_frame(i), rng)
+        frame, hit = flip_bits(make_frame(i), rng, BIT_ERROR_RATE)
         yield junk, None
         yield frame, (None if hit else i)
         total += len(junk) + len(frame)

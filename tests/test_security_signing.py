@@ -32,7 +32,6 @@ from hil.telemetry import (
     CommandLong,
     Heartbeat,
     ParamRequestRead,
-    ParamValue,
     StatusText,
     SysStatus,
 )

@@ -8,7 +8,7 @@ bank. Positive vertical demand pushes the vehicle down (ROV-LINK.md sign convent
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 
 from hil.control.mission import Mission
 from hil.control.pid import Pid, PidGains

@@ -56,21 +56,6 @@ class Candidate:
     def variant(self, base: Vehicle, theta) -> Variant:
         return variant_of(self.vehicle(base, theta))
 
-    def subset(self, keep: np.ndarray) -> "Candidate":
-        """The candidate with only some parameters free (others held at their start)."""
-        keep = np.asarray(keep, dtype=bool)
-        full_start = np.array(self.start)
-        idx = np.nonzero(keep)[0]
-
-        def to_effect(theta, _f=self.to_effect, _s=full_start, _i=idx):
-            full = _s.copy()
-            full[_i] = theta
-            return _f(full)
-
-        pick = lambda t: tuple(np.array(t)[idx].tolist())  # noqa: E731
-        return Candidate(self.effect, pick(self.params), pick(self.start), pick(self.lo), pick(self.hi),
-                         pick(self.step), pick(self.plausible), to_effect, self.note)
-
     def tied(self, tie: np.ndarray) -> "Candidate":
         """The candidate with parameters i where tie[i] >= 0 following parameter tie[i]."""
         tie = np.asarray(tie, dtype=int)

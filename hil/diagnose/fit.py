@@ -195,11 +195,10 @@ def tie_plan(c: Candidate, info: np.ndarray, threshold: float) -> tuple[np.ndarr
     return free, rise, tie
 
 
-def _set_interval(fit: CandidateFit, prob: Problem, res: LMResult, keep: np.ndarray, S: int,
+def _set_interval(fit: CandidateFit, prob: Problem, res: LMResult, keep: np.ndarray,
                   keep_others: bool = False) -> None:
     """Fitted values and 95% intervals of the free parameters from the final Jacobian."""
-    stats = channel_statistics(res.evaluation, prob.rows, S)
-    cov, clusters = parameter_covariance(prob, res.evaluation, stats, keep)
+    cov, clusters = parameter_covariance(prob, res.evaluation, keep)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     if keep_others:
         fit.theta = np.where(keep, res.theta, fit.theta)
@@ -278,7 +277,7 @@ def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, 
             fits[i].train = _replay(res, p)
             continue
         keep = masks[i][0]
-        _set_interval(fits[i], p, res, keep, ctx.train.n)
+        _set_interval(fits[i], p, res, keep)
         final[i] = (p, res)
 
     # Parsimony: a parameter that moved less than its resolution from the vehicle file's value
@@ -310,7 +309,7 @@ def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, 
             continue
         keep = masks[i][0] & np.array([not fits[i].snapped.get(n, False) for n in cands[i].params])
         if keep.any():
-            _set_interval(fits[i], p, res, keep, ctx.train.n, keep_others=True)
+            _set_interval(fits[i], p, res, keep, keep_others=True)
         final[i] = (p, res)
     for i, (p, res) in final.items():
         if not fits[i].failed:

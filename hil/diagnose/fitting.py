@@ -531,8 +531,7 @@ def segment_blocks(sset: SegmentSet) -> np.ndarray:
     return block
 
 
-def parameter_covariance(problem: Problem, ev: Evaluation, stats: dict[str, tuple[float, float, int]],
-                         active: np.ndarray) -> tuple[np.ndarray, int]:
+def parameter_covariance(problem: Problem, ev: Evaluation, active: np.ndarray) -> tuple[np.ndarray, int]:
     """Covariance of the free effect parameters, and the number of clusters it rests on: a
     cluster jackknife with one cluster a block of contiguous segments.
 
@@ -543,7 +542,6 @@ def parameter_covariance(problem: Problem, ev: Evaluation, stats: dict[str, tupl
     leave-one-block-out estimate, "CR3"). The plain per-segment sandwich came out narrow:
     its 95 % intervals held the hidden value in 86 % of the blind run's flights.
     """
-    del stats  # the jackknife needs no residual-variance model
     act = np.nonzero(active)[0]
     if ev.j_theta is None or len(act) == 0:
         return np.zeros((0, 0)), 0

@@ -12,15 +12,20 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 from hil.diagnose.augment import augmented_vehicle_text
 from hil.diagnose.gap import channels_made_worse, unit_of
 from hil.diagnose.localise import DOFS, REGIMES
+from hil.diagnose.plots import (
+    PLOTS,
+    plot_candidates,
+    plot_gap_by_channel,
+    plot_gap_map,
+    plot_residuals,
+    plot_tracks,
+)
 from hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT
 from hil.diagnose.workflow import Diagnosis
 
-PLOTS = ("tracks.png", "residuals.png", "gap_map.png", "gap_by_channel.png", "candidates.png")
 
 
 def _num(v, nd=6):
@@ -131,162 +136,6 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
     }
 
 
-# -- plots ------------------------------------------------------------------------------------
-
-
-def _tracks(d: Diagnosis, name: str):
-    """Per segment set: (t, measured, nominal, augmented) of a channel, model = measured + residual."""
-    out = []
-    aug_train = d.after_train if d.after_train is not None else d.nominal_train
-    aug_test = d.after_test if d.after_test is not None else d.nominal_test
-    for sset, nom, aug in ((d.ctx.train, d.nominal_train, aug_train), (d.ctx.test, d.nominal_test, aug_test)):
-        sm = sset.samples[name]
-        if name not in nom.raw:
-            continue
-        y = sm.y
-        if name == "yaw_rad":
-            y = np.unwrap(y)
-        out.append((sm.t_s, sm.seg, y, y + nom.raw[name], y + aug.raw[name], sset is d.ctx.test))
-    return out
-
-
-def _top_channels(d: Diagnosis, n: int = 6) -> list[str]:
-    ranked = sorted(d.gap_before.normalised, key=lambda c: -d.gap_before.normalised[c])
-    return ranked[:n]
-
-
-def plot_tracks(d: Diagnosis, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    chans = _top_channels(d)
-    fig, axes = plt.subplots(len(chans), 1, figsize=(12, 2.2 * len(chans)), sharex=True, squeeze=False)
-    for ax, name in zip(axes[:, 0], chans):
-        ch = d.data.channels[name]
-        y = np.unwrap(ch.values) if name == "yaw_rad" else ch.values
-        ax.plot(ch.t_s, y, color="0.3", lw=0.8, label="measured")
-        for t, seg, _, nom, aug, held in _tracks(d, name):
-            for s in np.unique(seg):
-                m = seg == s
-                ax.plot(t[m], nom[m], color="tab:red", lw=1.0, label="nominal model" if s == 0 and not held else None)
-                ax.plot(t[m], aug[m], color="tab:blue", lw=1.0, ls="--",
-                        label="augmented model" if s == 0 and not held else None)
-                if held:
-                    ax.axvspan(t[m][0], t[m][-1], color="0.9", zorder=-1)
-        ax.set_ylabel(f"{name}\n[{unit_of(name)}]")
-    axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
-    axes[0, 0].set_title("measured vs nominal vs augmented (segments re-started from the measured state; "
-                         "grey = held out)", fontsize=9)
-    axes[-1, 0].set_xlabel("vehicle time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
-def plot_residuals(d: Diagnosis, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    chans = _top_channels(d)
-    fig, axes = plt.subplots(len(chans), 2, figsize=(12, 2.0 * len(chans)), squeeze=False,
-                             gridspec_kw={"width_ratios": [4, 1]})
-    for row, name in zip(axes, chans):
-        noise = d.data.channels[name].noise
-        before_all, after_all = [], []
-        for t, seg, y, nom, aug, held in _tracks(d, name):
-            rb, ra = (nom - y) / noise, (aug - y) / noise
-            row[0].plot(t, rb, ".", ms=1.0, color="tab:red")
-            row[0].plot(t, ra, ".", ms=1.0, color="tab:blue")
-            if held:
-                before_all.append(rb)
-                after_all.append(ra)
-        row[0].set_ylabel(f"{name}\n[noise]")
-        if before_all:
-            b, a = np.concatenate(before_all), np.concatenate(after_all)
-            lim = max(np.percentile(np.abs(b), 99), 3.0)
-            bins = np.linspace(-lim, lim, 41)
-            row[1].hist(b, bins=bins, color="tab:red", alpha=0.6, label="nominal")
-            row[1].hist(a, bins=bins, color="tab:blue", alpha=0.6, label="augmented")
-    axes[0, 0].set_title("residuals (model - measured) in units of sensor noise: red nominal, blue augmented", fontsize=9)
-    axes[0, 1].set_title("held out", fontsize=9)
-    axes[0, 1].legend(fontsize=7)
-    axes[-1, 0].set_xlabel("vehicle time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
-def plot_gap_map(d: Diagnosis, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
-    mats = []
-    for loc in (d.before, d.after):
-        mats.append(np.array([[np.nan if loc.dof_by_regime[dof][r] is None else loc.dof_by_regime[dof][r]
-                               for r in REGIMES] for dof in DOFS]))
-    vmax = np.nanmax(mats[0]) if np.isfinite(mats[0]).any() else 1.0
-    for ax, mat, title in zip(axes, mats, ("nominal model", "augmented model")):
-        im = ax.imshow(mat, cmap="magma_r", vmin=0.0, vmax=max(vmax, 1.0), aspect="auto")
-        ax.set_xticks(range(len(REGIMES)), REGIMES, rotation=30, ha="right", fontsize=8)
-        ax.set_yticks(range(len(DOFS)), DOFS)
-        for i in range(len(DOFS)):
-            for j in range(len(REGIMES)):
-                if np.isfinite(mat[i, j]):
-                    ax.text(j, i, f"{mat[i, j]:.1f}", ha="center", va="center", fontsize=7,
-                            color="white" if mat[i, j] > 0.6 * vmax else "black")
-        ax.set_title(f"gap by DOF and regime, {title} [x noise]", fontsize=9)
-    fig.colorbar(im, ax=axes, shrink=0.8)
-    fig.savefig(path, dpi=90, bbox_inches="tight")
-    plt.close(fig)
-
-
-def plot_gap_by_channel(d: Diagnosis, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    chans = list(d.gap_before.normalised)
-    x = np.arange(len(chans))
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(12, 6), gridspec_kw={"height_ratios": [3, 2]})
-    ax.bar(x - 0.2, [d.gap_before.normalised[c] for c in chans], 0.4, color="tab:red", label="nominal")
-    ax.bar(x + 0.2, [d.gap_after.normalised.get(c, np.nan) for c in chans], 0.4, color="tab:blue", label="augmented")
-    ax.axhline(1.0, color="0.4", lw=0.8, ls=":")
-    ax.set_xticks(x, chans, rotation=20, fontsize=8)
-    ax.set_ylabel("held-out RMSE / noise")
-    ax.set_yscale("log")
-    ax.legend()
-    ax.set_title(f"held-out gap per channel: total {d.gap_before.total:.2f} -> {d.gap_after.total:.2f}", fontsize=9)
-    ax2.plot(d.before.segment_t0_s, d.before.segment_total, "o-", ms=3, color="tab:red", label="nominal")
-    ax2.plot(d.after.segment_t0_s, d.after.segment_total, "o-", ms=3, color="tab:blue", label="augmented")
-    ax2.set_yscale("log")
-    ax2.set_xlabel("segment start, vehicle time [s]")
-    ax2.set_ylabel("segment gap / noise")
-    ax2.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
-def plot_candidates(d: Diagnosis, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    rows = sorted(zip(d.scores, d.fits), key=lambda sf: sf[0].heldout_total)
-    names = [s.effect for s, _ in rows]
-    vals = [s.heldout_total for s, _ in rows]
-    colors = ["tab:green" if s.effect == d.decision.chosen else ("0.7" if s.status != "fitted" else "tab:gray")
-              for s, _ in rows]
-    fig, ax = plt.subplots(figsize=(9, 0.35 * len(rows) + 1.5))
-    ax.barh(range(len(rows)), vals, color=colors)
-    ax.axvline(d.gap_before.total, color="tab:red", ls="--", lw=1, label="nominal")
-    ax.axvline(d.gap_before.total * (1 - MIN_IMPROVEMENT), color="tab:red", ls=":", lw=1, label="margin to name it")
-    ax.set_yticks(range(len(rows)), [f"{n} ({s.status})" if s.status != "fitted" else n for (s, _), n in zip(rows, names)],
-                  fontsize=8)
-    ax.invert_yaxis()
-    ax.set_xscale("log")
-    ax.set_xlabel("held-out total gap [x noise]")
-    ax.legend(fontsize=8)
-    ax.set_title(f"candidates: verdict {d.decision.effect}", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
 # -- markdown ---------------------------------------------------------------------------------
 
 
@@ -395,8 +244,8 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
              "never used for fitting.\n")
     L.append("![tracks](tracks.png)\n")
     L.append("![residuals](residuals.png)\n")
-    L.append(f"Files: `vehicle.toml` (the vehicle with the effect added: `hil sim --vehicle DIR/vehicle.toml`), "
-             f"`report.json`, `diagnosis.rrd` (the three tracks; open with `rerun diagnosis.rrd`).\n")
+    L.append("Files: `vehicle.toml` (the vehicle with the effects added: `hil sim --vehicle DIR/vehicle.toml`), "
+             "`report.json`, `diagnosis.rrd` (the three tracks; open with `rerun diagnosis.rrd`).\n")
     L.append(f"Diagnosed in {d.timings_s.get('total_s', 0):.1f} s.\n")
     return "\n".join(L)
 

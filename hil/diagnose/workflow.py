@@ -88,12 +88,6 @@ class Diagnosis:
         first = [self.decision.chosen] if self.chosen is not None else []
         return first + [f.fit.effect for f in self.further]
 
-    @property
-    def chosen_candidate(self) -> Candidate | None:
-        if self.chosen is None:
-            return None
-        return next(c for c in self.candidates if c.effect == self.chosen.effect)
-
 
 _POOL_ARGS: dict = {}
 
