@@ -17,7 +17,9 @@ from typing import Sequence
 
 import numpy as np
 
+from hil.model.force_terms import STATE_TERMS, state_term_values
 from hil.model.vehicle import Vehicle
+
 
 STATE_SIZE = 13
 IDX_POS = slice(0, 3)
@@ -50,9 +52,13 @@ class PlantParams:
     tether_c: float
     anchor_n: float
     anchor_e: float
+    # [effects.extra_force]: (6, number of terms) coefficients (hil.model.force_terms);
+    # (N, 6, number of terms) in a batch.
+    extra_coef: np.ndarray
     # Branches taken in Python, once per call: zero effects cost nothing.
     has_current: bool
     has_tether: bool
+    has_extra: bool
 
     @property
     def inverse_inertia(self) -> tuple:
@@ -82,6 +88,7 @@ def plant_params(vehicle: Vehicle) -> PlantParams:
     xg, yg, zg = vehicle.cg_m
     cur = (fx.get("current", "north_m_s"), fx.get("current", "east_m_s"), fx.get("current", "down_m_s"))
     tether = fx.get("tether_drag", "coefficient_N_s2_m3")
+    extra = fx.extra_force_matrix()
     return PlantParams(
         m1=m + am[0], m2=m + am[1], m3=m + am[2],
         j4=ix + am[3], j5=iy + am[4], j6=iz + am[5],
@@ -95,8 +102,10 @@ def plant_params(vehicle: Vehicle) -> PlantParams:
         tether_c=tether,
         anchor_n=fx.get("tether_drag", "anchor_north_m"),
         anchor_e=fx.get("tether_drag", "anchor_east_m"),
+        extra_coef=extra,
         has_current=any(c != 0 for c in cur),
         has_tether=tether != 0,
+        has_extra=bool(np.any(extra)),
     )
 
 
@@ -175,6 +184,8 @@ def rates(x, tau, p: PlantParams, tau_disturbance=None):
         f1 = f1 + r00 * fn + r10 * fe
         f2 = f2 + r01 * fn + r11 * fe
         f3 = f3 + r02 * fn + r12 * fe
+    if p.has_extra:
+        f1, f2, f3, f4, f5, f6 = _extra_state_force(x, p.extra_coef, (f1, f2, f3, f4, f5, f6))
     if tau_disturbance is not None:
         f1, f2, f3 = f1 + tau_disturbance[0], f2 + tau_disturbance[1], f3 + tau_disturbance[2]
         f4, f5, f6 = f4 + tau_disturbance[3], f5 + tau_disturbance[4], f6 + tau_disturbance[5]
@@ -200,6 +211,23 @@ def rates(x, tau, p: PlantParams, tau_disturbance=None):
         f5 / p.j5,
         f6 / p.j6,
     )
+
+
+def _extra_state_force(x, coef: np.ndarray, f: tuple) -> tuple:
+    """f plus the state terms of [effects.extra_force] (the input terms are in tau)."""
+    used = coef.reshape(-1, coef.shape[-1]).any(axis=0)
+    index = [j for j in STATE_TERMS if used[j]]
+    if not index:
+        return f
+    values = state_term_values(index, x)
+    out = list(f)
+    for j, val in zip(index, values):
+        c = coef[..., :, j]
+        for i in range(6):
+            ci = c[..., i]
+            if np.any(ci):
+                out[i] = out[i] + ci * val
+    return tuple(out)
 
 
 def state_derivative(t: float, x: np.ndarray, u: np.ndarray, params: PlantParams) -> np.ndarray:

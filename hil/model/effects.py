@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from hil.model import force_terms
+
 _DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 
 # effect -> parameter -> neutral value (the value at which the effect does nothing).
@@ -50,6 +52,12 @@ EFFECT_BOUNDS: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
+# The generic effect a diagnosis writes when no named effect explains a flight: a force per
+# degree of freedom as a sum of named terms (hil.model.force_terms). Not a library effect: it
+# has no fixed parameters, its keys are 'dof.term' (a [effects.extra_force.DOF] table each).
+EXTRA_FORCE = "extra_force"
+
+
 @dataclass(frozen=True)
 class Effects:
     """The effects a vehicle carries: effect name -> parameter -> value (others neutral)."""
@@ -58,6 +66,9 @@ class Effects:
 
     def get(self, effect: str, parameter: str) -> float:
         """The parameter's value, or its neutral value when the effect is absent."""
+        if effect == EXTRA_FORCE:
+            force_terms.parse_key(parameter)
+            return float(self.values.get(effect, {}).get(parameter, 0.0))
         neutral = EFFECT_PARAMETERS[effect][parameter]
         return float(self.values.get(effect, {}).get(parameter, neutral))
 
@@ -66,8 +77,13 @@ class Effects:
         return tuple(
             name
             for name, params in self.values.items()
-            if any(params.get(k, n) != n for k, n in EFFECT_PARAMETERS[name].items())
+            if (any(v != 0 for v in params.values()) if name == EXTRA_FORCE
+                else any(params.get(k, n) != n for k, n in EFFECT_PARAMETERS[name].items()))
         )
+
+    def extra_force_matrix(self):
+        """(6, number of terms) coefficients of [effects.extra_force] (zeros without one)."""
+        return force_terms.coefficient_matrix(dict(self.values.get(EXTRA_FORCE, {})))
 
     def with_effect(self, effect: str, parameters: Mapping[str, float]) -> "Effects":
         """A copy with one effect's parameters set (merged over any it had)."""
@@ -79,6 +95,15 @@ class Effects:
 
 def check_effect(effect: str, parameters: Mapping[str, object]) -> None:
     """Raise ValueError (one line) unless the effect and its parameters are known and sane."""
+    if effect == EXTRA_FORCE:
+        for key, value in parameters.items():
+            force_terms.parse_key(key)
+            where = f"term '{key.partition('.')[2]}' in [effects.extra_force.{key.partition('.')[0]}]"
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{where} must be a number")
+            if not math.isfinite(value) or abs(value) > force_terms.COEFFICIENT_BOUND:
+                raise ValueError(f"{where} must be finite and within +-{force_terms.COEFFICIENT_BOUND:g}, got {value}")
+        return
     if effect not in EFFECT_PARAMETERS:
         import difflib
 
@@ -110,6 +135,30 @@ def effects_from_tables(tables: Mapping[str, object]) -> Effects:
     for name, params in tables.items():
         if not isinstance(params, Mapping):
             raise ValueError(f"[effects.{name}] must be a table")
+        if name == EXTRA_FORCE:
+            params = flatten_extra_force(params)
         check_effect(name, params)
         values[name] = {k: float(v) for k, v in params.items()}
     return Effects(values)
+
+
+def flatten_extra_force(tables: Mapping[str, object]) -> dict[str, object]:
+    """{dof: {term: coefficient}} of a vehicle file -> {'dof.term': coefficient}."""
+    flat: dict[str, object] = {}
+    for dof, terms in tables.items():
+        if dof not in force_terms.DOFS:
+            force_terms.parse_key(f"{dof}.constant")  # raises the one-line error with a hint
+        if not isinstance(terms, Mapping):
+            raise ValueError(f"[effects.extra_force.{dof}] must be a table of term = coefficient")
+        for term, value in terms.items():
+            flat[f"{dof}.{term}"] = value
+    return flat
+
+
+def nest_extra_force(flat: Mapping[str, float]) -> dict[str, dict[str, float]]:
+    """{'dof.term': coefficient} -> {dof: {term: coefficient}} (the vehicle file's layout)."""
+    out: dict[str, dict[str, float]] = {}
+    for key, value in flat.items():
+        dof, _, term = key.partition(".")
+        out.setdefault(dof, {})[term] = float(value)
+    return out

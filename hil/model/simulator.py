@@ -13,6 +13,7 @@ from typing import Sequence
 import numpy as np
 
 from hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
+from hil.model.force_terms import INPUT_TERMS, TERMS, input_force, input_term_values
 from hil.model.frames import euler_from_quaternion, quaternion_from_euler
 from hil.model.integrate import rk4_step, rk4_step_batch
 from hil.model.relays import RelayBank, RelayMode
@@ -54,7 +55,7 @@ class Simulator:
         vehicle: Vehicle,
         *,
         dt_s: float = DEFAULT_DT_S,
-        relay_mode: RelayMode = "proportional",
+        relay_mode: RelayMode = "synchronous",
         state: Sequence[float] | None = None,
         relay_cycle_s: float | None = None,
     ) -> None:
@@ -67,7 +68,7 @@ class Simulator:
         n = len(vehicle.thrusters)
         self.relays = RelayBank(
             n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s, mode=relay_mode,
-            cycle_s=relay_cycle_s,
+            cycle_s=relay_cycle_s, budget=vehicle.relay_budget,  # the budget sets the cycle unless given
         )
         self.supply_V = vehicle.supply_V
         self.t_s = 0.0
@@ -77,11 +78,16 @@ class Simulator:
         self._forced = False
         self.tau_disturbance: Sequence[float] | None = None
         self._tau = [0.0] * 6
+        # [effects.extra_force] terms of time, supply and relay states: added to tau per step.
+        self._input_coef = self.params.extra_coef if _has_input_terms(self.params) else None
+        self._input_coef_source = self.params.extra_coef
+        self.t_start_s: float | None = None  # the clock at the first step: "time since the start"
 
     def reset(self, state: Sequence[float], t_s: float = 0.0) -> None:
         """Restart from a given state with thrust and relays at rest."""
         self.x = list(map(float, state))
         self.t_s = t_s
+        self.t_start_s = t_s
         self.thrust_N = [0.0] * len(self.thrust_N)
 
     def set_demands(self, demands: Sequence[float]) -> None:
@@ -111,7 +117,19 @@ class Simulator:
         else:
             thrust = self.thrust_N = target
         self._tau = [sum(b * t for b, t in zip(row, thrust)) for row in self._alloc_rows]
+        if self.t_start_s is None:
+            self.t_start_s = self.t_s
+        if self.params.extra_coef is not self._input_coef_source:
+            # The params were replaced (a firmware parameter change): look again.
+            self._input_coef_source = self.params.extra_coef
+            self._input_coef = self.params.extra_coef if _has_input_terms(self.params) else None
+        if self._input_coef is not None:
+            extra = input_force(self._input_coef, input_term_values(
+                self.t_s - self.t_start_s, self.vehicle.supply_V - self.supply_V, contacts))
+            self._tau = [a + float(b) for a, b in zip(self._tau, extra)]
         x = rk4_step(self.x, self._tau, self.dt_s, self.params, self.tau_disturbance)
+        if self.params.has_extra:
+            x = [float(c) for c in x]  # the extra force's coefficients are numpy scalars
         if not all(math.isfinite(c) for c in x):
             raise FloatingPointError(f"model state became non-finite at t={self.t_s:.3f} s")
         self.x = x
@@ -129,6 +147,16 @@ class Simulator:
         return snapshot_from_state(
             self.t_s, x, xdot, self.vehicle.g_m_s2, self.relays.levels, self.relays.contacts(self.t_s), self.thrust_N
         )
+
+
+def _has_input_terms(p: PlantParams) -> bool:
+    return bool(p.has_extra and np.any(np.asarray(p.extra_coef)[..., list(INPUT_TERMS)]))
+
+
+def input_term_names(vehicle: Vehicle) -> tuple[str, ...]:
+    """Input terms (time, supply, relays) the vehicle's [effects.extra_force] uses."""
+    coef = vehicle.effects.extra_force_matrix()
+    return tuple(TERMS[j].name for j in INPUT_TERMS if np.any(coef[:, j]))
 
 
 def snapshot_from_state(t_s, x, xdot, g_m_s2, levels, contacts, thrust) -> SimSnapshot:
@@ -178,11 +206,15 @@ def simulate_batch(
     vehicles: Vehicle | Sequence[Vehicle],
     *,
     thrust0_N: np.ndarray | None = None,
+    inputs: dict[str, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Step N vehicles at once: x0 (13, N), voltages (steps, n_thr, N) -> states (steps+1, 13, N).
 
     `vehicles` is one vehicle for all N, or N vehicles (parameter sets) sharing a thruster
     layout. Voltages are the terminal voltages the contacts apply during each step.
+    `inputs`: what [effects.extra_force]'s input terms need, each (steps, N) per step:
+    "time_s" (since the start), "supply_sag_V", "relay_port" ... (contact levels, step
+    means); a vehicle whose extra force uses one that is not given is refused.
     """
     x0 = np.asarray(x0, dtype=float)
     if x0.ndim != 2 or x0.shape[0] != STATE_SIZE:
@@ -225,6 +257,14 @@ def simulate_batch(
     # Shapes below: thrust (n_thr, N); per-vehicle constants transposed to (n_thr or 1, N).
     k, dead, ratio, gains, decay, mean_gain = (a.T for a in (k, dead, ratio, gains, decay, mean_gain))
 
+    input_coef = params.extra_coef if _has_input_terms(params) else None
+    if input_coef is not None:
+        names = tuple(TERMS[j].name for j in INPUT_TERMS if np.any(np.asarray(input_coef)[..., j]))
+        given = inputs or {}
+        for name in names:
+            source = f"relay_{name[3:]}" if name.startswith("on_") else name
+            if source not in given:
+                raise ValueError(f"[effects.extra_force] uses '{name}': simulate_batch needs inputs['{source}']")
     out = np.empty((steps + 1, STATE_SIZE, n))
     out[0] = x0
     x = x0
@@ -237,6 +277,13 @@ def simulate_batch(
         step_thrust = target + (thrust - target) * mean_gain
         thrust = target + (thrust - target) * decay
         tau = alloc @ step_thrust
+        if input_coef is not None:
+            levels = [inputs[f"relay_{t}"][i] if f"relay_{t}" in inputs else 0.0
+                      for t in ("port", "starboard", "vertical")]
+            extra = input_force(input_coef, input_term_values(
+                inputs["time_s"][i] if "time_s" in inputs else 0.0,
+                inputs["supply_sag_V"][i] if "supply_sag_V" in inputs else 0.0, levels))
+            tau = tau + np.array([np.broadcast_to(e, (n,)) for e in extra])
         x = rk4_step_batch(x, tau, dt_s, params)
         out[i + 1] = x
     return out

@@ -1,0 +1,185 @@
+"""Named terms of a generic force: the `[effects.extra_force]` effect and its catalogue.
+
+A diagnosis whose flight misses something no named effect of the library explains proposes
+the missing generalised force as a sum of a few physically meaningful terms, each a
+quantity the model knows at every step (depth, a body velocity, a product of two, the
+sine of roll, a thruster's relay state, the time since the start...) times a coefficient.
+The vehicle file carries them per degree of freedom:
+
+    [effects.extra_force.sway]      # force along body y [N]
+    sin_roll = -0.30                # N per unit sin(roll)
+    v_m_s = 0.8                     # N s/m
+
+Translational DOFs take forces [N], rotational ones moments [N m]. State terms are
+evaluated inside the rate function from the state components (so every RK4 stage sees its
+own state); input terms (time, supply voltage, relay states) are constant over a step and
+are added to the thrusters' generalised force by the simulators.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+_VEL = ("u", "v", "w", "p", "q", "r")
+_VEL_UNIT = {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+_VEL_NAME = {"u": "u_m_s", "v": "v_m_s", "w": "w_m_s", "p": "p_rad_s", "q": "q_rad_s", "r": "r_rad_s"}
+THRUSTER_TERMS = ("port", "starboard", "vertical")
+
+
+@dataclass(frozen=True)
+class Term:
+    """One quantity a generic force may be proportional to."""
+
+    name: str  # key in the vehicle file
+    words: str  # what it is, for reports ("sin(roll)", "u |u|")
+    unit: str  # unit of the quantity ("" for dimensionless)
+    kind: str  # "state" (from the model state) or "input" (time, supply, relays)
+
+
+def _catalogue() -> tuple[Term, ...]:
+    out = [Term("constant", "1", "", "state"), Term("depth_m", "depth", "m", "state")]
+    for a in _VEL:
+        out.append(Term(_VEL_NAME[a], a, _VEL_UNIT[a], "state"))
+    for a in _VEL:
+        out.append(Term(f"{a}_abs_{a}", f"{a} |{a}|", f"({_VEL_UNIT[a]})^2", "state"))
+    for a in _VEL:
+        out.append(Term(f"{a}2", f"{a}^2", f"({_VEL_UNIT[a]})^2", "state"))
+    for i, a in enumerate(_VEL):
+        for b in _VEL[i + 1:]:
+            unit = f"({_VEL_UNIT[a]})^2" if _VEL_UNIT[a] == _VEL_UNIT[b] else f"{_VEL_UNIT[a]} {_VEL_UNIT[b]}"
+            out.append(Term(f"{a}_{b}", f"{a} {b}", unit, "state"))
+    out += [Term("sin_roll", "sin(roll)", "", "state"), Term("sin_pitch", "sin(pitch)", "", "state"),
+            Term("sin_heading", "sin(heading)", "", "state"), Term("cos_heading", "cos(heading)", "", "state")]
+    out += [Term("time_s", "time since the start", "s", "input"),
+            Term("supply_sag_V", "supply below the vehicle file's", "V", "input")]
+    out += [Term(f"relay_{n}", f"{n} relay level (-1, 0, +1)", "", "input") for n in THRUSTER_TERMS]
+    out += [Term(f"on_{n}", f"{n} thruster on (0 or 1)", "", "input") for n in THRUSTER_TERMS]
+    return tuple(out)
+
+
+TERMS: tuple[Term, ...] = _catalogue()
+TERM_INDEX: dict[str, int] = {t.name: i for i, t in enumerate(TERMS)}
+STATE_TERMS = tuple(i for i, t in enumerate(TERMS) if t.kind == "state")
+INPUT_TERMS = tuple(i for i, t in enumerate(TERMS) if t.kind == "input")
+N_TERMS = len(TERMS)
+COEFFICIENT_BOUND = 1000.0  # |coefficient| refused above this in a vehicle file
+
+
+def force_unit(dof: str) -> str:
+    return "N" if DOFS.index(dof) < 3 else "N m"
+
+
+def coefficient_unit(dof: str, term: str) -> str:
+    """Unit of a coefficient: the DOF's force unit per unit of the term's quantity."""
+    u = TERMS[TERM_INDEX[term]].unit
+    return force_unit(dof) if not u else f"{force_unit(dof)} per {u}"
+
+
+def parse_key(key: str) -> tuple[int, int]:
+    """'sway.sin_roll' -> (DOF index, term index); ValueError (one line) otherwise."""
+    import difflib
+
+    dof, sep, term = key.partition(".")
+    if not sep or dof not in DOFS:
+        close = difflib.get_close_matches(dof, DOFS, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ValueError(f"unknown degree of freedom '{dof}' in [effects.extra_force]{hint}; "
+                         f"use one of {', '.join(DOFS)}")
+    if term not in TERM_INDEX:
+        close = difflib.get_close_matches(term, list(TERM_INDEX), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ValueError(f"unknown term '{term}' in [effects.extra_force.{dof}]{hint}")
+    return DOFS.index(dof), TERM_INDEX[term]
+
+
+def coefficient_matrix(table: dict[str, float]) -> np.ndarray:
+    """(6, N_TERMS) coefficients from flat 'dof.term' keys."""
+    out = np.zeros((6, N_TERMS))
+    for key, value in table.items():
+        i, j = parse_key(key)
+        out[i, j] = float(value)
+    return out
+
+
+def words(table: dict[str, float], dof: str | None = None, digits: int = 3) -> list[str]:
+    """'sway force = -0.30 N x sin(roll) + 0.8 N per m/s x v', one line per DOF."""
+    lines = []
+    for d in DOFS if dof is None else (dof,):
+        parts = [(k.split(".", 1)[1], v) for k, v in table.items() if k.startswith(d + ".") and v != 0]
+        if not parts:
+            continue
+        kind = "force" if DOFS.index(d) < 3 else "moment"
+        body = " + ".join(f"{v:.{digits}g} {coefficient_unit(d, t)} x {TERMS[TERM_INDEX[t]].words}"
+                          if t != "constant" else f"{v:.{digits}g} {force_unit(d)}" for t, v in parts)
+        lines.append(f"{d} {kind} = {body.replace('+ -', '- ')}")
+    return lines
+
+
+def state_term_values(index, x):
+    """Values of the state terms `index` at the state components x (floats or (N,) rows)."""
+    n, e, d, qw, qx, qy, qz, u, v, w, p, q, r = x
+    out = []
+    vel = {"u": u, "v": v, "w": w, "p": p, "q": q, "r": r}
+    for j in index:
+        name = TERMS[j].name
+        if name == "constant":
+            out.append(1.0 + 0.0 * u)
+        elif name == "depth_m":
+            out.append(d)
+        elif name in ("sin_roll", "sin_pitch", "sin_heading", "cos_heading"):
+            r20 = 2.0 * (qx * qz - qw * qy)
+            cp = np.sqrt(np.maximum(1.0 - r20 * r20, 1e-12))
+            if name == "sin_pitch":
+                out.append(-r20)
+            elif name == "sin_roll":
+                out.append(2.0 * (qy * qz + qw * qx) / cp)
+            elif name == "cos_heading":
+                out.append((1.0 - 2.0 * (qy * qy + qz * qz)) / cp)
+            else:
+                out.append(2.0 * (qx * qy + qw * qz) / cp)
+        elif name.endswith(("_m_s", "_rad_s")):
+            out.append(vel[name[0]])
+        elif "_abs_" in name:
+            a = vel[name[0]]
+            out.append(a * abs(a))
+        elif name.endswith("2"):
+            a = vel[name[0]]
+            out.append(a * a)
+        else:
+            a, b = name.split("_")
+            out.append(vel[a] * vel[b])
+    return out
+
+
+def input_term_values(time_s, supply_sag_V, levels) -> dict[int, object]:
+    """Input terms from the time since the start, the supply's sag below the vehicle file's
+    value and the contacts' levels (port, starboard, vertical; step means in a batch)."""
+    out = {TERM_INDEX["time_s"]: time_s, TERM_INDEX["supply_sag_V"]: supply_sag_V}
+    for k, n in enumerate(THRUSTER_TERMS):
+        if k < len(levels):
+            out[TERM_INDEX[f"relay_{n}"]] = levels[k]
+            out[TERM_INDEX[f"on_{n}"]] = abs(levels[k])
+    return out
+
+
+def input_force(coef: np.ndarray, values: dict[int, object]):
+    """Generalised force (6 components) of the input terms; coef (6, T) or (N, 6, T)."""
+    tau = [0.0] * 6
+    for j in INPUT_TERMS:
+        c = coef[..., :, j]
+        if not np.any(c):
+            continue
+        val = values.get(j, 0.0)
+        for i in range(6):
+            ci = c[..., i]
+            if np.any(ci):
+                tau[i] = tau[i] + ci * val
+    return tau
+
+
+__all__ = ["DOFS", "INPUT_TERMS", "N_TERMS", "STATE_TERMS", "TERMS", "TERM_INDEX", "Term", "coefficient_matrix",
+           "coefficient_unit", "force_unit", "input_force", "input_term_values", "parse_key", "state_term_values",
+           "words"]
