@@ -69,6 +69,7 @@ class PipeSource:
         self._lock = threading.Lock()
         self._buf = b""
         self.closed = False
+        self.opened = threading.Event()  # a reader has opened it: events written from now on reach it
 
     @classmethod
     def from_recording(cls, rec: Recording, path: str = "replay") -> "PipeSource":
@@ -168,18 +169,27 @@ class DeviceDirectory:
         if src is None:
             raise FileNotFoundError(errno.ENOENT, "No such file or directory", path)
         self.opens += 1
+        src.opened.set()
         return src
 
 
 def play(rec: Recording, directory: DeviceDirectory, path: str = "/dev/input/event-replay", *,
          speed: float = 1.0, stop: threading.Event | None = None) -> threading.Thread:
     """Play a recording in real time (x speed) into `directory` on a thread: the device is
-    plugged at the start, and unplugged and re-plugged where the recording says."""
+    plugged at the start, and unplugged and re-plugged where the recording says. The clock
+    starts when a reader has opened the device (a device queues nothing for a reader that has
+    not opened it yet); a re-plug waits for the reopen likewise, its time shifting what follows."""
     src = directory.plug(PipeSource.from_recording(rec, path))
+
+    def wait_open(s: PipeSource) -> float:
+        while not s.opened.wait(0.01):
+            if stop is not None and stop.is_set():
+                break
+        return time.monotonic()
 
     def run() -> None:
         nonlocal src
-        t0 = time.monotonic()
+        t0 = wait_open(src)
         frame: list[tuple[int, int, int]] = []
         for ev in rec.events:
             due = t0 + ev[0] / speed
@@ -191,6 +201,8 @@ def play(rec: Recording, directory: DeviceDirectory, path: str = "/dev/input/eve
                 directory.unplug(path)
             elif ev[1] == "replug":
                 src = directory.plug(PipeSource.from_recording(rec, path))
+                before = time.monotonic()
+                t0 += wait_open(src) - before
             else:
                 frame.append(tuple(ev[1:4]))
                 if ev[1] == EV_SYN:
