@@ -89,3 +89,18 @@ def test_every_mistake_is_one_line_naming_the_key(text, says):
 def test_a_missing_file_is_one_line(tmp_path):
     with pytest.raises(MappingError, match=r"nope\.toml: no such file$"):
         load_mapping(tmp_path / "nope.toml")
+
+
+def test_the_setup_tool_prints_the_mapping_and_checks_a_file(tmp_path, capsys):
+    from groundstation.gamepad.__main__ import main
+
+    assert main(["mapping"]) == 0
+    printed = capsys.readouterr().out
+    mine = tmp_path / "mine.toml"
+    mine.write_text(printed.replace("expo = 0.3", "expo = 0.5", 1))
+    assert main(["check", str(mine)]) == 0
+    assert "OK: vertical <- ABS_Y" in capsys.readouterr().out
+    mine.write_text(printed.replace('"mode MANUAL"', '"mode TURBO"'))
+    assert main(["check", str(mine)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"gamepad mapping {mine}: buttons.BTN_B: unknown action 'mode TURBO'") and "\n" not in err
