@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hil.core.wear import RelayBudget
 from hil.model.effects import EFFECT_PARAMETERS, Effects, effects_from_tables
 
 
@@ -65,6 +66,7 @@ class Vehicle:
     switch_delay_s: float
     min_dwell_s: float
     effects: Effects = field(default_factory=Effects)
+    relay_budget: RelayBudget = field(default_factory=RelayBudget)
 
     @property
     def weight_N(self) -> float:
@@ -194,7 +196,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
             raise fail(f"missing section [{section}]")
         if not isinstance(table, dict):
             raise fail(f"[{section}] must be a table")
-        allowed = set(keys)
+        allowed = set(keys) | ({"budget"} if section == "relays" else set())
         for key in table:
             if key not in allowed:
                 raise fail(f"unknown key '{key}' in [{section}]{_suggest(key, sorted(allowed))}")
@@ -255,6 +257,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
         if rel[key] < 0:
             raise fail(f"key '{key}' in [relays] must not be negative, got {rel[key]}")
 
+    budget = _relay_budget(data["relays"].get("budget"), fail)
+
     try:
         effects = effects_from_tables(data.get("effects", {}))
     except ValueError as exc:
@@ -291,7 +295,36 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
         switch_delay_s=rel["switch_delay_s"],
         min_dwell_s=rel["min_dwell_s"],
         effects=effects,
+        relay_budget=budget,
     )
+
+
+# [relays.budget]: every key optional (the defaults are RelayBudget's).
+_BUDGET_KEYS = {"enable_rated_ops": "float", "reverse_rated_ops": "float", "target_life_h": "float",
+                "priority": "str"}
+BUDGET_PRIORITIES = ("wear", "tracking")
+
+
+def _relay_budget(table: Any, fail) -> RelayBudget:
+    """The switching budget: each relay's rated operations and the flight hours they must last."""
+    if table is None:
+        return RelayBudget()
+    if not isinstance(table, dict):
+        raise fail("[relays.budget] must be a table")
+    got: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in _BUDGET_KEYS:
+            raise fail(f"unknown key '{key}' in [relays.budget]{_suggest(key, sorted(_BUDGET_KEYS))}")
+        try:
+            got[key] = _check_value(value, _BUDGET_KEYS[key], f"key '{key}' in [relays.budget]")
+        except VehicleFileError as exc:
+            raise fail(str(exc)) from None
+    for key in ("enable_rated_ops", "reverse_rated_ops", "target_life_h"):
+        if key in got and got[key] <= 0:
+            raise fail(f"key '{key}' in [relays.budget] must be positive, got {got[key]:g}")
+    if "priority" in got and got["priority"] not in BUDGET_PRIORITIES:
+        raise fail(f"key 'priority' in [relays.budget] must be 'wear' or 'tracking', got {got['priority']!r}")
+    return RelayBudget(**got)
 
 
 def _check_units(units: Any, fail) -> tuple[Thruster, ...]:
@@ -325,7 +358,9 @@ def _check_units(units: Any, fail) -> tuple[Thruster, ...]:
 
 __all__ = [
     "DOF_NAMES",
+    "BUDGET_PRIORITIES",
     "EFFECT_PARAMETERS",
+    "RelayBudget",
     "Thruster",
     "Vehicle",
     "VehicleFileError",
