@@ -31,6 +31,8 @@ static int16_t sat16(double v)
 	return (int16_t)lrint(v);
 }
 
+static void chip_imu(const double body[3], double out[3]);
+
 /* ---- MPU-9250 (accel, gyro, temperature) at 0x68 ------------------------------------- */
 
 enum {
@@ -66,9 +68,12 @@ static void mpu_latch(mpu_t *m, const sensor_truth_t *t)
 	double lsb_per_g = 16384.0 / (double)(1 << ((r[MPU_ACCEL_CONFIG] >> 3) & 3));
 	double lsb_per_dps = 131.0 / (double)(1 << ((r[MPU_GYRO_CONFIG] >> 3) & 3));
 	int16_t v[7];
+	double acc[3], gyro[3];
+	chip_imu(t->acc_m_s2, acc);
+	chip_imu(t->gyro_rad_s, gyro);
 	for (int i = 0; i < 3; i++) {
-		v[i] = sat16(t->acc_m_s2[i] / G0 * lsb_per_g);
-		v[4 + i] = sat16(t->gyro_rad_s[i] * DEG_PER_RAD * lsb_per_dps);
+		v[i] = sat16(acc[i] / G0 * lsb_per_g);
+		v[4 + i] = sat16(gyro[i] * DEG_PER_RAD * lsb_per_dps);
 	}
 	v[3] = sat16((t->temp_degC - 21.0) * 333.87); /* TEMP_degC = TEMP_OUT / 333.87 + 21 */
 	for (int i = 0; i < 7; i++) {
@@ -328,8 +333,6 @@ static void ms_command(ms_t *s, uint8_t cmd, uint64_t t_us)
 	s->out_index = 0;
 	s->out_len = 0;
 	if (cmd == 0x1E) { /* RESET: PROM reloaded, conversion abandoned */
-		uint16_t prom[8];
-		memcpy(prom, s->prom, sizeof prom);
 		ms_power_on(s);
 		return;
 	}
@@ -371,14 +374,23 @@ struct i2c_bus_t {
 	sensor_stats_t stats;
 };
 
-/* Body axes (x forward, y starboard, z down) to the MPU's axes: the board mounts the MPU
- * with its axes on the body's. The AK8963 die sits in the same package with its X and Y
- * swapped and Z reversed (MPU-9250 datasheet, orientation of axes). */
+/* Body axes (x forward, y starboard, z down) to the parts' axes. The board carries the
+ * MPU-9250 component side up with its x forward (firmware/INTERFACE.md, Axes):
+ * mpu = (bx, -by, -bz). The AK8963 die sits in the same package with X and Y swapped and
+ * Z reversed against the MPU's (MPU-9250 datasheet, orientation of axes):
+ * ak = (mpu_y, mpu_x, -mpu_z) = (-by, bx, bz). */
+static void chip_imu(const double body[3], double out[3])
+{
+	out[0] = body[0];
+	out[1] = -body[1];
+	out[2] = -body[2];
+}
+
 static void chip_mag(const sensor_truth_t *t, double out[3])
 {
-	out[0] = t->mag_gauss[1];
+	out[0] = -t->mag_gauss[1];
 	out[1] = t->mag_gauss[0];
-	out[2] = -t->mag_gauss[2];
+	out[2] = t->mag_gauss[2];
 }
 
 static int bus_device(i2c_bus_t *b, uint8_t addr7)

@@ -618,7 +618,7 @@ int main(int argc, char **argv)
 	g.own_slave_fd = -1;
 	g.control_fd = 0;
 	g.battery_V = 12.0;
-	g.divider = 3.0;
+	g.divider = 4.0; /* 30 k / 10 k: firmware/INTERFACE.md, Battery */
 	/* A still vehicle, level, heading north, 1 m down in fresh water at 20 degC. */
 	g.truth = (sensor_truth_t){.acc_m_s2 = {0, 0, -9.80665}, .gyro_rad_s = {0, 0, 0},
 	                           .mag_gauss = {0.18, 0.05, -0.55}, .press_hPa = 1013.25 + 98.1, .temp_degC = 20.0};
