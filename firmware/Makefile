@@ -1,0 +1,89 @@
+# The board firmware for the Arduino Mega 2560 (ATmega2560, 16 MHz) and its host tests.
+#   make -C firmware                      build/rov.elf, build/rov.hex, flash/RAM use
+#   make -C firmware host-test            the logic built with g++ and tested on this machine
+#   make -C firmware flash PORT=/dev/ttyACM0
+# The MAVLink C headers are generated at build time by pymavlink's mavgen from the
+# common.xml that the installed pymavlink carries (never committed, never hand-written).
+
+BUILD    ?= build
+PYTHON   ?= $(firstword $(wildcard ../.venv/bin/python) python3)
+PORT     ?= /dev/ttyACM0
+RAM_BUDGET ?= 6144
+
+MCU      = atmega2560
+F_CPU    = 16000000UL
+CXX_AVR  = avr-g++
+OBJCOPY  = avr-objcopy
+SIZE     = avr-size
+HOSTCXX  ?= g++
+
+SRC_LOGIC = src/relays.cpp src/ahrs.cpp src/control.cpp src/failsafe.cpp src/params.cpp src/storage.cpp \
+            src/text.cpp src/sensors.cpp src/scheduler.cpp src/app.cpp src/mav_table.cpp
+SRC_AVR   = $(SRC_LOGIC) src/hal_avr.cpp src/main_avr.cpp
+SRC_TEST  = tests/test_main.cpp tests/hal_host.cpp tests/fake_bus.cpp
+
+MAVDIR   = $(BUILD)/mavlink
+MAVSTAMP = $(MAVDIR)/.generated
+HEADERS  = $(wildcard src/*.h)
+
+COMMON_FLAGS = -Wall -Wextra -Wno-unused-parameter -I src -I $(MAVDIR) -I $(MAVDIR)/common
+AVR_FLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu++11 -fno-exceptions -fno-rtti \
+            -fno-threadsafe-statics -ffunction-sections -fdata-sections $(COMMON_FLAGS)
+# avr-libc's float printf so that "%g" in STATUSTEXT reads as firmware_sim's f"{v:g}".
+AVR_LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections -Wl,-u,vfprintf -lprintf_flt -lm
+HOST_FLAGS = -O1 -g -std=gnu++11 -fno-exceptions $(COMMON_FLAGS) -DHOST_TEST
+
+.PHONY: all host-test flash clean size mavlink
+
+all: $(BUILD)/rov.hex size
+
+mavlink: $(MAVSTAMP)
+
+$(MAVSTAMP):
+	@mkdir -p $(MAVDIR)
+	@XML=$$($(PYTHON) -c 'import os, pymavlink; print(os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20", "common.xml"))') && \
+	 TPL=$$($(PYTHON) -c 'import os, pymavlink; print(os.path.join(os.path.dirname(pymavlink.__file__), "generator", "C", "include_v2.0", "mavlink_helpers.h"))') && \
+	 test -f "$$XML" || { echo "firmware: no common.xml in the installed pymavlink ($$XML)"; exit 1; } ; \
+	 test -f "$$TPL" || { echo "firmware: pymavlink has no C templates ($$TPL)"; exit 1; } ; \
+	 $(PYTHON) -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0 --output $(MAVDIR) "$$XML" >$(MAVDIR)/mavgen.log 2>&1 || { cat $(MAVDIR)/mavgen.log; exit 1; }
+	@touch $@
+
+AVR_OBJS = $(patsubst src/%.cpp,$(BUILD)/avr/%.o,$(SRC_AVR))
+
+$(BUILD)/avr/%.o: src/%.cpp $(HEADERS) $(MAVSTAMP)
+	@mkdir -p $(dir $@)
+	$(CXX_AVR) $(AVR_FLAGS) -c $< -o $@
+
+$(BUILD)/rov.elf: $(AVR_OBJS)
+	$(CXX_AVR) $(AVR_OBJS) $(AVR_LDFLAGS) -o $@
+	@if avr-nm $@ | grep -qE ' T (malloc|free|realloc|calloc)$$'; then echo "firmware: the heap is linked in (malloc): not allowed"; exit 1; fi
+
+$(BUILD)/rov.hex: $(BUILD)/rov.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+# Flash and RAM use; fails when data + bss exceed the budget (the rest is the stack).
+size: $(BUILD)/rov.elf
+	@$(SIZE) -A $< | awk -v budget=$(RAM_BUDGET) ' \
+	  $$1 == ".text" { text = $$2 } $$1 == ".data" { data = $$2 } $$1 == ".bss" { bss = $$2 } $$1 == ".noinit" { noinit = $$2 } \
+	  END { ram = data + bss + noinit; \
+	        printf "flash: %d bytes (.text %d + .data %d) of 262144 (%.1f%%)\n", text + data, text, data, 100 * (text + data) / 262144; \
+	        printf "RAM: %d bytes (data %d + bss %d + noinit %d) of 8192; budget %d; stack and margin %d\n", ram, data, bss, noinit, budget, 8192 - ram; \
+	        if (ram > budget) { printf "firmware: RAM %d bytes is over the %d-byte budget\n", ram, budget; exit 1 } }'
+
+HOST_OBJS = $(patsubst %.cpp,$(BUILD)/host/%.o,$(SRC_LOGIC) $(SRC_TEST))
+
+$(BUILD)/host/%.o: %.cpp $(HEADERS) $(wildcard tests/*.h) $(MAVSTAMP)
+	@mkdir -p $(dir $@)
+	$(HOSTCXX) $(HOST_FLAGS) -I tests -c $< -o $@
+
+$(BUILD)/host-tests: $(HOST_OBJS)
+	$(HOSTCXX) $(HOST_OBJS) -lm -o $@
+
+host-test: $(BUILD)/host-tests
+	./$(BUILD)/host-tests
+
+flash: $(BUILD)/rov.hex
+	avrdude -c wiring -p m2560 -P $(PORT) -b 115200 -D -U flash:w:$(BUILD)/rov.hex:i
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,172 @@
+#include "params.h"
+#include "pgm.h"
+#include "storage.h"
+#include "text.h"
+#include "util.h"
+#include <math.h>
+
+enum { PF_INT = 1, PF_RO = 2, PF_COUNTER = 4 };
+
+struct ParamDef {
+    char name[PARAM_NAME_LEN + 1];
+    float def, lo, hi;
+    uint8_t flags;
+};
+
+static const ParamDef PARAMS[P_COUNT] PROGMEM = {
+    {"FS_GCS_ENABLE", 1, 0, 1, PF_INT},
+    {"FS_GCS_TIMEOUT", 5.0f, 0.5f, 120.0f, 0},
+    {"FS_PILOT_INPUT", 1, 0, 1, PF_INT},
+    {"FS_PILOT_TIMEOUT", 3.0f, 0.1f, 60.0f, 0},
+    {"RELAY_MODE", 0, 0, 1, PF_INT},
+    {"RELAY_DWELL_S", 0.05f, 0.0f, 5.0f, 0},
+    {"RELAY_ON_THR", 0.5f, 0.01f, 1.0f, 0},
+    {"RELAY_OFF_THR", 0.25f, 0.0f, 1.0f, 0},
+    {"RELAY_CYCLE_S", 0.2f, 0.01f, 10.0f, 0},
+    {"DEPTH_KP", 4.0f, 0.0f, 50.0f, 0},
+    {"DEPTH_KI", 0.0f, 0.0f, 10.0f, 0},
+    {"DEPTH_KD", 3.0f, 0.0f, 50.0f, 0},
+    {"DEPTH_BAND_M", 0.04f, 0.0f, 1.0f, 0},
+    {"DEPTH_DEADZONE", 0.08f, 0.0f, 0.5f, 0},
+    {"HDG_KP", 4.0f, 0.0f, 50.0f, 0},
+    {"HDG_KI", 0.0f, 0.0f, 10.0f, 0},
+    {"HDG_KD", 0.6f, 0.0f, 50.0f, 0},
+    {"HDG_BAND_RAD", 0.015f, 0.0f, 0.5f, 0},
+    {"HDG_DEADZONE", 0.04f, 0.0f, 0.5f, 0},
+    {"SURFACE_DEPTH_M", 0.1f, 0.0f, 2.0f, 0},
+    {"AHRS_TAU_S", 0.5f, 0.01f, 60.0f, 0},
+    // atan2(0.05, 0.18): the declination of the model's earth field (hil.vehicle_report).
+    {"AHRS_DECL_DEG", 15.524111f, -180.0f, 180.0f, 0},
+    {"BATT_DIV_RATIO", 4.0f, 1.0f, 30.0f, 0},
+    {"BATT_VREF_V", 5.0f, 1.0f, 5.5f, 0},
+    {"BATT_ARM_V", 0.0f, 0.0f, 60.0f, 0},
+    {"COMPASS_OFS_X", 0.0f, -2000.0f, 2000.0f, 0},
+    {"COMPASS_OFS_Y", 0.0f, -2000.0f, 2000.0f, 0},
+    {"COMPASS_OFS_Z", 0.0f, -2000.0f, 2000.0f, 0},
+    {"RLY_OPS_P_EN", 0, 0, 0, PF_COUNTER},
+    {"RLY_OPS_P_REV", 0, 0, 0, PF_COUNTER},
+    {"RLY_OPS_S_EN", 0, 0, 0, PF_COUNTER},
+    {"RLY_OPS_S_REV", 0, 0, 0, PF_COUNTER},
+    {"RLY_OPS_V_EN", 0, 0, 0, PF_COUNTER},
+    {"RLY_OPS_V_REV", 0, 0, 0, PF_COUNTER},
+    {"LOOP_MAX_US", 0, 0, 0, PF_RO},
+    {"LOOP_IDLE_PCT", 0, 0, 0, PF_RO},
+    {"STACK_FREE_B", 0, 0, 0, PF_RO},
+    {"RESET_CAUSE", 0, 0, 0, PF_RO},
+};
+
+// The EEPROM image is the live store: values are read from it directly.
+struct ParamImage {
+    uint8_t magic[2];
+    uint8_t version;
+    uint8_t count;
+    float v[P_N_STORED];
+    uint16_t crc;
+};
+static ParamImage img;
+float g_param[P_N_STORED];
+
+static uint16_t image_crc() { return crc16_ccitt(0xFFFF, (const uint8_t *)&img, sizeof(img) - sizeof(img.crc)); }
+
+static void save() {
+    for (uint8_t i = 0; i < P_N_STORED; i++) img.v[i] = g_param[i];
+    img.magic[0] = 0x52;
+    img.magic[1] = 0x56;
+    img.version = PARAM_TABLE_VERSION;
+    img.count = P_N_STORED;
+    img.crc = image_crc();
+    storage_queue(EE_PARAMS, &img, sizeof(img));
+}
+
+void params_defaults() {
+    for (uint8_t i = 0; i < P_N_STORED; i++) g_param[i] = pgm_float(&PARAMS[i].def);
+}
+
+static bool in_range(uint8_t i, float v) {
+    return finitef(v) && v >= pgm_float(&PARAMS[i].lo) && v <= pgm_float(&PARAMS[i].hi) &&
+           (!(pgm_u8(&PARAMS[i].flags) & PF_INT) || v == roundf(v));
+}
+
+uint8_t params_load() {
+    params_defaults();
+    storage_read(EE_PARAMS, &img, sizeof(img));
+    bool ok = img.magic[0] == 0x52 && img.magic[1] == 0x56 && img.version == PARAM_TABLE_VERSION &&
+              img.count == P_N_STORED && img.crc == image_crc();
+    if (ok) {
+        for (uint8_t i = 0; i < P_N_STORED; i++)
+            if (in_range(i, img.v[i])) g_param[i] = img.v[i];
+        if (g_param[P_RELAY_OFF_THR] > g_param[P_RELAY_ON_THR]) {
+            g_param[P_RELAY_ON_THR] = pgm_float(&PARAMS[P_RELAY_ON_THR].def);
+            g_param[P_RELAY_OFF_THR] = pgm_float(&PARAMS[P_RELAY_OFF_THR].def);
+        }
+    }
+    for (uint8_t i = 0; i < P_N_STORED; i++) img.v[i] = g_param[i];
+    return ok ? 0 : 1;
+}
+
+float param_get(uint8_t id) {
+    if (id < P_N_STORED) return g_param[id];
+    return param_dynamic(id);
+}
+
+int8_t param_find(const char *name, uint8_t len) {
+    uint8_t n = 0;
+    while (n < len && n < PARAM_NAME_LEN && name[n]) n++;
+    for (uint8_t i = 0; i < P_COUNT; i++) {
+        if (pgm_strncmp(name, PARAMS[i].name, n) == 0 && pgm_u8(&PARAMS[i].name[n]) == 0) return (int8_t)i;
+    }
+    return -1;
+}
+
+void param_name(uint8_t id, char out[PARAM_NAME_LEN + 1]) {
+    pgm_memcpy(out, PARAMS[id].name, PARAM_NAME_LEN + 1);
+    out[PARAM_NAME_LEN] = 0;
+}
+
+bool param_set(uint8_t id, float v, char *why, uint8_t n) {
+    char name[PARAM_NAME_LEN + 1];
+    param_name(id, name);
+    uint8_t flags = pgm_u8(&PARAMS[id].flags);
+    if (isnan(v)) {  // Python's str(nan) has no sign; C's %g may print "-nan"
+        text_format(why, n, FSTR("%s=nan refused: not finite"), name);
+        return false;
+    }
+    if (!finitef(v)) {
+        text_format(why, n, FSTR("%s=%g refused: not finite"), name, (double)v);
+        return false;
+    }
+    if (flags & PF_RO) {
+        text_format(why, n, FSTR("%s refused: read-only"), name);
+        return false;
+    }
+    if (flags & PF_COUNTER) {
+        if (v != 0.0f) {
+            text_format(why, n, FSTR("%s=%g refused: only 0 (reset)"), name, (double)v);
+            return false;
+        }
+        param_counter_reset(id);
+        return true;
+    }
+    float lo = pgm_float(&PARAMS[id].lo), hi = pgm_float(&PARAMS[id].hi);
+    if (!(v >= lo && v <= hi)) {
+        text_format(why, n, FSTR("%s=%g refused: range %g..%g"), name, (double)v, (double)lo, (double)hi);
+        return false;
+    }
+    if ((flags & PF_INT) && v != roundf(v)) {
+        text_format(why, n, FSTR("%s=%g refused: not whole"), name, (double)v);
+        return false;
+    }
+    if (id == P_RELAY_OFF_THR && v > g_param[P_RELAY_ON_THR]) {
+        text_format(why, n, FSTR("RELAY_OFF_THR=%g refused: > RELAY_ON_THR %g"), (double)v,
+                    (double)g_param[P_RELAY_ON_THR]);
+        return false;
+    }
+    if (id == P_RELAY_ON_THR && v < g_param[P_RELAY_OFF_THR]) {
+        text_format(why, n, FSTR("RELAY_ON_THR=%g refused: < RELAY_OFF_THR %g"), (double)v,
+                    (double)g_param[P_RELAY_OFF_THR]);
+        return false;
+    }
+    g_param[id] = v;
+    save();
+    return true;
+}
