@@ -1,0 +1,189 @@
+"""The set of effects a flight carries: joint refits, pruning, and the term search.
+
+Forward selection names effects one at a time (hil.diagnose.select, against the model with
+the earlier ones added). Two things keep it honest:
+
+- **Joint refit.** After each effect is added, every effect found so far is refitted
+  together against the nominal model, from where each was found: what an earlier effect
+  absorbed of a later one is given back.
+- **Pruning.** Before reporting, each effect of the set is dropped in turn (the others
+  refitted without it); one whose removal does not worsen the held-out gap by the naming
+  margin goes. Of several that may go, the found terms go first (a named effect that fits
+  as well is preferred), then the one whose removal costs least.
+
+When the set so found leaves a gap above the noise floor (by the naming margin), the term
+search (hil.diagnose.terms) proposes the missing force as a few catalogue terms; they are
+fitted as an `[effects.extra_force]` candidate against the model with the set added, by
+the same replay and the same naming rules as a library effect, and, if they qualify, join
+the set (jointly refitted and pruned again).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from hil.diagnose.candidates import Candidate, variant_of
+from hil.diagnose.data import FlightData
+from hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
+from hil.diagnose.gap import total_of
+from hil.diagnose.joint import extra_force_candidate, joint
+from hil.diagnose.segments import SegmentPlan
+from hil.diagnose.select import MIN_IMPROVEMENT, Score, score
+from hil.diagnose.terms import ResidualForces, TermFit, find_terms, residual_forces
+from hil.model.effects import EXTRA_FORCE
+from hil.model.vehicle import Vehicle
+
+# A DOF's terms are proposed when they explain at least this share of its held-out residual
+# force (the replay then decides whether they close the gap).
+MIN_TERM_SHARE = 0.10
+
+FitMany = Callable[[Context, list[Candidate], Replay, Replay, list[np.ndarray] | None], list[CandidateFit]]
+
+
+@dataclass
+class SetFit:
+    """A set of effects fitted together against the nominal model, scored held out."""
+
+    parts: tuple[Candidate, ...]  # one per effect, in the order found
+    cand: Candidate  # the joint candidate
+    fit: CandidateFit
+    score: Score
+
+    @property
+    def effects(self) -> tuple[str, ...]:
+        return tuple(p.effect for p in self.parts)
+
+    @property
+    def gap(self) -> float:
+        return self.score.heldout_total
+
+    @property
+    def ok(self) -> bool:
+        return self.score.status == "fitted"
+
+    def thetas(self) -> list[np.ndarray]:
+        out, o = [], 0
+        for p in self.parts:
+            out.append(np.array(self.fit.theta[o:o + p.k]))
+            o += p.k
+        return out
+
+    def vehicle(self, base: Vehicle) -> Vehicle:
+        return self.cand.vehicle(base, self.fit.theta)
+
+
+def single(cand: Candidate, fit: CandidateFit, sc: Score) -> SetFit:
+    return SetFit((cand,), cand, fit, sc)
+
+
+def fit_sets(ctx: Context, ntr: Replay, nte: Replay, sets: list[list[tuple[Candidate, np.ndarray]]],
+             fit_many: FitMany, data: FlightData) -> list[SetFit]:
+    """Fit each set of (candidate, starting values) jointly against the nominal model."""
+    if not sets:
+        return []
+    cands = [joint([c for c, _ in s]) for s in sets]
+    initial = [np.concatenate([np.asarray(th, dtype=float) for _, th in s]) for s in sets]
+    fits = fit_many(ctx, cands, ntr, nte, initial)
+    return [SetFit(tuple(c for c, _ in s), cand, f, score(f, ntr, nte, data))
+            for s, cand, f in zip(sets, cands, fits)]
+
+
+@dataclass
+class Pruning:
+    final: SetFit
+    log: list[str] = field(default_factory=list)
+
+
+def prune(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, cache: dict[tuple[str, ...], SetFit],
+          fit_many: FitMany, data: FlightData) -> Pruning:
+    """Drop, one at a time, effects whose removal does not worsen the held-out gap by the
+    naming margin (found terms first, then the cheapest); refit the rest each time."""
+    log: list[str] = []
+    while len(current.parts) > 1:
+        alts: dict[str, SetFit] = {}
+        missing = []
+        for i, p in enumerate(current.parts):
+            rest = tuple(e for e in current.effects if e != p.effect)
+            key = tuple(sorted(rest))
+            if key in cache:
+                alts[p.effect] = cache[key]
+            else:
+                thetas = current.thetas()
+                missing.append((p.effect, [(q, thetas[j]) for j, q in enumerate(current.parts) if j != i]))
+        for (effect, _), sf in zip(missing, fit_sets(ctx, ntr, nte, [m for _, m in missing], fit_many, data)):
+            cache[tuple(sorted(sf.effects))] = sf
+            alts[effect] = sf
+        droppable = [(e, a) for e, a in alts.items() if a.ok and a.gap * (1.0 - MIN_IMPROVEMENT) < current.gap]
+        for e, a in alts.items():
+            log.append(f"without {e}: held-out gap {a.gap:.2f} (with it {current.gap:.2f})")
+        if not droppable:
+            break
+        droppable.sort(key=lambda ea: (ea[0] != EXTRA_FORCE, ea[1].gap))
+        effect, alt = droppable[0]
+        log.append(f"dropped {effect}: without it the held-out gap is {alt.gap:.2f} x noise, "
+                   f"within {100 * MIN_IMPROVEMENT:.0f}% of {current.gap:.2f} with it")
+        current = alt
+    return Pruning(current, log)
+
+
+@dataclass
+class TermSearch:
+    """What the term search proposed and how its candidate did against the model so far."""
+
+    forces: ResidualForces
+    fits: dict[str, TermFit]
+    proposed: list[TermFit]
+    candidate: Candidate | None = None
+    fit: CandidateFit | None = None
+    score: Score | None = None
+    reason: str = ""
+
+    @property
+    def qualifies(self) -> bool:
+        return self.score is not None and self.score.qualifies
+
+
+def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehicle, fit_many: FitMany,
+                ctx: Context | None = None, reps: tuple[Replay, Replay] | None = None) -> TermSearch:
+    """Propose terms for the residual forces of `model` (the vehicle with the effects found
+    so far) and fit them as an [effects.extra_force] candidate against it."""
+    bias = variant_of(model).gyro_bias_rad_s
+    rf = residual_forces(data, model, plan, gyro_bias_rad_s=bias)
+    fits = find_terms(rf)
+    proposed = [f for f in fits.values() if f.terms and f.explained >= MIN_TERM_SHARE]
+    out = TermSearch(rf, fits, proposed)
+    if not proposed:
+        out.reason = (f"no catalogue term explains {100 * MIN_TERM_SHARE:.0f}% of any DOF's held-out residual force")
+        return out
+    ctx = ctx or make_context(data, model, plan)
+    if reps is None:
+        ntr = replay_frozen(ctx, "train", [(None, None)])[0]
+        nte = replay_frozen(ctx, "test", [(None, None)])[0]
+        if isinstance(ntr, Exception) or isinstance(nte, Exception):
+            out.reason = "the model with the effects found does not run from this flight's states"
+            return out
+    else:
+        ntr, nte = reps
+    cand = extra_force_candidate(base, proposed)
+    (fit,) = fit_many(ctx, [cand], ntr, nte, None)
+    out.candidate, out.fit, out.score = cand, fit, score(fit, ntr, nte, data)
+    s = out.score
+    if s.status != "fitted":
+        out.reason = f"the proposed terms could not be fitted ({fit.failed})"
+    elif not s.qualifies:
+        out.reason = (f"the proposed terms change the held-out gap by {-100 * s.improvement:+.0f}% "
+                      f"(dBIC {s.delta_bic:+.0f}): not by the {100 * MIN_IMPROVEMENT:.0f}% needed")
+    else:
+        out.reason = (f"the found terms cut the held-out gap by {100 * s.improvement:.0f}% (dBIC {s.delta_bic:+.0f}) "
+                      f"against the model with the effects found before")
+    return out
+
+
+def gap_total(rep: Replay, data: FlightData) -> float:
+    return total_of(rep.stats, data)
+
+
+__all__ = ["MIN_TERM_SHARE", "Pruning", "SetFit", "TermSearch", "fit_sets", "prune", "single", "term_search"]
