@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from hil.control.mission import Mission
 from hil.control.pid import Pid, PidGains
+from hil.control.steering import SteeringParams, TimedSteering
 
 MAX_SURGE_M_S = 0.78  # steady speed at full relay thrust (MODEL.md)
 
@@ -61,9 +62,37 @@ class AutopilotParams:
     los_lookahead_m: float = 1.5
     los_integral_gain: float = 0.25
     drift_filter_s: float = 1.0
-    depth_deadzone: float = 0.08
+    depth_deadzone: float = 0.15
     heading_deadzone: float = 0.04
     surface_depth_m: float = 0.1
+    # Steering of the main pair: 1 = timed corrections and surge rounded with memory (few
+    # relay operations, hil.control.steering), 0 = PD through the relay bank's
+    # time-proportioning (tighter heading, many operations). The budget sizes the rest.
+    steer_timed: float = 1.0
+    steer_band_rad: float = 0.035
+    steer_lead_s: float = 0.2
+    steer_gap_s: float = 0.54  # for_budget(RelayBudget()): 1 / (100000 / (15 h x 3600 s))
+    steer_surge_cycle_s: float = 10.8  # for_budget(RelayBudget())
+    steer_turn_rad: float = 0.25
+
+    @classmethod
+    def for_budget(cls, budget, **overrides) -> "AutopilotParams":
+        """Defaults sized from a switching budget (hil.core.wear.RelayBudget).
+
+        Each timed correction costs one ENABLE relay two operations and alternates between
+        the two main relays, so corrections may come every 1 / (allowed operations per
+        second of one relay); rounding the surge costs each main relay two operations per
+        cycle, given a tenth of the allowed rate (a long cycle: surging on and off is cheap in
+        heading, and costly in operations).
+        """
+        allowed_per_s = budget.enable_per_min / 60.0
+        gap = 1.0 / allowed_per_s
+        surge_cycle = min(120.0, max(0.2, 2.0 / (allowed_per_s / 10.0)))
+        return cls(**{"steer_gap_s": min(30.0, gap), "steer_surge_cycle_s": surge_cycle, **overrides})
+
+    def steering_params(self) -> SteeringParams:
+        return SteeringParams(band_rad=self.steer_band_rad, lead_s=self.steer_lead_s, min_gap_s=self.steer_gap_s,
+                              surge_cycle_s=self.steer_surge_cycle_s)
 
     def as_parameters(self) -> dict[str, float]:
         """Parameter-protocol view: MAVLink id (<= 16 chars) -> value."""
@@ -97,6 +126,12 @@ PARAMETERS: dict[str, tuple[str, float, float]] = {
     "los_integral_gain": ("LOS_INT_GAIN", 0.0, 5.0),
     "drift_filter_s": ("DRIFT_FILTER_S", 0.05, 30.0),
     "surface_depth_m": ("SURFACE_DEPTH_M", 0.0, 2.0),
+    "steer_timed": ("STEER_TIMED", 0.0, 1.0),
+    "steer_band_rad": ("STEER_BAND_RAD", 0.0, 0.5),
+    "steer_lead_s": ("STEER_LEAD_S", 0.0, 5.0),
+    "steer_gap_s": ("STEER_GAP_S", 0.0, 30.0),
+    "steer_surge_cycle_s": ("STEER_SURGE_CYC", 0.2, 120.0),
+    "steer_turn_rad": ("STEER_TURN_RAD", 0.05, 3.2),
 }
 
 
@@ -137,12 +172,15 @@ class Autopilot:
         self._drift = 0.0
         self._last_mode: str | None = None
         self._last_t: float | None = None
+        self.steering = TimedSteering(self.params.steering_params())
 
     def _refresh_gains(self) -> None:
         p = self.params
         self._depth.gains = PidGains(p.depth_kp, p.depth_ki, p.depth_kd, 1.0, p.depth_boundary_m, p.depth_deadzone)
         self._heading.gains = PidGains(p.heading_kp, p.heading_ki, p.heading_kd, 1.0, p.heading_boundary_rad,
                                        p.heading_deadzone)
+        if hasattr(self, "steering"):
+            self.steering.params = p.steering_params()
 
     def set_parameter(self, name: str, value: float) -> bool:
         ok = self.params.set_parameter(name, value)
@@ -175,18 +213,35 @@ class Autopilot:
             up = -1.0 if nav.depth_m > self.params.surface_depth_m else 0.0
             return 0.0, 0.0, up
         if mode == "STABILIZE":
-            return (*mix(pilot.forward, self._heading_demand(nav, pilot.yaw)), -pilot.vertical)
+            return (*self._main_pair(nav, pilot.forward, pilot.yaw), -pilot.vertical)
         if mode == "ALT_HOLD":
-            return (*mix(pilot.forward, self._heading_demand(nav, pilot.yaw)), self._depth_demand(nav, pilot.vertical))
+            return (*self._main_pair(nav, pilot.forward, pilot.yaw), self._depth_demand(nav, pilot.vertical))
         if mode in ("POSHOLD", "GUIDED"):
             return self._goto(nav, pilot)
         if mode == "AUTO":
             return self._auto(nav)
         return 0.0, 0.0, 0.0
 
+    def _main_pair(self, nav: NavState, surge: float, pilot_yaw: float = 0.0) -> tuple[float, float]:
+        """Port and starboard demands that hold the heading target at a surge demand."""
+        if self.params.steer_timed < 0.5 or abs(pilot_yaw) > 0.05:
+            if abs(pilot_yaw) > 0.05:
+                self.steering.reset()
+            return mix(surge, self._heading_demand(nav, pilot_yaw))
+        if self.heading_target_rad is None:
+            self.heading_target_rad = nav.yaw_rad
+        error = wrap(self.heading_target_rad - nav.yaw_rad)
+        if abs(error) > self.params.steer_turn_rad:
+            # Far off (a lane end): spin on the spot at full, both thrusters opposed; the
+            # timed corrections stop the spin on the new heading.
+            self.steering.reset()
+            return (1.0, -1.0) if error > 0 else (-1.0, 1.0)
+        return self.steering.update(nav.t_s, surge, error, nav.yaw_rate_rad_s)
+
     def _enter(self, mode: str, nav: NavState) -> None:
         self._depth.reset()
         self._heading.reset()
+        self.steering.reset()
         self.heading_target_rad = nav.yaw_rad
         if mode != "GUIDED" or self.depth_target_m is None:
             self.depth_target_m = nav.depth_m
@@ -224,7 +279,7 @@ class Autopilot:
         err = wrap(heading_rad - nav.yaw_rad)
         # Turn on the spot when far off course; drive only when roughly pointed.
         surge = speed_demand * max(0.0, math.cos(err)) ** 4 if abs(err) < math.radians(60) else 0.0
-        return mix(surge, self._heading_demand(nav))
+        return self._main_pair(nav, surge)
 
     def _drift_angle(self, nav: NavState) -> float | None:
         """Low-passed angle between course over ground and heading (None without velocity)."""
@@ -266,7 +321,7 @@ class Autopilot:
             return (*self._drive_to_heading(nav, math.atan2(de, dn), speed), vertical)
         if self.guided_yaw_rad is not None:
             self.heading_target_rad = self.guided_yaw_rad
-        return (*mix(0.0, self._heading_demand(nav)), vertical)
+        return (*self._main_pair(nav, 0.0), vertical)
 
     def _auto(self, nav: NavState) -> tuple[float, float, float]:
         m = self.mission
@@ -322,6 +377,10 @@ class Autopilot:
             heading = course - drift
         remaining = length - along
         speed = min(1.0, b.speed_m_s / MAX_SURGE_M_S)
-        if remaining < 1.0:
+        if self.params.steer_timed >= 0.5:
+            # Timed steering flies the legs at full thrust: a relay cannot hold part speed
+            # without switching, and coasting in a cross current costs cross-track.
+            speed = 1.0
+        elif remaining < 1.0:
             speed *= max(0.4, remaining)
         return (*self._drive_to_heading(nav, heading, speed), self._depth_demand(nav))
