@@ -179,6 +179,77 @@ def wear_from_levels(t_s: Sequence[float], levels: Iterable[Sequence[int]],
 
 __all__ = [
     "DEFAULT_RATED_OPERATIONS", "DEFAULT_TARGET_LIFE_H", "OPS_PARAMS", "OPS_PARAM_PREFIX", "RELAY_NAMES",
-    "RelayBudget", "THRUSTER_LETTERS", "WARN_LIFE_H", "WearReport", "count_ops", "format_life_h",
+    "RelayBudget", "THRUSTER_LETTERS", "WARN_LIFE_H", "WearReport", "WearTracker", "count_ops", "format_life_h",
     "projected_life_h", "relay_states", "transition_ops", "wear_from_levels",
 ]
+
+
+class WearTracker:
+    """Relay operations and their recent rate, folded from thruster levels as they arrive.
+
+    The console feeds it every SERVO_OUTPUT_RAW (vehicle clock, levels); the vehicle's own
+    lifetime counters (RLY_OPS_* parameters) are added as `lifetime` when read. The rate
+    is taken over the last `window_s` seconds of vehicle time, so a burst shows at once and
+    a quiet minute lets it fall.
+    """
+
+    def __init__(self, window_s: float = 60.0, budget: RelayBudget | None = None) -> None:
+        self.window_s = window_s
+        self.budget = budget or RelayBudget()
+        self.ops = dict.fromkeys(RELAY_NAMES, 0)  # this session, from the levels seen
+        self.lifetime: dict[str, int] | None = None  # the vehicle's counters, when read
+        self._events: list[tuple[float, str, int]] = []  # (t, relay, ops)
+        self._last: tuple[int, ...] | None = None
+        self._t_first: float | None = None
+        self._t_last: float | None = None
+
+    def levels(self, t_s: float, levels: Sequence[int]) -> None:
+        row = tuple(int(x) for x in levels[:3])
+        if self._t_last is not None and t_s < self._t_last - 1.0:
+            self._events.clear()  # the vehicle clock restarted (a reboot): rates start afresh
+            self._t_first = None
+        if self._t_first is None:
+            self._t_first = t_s
+        self._t_last = t_s
+        if self._last is not None:
+            for letter, a, b in zip(THRUSTER_LETTERS, self._last, row):
+                if a != b:
+                    en, rev = transition_ops(a, b)
+                    for relay, n in ((f"{letter}_EN", en), (f"{letter}_REV", rev)):
+                        if n:
+                            self.ops[relay] += n
+                            self._events.append((t_s, relay, n))
+        self._last = row
+        cutoff = t_s - self.window_s
+        while self._events and self._events[0][0] < cutoff:
+            self._events.pop(0)
+
+    def set_lifetime(self, relay: str, ops: float) -> None:
+        if relay in RELAY_NAMES and math.isfinite(ops) and ops >= 0:
+            self.lifetime = dict(self.lifetime or dict.fromkeys(RELAY_NAMES, 0))
+            self.lifetime[relay] = int(ops)
+
+    def per_min(self, relay: str) -> float:
+        """Operations per minute of one relay over the window (or since the first sample)."""
+        if self._t_first is None or self._t_last is None:
+            return 0.0
+        span = min(self.window_s, self._t_last - self._t_first)
+        if span < 5.0:
+            return 0.0  # too short to call a rate
+        return sum(n for _, r, n in self._events if r == relay) / span * 60.0
+
+    def life_h(self, relay: str) -> float:
+        """Hours of flight left on this relay at the current rate (rated minus lifetime count)."""
+        used = (self.lifetime or {}).get(relay, 0)
+        left = max(self.budget.rated(relay) - used, 0.0)
+        return projected_life_h(left, self.per_min(relay))
+
+    def warning(self, warn_h: float | None = None) -> str | None:
+        """A one-line warning when some relay would wear out within warn_h flight hours."""
+        warn_h = self.budget.target_life_h if warn_h is None else warn_h
+        worst = min(RELAY_NAMES, key=self.life_h)
+        life = self.life_h(worst)
+        if life >= warn_h:
+            return None
+        return (f"RELAY WEAR: {worst} at {self.per_min(worst):.0f} ops/min is worn out in {format_life_h(life)} "
+                f"(< {warn_h:g} h)")
