@@ -47,7 +47,7 @@ COLS, ROWS = 120, 36
 
 def console_child(device: str, baud: int, seconds: float, stats_path: str) -> None:
     """Runs in the pty child: the console as `hil run` builds it, for `seconds`."""
-    from hil.link import VehicleLink
+    from hil.link.vehicle_link import VehicleLink
 
     from groundstation.app import build_app
 
@@ -90,7 +90,7 @@ def _cpu_s() -> float:
 
 
 def bench_console(seconds: float) -> dict:
-    from hil.pty_pair import SimVehicle
+    from hil.link.pty_pair import SimVehicle
 
     with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory() as tmp:
         stats_path = os.path.join(tmp, "console.json")
@@ -164,7 +164,7 @@ def bench_console(seconds: float) -> dict:
 
 
 def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: int) -> dict:
-    from hil.link import VehicleLink
+    from hil.link.vehicle_link import VehicleLink
 
     from groundstation.piloting import PilotInput
     from groundstation.pump import LinkPump
@@ -199,7 +199,7 @@ def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: 
 
 def bench_recording(seconds: float, repeats: int) -> dict:
     """Alternating runs in fresh processes, so one run's leftovers do not bill the next."""
-    from hil.pty_pair import SimVehicle
+    from hil.link.pty_pair import SimVehicle
 
     runs = []
     with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory() as tmp:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hil.manoeuvres import MANOEUVRES, fly_manoeuvre, plot_survey
+from hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre, plot_survey
 from hil.model import load_vehicle
 
 

@@ -3,7 +3,7 @@
 Run: python bench/bench_model.py. Single-threaded by construction (numpy elementwise ops
 on (N,) rows do not use threads); the figure is the best of several repeats to damp the
 noise of a shared machine. The public peer, Fossen's Python Vehicle Simulator, steps its
-6-DOF REMUS 100 at about 4,700 Euler steps/s on a machine like this (shared/NOTES.md).
+6-DOF REMUS 100 at about 4,700 Euler steps/s on a machine like this.
 """
 
 from __future__ import annotations

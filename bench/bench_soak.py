@@ -63,9 +63,9 @@ def key_at(vehicle_s: float) -> str | None:
 
 async def soak(args, tmp: Path) -> dict:
     from hil.commands.run import settle_heap
-    from hil.link import VehicleLink
+    from hil.link.vehicle_link import VehicleLink
     from hil.model import load_vehicle
-    from hil.pty_pair import SimVehicle
+    from hil.link.pty_pair import SimVehicle
     from hil.telemetry import Attitude, Heartbeat, StatusText
 
     from groundstation.app import build_app
@@ -174,7 +174,7 @@ async def soak(args, tmp: Path) -> dict:
     sim.stop()
     fw_final = fw_stats()
     # What the log says about the flight: arming, failsafes, the vehicle's own loss view.
-    from hil.mavlink_io import TlogDamage, read_tlog
+    from hil.link.mavlink_io import TlogDamage, read_tlog
 
     damage = TlogDamage()
     texts, disarm_events, att = [], 0, 0

@@ -1,8 +1,8 @@
 """`python -m firmware_sim --port DEVICE [--baud 115200] [--vehicle FILE] [--seed N] [--speed X]`.
 
 DEVICE is a serial device path (a pty slave, a USB-serial adapter), opened through
-hil.mavlink_io.SerialPort, or `fd:N`, an inherited file descriptor such as the master end of
-a pty pair (what hil.pty_pair.SimVehicle passes, so that the ground station opens the slave
+hil.link.mavlink_io.SerialPort, or `fd:N`, an inherited file descriptor such as the master end of
+a pty pair (what hil.link.pty_pair.SimVehicle passes, so that the ground station opens the slave
 path through the same pyserial code as a real /dev/ttyACM0).
 
 Every error is one line `firmware_sim: ...` and exit code 2, wrong options included.
@@ -67,8 +67,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from hil.errors import UserError
     from hil.model import VehicleFileError, initial_state, load_vehicle
-    from hil.signing import load_key_file
-    from hil.vehicle_report import SensorNoise
+    from hil.link.signing import load_key_file
+    from hil.sim.sensors import SensorNoise
 
     from firmware_sim.board import START_DEPTH_M, Board
     from firmware_sim.runner import Runner, die_with_parent, install_signal_handlers, write_stats

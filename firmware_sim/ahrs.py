@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from hil.vehicle_report import EARTH_FIELD_NED_GAUSS
+from hil.sim.sensors import EARTH_FIELD_NED_GAUSS
 
 
 def wrap_pi(a: float) -> float:

@@ -12,7 +12,7 @@ import math
 from hil.control.autopilot import PARAMETERS, Autopilot, PilotInput
 from hil.control.mission import Mission
 from hil.control.navigation import Navigator
-from hil.mission_protocol import mission_from_items
+from hil.link.mission_protocol import mission_from_items
 from hil.telemetry import (
     MAV_MISSION_ACCEPTED,
     MAV_MISSION_DENIED,

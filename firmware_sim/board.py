@@ -12,7 +12,7 @@ MANUAL_CONTROL; every other mode of ROV-LINK.md is accepted and holds neutral un
 controller is registered for it (register_controller), e.g. ALT_HOLD by a later issue.
 
 Two plants: the normal board runs the 6-DOF model (hil.model.Simulator) and emulates its
-sensors with hil.vehicle_report (the same code as `hil sim`). With hil_sensors=True the
+sensors with hil.sim.sensors (the same code as `hil sim`). With hil_sensors=True the
 plant is off: the board reads HIL_SENSOR from the bridge on the PC, estimates its attitude
 from those raw samples and reports them as the real electronics would, and only its relay
 bank runs here.
@@ -25,7 +25,7 @@ from collections import deque
 from dataclasses import replace
 from typing import Callable
 
-from hil.mavlink_io import Codec, FrameParser
+from hil.link.mavlink_io import Codec, FrameParser
 from hil.model import RelayBank, Simulator, Vehicle, initial_state, plant_params, thrust_law
 from hil.telemetry import (
     MAV_CMD_COMPONENT_ARM_DISARM,
@@ -67,7 +67,7 @@ from hil.telemetry import (
     VfrHud,
     depth_from_pressure_m,
 )
-from hil.vehicle_report import (
+from hil.sim.sensors import (
     G0_M_S2,
     SensorNoise,
     SensorSuite,
@@ -79,9 +79,11 @@ from hil.vehicle_report import (
 )
 
 from firmware_sim.ahrs import ComplementaryAhrs
-from firmware_sim.autopilot import OnboardAutopilot, autopilot_param_specs
+from firmware_sim.autopilot import OnboardAutopilot
 from firmware_sim.failsafe import Failsafes
-from firmware_sim.params import ParamSpec, ParamTable
+from firmware_sim.board_params import NOISE_FIELDS, param_specs
+from firmware_sim.params import ParamTable
+from firmware_sim.pilot import NEUTRAL_PILOT, Controller, clamp, manual_controller, neutral_controller  # noqa: F401
 
 START_DEPTH_M = 1.0  # the plant starts at rest 1 m down, as `hil sim` does
 AMPS_PER_THRUSTER = 4.0  # estimate of a running bilge-pump thruster's current
@@ -90,86 +92,6 @@ HIL_SENSOR_STALE_S = 0.5
 URGENT_TELEMETRY = ("HEARTBEAT", "SYS_STATUS")
 # With signing, these are still accepted unsigned (ROV-LINK.md: HEARTBEAT and data requests).
 UNSIGNED_OK = frozenset({"HEARTBEAT", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "REQUEST_DATA_STREAM"})
-
-Controller = Callable[["Board", float], tuple[float, float, float]]
-
-
-def _clamp(v: float, lo: float = -1.0, hi: float = 1.0) -> float:
-    return lo if v < lo else hi if v > hi else v
-
-
-def manual_demands(pilot: ManualControl) -> tuple[float, float, float]:
-    """ArduSub MANUAL for a differential relay vehicle; out-of-range inputs are clamped.
-
-    port = x + r, starboard = x - r (per 1000), vertical = -(z - 500) / 500: z above 500
-    asks for up, and positive vertical thrust pushes down (ROV-LINK.md sign convention).
-    """
-    x = _clamp(pilot.x, -1000, 1000) / 1000.0
-    r = _clamp(pilot.r, -1000, 1000) / 1000.0
-    z = _clamp(pilot.z, 0, 1000)
-    return _clamp(x + r), _clamp(x - r), _clamp(-(z - 500) / 500.0)
-
-
-def manual_controller(board: "Board", t_s: float) -> tuple[float, float, float]:
-    return manual_demands(board.pilot)
-
-
-def neutral_controller(board: "Board", t_s: float) -> tuple[float, float, float]:
-    return (0.0, 0.0, 0.0)
-
-
-NEUTRAL_PILOT = ManualControl(0, 0, 500, 0)
-
-
-def param_specs(vehicle: Vehicle, speed: float, hil_sensors: bool) -> list[ParamSpec]:
-    n = SensorNoise()
-    specs = [
-        ParamSpec("FS_GCS_ENABLE", 1, 0, 1, "GCS heartbeat failsafe: 0 off, 1 disarm", integer=True),
-        ParamSpec("FS_GCS_TIMEOUT", 5.0, 0.5, 120.0, "seconds without GCS heartbeat before the GCS failsafe"),
-        ParamSpec("FS_PILOT_INPUT", 1, 0, 1, "pilot input failsafe: 0 off, 1 neutral and disarm", integer=True),
-        ParamSpec("FS_PILOT_TIMEOUT", 3.0, 0.1, 60.0, "seconds without MANUAL_CONTROL (MANUAL, armed)"),
-        ParamSpec("RELAY_MODE", 0, 0, 1, "demand to relay: 0 time-proportioning, 1 threshold", integer=True),
-        ParamSpec("RELAY_DWELL_S", vehicle.min_dwell_s, 0.0, max(5.0, vehicle.min_dwell_s),
-                  "minimum time between two switchings of one relay [s]"),
-        ParamSpec("RELAY_ON_THR", 0.5, 0.01, 1.0, "threshold mode: |demand| that switches a relay on"),
-        ParamSpec("RELAY_OFF_THR", 0.25, 0.0, 1.0, "threshold mode: |demand| below which it switches off"),
-        ParamSpec("RELAY_CYCLE_S", 4.0 * max(vehicle.min_dwell_s, 1e-3), 0.01, 10.0,
-                  "time-proportioning cycle at half demand [s]"),
-        ParamSpec("SIM_SPEED", speed, 0.01, max(1000.0, speed), "vehicle clock / wall clock"),
-        *autopilot_param_specs(),
-    ]
-    if hil_sensors:
-        specs.append(ParamSpec("AHRS_TAU_S", 0.5, 0.01, 60.0, "attitude filter time constant [s]"))
-        return specs
-    specs += [
-        ParamSpec("SIM_SUPPLY_V", vehicle.supply_V, 0.0, max(60.0, vehicle.supply_V), "thruster supply [V]"),
-        ParamSpec("SIM_THR_K", vehicle.k_N_per_V, 0.0, max(5.0, vehicle.k_N_per_V), "thrust per volt [N/V]"),
-        ParamSpec("SIM_THR_DEADBAND", vehicle.deadband_V, 0.0, max(60.0, vehicle.deadband_V),
-                  "no thrust below this voltage [V]"),
-        ParamSpec("SIM_BUOYANCY_N", vehicle.buoyancy_N, 0.0, max(1000.0, vehicle.buoyancy_N), "buoyancy [N]"),
-        ParamSpec("SIM_SW_DELAY_S", vehicle.switch_delay_s, 0.0, max(1.0, vehicle.switch_delay_s),
-                  "relay contact delay [s]"),
-        ParamSpec("SENS_ACC_NSE", n.accel_m_s2, 0.0, 10.0, "accelerometer noise sigma [m/s^2]"),
-        ParamSpec("SENS_GYR_NSE", n.gyro_rad_s, 0.0, 1.0, "gyro noise sigma [rad/s]"),
-        ParamSpec("SENS_MAG_NSE", n.mag_gauss, 0.0, 1.0, "magnetometer noise sigma [gauss]"),
-        ParamSpec("SENS_ATT_NSE", n.attitude_rad, 0.0, 1.0, "attitude noise sigma [rad]"),
-        ParamSpec("SENS_PRS_NSE", n.pressure_hPa, 0.0, 100.0, "pressure noise sigma [hPa]"),
-        ParamSpec("SENS_POS_NSE", n.position_m, 0.0, 10.0, "position fix noise sigma [m]"),
-        ParamSpec("SENS_VEL_NSE", n.velocity_m_s, 0.0, 10.0, "velocity noise sigma [m/s]"),
-        ParamSpec("SENS_VOLT_NSE", n.voltage_V, 0.0, 5.0, "supply voltage noise sigma [V]"),
-    ]
-    fx = vehicle.effects
-    for axis, key in (("X", "p_rad_s"), ("Y", "q_rad_s"), ("Z", "r_rad_s")):
-        specs.append(ParamSpec(f"SENS_GYRB_{axis}", fx.get("gyro_bias", key), -1.0, 1.0, f"gyro bias {axis} [rad/s]"))
-    return specs
-
-
-_NOISE_FIELDS = {
-    "SENS_ACC_NSE": "accel_m_s2", "SENS_GYR_NSE": "gyro_rad_s", "SENS_MAG_NSE": "mag_gauss",
-    "SENS_ATT_NSE": "attitude_rad", "SENS_PRS_NSE": "pressure_hPa", "SENS_POS_NSE": "position_m",
-    "SENS_VEL_NSE": "velocity_m_s", "SENS_VOLT_NSE": "voltage_V",
-}
-
 
 class Board:
     dt_s = 0.005  # 200 Hz control and plant step
@@ -252,8 +174,8 @@ class Board:
                 self._events(self.failsafes.gcs_heartbeat(t_s))
         elif isinstance(rec, ManualControl):
             if rec.target in (0, VEHICLE_SYSTEM):
-                self.pilot = ManualControl(int(_clamp(rec.x, -1000, 1000)), int(_clamp(rec.y, -1000, 1000)),
-                                           int(_clamp(rec.z, 0, 1000)), int(_clamp(rec.r, -1000, 1000)),
+                self.pilot = ManualControl(int(clamp(rec.x, -1000, 1000)), int(clamp(rec.y, -1000, 1000)),
+                                           int(clamp(rec.z, 0, 1000)), int(clamp(rec.r, -1000, 1000)),
                                            rec.buttons, rec.target)
                 self._events(self.failsafes.pilot_input(t_s))
         elif isinstance(rec, CommandLong):
@@ -410,8 +332,8 @@ class Board:
                 self.on_speed(value)
         elif name == "AHRS_TAU_S":
             self.ahrs.tau_s = value
-        elif name in _NOISE_FIELDS:
-            self.sensors.noise = replace(self.sensors.noise, **{_NOISE_FIELDS[name]: value})
+        elif name in NOISE_FIELDS:
+            self.sensors.noise = replace(self.sensors.noise, **{NOISE_FIELDS[name]: value})
         elif name.startswith("SENS_GYRB_"):
             bias = list(self.sensors.gyro_bias_rad_s)
             bias["XYZ".index(name[-1])] = value

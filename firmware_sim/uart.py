@@ -96,10 +96,10 @@ class FdTransport:
 
 
 class PortTransport:
-    """A device path opened through hil.mavlink_io.SerialPort (a pty slave, a USB adapter)."""
+    """A device path opened through hil.link.mavlink_io.SerialPort (a pty slave, a USB adapter)."""
 
     def __init__(self, path: str, baud: int) -> None:
-        from hil.mavlink_io import SerialPort
+        from hil.link.mavlink_io import SerialPort
 
         self.port = SerialPort(path, baud)
         self.name = path
@@ -108,7 +108,7 @@ class PortTransport:
         return self.port.fileno()
 
     def read(self) -> bytes:
-        from hil.mavlink_io import PortLost
+        from hil.link.mavlink_io import PortLost
 
         try:
             return self.port.read(65536)

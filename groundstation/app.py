@@ -17,7 +17,7 @@ from textual import work
 from textual.app import App
 from textual.binding import Binding
 
-from hil.link_types import Link
+from hil.link.records import Link
 
 from groundstation.piloting import DEFAULT_GAIN, NEUTRAL, PilotInput
 from groundstation.pump import CONTROL_HZ, LinkPump

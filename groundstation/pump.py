@@ -12,7 +12,7 @@ import threading
 import time
 
 from hil.errors import UserError
-from hil.link_types import Link
+from hil.link.records import Link
 from hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_SEVERITY_WARNING,

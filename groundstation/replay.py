@@ -1,7 +1,7 @@
 """Recorded flights: a .tlog turned into a .rrd, or played back through the console.
 
 tlog_to_rrd() feeds every frame of a .tlog to the Recorder, so a replayed .rrd and the
-one recorded live carry the same entities. ReplayLink is a Link (hil.link_types) over a
+one recorded live carry the same entities. ReplayLink is a Link (hil.link.records) over a
 .tlog that releases the frames at the pace they were recorded (wall-clock record stamps,
 scaled by `speed`): the console shows a replay exactly as it showed the flight. It is
 read-only: nothing is ever sent.
@@ -13,8 +13,8 @@ import time
 from collections import deque
 from pathlib import Path
 
-from hil.link_types import LinkHealth
-from hil.mavlink_io import TlogDamage, read_tlog
+from hil.link.records import LinkHealth
+from hil.link.mavlink_io import TlogDamage, read_tlog
 from hil.telemetry import MAV_TYPE_GCS, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Frame, Heartbeat, Record
 
 from groundstation.recording import open_recorder, rrd_path_for

@@ -1,14 +1,16 @@
-"""Typed records of the ROV link (shared/ROV-LINK.md), independent of pymavlink.
+"""Typed records of the ROV link (docs/ROV-LINK.md), independent of pymavlink.
 
 Fields keep the wire's integer units where the wire has them, and say so in their names
 (`zacc_mG`, `voltage_battery_mV`), so a record converts to and from a MAVLink message
-without loss; properties give SI values. Only hil.mavlink_io turns these into bytes.
+without loss; properties give SI values. Only hil.link.mavlink_io turns these into bytes.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Union
+
+from hil.core.servo import SERVO_NEUTRAL_US, SERVO_SPAN_US, level_to_servo_us, servo_us_to_level  # noqa: F401 (re-exported)
 
 # ArduSub's mode numbers (ROV-LINK.md)
 MODES: dict[str, int] = {
@@ -50,8 +52,6 @@ SEA_LEVEL_HPA = 1013.25
 RHO_DEPTH_KG_M3 = 1000.0
 G_DEPTH_M_S2 = 9.81
 
-SERVO_NEUTRAL_US = 1500
-SERVO_SPAN_US = 400
 
 
 def depth_from_pressure_m(press_abs_hPa: float) -> float:
@@ -63,16 +63,6 @@ def pressure_from_depth_hPa(depth_m: float) -> float:
     """Absolute pressure [hPa] at a depth, inverse of depth_from_pressure_m."""
     return SEA_LEVEL_HPA + depth_m * RHO_DEPTH_KG_M3 * G_DEPTH_M_S2 / 100.0
 
-
-def level_to_servo_us(level: int) -> int:
-    """Relay level -1/0/1 to the reported pulse width 1100/1500/1900 us."""
-    return SERVO_NEUTRAL_US + SERVO_SPAN_US * int(level)
-
-
-def servo_us_to_level(servo_us: int) -> int:
-    """Nearest relay level of a pulse width (a relay vehicle reports only 1100/1500/1900)."""
-    frac = (servo_us - SERVO_NEUTRAL_US) / SERVO_SPAN_US
-    return 1 if frac > 0.5 else -1 if frac < -0.5 else 0
 
 
 @dataclass(frozen=True)

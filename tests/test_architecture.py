@@ -1,11 +1,66 @@
-"""The dependency rules of the project guide, checked on the source itself."""
+"""The house rules, checked on the source itself: which room may import which.
+
+A room is a package (or a top-level module) of the project. ROOMS says, for each, the rooms
+its modules may import; an import of any other room of the project fails the test, with
+the file and the arrow that is wrong. docs/ARCHITECTURE.md draws the same rules.
+"""
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+
+PURE = {"hil.core"}
+RECORDS = PURE | {"hil.telemetry", "hil.errors"}
+
+# room -> the rooms it may import (its own room is always allowed)
+ROOMS: dict[str, set[str]] = {
+    "hil.core": set(),  # pure maths: nothing of the project
+    "hil.telemetry": PURE,  # the typed records every room speaks
+    "hil.errors": set(),
+    "hil.progress": set(),
+    "hil.model": PURE,  # physics knows nothing of links, UIs or records
+    "hil.control": RECORDS,  # onboard control works on measurements (records), not the model
+    "hil.identify": RECORDS | {"hil.model"},
+    "hil.link": RECORDS | {"hil.control.mission"},  # the wire; missions travel on it
+    "hil.sim": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link"},
+    "hil.diagnose": RECORDS | {"hil.progress", "hil.model", "hil.link", "hil.sim", "groundstation.recording"},
+    "hil.campaign": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link", "hil.sim", "hil.diagnose"},
+    "firmware_sim": RECORDS | {"hil.model", "hil.control", "hil.link", "hil.sim"},
+    "simboard": RECORDS | {"hil.progress", "hil.model", "hil.link", "hil.sim"},
+    # the console and the recorder consume telemetry; the vehicle FILE gives static geometry
+    "groundstation": RECORDS | {"hil.link", "hil.model.vehicle"},
+    "hil.commands": {"*"},  # the commands wire the rooms together
+    "hil.cli": {"hil.commands"},
+}
+
+# only these may import the third-party I/O and UI libraries
+THIRD_PARTY = {
+    "pymavlink": {"hil.link.mavlink_io"},
+    "serial": {"hil.link.mavlink_io"},
+    "textual": {"groundstation"},
+    "rerun": {"groundstation.recording", "hil.diagnose.rrd"},
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _room_of(module: str) -> str | None:
+    best = None
+    for room in ROOMS:
+        if module == room or module.startswith(room + "."):
+            if best is None or len(room) > len(best):
+                best = room
+    return best
 
 
 def _imports(path: Path) -> set[str]:
@@ -14,39 +69,86 @@ def _imports(path: Path) -> set[str]:
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module:
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names.add(node.module)
     return names
 
 
-def _sources(*dirs: str):
-    for d in dirs:
-        yield from (ROOT / d).rglob("*.py")
+def _sources():
+    for top in ("hil", "firmware_sim", "groundstation", "simboard"):
+        if (ROOT / top).is_dir():
+            yield from sorted((ROOT / top).rglob("*.py"))
 
 
-def test_the_model_knows_nothing_of_mavlink_or_any_user_interface():
-    for path in _sources("hil/model"):
-        bad = {m for m in _imports(path) if m.split(".")[0] in ("pymavlink", "serial", "textual", "rerun")
-               or m.startswith("hil.") and not m.startswith("hil.model")}
-        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+def _project(module: str) -> bool:
+    return module.split(".")[0] in ("hil", "firmware_sim", "groundstation", "simboard")
+
+
+def _allowed(target: str, allowed: set[str]) -> bool:
+    return "*" in allowed or any(target == a or target.startswith(a + ".") for a in allowed)
+
+
+SOURCES = list(_sources())
+
+
+def test_every_module_belongs_to_a_room():
+    homeless = [_module_name(p) for p in SOURCES if _room_of(_module_name(p)) is None
+                and _module_name(p) not in ("hil",)]
+    assert not homeless, f"modules outside every room of ROOMS: {homeless}"
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_imports_follow_the_room_rules(path):
+    module = _module_name(path)
+    room = _room_of(module)
+    if room is None:
+        return
+    wrong = []
+    for target in _imports(path):
+        if not _project(target) or target == "hil":
+            continue
+        if _room_of(target) == room or target.startswith(room + "."):
+            continue
+        if not _allowed(target, ROOMS[room]):
+            wrong.append(f"{room} -> {target}")
+    assert not wrong, f"{path.relative_to(ROOT)}: arrows the rules forbid: {wrong}"
+
+
+def test_third_party_io_and_ui_libraries_stay_in_their_rooms():
+    wrong = []
+    for path in SOURCES:
+        module = _module_name(path)
+        for target in _imports(path):
+            top = target.split(".")[0]
+            if top in THIRD_PARTY and not _allowed(module, THIRD_PARTY[top]):
+                wrong.append(f"{module} imports {top}")
+    assert not wrong, wrong
 
 
 def test_exactly_one_module_wraps_pymavlink_and_pyserial():
-    users = {path.relative_to(ROOT).as_posix() for path in _sources("hil", "firmware_sim", "groundstation")
+    users = {path.relative_to(ROOT).as_posix() for path in SOURCES
              if any(m.split(".")[0] in ("pymavlink", "serial") for m in _imports(path))}
-    assert users == {"hil/mavlink_io.py"}
+    assert users == {"hil/link/mavlink_io.py"}
 
 
-def test_the_link_layer_knows_nothing_of_textual_or_rerun():
-    for path in _sources("hil", "firmware_sim"):
-        if "diagnose" in path.parts:  # the diagnosis writes its own .rrd report
+def test_a_wrong_arrow_is_caught():
+    # the rule table itself: the model may not reach the link, the console may not run the model
+    assert not _allowed("hil.link.vehicle_link", ROOMS["hil.model"])
+    assert not _allowed("hil.model.simulator", ROOMS["groundstation"])
+    assert _allowed("hil.model.vehicle", ROOMS["groundstation"])
+    assert _allowed("hil.core.attitude", ROOMS["groundstation"])
+
+
+def test_no_project_file_cites_the_seed_folder():
+    """A user of the project never has the folder it was seeded from: docs/ is the reference."""
+    bad = []
+    for path in ROOT.rglob("*"):
+        if path.suffix not in (".py", ".md", ".toml", ".cpp", ".h", ".c", ".tcss") or not path.is_file():
             continue
-        bad = {m for m in _imports(path) if m.split(".")[0] in ("textual",)}
-        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
-
-
-def test_the_console_and_recorder_never_reach_into_the_model():
-    for path in _sources("groundstation"):
-        bad = {m for m in _imports(path) if m.startswith("hil.model") and m != "hil.model.vehicle"
-               or m.startswith("hil.simflight") or m.startswith("firmware_sim")}
-        assert not bad, f"{path.relative_to(ROOT)} imports {bad}"
+        if any(part in (".git", ".venv", "build", "node_modules") for part in path.parts):
+            continue
+        if path == Path(__file__):
+            continue
+        if ("shared" + "/") in path.read_text(encoding="utf-8", errors="replace"):
+            bad.append(path.relative_to(ROOT).as_posix())
+    assert not bad, f"files citing the seed folder: {bad}"

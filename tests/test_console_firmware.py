@@ -1,4 +1,4 @@
-"""The console against the emulated firmware over a real pty (hil.pty_pair.SimVehicle).
+"""The console against the emulated firmware over a real pty (hil.link.pty_pair.SimVehicle).
 
 Each test builds the app the way `hil run` does (build_app over a VehicleLink), drives it
 with Textual's Pilot, and checks what the panels show and what went over the wire.
@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from hil.link import VehicleLink
+from hil.link.vehicle_link import VehicleLink
 from hil.model.vehicle import load_vehicle
-from hil.pty_pair import SimVehicle
+from hil.link.pty_pair import SimVehicle
 from hil.telemetry import ManualControl, ScaledPressure2, ServoOutputRaw, SysStatus
 
 from groundstation.app import build_app
@@ -269,7 +269,7 @@ def test_help_screen_lists_every_key():
             pass
 
         def health(self):
-            from hil.link_types import LinkHealth
+            from hil.link.records import LinkHealth
             return LinkHealth(True, None)
 
         def close(self):

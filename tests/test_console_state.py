@@ -2,7 +2,7 @@
 
 import math
 
-from hil.link_types import LinkHealth
+from hil.link.records import LinkHealth
 from hil.telemetry import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,

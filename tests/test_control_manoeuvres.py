@@ -11,7 +11,7 @@ import pytest
 from hil.control.autopilot import Autopilot, NavState, PilotInput, mix
 from hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
 from hil.control.pid import Pid, PidGains
-from hil.manoeuvres import MANOEUVRES, fly_manoeuvre
+from hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre
 from hil.model import load_vehicle
 
 CROSS_CURRENT = 0.1  # m/s east, across the survey's north-south lanes

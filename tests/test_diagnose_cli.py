@@ -15,7 +15,7 @@ import pytest
 from hil.diagnose.harness import draw_effect, fly_hidden
 from hil.model import default_vehicle_path, load_vehicle
 from hil.model.programmes import programme
-from hil.simflight import fly_programme
+from hil.sim.simflight import fly_programme
 
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 

@@ -107,11 +107,11 @@ def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_tha
     from hil.diagnose.fit import make_context, replay_frozen
     from hil.diagnose.segments import plan_segments
     from hil.diagnose.workflow import REPLAY_DT_S
-    from hil.flight import read_flight
+    from hil.link.flightlog import read_flight
     from hil.model.programmes import programme
     from hil.model.simulator import initial_state
-    from hil.simflight import fly_programme
-    from hil.vehicle_report import SensorNoise
+    from hil.sim.simflight import fly_programme
+    from hil.sim.sensors import SensorNoise
 
     vehicle = load_vehicle()
     path = tmp_path / "clean.tlog"

@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from hil.mavlink_io import Codec, FrameParser
-from hil.pty_pair import PtyPair
+from hil.link.mavlink_io import Codec, FrameParser
+from hil.link.pty_pair import PtyPair
 from hil.telemetry import Heartbeat
 
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from hil.pty_pair import collect, sim_link
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,

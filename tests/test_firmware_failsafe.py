@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from hil.pty_pair import sim_link
+from hil.link.pty_pair import sim_link
 from hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_RESULT_ACCEPTED,

@@ -8,9 +8,9 @@ import time
 
 import pytest
 
-from hil.hil_bridge import HilBridge
+from hil.sim.hil_bridge import HilBridge
 from hil.model import load_vehicle
-from hil.pty_pair import collect, sim_link
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,

@@ -10,8 +10,8 @@ import pytest
 
 from hil.control.mission import Mission, Waypoint, lawnmower
 from hil.errors import UserError
-from hil.mission_protocol import mission_to_items, upload_items, upload_mission
-from hil.pty_pair import collect, sim_link
+from hil.link.mission_protocol import mission_to_items, upload_items, upload_mission
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,

@@ -8,7 +8,7 @@ import statistics
 import pytest
 
 from hil.errors import UserError
-from hil.pty_pair import collect, sim_link
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import MAV_PARAM_TYPE_REAL32, Attitude, ParamSet, ParamValue, StatusText, SysStatus
 
 SPEED = 5.0

@@ -11,9 +11,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from firmware_sim.board import Board
-from hil.mavlink_io import Codec
+from hil.link.mavlink_io import Codec
 from hil.model import load_vehicle
-from hil.pty_pair import collect, sim_link
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import (
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_RESULT_ACCEPTED,

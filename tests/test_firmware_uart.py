@@ -9,8 +9,8 @@ import time
 import pytest
 
 from firmware_sim.uart import FdTransport, Uart, resample
-from hil.link import LinkTimeout, VehicleLink
-from hil.pty_pair import PtyPair, SimVehicle, collect, sim_link
+from hil.link.vehicle_link import LinkTimeout, VehicleLink
+from hil.link.pty_pair import PtyPair, SimVehicle, collect, sim_link
 from hil.telemetry import Attitude, Heartbeat, SysStatus
 
 SPEED = 5.0

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from hil.flight import read_flight
-from hil.mavlink_io import Codec, TlogWriter
+from hil.link.flightlog import read_flight
+from hil.link.mavlink_io import Codec, TlogWriter
 from hil.telemetry import Attitude, ScaledPressure2, ServoOutputRaw
 
 

@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from hil.link import VehicleLink
-from hil.mavlink_io import Codec
-from hil.pty_pair import PtyPair, collect, sim_link
+from hil.link.vehicle_link import VehicleLink
+from hil.link.mavlink_io import Codec
+from hil.link.pty_pair import PtyPair, collect, sim_link
 from hil.telemetry import (
     MAV_AUTOPILOT_GENERIC,
     MAV_STATE_STANDBY,

@@ -8,9 +8,9 @@ import pwd
 import pytest
 
 from hil.errors import UserError
-from hil.link import VehicleLink
-from hil.mavlink_io import SerialPort
-from hil.pty_pair import PtyPair
+from hil.link.vehicle_link import VehicleLink
+from hil.link.mavlink_io import SerialPort
+from hil.link.pty_pair import PtyPair
 
 
 def test_no_such_port_is_one_line_naming_the_port():

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from hil.link import LinkTimeout
-from hil.mavlink_io import signing_key_from_text
-from hil.pty_pair import collect, sim_link
+from hil.link.vehicle_link import LinkTimeout
+from hil.link.mavlink_io import signing_key_from_text
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import Heartbeat
 
 PASSPHRASE = "amc-pool-2026"

@@ -12,8 +12,8 @@ import textwrap
 import pytest
 
 from hil.errors import UserError
-from hil.mavlink_io import parse_udp_target
-from hil.pty_pair import collect, sim_link
+from hil.link.mavlink_io import parse_udp_target
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import ParamValue
 
 # A stand-in for QGroundControl / MAVProxy: listens on UDP, parses with pymavlink, and once it

@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from hil.pty_pair import SimVehicle
+from hil.link.pty_pair import SimVehicle
 
 
 def hil(*args):

@@ -1,4 +1,4 @@
-"""Physics checks of the model against hand calculation (shared/MODEL.md)."""
+"""Physics checks of the model against hand calculation (docs/MODEL.md)."""
 
 from __future__ import annotations
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.mavlink_io import Codec, FrameParser
-from hil.fuzz_streams import SUB_HEARTBEAT, ber_stream, rounds_stream
+from hil.link.mavlink_io import Codec, FrameParser
+from hil.link.fuzz_streams import SUB_HEARTBEAT, ber_stream, rounds_stream
 from hil.telemetry import Attitude, Heartbeat, OtherMessage
 
 def test_intact_frames_after_garbage_corruption_and_truncation_are_all_read():

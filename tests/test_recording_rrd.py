@@ -16,10 +16,10 @@ import time
 import numpy as np
 import pytest
 
-from hil.link import VehicleLink
-from hil.mavlink_io import read_tlog
+from hil.link.vehicle_link import VehicleLink
+from hil.link.mavlink_io import read_tlog
 from hil.model.vehicle import load_vehicle
-from hil.pty_pair import SimVehicle
+from hil.link.pty_pair import SimVehicle
 from hil.telemetry import VEHICLE_SYSTEM, Attitude, LocalPositionNed, ScaledPressure2, ServoOutputRaw
 
 from groundstation import rrd_check

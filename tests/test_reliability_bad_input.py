@@ -12,7 +12,7 @@ import pytest
 
 from firmware_sim.__main__ import main as firmware_main
 from hil.cli import main
-from hil.flight import read_flight
+from hil.link.flightlog import read_flight
 from hil.model import default_vehicle_path
 
 

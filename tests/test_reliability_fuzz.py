@@ -13,10 +13,10 @@ import random
 import threading
 import time
 
-from hil.fuzz_streams import flip_bits
-from hil.link import VehicleLink
-from hil.mavlink_io import Codec
-from hil.pty_pair import PtyPair, sim_link
+from hil.link.fuzz_streams import flip_bits
+from hil.link.vehicle_link import VehicleLink
+from hil.link.mavlink_io import Codec
+from hil.link.pty_pair import PtyPair, sim_link
 from hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, ParamValue, SysStatus
 
 MEGABYTE = 1_000_000

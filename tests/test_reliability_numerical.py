@@ -12,8 +12,8 @@ import pytest
 from firmware_sim.board import Board
 from firmware_sim.runner import Runner
 from firmware_sim.uart import FdTransport, Uart
-from hil.link import VehicleLink
-from hil.pty_pair import PtyPair, collect, sim_link
+from hil.link.vehicle_link import VehicleLink
+from hil.link.pty_pair import PtyPair, collect, sim_link
 from hil.telemetry import Attitude, LocalPositionNed, StatusText
 
 

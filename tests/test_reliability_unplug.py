@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from hil.link import VehicleLink
-from hil.mavlink_io import FrameParser, PortLost, TlogDamage, read_tlog
-from hil.pty_pair import SimVehicle, UnpluggableLine, collect
+from hil.link.vehicle_link import VehicleLink
+from hil.link.mavlink_io import FrameParser, PortLost, TlogDamage, read_tlog
+from hil.link.pty_pair import SimVehicle, UnpluggableLine, collect
 from hil.telemetry import Attitude, Heartbeat, ServoOutputRaw, StatusText
 
 SPEED = 4.0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.pty_pair import PtyPair, SimVehicle
+from hil.link.pty_pair import PtyPair, SimVehicle
 
 
 def hil(*args, timeout=60, cwd=None) -> subprocess.CompletedProcess:
@@ -117,7 +117,7 @@ def test_no_such_port_is_one_line_and_exit_2():
 
 
 def test_a_busy_port_is_one_line_and_exit_2():
-    from hil.mavlink_io import SerialPort
+    from hil.link.mavlink_io import SerialPort
 
     with PtyPair() as pty, SerialPort(pty.path, 115200):
         out = hil("--port", pty.path, "--headless", "--duration", "1")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from hil.errors import UserError
-from hil.pty_pair import sim_link
-from hil.scripts import run_script
+from hil.link.pty_pair import sim_link
+from hil.sim.scripts import run_script
 
 SPEED = 20.0
 

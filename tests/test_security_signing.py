@@ -18,10 +18,10 @@ import time
 import pytest
 
 from hil.commands.run import status_line
-from hil.link import LinkTimeout, VehicleLink
-from hil.mavlink_io import Codec, FrameParser, read_tlog
-from hil.pty_pair import PtyPair, collect, sim_link
-from hil.signing import generate_key_file
+from hil.link.vehicle_link import LinkTimeout, VehicleLink
+from hil.link.mavlink_io import Codec, FrameParser, read_tlog
+from hil.link.pty_pair import PtyPair, collect, sim_link
+from hil.link.signing import generate_key_file
 from hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_CMD_COMPONENT_ARM_DISARM,

@@ -10,8 +10,8 @@ import sys
 
 import pytest
 
-from hil.mavlink_io import Codec, UdpForward
-from hil.pty_pair import collect, sim_link
+from hil.link.mavlink_io import Codec, UdpForward
+from hil.link.pty_pair import collect, sim_link
 from hil.telemetry import ParamRequestRead, ParamValue
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.flight import read_flight
+from hil.link.flightlog import read_flight
 from hil.model import Simulator, initial_state, load_vehicle
 from hil.model.programmes import programme
 

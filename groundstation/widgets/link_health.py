@@ -6,7 +6,7 @@ from rich.text import Text
 from textual.reactive import reactive
 from textual.widget import Widget
 
-from hil.link_types import LinkHealth
+from hil.link.records import LinkHealth
 
 from groundstation.state import Snapshot
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from hil.errors import UserError
-from hil.signing import generate_key_file, key_fingerprint
+from hil.link.signing import generate_key_file, key_fingerprint
 
 
 def register(sub) -> None:

@@ -64,15 +64,15 @@ def _lawnmower(args: argparse.Namespace) -> int:
 
 
 def _upload(args: argparse.Namespace) -> int:
-    from hil.link import VehicleLink
-    from hil.mavlink_io import signing_key_from_text
-    from hil.mission_protocol import upload_mission
+    from hil.link.vehicle_link import VehicleLink
+    from hil.link.mavlink_io import signing_key_from_text
+    from hil.link.mission_protocol import upload_mission
 
     try:
         mission = load_mission(args.file)
         key = None
         if args.signing_key:
-            from hil.signing import load_key_file
+            from hil.link.signing import load_key_file
 
             key_path = Path(args.signing_key)
             key = load_key_file(key_path) if key_path.exists() else signing_key_from_text(args.signing_key)

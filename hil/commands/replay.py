@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.mavlink_io import TlogDamage
+    from hil.link.mavlink_io import TlogDamage
     from hil.model import VehicleFileError, load_vehicle
 
     from groundstation.replay import play_in_console, tlog_to_rrd

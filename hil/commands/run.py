@@ -64,7 +64,7 @@ def register(sub) -> None:
     p.add_argument("--speed", type=float, default=1.0, metavar="X",
                    help="with --sim: run the emulated vehicle X times faster than real time")
     p.add_argument("--script", default=None, metavar="NAME",
-                   help="fly a named manoeuvre headless and print its metrics (hil.scripts.SCRIPTS)")
+                   help="fly a named manoeuvre headless and print its metrics (hil.sim.scripts.SCRIPTS)")
     p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
                    help="seconds to wait for the vehicle's first heartbeat (default 5)")
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
@@ -83,7 +83,7 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil.mavlink_io import PortLost
+    from hil.link.mavlink_io import PortLost
     from hil.model import VehicleFileError
 
     try:
@@ -119,18 +119,18 @@ def _check(args: argparse.Namespace) -> None:
     if not args.connect_timeout > 0:
         raise UserError("--connect-timeout must be positive")
     if args.script:
-        from hil.scripts import SCRIPTS
+        from hil.sim.scripts import SCRIPTS
 
         if args.script not in SCRIPTS:
             raise UserError(f"unknown script '{args.script}'; choose one of: {', '.join(SCRIPTS)}")
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.link import VehicleLink
-    from hil.mavlink_io import parse_udp_target
+    from hil.link.vehicle_link import VehicleLink
+    from hil.link.mavlink_io import parse_udp_target
     from hil.model import load_vehicle
-    from hil.pty_pair import SimVehicle
-    from hil.signing import load_key_file
+    from hil.link.pty_pair import SimVehicle
+    from hil.link.signing import load_key_file
 
     _check(args)
     vehicle = load_vehicle(args.vehicle)
@@ -165,12 +165,12 @@ def _run(args: argparse.Namespace) -> int:
         bridge = None
         consumer_link = link
         if args.hil:
-            from hil.hil_bridge import BridgedLink, HilBridge
+            from hil.sim.hil_bridge import BridgedLink, HilBridge
 
             bridge = HilBridge(link, vehicle, seed=args.seed, speed=args.speed)
             consumer_link = BridgedLink(link, bridge)
         if args.script:
-            from hil.scripts import run_script
+            from hil.sim.scripts import run_script
 
             run_script(link, args.script, speed=args.speed)
             return 0
@@ -250,7 +250,7 @@ def _headless(link, bridge, sim, args, rec=None) -> int:
 
 
 def _headless_loop(link, bridge, sim, args, rec) -> int:
-    from hil.mavlink_io import PortLost
+    from hil.link.mavlink_io import PortLost
     from hil.telemetry import StatusText
 
     start = time.monotonic()

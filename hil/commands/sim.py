@@ -9,7 +9,7 @@ from pathlib import Path
 from hil.errors import UserError
 from hil.model import VehicleFileError, load_vehicle
 from hil.model.programmes import PROGRAMME_NAMES, programme
-from hil.vehicle_report import SensorNoise
+from hil.sim.sensors import SensorNoise
 
 
 def register(sub) -> None:
@@ -42,11 +42,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.flight import read_flight
-    from hil.simflight import fly_programme, replay
+    from hil.link.flightlog import read_flight
+    from hil.sim.simflight import fly_programme, replay
 
     if args.list_manoeuvres:
-        from hil.manoeuvres import MANOEUVRES
+        from hil.sim.manoeuvres import MANOEUVRES
 
         for name, text in MANOEUVRES.items():
             print(f"{name:15s} {text}")
@@ -76,7 +76,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
-    from hil.manoeuvres import fly_manoeuvre, plot_survey
+    from hil.sim.manoeuvres import fly_manoeuvre, plot_survey
 
     if args.out is not None and args.out.suffix.lower() not in (".tlog", ".csv"):
         raise UserError(f"--out must end in .tlog or .csv, got {args.out}")

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hil.flight import Flight, Series
-from hil.model.frames import quaternion_from_euler
+from hil.link.flightlog import Flight, Series
+from hil.core.attitude import ned_to_body, quaternion_from_euler
 from hil.model.vehicle import Vehicle
 
 # channel -> (degree of freedom it speaks for, unit, smallest credible noise figure).
@@ -116,15 +116,7 @@ def _dedupe(series: Series) -> Series:
 
 def body_velocity(vel_ned: np.ndarray, euler: np.ndarray) -> np.ndarray:
     """Rotate NED velocities (n, 3) into body axes with zyx Euler angles (n, 3)."""
-    roll, pitch, yaw = euler[:, 0], euler[:, 1], euler[:, 2]
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    vn, ve, vd = vel_ned[:, 0], vel_ned[:, 1], vel_ned[:, 2]
-    x1 = cy * vn + sy * ve
-    y1 = -sy * vn + cy * ve
-    u = cp * x1 - sp * vd
-    z2 = sp * x1 + cp * vd
-    v = cr * y1 + sr * z2
-    w = -sr * y1 + cr * z2
+    u, v, w = ned_to_body(vel_ned[:, 0], vel_ned[:, 1], vel_ned[:, 2], euler[:, 0], euler[:, 1], euler[:, 2])
     return np.stack([u, v, w], axis=1)
 
 

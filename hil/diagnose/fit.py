@@ -16,24 +16,9 @@ import numpy as np
 
 from hil.diagnose.candidates import Candidate, variant_of
 from hil.diagnose.data import FlightData
-from hil.diagnose.fitting import (
-    LMResult,
-    Nuisance,
-    Problem,
-    Race,
-    Request,
-    channel_statistics,
-    evaluate_many,
-    lm,
-    lm_segments,
-    normal_equations,
-    nuisance_for,
-    interval_quantile,
-    parameter_covariance,
-    row_layout,
-    run_lockstep,
-    schur_information,
-)
+from hil.diagnose.intervals import channel_statistics, interval_quantile, parameter_covariance
+from hil.diagnose.lm import LMResult, Race, lm, lm_segments, normal_equations, run_lockstep, schur_information
+from hil.diagnose.replays import Nuisance, Problem, Request, evaluate_many, nuisance_for, row_layout
 from hil.diagnose.segments import SegmentPlan, SegmentSet, segment_set
 from hil.model.vehicle import Vehicle
 

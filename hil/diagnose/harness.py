@@ -85,7 +85,7 @@ def fly_hidden(effect: str, seed: int, out: str | Path, *, duration_s: float = 9
                also: dict[str, dict[str, float]] | None = None) -> HiddenFlight:
     """Fly the mixed relay programme with one randomly drawn effect (or none) into out;
     `also`: further effects the vehicle carries, with given parameters."""
-    from hil.simflight import fly_programme
+    from hil.sim.simflight import fly_programme
 
     rng = random.Random(seed)
     params = draw_effect(effect, rng) if effect != "none" else {}

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.diagnose.workflow import Diagnosis
-from hil.rerun_cli import disable_analytics
+from groundstation.recording.rerun_cli import disable_analytics
 
 APPLICATION_ID = "rov_hil_diagnose"
 TRACK_COLOURS = {"measured": (90, 90, 90), "nominal": (214, 39, 40), "augmented": (31, 119, 180)}

@@ -16,7 +16,7 @@ import numpy as np
 from hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_rows, smoothed_at
 from hil.errors import UserError
 from hil.model.effects import Effects
-from hil.model.frames import euler_from_quaternion, wrap_pi
+from hil.core.attitude import euler_from_quaternion, wrap_pi
 from hil.model.simulator import simulate_batch
 from hil.model.thrusters import thrust_law
 from hil.model.vehicle import Vehicle

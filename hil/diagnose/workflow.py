@@ -17,7 +17,7 @@ from hil.diagnose.localise import Localisation, localise
 from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
 from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, score
 from hil.errors import UserError
-from hil.flight import read_flight
+from hil.link.flightlog import read_flight
 from hil.model.vehicle import Vehicle
 from hil.progress import Progress
 

@@ -1,7 +1,9 @@
 """Vehicle coefficients from bench and tank tests, as the seed paper gets them (Section 4).
 
-Pure functions: data in, fit records out. The `hil identify` and `hil estimate` commands
-(hil.commands.identify, hil.commands.estimate) are a thin layer over these.
+Pure functions: data in, fit records out; may import hil.core and hil.model (the vehicle
+file). The `hil identify` and `hil estimate` commands (hil.commands.identify,
+hil.commands.estimate) are a thin layer over these. Main names: thrust.fit_thrust,
+drag.fit_drag, added_mass.estimate_added_mass.
 """
 
 from hil.identify.added_mass import AddedMassEstimate, eq13_added_mass_kg, estimate_added_mass, half_inertia_rule

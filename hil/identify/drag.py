@@ -1,6 +1,6 @@
 """Tank-test fit: linear and quadratic damping per axis from drag force against flow speed.
 
-The model's damping (shared/MODEL.md) is F = lin*s + quad*s*|s| per axis, both coefficients
+The model's damping (docs/MODEL.md) is F = lin*s + quad*s*|s| per axis, both coefficients
 positive magnitudes. That is linear in the two coefficients, so each axis is an ordinary
 least-squares fit; a coefficient the data would make negative is held at zero (the vehicle
 file refuses negative damping) and the other refitted alone.

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from hil.core.thrust import thrust_N_array
 from hil.errors import UserError
 from hil.identify.stats import Estimate, estimates_from_jacobian
 
@@ -26,9 +27,7 @@ _GRID_POINTS = 400
 
 def thrust_law_N(voltage_V, k_N_per_V: float, deadband_V: float, reverse_ratio: float = 1.0) -> np.ndarray:
     """Thrust [N] of the model's law for supply voltages [V] (array in, array out)."""
-    volts = np.asarray(voltage_V, dtype=float)
-    excess = np.maximum(np.abs(volts) - deadband_V, 0.0)
-    return np.where(volts < 0, -reverse_ratio * k_N_per_V * excess, k_N_per_V * excess)
+    return thrust_N_array(voltage_V, k_N_per_V, deadband_V, reverse_ratio)
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,12 @@
-"""The 6-DOF model of AMC ROV-IV. Knows nothing of MAVLink or of any user interface."""
+"""The 6-DOF model of AMC ROV-IV (docs/MODEL.md): dynamics, integration, relays, effects,
+the vehicle file. Pure physics: imports only hil.core, knows nothing of MAVLink or any UI.
+
+Main names: rates, rk4_step, Simulator, simulate_batch, RelayBank, load_vehicle, Effects.
+"""
 
 from hil.model.dynamics import PlantParams, energy_J, plant_params, rates, state_derivative, stack_params
 from hil.model.effects import EFFECT_BOUNDS, EFFECT_PARAMETERS, Effects
-from hil.model.frames import euler_from_quaternion, quaternion_from_euler, wrap_pi
+from hil.core.attitude import euler_from_quaternion, quaternion_from_euler, wrap_pi
 from hil.model.integrate import rk4_step, rk4_step_batch, simulate_reference
 from hil.model.relays import RelayBank
 from hil.model.simulator import DEFAULT_DT_S, SimSnapshot, Simulator, initial_state, simulate_batch

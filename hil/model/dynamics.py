@@ -1,4 +1,4 @@
-"""Fossen's 6-DOF equations for AMC ROV-IV as pure functions (shared/MODEL.md).
+"""Fossen's 6-DOF equations for AMC ROV-IV as pure functions (docs/MODEL.md).
 
 State x (13): position in NED [m] (north, east, down), attitude quaternion body->NED
 (qw, qx, qy, qz), body velocity nu = (u, v, w, p, q, r) over ground [m/s, rad/s].
@@ -20,6 +20,9 @@ import numpy as np
 from hil.model.vehicle import Vehicle
 
 STATE_SIZE = 13
+# The state's entries by name, as python-control names them: x[IDX["u"]] reads as physics.
+STATE_NAMES = ("north", "east", "down", "qw", "qx", "qy", "qz", "u", "v", "w", "p", "q", "r")
+IDX = {name: i for i, name in enumerate(STATE_NAMES)}
 IDX_POS = slice(0, 3)
 IDX_QUAT = slice(3, 7)
 IDX_NU = slice(7, 13)

@@ -13,7 +13,7 @@ from typing import Sequence
 import numpy as np
 
 from hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
-from hil.model.frames import euler_from_quaternion, quaternion_from_euler
+from hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from hil.model.integrate import rk4_step, rk4_step_batch
 from hil.model.relays import RelayBank, RelayMode
 from hil.model.thrusters import allocation_matrix, thrust_law

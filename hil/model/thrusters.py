@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.core.thrust import thrust_N, thrust_N_array
 from hil.model.vehicle import Vehicle
 
 
@@ -20,23 +21,12 @@ class ThrustLaw:
 
     def thrust_N(self, voltages_V) -> list[float]:
         """Thrust of each thruster [N] for its terminal voltage [V] (Python floats)."""
-        out = []
-        for volts, gain in zip(voltages_V, self.gains):
-            excess = abs(volts) - self.deadband_V
-            if excess <= 0.0:
-                out.append(0.0)
-            elif volts > 0:
-                out.append(gain * self.k_N_per_V * excess)
-            else:
-                out.append(-gain * self.k_N_per_V * excess * self.reverse_ratio)
-        return out
+        return [thrust_N(volts, self.k_N_per_V, self.deadband_V, self.reverse_ratio, gain)
+                for volts, gain in zip(voltages_V, self.gains)]
 
     def thrust_N_array(self, voltages_V: np.ndarray) -> np.ndarray:
         """Vectorised thrust for voltages of shape (..., n_thrusters)."""
-        volts = np.asarray(voltages_V, dtype=float)
-        excess = np.maximum(np.abs(volts) - self.deadband_V, 0.0)
-        thrust = np.sign(volts) * self.k_N_per_V * excess * np.asarray(self.gains)
-        return np.where(volts < 0, thrust * self.reverse_ratio, thrust)
+        return thrust_N_array(voltages_V, self.k_N_per_V, self.deadband_V, self.reverse_ratio, self.gains)
 
 
 def thrust_law(vehicle: Vehicle) -> ThrustLaw:

@@ -1,6 +1,6 @@
 """Vehicle files: the TOML format, its validation, and the typed Vehicle record.
 
-The format is the one of shared/reference/amc_rov_iv.toml, plus an optional [effects.NAME]
+The format is the one of hil/vehicles/amc_rov_iv.toml, plus an optional [effects.NAME]
 table per physical effect of the effect library (see hil.model.effects). Every error names
 the key and the file in one line, because a student editing a vehicle file by hand needs to
 know exactly which line to fix.

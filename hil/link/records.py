@@ -37,7 +37,7 @@ class LinkHealth:
 
 
 class Link(Protocol):
-    """What a consumer may do with a link. Implementations: hil.link.VehicleLink."""
+    """What a consumer may do with a link. Implementations: hil.link.vehicle_link.VehicleLink."""
 
     def poll(self, timeout_s: float = 0.05) -> list[Frame]:
         """Read whatever has arrived (waiting at most timeout_s); every frame is also logged."""

@@ -22,9 +22,9 @@ from hil.control.mission import lawnmower, survey_errors
 from hil.control.navigation import Navigator
 from hil.model import Simulator, Vehicle, initial_state
 from hil.model.programmes import programme
-from hil.simflight import fly
+from hil.sim.simflight import fly
 from hil.telemetry import Record
-from hil.vehicle_report import SensorNoise
+from hil.sim.sensors import SensorNoise
 
 
 @dataclass

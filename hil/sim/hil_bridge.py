@@ -7,12 +7,12 @@ Each update() the bridge
 - steps the model up to the wall clock (200 Hz steps, real time),
 - sends HIL_SENSOR at `sensor_rate_hz` (IMU in m/s^2, rad/s, gauss, abs_pressure in hPa,
   fields_updated set), from the same sensor emulation as the emulated firmware and
-  `hil sim` (hil.vehicle_report.SensorSuite: noise, gyro bias).
+  `hil sim` (hil.sim.sensors.SensorSuite: noise, gyro bias).
 
 HIL_SENSOR is 76 bytes: 50 Hz is a third of the PC-to-board direction of a 115200 line,
 leaving the rest for MANUAL_CONTROL, commands and parameters.
 
-The emulated firmware plays the board with `--hil-sensors` (hil.pty_pair.SimVehicle(
+The emulated firmware plays the board with `--hil-sensors` (hil.link.pty_pair.SimVehicle(
 hil_sensors=True)): its own plant is off and it reports what it reads from HIL_SENSOR.
 """
 
@@ -21,10 +21,10 @@ from __future__ import annotations
 import time
 
 from hil.errors import UserError
-from hil.link import VehicleLink
+from hil.link.vehicle_link import VehicleLink
 from hil.model import SimSnapshot, Simulator, Vehicle, initial_state
 from hil.telemetry import HilSensor, ServoOutputRaw
-from hil.vehicle_report import SensorNoise, SensorSuite
+from hil.sim.sensors import SensorNoise, SensorSuite
 
 START_DEPTH_M = 1.0
 MAX_CATCHUP_S = 0.25  # after a stall longer than this, the model skips ahead rather than racing

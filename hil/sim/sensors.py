@@ -10,6 +10,7 @@ import math
 import random
 from dataclasses import dataclass
 
+from hil.core.attitude import ned_to_body
 from hil.model.simulator import SimSnapshot
 from hil.model.vehicle import Vehicle
 from hil.telemetry import (
@@ -107,17 +108,9 @@ class SensorSuite:
 
     def mag_gauss(self, snap: SimSnapshot) -> tuple[float, float, float]:
         roll, pitch, yaw = snap.euler_rad
-        # Earth field rotated into body axes: R^T m_ned with R = Rz(yaw) Ry(pitch) Rx(roll).
-        cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-        mn, me, md = EARTH_FIELD_NED_GAUSS
-        x1 = cy * mn + sy * me
-        y1 = -sy * mn + cy * me
-        x2 = cp * x1 - sp * md
-        z2 = sp * x1 + cp * md
-        y3 = cr * y1 + sr * z2
-        z3 = -sr * y1 + cr * z2
+        x, y, z = ned_to_body(*EARTH_FIELD_NED_GAUSS, roll, pitch, yaw)  # the Earth's field in body axes
         s = self.noise.mag_gauss
-        return (x2 + self._n(s), y3 + self._n(s), z3 + self._n(s))
+        return (x + self._n(s), y + self._n(s), z + self._n(s))
 
     def scaled_imu(self, snap: SimSnapshot, time_boot_ms: int) -> ScaledImu:
         acc = self.accel_m_s2(snap)

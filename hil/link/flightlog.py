@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.mavlink_io import TlogDamage, read_tlog
+from hil.link.mavlink_io import TlogDamage, read_tlog
 from hil.telemetry import (
     G_DEPTH_M_S2,
     VEHICLE_COMPONENT,
@@ -221,7 +221,7 @@ def measured_state_at(flight: Flight, t_s: float) -> list[float]:
     Without external positioning the horizontal position starts at the origin and the
     velocity at zero: the caller should then compare only what was measured.
     """
-    from hil.model.frames import quaternion_from_euler
+    from hil.core.attitude import quaternion_from_euler
 
     roll, pitch, yaw, p, q, r = (float(v) for v in _interp(flight.attitude, t_s))
     if flight.position is not None and len(flight.position):

@@ -14,8 +14,8 @@ import numpy as np
 
 from hil.control.mission import lawnmower, survey_errors
 from hil.errors import UserError
-from hil.manoeuvres import Metric
-from hil.mission_protocol import upload_mission
+from hil.sim.manoeuvres import Metric
+from hil.link.mission_protocol import upload_mission
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,

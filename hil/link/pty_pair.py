@@ -4,7 +4,7 @@ Which end gets what, and why:
 
     ground station  --pyserial-->  /dev/pts/N (slave)  ==pty==  master fd  <--os.read/write--  firmware_sim
 
-- The ground station opens the SLAVE path through hil.mavlink_io.SerialPort, exactly as it
+- The ground station opens the SLAVE path through hil.link.mavlink_io.SerialPort, exactly as it
   opens /dev/ttyACM0: pyserial, exclusive lock, termios, the same reads and writes. That is
   the code under test and the code users run against real boards, so it gets the real tty.
 - The emulated firmware gets the MASTER fd, inherited by the subprocess (`--port fd:N`). It
@@ -241,7 +241,7 @@ class UnpluggableLine:
     def __init__(self, target: str, link_path: str | Path, baud: int = 115200) -> None:
         import threading
 
-        from hil.mavlink_io import SerialPort
+        from hil.link.mavlink_io import SerialPort
 
         self.path = str(link_path)
         self.baud = baud
@@ -353,8 +353,8 @@ def sim_link(*, connect_timeout_s: float = 10.0, tlog=None, udp_out=None, heartb
     signing_key_text gives the firmware its key (hex or passphrase; a SimVehicle option
     signing_key, bytes or a key file, does the same).
     """
-    from hil.link import VehicleLink
-    from hil.mavlink_io import signing_key_from_text
+    from hil.link.vehicle_link import VehicleLink
+    from hil.link.mavlink_io import signing_key_from_text
 
     if signing_key_text is not None:
         sim_options["signing_key"] = signing_key_from_text(signing_key_text)

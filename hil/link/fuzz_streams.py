@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import random
 
-from hil.mavlink_io import Codec
+from hil.link.mavlink_io import Codec
 from hil.telemetry import Attitude, Heartbeat
 
 SUB_HEARTBEAT = Heartbeat(12, 0, 129, 19, 4)

@@ -11,13 +11,13 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from hil.flight import Flight, measured_state_at
-from hil.mavlink_io import Codec, TlogWriter
+from hil.link.flightlog import Flight, measured_state_at
+from hil.link.mavlink_io import Codec, TlogWriter
 from hil.model import Simulator, Vehicle, initial_state
 from hil.model.programmes import Programme
 from hil.progress import Progress
 from hil.telemetry import MAV_STATE_ACTIVE, MODES, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Record
-from hil.vehicle_report import SensorNoise, SensorSuite, TelemetryPlan, VehicleStatus, servo_output, vehicle_records
+from hil.sim.sensors import SensorNoise, SensorSuite, TelemetryPlan, VehicleStatus, servo_output, vehicle_records
 
 LevelsSource = Callable[[float], tuple[int, int, int]]
 
@@ -158,7 +158,7 @@ def replay(vehicle: Vehicle, flight: Flight, out, *, seed: int | None = 0, noise
     Starts from the flight's first measured state, on the flight's own vehicle clock, so the
     output lines up sample for sample with the recording.
     """
-    from hil.flight import levels_at, supply_at
+    from hil.link.flightlog import levels_at, supply_at
     import numpy as np
 
     if len(flight.attitude) == 0 or len(flight.servo) == 0:

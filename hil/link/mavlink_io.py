@@ -23,7 +23,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Iterator
+from typing import BinaryIO, Callable, Iterator
 
 import serial
 from pymavlink.dialects.v20 import common as mavlink2
@@ -128,80 +128,11 @@ class Codec:
         self.signing = Signing(bytes(key), allow_unsigned, lock_verified_sources=lock_verified_sources)
 
     def message(self, record: Record):
-        """The pymavlink message object for a record."""
-        m = self.mav
-        if isinstance(record, Heartbeat):
-            return m.heartbeat_encode(record.type, record.autopilot, record.base_mode, record.custom_mode, record.system_status, 3)
-        if isinstance(record, Attitude):
-            return m.attitude_encode(
-                record.time_boot_ms, record.roll_rad, record.pitch_rad, record.yaw_rad,
-                record.rollspeed_rad_s, record.pitchspeed_rad_s, record.yawspeed_rad_s,
-            )
-        if isinstance(record, ScaledImu):
-            return m.scaled_imu_encode(
-                record.time_boot_ms, record.xacc_mG, record.yacc_mG, record.zacc_mG,
-                record.xgyro_mrad_s, record.ygyro_mrad_s, record.zgyro_mrad_s,
-                record.xmag_mgauss, record.ymag_mgauss, record.zmag_mgauss,
-            )
-        if isinstance(record, ScaledPressure2):
-            return m.scaled_pressure2_encode(record.time_boot_ms, record.press_abs_hPa, record.press_diff_hPa, record.temperature_cdegC)
-        if isinstance(record, LocalPositionNed):
-            return m.local_position_ned_encode(
-                record.time_boot_ms, record.x_m, record.y_m, record.z_m, record.vx_m_s, record.vy_m_s, record.vz_m_s
-            )
-        if isinstance(record, ServoOutputRaw):
-            servos = list(record.servo_us[:16]) + [0] * (16 - min(len(record.servo_us), 16))
-            return m.servo_output_raw_encode(record.time_usec & 0xFFFFFFFF, 0, *servos)
-        if isinstance(record, SysStatus):
-            return m.sys_status_encode(0, 0, 0, 0, record.voltage_battery_mV, record.current_battery_cA, -1,
-                                       record.drop_rate_comm, record.errors_comm, 0, 0, 0, 0)
-        if isinstance(record, VfrHud):
-            return m.vfr_hud_encode(record.airspeed_m_s, record.groundspeed_m_s, record.heading_deg,
-                                    record.throttle_pct, record.alt_m, record.climb_m_s)
-        if isinstance(record, StatusText):
-            return m.statustext_encode(record.severity, _b(record.text[:50]))
-        if isinstance(record, ManualControl):
-            return m.manual_control_encode(record.target, record.x, record.y, record.z, record.r, record.buttons)
-        if isinstance(record, CommandLong):
-            return m.command_long_encode(record.target_system, record.target_component, record.command,
-                                         record.confirmation, *record.params)
-        if isinstance(record, CommandAck):
-            return m.command_ack_encode(record.command, record.result)
-        if isinstance(record, ParamValue):
-            return m.param_value_encode(_b(record.param_id), record.value, record.param_type,
-                                        record.param_count, record.param_index)
-        if isinstance(record, ParamSet):
-            return m.param_set_encode(record.target_system, record.target_component, _b(record.param_id),
-                                      record.value, record.param_type)
-        if isinstance(record, ParamRequestList):
-            return m.param_request_list_encode(record.target_system, record.target_component)
-        if isinstance(record, ParamRequestRead):
-            return m.param_request_read_encode(record.target_system, record.target_component,
-                                               _b(record.param_id), record.param_index)
-        if isinstance(record, HilSensor):
-            return m.hil_sensor_encode(record.time_usec, *record.acc_m_s2, *record.gyro_rad_s, *record.mag_gauss,
-                                       record.abs_pressure_hPa, 0.0, 0.0, record.temperature_degC, record.fields_updated)
-        if isinstance(record, SetPositionTargetLocalNed):
-            return m.set_position_target_local_ned_encode(
-                record.time_boot_ms, record.target_system, record.target_component, record.coordinate_frame,
-                record.type_mask, record.x_m, record.y_m, record.z_m, 0, 0, 0, 0, 0, 0, record.yaw_rad, 0,
-            )
-        if isinstance(record, MissionCount):
-            return m.mission_count_encode(record.target_system, record.target_component, record.count)
-        if isinstance(record, MissionRequestInt):
-            return m.mission_request_int_encode(record.target_system, record.target_component, record.seq)
-        if isinstance(record, MissionItemInt):
-            return m.mission_item_int_encode(record.target_system, record.target_component, record.seq, record.frame,
-                                             record.command, record.current, record.autocontinue, *record.params,
-                                             record.x, record.y, record.z)
-        if isinstance(record, MissionAck):
-            return m.mission_ack_encode(record.target_system, record.target_component, record.result)
-        if isinstance(record, MissionCurrent):
-            return m.mission_current_encode(record.seq, record.total)
-        if isinstance(record, NavControllerOutput):
-            return m.nav_controller_output_encode(0.0, 0.0, record.nav_bearing_deg, record.target_bearing_deg,
-                                                  record.wp_dist_m, record.alt_error_m, 0.0, record.xtrack_error_m)
-        raise TypeError(f"no MAVLink encoding for {type(record).__name__}")
+        """The pymavlink message object for a record (through the one REGISTRY)."""
+        spec = _BY_CLASS.get(type(record))
+        if spec is None:
+            raise TypeError(f"no MAVLink encoding for {type(record).__name__}")
+        return spec.encode(self.mav, record)
 
 
 
@@ -265,63 +196,136 @@ class Signing:
             self.newest_seen = stamp
 
 
+@dataclass(frozen=True)
+class RecordSpec:
+    """One row of the registry: a record class, its MAVLink name, and the two directions."""
+
+    cls: type
+    name: str
+    encode: Callable  # (pymavlink MAVLink, record) -> pymavlink message
+    decode: Callable  # pymavlink message -> record
+
+
+def _servos16(servo_us) -> list[int]:
+    return list(servo_us[:16]) + [0] * (16 - min(len(servo_us), 16))
+
+
+# The ONE table of record class <-> MAVLink name <-> encode <-> decode. Codec.message,
+# record_from_message and message_name all read it, so a record added here is known to the
+# codec, the parser, the link's rate figures and the .tlog reader at once.
+REGISTRY: tuple[RecordSpec, ...] = (
+    RecordSpec(Heartbeat, "HEARTBEAT",
+               lambda m, r: m.heartbeat_encode(r.type, r.autopilot, r.base_mode, r.custom_mode, r.system_status, 3),
+               lambda g: Heartbeat(g.type, g.autopilot, g.base_mode, g.custom_mode, g.system_status)),
+    RecordSpec(Attitude, "ATTITUDE",
+               lambda m, r: m.attitude_encode(r.time_boot_ms, r.roll_rad, r.pitch_rad, r.yaw_rad,
+                                              r.rollspeed_rad_s, r.pitchspeed_rad_s, r.yawspeed_rad_s),
+               lambda g: Attitude(g.time_boot_ms, g.roll, g.pitch, g.yaw, g.rollspeed, g.pitchspeed, g.yawspeed)),
+    RecordSpec(ScaledImu, "SCALED_IMU",
+               lambda m, r: m.scaled_imu_encode(r.time_boot_ms, r.xacc_mG, r.yacc_mG, r.zacc_mG, r.xgyro_mrad_s,
+                                                r.ygyro_mrad_s, r.zgyro_mrad_s, r.xmag_mgauss, r.ymag_mgauss,
+                                                r.zmag_mgauss),
+               lambda g: ScaledImu(g.time_boot_ms, g.xacc, g.yacc, g.zacc, g.xgyro, g.ygyro, g.zgyro,
+                                   g.xmag, g.ymag, g.zmag)),
+    RecordSpec(ScaledPressure2, "SCALED_PRESSURE2",
+               lambda m, r: m.scaled_pressure2_encode(r.time_boot_ms, r.press_abs_hPa, r.press_diff_hPa,
+                                                      r.temperature_cdegC),
+               lambda g: ScaledPressure2(g.time_boot_ms, g.press_abs, g.press_diff, g.temperature)),
+    RecordSpec(LocalPositionNed, "LOCAL_POSITION_NED",
+               lambda m, r: m.local_position_ned_encode(r.time_boot_ms, r.x_m, r.y_m, r.z_m, r.vx_m_s, r.vy_m_s,
+                                                        r.vz_m_s),
+               lambda g: LocalPositionNed(g.time_boot_ms, g.x, g.y, g.z, g.vx, g.vy, g.vz)),
+    RecordSpec(ServoOutputRaw, "SERVO_OUTPUT_RAW",
+               lambda m, r: m.servo_output_raw_encode(r.time_usec & 0xFFFFFFFF, 0, *_servos16(r.servo_us)),
+               lambda g: ServoOutputRaw(g.time_usec, tuple(getattr(g, f"servo{i}_raw") for i in range(1, 9)))),
+    RecordSpec(SysStatus, "SYS_STATUS",
+               lambda m, r: m.sys_status_encode(0, 0, 0, 0, r.voltage_battery_mV, r.current_battery_cA, -1,
+                                                r.drop_rate_comm, r.errors_comm, 0, 0, 0, 0),
+               lambda g: SysStatus(g.voltage_battery, g.current_battery, g.errors_comm, g.drop_rate_comm)),
+    RecordSpec(VfrHud, "VFR_HUD",
+               lambda m, r: m.vfr_hud_encode(r.airspeed_m_s, r.groundspeed_m_s, r.heading_deg, r.throttle_pct,
+                                             r.alt_m, r.climb_m_s),
+               lambda g: VfrHud(g.heading, g.alt, g.groundspeed, g.climb, g.throttle, g.airspeed)),
+    RecordSpec(StatusText, "STATUSTEXT",
+               lambda m, r: m.statustext_encode(r.severity, _b(r.text[:50])),
+               lambda g: StatusText(g.severity, _s(g.text))),
+    RecordSpec(ManualControl, "MANUAL_CONTROL",
+               lambda m, r: m.manual_control_encode(r.target, r.x, r.y, r.z, r.r, r.buttons),
+               lambda g: ManualControl(g.x, g.y, g.z, g.r, g.buttons, g.target)),
+    RecordSpec(CommandLong, "COMMAND_LONG",
+               lambda m, r: m.command_long_encode(r.target_system, r.target_component, r.command, r.confirmation,
+                                                  *r.params),
+               lambda g: CommandLong(g.command, (g.param1, g.param2, g.param3, g.param4, g.param5, g.param6, g.param7),
+                                     g.target_system, g.target_component, g.confirmation)),
+    RecordSpec(CommandAck, "COMMAND_ACK",
+               lambda m, r: m.command_ack_encode(r.command, r.result),
+               lambda g: CommandAck(g.command, g.result)),
+    RecordSpec(ParamValue, "PARAM_VALUE",
+               lambda m, r: m.param_value_encode(_b(r.param_id), r.value, r.param_type, r.param_count, r.param_index),
+               lambda g: ParamValue(_s(g.param_id), g.param_value, g.param_type, g.param_count, g.param_index)),
+    RecordSpec(ParamSet, "PARAM_SET",
+               lambda m, r: m.param_set_encode(r.target_system, r.target_component, _b(r.param_id), r.value,
+                                               r.param_type),
+               lambda g: ParamSet(_s(g.param_id), g.param_value, g.param_type, g.target_system, g.target_component)),
+    RecordSpec(ParamRequestList, "PARAM_REQUEST_LIST",
+               lambda m, r: m.param_request_list_encode(r.target_system, r.target_component),
+               lambda g: ParamRequestList(g.target_system, g.target_component)),
+    RecordSpec(ParamRequestRead, "PARAM_REQUEST_READ",
+               lambda m, r: m.param_request_read_encode(r.target_system, r.target_component, _b(r.param_id),
+                                                        r.param_index),
+               lambda g: ParamRequestRead(_s(g.param_id), g.param_index, g.target_system, g.target_component)),
+    RecordSpec(HilSensor, "HIL_SENSOR",
+               lambda m, r: m.hil_sensor_encode(r.time_usec, *r.acc_m_s2, *r.gyro_rad_s, *r.mag_gauss,
+                                                r.abs_pressure_hPa, 0.0, 0.0, r.temperature_degC, r.fields_updated),
+               lambda g: HilSensor(g.time_usec, (g.xacc, g.yacc, g.zacc), (g.xgyro, g.ygyro, g.zgyro),
+                                   (g.xmag, g.ymag, g.zmag), g.abs_pressure, g.temperature, g.fields_updated)),
+    RecordSpec(SetPositionTargetLocalNed, "SET_POSITION_TARGET_LOCAL_NED",
+               lambda m, r: m.set_position_target_local_ned_encode(
+                   r.time_boot_ms, r.target_system, r.target_component, r.coordinate_frame, r.type_mask,
+                   r.x_m, r.y_m, r.z_m, 0, 0, 0, 0, 0, 0, r.yaw_rad, 0),
+               lambda g: SetPositionTargetLocalNed(g.time_boot_ms, g.x, g.y, g.z, g.yaw, g.type_mask,
+                                                   g.coordinate_frame, g.target_system, g.target_component)),
+    RecordSpec(MissionCount, "MISSION_COUNT",
+               lambda m, r: m.mission_count_encode(r.target_system, r.target_component, r.count),
+               lambda g: MissionCount(g.count, g.target_system, g.target_component)),
+    RecordSpec(MissionRequestInt, "MISSION_REQUEST_INT",
+               lambda m, r: m.mission_request_int_encode(r.target_system, r.target_component, r.seq),
+               lambda g: MissionRequestInt(g.seq, g.target_system, g.target_component)),
+    RecordSpec(MissionItemInt, "MISSION_ITEM_INT",
+               lambda m, r: m.mission_item_int_encode(r.target_system, r.target_component, r.seq, r.frame, r.command,
+                                                      r.current, r.autocontinue, *r.params, r.x, r.y, r.z),
+               lambda g: MissionItemInt(g.seq, g.command, g.x, g.y, g.z, (g.param1, g.param2, g.param3, g.param4),
+                                        g.frame, g.current, g.autocontinue, g.target_system, g.target_component)),
+    RecordSpec(MissionAck, "MISSION_ACK",
+               lambda m, r: m.mission_ack_encode(r.target_system, r.target_component, r.result),
+               lambda g: MissionAck(g.type, g.target_system, g.target_component)),
+    RecordSpec(MissionCurrent, "MISSION_CURRENT",
+               lambda m, r: m.mission_current_encode(r.seq, r.total),
+               lambda g: MissionCurrent(g.seq, g.total)),
+    RecordSpec(NavControllerOutput, "NAV_CONTROLLER_OUTPUT",
+               lambda m, r: m.nav_controller_output_encode(0.0, 0.0, r.nav_bearing_deg, r.target_bearing_deg,
+                                                           r.wp_dist_m, r.alt_error_m, 0.0, r.xtrack_error_m),
+               lambda g: NavControllerOutput(g.nav_bearing, g.target_bearing, g.wp_dist, g.xtrack_error, g.alt_error)),
+)
+_BY_CLASS: dict[type, RecordSpec] = {s.cls: s for s in REGISTRY}
+_BY_NAME: dict[str, RecordSpec] = {s.name: s for s in REGISTRY}
+
+
 def record_from_message(msg) -> Record:
-    """Typed record of a decoded pymavlink message."""
+    """Typed record of a decoded pymavlink message (OtherMessage for one not in the registry)."""
     t = msg.get_type()
-    if t == "HEARTBEAT":
-        return Heartbeat(msg.type, msg.autopilot, msg.base_mode, msg.custom_mode, msg.system_status)
-    if t == "ATTITUDE":
-        return Attitude(msg.time_boot_ms, msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed)
-    if t == "SCALED_IMU":
-        return ScaledImu(msg.time_boot_ms, msg.xacc, msg.yacc, msg.zacc, msg.xgyro, msg.ygyro, msg.zgyro,
-                         msg.xmag, msg.ymag, msg.zmag)
-    if t == "SCALED_PRESSURE2":
-        return ScaledPressure2(msg.time_boot_ms, msg.press_abs, msg.press_diff, msg.temperature)
-    if t == "LOCAL_POSITION_NED":
-        return LocalPositionNed(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
-    if t == "SERVO_OUTPUT_RAW":
-        return ServoOutputRaw(msg.time_usec, tuple(getattr(msg, f"servo{i}_raw") for i in range(1, 9)))
-    if t == "SYS_STATUS":
-        return SysStatus(msg.voltage_battery, msg.current_battery, msg.errors_comm, msg.drop_rate_comm)
-    if t == "VFR_HUD":
-        return VfrHud(msg.heading, msg.alt, msg.groundspeed, msg.climb, msg.throttle, msg.airspeed)
-    if t == "STATUSTEXT":
-        return StatusText(msg.severity, _s(msg.text))
-    if t == "MANUAL_CONTROL":
-        return ManualControl(msg.x, msg.y, msg.z, msg.r, msg.buttons, msg.target)
-    if t == "COMMAND_LONG":
-        return CommandLong(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7),
-                           msg.target_system, msg.target_component, msg.confirmation)
-    if t == "COMMAND_ACK":
-        return CommandAck(msg.command, msg.result)
-    if t == "PARAM_VALUE":
-        return ParamValue(_s(msg.param_id), msg.param_value, msg.param_type, msg.param_count, msg.param_index)
-    if t == "PARAM_SET":
-        return ParamSet(_s(msg.param_id), msg.param_value, msg.param_type, msg.target_system, msg.target_component)
-    if t == "PARAM_REQUEST_LIST":
-        return ParamRequestList(msg.target_system, msg.target_component)
-    if t == "PARAM_REQUEST_READ":
-        return ParamRequestRead(_s(msg.param_id), msg.param_index, msg.target_system, msg.target_component)
-    if t == "HIL_SENSOR":
-        return HilSensor(msg.time_usec, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
-                         (msg.xmag, msg.ymag, msg.zmag), msg.abs_pressure, msg.temperature, msg.fields_updated)
-    if t == "SET_POSITION_TARGET_LOCAL_NED":
-        return SetPositionTargetLocalNed(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.yaw, msg.type_mask,
-                                         msg.coordinate_frame, msg.target_system, msg.target_component)
-    if t == "MISSION_COUNT":
-        return MissionCount(msg.count, msg.target_system, msg.target_component)
-    if t == "MISSION_REQUEST_INT":
-        return MissionRequestInt(msg.seq, msg.target_system, msg.target_component)
-    if t == "MISSION_ITEM_INT":
-        return MissionItemInt(msg.seq, msg.command, msg.x, msg.y, msg.z, (msg.param1, msg.param2, msg.param3, msg.param4),
-                              msg.frame, msg.current, msg.autocontinue, msg.target_system, msg.target_component)
-    if t == "MISSION_ACK":
-        return MissionAck(msg.type, msg.target_system, msg.target_component)
-    if t == "MISSION_CURRENT":
-        return MissionCurrent(msg.seq, msg.total)
-    if t == "NAV_CONTROLLER_OUTPUT":
-        return NavControllerOutput(msg.nav_bearing, msg.target_bearing, msg.wp_dist, msg.xtrack_error, msg.alt_error)
+    spec = _BY_NAME.get(t)
+    if spec is not None:
+        return spec.decode(msg)
     return OtherMessage(t, {k: getattr(msg, k) for k in msg.get_fieldnames()})
+
+
+def message_name(record: Record) -> str:
+    """MAVLink name of a record (HEARTBEAT, ATTITUDE, ...; an OtherMessage keeps its own)."""
+    if isinstance(record, OtherMessage):
+        return record.name
+    spec = _BY_CLASS.get(type(record))
+    return spec.name if spec is not None else type(record).__name__.upper()
 
 
 def frame_length(buf: bytes | bytearray | memoryview, start: int = 0) -> int | None:
