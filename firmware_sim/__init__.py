@@ -4,6 +4,6 @@
 6-DOF model in real time (or --speed X faster), drives the relay bank from MANUAL_CONTROL,
 emulates the sensors, paces its UART to the baud rate, and implements arming, modes, the
 parameter protocol and both failsafes. May import hil.core, hil.telemetry, hil.model,
-hil.control, hil.link.vehicle_link and hil.sim. Main names: board.Board (state machine), uart (line model),
+hil.control, hil.link and hil.sim. Main names: board.Board (state machine), uart (line model),
 board_params and params (the parameter table), pilot, failsafe, runner (main loop).
 """

@@ -1,7 +1,7 @@
 """The ground station: the pilot console (Textual) and the 3D flight recording (Rerun).
 
 Both consume telemetry records (hil.telemetry) through the Link protocol (hil.link.records);
-neither runs the 6-DOF model. May import hil.core, hil.telemetry, hil.link.vehicle_link and the vehicle
+neither runs the 6-DOF model. May import hil.core, hil.telemetry, hil.link and the vehicle
 file (hil.model.vehicle, for geometry).
 
 - state.VehicleState: what the pilot sees, aggregated from records (no UI).

@@ -26,14 +26,14 @@ ROOMS: dict[str, set[str]] = {
     "hil.model": PURE,  # physics knows nothing of links, UIs or records
     "hil.control": RECORDS,  # onboard control works on measurements (records), not the model
     "hil.identify": RECORDS | {"hil.model"},
-    "hil.link.vehicle_link": RECORDS | {"hil.control.mission"},  # the wire; missions travel on it
-    "hil.sim": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link.vehicle_link"},
-    "hil.diagnose": RECORDS | {"hil.progress", "hil.model", "hil.link.vehicle_link", "hil.sim", "groundstation.recording"},
-    "hil.campaign": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link.vehicle_link", "hil.sim", "hil.diagnose"},
-    "firmware_sim": RECORDS | {"hil.model", "hil.control", "hil.link.vehicle_link", "hil.sim"},
-    "simboard": RECORDS | {"hil.progress", "hil.model", "hil.link.vehicle_link", "hil.sim"},
+    "hil.link": RECORDS | {"hil.control.mission"},  # the wire; missions travel on it
+    "hil.sim": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link"},
+    "hil.diagnose": RECORDS | {"hil.progress", "hil.model", "hil.link", "hil.sim", "groundstation.recording"},
+    "hil.campaign": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link", "hil.sim", "hil.diagnose"},
+    "firmware_sim": RECORDS | {"hil.model", "hil.control", "hil.link", "hil.sim"},
+    "simboard": RECORDS | {"hil.progress", "hil.model", "hil.link", "hil.sim"},
     # the console and the recorder consume telemetry; the vehicle FILE gives static geometry
-    "groundstation": RECORDS | {"hil.link.vehicle_link", "hil.model.vehicle"},
+    "groundstation": RECORDS | {"hil.link", "hil.model.vehicle"},
     "hil.commands": {"*"},  # the commands wire the rooms together
     "hil.cli": {"hil.commands"},
 }

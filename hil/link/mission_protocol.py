@@ -1,5 +1,5 @@
 """MAVLink's mission protocol for local-NED waypoint missions: items both ways, and the
-ground-station side of the upload (on any hil.link.vehicle_link VehicleLink)."""
+ground-station side of the upload (on any hil.link.vehicle_link.VehicleLink)."""
 
 from __future__ import annotations
 
