@@ -7,7 +7,7 @@ sensors fed from the model.
         board.pins                                   # every change of the relay pins, emulated time
         board.hang()                                 # the CPU stops: the watchdog must reset it
 
-Which end gets what is as in hil.pty_pair: the ground station opens the pty's SLAVE path
+Which end gets what is as in hil.link.pty_pair: the ground station opens the pty's SLAVE path
 through the serial code users run; simboard gets the MASTER fd (--uart-fd) and paces the
 line itself through the AVR's UART model. The parent keeps its own slave fd open, so the
 board never sees the line close between connections.
@@ -16,7 +16,7 @@ Sensors (`sensors=`):
 - "model" (default): the 6-DOF model runs here (hil.model.Simulator, real time x speed),
   its thrusters driven by the relay PINS the board drives (after the vehicle's contact
   delay), and its state goes to the emulated MPU-9250, AK8963 and MS5837 through
-  hil.vehicle_report.SensorSuite (the same noise as firmware_sim): the model in the loop
+  hil.sim.sensors.SensorSuite (the same noise as firmware_sim): the model in the loop
   through the board's own sensor drivers.
 - "still": a vehicle at rest, level, heading north, 1 m down (simboard's default truth).
 - "hil": the bus sensors lie still on a desk at the surface; the ground station's HIL bridge
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.errors import UserError
-from hil.pty_pair import PtyPair
+from hil.link.pty_pair import PtyPair
 
 from simboard.build import ensure_built
 from simboard.eeprom import write_image
@@ -317,7 +317,7 @@ class SimBoard:
 
     def _start_model(self, vehicle) -> None:
         from hil.model import Simulator, initial_state
-        from hil.vehicle_report import SensorNoise, SensorSuite
+        from hil.sim.sensors import SensorNoise, SensorSuite
 
         self.model = Simulator(vehicle, dt_s=MODEL_STEP_S, state=initial_state((0.0, 0.0, 1.0)))
         self._suite = SensorSuite(vehicle, SensorNoise.ideal() if self.no_noise else None, self.seed)
@@ -374,7 +374,7 @@ def board_link(*, connect_timeout_s: float = 10.0, tlog=None, udp_out=None, hear
     signing_key signs the link's side; board_key boots the board with that key in EEPROM."""
     import contextlib
 
-    from hil.link import VehicleLink
+    from hil.link.vehicle_link import VehicleLink
 
     @contextlib.contextmanager
     def _cm():

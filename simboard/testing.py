@@ -39,7 +39,7 @@ class Target:
         with target.link(speed=5) as (vehicle, link): ...   # vehicle.speed: the speed it runs at
 
     The board always runs at BOARD_SPEED, whatever speed is asked: a test times itself
-    with vehicle.speed. Options as hil.pty_pair.sim_link's; for the board, signing_key_text
+    with vehicle.speed. Options as hil.link.pty_pair.sim_link's; for the board, signing_key_text
     boots it with that key in EEPROM (as after a SETUP_SIGNING), params are set over the
     link before the test starts (a board whose EEPROM holds them), hil_sensors=True feeds it
     nothing but what the HIL bridge sends."""
@@ -58,7 +58,7 @@ class Target:
 
     def link(self, *, speed: float = 1.0, **options):
         if not self.is_board:
-            from hil.pty_pair import sim_link
+            from hil.link.pty_pair import sim_link
 
             return sim_link(speed=speed, **options)
         return _board_link(**options)
@@ -68,7 +68,7 @@ def _board_link(*, params: dict[str, float] | None = None, signing_key_text: str
                 hil_sensors: bool = False, no_noise: bool = False, baud: int | None = None, seed: int = 0, **link_options):
     import contextlib
 
-    from hil.mavlink_io import signing_key_from_text
+    from hil.link.mavlink_io import signing_key_from_text
 
     from simboard.board import board_link
 

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from hil.flight import read_flight
+from hil.link.flightlog import read_flight
 from hil.model import Simulator, default_vehicle_path, initial_state, load_vehicle, simulate_batch
 from hil.model.effects import nest_extra_force
 from hil.model.force_terms import TERMS, words

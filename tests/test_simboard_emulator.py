@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from hil.mavlink_io import SerialPort
+from hil.link.mavlink_io import SerialPort
 from simboard import SimBoard
 from simboard.build import PROBE_ELF
 from simboard.testing import require_toolchain

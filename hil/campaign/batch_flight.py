@@ -76,7 +76,7 @@ def _mix(surge: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class SurveyBatchResult:
-    """Per-vehicle survey metrics, as hil.manoeuvres measures one survey."""
+    """Per-vehicle survey metrics, as hil.sim.manoeuvres measures one survey."""
 
     cross_track_rmse_m: np.ndarray
     max_cross_track_m: np.ndarray

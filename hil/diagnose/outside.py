@@ -103,8 +103,8 @@ class OutsideForce:
 
 def deviate_compass(path: Path, sin_deg: float, cos_deg: float) -> None:
     """Rewrite a .tlog's ATTITUDE headings with a hard-iron deviation of the compass."""
-    from hil.mavlink_io import Codec, TlogWriter, read_tlog
-    from hil.model.frames import wrap_pi
+    from hil.link.mavlink_io import Codec, TlogWriter, read_tlog
+    from hil.core.attitude import wrap_pi
     from hil.telemetry import Attitude
 
     entries = list(read_tlog(path))
@@ -136,7 +136,7 @@ class OutsideFlight:
 def fly_outside(effect: str, seed: int, out: str | Path, *, duration_s: float = 90.0,
                 base: Vehicle | None = None, programme_name: str = "mixed") -> OutsideFlight:
     """Fly the mixed relay programme with one outside effect of random magnitude."""
-    from hil.simflight import fly_programme
+    from hil.sim.simflight import fly_programme
 
     rng = random.Random(seed)
     params = draw_outside(effect, rng)

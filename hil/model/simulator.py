@@ -13,8 +13,8 @@ from typing import Sequence
 import numpy as np
 
 from hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
+from hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from hil.model.force_terms import INPUT_TERMS, TERMS, input_force, input_term_values
-from hil.model.frames import euler_from_quaternion, quaternion_from_euler
 from hil.model.integrate import rk4_step, rk4_step_batch
 from hil.model.relays import RelayBank, RelayMode
 from hil.model.thrusters import allocation_matrix, thrust_law
