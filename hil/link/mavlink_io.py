@@ -8,6 +8,11 @@ on a frame whose CRC it could not check (unknown message ids), and it counts wha
 SerialPort is the one way the project opens a serial device (a real /dev/ttyACM0 or the
 slave end of a pty to the emulated firmware): pyserial, exclusive, non-blocking, and every
 failure a user can meet turned into a one-line UserError.
+
+Why one long file: the guide asks for exactly one place that wraps pymavlink and pyserial,
+so that a change of either library is a change here and nowhere else. Its parts are in
+this order: the record REGISTRY and Codec, signing, framing (FrameParser), .tlog files, the
+serial port, the UDP forward.
 """
 
 from __future__ import annotations
