@@ -2,11 +2,13 @@
 
 The survey is the onboard autopilot's AUTO mode (hil.control.autopilot: line-of-sight
 guidance on the course over ground with the measured crab angle, the PD heading and depth
-laws with their boundary layer and deadzone, differential mixing) written on (N,) arrays,
-flying every vehicle behind its own relay bank (RelayBankBatch, the same sigma-delta as
-RelayBank) and its own thrust law and coefficients (BatchPlant). Navigation is the true
-state at the autopilot's 50 Hz (ideal sensors); the depth rate is the same filtered
-difference the board uses. A test flies one vehicle both ways and compares the metrics.
+laws with their boundary layer and deadzone, differential mixing) written on (N,) arrays.
+It is the autopilot's PD steering path (`steer_timed = 0`; the timed steering is not
+batched), and every vehicle flies behind its own relay bank (RelayBankBatch: RelayBank's
+sigma-delta time-proportioning at its fixed cycle, without a switching budget) with its own
+thrust law and coefficients (BatchPlant). Navigation is the true state at the autopilot's
+50 Hz (ideal sensors); the depth rate is the filtered difference the board uses. A test
+flies one vehicle through the real Autopilot and RelayBank and compares the metrics.
 
 Open-loop programmes are relay levels against time, forced on the relay bank as a
 replayed log is, so contacts follow after the switch delay.

@@ -87,3 +87,19 @@ def run_sweep(args: argparse.Namespace) -> int:
           f"{res['vehicle_minutes']:,.0f} vehicle-minutes in {res['wall_s']:.1f} s ({rate:,.0f} per second) "
           f"-> {args.out}/summary.md")
     return 1 if res["failed"] else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m hil.commands.campaign KIND ...`: the same command without the rest of the CLI."""
+    parser = argparse.ArgumentParser(prog="hil")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["campaign", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("hil campaign: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
