@@ -37,6 +37,11 @@ MODULATION_SHARE = 0.9
 BUCKET_S = 60.0  # the budget's token bucket holds this many seconds of the allowed rate
 
 
+def to_us(t_s: float) -> int:
+    """Seconds to integer microseconds (the relay and replay clocks)."""
+    return int(round(t_s * 1e6))
+
+
 def cycle_for_budget(budget: RelayBudget, min_dwell_s: float, mode: RelayMode = "synchronous") -> float:
     """Time-proportioning cycle that keeps a steady partial demand within the budget.
 
@@ -55,7 +60,9 @@ class _Channel:
     last_switch_s: float = -math.inf
     error_s: float = 0.0  # integral of (demand - level) dt
     last_update_s: float | None = None
-    pending: list[tuple[float, int]] = field(default_factory=list)  # (time contacts reach it, level)
+    # (microsecond the contacts reach it, level): integer microseconds, so a change stamped t
+    # acts at exactly t + switch delay, on any clock and after any number of steps.
+    pending: list[tuple[int, int]] = field(default_factory=list)
     contact_level: int = 0
     switches: int = 0  # level changes
     en_ops: int = 0
@@ -191,13 +198,29 @@ class RelayBank:
 
     def contacts(self, t_s: float) -> tuple[int, ...]:
         """Levels the contacts are actually at by t_s (commanded level after the delay)."""
+        now = to_us(t_s)
         out = []
         for ch in self._channels:
             pending = ch.pending
-            while pending and pending[0][0] <= t_s + 1e-12:
+            while pending and pending[0][0] <= now:
                 ch.contact_level = pending.pop(0)[1]
             out.append(ch.contact_level)
         return tuple(out)
+
+    def contact_changes(self, t0_s: float, t1_s: float) -> list[list[tuple[int, int]]]:
+        """Per relay, the contact changes (microsecond, level) due in (t0_s, t1_s), not yet
+        applied: what a simulator step needs to apply a change in the middle of the step."""
+        a, b = to_us(t0_s), to_us(t1_s)
+        return [[(t, lv) for t, lv in ch.pending if a < t < b] for ch in self._channels]
+
+    def restore(self, contacts: Sequence[int], levels: Sequence[int], commanded_s: Sequence[float | None]) -> None:
+        """Start between a command and its contacts: contacts where they were, the commanded
+        levels on their way (each reaching the contacts switch_delay_s after commanded_s)."""
+        for ch, c, lv, at in zip(self._channels, contacts, levels, commanded_s):
+            ch.contact_level, ch.level = int(c), int(lv)
+            ch.pending = [] if lv == c or at is None else [(to_us(at) + to_us(self.switch_delay_s), int(lv))]
+            if at is not None:
+                ch.last_switch_s = at
 
     def _switch(self, ch: _Channel, t_s: float, target: int) -> None:
         if target == ch.level:
@@ -210,7 +233,7 @@ class RelayBank:
         ch.level = target
         ch.last_switch_s = t_s
         ch.switches += 1
-        ch.pending.append((t_s + self.switch_delay_s, target))
+        ch.pending.append((to_us(t_s) + to_us(self.switch_delay_s), target))
 
     # -- the budget ---------------------------------------------------------------------------
 

@@ -16,7 +16,7 @@ from hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, sta
 from hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from hil.model.force_terms import INPUT_TERMS, TERMS, input_force, input_term_values
 from hil.model.integrate import rk4_step, rk4_step_batch
-from hil.model.relays import RelayBank, RelayMode
+from hil.model.relays import RelayBank, RelayMode, to_us
 from hil.model.thrusters import allocation_matrix, thrust_law
 from hil.model.vehicle import Vehicle
 
@@ -95,27 +95,35 @@ class Simulator:
         self.demands = [float(d) for d in demands]
         self._forced = False
 
-    def set_levels(self, levels: Sequence[int]) -> None:
-        """Relay levels given directly (replay of a log, or a real board's outputs)."""
+    def set_levels(self, levels: Sequence[int], at_s: float | None = None) -> None:
+        """Relay levels given directly (replay of a log, or a real board's outputs), commanded
+        now or at at_s (a log's stamp inside the coming step: the contacts follow exactly
+        switch_delay_s after it, and the step applies the change where it falls)."""
         self._forced = True
-        self.relays.force(self.t_s, levels)
+        self.relays.force(self.t_s if at_s is None else at_s, levels)
 
     def step(self) -> None:
         """Advance the plant by dt_s."""
         if not self._forced:
             self.relays.command(self.t_s, self.demands)
         contacts = self.relays.contacts(self.t_s)
-        target = self.law.thrust_N([c * self.supply_V for c in contacts])
-        tc = self.lag_time_constant_s
-        if tc > 0.0:
-            # The step's force is the lag's exact mean over the step (target held); the
-            # end-of-step value would lead the true lag by half a step.
-            decay = math.exp(-self.dt_s / tc)
-            mean_gain = tc / self.dt_s * (1.0 - decay)
-            thrust = [g + (t - g) * mean_gain for t, g in zip(self.thrust_N, target)]
-            self.thrust_N = [g + (t - g) * decay for t, g in zip(self.thrust_N, target)]
+        changes = self.relays.contact_changes(self.t_s, self.t_s + self.dt_s)
+        if any(changes):
+            # A contact changes inside the step (a replayed log's relay change stamped off the
+            # step grid): the step's force is the exact mean over the pieces between changes.
+            thrust, contacts = self._piecewise_thrust(contacts, changes)
         else:
-            thrust = self.thrust_N = target
+            target = self.law.thrust_N([c * self.supply_V for c in contacts])
+            tc = self.lag_time_constant_s
+            if tc > 0.0:
+                # The step's force is the lag's exact mean over the step (target held); the
+                # end-of-step value would lead the true lag by half a step.
+                decay = math.exp(-self.dt_s / tc)
+                mean_gain = tc / self.dt_s * (1.0 - decay)
+                thrust = [g + (t - g) * mean_gain for t, g in zip(self.thrust_N, target)]
+                self.thrust_N = [g + (t - g) * decay for t, g in zip(self.thrust_N, target)]
+            else:
+                thrust = self.thrust_N = target
         self._tau = [sum(b * t for b, t in zip(row, thrust)) for row in self._alloc_rows]
         if self.t_start_s is None:
             self.t_start_s = self.t_s
@@ -133,7 +141,45 @@ class Simulator:
         if not all(math.isfinite(c) for c in x):
             raise FloatingPointError(f"model state became non-finite at t={self.t_s:.3f} s")
         self.x = x
-        self.t_s += self.dt_s
+        self._t_us += to_us(self.dt_s)
+
+    @property
+    def t_s(self) -> float:
+        """The plant's clock, kept in integer microseconds (no drift over any flight)."""
+        return self._t_us / 1e6
+
+    @t_s.setter
+    def t_s(self, value: float) -> None:
+        self._t_us = to_us(value)
+
+    def _piecewise_thrust(self, contacts: Sequence[int], changes) -> tuple[list[float], list[float]]:
+        """Step-mean thrust and contact levels when contacts change at microseconds inside
+        the step (the lag, if any, followed exactly through each piece)."""
+        t0, dt_us = self._t_us, to_us(self.dt_s)
+        cuts = sorted({t for ch in changes for t, _ in ch})
+        level = list(contacts)
+        edges = [t0, *cuts, t0 + dt_us]
+        tc = self.lag_time_constant_s
+        total = [0.0] * len(level)
+        mean_level = [0.0] * len(level)
+        for a, b in zip(edges[:-1], edges[1:]):
+            for k, ch in enumerate(changes):
+                for t, lv in ch:
+                    if t == a:
+                        level[k] = lv
+            h = (b - a) / 1e6
+            target = self.law.thrust_N([c * self.supply_V for c in level])
+            for k, g in enumerate(target):
+                mean_level[k] += level[k] * h
+                if tc > 0.0:
+                    decay = math.exp(-h / tc)
+                    total[k] += g * h + (self.thrust_N[k] - g) * tc * (1.0 - decay)
+                    self.thrust_N[k] = g + (self.thrust_N[k] - g) * decay
+                else:
+                    total[k] += g * h
+        if tc <= 0.0:
+            self.thrust_N = self.law.thrust_N([c * self.supply_V for c in level])
+        return [x / self.dt_s for x in total], [x / self.dt_s for x in mean_level]
 
     def run(self, duration_s: float) -> None:
         """Step for a duration (rounded to whole steps)."""

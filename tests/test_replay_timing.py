@@ -1,0 +1,57 @@
+"""Exact replay timing: the plant and relay clocks are integer microseconds, so a relay change
+stamped t acts at exactly t + switch_delay_s, wherever t falls against the step grid and
+however long the flight; a replay that starts between a command and its contacts starts with
+the contacts where they were."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hil.model import RelayBank, Simulator, initial_state, load_vehicle
+
+
+def fly(vehicle, dt_s, changes, until_s=3.0):
+    sim = Simulator(vehicle, dt_s=dt_s, state=initial_state((0, 0, 2)))
+    todo = list(changes)
+    while sim.t_s < until_s - 1e-9:
+        while todo and todo[0][0] < sim.t_s + dt_s:
+            at, levels = todo.pop(0)
+            sim.set_levels(levels, at_s=at)
+        sim.step()
+    return np.array(sim.x)
+
+
+@pytest.mark.parametrize("lag_s", [0.0, 0.3])
+def test_a_change_between_steps_flies_as_a_fine_step_simulation_does(lag_s):
+    v = load_vehicle()
+    if lag_s:
+        v = dataclasses.replace(v, effects=v.effects.with_effect("thruster_lag", {"time_constant_s": lag_s}))
+    changes = [(1.0031, (1, 0, 1)), (2.2057, (0, 0, 0))]  # 3.1 ms and 0.7 ms past a 5 ms step
+    coarse, fine = fly(v, 0.005, changes), fly(v, 0.0001, changes)
+    late = fly(v, 0.005, [(1.005, (1, 0, 1)), (2.210, (0, 0, 0))])  # what a slip to the grid gives
+    err = np.abs(coarse - fine).max()
+    assert err < 2e-5
+    assert np.abs(late - fine).max() > 20 * err
+
+
+def test_after_an_hour_a_change_still_acts_exactly_one_switch_delay_later():
+    bank = RelayBank(3, switch_delay_s=0.01)
+    t = 0.0
+    for _ in range(720_000):  # an hour of 5 ms steps, accumulated as a float clock would be
+        t += 0.005
+    bank.force(t, (1, 0, 0))
+    assert bank.contacts(t + 0.00999) == (0, 0, 0)
+    assert bank.contacts(round(t, 6) + 0.01) == (1, 0, 0)
+
+
+def test_a_replay_starting_between_a_command_and_its_contacts_starts_with_the_contacts_where_they_were():
+    bank = RelayBank(3, switch_delay_s=0.01)
+    # Commanded forward at 9.996 s; the replay starts at 10.000 s: contacts still off until 10.006 s.
+    bank.restore(contacts=(0, 0, 0), levels=(1, 1, 0), commanded_s=(9.996, 9.996, None))
+    assert bank.levels == (1, 1, 0)
+    assert bank.contacts(10.0) == (0, 0, 0)
+    assert bank.contacts(10.0059) == (0, 0, 0)
+    assert bank.contacts(10.006) == (1, 1, 0)
