@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "hil.commands.keygen",
     "hil.commands.mission",
     "hil.commands.diagnose",
+    "hil.commands.campaign",
 )
 
 

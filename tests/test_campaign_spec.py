@@ -105,7 +105,7 @@ def test_a_bad_spec_is_one_line_naming_the_key(tmp_path, text, message):
 def test_the_command_refuses_a_bad_spec_before_starting_anything(tmp_path):
     spec = write(tmp_path, "[sweep]\nmanoeuvre = 'survey'\n[vary]\n'current.east' = { min = 0, max = 1 }\n")
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "hil.commands.campaign", "sweep", str(spec), "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "campaign", "sweep", str(spec), "--out", str(out)],
                           capture_output=True, text=True, timeout=120, env=ENV)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
