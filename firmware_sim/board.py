@@ -26,8 +26,11 @@ from dataclasses import replace
 from typing import Callable
 
 from hil.link.mavlink_io import Codec, FrameParser
+from hil.link.mission_protocol import mission_to_items
 from hil.model import RelayBank, Simulator, Vehicle, initial_state, plant_params, thrust_law
 from hil.telemetry import (
+    GCS_COMPONENT,
+    GCS_SYSTEM,
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_CMD_DO_SET_MODE,
     MAV_PARAM_TYPE_REAL32,
@@ -52,7 +55,11 @@ from hil.telemetry import (
     Frame,
     Heartbeat,
     HilSensor,
+    HomePosition,
     ManualControl,
+    MissionItemInt,
+    MissionRequestInt,
+    MissionRequestList,
     OtherMessage,
     ParamRequestList,
     ParamRequestRead,
@@ -81,6 +88,7 @@ from hil.sim.sensors import (
 from firmware_sim.ahrs import ComplementaryAhrs
 from firmware_sim.autopilot import OnboardAutopilot
 from firmware_sim.failsafe import Failsafes
+from firmware_sim.gcs import ConnectionAnswers, sensor_bits
 from firmware_sim.board_params import NOISE_FIELDS, param_specs
 from firmware_sim.params import ParamTable
 from firmware_sim.pilot import NEUTRAL_PILOT, Controller, clamp, manual_controller, neutral_controller  # noqa: F401
@@ -139,6 +147,9 @@ class Board:
         self._last_reset_text_s = -math.inf
         # Every mode but MANUAL flies through the onboard autopilot (hil.control).
         self.autopilot = OnboardAutopilot(self)
+        # What a connecting ground station asks (AUTOPILOT_VERSION, HOME_POSITION, the mission list).
+        self.gcs = ConnectionAnswers(self)
+        self.home_position = HomePosition(0.0, 0.0, START_DEPTH_M if not hil_sensors else 0.0)
 
     # --- clock --------------------------------------------------------------------------
 
@@ -168,6 +179,14 @@ class Board:
         replies = self.autopilot.handle(frame, t_s)
         if replies is not None:
             self.urgent.extend(replies)
+            return
+        if isinstance(rec, MissionRequestList):
+            if self._for_us(rec.target_system, rec.target_component):
+                self.urgent.extend(self.gcs.mission_request_list(rec))
+            return
+        if isinstance(rec, MissionRequestInt):
+            if self._for_us(rec.target_system, rec.target_component):
+                self.urgent.extend(self.gcs.mission_request(rec))
             return
         if isinstance(rec, Heartbeat):
             if rec.type == MAV_TYPE_GCS:
@@ -219,6 +238,11 @@ class Board:
                 result = MAV_RESULT_DENIED
         elif cmd.command == MAV_CMD_DO_SET_MODE:
             result = self._set_mode(cmd.params[1], t_s)
+        elif (answer := self.gcs.command(cmd)) is not None:
+            result, replies = answer
+            self.urgent.append(CommandAck(cmd.command, result))
+            self.urgent.extend(replies)  # the requested message follows its ACK
+            return
         else:
             result = MAV_RESULT_UNSUPPORTED
             if cmd.command not in self._unsupported_seen:
@@ -427,10 +451,38 @@ class Board:
         sysstat = MAV_STATE_CRITICAL if self.failsafes.active else MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
         st = self.parser.stats
         supply = self.vehicle.supply_V
+        fresh = self.sim is not None or self._hil_fresh()
+        sensors = sensor_bits(has_position=self.sim is not None, sensors_fresh=fresh, armed=self.armed,
+                              custom_mode=self.custom_mode, prearm_ok=fresh)
         return VehicleStatus(self.armed, self.custom_mode, sysstat, supply,
                              current_A=sum(abs(lv) for lv in self.relays.levels) * AMPS_PER_THRUSTER,
                              errors_comm=min(65535, st.crc_errors + st.unknown_ids + st.signature_rejects),
-                             drop_rate_comm=min(10000, self.drop_rate_comm))
+                             drop_rate_comm=min(10000, self.drop_rate_comm), sensors=sensors)
+
+    def _hil_fresh(self) -> bool:
+        return self.hil_sample_t_s is not None and self.t_s - self.hil_sample_t_s <= HIL_SENSOR_STALE_S
+
+    # --- what a connecting ground station asks (firmware_sim.gcs) -------------------------
+
+    def home(self) -> HomePosition:
+        """Where the vehicle started, in the local NED frame of its position messages."""
+        return self.home_position
+
+    def mission_items(self) -> list[MissionItemInt]:
+        """The stored mission in its upload form, addressed to the ground station."""
+        mission = self.autopilot.autopilot.mission
+        if mission is None:
+            return []
+        return [replace(it, target_system=GCS_SYSTEM, target_component=GCS_COMPONENT)
+                for it in mission_to_items(mission)]
+
+    def plan_record(self, name: str) -> Record | None:
+        """One message of the telemetry plan, as it would be sent now (REQUEST_MESSAGE)."""
+        if self.sim is not None:
+            records = vehicle_records([name], self.sim.snapshot(), self.status(), self.sensors)
+        else:
+            records = self._hil_records([name])
+        return records[0] if records else None
 
     def telemetry(self) -> tuple[list[Record], list[Record]]:
         """Messages due now: (urgent ones: HEARTBEAT, SYS_STATUS; the rest of the plan)."""
@@ -458,7 +510,7 @@ class Board:
                 out.append(heartbeat(status))
             elif name == "SYS_STATUS":
                 out.append(SysStatus(self.sensors.supply_mV(status.supply_V), round(status.current_A * 100),
-                                     status.errors_comm, status.drop_rate_comm))
+                                     status.errors_comm, status.drop_rate_comm, *status.sensors))
             elif name == "SERVO_OUTPUT_RAW":
                 out.append(servo_output(self.relays.levels, int(round(self.t_s * 1e6))))
             elif not fresh:

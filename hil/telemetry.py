@@ -146,6 +146,10 @@ class SysStatus:
     current_battery_cA: int
     errors_comm: int = 0
     drop_rate_comm: int = 0
+    # MAV_SYS_STATUS_SENSOR bitmasks: what the vehicle has, uses, and finds healthy.
+    sensors_present: int = 0
+    sensors_enabled: int = 0
+    sensors_health: int = 0
 
     @property
     def voltage_V(self) -> float:
@@ -295,6 +299,16 @@ class MissionCount:
     count: int
     target_system: int = VEHICLE_SYSTEM
     target_component: int = VEHICLE_COMPONENT
+    mission_type: int = 0  # MAV_MISSION_TYPE: 0 mission, 1 fence, 2 rally
+
+
+@dataclass(frozen=True)
+class MissionRequestList:
+    """A ground station asks for the vehicle's mission (its item count first)."""
+
+    mission_type: int = 0
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
 
 
 @dataclass(frozen=True)
@@ -302,6 +316,7 @@ class MissionRequestInt:
     seq: int
     target_system: int = GCS_SYSTEM
     target_component: int = GCS_COMPONENT
+    mission_type: int = 0
 
 
 @dataclass(frozen=True)
@@ -324,6 +339,35 @@ class MissionAck:
     result: int
     target_system: int = GCS_SYSTEM
     target_component: int = GCS_COMPONENT
+    mission_type: int = 0
+
+
+@dataclass(frozen=True)
+class AutopilotVersion:
+    """What the firmware is and can do: MAV_PROTOCOL_CAPABILITY bits, packed versions."""
+
+    capabilities: int
+    flight_sw_version: int = 0
+    middleware_sw_version: int = 0
+    os_sw_version: int = 0
+    board_version: int = 0
+    vendor_id: int = 0
+    product_id: int = 0
+    uid: int = 0
+
+
+@dataclass(frozen=True)
+class HomePosition:
+    """Where the vehicle started: local NED metres (x north, y east, z down); no GNSS, so
+    latitude and longitude stay 0."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    latitude_e7: int = 0
+    longitude_e7: int = 0
+    altitude_mm: int = 0
+    time_usec: int = 0
 
 
 @dataclass(frozen=True)

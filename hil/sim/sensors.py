@@ -77,6 +77,7 @@ class VehicleStatus:
     current_A: float = 0.0
     errors_comm: int = 0
     drop_rate_comm: int = 0
+    sensors: tuple[int, int, int] = (0, 0, 0)  # SYS_STATUS present, enabled, health bits
 
 
 class SensorSuite:
@@ -203,7 +204,7 @@ def vehicle_records(
             out.append(servo_output(snap.relay_levels, t_us))
         elif name == "SYS_STATUS":
             out.append(SysStatus(sensors.supply_mV(status.supply_V), round(status.current_A * 100),
-                                 status.errors_comm, status.drop_rate_comm))
+                                 status.errors_comm, status.drop_rate_comm, *status.sensors))
         elif name == "VFR_HUD":
             heading = round(math.degrees(snap.euler_rad[2])) % 360
             speed = math.hypot(snap.velocity_ned_m_s[0], snap.velocity_ned_m_s[1])

@@ -1,0 +1,169 @@
+"""A ground station connecting to the firmware gets an answer to everything it asks.
+
+The sequence is QGroundControl's initial connection (its InitialConnectStateMachine), plus
+what MAVProxy asks: AUTOPILOT_VERSION and PROTOCOL_VERSION by MAV_CMD_REQUEST_MESSAGE (512),
+component metadata and standard modes (answered, UNSUPPORTED is an answer), every
+parameter, the mission list and each of its items, the fence and rally lists, and
+HOME_POSITION both ways (REQUEST_MESSAGE 242 and MAV_CMD_GET_HOME_POSITION 410, which
+MAVProxy repeats until it has one). SYS_STATUS says what the vehicle has, and nothing that
+MAVProxy reads as a fence breach.
+
+One test body for every firmware: the emulated firmware (firmware_sim on a pty) here; the
+board firmware joins by adding its launcher to FIRMWARES.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import pytest
+
+from hil.control.mission import lawnmower
+from hil.link.mission_protocol import mission_to_items, upload_mission
+from hil.link.pty_pair import sim_link
+from hil.telemetry import (
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_UNSUPPORTED,
+    AutopilotVersion,
+    CommandAck,
+    CommandLong,
+    HomePosition,
+    MissionAck,
+    MissionCount,
+    MissionItemInt,
+    MissionRequestInt,
+    MissionRequestList,
+    ScaledPressure2,
+    SysStatus,
+)
+
+MAV_CMD_REQUEST_MESSAGE = 512
+MAV_CMD_GET_HOME_POSITION = 410
+MSG_AUTOPILOT_VERSION, MSG_PROTOCOL_VERSION, MSG_HOME_POSITION = 148, 300, 242
+MSG_COMPONENT_METADATA, MSG_AVAILABLE_MODES = 397, 435
+CAP_PARAM_FLOAT, CAP_MISSION_INT, CAP_SET_POSITION_TARGET_LOCAL_NED, CAP_MAVLINK2 = 2, 4, 128, 8192
+CAP_MISSION_FENCE, CAP_MISSION_RALLY = 16384, 32768
+S_GEOFENCE = 0x100000
+SENSORS = 0x1 | 0x2 | 0x8  # gyro, accelerometer, absolute pressure: what every ROV board has
+SPEED = 5.0
+
+
+@contextlib.contextmanager
+def firmware_sim(**options):
+    with sim_link(speed=SPEED, **options) as (sim, link):
+        yield link
+
+
+FIRMWARES = {"firmware_sim": firmware_sim}
+
+
+@pytest.fixture(params=list(FIRMWARES))
+def link(request):
+    with FIRMWARES[request.param]() as link:
+        yield link
+
+
+def command_with_reply(link, command: int, params: tuple, reply_type, timeout_s: float = 2.0):
+    """COMMAND_LONG: (its ACK, the message that follows an ACCEPTED one, or None).
+
+    One waiter sees both, so a reply that arrives in the same read as the ACK is not missed."""
+    box = {}
+
+    def both(f) -> bool:
+        r = f.record
+        if f.src_system == 1 and isinstance(r, reply_type):
+            box.setdefault("reply", r)
+        if isinstance(r, CommandAck) and r.command == command:
+            box.setdefault("ack", r)
+        return "ack" in box and ("reply" in box or box["ack"].result != MAV_RESULT_ACCEPTED)
+
+    p = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
+    link.wait_for(both, timeout_s, before=lambda: link.send(CommandLong(command, p, 1, 1)))
+    assert "ack" in box, f"no COMMAND_ACK for command {command}"
+    return box["ack"], box.get("reply")
+
+
+def request_message(link, msg_id: int, reply_type, timeout_s: float = 2.0):
+    return command_with_reply(link, MAV_CMD_REQUEST_MESSAGE, (msg_id,), reply_type, timeout_s)
+
+
+def mission_download(link, mission_type: int = 0, timeout_s: float = 2.0) -> list[MissionItemInt] | None:
+    """The ground station's side of a mission download; None when the vehicle does not answer."""
+    frame = link.wait_for(lambda f: isinstance(f.record, MissionCount) and f.src_system == 1, timeout_s,
+                          before=lambda: link.send(MissionRequestList(mission_type)))
+    if frame is None:
+        return None
+    assert frame.record.mission_type == mission_type
+    items = []
+    for seq in range(frame.record.count):
+        item = link.wait_for(lambda f, s=seq: isinstance(f.record, MissionItemInt) and f.record.seq == s
+                             and f.src_system == 1, timeout_s,
+                             before=lambda s=seq: link.send(MissionRequestInt(s, 1, 1, mission_type)))
+        assert item is not None, f"no MISSION_ITEM_INT {seq} of {frame.record.count}"
+        items.append(item.record)
+    link.send(MissionAck(0, 1, 1, mission_type))
+    return items
+
+
+def test_every_request_of_a_connecting_ground_station_is_answered(link):
+    # 1. AUTOPILOT_VERSION, with capabilities the firmware really has.
+    ack, version = request_message(link, MSG_AUTOPILOT_VERSION, AutopilotVersion)
+    assert ack.result == MAV_RESULT_ACCEPTED and version is not None
+    caps = version.capabilities
+    assert caps & CAP_MAVLINK2 and caps & CAP_PARAM_FLOAT
+    assert version.flight_sw_version >> 24 >= 1  # major version
+
+    # 2. PROTOCOL_VERSION, component metadata and standard modes: an answer, not silence
+    # (pymavlink's message definitions have no PROTOCOL_VERSION to send: UNSUPPORTED).
+    for msg_id in (MSG_PROTOCOL_VERSION, MSG_COMPONENT_METADATA, MSG_AVAILABLE_MODES):
+        ack = link.command(MAV_CMD_REQUEST_MESSAGE, (float(msg_id),), timeout_s=2.0)
+        assert ack.result in (MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED)
+
+    # 4. Every parameter.
+    params = link.param_list(timeout_s=10.0)
+    assert params and all(p.param_count == len(params) for p in params.values())
+
+    # 5. The mission list (empty so far), then fence and rally where claimed, and asked anyway.
+    assert mission_download(link) == []
+    for mission_type, cap in ((1, CAP_MISSION_FENCE), (2, CAP_MISSION_RALLY)):
+        items = mission_download(link, mission_type)
+        assert items is not None, f"no MISSION_COUNT for mission type {mission_type}"
+        if not caps & cap:
+            assert items == []
+
+    # 6. HOME_POSITION, both ways; MAVProxy's 410 is answered, not refused.
+    ack, home = request_message(link, MSG_HOME_POSITION, HomePosition)
+    assert ack.result == MAV_RESULT_ACCEPTED and home is not None
+    ack, home = command_with_reply(link, MAV_CMD_GET_HOME_POSITION, (), HomePosition)
+    assert ack.result == MAV_RESULT_ACCEPTED and home is not None
+
+    # 7. SYS_STATUS: the sensors are present, enabled and healthy; no fence to breach.
+    frame = link.wait_for(lambda f: isinstance(f.record, SysStatus), 3.0)
+    assert frame is not None
+    s = frame.record
+    assert s.sensors_present & SENSORS == SENSORS
+    assert s.sensors_enabled & SENSORS == SENSORS
+    assert s.sensors_health & SENSORS == SENSORS
+    assert not s.sensors_present & S_GEOFENCE and s.sensors_health & S_GEOFENCE
+    unhealthy = s.sensors_present & s.sensors_enabled & ~s.sensors_health
+    assert unhealthy == 0, f"present and enabled but unhealthy: {unhealthy:#x}"
+
+
+def test_home_is_where_the_vehicle_started(link):
+    _, home = command_with_reply(link, MAV_CMD_GET_HOME_POSITION, (), HomePosition)
+    depth = link.wait_for(lambda f: isinstance(f.record, ScaledPressure2), 2.0).record.depth_m
+    assert abs(home.x_m) < 0.5 and abs(home.y_m) < 0.5
+    assert abs(home.z_m - depth) < 0.3  # local NED: z is the depth it started at
+
+
+def test_a_claimed_mission_capability_is_real_the_uploaded_mission_comes_back(link):
+    _, version = request_message(link, MSG_AUTOPILOT_VERSION, AutopilotVersion)
+    if not version.capabilities & CAP_MISSION_INT:
+        pytest.skip("this firmware does not claim missions")
+    mission = lawnmower(lanes=2, lane_length_m=4.0, lane_spacing_m=2.0, depth_m=1.0, speed_m_s=0.4)
+    upload_mission(link, mission)
+    down = mission_download(link)
+    sent = mission_to_items(mission)
+    assert [(i.seq, i.command, i.frame, i.x, i.y) for i in down] == [(i.seq, i.command, i.frame, i.x, i.y) for i in sent]
+    # z and the params travel as float32
+    assert [v for i in down for v in (i.z, *i.params)] == pytest.approx([v for i in sent for v in (i.z, *i.params)], rel=1e-6)
