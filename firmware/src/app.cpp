@@ -69,7 +69,7 @@ float hil_hPa, hil_temp_c;
 float batt_V;
 bool batt_have, adc_busy;
 
-uint32_t rx_frames, crc_errors, unknown_ids, sign_rejects, tx_skipped, replies_dropped;
+uint32_t rx_frames, crc_errors, unknown_ids, sign_rejects, tx_skipped, replies_dropped, truncated;
 uint16_t win_due, win_skipped, drop_rate_comm;
 uint32_t win_end_ms;
 
@@ -92,7 +92,7 @@ uint16_t unsupported[N_UNSUPPORTED];
 uint8_t n_unsupported;
 
 // Signing: the key and timestamp as stored in EEPROM (0x200).
-struct SignImage { uint8_t magic[2]; uint8_t key[32]; uint64_t timestamp; uint16_t crc; };
+struct __attribute__((packed)) SignImage { uint8_t magic[2]; uint8_t key[32]; uint64_t timestamp; uint16_t crc; };
 SignImage simg;
 mavlink_signing_t signing;
 mavlink_signing_streams_t streams;
@@ -109,6 +109,7 @@ CounterSlot cslot;
 uint32_t saved_ops[N_RELAY_PINS];
 uint8_t cslot_index;
 uint32_t last_counter_save_ms, counter_saves;
+bool save_at_rest;
 
 uint32_t next_loop_text_ms, next_sensor_text_ms;
 uint8_t led_phase;
@@ -208,7 +209,7 @@ void send_sys_status() {
         if (ak.healthy && fresh(mag_have, mag_ms, now)) health |= MAV_SYS_STATUS_SENSOR_3D_MAG;
         if (ms.healthy && fresh(baro_have, baro_ms, now)) health |= MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
     }
-    uint32_t errors = crc_errors + unknown_ids + sign_rejects;
+    uint32_t errors = crc_errors + unknown_ids + sign_rejects + truncated;
     uint16_t mv = batt_have ? (uint16_t)clampf(batt_V * 1000.0f, 0, 65534) : 0;
     float busy = 100.0f - sched.stats.last_idle_pct;
     mavlink_msg_sys_status_send(MAVLINK_COMM_0, present, enabled, health, (uint16_t)(busy * 10.0f), mv, -1, -1,
@@ -395,7 +396,7 @@ void disarm(const char *text_P) {
     }
     bank.force_off(now);
     lights_req = false;
-    save_counters(now);
+    save_at_rest = true;  // once every contact is open: the counts include the disarm itself
     if (signing_on && signing.timestamp > simg.timestamp) {
         simg.timestamp = signing.timestamp;
         store_signing();
@@ -459,13 +460,13 @@ uint8_t arm(uint32_t now) {
 // Python's str() of the float firmware_sim prints in its refusal: 7.0, 7.5, nan.
 void float_words(float v, char *out, uint8_t n) {
     if (isnan(v)) text_format(out, n, FSTR("nan"));
-    else if (finitef(v) && v == floorf(v) && fabsf(v) < 1e15f) text_format(out, n, FSTR("%.1f"), (double)v);
+    else if (is_finite(v) && v == floorf(v) && fabsf(v) < 1e15f) text_format(out, n, FSTR("%.1f"), (double)v);
     else text_format(out, n, FSTR("%g"), (double)v);
 }
 
 uint8_t set_mode(float custom, bool from_float) {
     char words[20];
-    bool whole = finitef(custom) && custom == floorf(custom) && custom >= 0 && custom < 256;
+    bool whole = is_finite(custom) && custom == floorf(custom) && custom >= 0 && custom < 256;
     uint8_t m = whole ? (uint8_t)custom : 255;
     if (!whole || !mode_name_P(m)) {
         if (from_float) float_words(custom, words, sizeof(words));
@@ -530,7 +531,7 @@ void command_long(const mavlink_command_long_t &c, uint32_t now) {
         break;
     case MAV_CMD_REQUEST_MESSAGE: {
         float p = c.param1;
-        uint32_t id = (finitef(p) && p >= 0 && p < 100000.0f && p == floorf(p)) ? (uint32_t)p : 0xFFFFFFFFu;
+        uint32_t id = (is_finite(p) && p >= 0 && p < 100000.0f && p == floorf(p)) ? (uint32_t)p : 0xFFFFFFFFu;
         if (id == MAVLINK_MSG_ID_AUTOPILOT_VERSION) {
             result = MAV_RESULT_ACCEPTED;
             then_version = true;
@@ -596,14 +597,14 @@ void param_read_msg(const mavlink_param_request_read_t &p) {
 void hil_sensor_msg(const mavlink_hil_sensor_t &h, uint32_t now) {
     float v[10] = {h.xacc, h.yacc, h.zacc, h.xgyro, h.ygyro, h.zgyro, h.xmag, h.ymag, h.zmag, h.abs_pressure};
     for (uint8_t i = 0; i < 10; i++)
-        if (!finitef(v[i])) return;
+        if (!is_finite(v[i])) return;
     float dt = hil_have ? (now - hil_ms) * 0.001f : 0.0f;
     dt = clampf(dt, 0.0f, 0.1f);
     hil_acc = Vec3{h.xacc, h.yacc, h.zacc};
     hil_gyro = Vec3{h.xgyro, h.ygyro, h.zgyro};
     hil_mag = Vec3{h.xmag, h.ymag, h.zmag};
     hil_hPa = h.abs_pressure;
-    hil_temp_c = finitef(h.temperature) ? h.temperature : 20.0f;
+    hil_temp_c = is_finite(h.temperature) ? h.temperature : 20.0f;
     ahrs.update(dt, hil_acc, hil_gyro, hil_mag, true);
     dnav.update(now, depth_from_pressure_m(hil_hPa));
     hil_ms = now;
@@ -775,23 +776,69 @@ void say_missing_sensors() {
 
 // --- tasks -----------------------------------------------------------------------------
 
+// The bytes of the frame being parsed: when it fails its CRC (a false start byte inside
+// noise, or a frame cut short), parsing starts again at the byte after its start, so a real
+// frame swallowed by a false header is still found (as pymavlink resynchronises).
+uint8_t fbuf[MAVLINK_MAX_PACKET_LEN];
+uint16_t flen;
+uint8_t replay[MAVLINK_MAX_PACKET_LEN];
+uint16_t rlen, rpos;
+
+uint32_t last_rx_ms;
+
+// Replay what followed the false start, ahead of what was still to be replayed.
+void resync() {
+    uint16_t rest = (uint16_t)(rlen - rpos);
+    uint16_t n = flen > 1 ? (uint16_t)(flen - 1) : 0;
+    if (n + rest > sizeof(replay)) n = (uint16_t)(sizeof(replay) - rest);
+    memmove(replay + n, replay + rpos, rest);
+    memcpy(replay, fbuf + 1, n);
+    rlen = (uint16_t)(n + rest);
+    rpos = 0;
+    flen = 0;
+    // A bad frame flagged as signed leaves the parser waiting for its signature: start over.
+    rxstatus.parse_state = MAVLINK_PARSE_STATE_IDLE;
+}
+
+void feed(uint8_t c, uint32_t now) {
+    if (rxstatus.parse_state <= MAVLINK_PARSE_STATE_IDLE) {
+        if (c != MAVLINK_STX && c != MAVLINK_STX_MAVLINK1) return;
+        flen = 0;
+    }
+    if (flen < sizeof(fbuf)) fbuf[flen++] = c;
+    uint8_t r = mavlink_frame_char_buffer(&rxmsg, &rxstatus, c, 0, 0);
+    if (r == MAVLINK_FRAMING_OK) {
+        flen = 0;
+        rx_frames++;
+        handle(rxmsg, now);
+    } else if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
+        flen = 0;
+        note_reject(rxmsg);
+    } else if (r == MAVLINK_FRAMING_BAD_CRC) {
+        if (mav_msg_entry(rxmsg.msgid)) crc_errors++;
+        else unknown_ids++;
+        resync();
+    }
+}
+
 bool task_rx(uint32_t now_us) {
     uint8_t buf[64];
     uint16_t n = hal::uart_read(buf, sizeof(buf));
-    if (!n) return false;
     uint32_t now = hal::millis();
-    for (uint16_t i = 0; i < n; i++) {
-        uint8_t r = mavlink_frame_char_buffer(&rxmsg, &rxstatus, buf[i], 0, 0);
-        if (r == MAVLINK_FRAMING_OK) {
-            rx_frames++;
-            handle(rxmsg, now);
-        } else if (r == MAVLINK_FRAMING_BAD_CRC) {
-            if (mav_msg_entry(rxmsg.msgid)) crc_errors++;
-            else unknown_ids++;
-        } else if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
-            note_reject(rxmsg);
-        }
+    if (n) last_rx_ms = now;
+    if (!n && rpos == rlen) {
+        // A frame cut short (or a false header in noise) would wait for bytes that never
+        // come and swallow the next real frame: after 20 ms of silence, start over.
+        if (rxstatus.parse_state <= MAVLINK_PARSE_STATE_IDLE || now - last_rx_ms < 20) return false;
+        truncated++;
+        resync();
     }
+    uint16_t i = 0;
+    while (rpos < rlen || i < n) {
+        if (rpos < rlen) feed(replay[rpos++], now);
+        else feed(buf[i++], now);
+    }
+    rlen = rpos = 0;
     return true;
 }
 
@@ -829,6 +876,10 @@ bool task_control(uint32_t now_us) {
         if (!reply_pending(R_SERVO)) push_reply(R_SERVO);
     }
     hal::relays_write(contacts.porta());
+    if (save_at_rest && contacts.all_low()) {
+        save_at_rest = false;
+        save_counters(now);
+    }
     return true;
 }
 
@@ -896,7 +947,7 @@ bool due(uint32_t &next, uint32_t period, uint32_t now) {
 
 void telemetry_one(uint16_t payload, uint32_t now, void (*send)(uint32_t)) {
     win_due++;
-    if (r_count == 0 && room(payload, true)) {
+    if (room(payload, true)) {
         send(now);
     } else {
         win_skipped++;

@@ -4,6 +4,7 @@
 #include "text.h"
 #include "util.h"
 #include <math.h>
+#include <stddef.h>
 
 enum { PF_INT = 1, PF_RO = 2, PF_COUNTER = 4 };
 
@@ -56,7 +57,7 @@ static const ParamDef PARAMS[P_COUNT] PROGMEM = {
 };
 
 // The EEPROM image is the live store: values are read from it directly.
-struct ParamImage {
+struct __attribute__((packed)) ParamImage {
     uint8_t magic[2];
     uint8_t version;
     uint8_t count;
@@ -66,7 +67,7 @@ struct ParamImage {
 static ParamImage img;
 float g_param[P_N_STORED];
 
-static uint16_t image_crc() { return crc16_ccitt(0xFFFF, (const uint8_t *)&img, sizeof(img) - sizeof(img.crc)); }
+static uint16_t image_crc() { return crc16_ccitt(0xFFFF, (const uint8_t *)&img, offsetof(ParamImage, crc)); }
 
 static void save() {
     for (uint8_t i = 0; i < P_N_STORED; i++) img.v[i] = g_param[i];
@@ -83,7 +84,7 @@ void params_defaults() {
 }
 
 static bool in_range(uint8_t i, float v) {
-    return finitef(v) && v >= pgm_float(&PARAMS[i].lo) && v <= pgm_float(&PARAMS[i].hi) &&
+    return is_finite(v) && v >= pgm_float(&PARAMS[i].lo) && v <= pgm_float(&PARAMS[i].hi) &&
            (!(pgm_u8(&PARAMS[i].flags) & PF_INT) || v == roundf(v));
 }
 
@@ -100,7 +101,11 @@ uint8_t params_load() {
             g_param[P_RELAY_OFF_THR] = pgm_float(&PARAMS[P_RELAY_OFF_THR].def);
         }
     }
-    for (uint8_t i = 0; i < P_N_STORED; i++) img.v[i] = g_param[i];
+    if (ok) {
+        for (uint8_t i = 0; i < P_N_STORED; i++) img.v[i] = g_param[i];
+    } else {
+        save();  // a blank or bad EEPROM gets the defaults, so the next boot loads them
+    }
     return ok ? 0 : 1;
 }
 
@@ -131,7 +136,7 @@ bool param_set(uint8_t id, float v, char *why, uint8_t n) {
         text_format(why, n, FSTR("%s=nan refused: not finite"), name);
         return false;
     }
-    if (!finitef(v)) {
+    if (!is_finite(v)) {
         text_format(why, n, FSTR("%s=%g refused: not finite"), name, (double)v);
         return false;
     }

@@ -20,7 +20,7 @@ void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         RelayChannel &c = ch[i];
         float d = demands[i];
-        d = finitef(d) ? clampf(d, -1.0f, 1.0f) : 0.0f;
+        d = is_finite(d) ? clampf(d, -1.0f, 1.0f) : 0.0f;
         if (c.updated) c.error_s += (d - c.level) * ((now_ms - c.last_update_ms) * 0.001f);
         c.last_update_ms = now_ms;
         c.updated = true;

@@ -3,7 +3,7 @@
 #include <math.h>
 
 static inline float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
-static inline bool finitef(float v) { return !(isnan(v) || isinf(v)); }
+static inline bool is_finite(float v) { return !(isnan(v) || isinf(v)); }
 static const float PI_F = 3.14159265358979f;
 // Wrap to [-pi, pi), as firmware_sim's wrap_pi.
 static inline float wrap_pi(float a) {
