@@ -21,3 +21,21 @@ def vehicle() -> Vehicle:
 @pytest.fixture(scope="session")
 def undamped(vehicle: Vehicle) -> Vehicle:
     return dataclasses.replace(vehicle, damping_linear=(0.0,) * 6, damping_quadratic=(0.0,) * 6)
+
+
+@pytest.fixture(params=["firmware_sim", "board"])
+def target(request):
+    """The vehicle a contract test runs against: "firmware_sim" (the emulated firmware in
+    Python) or "board" (the compiled firmware image on simboard, the emulated ATmega2560).
+
+        with target.link(speed=SPEED) as (vehicle, link): ...   # time with vehicle.speed
+
+    The board runs in real time (simboard.testing.BOARD_SPEED) whatever speed is asked.
+    A test that pairs the target with other parameters names it in its own parametrize
+    (indirect=["target"]) to leave out combinations the board need not run twice."""
+    from simboard.testing import Target, require_toolchain
+
+    t = Target(request.param)
+    if t.is_board:
+        require_toolchain()
+    return t

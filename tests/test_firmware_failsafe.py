@@ -1,4 +1,5 @@
-"""Both failsafes of ROV-LINK.md, timed on the vehicle clock (the firmware runs at 5x)."""
+"""Both failsafes of ROV-LINK.md, timed on the vehicle clock: the emulated firmware at 3x, and
+the compiled firmware on the emulated board (in real time)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,6 @@ import time
 
 import pytest
 
-from hil.link.pty_pair import sim_link
 from hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_RESULT_ACCEPTED,
@@ -26,26 +26,27 @@ GCS_HEARTBEAT = Heartbeat(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_A
 class Pilot:
     """A hand-driven ground station: explicit heartbeats and sticks, and the vehicle's clock."""
 
-    def __init__(self, link) -> None:
+    def __init__(self, link, speed: float) -> None:
         self.link = link
+        self.speed = speed
         self.vehicle_t = 0.0  # latest vehicle time seen [s]
         self.last_heartbeat_vt = None
         self.last_manual_vt = None
         self.frames = []
 
     def run(self, vehicle_s: float, *, heartbeats=True, manual=(1000, 0, 500, 0), until=None):
-        wall_end = time.monotonic() + vehicle_s / SPEED
+        wall_end = time.monotonic() + vehicle_s / self.speed
         next_hb = next_manual = 0.0
         while time.monotonic() < wall_end:
             now = time.monotonic()
             if heartbeats and now >= next_hb:
                 self.link.send(GCS_HEARTBEAT)
                 self.last_heartbeat_vt = self.vehicle_t
-                next_hb = now + 0.5 / SPEED  # 2 Hz on the vehicle clock
+                next_hb = now + 0.5 / self.speed  # 2 Hz on the vehicle clock
             if manual is not None and now >= next_manual:
                 self.link.manual_control(*manual)
                 self.last_manual_vt = self.vehicle_t
-                next_manual = now + 0.1 / SPEED
+                next_manual = now + 0.1 / self.speed
             for f in self.link.poll(0.005):
                 self.frames.append(f)
                 r = f.record
@@ -61,13 +62,16 @@ def relays_off(f):
 
 
 @pytest.fixture
-def pilot():
-    with sim_link(speed=SPEED, heartbeat=False) as (sim, link):
+def pilot(target):
+    with target.link(speed=SPEED, heartbeat=False) as (sim, link):
         link.send(GCS_HEARTBEAT)
-        yield Pilot(link)
+        yield Pilot(link, sim.speed)
 
 
-@pytest.mark.parametrize("timeout_s", [None, 2.0], ids=["default_5s", "FS_GCS_TIMEOUT_2s"])
+# The board runs in real time: it flies the 2 s timeout only (the same code path as the 5 s default).
+@pytest.mark.parametrize("target, timeout_s", [("firmware_sim", None), ("firmware_sim", 2.0), ("board", 2.0)],
+                         ids=["firmware_sim-default_5s", "firmware_sim-FS_GCS_TIMEOUT_2s", "board-FS_GCS_TIMEOUT_2s"],
+                         indirect=["target"])
 def test_lost_gcs_heartbeat_disarms_after_fs_gcs_timeout_and_reports_critical(pilot, timeout_s):
     link = pilot.link
     if timeout_s is not None:

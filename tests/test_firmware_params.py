@@ -1,4 +1,7 @@
-"""The parameter protocol of the emulated firmware: list, read, set, refuse, apply."""
+"""The parameter protocol: list, read, set, refuse, apply; on the emulated firmware and on
+the compiled firmware running on the emulated board (the `target` fixture). What only one of
+them has is tested on that one: firmware_sim's plant and sensor-noise parameters (SIM_*,
+SENS_*) and its boot --param; the board's battery divider and its EEPROM."""
 
 from __future__ import annotations
 
@@ -15,7 +18,14 @@ SPEED = 5.0
 
 
 @pytest.fixture
-def link():
+def link(target):
+    with target.link(speed=SPEED) as (sim, link):
+        yield link
+
+
+@pytest.fixture
+def sim_only_link():
+    """The emulated firmware only: for its plant and sensor parameters."""
     with sim_link(speed=SPEED) as (sim, link):
         yield link
 
@@ -30,8 +40,13 @@ def test_param_list_returns_every_parameter_once_with_count_index_and_defaults(l
     assert params["FS_GCS_TIMEOUT"].value == 5.0
     assert params["FS_PILOT_TIMEOUT"].value == 3.0
     assert params["RELAY_MODE"].value == 0.0
-    assert params["SIM_SPEED"].value == SPEED
     assert params["RELAY_DWELL_S"].value == pytest.approx(0.05)
+    assert params["DEPTH_KP"].value == pytest.approx(4.0)
+
+
+def test_the_emulated_firmware_lists_its_plant_and_sensor_parameters(sim_only_link):
+    params = sim_only_link.param_list()
+    assert params["SIM_SPEED"].value == SPEED
     assert {"SENS_ACC_NSE", "SENS_GYR_NSE", "SENS_PRS_NSE", "SIM_SUPPLY_V", "SIM_THR_K"} <= set(params)
 
 
@@ -69,7 +84,8 @@ def test_an_unknown_parameter_is_reported_not_ignored(link):
         link.param_set("NO_SUCH_PARAM", 1.0)
 
 
-def test_zero_noise_parameters_make_the_sensors_ideal(link):
+def test_zero_noise_parameters_make_the_sensors_ideal(sim_only_link):
+    link = sim_only_link
     # At rest, noisy attitude samples scatter; with every sigma 0 they repeat exactly.
     rolls = [r.roll_rad for r in _of(collect(link, 1.0 / SPEED), Attitude)]
     assert statistics.pstdev(rolls) > 1e-4
@@ -79,7 +95,8 @@ def test_zero_noise_parameters_make_the_sensors_ideal(link):
     assert len(rolls) > 20 and statistics.pstdev(rolls[5:]) < 1e-6
 
 
-def test_supply_parameter_changes_the_reported_battery_voltage(link):
+def test_supply_parameter_changes_the_reported_battery_voltage(sim_only_link):
+    link = sim_only_link
     assert link.param_set("SENS_VOLT_NSE", 0.0).value == 0.0
     assert link.param_set("SIM_SUPPLY_V", 14.0).value == 14.0
     frames = collect(link, 2.5 / SPEED)
@@ -96,7 +113,8 @@ def _of(frames, cls):
     return [f.record for f in frames if isinstance(f.record, cls) and f.src_system == 1]
 
 
-def test_sim_speed_changes_the_vehicle_clock_rate_while_running(link):
+def test_sim_speed_changes_the_vehicle_clock_rate_while_running(sim_only_link):
+    link = sim_only_link
     def clock_rate(wall_s):
         att = _of(collect(link, wall_s), Attitude)
         return (att[-1].time_boot_ms - att[0].time_boot_ms) / 1000.0 / wall_s
@@ -106,3 +124,35 @@ def test_sim_speed_changes_the_vehicle_clock_rate_while_running(link):
     link.heartbeat_period_s = 1.0 / (2 * SPEED)
     collect(link, 0.1)
     assert clock_rate(0.6) == pytest.approx(2 * SPEED, rel=0.15)
+
+
+# --- the board's own: the battery on A0 and parameters kept in EEPROM --------------------------
+
+
+def test_the_board_reads_the_battery_on_a0_through_its_divider_ratio():
+    from simboard import board_link
+    from simboard.testing import require_toolchain
+
+    require_toolchain()
+    with board_link(battery_V=14.0) as (board, link):
+        volts = _of(collect(link, 2.5), SysStatus)[-1].voltage_battery_mV / 1000.0
+        assert volts == pytest.approx(14.0, abs=0.05)  # 10-bit ADC over 20 V: 20 mV a step
+        assert link.param_set("BATT_DIV_RATIO", 5.0).value == 5.0  # a 40 k / 10 k divider, say
+        # The reading is low-passed over a second: five seconds settle it to 0.7 %.
+        volts = _of(collect(link, 5.0), SysStatus)[-1].voltage_battery_mV / 1000.0
+        assert volts == pytest.approx(14.0 * 5.0 / 4.0, abs=0.08)
+
+
+def test_the_board_keeps_its_parameters_in_eeprom_across_a_power_cycle(tmp_path):
+    from simboard import board_link
+    from simboard.testing import require_toolchain
+
+    require_toolchain()
+    eeprom = tmp_path / "eeprom.bin"
+    with board_link(eeprom=eeprom) as (board, link):
+        assert link.param_set("FS_GCS_TIMEOUT", 9.0).value == 9.0
+        assert link.param_set("RELAY_MODE", 1).value == 1.0
+        collect(link, 0.5)  # the firmware writes EEPROM one byte per 3.4 ms, behind the link
+    with board_link(eeprom=eeprom) as (board, link):
+        assert link.param_get("FS_GCS_TIMEOUT").value == 9.0
+        assert link.param_get("RELAY_MODE").value == 1.0

@@ -444,9 +444,9 @@ static void eeprom_io(int save)
 	static uint8_t ee[4096];
 	avr_eeprom_desc_t d = {.ee = ee, .offset = 0, .size = sizeof ee};
 	if (save) {
-		if (avr_ioctl(g.avr, AVR_IOCTL_EEPROM_GET, &d) != 0)
+		/* simavr 1.6 copies into d.ee and returns -1 even when it worked: no return check */
+		if (avr_ioctl(g.avr, AVR_IOCTL_EEPROM_GET, &d) == -2)
 			return;
-		/* simavr hands back a pointer to its own copy */
 		char tmp[512];
 		snprintf(tmp, sizeof tmp, "%s.tmp", g.eeprom_path);
 		FILE *f = fopen(tmp, "wb");
