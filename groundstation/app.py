@@ -18,6 +18,7 @@ from textual.app import App
 from textual.binding import Binding
 
 from hil.link.records import Link
+from hil.telemetry import MAV_SEVERITY_INFO
 
 from groundstation.piloting import DEFAULT_GAIN, NEUTRAL, PilotInput
 from groundstation.pump import CONTROL_HZ, LinkPump
@@ -36,11 +37,13 @@ class ConsoleApp(App):
 
     def __init__(self, *, pump: LinkPump, state: VehicleState, pilot: PilotInput | None,
                  nominal_supply_V: float = 12.0, ui_hz: float = UI_HZ, read_only: bool = False,
-                 start_link: bool = True) -> None:
+                 start_link: bool = True, gamepad=None, gamepad_note: str = "") -> None:
         super().__init__()
         self.pump = pump
         self.state = state
         self.pilot = pilot
+        self.gamepad = gamepad  # groundstation.gamepad.Gamepad, or None
+        self.gamepad_note = gamepad_note
         self.ui_hz = ui_hz
         self.read_only = read_only
         self.start_link = start_link
@@ -54,12 +57,16 @@ class ConsoleApp(App):
 
     def get_default_screen(self) -> MainScreen:
         self._main = MainScreen(pilot=self.pilot, submit=self.pump.submit, nominal_supply_V=self.nominal_supply_V,
-                                read_only=self.read_only)
+                                read_only=self.read_only, gamepad=self.gamepad, gamepad_note=self.gamepad_note)
         return self._main
 
     def on_mount(self) -> None:
         if self.start_link:
             self.link_worker()
+        if self.gamepad is not None:
+            self.gamepad.start()
+        if self.gamepad_note:
+            self.state.log_event(MAV_SEVERITY_INFO, self.gamepad_note)
         self.set_interval(1.0 / self.ui_hz, self.redraw)
         if self.exit_after_s:
             self.set_timer(self.exit_after_s, self.action_quit)
@@ -73,6 +80,8 @@ class ConsoleApp(App):
 
     def redraw(self) -> None:
         self.ticks += 1
+        if self._main is not None:
+            self._main.show_pilot_input()  # the sticks move without new telemetry
         snap = self.state.snapshot()
         if snap.seq == self._last_seq or self._main is None:
             return
@@ -86,12 +95,14 @@ class ConsoleApp(App):
 
     def on_unmount(self) -> None:
         self.stop_event.set()
+        if self.gamepad is not None:
+            self.gamepad.stop()
 
 
 def build_app(link: Link, *, recorder=None, vehicle=None, pilot: PilotInput | None = None,
               read_only: bool = False, ui_hz: float = UI_HZ, control_hz: float = CONTROL_HZ,
               heartbeat_hz: float | None | str = "auto", gain: float = DEFAULT_GAIN, state: VehicleState | None = None,
-              start_link: bool = True) -> ConsoleApp:
+              start_link: bool = True, gamepad=None, gamepad_note: str = "") -> ConsoleApp:
     """The console over `link`.
 
     recorder: a groundstation.recording.Recorder fed from the link loop (None: no .rrd).
@@ -99,19 +110,28 @@ def build_app(link: Link, *, recorder=None, vehicle=None, pilot: PilotInput | No
     read_only: show, never send (a replay): no piloting, no commands, no GCS heartbeat.
     heartbeat_hz: the GCS HEARTBEAT the vehicle's GCS failsafe watches; "auto": 1 Hz unless the
         link sends its own (VehicleLink does, every heartbeat_period_s); None: never.
+    gamepad: a groundstation.gamepad.Gamepad (not started: the app starts and stops it), flown
+        beside the keyboard (groundstation.gamepad.pilot.PadPilot); gamepad_note: one line for
+        the message log and the sticks panel (why there is none, which pad).
     """
     if heartbeat_hz == "auto":
         heartbeat_hz = None if getattr(link, "heartbeat_period_s", None) else 1.0
     state = state or VehicleState()
     if read_only:
         pilot = None
+        gamepad = None
     elif pilot is None:
-        pilot = PilotInput(gain=gain)
+        if gamepad is not None:
+            from groundstation.gamepad.pilot import PadPilot
+
+            pilot = PadPilot(gamepad, gain=gain)
+        else:
+            pilot = PilotInput(gain=gain)
     pump = LinkPump(link, state, pilot=pilot, recorder=recorder, control_hz=control_hz,
                     heartbeat_hz=None if read_only else heartbeat_hz)
     supply = float(getattr(vehicle, "supply_V", 12.0)) if vehicle is not None else 12.0
     return ConsoleApp(pump=pump, state=state, pilot=pilot, nominal_supply_V=supply, ui_hz=ui_hz,
-                      read_only=read_only, start_link=start_link)
+                      read_only=read_only, start_link=start_link, gamepad=gamepad, gamepad_note=gamepad_note)
 
 
 def _tlog_path(link, args) -> Path | None:
@@ -126,6 +146,16 @@ def _tlog_path(link, args) -> Path | None:
         seen += 1
     value = getattr(args, "tlog", None)
     return Path(value) if value else None
+
+
+def _gamepad_for(args):
+    """(Gamepad or None, one line) from --gamepad / --gamepad-map (checked already by `hil run`)."""
+    from groundstation.gamepad.options import choose_gamepad, gamepad_service
+
+    choice = getattr(args, "gamepad_choice", None) or choose_gamepad(getattr(args, "gamepad", None),
+                                                                     getattr(args, "gamepad_map", None))
+    print(f"hil run: {choice.note}", file=sys.stderr, flush=True)
+    return gamepad_service(choice), choice.note
 
 
 def run_console(link: Link, args) -> int:
@@ -144,8 +174,10 @@ def run_console(link: Link, args) -> int:
         except Exception as exc:  # a broken recording must not keep the pilot off the vehicle
             print(f"hil run: no 3D recording: {exc}", file=sys.stderr)
             recorder = None
+    read_only = bool(getattr(args, "read_only", False))
+    gamepad, note = (None, "") if read_only else _gamepad_for(args)
     app = build_app(link, recorder=recorder, vehicle=vehicle or (recorder.vehicle if recorder else None),
-                    read_only=bool(getattr(args, "read_only", False)))
+                    read_only=read_only, gamepad=gamepad, gamepad_note=note)
     duration = getattr(args, "duration", None)
     if duration:
         app.exit_after_s = float(duration)

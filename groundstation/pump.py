@@ -101,10 +101,12 @@ class LinkPump:
                 except queue.Empty:
                     break
                 self._send(rec)
-            if now >= self._next_control:
+            urgent = self._take_urgent()
+            if urgent or now >= self._next_control:
                 self._send(self.pilot.manual_control(now))
                 self.controls_sent += 1
-                self._next_control = max(self._next_control + self.control_period_s, now)
+                if now >= self._next_control:  # an urgent send comes on top of the steady rate
+                    self._next_control = max(self._next_control + self.control_period_s, now)
             if self.heartbeat_period_s and now >= self._next_heartbeat:
                 self._send(GCS_HEARTBEAT, note=False)
                 self._next_heartbeat = max(self._next_heartbeat + self.heartbeat_period_s, now)
@@ -115,6 +117,11 @@ class LinkPump:
         self.frames_in += len(frames)
         self.cpu_s += time.thread_time() - c0
         return len(frames)
+
+    def _take_urgent(self) -> bool:
+        """The pilot wants its demand out now (a gamepad vanished: neutral at once)."""
+        take = getattr(self.pilot, "take_urgent", None)
+        return bool(take is not None and take())
 
     def send_now(self, record: Record) -> None:
         """Send at once from the calling thread: only for the link thread itself."""

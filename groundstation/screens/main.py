@@ -7,7 +7,7 @@ from typing import Callable
 from textual import events
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Grid
+from textual.containers import Grid, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer
 
@@ -15,6 +15,7 @@ from hil.telemetry import (
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_CMD_DO_SET_MODE,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_SEVERITY_WARNING,
     MODES,
     CommandLong,
     Record,
@@ -29,11 +30,13 @@ from groundstation.widgets import (
     AttitudeIndicator,
     BatteryPanel,
     DepthGauge,
+    GamepadBanner,
     HeadingTape,
     LinkBanner,
     LinkHealthPanel,
     MessageLog,
     StatusPanel,
+    StickPanel,
     ThrusterPanel,
     TrackPlot,
     VelocityPanel,
@@ -59,9 +62,13 @@ class MainScreen(Screen):
     ] + [Binding(k, f"mode('{m}')", m, show=False) for k, m in MODE_KEYS.items()]
 
     def __init__(self, *, pilot: PilotInput | None, submit: Callable[[Record], None],
-                 nominal_supply_V: float = 12.0, read_only: bool = False) -> None:
+                 nominal_supply_V: float = 12.0, read_only: bool = False, gamepad=None,
+                 gamepad_note: str = "") -> None:
         super().__init__()
         self.pilot = pilot
+        self.gamepad = gamepad  # groundstation.gamepad.Gamepad or None
+        self.gamepad_note = gamepad_note
+        self._confirming: str | None = None  # "arm" / "disarm" while the confirmation is open
         self.submit = submit
         self.read_only = read_only or pilot is None
         self.nominal_supply_V = nominal_supply_V
@@ -70,6 +77,7 @@ class MainScreen(Screen):
 
     def compose(self) -> ComposeResult:
         yield LinkBanner(id="banner")
+        yield GamepadBanner(id="gamepad-banner")
         with Grid(id="panels"):
             yield StatusPanel(id="status", classes="panel")
             yield BatteryPanel(id="battery", classes="panel", nominal_V=self.nominal_supply_V)
@@ -78,7 +86,9 @@ class MainScreen(Screen):
             yield HeadingTape(id="heading", classes="panel")
             yield DepthGauge(id="depth", classes="panel")
             yield VelocityPanel(id="velocities", classes="panel")
-            yield ThrusterPanel(id="thrusters", classes="panel")
+            with Vertical(id="pilot-column"):
+                yield ThrusterPanel(id="thrusters", classes="panel")
+                yield StickPanel(id="sticks", classes="panel")
             yield TrackPlot(id="track", classes="panel")
             yield MessageLog(id="messages", classes="panel")
         yield Footer()
@@ -86,7 +96,7 @@ class MainScreen(Screen):
     def on_mount(self) -> None:
         titles = {"status": "vehicle", "battery": "supply", "link-health": "link", "attitude": "attitude",
                   "heading": "heading", "depth": "depth", "velocities": "velocities", "thrusters": "thrusters",
-                  "track": "track (top-down)", "messages": "messages"}
+                  "track": "track (top-down)", "messages": "messages", "sticks": "pilot input"}
         for wid, title in titles.items():
             self.query_one(f"#{wid}").border_title = title
         self.query_one(StatusPanel).read_only = self.read_only
@@ -94,14 +104,70 @@ class MainScreen(Screen):
                                                     AttitudeIndicator, HeadingTape, DepthGauge, VelocityPanel,
                                                     TrackPlot, MessageLog)]
         self._thrusters = self.query_one(ThrusterPanel)
+        self._sticks = self.query_one(StickPanel)
+        self._sticks.border_subtitle = "keys · stick · sent"
+        self._gamepad_banner = self.query_one(GamepadBanner)
+        self.show_pilot_input()
 
     def show(self, snap: Snapshot) -> None:
         """Push a snapshot into every panel (each repaints only if what it shows changed)."""
+        if not hasattr(self, "_panels"):
+            return  # the app's timer can fire before this screen's on_mount has run
         self.last_snapshot = snap
         self.armed = snap.armed
         for panel in self._panels:
             panel.show(snap)
         self._thrusters.show(snap, gain=None if self.pilot is None else self.pilot.gain)
+
+    def show_pilot_input(self) -> None:
+        """The keys' and the sticks' demands, the pad's state and banner; the pad's buttons and
+        events. On the app's redraw timer, telemetry or not."""
+        if not hasattr(self, "_sticks"):
+            return
+        demands = getattr(self.pilot, "demands", None)
+        status = self.gamepad.status() if self.gamepad is not None else None
+        if demands is not None:
+            self._sticks.show(demands(), status)
+        elif self.pilot is not None:
+            d = self.pilot.demand()
+            keys = (d.forward, 0.0, d.vertical, d.yaw)
+            self._sticks.show(_KeysOnly(keys), None, self.gamepad_note or "no gamepad")
+        else:
+            self._sticks.show(None, None, "replay: read-only")
+        self._gamepad_banner.show(status)
+        if self.gamepad is None:
+            return
+        for severity, text in self.gamepad.take_events():
+            self.app.state.log_event(severity, text)
+        for action in self.gamepad.take_actions():
+            self.gamepad_action(action)
+
+    def gamepad_action(self, action: str) -> None:
+        """A gamepad button's action (groundstation.gamepad.mapping.ACTIONS)."""
+        top = self.app.screen
+        if isinstance(top, ConfirmScreen):
+            # the button that asked confirms; any other cancels
+            wanted = {"arm": ("arm", "arm_toggle"), "disarm": ("disarm", "arm_toggle")}.get(self._confirming or "", ())
+            top.dismiss(action in wanted)
+            return
+        if action == "arm":
+            if self.armed:
+                self.notify("already armed", timeout=1.5)
+            else:
+                self.request_arm(True)
+        elif action == "disarm":
+            if not self.armed:
+                self.notify("already disarmed", timeout=1.5)
+            else:
+                self.request_arm(False)
+        elif action == "arm_toggle":
+            self.request_arm(not self.armed)
+        elif action == "all_stop":
+            self.action_all_stop()
+        elif action in ("gain_up", "gain_down"):
+            self.action_gain(1 if action == "gain_up" else -1)
+        elif action.startswith("mode "):
+            self.action_mode(action.split(None, 1)[1])
 
     # -- keys -----------------------------------------------------------------------------
 
@@ -125,20 +191,38 @@ class MainScreen(Screen):
         self.app.push_screen(HelpScreen())
 
     def action_arm_toggle(self) -> None:
+        self.request_arm(not self.armed)
+
+    def request_arm(self, arm: bool) -> None:
+        """Ask the pilot to confirm arming (True) or disarming; arming is refused while a
+        gamepad stick does not centre."""
         if self.read_only:
             self.notify("replay: read-only", severity="warning")
             return
-        arm = not self.armed
+        status = self.gamepad.status() if arm and self.gamepad is not None else None
+        if status is not None and status.drift:
+            why = f"arming refused: gamepad stick not centred: {status.off_centre}"
+            self.app.state.log_event(MAV_SEVERITY_WARNING, why)
+            self.notify(why, severity="error", timeout=4)
+            return
         question = "ARM the thrusters?" if arm else "DISARM the thrusters?"
         detail = ("The relays will switch on the pilot's demand." if arm
                   else "All thrusters stop; the vehicle drifts.")
 
+        if self.gamepad is not None:
+            button = " / ".join(self.gamepad.mapping.controls_for("arm" if arm else "disarm")
+                                + self.gamepad.mapping.controls_for("arm_toggle"))
+            if button:
+                detail += f"\nOn the gamepad: {button} again confirms."
+
         def done(confirmed: bool | None) -> None:
+            self._confirming = None
             if confirmed:
                 self.submit(arm_command(arm))
             else:
                 self.notify("arm cancelled" if arm else "disarm cancelled", timeout=1.5)
 
+        self._confirming = "arm" if arm else "disarm"
         self.app.push_screen(ConfirmScreen(question, detail), done)
 
     def action_mode(self, name: str) -> None:
@@ -146,3 +230,12 @@ class MainScreen(Screen):
             self.notify("replay: read-only", severity="warning")
             return
         self.submit(mode_command(name))
+
+
+class _KeysOnly:
+    """The keyboard's demand in the sticks panel's shape, when no gamepad is in use."""
+
+    def __init__(self, keys: tuple[float, float, float, float]) -> None:
+        self.keys = keys
+        self.sticks = (0.0, 0.0, 0.0, 0.0)
+        self.sent = keys

@@ -6,15 +6,17 @@ from groundstation.widgets.attitude import AttitudeIndicator
 from groundstation.widgets.banner import LinkBanner
 from groundstation.widgets.battery import BatteryPanel
 from groundstation.widgets.depth import DepthGauge
+from groundstation.widgets.gamepad_banner import GamepadBanner
 from groundstation.widgets.heading import HeadingTape
 from groundstation.widgets.link_health import LinkHealthPanel
 from groundstation.widgets.messages import MessageLog
 from groundstation.widgets.status import StatusPanel
+from groundstation.widgets.sticks import StickPanel
 from groundstation.widgets.thrusters import ThrusterPanel
 from groundstation.widgets.track import TrackPlot
 from groundstation.widgets.velocities import VelocityPanel
 
 __all__ = [
-    "AttitudeIndicator", "BatteryPanel", "DepthGauge", "HeadingTape", "LinkBanner", "LinkHealthPanel",
-    "MessageLog", "StatusPanel", "ThrusterPanel", "TrackPlot", "VelocityPanel",
+    "AttitudeIndicator", "BatteryPanel", "DepthGauge", "GamepadBanner", "HeadingTape", "LinkBanner", "LinkHealthPanel",
+    "MessageLog", "StatusPanel", "StickPanel", "ThrusterPanel", "TrackPlot", "VelocityPanel",
 ]

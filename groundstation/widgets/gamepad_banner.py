@@ -16,12 +16,12 @@ class GamepadBanner(Widget):
         """status: a GamepadStatus, or None (no gamepad in use)."""
         if status is not None and status.state == "lost":
             self.state = "lost"
-            self.text = (f"⚠  GAMEPAD LOST — {status.name}: {status.detail}. Neutral sent; "
+            why = status.detail.split(":")[0] or "gone"
+            self.text = (f"⚠  GAMEPAD LOST — {status.name} ({why}). Neutral sent: "
                          "plug it back in or fly from the keyboard  ⚠")
         elif status is not None and status.drift:
             self.state = "drift"
-            self.text = (f"⚠  GAMEPAD STICK NOT CENTRED — {status.off_centre}: sticks ignored and arming "
-                         "refused until it centres  ⚠")
+            self.text = f"⚠  GAMEPAD STICK NOT CENTRED — {status.off_centre}: sticks ignored, arming refused  ⚠"
         else:
             self.state, self.text = "", ""
 

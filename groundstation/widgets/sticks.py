@@ -1,8 +1,10 @@
 """The stick demands beside the keyboard's: what each input asks for and what goes out.
 
 One row per demand (forward, lateral, vertical, yaw), after the pilot gain: the keyboard's,
-the gamepad's, and the one sent (a held key wins its axis). Above them the pad's state: its
-name, searching and why, lost, or a stick that does not centre.
+the gamepad's, and the one sent (a held key wins its axis); the columns are named in the
+panel's bottom border. Above them the pad's state: its name, searching and why, lost, or a
+stick that does not centre. Lateral is marked n/a when it is asked for: the AMC ROV-IV has no
+lateral thruster.
 """
 
 from __future__ import annotations
@@ -46,18 +48,15 @@ class StickPanel(Widget):
         out = Text(no_wrap=True, overflow="crop")
         style = {"connected": "bold green", "drift": "bold black on yellow", "lost": "bold white on red",
                  "searching": "dim", "off": "dim"}[self.pad_state]
-        out.append(self.pad_line + "\n", style=style)
-        out.append("     keys  stick  sent\n", style="dim")
+        out.append(self.pad_line, style=style)
         for label, i in ROWS:
             k, s, v = self.keys[i], self.sticks[i], self.sent[i]
-            out.append(f"{label:<4}")
-            out.append(f"{k:+5.2f} " if k else "   —  ", style="yellow" if k else "dim")
-            out.append(f"{s:+5.2f} " if s else "   —  ", style="cyan" if s else "dim")
-            src = "yellow" if k else "bold cyan" if v else "dim"
-            out.append(f"{v:+5.2f}", style=src)
+            out.append(f"\n{label:<4}")
+            out.append(f"{k:+6.2f}" if k else "     —", style="yellow" if k else "dim")
+            out.append(f"{s:+6.2f}" if s else "     —", style="cyan" if s else "dim")
+            out.append(f"{v:+6.2f}", style="yellow" if k else "bold cyan" if v else "dim")
             if label == "lat" and v:
-                out.append(" no thruster", style="dim italic")
-            out.append("\n")
+                out.append(" n/a", style="dim italic")
         return out
 
 
