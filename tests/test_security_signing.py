@@ -1,4 +1,5 @@
-"""MAVLink 2 signing end to end: with a key, only the holder of the key commands the vehicle.
+"""MAVLink 2 signing end to end: with a key, only the holder of the key commands the vehicle
+(the emulated firmware, and the compiled firmware on the emulated board: `target`).
 
 The firmware refuses unsigned, wrongly signed and replayed command messages (ROV-LINK.md:
 HEARTBEAT and requests for data may still come unsigned), says so in a STATUSTEXT the
@@ -107,62 +108,82 @@ def texts(frames) -> list[str]:
     return [f.record.text for f in frames if isinstance(f.record, StatusText) and f.src_system == 1]
 
 
-def test_unsigned_arm_command_is_refused_when_signing_and_the_refusal_is_reported():
-    with sim_link(speed=SPEED, signing_key_text=KEY.hex()) as (sim, link):
+def test_unsigned_arm_command_is_refused_when_signing_and_the_refusal_is_reported(target):
+    with target.link(speed=SPEED, signing_key_text=KEY.hex()) as (sim, link):
         with pytest.raises(LinkTimeout, match="no COMMAND_ACK"):
             link.command(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), timeout_s=0.4, retries=0)
-        frames = collect(link, 2.5 / SPEED)
+        frames = collect(link, 2.5 / sim.speed)
         assert not link.latest(Heartbeat).armed
         assert "Signing refused 1: unsigned COMMAND_LONG" in texts(frames)
         assert [f.record for f in frames if isinstance(f.record, SysStatus)][-1].errors_comm >= 1
 
 
-def test_arm_command_signed_with_another_key_is_refused():
-    with sim_link(speed=SPEED, signing_key=OTHER_KEY, signing_key_text=KEY.hex()) as (sim, link):
+def test_arm_command_signed_with_another_key_is_refused(target):
+    with target.link(speed=SPEED, signing_key=OTHER_KEY, signing_key_text=KEY.hex()) as (sim, link):
         got = link.wait_for(lambda f: isinstance(f.record, CommandAck), 0.5, before=lambda: link.send(ARM))
         assert got is None
-        frames = collect(link, 1.5 / SPEED)
+        frames = collect(link, 1.5 / sim.speed)
         assert "Signing refused 1: bad signature COMMAND_LONG" in texts(frames)
         assert not link.latest(Heartbeat).armed
 
 
-def test_replayed_arm_command_is_refused_when_signing():
-    with sim_link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
+def test_replayed_arm_command_is_refused_when_signing(target):
+    with target.link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
         captured = link.codec.encode(ARM)  # what a listener on the line records
         ack = link.wait_for(lambda f: isinstance(f.record, CommandAck), 2.0, before=lambda: link.port.write(captured))
         assert ack is not None and ack.record.result == MAV_RESULT_ACCEPTED
         assert link.disarm().result == MAV_RESULT_ACCEPTED
         again = link.wait_for(lambda f: isinstance(f.record, CommandAck), 0.6, before=lambda: link.port.write(captured))
         assert again is None
-        frames = collect(link, 1.5 / SPEED)
+        frames = collect(link, 1.5 / sim.speed)
         assert not link.latest(Heartbeat).armed
         assert "Signing refused 1: replayed COMMAND_LONG" in texts(frames)
 
 
-def test_a_forged_high_timestamp_frame_does_not_lock_out_the_real_gcs():
-    with sim_link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
+def test_a_forged_high_timestamp_frame_does_not_lock_out_the_real_gcs(target):
+    with target.link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
         forger = signed_gcs(OTHER_KEY)
         forger.mav.signing.timestamp = 2**48 - 100
         link.port.write(forger.encode(ARM) + forger.encode(CommandLong(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,) + (0.0,) * 6,
                                                                          1, 1, 1)))
-        collect(link, 1.0 / SPEED)
+        collect(link, 1.0 / sim.speed)
         assert not link.latest(Heartbeat).armed
         assert link.arm().result == MAV_RESULT_ACCEPTED  # the real ground station still commands
         assert link.param_set("FS_GCS_TIMEOUT", 7.0).value == 7.0
 
 
-def test_signed_commands_are_obeyed_and_unsigned_heartbeats_and_param_requests_still_answered():
-    with sim_link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
+def test_signed_commands_are_obeyed_and_unsigned_heartbeats_and_param_requests_still_answered(target):
+    with target.link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
         assert link.arm().result == MAV_RESULT_ACCEPTED
-        frames = collect(link, 1.5 / SPEED)
+        frames = collect(link, 1.5 / sim.speed)
         assert link.latest(Heartbeat).armed
         assert not any(t.startswith("Signing refused") for t in texts(frames))
-        assert all(f.signed for f in frames if f.src_system == 1)  # the vehicle signs what it sends
-    with sim_link(speed=SPEED, signing_key_text=KEY.hex()) as (sim, link):  # no key here
+    with target.link(speed=SPEED, signing_key_text=KEY.hex()) as (sim, link):  # no key here
         assert link.param_get("FS_GCS_TIMEOUT").value == 5.0
         assert len(link.param_list()) >= 20
-        frames = collect(link, 2.5 / SPEED)
+        frames = collect(link, 2.5 / sim.speed)
         assert not any(t.startswith("Signing refused") for t in texts(frames))
+
+
+def test_the_emulated_firmware_signs_what_it_sends():
+    with sim_link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
+        frames = collect(link, 1.5 / SPEED)
+        assert frames and all(f.signed for f in frames if f.src_system == 1)
+
+
+def test_the_board_does_not_sign_and_the_ground_station_still_reads_it():
+    # SHA-256 on the AVR costs ~21 ms a frame (firmware/INTERFACE.md): the board checks what it
+    # receives but sends its 170 frames a second unsigned; the link accepts that from a vehicle
+    # it has never heard signing.
+    from simboard import board_link
+    from simboard.testing import require_toolchain
+
+    require_toolchain()
+    with board_link(signing_key=KEY, board_key=KEY) as (board, link):
+        frames = collect(link, 1.5)
+        assert frames and not any(f.signed for f in frames if f.src_system == 1)
+        assert link.arm().result == MAV_RESULT_ACCEPTED
+        assert link.health().signature_rejects == 0
 
 
 def test_the_console_shows_the_vehicle_refusing_an_unsigned_arm():
