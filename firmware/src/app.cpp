@@ -79,7 +79,7 @@ mavlink_status_t rxstatus;
 enum ReplyKind : uint8_t {
     R_TEXT, R_ACK, R_PARAM, R_HEARTBEAT, R_SYS_STATUS, R_SERVO, R_AUTOPILOT_VERSION, R_MSG,
 };
-struct Reply { uint8_t kind, b; uint16_t a; };
+struct Reply { uint8_t kind, b; uint16_t a; uint32_t t; };
 Reply replies[N_REPLIES];
 uint8_t r_head, r_count;
 struct Text { uint8_t sev; char s[MAVLINK_MSG_STATUSTEXT_FIELD_TEXT_LEN + 1]; };
@@ -116,7 +116,7 @@ uint8_t led_phase;
 
 // --- outgoing ---------------------------------------------------------------------------
 
-bool push_reply(uint8_t kind, uint16_t a = 0, uint8_t b = 0) {
+bool push_reply(uint8_t kind, uint16_t a = 0, uint8_t b = 0, uint32_t t = 0) {
     if (r_count == N_REPLIES) {
         replies_dropped++;
         return false;
@@ -125,6 +125,7 @@ bool push_reply(uint8_t kind, uint16_t a = 0, uint8_t b = 0) {
     r.kind = kind;
     r.a = a;
     r.b = b;
+    r.t = t;
     r_count++;
     return true;
 }
@@ -237,9 +238,26 @@ void send_pressure(uint32_t now) {
     mavlink_msg_scaled_pressure2_send(MAVLINK_COMM_0, now, pressure_hPa(), 0.0f, i16(pressure_temp_c() * 100.0f), 0);
 }
 
-void send_servo(uint32_t t_us) {
-    mavlink_msg_servo_output_raw_send(MAVLINK_COMM_0, t_us, 0, contacts.servo_us(0), contacts.servo_us(1),
-                                      contacts.servo_us(2), 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0);
+void send_servo_values(uint32_t t_us, uint16_t a, uint16_t b, uint16_t c) {
+    mavlink_msg_servo_output_raw_send(MAVLINK_COMM_0, t_us, 0, a, b, c, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0);
+}
+
+void send_servo(uint32_t t_us) { send_servo_values(t_us, contacts.servo_us(0), contacts.servo_us(1), contacts.servo_us(2)); }
+
+// The pins' servo values packed in 2 bits each (0: 1500, 1: 1900, 2: 1100), so a report
+// waiting in the queue still shows the pins of its own tick.
+uint8_t pack_servo() {
+    uint8_t v = 0;
+    for (uint8_t i = 0; i < 3; i++) {
+        uint16_t us = contacts.servo_us(i);
+        v |= (uint8_t)((us == 1900 ? 1 : us == 1100 ? 2 : 0) << (2 * i));
+    }
+    return v;
+}
+
+uint16_t unpack_servo(uint8_t v, uint8_t i) {
+    uint8_t k = (v >> (2 * i)) & 3;
+    return k == 1 ? 1900 : k == 2 ? 1100 : 1500;
 }
 
 void send_vfr_hud() {
@@ -871,11 +889,14 @@ bool task_control(uint32_t now_us) {
     }
     int8_t levels[3] = {bank.level(0), bank.level(1), bank.level(2)};
     bool lights = armed && lights_req && !fs.active();
-    if (contacts.step(now, levels, lights)) {
-        servo_time_us = hal::micros();
-        if (!reply_pending(R_SERVO)) push_reply(R_SERVO);
-    }
+    bool changed = contacts.step(now, levels, lights);
     hal::relays_write(contacts.porta());
+    if (changed) {
+        // Reported in the tick of the change, stamped with the pin write, ahead of any
+        // periodic report (task_telemetry skips its own while this one waits).
+        servo_time_us = hal::micros();
+        push_reply(R_SERVO, 0, pack_servo(), servo_time_us);
+    }
     if (save_at_rest && contacts.all_low()) {
         save_at_rest = false;
         save_counters(now);
@@ -969,7 +990,9 @@ bool task_telemetry(uint32_t now_us) {
     if (due(next_imu_ms, 20, now) && attitude_fresh(now)) telemetry_one(MAVLINK_MSG_ID_SCALED_IMU_LEN, now, tx_imu);
     if (due(next_press_ms, 100, now) && pressure_fresh(now))
         telemetry_one(MAVLINK_MSG_ID_SCALED_PRESSURE2_LEN, now, tx_press);
-    if (due(next_servo_ms, 20, now)) telemetry_one(MAVLINK_MSG_ID_SERVO_OUTPUT_RAW_LEN, now, tx_servo);
+    // A change report waiting in the queue stands for the periodic one (never after it).
+    if (due(next_servo_ms, 20, now) && !reply_pending(R_SERVO))
+        telemetry_one(MAVLINK_MSG_ID_SERVO_OUTPUT_RAW_LEN, now, tx_servo);
     if (due(next_vfr_ms, 200, now)) telemetry_one(MAVLINK_MSG_ID_VFR_HUD_LEN, now, tx_vfr);
     if ((int32_t)(now - win_end_ms) >= 0) {
         drop_rate_comm = win_due ? (uint16_t)((10000ul * win_skipped) / win_due) : 0;
@@ -997,7 +1020,7 @@ bool task_output(uint32_t now_us) {
         case R_PARAM: send_param(r.a); break;
         case R_HEARTBEAT: send_heartbeat(); break;
         case R_SYS_STATUS: send_sys_status(); break;
-        case R_SERVO: send_servo(servo_time_us); break;
+        case R_SERVO: send_servo_values(r.t, unpack_servo(r.b, 0), unpack_servo(r.b, 1), unpack_servo(r.b, 2)); break;
         case R_AUTOPILOT_VERSION: send_autopilot_version(); break;
         case R_MSG: send_plan_message(r.a, now); break;
         }
@@ -1117,7 +1140,7 @@ void app_setup() {
     char words[12];
     const char *w = reset_words_P(reset_cause);
     uint8_t k = 0;
-    for (; k + 1 < sizeof(words) && pgm_u8(w + k); k++) words[k] = (char)pgm_u8(w + k);
+    for (; k + 1u < sizeof(words) && pgm_u8(w + k); k++) words[k] = (char)pgm_u8(w + k);
     words[k] = 0;
     say(MAV_SEVERITY_INFO, FSTR("ROV board 1.0 ready, reset: %s"), words);
     if (reset_cause & 8) say(MAV_SEVERITY_CRITICAL, FSTR("Watchdog reset: the loop hung, relays were dropped"));

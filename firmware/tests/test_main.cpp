@@ -139,6 +139,31 @@ static void boot(bool sensors) {
     run_ms(300);
 }
 
+// Every ENABLE change of the pins has its own SERVO_OUTPUT_RAW, stamped with the pin write
+// and showing the pins as written.
+static void check_servo_reports(size_t from_msg) {
+    std::vector<std::pair<uint32_t, uint8_t>> reports;  // (time_usec, levels as pins' EN bits)
+    for (auto &s : gcs->of(MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, from_msg)) {
+        uint16_t v[3] = {mavlink_msg_servo_output_raw_get_servo1_raw(&s), mavlink_msg_servo_output_raw_get_servo2_raw(&s),
+                         mavlink_msg_servo_output_raw_get_servo3_raw(&s)};
+        uint8_t en = 0;
+        for (int i = 0; i < 3; i++) en |= (uint8_t)((v[i] != 1500) << (2 * i));
+        reports.push_back(std::make_pair(mavlink_msg_servo_output_raw_get_time_usec(&s), en));
+    }
+    uint8_t prev = 0;
+    int missing = 0;
+    for (auto &e : host::porta_log) {
+        uint8_t en_prev = prev & 0x15, en_now = e.second & 0x15;
+        prev = e.second;
+        if (en_prev == en_now) continue;
+        uint32_t t_us = (uint32_t)(e.first / 2);
+        bool found = false;
+        for (auto &r : reports) found |= r.first == t_us && r.second == en_now;
+        missing += !found;
+    }
+    CHECK(missing == 0);
+}
+
 static void command(uint16_t cmd, float p1 = 0, float p2 = 0) {
     mavlink_message_t m;
     mavlink_msg_command_long_pack(GCS_SYS, GCS_COMP, &m, 1, 1, cmd, 0, p1, p2, 0, 0, 0, 0, 0);
@@ -605,14 +630,19 @@ APP_TEST(armed_manual_control_drives_the_pins_and_reversal_respects_the_dead_tim
         }
         CHECK(found);
     }
+    for (int i = 0; i < 30; i++) {  // partial demands: the relays switch often
+        manual(400, 300, 150);
+        run_ms(100);
+    }
     size_t from = gcs->msgs.size();
     command(MAV_CMD_COMPONENT_ARM_DISARM, 0);
     run_ms(30);
     CHECK(host::porta == 0);
+    check_servo_reports(0);
     CHECK(gcs->said("Disarmed by GCS", from));
     check_sequencing(host::porta_log);
-    CHECK(param_value("RLY_OPS_P_EN") == 4.0f);  // up, down (reversal), up, down (disarm)
-    CHECK(param_value("RLY_OPS_P_REV") == 2.0f);
+    CHECK(param_value("RLY_OPS_P_EN") > 10.0f);
+    CHECK(param_value("RLY_OPS_P_REV") >= 2.0f);
 }
 
 APP_TEST(gcs_failsafe_disarms_after_five_seconds_without_heartbeat_and_clears) {
