@@ -33,7 +33,7 @@ AVR_FLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu++11 -fno-exceptions -fno-
 AVR_LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections -Wl,-u,vfprintf -lprintf_flt -lm
 HOST_FLAGS = -O1 -g -std=gnu++11 -fno-exceptions $(COMMON_FLAGS) -DHOST_TEST
 
-.PHONY: all host-test flash clean size mavlink
+.PHONY: all host-test relay-trace flash clean size mavlink
 
 all: $(BUILD)/rov.hex size
 
@@ -81,6 +81,14 @@ $(BUILD)/host-tests: $(HOST_OBJS)
 
 host-test: $(BUILD)/host-tests
 	./$(BUILD)/host-tests
+
+# The relay logic as a stdin/stdout filter (tests/test_firmware_board_host.py compares it
+# with hil/model/relays.py).
+relay-trace: $(BUILD)/relay-trace
+
+$(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util.h
+	@mkdir -p $(BUILD)
+	$(HOSTCXX) -O1 -std=gnu++11 -I src tests/relay_trace.cpp src/relays.cpp -lm -o $@
 
 flash: $(BUILD)/rov.hex
 	avrdude -c wiring -p m2560 -P $(PORT) -b 115200 -D -U flash:w:$(BUILD)/rov.hex:i

@@ -1,0 +1,27 @@
+// The firmware's relay logic as a filter, so the Python tests can hold it against the
+// model's (hil/model/relays.py) on the same demands:
+//   line 1:  MODE DWELL_S ON_THR OFF_THR CYCLE_S
+//   then:    T_MS D0 D1 D2    -> prints L0 L1 L2     (RelayBank::command)
+//            T_MS off         -> prints L0 L1 L2     (RelayBank::force_off)
+#include <stdio.h>
+#include <string.h>
+#include "relays.h"
+
+int main() {
+    RelayBank b;
+    b.reset();
+    unsigned mode;
+    if (scanf("%u %f %f %f %f", &mode, &b.cfg.dwell_s, &b.cfg.on_thr, &b.cfg.off_thr, &b.cfg.cycle_s) != 5) return 2;
+    b.cfg.mode = (uint8_t)mode;
+    char line[256];
+    while (fgets(line, sizeof(line), stdin)) {
+        unsigned long t;
+        float d[3];
+        char word[8];
+        if (sscanf(line, "%lu %f %f %f", &t, &d[0], &d[1], &d[2]) == 4) b.command((uint32_t)t, d);
+        else if (sscanf(line, "%lu %7s", &t, word) == 2 && strcmp(word, "off") == 0) b.force_off((uint32_t)t);
+        else continue;
+        printf("%d %d %d\n", b.level(0), b.level(1), b.level(2));
+    }
+    return 0;
+}
