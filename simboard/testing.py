@@ -56,6 +56,16 @@ class Target:
     def __repr__(self) -> str:
         return self.kind
 
+    def vehicle(self, *, speed: float = 1.0, baud: int = 115200):
+        """The vehicle alone on its pty (no link): a context manager with .path and .speed."""
+        if not self.is_board:
+            from hil.link.pty_pair import SimVehicle
+
+            return SimVehicle(speed=speed, baud=baud)
+        from simboard.board import SimBoard
+
+        return SimBoard(speed=BOARD_SPEED, baud=baud)
+
     def link(self, *, speed: float = 1.0, **options):
         if not self.is_board:
             from hil.link.pty_pair import sim_link

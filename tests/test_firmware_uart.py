@@ -1,5 +1,8 @@
 """The firmware's UART: paced to the baud rate, a plan that does not fit is skipped and
-counted, and a wrong baud rate on the other end gives only garbage."""
+counted, and a wrong baud rate on the other end gives only garbage. The plan at 115200 and
+the wrong baud run on the emulated firmware and on the compiled firmware on the emulated
+board (whose UART is the AVR's, paced by simavr); a 9600-baud firmware is firmware_sim's
+alone (the board's baud rate is fixed in its image)."""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ import pytest
 
 from firmware_sim.uart import FdTransport, Uart, resample
 from hil.link.vehicle_link import LinkTimeout, VehicleLink
-from hil.link.pty_pair import PtyPair, SimVehicle, collect, sim_link
+from hil.link.pty_pair import PtyPair, collect, sim_link
 from hil.telemetry import Attitude, Heartbeat, SysStatus
 
 SPEED = 5.0
@@ -27,10 +30,10 @@ def line_figures(frames):
     return nbytes / (t1 - t0), (len(att) - 1) / (t1 - t0)
 
 
-def test_at_115200_baud_the_whole_plan_goes_out_paced_below_the_line_rate():
-    with sim_link(speed=SPEED) as (sim, link):
+def test_at_115200_baud_the_whole_plan_goes_out_paced_below_the_line_rate(target):
+    with target.link(speed=SPEED) as (sim, link):
         collect(link, 0.3)
-        frames = collect(link, 3.0 / SPEED)
+        frames = collect(link, 3.0 / sim.speed)
     bytes_per_s, att_hz = line_figures(frames)
     assert att_hz == pytest.approx(50.0, abs=2.0)
     assert 4000 < bytes_per_s < 0.75 * 11520  # the plan is about half the line
@@ -51,8 +54,8 @@ def test_a_plan_that_does_not_fit_9600_baud_falls_behind_visibly():
     assert sum(isinstance(r, Heartbeat) for r in vehicle) >= 3  # heartbeats still at 1 Hz
 
 
-def test_a_ground_station_at_the_wrong_baud_sees_only_unreadable_data():
-    with SimVehicle(speed=SPEED, baud=115200) as sim:
+def test_a_ground_station_at_the_wrong_baud_sees_only_unreadable_data(target):
+    with target.vehicle(speed=SPEED, baud=115200) as sim:
         link = VehicleLink.open(sim.path, 57600, heartbeat_period_s=None)
         try:
             with pytest.raises(LinkTimeout, match=r"only unreadable data .* at 57600 baud.*wrong --baud"):

@@ -9,7 +9,7 @@ import pytest
 
 from hil.link.vehicle_link import VehicleLink
 from hil.link.mavlink_io import Codec
-from hil.link.pty_pair import PtyPair, collect, sim_link
+from hil.link.pty_pair import PtyPair, collect
 from hil.telemetry import (
     MAV_AUTOPILOT_GENERIC,
     MAV_STATE_STANDBY,
@@ -71,8 +71,8 @@ def test_heartbeat_age_grows_when_the_vehicle_falls_silent(fake_vehicle):
     assert 0.5 <= link.health().heartbeat_age_s < 1.0
 
 
-def test_rates_round_trip_time_and_byte_counts_against_the_firmware():
-    with sim_link(speed=1.0) as (sim, link):
+def test_rates_round_trip_time_and_byte_counts_against_the_firmware(target):
+    with target.link(speed=1.0) as (sim, link):
         collect(link, 1.5)
         ack = link.arm()
         h = link.health()
@@ -87,10 +87,10 @@ def test_rates_round_trip_time_and_byte_counts_against_the_firmware():
     assert h.connected
 
 
-def test_a_console_thread_polls_while_another_thread_commands():
+def test_a_console_thread_polls_while_another_thread_commands(target):
     """poll() in one thread, arm()/param_get() in another: replies reach the caller and
     the polling thread still sees every frame (no sequence gaps)."""
-    with sim_link(speed=5.0) as (sim, link):
+    with target.link(speed=5.0) as (sim, link):
         stop = threading.Event()
         seen = []
 
