@@ -25,6 +25,7 @@ import numpy as np
 from hil.control.autopilot import MAX_SURGE_M_S, AutopilotParams
 from hil.control.mission import Mission
 from hil.model.batch_chain import BatchPlant, RelayBankBatch, ned_velocity, yaw_of
+from hil.model.batch_kernel import run_chain, supported
 from hil.model.programmes import Programme
 from hil.model.simulator import initial_state
 from hil.model.vehicle import Vehicle
@@ -92,11 +93,12 @@ class SurveyBatchResult:
 
 def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotParams], mission: Mission,
                      duration_s: float = 240.0, dt_s: float = 0.005,
-                     start_depth_m: float = 1.0) -> SurveyBatchResult:
+                     start_depth_m: float = 1.0, kernel: str = "numpy") -> SurveyBatchResult:
     """Fly the lawnmower `mission` in AUTO with N vehicles / controller settings at once.
 
     Vehicles that finish leave the batch (their metrics are complete), so a batch costs
-    what its slowest vehicle flies, not N times the duration.
+    what its slowest vehicle flies, not N times the duration. kernel: "numpy", or
+    "compiled" for hil.model.batch_kernel (numba; the same steps, several times faster).
     """
     n = len(vehicles)
     if len(params) != n:
@@ -104,6 +106,11 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
     plant = BatchPlant(list(vehicles))
     relays = RelayBankBatch(plant.alloc.shape[1], n, min_dwell_s=plant.min_dwell_s,
                             switch_delay_s=plant.switch_delay_s)
+    compiled = kernel == "compiled"
+    if compiled:
+        why = supported(plant.params)
+        if why is not None:
+            raise ValueError(f"kernel 'compiled': {why}")
     P = _params_arrays(params)
     heading_pid = _PidBatch(P["heading_kp"], P["heading_ki"], P["heading_kd"], P["heading_boundary_rad"],
                             P["heading_deadzone"])
@@ -208,6 +215,12 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
                 demands[:2] = np.where(fin, 0.0, demands[:2])  # done: hold depth, drive nowhere
         if i == steps:
             break
+        if compiled:
+            if i % every == 0:  # the demands hold until the next tick: one kernel call for them
+                m = min(every, steps - i)
+                x = run_chain(plant, relays, x, demands, i, dt_s, m)
+                vehicle_steps += m * x.shape[1]
+            continue
         relays.command(t, demands)
         x = plant.step(x, relays.contacts(t), dt_s)
         vehicle_steps += x.shape[1]

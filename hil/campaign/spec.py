@@ -30,7 +30,11 @@ class SpecError(ValueError):
 MANOEUVRES = ("survey",)  # closed-loop manoeuvres the batch flies; programmes are open loop
 TOP_KEYS = {"sweep", "vary", "mission", "success"}
 SWEEP_KEYS = {"name", "manoeuvre", "programme", "duration_s", "draw", "samples", "repeats", "seed",
-              "vehicles_per_task", "vehicle", "dt_s"}
+              "vehicles_per_task", "vehicle", "dt_s", "kernel"}
+KERNELS = ("auto", "numpy", "compiled")
+# "auto" compiles (numba, when installed) a task of at least this many vehicle-steps: below
+# it the few seconds of compiling per worker cost more than they save.
+AUTO_COMPILE_VEHICLE_STEPS = 2e7
 VARY_KEYS = {"min", "max", "steps", "values"}
 MISSION_KEYS = {"lanes": (1, 50), "lane_length_m": (0.5, 500.0), "lane_spacing_m": (0.1, 100.0),
                 "depth_m": (0.0, 100.0), "speed_m_s": (0.05, 2.0), "heading_deg": (-360.0, 360.0),
@@ -82,6 +86,18 @@ class SweepSpec:
     vary: tuple[Quantity, ...]
     mission: dict = field(default_factory=dict)
     success: dict = field(default_factory=dict)
+    kernel: str = "auto"
+
+    def task_kernel(self, vehicles: int) -> str:
+        """The batch kernel a task of `vehicles` flies on (numpy, or compiled with numba)."""
+        from hil.model.batch_kernel import available
+
+        if not self.is_survey:
+            return "numpy"  # forced relay levels: the kernel runs demands only
+        if self.kernel == "auto":
+            big = vehicles * self.duration_s / self.dt_s >= AUTO_COMPILE_VEHICLE_STEPS
+            return "compiled" if big and available() else "numpy"
+        return self.kernel
 
     @property
     def is_survey(self) -> bool:
@@ -123,7 +139,8 @@ class SweepSpec:
         n = len(self.samples_table())
         tasks = math.ceil(n / self.vehicles_per_task)
         lines = [f"{self.source}: sweep '{self.name}': {self.what} for {self.duration_s:g} s at dt {self.dt_s:g} s, "
-                 f"{n} simulations ({self.draw}) in {tasks} tasks of up to {self.vehicles_per_task} vehicles"]
+                 f"{n} simulations ({self.draw}) in {tasks} tasks of up to {self.vehicles_per_task} vehicles "
+                 f"(kernel: {self.task_kernel(self.vehicles_per_task)})"]
         for q in self.vary:
             rng_txt = (f"values {list(q.values)}" if q.values is not None
                        else f"[{q.lo:g}, {q.hi:g}]" + (f" in {q.steps} steps" if q.steps else " uniform"))
@@ -338,10 +355,21 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
             target[k] = num
     if survey:
         mission = {**MISSION_DEFAULTS, **mission}
+    kernel = sw.get("kernel", "auto")
+    if kernel not in KERNELS:
+        raise SpecError(f"{src}: [sweep] kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    if kernel == "compiled":
+        from hil.model.batch_kernel import available
+
+        if not available():
+            raise SpecError(f"{src}: [sweep] kernel = \"compiled\" needs numba: pip install 'rov-hil[fast]'")
+        if not survey:
+            raise SpecError(f"{src}: [sweep] kernel = \"compiled\" runs the survey; programmes fly on numpy")
     name = sw.get("name", Path(src).stem)
     if not isinstance(name, str):
         raise SpecError(f"{src}: [sweep] name must be a string")
-    return SweepSpec(name, src, what, duration, draw, samples, seed, per_task, vehicle, dt_s, vary, mission, success)
+    return SweepSpec(name, src, what, duration, draw, samples, seed, per_task, vehicle, dt_s, vary, mission, success,
+                     kernel)
 
 
 def _programme_period(name: str) -> float:

@@ -310,8 +310,9 @@ def write_sweep_summary(out: Path, spec, table, records: list[dict]) -> dict:
         L.append("")
     secs = [r["seconds"] for r in records if r.get("ok") and r.get("seconds")]
     if secs:
+        kernels = sorted({r.get("kernel") or "numpy" for r in records if r.get("ok")})
         L.append(f"Task time: median {np.median(secs):.1f} s over {len(secs)} tasks of up to "
-                 f"{spec.vehicles_per_task} vehicles.\n")
+                 f"{spec.vehicles_per_task} vehicles (batch kernel: {', '.join(kernels)}).\n")
     write_atomic(out / "summary.md", "\n".join(L))
     return {"rows": n, "vehicle_minutes": vmin, "failed": len(failed)}
 

@@ -84,7 +84,14 @@ def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
         if ms["acceptance_radius_m"] != 0.5:
             mission = dataclasses.replace(mission, waypoints=tuple(
                 dataclasses.replace(w, acceptance_radius_m=ms["acceptance_radius_m"]) for w in mission.waypoints))
-        r = fly_survey_batch(vehicles, params, mission, spec.duration_s, spec.dt_s)
+        kernel = spec.task_kernel(m)
+        if kernel == "compiled":
+            from hil.model.batch_kernel import supported
+            from hil.model.batch_chain import BatchPlant
+
+            if supported(BatchPlant(vehicles).params) is not None:
+                kernel = "numpy"  # e.g. a tether in the sweep: its term is numpy code
+        r = fly_survey_batch(vehicles, params, mission, spec.duration_s, spec.dt_s, kernel=kernel)
         for metric in spec.metrics:
             cols[metric] = getattr(r, metric)
         cols["finished"] = r.finished
@@ -101,13 +108,14 @@ def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
 
         seeded = spec.programme in ("prbs", "mixed")
         progs = [programme(spec.programme, seed=int(s)) for s in seeds] if seeded else [programme(spec.programme)] * m
+        kernel = "numpy"
         r = fly_programme_batch(vehicles, progs, spec.duration_s, spec.dt_s)
         for metric in (*spec.metrics, "final_north_m", "final_east_m"):
             cols[metric] = getattr(r, metric)
     cols["simulated_s"] = r.simulated_s
     seconds = time.perf_counter() - t0
     return {"columns": {k: np.asarray(v) for k, v in cols.items()}, "vehicle_steps": int(r.vehicle_steps),
-            "sim_s": seconds}
+            "sim_s": seconds, "kernel": kernel}
 
 
 def task_list(spec: SweepSpec, table: np.ndarray) -> list[Task]:
@@ -146,6 +154,7 @@ def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = No
             pq.write_table(pa.table(cols), parts / f".{o.task.id}.tmp")
             (parts / f".{o.task.id}.tmp").replace(parts / f"{o.task.id}.parquet")
             rec.update(rows=int(len(cols["index"])), vehicle_steps=o.value["vehicle_steps"], sim_s=o.value["sim_s"],
+                       kernel=o.value.get("kernel"),
                        simulated_s=float(np.sum(cols["simulated_s"])))
         else:
             rec["error"] = o.error

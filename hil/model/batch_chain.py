@@ -165,6 +165,7 @@ class BatchPlant:
         self.lag_tc_s = self.lag_tc_s[index]
         self.n = len(index)
         self._factors = None
+        self.__dict__.pop("_kernel_pack", None)  # the compiled kernel's packed constants
 
     def _lag_factors(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
         if self._factors is None or self._factors[0] != dt_s:

@@ -1,0 +1,74 @@
+"""The optional compiled kernel steps the batch chain exactly as numpy does."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hil.campaign.batch_flight import fly_survey_batch
+from hil.control.autopilot import AutopilotParams
+from hil.control.mission import lawnmower
+from hil.model import initial_state
+from hil.model import batch_kernel
+from hil.model.batch_chain import BatchPlant, RelayBankBatch
+from hil.sim.manoeuvres import with_current
+
+pytestmark = pytest.mark.skipif(not batch_kernel.available(), reason="numba not installed (the [fast] extra)")
+
+
+def _fleet(vehicle):
+    fx = vehicle.effects
+    return [
+        vehicle,
+        with_current(vehicle, 0.1, -0.05),
+        dataclasses.replace(vehicle, effects=fx.with_effect("thruster_lag", {"time_constant_s": 0.4})),
+        dataclasses.replace(vehicle, effects=fx.with_effect("thruster_gain", {"port": 0.7, "vertical": 1.2})),
+        dataclasses.replace(vehicle, effects=fx.with_effect("reverse_thrust_ratio", {"ratio": 0.6})),
+        dataclasses.replace(vehicle, mass_kg=vehicle.mass_kg * 1.1, damping_linear=(9.0,) + vehicle.damping_linear[1:]),
+    ]
+
+
+def test_the_compiled_chain_matches_numpy_step_for_step(vehicle):
+    fleet = _fleet(vehicle)
+    n = len(fleet)
+    rng = np.random.default_rng(3)
+    runs = []
+    for compiled in (False, True):
+        plant = BatchPlant(fleet)
+        relays = RelayBankBatch(3, n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s)
+        x = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.1, 0.0, 0.3)))[:, None], (1, n))
+        rng = np.random.default_rng(3)
+        for tick in range(150):  # demands change every 4 steps, as the autopilot's do, sign changes too
+            demands = rng.uniform(-1.2, 1.2, (3, n))
+            if compiled:
+                x = batch_kernel.run_chain(plant, relays, x, demands, 4 * tick, 0.005, 4)
+            else:
+                for s in range(4):
+                    t = (4 * tick + s) * 0.005
+                    relays.command(t, demands)
+                    x = plant.step(x, relays.contacts(t), 0.005)
+        runs.append((x, relays.switches.copy(), plant.thrust_N.copy()))
+    (xa, sa, ta), (xb, sb, tb) = runs
+    assert np.array_equal(sa, sb)
+    assert np.allclose(xa, xb, rtol=0, atol=1e-10)
+    assert np.allclose(ta, tb, rtol=0, atol=1e-10)
+
+
+def test_a_survey_on_the_compiled_kernel_gives_the_numpy_metrics(vehicle):
+    mission = lawnmower(lanes=2, lane_length_m=6.0, lane_spacing_m=2.0, depth_m=1.5, speed_m_s=0.45)
+    fleet = [with_current(vehicle, 0.0, c) for c in (-0.2, 0.0, 0.15)]
+    params = [AutopilotParams()] * 3
+    a = fly_survey_batch(fleet, params, mission, duration_s=80.0, kernel="numpy")
+    b = fly_survey_batch(fleet, params, mission, duration_s=80.0, kernel="compiled")
+    assert np.array_equal(a.finished, b.finished)
+    assert np.allclose(a.cross_track_rmse_m, b.cross_track_rmse_m, atol=1e-9)
+    assert np.array_equal(a.survey_time_s, b.survey_time_s)
+
+
+def test_what_the_kernel_cannot_run_is_said(vehicle):
+    tethered = dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("tether_drag",
+                                                                                {"coefficient_N_s2_m3": 1.0}))
+    assert "tether" in batch_kernel.supported(BatchPlant([tethered, vehicle]).params)
+    assert batch_kernel.supported(BatchPlant([vehicle]).params) is None
