@@ -1,4 +1,5 @@
-"""The emulated firmware survives garbage and odd commands, and answers every command."""
+"""The emulated firmware, and the compiled firmware on the emulated board, survive garbage and
+odd commands, and answer every command."""
 
 from __future__ import annotations
 
@@ -36,10 +37,25 @@ SPEED = 5.0
 
 
 @pytest.fixture
-def link():
-    with sim_link(speed=SPEED) as (sim, link):
+def link(target):
+    with target.link(speed=SPEED) as (sim, link):
+        link.vehicle_speed = sim.speed  # the board keeps real time whatever SPEED asks
         yield link
         assert sim.alive, f"firmware died: {sim.last_error()}"
+
+
+@pytest.fixture
+def sim_only_link():
+    with sim_link(speed=SPEED) as (sim, link):
+        link.vehicle_speed = sim.speed
+        yield link
+        assert sim.alive, f"firmware died: {sim.last_error()}"
+
+
+# What each vehicle flies. The board has no position source, so it refuses the modes that
+# need one (firmware/INTERFACE.md); firmware_sim's plant knows where it is and flies them all.
+CONTRACT_MODES = {"firmware_sim": (("ALT_HOLD", 2), ("STABILIZE", 0), ("POSHOLD", 16), ("SURFACE", 9), ("MANUAL", 19)),
+                  "board": (("ALT_HOLD", 2), ("STABILIZE", 0), ("SURFACE", 9), ("MANUAL", 19))}
 
 
 def test_garbage_and_corrupt_frames_do_not_stop_the_firmware_and_are_counted(link):
@@ -53,7 +69,7 @@ def test_garbage_and_corrupt_frames_do_not_stop_the_firmware_and_are_counted(lin
     collect(link, 0.3)
     assert link.arm().result == MAV_RESULT_ACCEPTED
     assert link.param_get("FS_GCS_TIMEOUT").value == 5.0
-    frames = collect(link, 1.2 / SPEED * 1.5)
+    frames = collect(link, 1.2 / link.vehicle_speed * 1.5)
     sys_status = [f.record for f in frames if isinstance(f.record, SysStatus)]
     assert sys_status and sys_status[-1].errors_comm > 0
 
@@ -65,10 +81,10 @@ def test_an_unsupported_command_is_answered_unsupported_with_a_statustext(link):
     assert "Command 31000 not supported" in texts
 
 
-def test_every_contract_mode_is_accepted_and_shown_in_the_heartbeat(link):
-    for name, number in (("ALT_HOLD", 2), ("STABILIZE", 0), ("POSHOLD", 16), ("SURFACE", 9), ("MANUAL", 19)):
+def test_every_contract_mode_is_accepted_and_shown_in_the_heartbeat(target, link):
+    for name, number in CONTRACT_MODES[target.kind]:
         assert link.set_mode(name).result == MAV_RESULT_ACCEPTED
-        collect(link, 1.2 / SPEED, until=lambda f: isinstance(f.record, Heartbeat) and f.src_system == 1
+        collect(link, 1.2 / link.vehicle_speed, until=lambda f: isinstance(f.record, Heartbeat) and f.src_system == 1
                 and f.record.custom_mode == number)
         assert link.latest(Heartbeat).custom_mode == number
 
@@ -80,10 +96,24 @@ def test_an_unknown_mode_and_a_bad_arm_argument_are_denied(link):
     assert not link.latest(Heartbeat).armed
 
 
-def test_auto_without_a_mission_drives_nowhere_whatever_the_sticks_say(link):
+def test_the_board_refuses_the_modes_that_need_a_position_source():
+    from simboard import board_link
+    from simboard.testing import require_toolchain
+
+    require_toolchain()
+    with board_link() as (board, link):
+        for name in ("POSHOLD", "GUIDED", "AUTO"):
+            assert link.set_mode(name).result == MAV_RESULT_DENIED
+        texts = [f.record.text for f in collect(link, 0.3) if isinstance(f.record, StatusText)]
+        assert "Mode AUTO refused: no position source" in texts
+        assert link.latest(Heartbeat).custom_mode == 19
+
+
+def test_auto_without_a_mission_drives_nowhere_whatever_the_sticks_say(sim_only_link):
+    link = sim_only_link
     assert link.set_mode("AUTO").result == MAV_RESULT_ACCEPTED
     assert link.arm().result == MAV_RESULT_ACCEPTED
-    frames = collect(link, 1.0 / SPEED, manual=(1000, 0, 0, 0))
+    frames = collect(link, 1.0 / link.vehicle_speed, manual=(1000, 0, 0, 0))
     servos = [f.record for f in frames if isinstance(f.record, ServoOutputRaw)]
     assert servos and all(s.servo_us[:2] == (1500, 1500) for s in servos)
 
@@ -92,7 +122,7 @@ def test_commands_addressed_to_another_system_are_ignored(link):
     got = link.wait_for(lambda f: isinstance(f.record, CommandAck), 0.5,
                         before=lambda: link.send(CommandLong(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,) + (0.0,) * 6, 42, 1)))
     assert got is None
-    collect(link, 1.2 / SPEED)
+    collect(link, 1.2 / link.vehicle_speed)
     assert not link.latest(Heartbeat).armed
 
 
