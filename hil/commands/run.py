@@ -74,6 +74,13 @@ def register(sub) -> None:
         # The console's recording options (groundstation.recording reads them from args).
         p.add_argument("--rerun-spawn", action="store_true", help="console: stream the flight to a live Rerun viewer")
         p.add_argument("--no-rrd", action="store_true", help="do not write a .rrd beside the .tlog")
+        p.add_argument("--gamepad", default=None, metavar="auto|PATH|none",
+                       help="console: fly with a gamepad beside the keyboard (Linux evdev): auto = the first "
+                            "device with two sticks (the default when python-evdev is installed), a device path, "
+                            "or none")
+        p.add_argument("--gamepad-map", type=Path, default=None, metavar="FILE",
+                       help="console: the gamepad mapping, a TOML file (default: the packaged ArduSub-style one; "
+                            "print it with `python -m groundstation.gamepad mapping`)")
     p.set_defaults(func=run)
 
     def one_line_error(message: str):  # argparse's usage + error, as one line like every other error
@@ -123,6 +130,31 @@ def _check(args: argparse.Namespace) -> None:
 
         if args.script not in SCRIPTS:
             raise UserError(f"unknown script '{args.script}'; choose one of: {', '.join(SCRIPTS)}")
+    _check_gamepad(args)
+
+
+def _check_gamepad(args: argparse.Namespace) -> None:
+    """--gamepad / --gamepad-map, before anything connects: a mapping file that does not load, a
+    device that cannot fly, an explicit --gamepad without python-evdev are one-line errors. The
+    choice (and its one-line note) is kept in args.gamepad_choice for the console."""
+    spec = getattr(args, "gamepad", None)
+    map_path = getattr(args, "gamepad_map", None)
+    if spec is None and map_path is None and not hasattr(args, "gamepad"):
+        return  # no console installed: no gamepad options
+    console = not (args.headless or args.script) and sys.stdin.isatty() and sys.stdout.isatty()
+    if spec not in (None, "none") and (args.headless or args.script):
+        raise UserError("--gamepad flies from the console: not with --headless or --script")
+    from groundstation.gamepad import GamepadUnavailable, MappingError
+    from groundstation.gamepad.mapping import load_mapping
+    from groundstation.gamepad.options import choose_gamepad
+
+    try:
+        if console:
+            args.gamepad_choice = choose_gamepad(spec, map_path)
+        elif map_path is not None:
+            load_mapping(map_path)  # checked even where no console will use it
+    except (MappingError, GamepadUnavailable) as exc:
+        raise UserError(str(exc)) from None
 
 
 def _run(args: argparse.Namespace) -> int:
