@@ -128,7 +128,8 @@ class ReplayLink:
         total = self._received + self._lost
         return LinkHealth(connected=not self._closed, heartbeat_age_s=age, rates_hz=rates, received=self._received,
                           lost=self._lost, loss_pct=100.0 * self._lost / total if total else 0.0,
-                          bad_bytes=self.damage.bad_records, rx_bytes=self._rx_bytes)
+                          bad_bytes=self.damage.bad_records, rx_bytes=self._rx_bytes,
+                          ended=self.finished and not self.loop)
 
     def close(self) -> None:
         self._closed = True

@@ -13,7 +13,7 @@ from hil.telemetry import Attitude
 from groundstation import rrd_check
 from groundstation.app import build_app
 from groundstation.replay import ReplayLink
-from groundstation.widgets import DepthGauge, StatusPanel, ThrusterPanel
+from groundstation.widgets import DepthGauge, LinkBanner, StatusPanel, ThrusterPanel
 
 
 @pytest.fixture(scope="module")
@@ -37,9 +37,30 @@ def test_replay_writes_the_rrd_beside_the_tlog(flight, capsys):
 
 
 def test_replay_out_names_the_file(flight, tmp_path):
+    (tmp_path / "elsewhere").mkdir()  # an --out folder must exist: a mistyped one is never made
     out = tmp_path / "elsewhere" / "x.rrd"
     assert main(["replay", str(flight), "--out", str(out)]) == 0
     assert out.exists()
+
+
+def test_replay_keeps_the_recording_a_run_wrote_beside_its_log(flight, tmp_path, capsys):
+    tlog = tmp_path / "run.tlog"
+    tlog.write_bytes(flight.read_bytes())
+    run_rrd = tlog.with_suffix(".rrd")
+    run_rrd.write_bytes(b"the run's own recording")
+    assert main(["replay", str(tlog)]) == 0
+    assert run_rrd.read_bytes() == b"the run's own recording"
+    assert (tmp_path / "run-2.rrd").exists()
+    assert "run-2.rrd" in capsys.readouterr().out
+
+
+def test_replay_refuses_a_file_that_is_not_a_flight_log(tmp_path, capsys):
+    text = tmp_path / "notes.tlog"
+    text.write_text("hello, not a flight log\n")
+    assert main(["replay", str(text)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "notes.tlog: not a flight log" in err[0]
+    assert not text.with_suffix(".rrd").exists()
 
 
 def test_replay_errors_are_one_line(tmp_path, capsys):
@@ -90,5 +111,25 @@ def test_the_console_plays_a_replay_read_only(flight):
             await pilot.pause(0.1)
             assert type(app.screen).__name__ == "MainScreen"
             assert app.pump.controls_sent == 0
+
+    asyncio.run(scenario())
+
+
+def test_the_console_says_the_replay_finished_not_link_lost(tmp_path):
+    tlog = tmp_path / "short.tlog"
+    assert main(["sim", "--programme", "turn", "--duration", "1", "--out", str(tlog)]) == 0
+    link = ReplayLink(tlog, speed=4.0)
+    app = build_app(link, read_only=True)
+
+    async def scenario():
+        async with app.run_test(size=(120, 36)) as pilot:
+            banner = app.screen.query_one(LinkBanner)
+            deadline = time.monotonic() + 8
+            while time.monotonic() < deadline and not banner.has_class("-ended"):
+                await pilot.pause(0.05)
+            assert banner.has_class("-ended") and not banner.has_class("-lost")
+            assert "REPLAY FINISHED" in str(banner.render())
+            await pilot.pause(4.5 / 4.0 + 0.5)  # past the 3 s a lost heartbeat would take, at 4x
+            assert not banner.has_class("-lost")
 
     asyncio.run(scenario())

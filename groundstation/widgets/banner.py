@@ -1,4 +1,5 @@
-"""The link-loss banner: full width, red, at the top; shown while the link is lost."""
+"""The link-loss banner: full width, red, at the top; shown while the link is lost. A replay
+that has played to its end says so instead (the recording is over, nothing is lost)."""
 
 from __future__ import annotations
 
@@ -11,10 +12,12 @@ from groundstation.state import Snapshot
 
 class LinkBanner(Widget):
     lost: reactive[bool] = reactive(True)
+    ended: reactive[bool] = reactive(False)
     reason: reactive[str] = reactive("")
 
     def show(self, snap: Snapshot) -> None:
         h = snap.health
+        self.ended = bool(h is not None and h.ended)
         if h is None:
             reason = "waiting for the link"
         elif not h.connected:
@@ -29,5 +32,11 @@ class LinkBanner(Widget):
     def watch_lost(self, lost: bool) -> None:
         self.set_class(lost, "-lost")
 
+    def watch_ended(self, ended: bool) -> None:
+        self.set_class(ended, "-ended")
+
     def render(self) -> Text:
+        if self.ended:
+            return Text("REPLAY FINISHED — the whole flight has been played (Ctrl+Q to quit)", justify="center",
+                        style="bold")
         return Text(f"⚠  LINK LOST — {self.reason}  ⚠", justify="center", style="bold")

@@ -27,7 +27,7 @@ class LinkHealthPanel(Widget):
         age = None if h.heartbeat_age_s is None else round(h.heartbeat_age_s, 1)
         rtt = None if h.command_rtt_s is None else round(h.command_rtt_s * 1000)
         self.health = (h.connected, age, h.link_lost, total, rates, h.received, h.lost, round(h.loss_pct, 1),
-                       h.bad_bytes, h.crc_errors, h.signature_rejects, rtt, h.rx_bytes, h.tx_bytes)
+                       h.bad_bytes, h.crc_errors, h.signature_rejects, rtt, h.rx_bytes, h.tx_bytes, h.signed)
         self.set_class(h.link_lost, "-lost")
 
     def render(self) -> Text:
@@ -35,8 +35,9 @@ class LinkHealthPanel(Widget):
         if self.health is None:
             out.append("no link figures yet", style="dim")
             return out
-        (connected, age, lost, total, rates, received, nlost, loss_pct, bad, crc, sig, rtt, rx, tx) = self.health
+        (connected, age, lost, total, rates, received, nlost, loss_pct, bad, crc, sig, rtt, rx, tx, signed) = self.health
         out.append("connected " if connected else "DISCONNECTED ", style="green" if connected else "bold red")
+        out.append("signed " if signed else "unsigned ", style="bold green" if signed else "dim")
         age_txt = "never" if age is None else f"{age:.1f} s"
         out.append(f"heartbeat {age_txt}\n", style="bold red" if lost else "bold")
         out.append(f"rx {total} msg/s  " + " ".join(f"{short} {r}" for (_, short), r in zip(RATE_NAMES, rates)) + "\n")

@@ -118,12 +118,13 @@ def check_input(path: str | os.PathLike, *, kind: str = "file", allow_empty: boo
     return p
 
 
-def _probe_folder(folder: Path, target: Path) -> None:
+def _probe_folder(folder: Path, label: str) -> None:
     """Create and remove a file in folder: the one check that holds for root and read-only mounts."""
     try:
         fd, probe = tempfile.mkstemp(dir=folder, prefix=".hil-probe-")
     except OSError as exc:
-        raise UserError(f"{target}: cannot write in {folder} ({os_error_text(None, exc)})") from None
+        reason = "read-only file system" if exc.errno == errno.EROFS else (exc.strerror or str(exc)).lower()
+        raise UserError(f"{label}: cannot write in {folder} ({reason})") from None
     os.close(fd)
     os.unlink(probe)
 
@@ -171,9 +172,9 @@ def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force:
         target = p if p.is_dir() else parent
         if not p.is_dir() and not os.access(p, os.W_OK):
             raise UserError(f"{label}: cannot replace it (permission denied)")
-        _probe_folder(target, p)
+        _probe_folder(target, label)
     else:
-        _probe_folder(parent, p)
+        _probe_folder(parent, label)
     return p
 
 
@@ -297,6 +298,28 @@ class Number:
 
     def __repr__(self) -> str:
         return f"Number({self.kind.__name__}, {self.rule()})"
+
+
+class Name:
+    """argparse type of a name from a fixed set (a programme, a manoeuvre, a script):
+    'unknown programme 'loop'; choose one of: ...' with a did-you-mean when one is close."""
+
+    def __init__(self, what: str, names) -> None:
+        self.what = what
+        self.names = tuple(names)
+        self.__name__ = what
+
+    def __call__(self, text: str) -> str:
+        if text in self.names:
+            return text
+        import difflib
+
+        close = difflib.get_close_matches(text, self.names, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise argparse.ArgumentTypeError(f"unknown {self.what} '{text}'{hint}; choose one of: {', '.join(self.names)}")
+
+    def __repr__(self) -> str:
+        return f"Name({self.what!r})"
 
 
 def one_line_errors(parser: argparse.ArgumentParser) -> None:

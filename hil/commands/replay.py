@@ -11,19 +11,24 @@ import argparse
 import sys
 from pathlib import Path
 
+from hil.commands.paths import InputFile, Number, OutputFile, check_output, free_name
 from hil.errors import UserError
 
 
 def register(sub) -> None:
     p = sub.add_parser("replay", help="turn a recorded flight (.tlog) into a 3D recording (.rrd), or play it",
                        description="Write the Rerun recording (.rrd) of a recorded flight; optionally play it "
-                                   "through the pilot console.")
-    p.add_argument("tlog", type=Path, metavar="FLIGHT.tlog", help="flight log to replay")
-    p.add_argument("--out", type=Path, default=None, metavar="X.rrd", help="where to write (default: beside the .tlog)")
+                                   "through the pilot console. The .rrd goes beside the .tlog; when one is "
+                                   "already there (the run's own), the replay takes the next free name.")
+    p.add_argument("tlog", type=InputFile("flight log", (".tlog",)), metavar="FLIGHT.tlog", help="flight log to replay")
+    p.add_argument("--out", type=OutputFile("recording", (".rrd",), option="--out"), default=None, metavar="X.rrd",
+                   help="where to write (default: beside the .tlog)")
+    p.add_argument("--force", action="store_true", help="replace an existing .rrd")
     p.add_argument("--console", action="store_true", help="also play the flight through the console (read-only)")
-    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="console playback speed (default 1)")
+    p.add_argument("--speed", type=Number(float, above=0), default=None, metavar="X",
+                   help="with --console: playback speed (default 1)")
     p.add_argument("--rerun-spawn", action="store_true", help="open the Rerun viewer on the recording")
-    p.add_argument("--vehicle", type=Path, default=None, metavar="FILE",
+    p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="FILE",
                    help="vehicle file for the box and thrusters (default AMC ROV-IV)")
     p.set_defaults(func=run)
 
@@ -36,31 +41,49 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
 
+def _output(args: argparse.Namespace) -> Path:
+    """The .rrd to write: --out (checked by hil.cli), else beside the .tlog, at the next free
+    name when a recording is already there (unless --force)."""
+    from groundstation.recording import rrd_path_for
+
+    if args.out is not None:
+        return args.out
+    out = rrd_path_for(args.tlog)
+    if out.exists() and not args.force:
+        free = free_name(out)
+        print(f"hil replay: {out} exists (kept): writing {free}", file=sys.stderr)
+        out = free
+    return check_output(out, inputs=[args.tlog], force=args.force)
+
+
 def _run(args: argparse.Namespace) -> int:
-    from hil.link.mavlink_io import TlogDamage
+    from hil.link.mavlink_io import TlogDamage, read_tlog
     from hil.model import VehicleFileError, load_vehicle
 
     from groundstation.replay import play_in_console, tlog_to_rrd
 
-    if not args.tlog.is_file():
-        raise UserError(f"{args.tlog}: no such flight log")
-    if args.out is not None and args.out.suffix.lower() != ".rrd":
-        raise UserError(f"--out must end in .rrd, got {args.out}")
-    if args.speed <= 0:
-        raise UserError("--speed must be positive")
+    if args.speed is not None and not args.console:
+        raise UserError("--speed applies to --console only (the .rrd holds the flight's own timing)")
+    if args.console and not sys.stdout.isatty():
+        raise UserError("--console needs a terminal")
+    if next(read_tlog(args.tlog, TlogDamage()), None) is None:
+        size = args.tlog.stat().st_size
+        raise UserError(f"{args.tlog}: not a flight log (no MAVLink record in its {size} bytes)")
     try:
         vehicle = load_vehicle(args.vehicle)
     except VehicleFileError as exc:
         raise UserError(str(exc)) from None
+    out = _output(args)
     damage = TlogDamage()
-    out, frames, poses = tlog_to_rrd(args.tlog, args.out, vehicle=vehicle, spawn=args.rerun_spawn, damage=damage)
+    try:
+        out, frames, poses = tlog_to_rrd(args.tlog, out, vehicle=vehicle, spawn=args.rerun_spawn, damage=damage)
+    except RuntimeError as exc:  # Rerun's own file sink
+        raise UserError(f"{out}: cannot write the recording ({exc})") from None
     if not damage.clean:
         print(f"hil replay: {args.tlog}: {damage.summary()}; replayed up to the damage", file=sys.stderr)
     if poses == 0:
         print(f"hil replay: {args.tlog}: no ATTITUDE messages: the recording has no vehicle pose", file=sys.stderr)
     print(f"{args.tlog}: {frames} messages, {poses} poses -> {out}")
     if args.console:
-        if not sys.stdout.isatty():
-            raise UserError("--console needs a terminal")
-        return play_in_console(args.tlog, speed=args.speed, vehicle=vehicle)
+        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle)
     return 0

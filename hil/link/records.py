@@ -29,10 +29,15 @@ class LinkHealth:
     command_rtt_s: float | None = None  # last COMMAND_LONG -> COMMAND_ACK round trip
     tx_bytes: int = 0
     rx_bytes: int = 0
+    signed: bool = False  # MAVLink 2 signing on: this side signs and checks signatures
+    ended: bool = False  # a recording played to its end: no more data will come, nothing is lost
 
     @property
     def link_lost(self) -> bool:
-        """True when a pilot must be warned: disconnected or no heartbeat for 3 s (as QGC)."""
+        """True when a pilot must be warned: disconnected or no heartbeat for 3 s (as QGC).
+        A replay that has ended is not a lost link."""
+        if self.ended:
+            return False
         return (not self.connected) or self.heartbeat_age_s is None or self.heartbeat_age_s > 3.0
 
 

@@ -48,6 +48,8 @@ from hil.telemetry import (
     MAV_TYPE_GCS,
     VEHICLE_COMPONENT,
     VEHICLE_SYSTEM,
+    CommandAck,
+    CommandLong,
     Frame,
     Heartbeat,
     Record,
@@ -116,6 +118,7 @@ class VehicleLink(VehicleRequests):
         self._first_rx_at: float | None = None
         self._vehicle_heartbeat_at: float | None = None
         self._rtt: float | None = None
+        self._commands_out: dict[int, float] = {}  # command id -> when the last one was sent
         self._closed = False
         self._lost_port: str | None = None
         self.forwarded_from_udp = 0
@@ -173,6 +176,9 @@ class VehicleLink(VehicleRequests):
                 return
             raw = self.codec.encode(record)
             self._write_raw(raw)
+            if isinstance(record, CommandLong):
+                # Its COMMAND_ACK gives the round trip (health().command_rtt_s), whoever sent it.
+                self._commands_out[record.command] = time.monotonic()
 
     @property
     def connected(self) -> bool:
@@ -260,6 +266,7 @@ class VehicleLink(VehicleRequests):
             command_rtt_s=self._rtt,
             tx_bytes=self._io_base[1] + (getattr(self.port, "tx_bytes", 0) if self.connected else 0),
             rx_bytes=self._io_base[0] + (getattr(self.port, "rx_bytes", 0) if self.connected else 0),
+            signed=self.codec.signing is not None,
         )
 
     def close(self) -> None:
@@ -346,6 +353,8 @@ class VehicleLink(VehicleRequests):
         if self._first_rx_at is None:
             self._first_rx_at = now
         self._arrivals.setdefault(message_name(rec), deque()).append(now)
+        if isinstance(rec, CommandAck) and rec.command in self._commands_out:
+            self._rtt = now - self._commands_out.pop(rec.command)
         if isinstance(rec, Heartbeat) and rec.type != MAV_TYPE_GCS:
             self._vehicle_heartbeat_at = now
             self.target_system = frame.src_system

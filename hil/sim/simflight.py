@@ -88,7 +88,8 @@ def fly(
     observer: Callable[[Simulator], None] | None = None,
     relay_cycle_s: float | None = None,
 ) -> int:
-    """Fly for duration_s and write `out` (None: nothing written); return the record count.
+    """Fly for duration_s and write `out` (None: nothing written); return what was written:
+    records of a .tlog, rows of a .csv (without `out`: the records the vehicle would report).
 
     Open loop, relay levels come from levels_source(t). Closed loop, `controller(t, records)`
     sees the same noisy messages the vehicle reports, at 50 Hz, and returns continuous
@@ -144,7 +145,7 @@ def fly(
     finally:
         if sink is not None:
             sink.close()
-    return records_out
+    return sink.records if sink is not None else records_out
 
 
 def fly_programme(vehicle: Vehicle, prog: Programme, duration_s: float, out, **kw) -> int:
