@@ -3,7 +3,8 @@ bit errors (a bit error rate of 1e-3). Neither end stops, >= 99 % of the intact 
 that follow the garbage are read, and nothing broken is ever handed on as a message.
 
 The firmware end is the real `python -m firmware_sim` process behind its pty (at 20x, so
-the megabyte crosses its paced 115200-baud line in a few seconds); the ground-station end is
+the megabyte crosses its paced 115200-baud line in a few seconds), and the compiled firmware
+on the emulated board (in real time, so a smaller stream); the ground-station end is
 a VehicleLink on a pty whose far end this test writes.
 """
 
@@ -12,6 +13,8 @@ from __future__ import annotations
 import random
 import threading
 import time
+
+import pytest
 
 from hil.link.fuzz_streams import flip_bits
 from hil.link.vehicle_link import VehicleLink
@@ -40,10 +43,15 @@ def bad_stream(make_frame, n_bytes: int, seed: int, garbage=(1, 200)):
         i += 1
 
 
-def test_the_firmware_fed_a_megabyte_of_bad_bytes_keeps_answering_the_intact_requests():
-    speed = 20.0
+# The board runs in real time: a megabyte would take 95 s of its 115200-baud line, so it is
+# fed 150 kB (the same stream's first 15 %, every kind of damage in it), with the counts scaled.
+@pytest.mark.parametrize("target, n_bytes", [("firmware_sim", MEGABYTE), ("board", 150_000)],
+                         ids=["firmware_sim", "board"], indirect=["target"])
+def test_the_firmware_fed_a_megabyte_of_bad_bytes_keeps_answering_the_intact_requests(target, n_bytes):
     codec = Codec(255, 190)
-    with sim_link(speed=speed) as (sim, link):
+    with target.link(speed=20.0) as (sim, link):
+        speed = sim.speed
+        share = n_bytes / MEGABYTE
         n_params = len(link.param_list())
         link.poll(0.1)  # the list's replies, kept for the next poll: not counted below
         intact: list[int] = []
@@ -54,7 +62,7 @@ def test_the_firmware_fed_a_megabyte_of_bad_bytes_keeps_answering_the_intact_req
         rate = 11_520 * speed * 0.9
         t0 = time.monotonic()
         for chunk, key in bad_stream(lambda i: codec.encode(ParamRequestRead("", abs(i) % n_params, 1, 1)),
-                                     MEGABYTE, seed=3, garbage=(50, 400)):
+                                     n_bytes, seed=3, garbage=(50, 400)):
             link.port.write(chunk)
             sent += len(chunk)
             if key is not None:
@@ -71,11 +79,11 @@ def test_the_firmware_fed_a_megabyte_of_bad_bytes_keeps_answering_the_intact_req
         assert sim.alive, sim.last_error()
         assert link.param_get("FS_GCS_TIMEOUT").value == 5.0  # still answering after all that
         print(f"{sent} bytes, {len(intact)} intact requests, {replies} answered")
-        assert len(intact) > 2000
+        assert len(intact) > 2000 * share
         assert replies >= 0.99 * len(intact)
         assert replies <= len(intact) + 2  # a damaged request is never taken for a real one
         frames = link.wait_for(lambda f: isinstance(f.record, SysStatus), 2.0)
-        assert frames is not None and frames.record.errors_comm > 1000  # what it dropped, it counts
+        assert frames is not None and frames.record.errors_comm > 1000 * share  # what it dropped, it counts
 
 
 def test_the_ground_station_fed_a_megabyte_of_bad_bytes_keeps_reading_the_intact_frames():
