@@ -272,3 +272,22 @@ def test_a_pad_that_is_not_there_yet_is_picked_up_when_plugged_in(vehicle_link):
             assert await until(pilot, lambda: panel.pad_state == "connected", 2.0)
 
     run(scenario())
+
+
+def test_the_help_lists_the_gamepad_mapping_in_use(vehicle_link):
+    from groundstation.screens.help import HelpScreen
+
+    sim, link = vehicle_link
+    rig = Rig(link)
+
+    async def scenario():
+        async with rig.app.run_test(size=(120, 60)) as pilot:
+            await pilot.press("question_mark")
+            assert await until(pilot, lambda: isinstance(rig.app.screen, HelpScreen), 2.0)
+            await pilot.pause(0.2)
+            text = screen_text(rig.app)
+            assert "Gamepad (packaged gamepad mapping)" in text
+            assert "ABS_RY inverted" in text and "forward: deadzone 0.10, expo 0.30" in text
+            assert "BTN_START" in text and "no lateral thruster" in text
+
+    run(scenario())

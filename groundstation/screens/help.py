@@ -16,11 +16,16 @@ from groundstation.screens.keys import HOLD_NOTE, help_rows
 class HelpScreen(ModalScreen[None]):
     BINDINGS = [Binding("escape,question_mark,f1,q", "dismiss_help", "close help")]
 
+    def __init__(self, extra: list | None = None) -> None:
+        """extra: more (section, [KeyHelp]) rows after the keys (the gamepad's mapping)."""
+        super().__init__()
+        self.extra = list(extra or [])
+
     def compose(self) -> ComposeResult:
         table = Table(show_header=False, box=None, padding=(0, 2))
         table.add_column(style="bold cyan", no_wrap=True)
         table.add_column()
-        for section, rows in help_rows():
+        for section, rows in help_rows() + self.extra:
             table.add_row(Text(section, style="bold underline"), "")
             for row in rows:
                 table.add_row(row.keys, row.what)

@@ -46,6 +46,30 @@ def help_rows() -> list[tuple[str, list[KeyHelp]]]:
     ]
 
 
+ACTION_HELP = {
+    "arm": "arm (asks for confirmation: the same button again confirms)",
+    "disarm": "disarm (asks for confirmation: the same button again confirms)",
+    "arm_toggle": "arm / disarm (asks for confirmation: the same button again confirms)",
+    "all_stop": "ALL-STOP (the sticks count again once let go)",
+    "gain_up": "pilot gain up", "gain_down": "pilot gain down",
+}
+
+
+def gamepad_help(mapping) -> list[tuple[str, list[KeyHelp]]]:
+    """The help's gamepad section, from the mapping in use (groundstation.gamepad.Mapping)."""
+    rows = []
+    for name in ("forward", "lateral", "vertical", "yaw"):
+        a = mapping.axes.get(name)
+        if a is None:
+            continue
+        what = name + (" (no lateral thruster on this vehicle: sent, not acted on)" if name == "lateral" else "")
+        rows.append(KeyHelp(a.source + (" inverted" if a.invert else ""),
+                            f"{what}: deadzone {a.deadzone:.2f}, expo {a.expo:.2f}"))
+    for b in mapping.buttons:
+        rows.append(KeyHelp(b.control, ACTION_HELP.get(b.action, b.action)))
+    return [(f"Gamepad ({mapping.source})", rows)]
+
+
 HOLD_NOTE = (
     "Terminals report key presses, never releases. A piloting key acts while you hold it: the "
     "terminal repeats a held key, every repeat renews the demand, and the demand returns to "

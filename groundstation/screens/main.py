@@ -188,7 +188,9 @@ class MainScreen(Screen):
         self._thrusters.gain = g
 
     def action_help(self) -> None:
-        self.app.push_screen(HelpScreen())
+        from groundstation.screens.keys import gamepad_help
+
+        self.app.push_screen(HelpScreen(gamepad_help(self.gamepad.mapping) if self.gamepad is not None else None))
 
     def action_arm_toggle(self) -> None:
         self.request_arm(not self.armed)
