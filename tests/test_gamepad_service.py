@@ -175,3 +175,24 @@ def test_a_recording_with_an_unplug_and_a_replug_plays_through_the_service():
         assert all(f == 0.0 for s, f in seen if s == "lost")  # neutral all the while it was gone
         assert seen[-1][1] == pytest.approx(load_mapping().axes["forward"].shape(-0.5), abs=0.01)
         assert pad.status().connections == 2
+
+
+def test_auto_does_not_reopen_devices_it_has_seen_are_not_pads(tmp_path):
+    node = tmp_path / "event0"
+    node.write_text("")  # a node with an identity (inode) to remember it by
+    opened: list[str] = []
+
+    def opener(path):
+        opened.append(path)
+        return PipeSource("Keyboard", {}, (30,), path)
+
+    not_pads: dict = {}
+    for _ in range(3):
+        with pytest.raises(GamepadUnavailable):
+            open_gamepad("auto", load_mapping(), lister=lambda: [str(node)], opener=opener, not_pads=not_pads)
+    assert opened == [str(node)]
+    node.unlink()
+    node.write_text("")  # a new device on the same path: looked at again
+    with pytest.raises(GamepadUnavailable):
+        open_gamepad("auto", load_mapping(), lister=lambda: [str(node)], opener=opener, not_pads=not_pads)
+    assert len(opened) == 2

@@ -125,12 +125,26 @@ Opener = Callable[[str], Source]
 Lister = Callable[[], list[str]]
 
 
-def open_gamepad(spec: str, mapping: Mapping, *, lister: Lister = event_paths, opener: Opener = EvdevSource) -> Source:
+def _identity(path: str) -> tuple | None:
+    """A device node's identity: a re-plugged device gets a new node (another inode)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_ino, st.st_rdev, st.st_ctime_ns)
+
+
+def open_gamepad(spec: str, mapping: Mapping, *, lister: Lister = event_paths, opener: Opener = EvdevSource,
+                 not_pads: dict | None = None) -> Source:
     """`spec` "auto": the first device with the mapping's sticks (two, by default); else a device
-    path. Raises GamepadUnavailable with the reason."""
+    path. Raises GamepadUnavailable with the reason. not_pads: a cache the caller keeps between
+    scans, so the keyboards and mice already looked at are not opened again and again."""
     if spec == "auto":
         denied = 0
         for path in lister():
+            ident = _identity(path) if not_pads is not None else None
+            if ident is not None and not_pads.get(path) == ident:
+                continue
             try:
                 src = opener(path)
             except PermissionError:
@@ -141,6 +155,8 @@ def open_gamepad(spec: str, mapping: Mapping, *, lister: Lister = event_paths, o
             if check_device(src, mapping).suitable:
                 return src
             src.close()
+            if ident is not None:
+                not_pads[path] = ident
         axes = ", ".join(a.source for a in mapping.axes.values())
         why = f"no gamepad found (a device with {axes} and gamepad buttons)"
         if denied:

@@ -72,6 +72,7 @@ class Gamepad:
         self._events: list[tuple[int, str]] = []
         self._connections = 0
         self._last_reason = ""
+        self._not_pads: dict = {}  # input devices seen not to be gamepads (auto)
         self.lost_count = 0
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -167,7 +168,8 @@ class Gamepad:
 
     def _try_open(self) -> None:
         try:
-            src = open_gamepad(self.spec, self.mapping, lister=self._lister, opener=self._opener)
+            src = open_gamepad(self.spec, self.mapping, lister=self._lister, opener=self._opener,
+                               not_pads=self._not_pads)
             values, keys = src.state()
             reader = GamepadReader(self.mapping, src.ranges(), values, keys)
         except GamepadUnavailable as exc:
@@ -195,7 +197,7 @@ class Gamepad:
                                              connections=self._connections)
             else:
                 self._status = GamepadStatus("searching", detail=reason, connections=self._connections)
-            if reason != self._last_reason and self._status.state == "searching":
+            if reason != self._last_reason:  # once per new reason, while searching or lost
                 self._events.append((MAV_SEVERITY_INFO, f"gamepad: {reason}"))
         self._last_reason = reason
 
