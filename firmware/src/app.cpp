@@ -406,6 +406,24 @@ void load_signing() {
     signing_enable(ok);
 }
 
+// Levels to pins through the contact sequencer, and the report of any ENABLE change.
+void apply_outputs(uint32_t now) {
+    int8_t levels[3] = {bank.level(0), bank.level(1), bank.level(2)};
+    bool lights = armed && lights_req && !fs.active();
+    bool changed = contacts.step(hal::micros(), levels, lights);
+    hal::relays_write(contacts.porta());
+    if (changed) {
+        // Reported in the tick of the change, stamped with the pin write, ahead of any
+        // periodic report (task_telemetry skips its own while this one waits).
+        servo_time_us = hal::micros();
+        push_reply(R_SERVO, 0, pack_servo(), servo_time_us);
+    }
+    if (save_at_rest && contacts.all_low()) {
+        save_at_rest = false;
+        save_counters(now);
+    }
+}
+
 void disarm(const char *text_P) {
     uint32_t now = hal::millis();
     if (armed) {
@@ -415,6 +433,7 @@ void disarm(const char *text_P) {
     bank.force_off(now);
     lights_req = false;
     save_at_rest = true;  // once every contact is open: the counts include the disarm itself
+    apply_outputs(now);   // ENABLE drops now, reported before the command's ACK
     if (signing_on && signing.timestamp > simg.timestamp) {
         simg.timestamp = signing.timestamp;
         store_signing();
@@ -887,20 +906,7 @@ bool task_control(uint32_t now_us) {
     } else {
         bank.force_off(now);
     }
-    int8_t levels[3] = {bank.level(0), bank.level(1), bank.level(2)};
-    bool lights = armed && lights_req && !fs.active();
-    bool changed = contacts.step(now, levels, lights);
-    hal::relays_write(contacts.porta());
-    if (changed) {
-        // Reported in the tick of the change, stamped with the pin write, ahead of any
-        // periodic report (task_telemetry skips its own while this one waits).
-        servo_time_us = hal::micros();
-        push_reply(R_SERVO, 0, pack_servo(), servo_time_us);
-    }
-    if (save_at_rest && contacts.all_low()) {
-        save_at_rest = false;
-        save_counters(now);
-    }
+    apply_outputs(now);
     return true;
 }
 
@@ -1120,7 +1126,7 @@ void app_setup() {
     hal::init();
     reset_cause = hal::reset_cause();
     uint32_t now = hal::millis();
-    contacts.reset(now);
+    contacts.reset(hal::micros());
     bank.reset();
     hal::relays_write(0);
     uint8_t params_state = params_load();

@@ -75,17 +75,17 @@ int8_t RelayBank::threshold(RelayChannel &c, float d) {
     return c.level;
 }
 
-void Contacts::reset(uint32_t now_ms) {
+void Contacts::reset(uint32_t now_us) {
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         en[i] = rev[i] = false;
         // Low since long before boot: the first reversal needs no dead time.
-        en_low_ms[i] = now_ms - 1000u;
-        rev_ms[i] = now_ms - 1000u;
+        en_low_us[i] = now_us - 1000000u;
+        rev_us[i] = now_us - 1000000u;
     }
     lights = false;
 }
 
-bool Contacts::step(uint32_t now_ms, const int8_t levels[N_THRUSTERS], bool lights_on) {
+bool Contacts::step(uint32_t now_us, const int8_t levels[N_THRUSTERS], bool lights_on) {
     bool changed = false;
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         bool want_en = levels[i] != 0;
@@ -93,17 +93,17 @@ bool Contacts::step(uint32_t now_ms, const int8_t levels[N_THRUSTERS], bool ligh
         if (en[i]) {
             if (!want_en || want_rev != rev[i]) {
                 en[i] = false;  // cut the current first; the reversing contact waits
-                en_low_ms[i] = now_ms;
+                en_low_us[i] = now_us;
                 ops[2 * i]++;
                 changed = true;
             }
         } else if (rev[i] != want_rev) {
-            if (now_ms - en_low_ms[i] >= RELAY_DEAD_MS) {
+            if (now_us - en_low_us[i] >= RELAY_DEAD_US) {
                 rev[i] = want_rev;
-                rev_ms[i] = now_ms;
+                rev_us[i] = now_us;
                 ops[2 * i + 1]++;
             }
-        } else if (want_en && now_ms - rev_ms[i] >= RELAY_SETTLE_MS) {
+        } else if (want_en && now_us - rev_us[i] >= RELAY_SETTLE_US) {
             en[i] = true;
             ops[2 * i]++;
             changed = true;

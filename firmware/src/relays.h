@@ -47,21 +47,23 @@ private:
 enum {
     PIN_P_EN = 0, PIN_P_REV = 1, PIN_S_EN = 2, PIN_S_REV = 3, PIN_V_EN = 4, PIN_V_REV = 5, PIN_LIGHTS = 6,
 };
-enum { RELAY_DEAD_MS = 20, RELAY_SETTLE_MS = 10, N_RELAY_PINS = 6 };
+enum { N_RELAY_PINS = 6 };
+static const uint32_t RELAY_DEAD_US = 20000, RELAY_SETTLE_US = 10000;
 
-// Levels -> pins. REVERSE changes only after its ENABLE has been low RELAY_DEAD_MS; ENABLE
-// rises only once REVERSE has held RELAY_SETTLE_MS; at most one pin of a thruster changes
+// Levels -> pins. REVERSE changes only after its ENABLE has been low RELAY_DEAD_US; ENABLE
+// rises only once REVERSE has held RELAY_SETTLE_US (microsecond clock: a dead time
+// measured in whole milliseconds could be 19.x ms); at most one pin of a thruster changes
 // per step. Counts every pin change (contact operations, issue 14).
 class Contacts {
 public:
     bool en[N_THRUSTERS], rev[N_THRUSTERS];
-    uint32_t en_low_ms[N_THRUSTERS], rev_ms[N_THRUSTERS];
+    uint32_t en_low_us[N_THRUSTERS], rev_us[N_THRUSTERS];
     uint32_t ops[N_RELAY_PINS];  // port EN, port REV, stbd EN, stbd REV, vert EN, vert REV
     bool lights;
 
-    void reset(uint32_t now_ms);
+    void reset(uint32_t now_us);
     // Returns true when an ENABLE changed (a servo value changed).
-    bool step(uint32_t now_ms, const int8_t levels[N_THRUSTERS], bool lights_on);
+    bool step(uint32_t now_us, const int8_t levels[N_THRUSTERS], bool lights_on);
     uint8_t porta() const;
     uint16_t servo_us(uint8_t i) const { return en[i] ? (rev[i] ? 1100 : 1900) : 1500; }
     bool all_low() const;

@@ -322,15 +322,15 @@ TEST(force_off_drops_every_level) {
 TEST(contacts_reverse_only_after_the_dead_time_and_settle) {
     Contacts c;
     memset(c.ops, 0, sizeof(c.ops));
-    c.reset(1000);
+    c.reset(1000000);
     int8_t fwd[3] = {1, 0, 0}, rev[3] = {-1, 0, 0}, off[3] = {0, 0, 0};
     std::vector<std::pair<uint64_t, uint8_t>> log;
-    uint32_t t = 1000;
+    uint32_t t = 1000000;
     auto step = [&](const int8_t *lv, int n) {
-        for (int i = 0; i < n; i++, t += 5) {
+        for (int i = 0; i < n; i++, t += 5000) {
             c.step(t, lv, false);
             uint8_t p = c.porta();
-            if (log.empty() || log.back().second != p) log.push_back(std::make_pair((uint64_t)t * 2000, p));
+            if (log.empty() || log.back().second != p) log.push_back(std::make_pair((uint64_t)t * 2, p));
         }
     };
     step(fwd, 1);
@@ -359,13 +359,13 @@ TEST(contacts_stay_safe_under_random_level_sequences) {
     int8_t lv[3] = {0, 0, 0};
     uint32_t changes = 0;
     uint8_t prev = 0;
-    for (uint32_t t = 5; t < 200000; t += 5) {
+    for (uint32_t t = 5000; t < 200000000; t += 1000 + rand() % 9000) {  // any tick timing
         if (rand() % 7 == 0)
             for (int i = 0; i < 3; i++) lv[i] = (int8_t)(rand() % 3 - 1);
         c.step(t, lv, rand() % 2);
         uint8_t p = c.porta() & 0x3F;
         if (p != prev) {
-            log.push_back(std::make_pair((uint64_t)t * 2000, p));
+            log.push_back(std::make_pair((uint64_t)t * 2, p));
             changes += __builtin_popcount(p ^ prev);
             prev = p;
         }
