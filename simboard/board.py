@@ -69,6 +69,8 @@ class SimBoard:
     eeprom (a file that persists the EEPROM across runs), elf (another image).
     """
 
+    description = "emulated board"  # what `hil run` calls it in its messages
+
     def __init__(self, *, baud: int = 115200, speed: float = 1.0, sensors: str = "model", imu: bool = True,
                  baro: bool = True, battery_V: float | None = None, vehicle: str | Path | None = None, seed: int = 0,
                  no_noise: bool = False, signing_key: bytes | None = None, eeprom: str | Path | None = None,

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from hil.link.pty_pair import PtyPair, SimVehicle
+from simboard.testing import require_toolchain
 
 
 def hil(*args, timeout=60, cwd=None) -> subprocess.CompletedProcess:
@@ -30,9 +31,12 @@ def mavlogdump_json(path: Path) -> list[dict]:
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 
 
-def test_headless_sim_run_prints_status_lines_and_writes_a_two_way_tlog(tmp_path):
+@pytest.mark.parametrize("source", ["--sim", "--sim-board"])
+def test_headless_sim_run_prints_status_lines_and_writes_a_two_way_tlog(tmp_path, source):
+    if source == "--sim-board":
+        require_toolchain()
     tlog = tmp_path / "run.tlog"
-    out = hil("--sim", "--headless", "--duration", "3.5", "--tlog", str(tlog))
+    out = hil(source, "--headless", "--duration", "3.5", "--tlog", str(tlog))
     assert out.returncode == 0, out.stderr
     status = [ln for ln in out.stdout.splitlines() if ln.startswith("t ")]
     assert len(status) >= 2
@@ -92,8 +96,11 @@ def test_udp_out_forwards_the_submarine_heartbeat_to_another_process(tmp_path):
     assert heard == ["12", "0", "1"]  # submarine, generic autopilot, system 1
 
 
-def test_hil_run_feeds_the_board_hil_sensor_and_reports_the_models_state(tmp_path):
-    out = hil("--sim", "--hil", "--headless", "--duration", "3.2", "--tlog", str(tmp_path / "h.tlog"))
+@pytest.mark.parametrize("source", ["--sim", "--sim-board"])
+def test_hil_run_feeds_the_board_hil_sensor_and_reports_the_models_state(tmp_path, source):
+    if source == "--sim-board":
+        require_toolchain()
+    out = hil(source, "--hil", "--headless", "--duration", "3.2", "--tlog", str(tmp_path / "h.tlog"))
     assert out.returncode == 0, out.stderr
     last = [ln for ln in out.stdout.splitlines() if ln.startswith("t ")][-1]
     assert "hil model N 0.00 E 0.00 D 1.00 m" in last
@@ -166,8 +173,11 @@ def test_the_wrong_baud_against_the_emulated_board_is_reported_the_same_way(tmp_
     assert "only unreadable data" in one_line_error(out) and "57600" in out.stderr
 
 
-def test_the_emulated_firmware_dying_mid_run_is_a_runtime_failure(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", "--sim", "--headless", "--duration", "20",
+@pytest.mark.parametrize("source", ["--sim", "--sim-board"])
+def test_the_emulated_firmware_dying_mid_run_is_a_runtime_failure(tmp_path, source):
+    if source == "--sim-board":
+        require_toolchain()
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", source, "--headless", "--duration", "20",
                              "--tlog", str(tmp_path / "d.tlog")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, stdin=subprocess.DEVNULL)
     try:
@@ -181,12 +191,13 @@ def test_the_emulated_firmware_dying_mid_run_is_a_runtime_failure(tmp_path):
     assert proc.returncode == 1
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("hil run: "), err
-    assert "emulated firmware exited" in lines[0] or "lost the port" in lines[0]
+    assert "emulated firmware exited" in lines[0] or "emulated board exited" in lines[0] or "lost the port" in lines[0]
 
 
 @pytest.mark.parametrize("args, text", [
     (("--sim", "--duration", "0"), "--duration must be positive"),
     (("--port", "/dev/null", "--speed", "3"), "--speed only applies to --sim"),
+    (("--sim", "--eeprom", "x.bin"), "--eeprom only applies to --sim-board"),
     (("--sim", "--udp-out", "localhost:notaport"), "--udp-out wants HOST:PORT"),
 ])
 def test_bad_options_are_one_line_and_exit_2(args, text):

@@ -2,6 +2,7 @@
 
     hil run --port /dev/ttyACM0 [--baud 115200]     the real board
     hil run --sim                                    emulated firmware on a pty pair
+    hil run --sim-board                              the compiled firmware on the emulated board (simavr)
     hil run --port /dev/ttyACM0 --hil                real board, simulated water
     --headless --duration S, --tlog PATH, --udp-out HOST:PORT
 
@@ -35,9 +36,13 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from hil.commands.paths import InputFile, Name, Number, OutputFile, check_output, free_name
 from hil.errors import UserError
+from hil.sim.scripts import SCRIPTS
 
 DEFAULT_LOGS = Path("logs")
+RTT_PING_S = 2.0  # headless: a REQUEST_MESSAGE this often measures the command round trip
+MAV_CMD_REQUEST_MESSAGE, MSG_SYS_STATUS = 512, 1
 
 
 def register(sub) -> None:
@@ -49,25 +54,36 @@ def register(sub) -> None:
     src.add_argument("--port", metavar="DEVICE", help="serial device of the board, e.g. /dev/ttyACM0")
     src.add_argument("--sim", action="store_true",
                      help="start the emulated firmware on a pty pair and fly it through the same serial code")
-    p.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200)")
+    src.add_argument("--sim-board", action="store_true",
+                     help="run the compiled firmware (firmware/build/rov.elf) on the emulated Arduino Mega (simavr), "
+                          "its sensors fed from the model (or, with --hil, by HIL_SENSOR), and fly it through the "
+                          "same serial code")
+    p.add_argument("--baud", type=Number(int, above=0), default=115200, help="baud rate (default 115200)")
     p.add_argument("--headless", action="store_true", help="status lines instead of the console")
-    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
-    p.add_argument("--tlog", type=Path, default=None, metavar="PATH",
-                   help="flight log (default: logs/YYYYmmdd-HHMMSS.tlog)")
+    p.add_argument("--duration", type=Number(float, above=0, unit="s"), default=None, metavar="S",
+                   help="stop after S seconds (not with --script: a script has its own length)")
+    p.add_argument("--tlog", type=OutputFile("flight log", (".tlog",), option="--tlog"), default=None, metavar="PATH",
+                   help="flight log (default: logs/YYYYmmdd-HHMMSS.tlog, the next free name)")
+    p.add_argument("--force", action="store_true", help="replace an existing --tlog (and the .rrd beside it)")
     p.add_argument("--udp-out", default=None, metavar="HOST:PORT",
                    help="forward to QGroundControl/MAVProxy over UDP, both ways (host defaults to 127.0.0.1)")
     p.add_argument("--hil", action="store_true",
                    help="hardware in the loop: run the model here, feed the board HIL_SENSOR, "
                         "drive the simulated thrusters from its relays")
-    p.add_argument("--vehicle", type=Path, default=None, metavar="FILE", help="vehicle file (default AMC ROV-IV)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulated sensor noise")
-    p.add_argument("--speed", type=float, default=1.0, metavar="X",
-                   help="with --sim: run the emulated vehicle X times faster than real time")
-    p.add_argument("--script", default=None, metavar="NAME",
-                   help="fly a named manoeuvre headless and print its metrics (hil.sim.scripts.SCRIPTS)")
-    p.add_argument("--connect-timeout", type=float, default=5.0, metavar="S",
+    p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="FILE",
+                   help="vehicle file (default AMC ROV-IV)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the simulated sensor noise (with --sim or --hil)")
+    p.add_argument("--speed", type=Number(float, above=0), default=1.0, metavar="X",
+                   help="with --sim (or --sim-board, as far as simavr keeps up): run the emulated vehicle X times "
+                        "faster than real time")
+    p.add_argument("--eeprom", type=Path, default=None, metavar="FILE",
+                   help="with --sim-board: keep the board's EEPROM (parameters, signing key, relay counters) in FILE "
+                        "across runs")
+    p.add_argument("--script", default=None, metavar="NAME", type=Name("script", SCRIPTS),
+                   help=f"fly a named manoeuvre headless and print its metrics: {', '.join(SCRIPTS)}")
+    p.add_argument("--connect-timeout", type=Number(float, above=0, unit="s"), default=5.0, metavar="S",
                    help="seconds to wait for the vehicle's first heartbeat (default 5)")
-    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+    p.add_argument("--signing-key", type=InputFile("signing key"), default=None, metavar="FILE",
                    help="MAVLink 2 signing key file (make one with `hil keygen FILE`); the board needs the same "
                         "key; with --sim the emulated firmware gets it too")
     if importlib.util.find_spec("groundstation") is not None:
@@ -78,7 +94,7 @@ def register(sub) -> None:
                        help="console: fly with a gamepad beside the keyboard (Linux evdev): auto = the first "
                             "device with two sticks (the default when python-evdev is installed), a device path, "
                             "or none")
-        p.add_argument("--gamepad-map", type=Path, default=None, metavar="FILE",
+        p.add_argument("--gamepad-map", type=InputFile("gamepad mapping", (".toml",)), default=None, metavar="FILE",
                        help="console: the gamepad mapping, a TOML file (default: the packaged ArduSub-style one; "
                             "print it with `python -m groundstation.gamepad mapping`)")
     p.set_defaults(func=run)
@@ -121,8 +137,10 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError("--duration must be positive")
     if not (args.speed > 0 and math.isfinite(args.speed)):
         raise UserError("--speed must be positive")
-    if args.speed != 1.0 and not args.sim:
-        raise UserError("--speed only applies to --sim: a real board runs in real time")
+    if args.speed != 1.0 and not (args.sim or args.sim_board):
+        raise UserError("--speed only applies to --sim and --sim-board: a real board runs in real time")
+    if args.eeprom is not None and not args.sim_board:
+        raise UserError("--eeprom only applies to --sim-board (a real board keeps its own EEPROM)")
     if not args.connect_timeout > 0:
         raise UserError("--connect-timeout must be positive")
     if args.script:
@@ -130,7 +148,40 @@ def _check(args: argparse.Namespace) -> None:
 
         if args.script not in SCRIPTS:
             raise UserError(f"unknown script '{args.script}'; choose one of: {', '.join(SCRIPTS)}")
+    _check_mode_options(args)
     _check_gamepad(args)
+
+
+def _check_mode_options(args: argparse.Namespace) -> None:
+    """Options that do not apply to the chosen mode are refused, never silently ignored."""
+    if args.seed is not None and not (args.sim or getattr(args, "sim_board", False) or args.hil):
+        raise UserError("--seed applies to the simulated sensor noise (--sim, --sim-board, --hil); "
+                        "a real board has real noise")
+    args.seed = 0 if args.seed is None else args.seed
+    if args.script:
+        if args.duration is not None:
+            raise UserError(f"--duration does not apply to --script (the {args.script} script has its own length)")
+        if args.hil:
+            raise UserError("--script flies the vehicle's own sensors; not with --hil")
+
+
+def _outputs(args: argparse.Namespace) -> Path:
+    """The run's .tlog (and the .rrd beside it, unless --no-rrd), checked before anything connects.
+    The default goes to logs/ (made if missing: that folder is the documented default) at the
+    next free name; an explicit --tlog was checked by hil.cli, and --force replaces it."""
+    rrd = not getattr(args, "no_rrd", True)
+    if args.tlog is None:
+        DEFAULT_LOGS.mkdir(exist_ok=True)
+        tlog = free_name(default_tlog_path())
+        while rrd and tlog.with_suffix(".rrd").exists():
+            tlog = free_name(tlog.with_name(tlog.stem + "-2.tlog"))
+        return check_output(tlog)
+    tlog = Path(args.tlog)
+    if rrd:
+        check_output(tlog.with_suffix(".rrd"), option="the .rrd beside --tlog", force=args.force)
+    if args.force and tlog.exists():
+        tlog.unlink()  # a .tlog is appended to (a reconnect continues it): --force starts it anew
+    return tlog
 
 
 def _check_gamepad(args: argparse.Namespace) -> None:
@@ -167,8 +218,8 @@ def _run(args: argparse.Namespace) -> int:
     _check(args)
     vehicle = load_vehicle(args.vehicle)
     udp = parse_udp_target(args.udp_out) if args.udp_out else None
-    tlog_path = args.tlog or default_tlog_path()
     key = load_key_file(args.signing_key) if args.signing_key else None
+    tlog_path = _outputs(args)
 
     sim = None
     link = None
@@ -177,6 +228,13 @@ def _run(args: argparse.Namespace) -> int:
         if args.sim:
             sim = SimVehicle(baud=args.baud, speed=args.speed, vehicle=args.vehicle, seed=args.seed,
                              hil_sensors=args.hil, signing_key=args.signing_key)
+            path = sim.start()
+        elif args.sim_board:
+            from simboard import SimBoard
+
+            # The board boots with the key in its EEPROM, as after a SETUP_SIGNING.
+            sim = SimBoard(baud=args.baud, speed=args.speed, vehicle=args.vehicle, seed=args.seed,
+                           sensors="hil" if args.hil else "model", signing_key=key, eeprom=args.eeprom)
             path = sim.start()
         else:
             path = args.port
@@ -189,9 +247,9 @@ def _run(args: argparse.Namespace) -> int:
             hb = link.wait_heartbeat(args.connect_timeout)
         except UserError:
             if sim is not None and not sim.alive:
-                raise RunFailure(f"the emulated firmware exited: {sim.last_error() or 'no message'}") from None
+                raise RunFailure(f"the {_what(sim)} exited: {sim.last_error() or 'no message'}") from None
             raise
-        where = "emulated firmware on " + path if sim else path
+        where = f"{_what(sim)} on {path}" if sim else path
         print(f"hil run: vehicle {hb.mode_name} {'ARMED' if hb.armed else 'disarmed'} on {where} at {args.baud} baud; "
               f"tlog {tlog_path}" + (f"; forwarding to udp {udp[0]}:{udp[1]}" if udp else ""), flush=True)
         bridge = None
@@ -202,10 +260,7 @@ def _run(args: argparse.Namespace) -> int:
             bridge = HilBridge(link, vehicle, seed=args.seed, speed=args.speed)
             consumer_link = BridgedLink(link, bridge)
         if args.script:
-            from hil.sim.scripts import run_script
-
-            run_script(link, args.script, speed=args.speed)
-            return 0
+            return _script(link, args, tlog_path, vehicle)
         console = None if args.headless else _console()
         if console is not None:
             args.vehicle_obj = vehicle
@@ -227,6 +282,11 @@ def _run(args: argparse.Namespace) -> int:
             print(f"hil run: {records} records in {tlog_path}", flush=True)
         if sim is not None:
             sim.stop()
+
+
+def _what(sim) -> str:
+    """What the run started: 'emulated firmware' (firmware_sim) or 'emulated board' (simboard)."""
+    return getattr(sim, "description", "emulated firmware")
 
 
 def _sigterm(signum, frame):
@@ -271,6 +331,21 @@ def _recorder(args, tlog_path: Path, vehicle):
         return None
 
 
+def _script(link, args, tlog_path: Path, vehicle) -> int:
+    """A named manoeuvre over the live link: metrics from telemetry, the .rrd as every run writes it."""
+    from hil.sim.scripts import run_script
+
+    rec = _recorder(args, tlog_path, vehicle)
+    try:
+        run_script(link, args.script, speed=args.speed, on_frames=rec.on_frames if rec is not None else None)
+    finally:
+        if rec is not None:
+            rec.close()
+            if getattr(rec, "path", None):
+                print(f"3D recording: {rec.path}", flush=True)
+    return 0
+
+
 def _headless(link, bridge, sim, args, rec=None) -> int:
     try:
         return _headless_loop(link, bridge, sim, args, rec)
@@ -283,15 +358,22 @@ def _headless(link, bridge, sim, args, rec=None) -> int:
 
 def _headless_loop(link, bridge, sim, args, rec) -> int:
     from hil.link.mavlink_io import PortLost
-    from hil.telemetry import StatusText
+    from hil.telemetry import CommandLong, StatusText
 
     start = time.monotonic()
     end = start + args.duration if args.duration else math.inf
     next_status = start + 1.0
+    next_ping = start
     while True:
         now = time.monotonic()
         if now >= end:
             break
+        if now >= next_ping:
+            # A request the firmware answers with an ACK and one SYS_STATUS: the status
+            # line's command round trip (rtt) is measured, not left blank.
+            next_ping = now + RTT_PING_S
+            link.send(CommandLong(MAV_CMD_REQUEST_MESSAGE, (float(MSG_SYS_STATUS),) + (0.0,) * 6,
+                                  link.target_system, link.target_component))
         try:
             frames = link.poll(min(0.02, max(0.0, end - now)))
         except PortLost:
@@ -308,7 +390,7 @@ def _headless_loop(link, bridge, sim, args, rec) -> int:
             if isinstance(f.record, StatusText) and f.src_system == link.target_system:
                 print(f"vehicle: {f.record.text}", flush=True)
         if sim is not None and not sim.alive:
-            raise RunFailure(f"the emulated firmware exited: {sim.last_error() or 'no message'}")
+            raise RunFailure(f"the {_what(sim)} exited: {sim.last_error() or 'no message'}")
         if now >= next_status:
             next_status += 1.0
             print(status_line(link, bridge, now - start), flush=True)
@@ -348,6 +430,8 @@ def status_line(link, bridge, t_s: float) -> str:
     line = (f"t {t_s:6.1f} s | {state} | depth {depth} | heading {heading} | relays {relays} | "
             f"link: hb {hb_age}, {total:.0f} msg/s, loss {h.loss_pct:.1f} %, bad {h.bad_bytes + h.crc_errors}, "
             f"rtt {rtt}")
+    if h.signed:
+        line += ", signed"
     if h.signature_rejects:
         line += f", refused {h.signature_rejects} (signing)"
     if not h.connected:
