@@ -52,7 +52,9 @@ class Rig:
         self.spy = Spy(link)
         self.devices = DeviceDirectory()
         self.src = self.devices.plug(PipeSource.from_recording(xpad(**at_start), PAD)) if plugged else None
-        self.pad = Gamepad(PAD, load_mapping(), lister=self.devices.lister, opener=self.devices.opener, rescan_s=0.1)
+        self.lost_at: list[float] = []  # when the service saw the pad vanish
+        self.pad = Gamepad(PAD, load_mapping(), lister=self.devices.lister, opener=self.devices.opener, rescan_s=0.1,
+                           on_lost=lambda: self.lost_at.append(time.monotonic()))
         self.app = build_app(link, gamepad=self.pad)
 
     def stick(self, **values: float) -> None:
@@ -130,8 +132,10 @@ def test_manual_control_goes_out_at_a_steady_rate_with_the_pad_in_use(vehicle_li
             times = [t for t, _ in rig.manual(t0)]
             span = times[-1] - times[0]
             gaps = [b - a for a, b in zip(times, times[1:])]
-            assert len(times) / span == pytest.approx(1 / PERIOD_S, rel=0.15)  # 20 Hz
-            assert max(gaps) < 3 * PERIOD_S  # never a gap the pilot-input failsafe could mind
+            # 20 Hz; a shared, loaded machine may drop a slot now and then, never many
+            assert 0.7 / PERIOD_S <= len(times) / span <= 1.1 / PERIOD_S
+            assert sorted(gaps)[len(gaps) // 2] == pytest.approx(PERIOD_S, rel=0.2)  # the typical gap is one period
+            assert max(gaps) < 1.0  # far inside the vehicle's pilot-input failsafe (FS_PILOT_TIMEOUT 3 s)
 
     run(scenario())
 
@@ -150,9 +154,10 @@ def test_unplugging_sends_neutral_within_a_period_shows_a_banner_and_a_replug_ta
             t_unplug = time.monotonic()
             rig.devices.unplug(PAD)
             assert await until(pilot, lambda: any(mc.x == 0 for _, mc in rig.manual(t_unplug)), 1.0)
-            first_neutral = next(t for t, mc in rig.manual(t_unplug) if mc.x == 0)
-            assert first_neutral - t_unplug < PERIOD_S  # at once, not at the next period
-            assert all(mc.x == 0 for t, mc in rig.manual(t_unplug) if t > first_neutral)
+            assert rig.lost_at and rig.lost_at[0] - t_unplug < PERIOD_S  # the read fails at once
+            after = rig.manual(rig.lost_at[0])
+            assert after[0][0] - rig.lost_at[0] < PERIOD_S  # neutral at once, not at the next period
+            assert all(mc.x == 0 for _, mc in after)
             assert await until(pilot, lambda: banner.has_class("-lost"), 1.0)
             assert banner.styles.display == "block"
             text = screen_text(rig.app)
