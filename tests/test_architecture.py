@@ -44,6 +44,7 @@ THIRD_PARTY = {
     "serial": {"hil.link.mavlink_io"},
     "textual": {"groundstation"},
     "rerun": {"groundstation.recording", "hil.diagnose.rrd"},
+    "evdev": {"groundstation.gamepad.device"},  # optional: the console runs without it
 }
 
 
