@@ -2,7 +2,9 @@
 
 The pad is a recorded Xbox-style stream played through a pipe into the same gamepad service a
 device feeds (groundstation.gamepad.replay); the console is built as `hil run` builds it and
-driven with Textual's Pilot; what went over the wire is read from the real VehicleLink.
+driven with Textual's Pilot; what went over the wire is read from the real VehicleLink. The
+proportional-demand test runs on both targets: the Python firmware and the C++ firmware on
+the emulated board, each turning a part demand into relay states with its own relay logic.
 """
 
 from __future__ import annotations
@@ -90,8 +92,12 @@ async def arm_with_the_pad(pilot, rig: Rig) -> None:
     assert await until(pilot, lambda: status.armed, 3.0)
 
 
-def test_a_partial_stick_goes_out_proportional_and_the_firmware_switches_the_relays(vehicle_link):
-    sim, link = vehicle_link
+def test_a_partial_stick_goes_out_proportional_and_the_firmware_switches_the_relays(target):
+    with target.link(speed=1.0) as (vehicle, link):
+        _partial_stick(link)
+
+
+def _partial_stick(link) -> None:
     rig = Rig(link)
     m = load_mapping()
 
