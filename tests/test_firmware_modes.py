@@ -1,5 +1,7 @@
 """The onboard autopilot in the emulated firmware, driven over a real pty: depth hold,
-heading hold, GUIDED go-to, a mission uploaded by the mission protocol and flown in AUTO."""
+heading hold, GUIDED go-to, a mission uploaded by the mission protocol and flown in AUTO.
+Depth hold and the gains also on the compiled firmware on the emulated board (its depth
+sensor fed from the model in the loop)."""
 
 from __future__ import annotations
 
@@ -33,14 +35,27 @@ def of(frames, cls):
 def link():
     with sim_link(speed=SPEED) as (sim, link):
         assert link.arm().result == MAV_RESULT_ACCEPTED
+        link.vehicle_speed = sim.speed
+        yield link
+
+
+@pytest.fixture
+def any_link(target):
+    """The emulated firmware or the compiled firmware on the emulated board (in real time),
+    for the modes both fly from their own sensors; GUIDED and AUTO need a position source,
+    which only firmware_sim has (the board refuses them: test_firmware_robustness)."""
+    with target.link(speed=SPEED) as (sim, link):
+        assert link.arm().result == MAV_RESULT_ACCEPTED
+        link.vehicle_speed = sim.speed
         yield link
 
 
 def fly(link, vehicle_seconds, manual=(0, 0, 500, 0), until=None):
-    return collect(link, vehicle_seconds / SPEED, manual=manual, until=until)
+    return collect(link, vehicle_seconds / link.vehicle_speed, manual=manual, until=until)
 
 
-def test_alt_hold_keeps_the_depth_the_pilot_leaves_it_at(link):
+def test_alt_hold_keeps_the_depth_the_pilot_leaves_it_at(any_link):
+    link = any_link
     assert link.set_mode("ALT_HOLD").result == MAV_RESULT_ACCEPTED
     fly(link, 3.0, manual=(0, 0, 200, 0))  # stick down for 3 s: dive, target follows
     frames = fly(link, 20.0)
@@ -89,7 +104,8 @@ def test_a_mission_the_vehicle_cannot_fly_is_refused_with_a_reason(link):
         upload_items(link, items)
 
 
-def test_autopilot_gains_are_parameters(link):
+def test_autopilot_gains_are_parameters(any_link):
+    link = any_link
     assert link.param_get("DEPTH_KP").value == pytest.approx(4.0)
     assert link.param_set("DEPTH_KP", 3.0).value == pytest.approx(3.0)
     refused = link.param_set("HDG_KD", float("nan"))
