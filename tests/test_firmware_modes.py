@@ -110,3 +110,19 @@ def test_autopilot_gains_are_parameters(any_link):
     assert link.param_set("DEPTH_KP", 3.0).value == pytest.approx(3.0)
     refused = link.param_set("HDG_KD", float("nan"))
     assert refused.value == pytest.approx(0.6)
+
+
+def test_the_board_in_stabilize_holds_heading_while_the_pilot_drives_forward():
+    # The board has no position source: how far it went is read from the model in the loop.
+    from simboard import board_link
+    from simboard.testing import require_toolchain
+
+    require_toolchain()
+    with board_link() as (board, link):
+        assert link.arm().result == MAV_RESULT_ACCEPTED
+        assert link.set_mode("STABILIZE").result == MAV_RESULT_ACCEPTED
+        x0 = board.model_snapshot().position_ned_m[0]
+        frames = collect(link, 15.0, manual=(600, 0, 500, 0))
+        yaws = [math.degrees(a.yaw_rad) for a in of(frames, Attitude)][100:]
+        assert max(abs(y) for y in yaws) < 3.0
+        assert board.model_snapshot().position_ned_m[0] - x0 > 3.0
