@@ -20,24 +20,31 @@ void Ahrs::reset() {
     initialised = false;
 }
 
+// The heading of the level-frame field, given the sines and cosines of roll and pitch.
+static float yaw_from_mag_sc(const Vec3 &m, float cr, float sr, float cp, float sp, float declination_rad) {
+    float y1 = cr * m.y - sr * m.z;
+    float z2 = sr * m.y + cr * m.z;
+    float x1 = cp * m.x + sp * z2;
+    return wrap_pi(atan2f(-y1, x1) + declination_rad);
+}
+
 void Ahrs::update(float dt_s, const Vec3 &acc, const Vec3 &gyro, const Vec3 &mag, bool have_mag) {
     float roll_a = tilt_roll(acc), pitch_a = tilt_pitch(acc);
-    float yaw_m = have_mag ? yaw_from_mag(mag, initialised ? roll : roll_a, initialised ? pitch : pitch_a,
-                                          declination_rad)
-                           : yaw;
     rates = gyro;
     if (!initialised) {
         roll = roll_a;
         pitch = pitch_a;
-        yaw = yaw_m;
+        yaw = have_mag ? yaw_from_mag(mag, roll_a, pitch_a, declination_rad) : yaw;
         initialised = true;
         return;
     }
+    // One sine and cosine of the current roll and pitch serve both the magnetometer's tilt
+    // compensation and the Euler kinematics (a float sine costs 2000 cycles on the AVR).
+    float sr = sinf(roll), cr = cosf(roll), sp = sinf(pitch), cp = cosf(pitch);
+    float yaw_m = have_mag ? yaw_from_mag_sc(mag, cr, sr, cp, sp, declination_rad) : yaw;
     float p = gyro.x, q = gyro.y, r = gyro.z;
-    float sr = sinf(roll), cr = cosf(roll);
-    float cp = cosf(pitch);
     if (cp < 1e-3f) cp = 1e-3f;
-    float tp = sinf(pitch) / cp;
+    float tp = sp / cp;
     float nroll = roll + dt_s * (p + (q * sr + r * cr) * tp);
     float npitch = pitch + dt_s * (q * cr - r * sr);
     float nyaw = yaw + dt_s * (q * sr + r * cr) / cp;

@@ -1064,6 +1064,15 @@ bool task_housekeeping(uint32_t now_us) {
         next_loop_text_ms = now + LOOP_TEXT_MS;
         say(MAV_SEVERITY_INFO, FSTR("Loop max %lu us idle %.0f%% stack free %u B"),
             (unsigned long)sched.stats.last_loop_max_us, (double)sched.stats.last_idle_pct, (unsigned)hal::stack_free());
+        // Which task made the worst loop: each task's longest run since the last report [us].
+        Task *t = sched.tasks;
+        say(MAV_SEVERITY_INFO, FSTR("Tmax us rx %lu ctl %lu imu %lu mag %lu baro %lu"), (unsigned long)t[0].max_us,
+            (unsigned long)t[1].max_us, (unsigned long)t[2].max_us, (unsigned long)t[3].max_us,
+            (unsigned long)t[4].max_us);
+        say(MAV_SEVERITY_INFO, FSTR("Tmax us adc %lu tel %lu out %lu ee %lu hk %lu"), (unsigned long)t[5].max_us,
+            (unsigned long)t[6].max_us, (unsigned long)t[7].max_us, (unsigned long)t[8].max_us,
+            (unsigned long)t[9].max_us);
+        for (uint8_t i = 0; i < sched.n; i++) t[i].max_us = 0;
     }
     // Status LED (INTERFACE.md): 20 phases of 100 ms.
     led_phase = (uint8_t)((led_phase + 1) % 20);

@@ -17,6 +17,7 @@ void RelayBank::reset() {
 static uint32_t dwell_ms(float dwell_s) { return (uint32_t)lroundf(dwell_s * 1000.0f); }
 
 void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
+    const uint32_t dwell = dwell_ms(cfg.dwell_s);
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         RelayChannel &c = ch[i];
         float d = demands[i];
@@ -24,7 +25,7 @@ void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
         if (c.updated) c.error_s += (d - c.level) * ((now_ms - c.last_update_ms) * 0.001f);
         c.last_update_ms = now_ms;
         c.updated = true;
-        if (c.switched && (now_ms - c.last_switch_ms) < dwell_ms(cfg.dwell_s)) continue;
+        if (c.switched && (now_ms - c.last_switch_ms) < dwell) continue;
         int8_t target = cfg.mode == RELAY_PROPORTIONAL ? proportional(c, d) : threshold(c, d);
         switch_to(c, now_ms, target);
     }
