@@ -28,9 +28,9 @@ def dump(path: Path) -> list[dict]:
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 
 
-def test_the_tlog_holds_both_directions_and_pymavlinks_mavlogdump_reads_it(tmp_path):
+def test_the_tlog_holds_both_directions_and_pymavlinks_mavlogdump_reads_it(tmp_path, target):
     path = tmp_path / "flight.tlog"
-    with sim_link(speed=5.0, tlog=path) as (sim, link):
+    with target.link(speed=5.0, tlog=path) as (sim, link):
         assert link.arm().result == 0
         collect(link, 0.4, manual=(800, 0, 500, 0))
         link.param_set("FS_GCS_TIMEOUT", 6.0)
