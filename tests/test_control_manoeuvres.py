@@ -27,7 +27,7 @@ def results():
 def test_depth_hold_settles_within_5_cm_and_spares_the_relays(results):
     r = results["depth_hold"]
     assert r.metric("steady depth error") <= 0.05
-    assert r.metric("relay switches per minute") <= 60
+    assert r.metric("relay switches") <= 60
     assert r.metric("settling time") < 30
 
 

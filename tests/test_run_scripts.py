@@ -24,15 +24,24 @@ def test_straight_script_reports_the_steady_speed_over_the_link(link):
     assert lines[0].startswith("straight:") and any(line.startswith("steady speed: ") for line in lines)
 
 
-def test_survey_script_uploads_a_mission_and_tracks_it_over_the_link(link):
-    metrics = {m.name: m.value for m in run_script(link, "survey", speed=SPEED, print_fn=lambda s: None)}
-    assert metrics["cross-track RMSE"] <= 0.15
+def test_survey_script_flies_the_readme_survey_with_the_manoeuvre_metrics(link):
+    from hil.sim.manoeuvres import fly_manoeuvre
+    from hil.model import load_vehicle
+
+    frames = []
+    metrics = run_script(link, "survey", speed=SPEED, print_fn=lambda s: None, on_frames=frames.extend)
+    by_name = {m.name: m.value for m in metrics}
+    assert by_name["cross-track RMSE"] <= 0.15
+    assert by_name["survey time"] < 240  # it finished the 4 x 10 m lanes
+    reference = fly_manoeuvre("survey", load_vehicle(), seed=5)
+    assert [m.name for m in metrics] == [m.name for m in reference.metrics]  # one metric set
+    assert frames  # the recorder saw the flight
 
 
 def test_depth_hold_script_holds_within_5_cm(link):
     metrics = {m.name: m.value for m in run_script(link, "depth_hold", speed=SPEED, print_fn=lambda s: None)}
     assert metrics["steady depth error"] <= 0.05
-    assert metrics["relay switches per minute"] <= 60
+    assert metrics["relay switches"] <= 60
 
 
 def test_unknown_script_is_one_line(link):

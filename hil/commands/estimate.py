@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from hil.commands.paths import InputFile, OutputFile, os_errors
 from hil.errors import UserError
 from hil.identify.added_mass import (
     ADDED_MASS_KEYS,
@@ -31,14 +32,18 @@ def register(subparsers) -> None:
         description="Added mass from the principal dimensions (paper eq. 13; the equal-volume ellipsoid"
         " for comparison) and added moments of inertia as half of Ix, Iy, Iz (paper Table 3).",
     )
-    added.add_argument("--vehicle", metavar="FILE", help="vehicle file (default: the packaged AMC ROV-IV)")
+    added.add_argument("--vehicle", type=InputFile("vehicle"), metavar="FILE",
+                       help="vehicle file (default: the packaged AMC ROV-IV)")
     added.add_argument(
         "--components",
+        type=InputFile("components CSV", (".csv",)),
         metavar="CSV",
         help="columns component,axis,a_m,b_m[,count]: each component's projected area normal to axis"
         " (surge, sway or heave), summed by eq. 13 as the paper does",
     )
-    added.add_argument("--json", metavar="OUT", help="write the estimates as JSON ('-' for stdout)")
+    added.add_argument("--json", type=OutputFile("JSON", option="--json", stdout=True), metavar="OUT",
+                       help="write the estimates as JSON ('-' for stdout)")
+    added.add_argument("--force", action="store_true", help="replace an existing --json file")
     added.set_defaults(func=run_added_mass)
 
 
@@ -104,6 +109,11 @@ def run_added_mass(args: argparse.Namespace) -> int:
         if args.json == "-":
             sys.stdout.write(text)
         else:
-            atomic_write(args.json, text.encode())
+            try:
+                with os_errors(args.json, "writing --json"):
+                    atomic_write(args.json, text.encode())
+            except UserError as exc:
+                print(f"hil: {exc}", file=sys.stderr)
+                return 2
             print(f"wrote {args.json}", file=out)
     return 0

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.commands.paths import InputFile, OutputFile, check_output, os_errors
 from hil.errors import UserError
 from hil.identify.datafiles import Table, atomic_write, check_output_path, read_table
 from hil.identify.drag import (
@@ -47,7 +48,8 @@ def register(subparsers) -> None:
         description="Fit T = k*sign(V)*max(|V|-V0, 0) (times reverse_ratio for V < 0) to a CSV with"
         " columns voltage_V,thrust_N and optionally thruster.",
     )
-    thrust.add_argument("data", metavar="BENCH.csv", help="columns voltage_V,thrust_N[,thruster]")
+    thrust.add_argument("data", type=InputFile("bench CSV", (".csv",)), metavar="BENCH.csv",
+                        help="columns voltage_V,thrust_N[,thruster]")
     _common_options(thrust)
     thrust.set_defaults(func=run_thrust)
 
@@ -57,7 +59,8 @@ def register(subparsers) -> None:
         description="Fit F = lin*s + quad*s|s| per axis to a CSV with columns axis,speed,force and"
         " optionally source (experiment or cfd). Linear axes in m/s and N, rotational in rad/s and N*m.",
     )
-    drag.add_argument("data", metavar="TANK.csv", help="columns axis,speed,force[,source]")
+    drag.add_argument("data", type=InputFile("tank CSV", (".csv",)), metavar="TANK.csv",
+                      help="columns axis,speed,force[,source]")
     _common_options(drag)
     drag.add_argument(
         "--source",
@@ -68,10 +71,15 @@ def register(subparsers) -> None:
 
 
 def _common_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--vehicle", metavar="FILE", help="vehicle file to compare with (and to --write)")
-    parser.add_argument("--write", action="store_true", help="write the fitted values into --vehicle FILE")
-    parser.add_argument("--json", metavar="OUT", help="write the fit as JSON ('-' for stdout)")
-    parser.add_argument("--plot", metavar="OUT.png", help="write a PNG of data and fit")
+    parser.add_argument("--vehicle", type=InputFile("vehicle"), metavar="FILE",
+                        help="vehicle file to compare with (and to --write)")
+    parser.add_argument("--write", action="store_true",
+                        help="write the fitted values into --vehicle FILE (your own copy: hil vehicle init)")
+    parser.add_argument("--json", type=OutputFile("JSON", option="--json", stdout=True), metavar="OUT",
+                        help="write the fit as JSON ('-' for stdout)")
+    parser.add_argument("--plot", type=OutputFile("plot", (".png",), option="--plot"), metavar="OUT.png",
+                        help="write a PNG of data and fit")
+    parser.add_argument("--force", action="store_true", help="replace an existing --json / --plot file")
 
 
 def _guarded(body):
@@ -88,7 +96,10 @@ def _guarded(body):
 def _prepare(args: argparse.Namespace) -> Vehicle:
     """Check options and output paths before any work, and load the vehicle."""
     if args.write and not args.vehicle:
-        raise UserError("--write needs --vehicle FILE (the packaged vehicle file is never edited)")
+        raise UserError("--write needs --vehicle FILE (the packaged vehicle file is never edited; "
+                        "make your own with hil vehicle init NAME.toml)")
+    if args.write:  # editing the vehicle file in place is --write's job; the packaged one is never edited
+        check_output(args.vehicle, option="--write", replaces=True, inputs=[args.data])
     if args.json and args.json != "-":
         check_output_path(args.json)
     if args.plot:
@@ -106,11 +117,14 @@ def _finish(args: argparse.Namespace, payload: dict, figure, vehicle_text: str |
     if args.json == "-":
         sys.stdout.write(text)
     elif args.json:
-        atomic_write(args.json, text.encode())
+        with os_errors(args.json, "writing --json"):
+            atomic_write(args.json, text.encode())
     if png is not None:
-        atomic_write(args.plot, png)
+        with os_errors(args.plot, "writing --plot"):
+            atomic_write(args.plot, png)
     if vehicle_text is not None:
-        atomic_write(args.vehicle, vehicle_text.encode())
+        with os_errors(args.vehicle, "writing the vehicle file"):
+            atomic_write(args.vehicle, vehicle_text.encode())
 
 
 def _out(args: argparse.Namespace):

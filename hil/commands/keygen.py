@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hil.commands.paths import OutputFile, os_errors
 from hil.errors import UserError
 from hil.link.signing import generate_key_file, key_fingerprint
 
@@ -14,14 +15,16 @@ def register(sub) -> None:
     p = sub.add_parser("keygen", help="make a MAVLink 2 signing key file",
                        description="Write a new random signing key (mode 0600). Give the same file to "
                                    "both ends with --signing-key.")
-    p.add_argument("file", type=Path, help="key file to create")
+    p.add_argument("file", type=OutputFile("signing key"), metavar="FILE",
+                   help="key file to create (64 hex digits, mode 0600)")
     p.add_argument("--force", action="store_true", help="replace an existing key file")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        key = generate_key_file(args.file, overwrite=args.force)
+        with os_errors(args.file, "writing the key"):
+            key = generate_key_file(args.file, overwrite=args.force)
     except UserError as exc:
         print(f"hil keygen: {exc}", file=sys.stderr)
         return 2

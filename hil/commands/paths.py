@@ -234,21 +234,24 @@ class OutputFile:
     """argparse type of an output: the suffix at parse time, the rest in check_outputs.
 
     replaces: overwriting an existing file is the command's job (a vehicle file --write edits).
-    is_dir: the output is a folder the command makes.
+    is_dir: the output is a folder the command makes. stdout: '-' writes to standard output.
     """
 
     def __init__(self, kind: str, suffixes: tuple[str, ...] = (), *, replaces: bool = False,
-                 is_dir: bool = False, option: str = "") -> None:
+                 is_dir: bool = False, option: str = "", stdout: bool = False) -> None:
         self.kind = kind
         self.suffixes = suffixes
         self.replaces = replaces
         self.is_dir = is_dir
         self.option = option
+        self.stdout = stdout  # '-' means standard output
         self.__name__ = kind
 
-    def __call__(self, text: str) -> OutputPath:
+    def __call__(self, text: str) -> OutputPath | str:
         if text == "":
             raise argparse.ArgumentTypeError("an empty name")
+        if self.stdout and text == "-":
+            return text
         out = OutputPath(text)
         if self.suffixes and out.suffix.lower() not in self.suffixes:
             raise argparse.ArgumentTypeError(f"{text}: must end in {' or '.join(self.suffixes)}")

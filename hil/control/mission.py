@@ -59,6 +59,10 @@ def load_mission(path: str | Path) -> Mission:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise MissionFileError(f"{path}: no such mission file") from None
+    except UnicodeDecodeError:
+        raise MissionFileError(f"{path}: not a mission file (not UTF-8 text)") from None
+    except OSError as exc:
+        raise MissionFileError(f"{path}: cannot read the mission file ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise MissionFileError(f"{path}: not valid TOML ({exc})") from None
     meta = data.get("mission", {})

@@ -12,13 +12,12 @@ KEY_BYTES = 32
 
 
 def generate_key_file(path: str | Path, *, overwrite: bool = False) -> bytes:
-    """Write a new random 32-byte key as 64 hex digits, readable by the owner only."""
+    """Write a new random 32-byte key as 64 hex digits on one line, readable by the owner only."""
     path = Path(path)
     if path.exists() and not overwrite:
         raise UserError(f"{path} already exists; refusing to replace a key (use --force)")
     key = secrets.token_bytes(KEY_BYTES)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)  # the folder is the caller's to check
     with os.fdopen(fd, "w") as f:
         f.write(key.hex() + "\n")
     os.chmod(path, 0o600)
@@ -26,21 +25,29 @@ def generate_key_file(path: str | Path, *, overwrite: bool = False) -> bytes:
 
 
 def load_key_file(path: str | Path) -> bytes:
-    """Read a key file written by `hil keygen`; one-line UserError when it is not one."""
+    """The 32-byte key of a key file: 64 hex digits (what `hil keygen` writes, one line), or
+    exactly 32 raw bytes (a key made elsewhere, e.g. `head -c 32 /dev/urandom`). Anything
+    else is a one-line UserError naming the file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="ascii").strip()
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise UserError(f"{path}: no such signing key file (make one with: hil keygen {path})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read signing key ({exc})") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read signing key ({exc.strerror})") from None
     try:
-        key = bytes.fromhex(text)
-    except ValueError:
-        raise UserError(f"{path}: a signing key file holds 64 hex digits") from None
-    if len(key) != KEY_BYTES:
-        raise UserError(f"{path}: a signing key is {KEY_BYTES} bytes (64 hex digits), this has {len(key)}")
-    return key
+        text = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        text = None
+    if text is not None and len(text) == 2 * KEY_BYTES:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    if len(raw) == KEY_BYTES:
+        return raw
+    raise UserError(f"{path}: not a signing key: a key file holds 64 hex digits (hil keygen) or exactly "
+                    f"{KEY_BYTES} raw bytes; this one has {len(raw)} bytes")
 
 
 def key_fingerprint(key: bytes) -> str:

@@ -134,6 +134,8 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         raise VehicleFileError(f"{path}: no such vehicle file") from None
     except OSError as exc:
         raise VehicleFileError(f"{path}: cannot read vehicle file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise VehicleFileError(f"{path}: not a vehicle file (not UTF-8 text)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -96,6 +96,12 @@ MANOEUVRES: dict[str, str] = {
 }
 
 
+def survey_mission():
+    """The survey of the README's table: 4 lanes of 10 m, 2 m apart, at 1.5 m depth, 0.45 m/s,
+    from where the vehicle starts (the origin). `hil run --script survey` flies the same."""
+    return lawnmower(lanes=4, lane_length_m=10.0, lane_spacing_m=2.0, depth_m=1.5, speed_m_s=0.45)
+
+
 def with_current(vehicle: Vehicle, north_m_s: float, east_m_s: float) -> Vehicle:
     """The vehicle in a constant current (an environment, added as the current effect)."""
     if north_m_s == 0 and east_m_s == 0:
@@ -175,7 +181,7 @@ def fly_manoeuvre(
         metrics += [Metric("turning diameter", diameter, "m"), Metric("steady yaw rate", math.degrees(rate), "deg/s")]
         if vertical:
             metrics.append(Metric("descent rate", (steady[-1, 3] - steady[0, 3]) / (steady[-1, 0] - steady[0, 0]), "m/s"))
-        metrics.append(Metric("relay switches per minute", _switches_per_minute(rec.sim.relays.switch_count, 60.0), "per minute"))
+        metrics.append(Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, 60.0), "per minute"))
     elif name == "zigzag":
         state = {"dir": 1}
 
@@ -208,8 +214,8 @@ def fly_manoeuvre(
             Metric("settling time", _settling_time(tr[:, 0], err, 0.05), "s"),
             Metric("steady depth error", float(np.mean(np.abs(err[steady]))), "m"),
             Metric("depth RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), "m"),
-            Metric("relay switches per minute", _switches_per_minute(rec.sim.relays.switch_count, 90.0), "per minute"),
-            Metric("vertical relay switches per minute", _switches_per_minute(sw_vertical, 90.0), "per minute"),
+            Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, 90.0), "per minute"),
+            Metric("vertical relay switches", _switches_per_minute(sw_vertical, 90.0), "per minute"),
         ]
     elif name == "heading_hold":
         ap = Autopilot(dataclasses.replace(autopilot_params) if autopilot_params else None)
@@ -225,10 +231,10 @@ def fly_manoeuvre(
             Metric("settling time", _settling_time(tr[:, 0], err, 3.0), "s"),
             Metric("steady heading error", float(np.mean(np.abs(err[steady]))), "deg"),
             Metric("heading RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), "deg"),
-            Metric("relay switches per minute", _switches_per_minute(rec.sim.relays.switch_count, 60.0), "per minute"),
+            Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, 60.0), "per minute"),
         ]
     else:  # survey
-        mission = lawnmower(lanes=4, lane_length_m=10.0, lane_spacing_m=2.0, depth_m=1.5, speed_m_s=0.45)
+        mission = survey_mission()
         planned = np.array([(w.north_m, w.east_m) for w in mission.waypoints])
         ap = Autopilot(dataclasses.replace(autopilot_params) if autopilot_params else None)
         ap.set_mission(mission)
@@ -244,7 +250,7 @@ def fly_manoeuvre(
             Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else float("nan"), "m"),
             Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else float("nan"), "m"),
             Metric("survey time", done_t, "s"),
-            Metric("relay switches per minute", _switches_per_minute(rec.sim.relays.switch_count, min(done_t, 240.0)), "per minute"),
+            Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, min(done_t, 240.0)), "per minute"),
         ]
     return ManoeuvreResult(name, MANOEUVRES[name], metrics, rec.track, planned, rec.sim.relays.switch_count, notes)
 

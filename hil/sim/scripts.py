@@ -12,14 +12,15 @@ from typing import Callable
 
 import numpy as np
 
-from hil.control.mission import lawnmower, survey_errors
+from hil.control.mission import survey_errors
 from hil.errors import UserError
-from hil.sim.manoeuvres import Metric
+from hil.sim.manoeuvres import Metric, survey_mission
 from hil.link.mission_protocol import upload_mission
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,
     LocalPositionNed,
+    MissionCurrent,
     ScaledPressure2,
     ServoOutputRaw,
     SetPositionTargetLocalNed,
@@ -31,14 +32,19 @@ SCRIPTS: dict[str, str] = {
     "dive": "dive: full down 6 s, neutral 3 s, full up 6 s (MANUAL)",
     "depth_hold": "depth hold: GUIDED to 0.8 m deeper where it is, hold 40 s",
     "heading_hold": "heading hold: STABILIZE at half forward demand for 30 s",
-    "survey": "lawnmower survey: upload 4 lanes of 8 m, 2 m apart, fly AUTO",
+    "survey": "lawnmower survey (AUTO): upload 4 lanes of 10 m, 2 m apart, at 1.5 m depth, fly it",
 }
+
+
+SURVEY_LIMIT_S = 240.0  # as `hil sim --manoeuvre survey`
 
 
 class _Recorder:
     """Collects the vehicle's telemetry (on its own clock) while a script flies."""
 
-    def __init__(self) -> None:
+    def __init__(self, on_frames: Callable[[list], None] | None = None) -> None:
+        self.on_frames = on_frames  # e.g. the run's 3D recorder
+        self.mission_seq = -1  # the highest MISSION_CURRENT seen
         self.pos: list[tuple[float, float, float, float]] = []
         self.depth: list[tuple[float, float]] = []
         self.yaw: list[tuple[float, float]] = []
@@ -46,12 +52,16 @@ class _Recorder:
         self._last_servo = None
 
     def take(self, frames) -> None:
+        if self.on_frames is not None and frames:
+            self.on_frames(frames)
         for f in frames:
             r = f.record
             if f.src_system != 1:
                 continue
             if isinstance(r, LocalPositionNed):
                 self.pos.append((r.time_boot_ms / 1000.0, r.x_m, r.y_m, r.z_m))
+            elif isinstance(r, MissionCurrent):
+                self.mission_seq = max(self.mission_seq, r.seq)
             elif isinstance(r, ScaledPressure2):
                 self.depth.append((r.time_boot_ms / 1000.0, r.depth_m))
             elif isinstance(r, Attitude):
@@ -81,11 +91,13 @@ def _require(ack, what: str) -> None:
         raise UserError(f"script: the vehicle refused {what} (result {ack.result})")
 
 
-def run_script(link, name: str, *, speed: float = 1.0, print_fn=print) -> list[Metric]:
-    """Fly a named script over a connected link; print and return its metrics."""
+def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
+               on_frames: Callable[[list], None] | None = None) -> list[Metric]:
+    """Fly a named script over a connected link; print and return its metrics. on_frames sees
+    every frame read (the run's recorder)."""
     if name not in SCRIPTS:
         raise UserError(f"unknown script '{name}'; choose one of: {', '.join(SCRIPTS)}")
-    rec = _Recorder()
+    rec = _Recorder(on_frames)
     print_fn(f"{name}: {SCRIPTS[name]}")
     _require(link.set_mode("MANUAL"), "MANUAL")
     _require(link.arm(), "arming")
@@ -130,7 +142,7 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print) -> list[M
             steady = err[d[:, 0] > t0 + 20]
             metrics += [Metric("settling time", settle, "s"),
                         Metric("steady depth error", float(np.mean(np.abs(steady))), "m"),
-                        Metric("relay switches per minute", (rec.servo_changes - switches0) / 40.0 * 60.0, "per minute")]
+                        Metric("relay switches", (rec.servo_changes - switches0) / 40.0 * 60.0, "per minute")]
         elif name == "heading_hold":
             _fly(link, rec, 1.0, speed)
             target = rec.yaw[-1][1]
@@ -141,21 +153,36 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print) -> list[M
             err = np.degrees((y[y[:, 0] > t0 + 10, 1] - target + np.pi) % (2 * np.pi) - np.pi)
             metrics += [Metric("steady heading error", float(np.mean(np.abs(err))), "deg"),
                         Metric("heading RMSE", float(np.sqrt(np.mean(err ** 2))), "deg")]
-        else:  # survey
+        else:  # survey: the mission and the metrics of `hil sim --manoeuvre survey` (README's table)
             _fly(link, rec, 1.0, speed)
-            start = rec.pos[-1]
-            mission = lawnmower(origin=(start[1], start[2]), lanes=4, lane_length_m=8.0, lane_spacing_m=2.0,
-                                depth_m=max(1.0, rec.depth[-1][1]), speed_m_s=0.45)
+            mission = survey_mission()
             upload_mission(link, mission)
             _require(link.set_mode("AUTO"), "AUTO")
             t0 = rec.pos[-1][0]
-            _fly(link, rec, 120.0, speed)
+            switches0 = rec.servo_changes
+            last = mission.waypoints[-1]
+
+            def arrived() -> bool:  # at the last waypoint, having passed the others
+                _, n, e, _ = rec.pos[-1]
+                return (rec.mission_seq >= len(mission.waypoints) - 1
+                        and math.hypot(n - last.north_m, e - last.east_m) <= last.acceptance_radius_m)
+
+            _fly(link, rec, SURVEY_LIMIT_S, speed, until=arrived)
+            done = arrived()
+            flown_s = rec.pos[-1][0] - t0
             p = np.array(rec.pos)
             p = p[p[:, 0] >= t0]
             xte, depth_err, _ = survey_errors(np.column_stack([p[:, 0], p[:, 1], p[:, 2], p[:, 3], np.zeros(len(p))]),
                                                mission)
-            metrics += [Metric("cross-track RMSE", float(np.sqrt(np.mean(xte ** 2))) if len(xte) else float("nan"), "m"),
-                        Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else float("nan"), "m")]
+            nan = float("nan")
+            metrics += [Metric("cross-track RMSE", float(np.sqrt(np.mean(xte ** 2))) if len(xte) else nan, "m"),
+                        Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else nan, "m"),
+                        Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else nan, "m"),
+                        Metric("survey time", flown_s if done else float("inf"), "s"),
+                        Metric("relay switches", (rec.servo_changes - switches0) / max(flown_s, 1e-9) * 60.0,
+                               "per minute")]
+            if not done:
+                print_fn(f"note: the survey did not finish within {SURVEY_LIMIT_S:.0f} s")
     finally:
         link.disarm()
     for m in metrics:
