@@ -65,8 +65,14 @@ def _make(directory: Path, what: str) -> None:
         raise UserError(f"building {what} failed: {last}{hint}")
 
 
-def ensure_built(*, firmware: bool = True) -> Images:
-    """make -C firmware and make -C simboard, under a lock; the paths of the results."""
+_BUILT: set[bool] = set()  # what this process has built already (firmware True / emulator only False)
+
+
+def ensure_built(*, firmware: bool = True, again: bool = False) -> Images:
+    """make -C firmware and make -C simboard, under a lock; the paths of the results.
+    Once per process (a test session starts many boards): again=True makes again."""
+    if not again and (firmware in _BUILT or (not firmware and True in _BUILT)):
+        return Images(FIRMWARE_ELF, SIMBOARD_BIN)
     if not (SIMBOARD_DIR / "src" / "simboard.c").exists():
         raise UserError("the emulated board builds from the repository's sources: run from the checkout "
                         "or set ROV_HIL_ROOT to it")
@@ -88,4 +94,5 @@ def ensure_built(*, firmware: bool = True) -> Images:
         os.close(fd)
     if firmware and not FIRMWARE_ELF.exists():
         raise UserError(f"the firmware build made no {FIRMWARE_ELF}")
+    _BUILT.add(firmware)
     return Images(FIRMWARE_ELF, SIMBOARD_BIN)
