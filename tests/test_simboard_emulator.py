@@ -68,13 +68,14 @@ def test_bytes_cross_the_uart_both_ways_at_the_avrs_baud_rate(probe):
     board, p = probe
     assert p.ask(b"hello", 5) == b"hello"
     p.port.read(65536)
-    t0 = time.monotonic()
-    data = p.ask(b"S\x28", 40 * 256, timeout_s=5.0)  # 10,240 bytes back to back
-    took = time.monotonic() - t0
+    t0_us = board.request_stats()["t_us"]
+    data = p.ask(b"S\x28", 40 * 256, timeout_s=10.0)  # 10,240 bytes back to back
+    t1_us = board.request_stats()["t_us"]
     assert data == bytes(range(256)) * 40
-    rate = len(data) / took
-    # UBRR 16 with U2X is 117,647 baud: 11,765 bytes/s of 8N1 frames, never faster.
-    print(f"{rate:.0f} bytes/s")
+    # On the board's clock (a loaded machine may run it slower than real time): UBRR 16 with
+    # U2X is 117,647 baud, 11,765 bytes/s of 8N1 frames, never faster.
+    rate = len(data) / ((t1_us - t0_us) / 1e6)
+    print(f"{rate:.0f} bytes per emulated second")
     assert 10_500 < rate < 11_900
     assert board.record.uart_baud == 117647
 
@@ -114,9 +115,8 @@ def test_the_ms5837_prom_passes_its_crc4_and_a_conversion_needs_its_time(probe):
         assert ok
         words.append(struct.unpack(">H", b)[0])
     assert words[0] >> 12 == crc4(words + [0])
-    assert p.command(MS, 0x48)  # D1 at OSR 4096 (9.04 ms max)
-    assert p.command(MS, 0x00)
-    assert p.read(MS, 3) == (True, b"\x00\x00\x00")  # read too early: 0
+    # D1 at OSR 4096 (9.04 ms max), read at once: 0.
+    assert p.ask(bytes([ord("E"), MS, 0x48]), 5) == b"e\x01\x00\x00\x00"
     assert p.command(MS, 0x48)
     time.sleep(0.03)
     assert p.command(MS, 0x00)
@@ -178,11 +178,15 @@ def test_a_hung_cpu_is_reset_by_the_watchdog_and_every_pin_drops(probe):
 def test_a_pc_at_the_wrong_baud_rate_reads_garbage():
     require_toolchain()
     with SimBoard(elf=PROBE_ELF, sensors="still") as board:
-        port = SerialPort(board.path, 57600)
+        right = SerialPort(board.path, 115200)
+        right.write(b"S\x20")  # 8 kB back to back: 0.7 s of the line
+        time.sleep(0.1)
+        right.close()
+        wrong = SerialPort(board.path, 57600)  # the same line, read at half the rate
         try:
-            port.write(b"S\x04")
-            time.sleep(0.5)
-            got = port.read(65536)
+            time.sleep(0.8)
+            got = wrong.read(65536)
         finally:
-            port.close()
-    assert got and got != bytes(range(256)) * 4 and bytes(range(256)) not in got
+            wrong.close()
+    assert len(got) > 100
+    assert bytes(range(64)) not in got and bytes(range(64, 128)) not in got

@@ -8,6 +8,9 @@
  *   'J' a r v  write v to register r of I2C address a   -> 'j', 1 ACKed / 0 NACK
  *   'M' a c    write command byte c to address a        -> 'm', ack
  *   'N' a n    read n (<= 8) bytes from address a       -> 'n', ack, bytes
+ *   'E' a c    command c to address a, then at once ADC READ (0x00) and 3 bytes
+ *                                                       -> 'e', ack, 3 bytes (a conversion
+ *                                                          not finished yet reads 0)
  *   'A'        ADC0 (AVCC reference)                    -> 'a', low, high
  *   'S' n      send n * 256 bytes 0x00..0xFF back to back (pacing test)
  *   'W'        watchdog on at 60 ms, then a hung loop   (-> reset, 'R' MCUSR again)
@@ -132,6 +135,20 @@ int main(void)
 			tx(ok);
 			for (uint8_t i = 0; i < n; i++)
 				tx(buf[i]);
+		} else if (c == 'E') {
+			uint8_t a = rx(), cmd = rx(), b[3] = {0, 0, 0};
+			uint8_t ok = twi_start(a << 1) && twi_write(cmd);
+			twi_stop();
+			ok = ok && twi_start(a << 1) && twi_write(0x00);
+			twi_stop();
+			ok = ok && twi_start((a << 1) | 1);
+			for (uint8_t i = 0; i < 3; i++)
+				b[i] = ok ? twi_read(i < 2) : 0;
+			twi_stop();
+			tx('e');
+			tx(ok);
+			for (uint8_t i = 0; i < 3; i++)
+				tx(b[i]);
 		} else if (c == 'A') {
 			ADCSRA |= 1 << ADSC;
 			for (uint16_t i = 0; i < 60000 && (ADCSRA & (1 << ADSC)); i++)
