@@ -125,6 +125,8 @@ static struct {
 	/* figures */
 	uint64_t tx_bytes, rx_bytes, rx_lost, tx_lost, resets, pin_changes, garbled;
 	double wall0, emu0_s;
+	double wall_start;      /* when the run began (speed over the whole run) */
+	uint64_t behind;        /* times the wall clock was > 0.2 s ahead: the host could not keep up */
 } g;
 
 static void fail(const char *fmt, ...)
@@ -474,10 +476,12 @@ static void print_stats(void)
 {
 	const sensor_stats_t *s = i2c_bus_stats(g.bus);
 	double wall = wall_now() - g.wall0, emu = emu_s() - g.emu0_s;
-	event("stats t_us=%llu wall_s=%.3f emu_s=%.3f speed=%.3f tx_bytes=%llu rx_bytes=%llu rx_lost=%llu tx_lost=%llu "
+	double run_wall = wall_now() - g.wall_start;
+	event("stats t_us=%llu run_wall_s=%.3f run_speed=%.4f behind=%llu wall_s=%.3f emu_s=%.3f speed=%.3f tx_bytes=%llu rx_bytes=%llu rx_lost=%llu tx_lost=%llu "
 	      "garbled=%llu resets=%llu pin_changes=%llu i2c_transactions=%llu i2c_nacks=%llu imu_bytes=%llu "
 	      "mag_bytes=%llu baro_reads=%llu baro_early=%llu",
-	      (unsigned long long)t_us(), wall, emu, wall > 0 ? emu / wall : 0.0,
+	      (unsigned long long)t_us(), run_wall, run_wall > 0 ? emu_s() / run_wall : 0.0, (unsigned long long)g.behind,
+	      wall, emu, wall > 0 ? emu / wall : 0.0,
 	      (unsigned long long)g.tx_bytes, (unsigned long long)g.rx_bytes, (unsigned long long)g.rx_lost,
 	      (unsigned long long)g.tx_lost, (unsigned long long)g.garbled, (unsigned long long)g.resets,
 	      (unsigned long long)g.pin_changes, (unsigned long long)s->transactions, (unsigned long long)s->nacked,
@@ -719,7 +723,7 @@ int main(int argc, char **argv)
 	event("ready uart=%s speed=%g elf=%s imu=%d baro=%d", g.uart_path, g.speed, g.elf, imu, baro);
 	event("reset 0 power");
 	g.resets = 1;
-	g.wall0 = wall_now();
+	g.wall0 = g.wall_start = wall_now();
 	g.emu0_s = 0.0;
 	double next_stats = g.stats_every_s > 0 ? g.stats_every_s : INFINITY;
 	while (!g.stop_reason && !g.stop_signal) {
@@ -754,6 +758,7 @@ int main(int argc, char **argv)
 			double due = g.wall0 + (e - g.emu0_s) / g.speed;
 			double now = wall_now();
 			if (now - due > 0.2) { /* cannot keep up: run flat out, never jump the clock */
+				g.behind++;
 				g.wall0 = now;
 				g.emu0_s = e;
 			}
