@@ -8,6 +8,14 @@ with no effect; the diagnosis gets only the .tlog. Flights run in parallel over 
     python bench/bench_diagnose.py --quick      # 3 flights per effect, shorter flights
     python bench/bench_diagnose.py --record     # also append the results to bench/RESULTS.md
     python bench/bench_diagnose.py --flights 0 --pairs 10 --no-speed   # two hidden effects a flight
+    python bench/bench_diagnose.py --flights 0 --outside 10 --no-speed # effects outside the library
+    python bench/bench_diagnose.py --flights 0 --limits 2 --no-speed   # detection-limit curves (plot)
+
+Bars (issue 13): on flights with an effect outside the library, `unexplained` or a correct
+found term, never a confident wrong library name (>= 9/10); on two-effect flights exactly
+their two effects, each parameter within 10 % (>= 9/10); the one-effect bars unchanged; the
+whole workflow (term search included) on a 6-minute flight <= 20 s with two flights
+diagnosed at once on the machine's 2 cores.
 """
 
 from __future__ import annotations
@@ -72,11 +80,17 @@ def _pair(job: tuple[int, int, float, str]) -> dict:
             got = float(fit.theta[fit.params.index(name)])
             errors[f"{effect}.{name}"] = abs(got - true) if effect == "current" else abs(got - true) / abs(true)
     return {"pair": [first, second], "seed": seed, "named": d.effects, "gap_before": d.gap_before.total,
-            "gap_after": d.gap_after.total, "errors": errors, "seconds": seconds, "search": d.further_search}
+            "gap_after": d.gap_after.total, "errors": errors, "seconds": seconds,
+            "search": d.further_search + "; " + "; ".join(d.set_log), "verdict": d.verdict}
 
 
 def summarise_pairs(results: list[dict]) -> str:
+    exact_all = sum(set(r["named"]) == set(r["pair"]) and len(r["named"]) == 2 and all(
+        e <= (CURRENT_ABS_TOL_M_S if k.startswith("current.") else PARAM_REL_TOL) for k, e in r["errors"].items())
+        for r in results)
     lines = ["two hidden effects per flight (first drawn as in the blind run, second drawn the same way):",
+             f"exact set recovery (exactly the two, each parameter within 10%, current 0.02 m/s): "
+             f"{exact_all}/{len(results)} (bar >= 9/10)",
              f"{'pair':<34s} flights  both named  nothing else  params within 10% (current 0.02 m/s)"]
     for pair in PAIRS:
         rows = [r for r in results if tuple(r["pair"]) == pair]
@@ -90,11 +104,141 @@ def summarise_pairs(results: list[dict]) -> str:
         lines.append(f"{' + '.join(pair):<34s} {len(rows):>7d}  {both:>5d}/{len(rows):<4d}  {only:>6d}/{len(rows):<5d}"
                      f" {ok:>5d}/{len(rows)}")
     for r in results:
-        if not set(r["pair"]) <= set(r["named"]):
-            lines.append(f"  seed {r['seed']}: {' + '.join(r['pair'])} -> named {r['named']}; {r['search']}")
+        bad = [k for k, e in r["errors"].items() if e > (CURRENT_ABS_TOL_M_S if k.startswith("current.") else PARAM_REL_TOL)]
+        if set(r["pair"]) != set(r["named"]) or bad:
+            errs = r["errors"]
+            off = ", ".join(f"{k} {errs[k]:.3f}" for k in bad)
+            lines.append(f"  seed {r['seed']}: {' + '.join(r['pair'])} -> named {r['named']}"
+                         + (f", off by more than the bar: {off}" if bad else "") + f"; {r['search'][:300]}")
     lines.append(f"held-out gap after (x noise): {min(r['gap_after'] for r in results):.2f}-"
                  f"{max(r['gap_after'] for r in results):.2f}; diagnosis time median "
                  f"{sorted(r['seconds'] for r in results)[len(results) // 2]:.1f} s")
+    return "\n".join(lines)
+
+
+def _outside(job: tuple[int, int, float, str]) -> dict:
+    """Fly one flight with an effect outside the library and diagnose it (a worker process)."""
+    from hil.diagnose.outside import OUTSIDE_EFFECTS, fly_outside
+    from hil.diagnose.workflow import Options, diagnose
+    from hil.model import load_vehicle
+    from hil.model.effects import EXTRA_FORCE
+
+    k, seed, duration, tmp = job
+    effect = OUTSIDE_EFFECTS[k % len(OUTSIDE_EFFECTS)]
+    path = Path(tmp) / f"outside_{seed}.tlog"
+    truth = fly_outside(effect, seed, path, duration_s=duration)
+    t0 = time.perf_counter()
+    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    seconds = time.perf_counter() - t0
+    path.unlink(missing_ok=True)
+    kept = next((f for f in [d.chosen, *(x.fit for x in d.further)] if f is not None and f.effect == EXTRA_FORCE), None)
+    terms = {p: float(v) for p, v in zip(kept.params, kept.theta)} if kept is not None else {}
+    library = [e for e in d.effects if e != EXTRA_FORCE]
+    right_term = bool(set(terms) & truth.expected_terms)
+    if d.verdict in ("named", "ambiguous") and library:
+        outcome = "wrong library name"
+    elif terms and not right_term:
+        outcome = "unexplained, wrong term kept"
+    elif terms:
+        outcome = "unexplained, correct term found"
+    else:
+        outcome = "unexplained, no term"
+    return {"effect": effect, "seed": seed, "params": truth.parameters, "verdict": d.verdict, "named": d.effects,
+            "headline": d.headline, "terms": terms, "outcome": outcome, "gap_before": d.gap_before.total,
+            "gap_after": d.gap_after.total, "seconds": seconds, "expected": sorted(truth.expected_terms)}
+
+
+def summarise_outside(results: list[dict]) -> str:
+    ok = sum(r["outcome"] in ("unexplained, correct term found", "unexplained, no term") for r in results)
+    lines = [f"effects outside the library: `unexplained` or a correct found term (never a library name): "
+             f"{ok}/{len(results)} (bar >= 9/10)"]
+    for r in sorted(results, key=lambda r: (r["effect"], r["seed"])):
+        terms = ", ".join(f"{k}={v:.4g}" for k, v in r["terms"].items()) or "-"
+        params = ", ".join(f"{k}={v:.3g}" for k, v in r["params"].items())
+        lines.append(f"  {r['effect']:<19s} ({params}) seed {r['seed']}: {r['outcome']}; verdict {r['verdict']} "
+                     f"{r['named'] or ''}; \"{r['headline']}\"; kept terms {terms}; gap {r['gap_before']:.2f} -> "
+                     f"{r['gap_after']:.2f}; {r['seconds']:.0f} s")
+    return "\n".join(lines)
+
+
+LIMIT_SCALES = (0.03, 0.1, 0.3, 1.0)  # of the magnitude the blind run draws
+
+
+def _limit(job: tuple[str, float, int, float, str]) -> dict:
+    """One flight of a detection-limit curve: an effect at a fraction of its drawn size."""
+    import random
+
+    from hil.diagnose.harness import draw_effect, vehicle_with
+    from hil.diagnose.workflow import Options, diagnose
+    from hil.model import load_vehicle
+    from hil.model.effects import EFFECT_PARAMETERS
+    from hil.model.programmes import programme
+    from hil.model.simulator import initial_state
+    from hil.sim.simflight import fly_programme
+
+    effect, scale, seed, duration, tmp = job
+    rng = random.Random(seed)
+    drawn = draw_effect(effect, rng)
+    neutral = EFFECT_PARAMETERS[effect]
+    params = {k: neutral[k] + scale * (v - neutral[k]) for k, v in drawn.items()}
+    path = Path(tmp) / f"limit_{effect}_{scale}_{seed}.tlog"
+    prog_seed, noise_seed = rng.randrange(1, 10**6), rng.randrange(1, 10**6)
+    fly_programme(vehicle_with(effect, params), programme("mixed", seed=prog_seed), duration, path, seed=noise_seed,
+                  state0=initial_state((0.0, 0.0, 5.0)))
+    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    path.unlink(missing_ok=True)
+    return {"effect": effect, "scale": scale, "seed": seed, "named": d.effects, "verdict": d.verdict,
+            "right": d.effects[:1] == [effect], "gap_before": d.gap_before.total}
+
+
+def summarise_limits(results: list[dict], plot: Path | None) -> str:
+    effects = sorted({r["effect"] for r in results}, key=lambda e: LABELS.index(e))
+    lines = ["detection limit: rate of the right name vs magnitude (fraction of the blind run's drawn size; "
+             "median nominal held-out gap in brackets)",
+             f"{'effect':<22s}" + "".join(f"{s:>16g}" for s in LIMIT_SCALES)]
+    curves = {}
+    for e in effects:
+        row, curve = [], []
+        for sc in LIMIT_SCALES:
+            rs = [r for r in results if r["effect"] == e and r["scale"] == sc]
+            if not rs:
+                row.append(f"{'-':>16s}")
+                curve.append((np.nan, np.nan))
+                continue
+            rate = sum(r["right"] for r in rs) / len(rs)
+            gap = float(np.median([r["gap_before"] for r in rs]))
+            row.append(f"{sum(r['right'] for r in rs):>5d}/{len(rs):<2d}({gap:5.1f}x)")
+            curve.append((gap, rate))
+        lines.append(f"{e:<22s}" + "".join(row))
+        curves[e] = curve
+    wrong = [r for r in results if r["named"] and not r["right"]]
+    lines.append(f"flights with a wrong name (any magnitude): {len(wrong)}/{len(results)}"
+                 + "".join(f"\n  {r['effect']} x{r['scale']:g} seed {r['seed']}: {r['named']} ({r['verdict']})"
+                           for r in wrong))
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
+        for e, curve in curves.items():
+            a1.plot(LIMIT_SCALES, [c[1] for c in curve], "o-", label=e)
+            a2.plot([c[0] for c in curve], [c[1] for c in curve], "o-", label=e)
+        a1.set_xscale("log")
+        a1.set_xlabel("magnitude (fraction of the blind run's drawn size)")
+        a2.set_xscale("log")
+        a2.set_xlabel("nominal held-out gap [x sensor noise]")
+        for a in (a1, a2):
+            a.set_ylabel("rate of the right name")
+            a.set_ylim(-0.05, 1.05)
+            a.grid(alpha=0.3)
+        a2.legend(fontsize=7)
+        fig.suptitle("hil diagnose: detection limit per library effect", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(plot, dpi=90)
+        plt.close(fig)
+        lines.append(f"plot: {plot.relative_to(ROOT)}")
     return "\n".join(lines)
 
 
@@ -132,7 +276,8 @@ def _one(job: tuple[str, int, float, str]) -> dict:
             g = gap_of(rep.stats, d.data)
             truth_change = {c: g.rmse[c] / d.gap_before.rmse[c] - 1.0 for c, ch in change.items() if ch > 0.05}
     return {
-        "truth": effect, "seed": seed, "truth_params": truth.parameters, "named": d.decision.effect,
+        "truth": effect, "seed": seed, "truth_params": truth.parameters,
+        "named": d.decision.effect if d.verdict != "unexplained" else "unexplained", "verdict": d.verdict,
         "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted, "ci95": ci95, "tied_params": tied,
         "gap_before": d.gap_before.total, "gap_after": d.gap_after.total,
         "worst_channel_change": max(change.values()) if change else 0.0,
@@ -234,19 +379,30 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
 
 
 def speed_run(duration_s: float, tmp: str) -> dict:
-    """The whole `hil diagnose` command on one long flight (both cores), wall clock."""
-    path = Path(tmp) / "long.tlog"
-    truth = fly_hidden("thruster_gain", 4242, path, duration_s=duration_s)
-    out = Path(tmp) / "long-diagnosis"
+    """The whole `hil diagnose` command on two long flights at once (the machine's two cores
+    shared between them), wall clock of each: one flight whose effect the library names
+    (thruster_gain) and one whose effect is outside it (hull lift: the term search runs)."""
+    from hil.diagnose.outside import fly_outside
+
+    paths = {"thruster_gain": Path(tmp) / "long_gain.tlog", "hull_lift": Path(tmp) / "long_lift.tlog"}
+    truth = {"thruster_gain": fly_hidden("thruster_gain", 4242, paths["thruster_gain"], duration_s=duration_s).parameters,
+             "hull_lift": fly_outside("hull_lift", 4243, paths["hull_lift"], duration_s=duration_s).parameters}
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", "diagnose", str(path), "--out", str(out)],
-                          capture_output=True, text=True, env=env, cwd=ROOT)
-    wall = time.perf_counter() - t0
-    js = json.loads((out / "report.json").read_text()) if proc.returncode == 0 else {}
-    return {"duration_s": duration_s, "wall_s": wall, "rc": proc.returncode, "stdout": proc.stdout.strip(),
-            "stderr": proc.stderr.strip()[-500:], "truth": truth.parameters, "effect": js.get("effect"),
-            "timing_s": js.get("timing_s")}
+    procs, t0 = {}, time.perf_counter()
+    for name, path in paths.items():
+        out = Path(tmp) / f"{name}-diagnosis"
+        procs[name] = (subprocess.Popen([sys.executable, "-m", "hil.cli", "diagnose", str(path), "--out", str(out)],
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT),
+                       out)
+    res = {}
+    for name, (proc, out) in procs.items():
+        stdout, stderr = proc.communicate()
+        wall = time.perf_counter() - t0
+        js = json.loads((out / "report.json").read_text()) if proc.returncode == 0 else {}
+        res[name] = {"wall_s": wall, "rc": proc.returncode, "stdout": stdout.strip(), "stderr": stderr.strip()[-500:],
+                     "truth": truth[name], "verdict": js.get("verdict"), "effect": js.get("effect"),
+                     "timing_s": js.get("timing_s")}
+    return {"duration_s": duration_s, "flights": res, "wall_s": max(r["wall_s"] for r in res.values())}
 
 
 def main() -> int:
@@ -263,6 +419,11 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, help="write every flight's result here")
     ap.add_argument("--pairs", type=int, default=0, metavar="N",
                     help="also N flights with two hidden effects each (pairs in PAIRS, in turn)")
+    ap.add_argument("--outside", type=int, default=0, metavar="N",
+                    help="also N flights with an effect outside the library (OUTSIDE_EFFECTS in turn)")
+    ap.add_argument("--limits", type=int, default=0, metavar="N",
+                    help="also N flights per library effect and magnitude for the detection-limit curves")
+    ap.add_argument("--limit-effects", default=None, help="comma-separated effects for --limits (default: all)")
     ap.add_argument("--summarise", type=Path, default=None, metavar="RESULTS.json",
                     help="only print the summary of a previous run's --json file")
     args = ap.parse_args()
@@ -303,11 +464,40 @@ def main() -> int:
             text = summarise_pairs(pairs)
             print("\n" + text)
             text_parts.append(text)
+        if args.outside and not args.only_speed:
+            jobs = [(k, args.seed + 70_000 + k, duration, tmp) for k in range(args.outside)]
+            with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+                outs = []
+                for k, r in enumerate(pool.imap_unordered(_outside, jobs), 1):
+                    outs.append(r)
+                    print(f"[outside {k}/{len(jobs)}] {r['effect']:>19s} -> {r['outcome']} ({r['verdict']})", flush=True)
+            text = summarise_outside(outs)
+            print("\n" + text)
+            text_parts.append(text)
+            if args.json:
+                args.json.with_suffix(".outside.json").write_text(json.dumps(outs, indent=1, default=str))
+        if args.limits and not args.only_speed:
+            effects = HARNESS_EFFECTS if args.limit_effects is None else tuple(args.limit_effects.split(","))
+            jobs = [(e, sc, args.seed + 90_000 + 100 * LABELS.index(e) + j, min(duration, 90.0), tmp)
+                    for e in effects for sc in LIMIT_SCALES for j in range(args.limits)]
+            with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+                lim = []
+                for k, r in enumerate(pool.imap_unordered(_limit, jobs), 1):
+                    lim.append(r)
+                    print(f"[limit {k}/{len(jobs)}] {r['effect']:>22s} x{r['scale']:<5g} -> {r['named']}", flush=True)
+            text = summarise_limits(lim, ROOT / "bench" / "diagnose_detection_limit.png")
+            print("\n" + text)
+            text_parts.append(text)
+            if args.json:
+                args.json.with_suffix(".limits.json").write_text(json.dumps(lim, indent=1, default=str))
         if not args.no_speed and not args.quick or args.only_speed:
             sp = speed_run(360.0, tmp)
-            text = (f"speed: 6-minute flight at 50 Hz (thruster_gain hidden), `hil diagnose` wall clock "
-                    f"{sp['wall_s']:.1f} s (bar 60 s), rc {sp['rc']}, named {sp['effect']}; stages {sp['timing_s']}\n"
-                    f"  {sp['stdout']}")
+            lines = [f"speed: two 6-minute flights at 50 Hz diagnosed at once (`hil diagnose` each, the 2 cores "
+                     f"shared): slowest {sp['wall_s']:.1f} s (bar 20 s)"]
+            for name, r in sp["flights"].items():
+                lines.append(f"  {name}: {r['wall_s']:.1f} s, rc {r['rc']}, verdict {r['verdict']}, effect {r['effect']}; "
+                             f"stages {r['timing_s']}\n    {r['stdout']}")
+            text = "\n".join(lines)
             print("\n" + text)
             text_parts.append(text)
     if args.record:

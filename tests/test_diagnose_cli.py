@@ -79,7 +79,7 @@ def test_report_json_holds_effect_parameters_gaps_candidates_and_localisation(cu
     dis = js["disagreement"]
     assert set(dis["dof_by_regime"]) == {"surge", "sway", "heave", "roll", "pitch", "yaw"}
     assert set(dis["dof_by_regime"]["surge"]) == {"thrusters off", "forward", "reverse", "turning", "diving",
-                                                 "surfacing"}
+                                                 "surfacing", "shallow", "mid", "deep"}  # depth: thirds of its range
     assert dis["windows"] and {"t0_s", "t1_s", "total", "channel"} <= set(dis["windows"][0])
     # A current moves the vehicle over ground: the horizontal DOFs carry the gap.
     worst = max(dis["dofs"], key=lambda k: dis["dofs"][k] or 0)
@@ -89,7 +89,8 @@ def test_report_json_holds_effect_parameters_gaps_candidates_and_localisation(cu
 def test_report_md_tells_the_story_with_its_plots(current_run):
     _, out, _, js = current_run
     md = (out / "report.md").read_text()
-    assert "Verdict: `current`" in md
+    assert "Verdict: `named`** (effect `current`" in md
+    assert md.splitlines()[0].startswith("# `flight.tlog`: named: `current`")
     for png in ("tracks.png", "residuals.png", "gap_map.png"):
         assert f"]({png})" in md
         data = (out / png).read_bytes()

@@ -55,3 +55,43 @@ def test_a_replay_starting_between_a_command_and_its_contacts_starts_with_the_co
     assert bank.contacts(10.0) == (0, 0, 0)
     assert bank.contacts(10.0059) == (0, 0, 0)
     assert bank.contacts(10.006) == (1, 1, 0)
+
+
+def test_hil_sim_replay_of_off_grid_relay_changes_matches_the_flight(tmp_path):
+    """A flight whose relay changes are stamped between the 5 ms steps, replayed as `hil sim
+    --inputs` does: the replay's track matches the flight's (the 5 ms slip of a float clock
+    would leave it centimetres off)."""
+    from hil.link.flightlog import read_flight
+    from hil.sim.sensors import SensorNoise
+    from hil.sim.simflight import fly, replay
+
+    v = load_vehicle()
+    changes = [(0.5031, (1, 1, 0)), (4.0017, (1, -1, 1)), (6.5043, (0, 0, -1)), (9.0029, (-1, -1, 0))]
+    original = tmp_path / "flight.tlog"
+    fly(v, None, 12.0, original, noise=SensorNoise.ideal(), state0=initial_state((0, 0, 3.0)), level_changes=changes)
+    flight = read_flight(original)
+    lv = flight.servo.values
+    moved = np.nonzero(np.any(lv[1:] != lv[:-1], axis=1))[0] + 1
+    assert [round(float(t), 4) for t in flight.servo.t_s[moved]] == [c[0] for c in changes]  # stamped as commanded
+    again = tmp_path / "replay.tlog"
+    replay(v, flight, again)
+    a, b = flight.position, read_flight(again).position
+    common = np.intersect1d(np.round(a.t_s, 3), np.round(b.t_s, 3))
+    pa = a.values[np.isin(np.round(a.t_s, 3), common), :3]
+    pb = b.values[np.isin(np.round(b.t_s, 3), common), :3]
+    assert len(common) > 100
+    assert np.abs(pa - pb).max() < 2e-3  # the position sensor's resolution, not a slip
+
+
+def test_a_replay_from_between_a_command_and_its_contacts_keeps_the_contacts_where_they_were(tmp_path):
+    from hil.link.flightlog import read_flight
+    from hil.sim.sensors import SensorNoise
+    from hil.sim.simflight import fly, replay_schedule
+
+    v = load_vehicle()
+    path = tmp_path / "f.tlog"
+    fly(v, None, 3.0, path, noise=SensorNoise.ideal(), level_changes=[(1.0, (1, 0, 0)), (1.996, (1, 1, -1))])
+    (contacts, levels, commanded), later = replay_schedule(read_flight(path), 2.0, v.switch_delay_s)
+    assert levels == (1, 1, -1) and contacts == (1, 0, 0)
+    assert commanded == [None, pytest.approx(1.996), pytest.approx(1.996)]
+    assert later == []

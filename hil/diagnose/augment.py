@@ -11,7 +11,8 @@ from pathlib import Path
 
 import tomlkit
 
-from hil.model.effects import EFFECT_PARAMETERS
+from hil.model.effects import EFFECT_PARAMETERS, EXTRA_FORCE, nest_extra_force
+from hil.model.force_terms import coefficient_unit, words
 from hil.model.vehicle import Vehicle, default_vehicle_path, vehicle_from_dict
 
 
@@ -19,6 +20,8 @@ def effect_table(vehicle: Vehicle, effect: str, revealed: dict[str, bool] | None
     """The [effects.NAME] table of an augmented vehicle: non-neutral values, and every one
     the fit estimated (neutral keys it could not estimate are left out)."""
     values = dict(vehicle.effects.values.get(effect, {}))
+    if effect == EXTRA_FORCE:
+        return {k: round(float(v), 6) for k, v in values.items() if v != 0 or (revealed or {}).get(k, False)}
     neutral = EFFECT_PARAMETERS[effect]
     out = {}
     for key, value in values.items():
@@ -47,8 +50,20 @@ def augmented_vehicle_text(base: Vehicle, augmented: Vehicle, effect: str | None
             table = tomlkit.table()
             for line in head.splitlines():
                 table.add(tomlkit.comment(line))
-            for key, value in effect_table(augmented, name, shown).items():
-                table.add(key, value)
+            values = effect_table(augmented, name, shown)
+            if name == EXTRA_FORCE:
+                # One sub-table per degree of freedom, its force in words above it.
+                for dof, terms in nest_extra_force(values).items():
+                    sub = tomlkit.table()
+                    for line in words({f"{dof}.{t}": v for t, v in terms.items()}, dof):
+                        sub.add(tomlkit.comment(line))
+                    for term, value in terms.items():
+                        sub.add(term, value)
+                        sub[term].comment(coefficient_unit(dof, term))
+                    table.add(dof, sub)
+            else:
+                for key, value in values.items():
+                    table.add(key, value)
             if name in effects:
                 del effects[name]
             effects.add(name, table)

@@ -205,8 +205,10 @@ def _expand_ties(fit: CandidateFit) -> None:
 
 
 def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, nominal_test: Replay,
-                   max_iter: int = 15) -> list[CandidateFit]:
-    """Fit candidates in lockstep on the training segments, then score them held out."""
+                   max_iter: int = 15, initial: list[np.ndarray | None] | None = None) -> list[CandidateFit]:
+    """Fit candidates in lockstep on the training segments, then score them held out.
+    `initial`: where each fit starts (a joint refit starts from where each effect was found);
+    the vehicle file's values (Candidate.start) stay the reference of parsimony."""
     t0 = time.perf_counter()
     fits: list[CandidateFit] = []
     plans = screen(ctx, cands, nominal_train.eta)
@@ -224,7 +226,9 @@ def fit_candidates(ctx: Context, cands: list[Candidate], nominal_train: Replay, 
             live.append(len(fits))
         fits.append(fit)
 
-    thetas = {i: np.array(cands[i].start, dtype=float) for i in live}
+    thetas = {i: np.array(cands[i].start if initial is None or initial[i] is None else initial[i], dtype=float)
+              for i in live}
+    thetas = {i: np.clip(th, cands[i].lo, cands[i].hi) for i, th in thetas.items()}
     # Start corrections from zero, not from the nominal fit: those were bent to make up for
     # the missing effect, and would hold a candidate on the nominal model's branch.
     etas = {i: np.zeros_like(nominal_train.eta) for i in live}

@@ -15,7 +15,8 @@ from hil.diagnose.data import FlightData
 from hil.diagnose.segments import SegmentSet
 
 DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-REGIMES = ("thrusters off", "forward", "reverse", "turning", "diving", "surfacing")
+REGIMES = ("thrusters off", "forward", "reverse", "turning", "diving", "surfacing", "shallow", "mid", "deep")
+DEPTH_REGIMES = ("shallow", "mid", "deep")  # thirds of the flight's depth range
 _DOF_CHANNELS = {
     "surge": ("u_m_s", "along_track_m"),
     "sway": ("v_m_s", "cross_track_m"),
@@ -34,7 +35,14 @@ def regimes_at(data: FlightData, t_s: np.ndarray) -> dict[str, np.ndarray]:
         idx = np.clip(np.searchsorted(data.servo_t_s, t_s, side="right") - 1, 0, None)
         lv = data.servo_levels[idx]
     port, stbd, vert = lv[:, 0], lv[:, 1], lv[:, 2]
-    return {
+    depth = {name: np.zeros(len(t_s), dtype=bool) for name in DEPTH_REGIMES}
+    ch = data.channels.get("depth_m")
+    if ch is not None and len(ch.values):
+        lo, hi = float(np.min(ch.values)), float(np.max(ch.values))
+        d = np.interp(t_s, ch.t_s, ch.values)
+        edges = (lo + (hi - lo) / 3.0, lo + 2.0 * (hi - lo) / 3.0)
+        depth = {"shallow": d < edges[0], "mid": (d >= edges[0]) & (d < edges[1]), "deep": d >= edges[1]}
+    return depth | {
         "thrusters off": (port == 0) & (stbd == 0) & (vert == 0),
         "forward": (port > 0) & (stbd > 0),
         "reverse": (port < 0) & (stbd < 0),

@@ -12,7 +12,7 @@ from hil.diagnose.localise import DOFS, REGIMES
 from hil.diagnose.select import MIN_IMPROVEMENT
 from hil.diagnose.workflow import Diagnosis
 
-PLOTS = ("tracks.png", "residuals.png", "gap_map.png", "gap_by_channel.png", "candidates.png")
+PLOTS = ("tracks.png", "residuals.png", "gap_map.png", "gap_by_channel.png", "candidates.png", "follows.png")
 
 
 def _tracks(d: Diagnosis, name: str):

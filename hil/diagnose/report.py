@@ -24,7 +24,10 @@ from hil.diagnose.plots import (
     plot_tracks,
 )
 from hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT
+from hil.diagnose.follows import follows_json, plot_follows
 from hil.diagnose.workflow import Diagnosis
+from hil.model.effects import EXTRA_FORCE
+from hil.model.force_terms import words as term_words
 
 
 
@@ -74,6 +77,30 @@ def parametrisation(d: Diagnosis) -> dict:
     return {c.effect: c.note for c in d.candidates if c.note}
 
 
+def found_terms_json(d: Diagnosis) -> dict:
+    """The term search: what it proposed (sparse regression, with intervals), how the
+    proposal did on the held-out segments, and the terms kept (fitted by replay)."""
+    ts = d.terms
+    if ts is None:
+        return {"searched": False, "why": "the library's effects leave the gap within the naming margin of the noise "
+                                          "floor" if d.verdict != "none" else "the nominal model is at the noise floor"}
+    kept = next((f for f in [d.chosen, *(x.fit for x in d.further)] if f is not None and f.effect == EXTRA_FORCE), None)
+    out = {
+        "searched": True,
+        "reason": ts.reason,
+        "proposed": {f.dof: {"words": f.words(), "explained_heldout": round(f.explained, 3),
+                             "terms": {t: {"value": _num(c), "ci95": [_num(lo), _num(hi)]}
+                                       for t, c, (lo, hi) in zip(f.terms, f.coef, f.ci95)}} for f in ts.proposed},
+        "heldout_total": _num(ts.score.heldout_total, 4) if ts.score is not None else None,
+        "kept": kept is not None,
+    }
+    if kept is not None:
+        table = {p: float(v) for p, v in zip(kept.params, kept.theta)}
+        out["words"] = term_words(table)
+        out["parameters"] = fit_parameters_json(kept)
+    return out
+
+
 def report_json(d: Diagnosis, out_dir: Path) -> dict:
     reduction = 1.0 - d.gap_after.total / d.gap_before.total if d.gap_before.total > 0 else 0.0
     worse = {c: _num(d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0, 4)
@@ -96,6 +123,8 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
     return {
         "flight": d.source,
         "vehicle": d.vehicle.source,
+        "verdict": d.verdict,
+        "headline": d.headline,
         "effect": d.decision.effect,
         "reason": d.decision.reason,
         "ambiguous_between": d.decision.tied,
@@ -107,6 +136,9 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
             "gap_before_total": _num(f.gap_before.total, 4), "gap_after_total": _num(f.gap_after.total, 4),
         } for f in d.further],
         "further_search": d.further_search,
+        "set_search": d.set_log,
+        "found_terms": found_terms_json(d),
+        "follows": follows_json(d.forces) if d.forces is not None else {},
         "gap_before": d.gap_before.as_json(),
         "gap_after": d.gap_after.as_json(),
         "gap_units": {c: unit_of(c) for c in d.gap_before.rmse} | {"total": "RMS over channels of RMSE / sensor noise"},
@@ -158,10 +190,34 @@ def _parameter_table(effect: str, params: dict) -> list[str]:
 
 def report_markdown(d: Diagnosis, js: dict) -> str:
     L = []
-    L.append(f"# Model-gap diagnosis of `{Path(d.source).name}`\n")
+    named = " + ".join(f"`{e}`" for e in d.effects)
+    if d.verdict == "unexplained":
+        first = f"unexplained: {d.headline}" + (" (found terms added)" if EXTRA_FORCE in d.effects else "")
+    elif d.verdict == "none":
+        first = f"none: the model agrees with the flight to the noise floor ({d.gap_before.total:.2f} x noise)"
+    else:
+        first = f"{d.verdict}: {named} ({d.headline})"
+    L.append(f"# `{Path(d.source).name}`: {first}\n")
     verdict = d.decision.effect
     also = "".join(f", then `{f.fit.effect}`" for f in d.further)
-    L.append(f"**Verdict: `{verdict}`{also}** - {d.decision.reason}.\n")
+    L.append(f"**Verdict: `{d.verdict}`** (effect `{verdict}`{also}) - {d.decision.reason}.\n")
+    if d.verdict == "unexplained":
+        L.append(f"No effect of the library closes the held-out gap by the naming margin. Where it is and what it "
+                 f"follows: **{d.headline}** (see *What the gap follows*).\n")
+    ft = js["found_terms"]
+    if ft.get("searched"):
+        L.append("**Term search** (sparse regression of the residual forces over the catalogue of terms, the "
+                 f"threshold chosen on the held-out segments): {ft['reason']}.\n")
+        for dof, p in ft["proposed"].items():
+            cis = "; ".join(f"{t} {v['value']:.4g} [{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}]" for t, v in p["terms"].items())
+            L.append(f"- proposed: {p['words']} (explains {100 * p['explained_heldout']:.0f}% of the held-out "
+                     f"residual force; 95% intervals: {cis})")
+        L.append("")
+        if ft.get("kept"):
+            L.append("Kept in `vehicle.toml` as `[effects.extra_force]`, fitted by replay: "
+                     + "; ".join(ft["words"]) + ".\n")
+    if d.set_log:
+        L.append("Set of effects: " + "; ".join(d.set_log) + ".\n")
     if verdict == "ambiguous":
         L.append(f"The candidates that explain the flight equally well: {', '.join(d.decision.tied)}. "
                  f"`vehicle.toml` carries the best-scoring one, `{d.decision.chosen}`; a flight that exercises "
@@ -215,6 +271,16 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
         L.append("Worst windows: " + "; ".join(f"{w['t0_s']:.1f}-{w['t1_s']:.1f} s ({w['total']:.1f}x noise, "
                                                 f"mostly {w['channel']})" for w in d.before.windows) + ".\n")
     L.append("![gap map](gap_map.png)\n")
+    if js["follows"]:
+        L.append("## What the gap follows\n")
+        L.append("The residual generalised force of each degree of freedom (what the nominal model misses at the "
+                 "measured states, over 0.5 s windows) against every candidate quantity; r is the correlation.\n")
+        L.append("| DOF | residual RMS | follows (r) |\n|---|---|---|")
+        for dof, row in js["follows"]["dofs"].items():
+            unit = "N" if dof in ("surge", "sway", "heave") else "N m"
+            fl = ", ".join(f"{f['words']} ({f['r']:+.2f})" for f in row["follows"])
+            L.append(f"| {dof} | {row['rms']:.3g} {unit} | {fl} |")
+        L.append("\n![what the gap follows](follows.png)\n")
 
     L.append("## Candidates\n")
     L.append(f"Each effect of the library was fitted to the training segments (two in three) and scored on "
@@ -261,6 +327,8 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True) -> dict
     if d.chosen is not None:
         ci = ", ".join(f"{p}={v:.4g}" for p, v in zip(d.chosen.params, d.chosen.theta)
                        if d.chosen.revealed.get(p) and not d.chosen.snapped.get(p))
+        if d.chosen.effect == EXTRA_FORCE:
+            ci = "; ".join(term_words(dict(zip(d.chosen.params, map(float, d.chosen.theta)))))
         header = (f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {d.decision.effect} ({ci});\n"
                   f"held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x sensor noise"
                   + (f" with {' and '.join(d.effects)}" if d.further else ""))
@@ -285,6 +353,8 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True) -> dict
     plot_gap_map(d, out / "gap_map.png")
     plot_gap_by_channel(d, out / "gap_by_channel.png")
     plot_candidates(d, out / "candidates.png")
+    if d.forces is not None:
+        plot_follows(d.forces, out / "follows.png")
     if rrd:
         from hil.diagnose.rrd import write_rrd
 

@@ -147,11 +147,12 @@ class TermSearch:
 
 
 def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehicle, fit_many: FitMany,
-                ctx: Context | None = None, reps: tuple[Replay, Replay] | None = None) -> TermSearch:
+                ctx: Context | None = None, reps: tuple[Replay, Replay] | None = None,
+                forces: ResidualForces | None = None) -> TermSearch:
     """Propose terms for the residual forces of `model` (the vehicle with the effects found
-    so far) and fit them as an [effects.extra_force] candidate against it."""
+    so far, or the nominal one) and fit them as an [effects.extra_force] candidate against it."""
     bias = variant_of(model).gyro_bias_rad_s
-    rf = residual_forces(data, model, plan, gyro_bias_rad_s=bias)
+    rf = forces if forces is not None else residual_forces(data, model, plan, gyro_bias_rad_s=bias)
     fits = find_terms(rf)
     proposed = [f for f in fits.values() if f.terms and f.explained >= MIN_TERM_SHARE]
     out = TermSearch(rf, fits, proposed)
@@ -177,8 +178,9 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
         out.reason = (f"the proposed terms change the held-out gap by {-100 * s.improvement:+.0f}% "
                       f"(dBIC {s.delta_bic:+.0f}): not by the {100 * MIN_IMPROVEMENT:.0f}% needed")
     else:
+        against = "the nominal model" if model is base else "the model with the effects found before"
         out.reason = (f"the found terms cut the held-out gap by {100 * s.improvement:.0f}% (dBIC {s.delta_bic:+.0f}) "
-                      f"against the model with the effects found before")
+                      f"against {against}")
     return out
 
 

@@ -17,7 +17,7 @@ from hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_ro
 from hil.errors import UserError
 from hil.model.effects import Effects
 from hil.core.attitude import euler_from_quaternion, wrap_pi
-from hil.model.simulator import simulate_batch
+from hil.model.simulator import input_term_names, simulate_batch
 from hil.model.thrusters import thrust_law
 from hil.model.vehicle import Vehicle
 
@@ -286,12 +286,17 @@ def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
             veh = _without_lag(veh)
         vehicles.extend([veh] * S)
 
+    inputs = None
+    if any(input_term_names(v.vehicle) for v in variants):
+        one = segment_inputs(data, sset, variants[0].vehicle)
+        inputs = {k: np.tile(a, (1, K)) for k, a in one.items()}
     off = None
     if offsets is not None and any(o is not None for o in offsets):
         off = np.concatenate([o if o is not None else np.zeros((13, S)) for o in offsets], axis=1)
     w = plan.warmup_steps
     if w > 0:
-        warm = simulate_batch(x0, volts[:w], plan.dt_s, vehicles)
+        warm = simulate_batch(x0, volts[:w], plan.dt_s, vehicles,
+                              inputs=None if inputs is None else {k: a[:w] for k, a in inputs.items()})
         x1 = warm[-1].copy()
         # Re-anchor the measured part of the state; keep the model's own velocity estimate.
         anchor = np.tile(sset.anchor, (1, K))
@@ -300,13 +305,34 @@ def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
         x1[10:13] = anchor[10:13]
         if off is not None:
             x1 = x1 + off
-        main = simulate_batch(x1, volts[w:], plan.dt_s, vehicles)
+        main = simulate_batch(x1, volts[w:], plan.dt_s, vehicles,
+                              inputs=None if inputs is None else {k: a[w:] for k, a in inputs.items()})
         traj = np.concatenate([warm[:-1], main], axis=0)
     else:
         if off is not None:
             x0 = x0 + off
-        traj = simulate_batch(x0, volts, plan.dt_s, vehicles)
+        traj = simulate_batch(x0, volts, plan.dt_s, vehicles, inputs=inputs)
     return predictions(traj, sset, bias)
+
+
+def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict[str, np.ndarray]:
+    """What [effects.extra_force]'s input terms need per replay step (steps, S): the time
+    since the flight's start, the supply's sag below the vehicle file's value, and each
+    relay's step-mean contact level (from the step-mean voltages)."""
+    key = ("inputs", vehicle.supply_V, vehicle.deadband_V)
+    if key in sset.cache:
+        return sset.cache[key]
+    plan = sset.plan
+    steps = sset.volts.shape[0]
+    mid = sset.t_grid0_s[None, :] + plan.dt_s * (np.arange(steps)[:, None] + 0.5)
+    supply = np.interp(mid, data.supply_t_s, data.supply_V)
+    span = np.maximum(supply - vehicle.deadband_V, 1e-9)
+    out = {"time_s": mid - data.t_start_s, "supply_sag_V": vehicle.supply_V - supply}
+    for k, name in enumerate(("port", "starboard", "vertical")):
+        v = sset.volts[:, k, :]
+        out[f"relay_{name}"] = np.where(np.abs(v) > 0, np.sign(v) * np.clip((np.abs(v) - vehicle.deadband_V) / span, 0, 1), 0.0)
+    sset.cache[key] = out
+    return out
 
 
 def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[str, np.ndarray]:

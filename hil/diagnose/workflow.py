@@ -15,7 +15,12 @@ from hil.diagnose.fit import CandidateFit, Context, Replay, fit_candidates, make
 from hil.diagnose.gap import Gap, gap_of
 from hil.diagnose.localise import Localisation, localise
 from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
+from hil.diagnose.follows import follows_words
+from hil.diagnose.joint import split_fit
+from hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, term_search
 from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, score
+from hil.diagnose.terms import ResidualForces, residual_forces
+from hil.model.effects import EXTRA_FORCE
 from hil.errors import UserError
 from hil.link.flightlog import read_flight
 from hil.model.vehicle import Vehicle
@@ -81,6 +86,15 @@ class Diagnosis:
     after_train: Replay | None = None
     after_test: Replay | None = None
     further_search: str = ""  # how the search for a further effect ended
+    # The verdict: "named" (library effects explain the flight), "none" (the nominal model
+    # agrees to the noise floor), "ambiguous", or "unexplained" (the gap stays above the
+    # floor and no library effect or set closes it: found terms, if any, are a proposal).
+    verdict: str = ""
+    headline: str = ""  # where the gap is and what it follows: "sway: 19x noise, follows roll"
+    forces: ResidualForces | None = None  # the nominal model's residual forces (what the gap follows)
+    terms: TermSearch | None = None  # the term search, when it ran
+    set_log: list[str] = field(default_factory=list)  # joint refits and pruning, in words
+    final: SetFit | None = None  # every effect kept, fitted together
 
     @property
     def effects(self) -> list[str]:
@@ -93,9 +107,10 @@ _POOL_ARGS: dict = {}
 
 
 def _chunk_worker(i: int) -> tuple[int, list[CandidateFit] | str]:
-    ctx, cands, chunks, ntr, nte = _POOL_ARGS["args"]
+    ctx, cands, chunks, ntr, nte, initial = _POOL_ARGS["args"]
     try:
-        return i, fit_candidates(ctx, [cands[j] for j in chunks[i]], ntr, nte)
+        return i, fit_candidates(ctx, [cands[j] for j in chunks[i]], ntr, nte,
+                                 initial=None if initial is None else [initial[j] for j in chunks[i]])
     except Exception as exc:  # noqa: BLE001 - reported per candidate, the others still count
         return i, f"{type(exc).__name__}: {exc}"
 
@@ -117,14 +132,14 @@ def _chunks(cands: list[Candidate], m: int, n: int) -> list[list[int]]:
 
 
 def _fit_all(ctx: Context, cands: list[Candidate], ntr: Replay, nte: Replay, workers: int,
-             on_chunk) -> list[CandidateFit]:
+             on_chunk, initial: list[np.ndarray] | None = None) -> list[CandidateFit]:
     m = ctx.nuis.m
     parallel = workers > 1 and not multiprocessing.current_process().daemon and len(cands) > 1
     if not parallel:
         chunks = _chunks(cands, m, min(len(cands), 3))
         fits: dict[int, CandidateFit] = {}
         for n, chunk in enumerate(chunks):
-            _POOL_ARGS["args"] = (ctx, cands, chunks, ntr, nte)
+            _POOL_ARGS["args"] = (ctx, cands, chunks, ntr, nte, initial)
             try:
                 _, result = _chunk_worker(n)
             finally:
@@ -134,7 +149,7 @@ def _fit_all(ctx: Context, cands: list[Candidate], ntr: Replay, nte: Replay, wor
             on_chunk(n + 1, len(chunks))
         return [fits[j] for j in range(len(cands))]
     chunks = _chunks(cands, m, min(len(cands), 2 * workers))
-    _POOL_ARGS["args"] = (ctx, cands, chunks, ntr, nte)
+    _POOL_ARGS["args"] = (ctx, cands, chunks, ntr, nte, initial)
     fits = {}
     try:
         with multiprocessing.get_context("fork").Pool(workers) as pool:
@@ -178,46 +193,147 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
 
         t2 = time.perf_counter()
         cands, unrevealed = library(vehicle, data)
-        fits = _fit_all(ctx, cands, ntr, nte, options.workers, lambda d, n: bar.update(20 + 70 * d / n))
-        timings["candidates_s"] = time.perf_counter() - t2
-        for f in fits:
-            if f.failed and "no sensitivity" in f.failed:
-                unrevealed.setdefault(f.effect, "this flight shows no sensitivity to it")
-        scores = [score(f, ntr, nte, data) for f in fits]
-        decision = decide(scores)
-        chosen = next((f for f in fits if f.effect == decision.chosen), None)
-        if chosen is not None:
-            cand = next(c for c in cands if c.effect == chosen.effect)
-            augmented = cand.vehicle(vehicle, chosen.theta)
-            after_test, after_train = chosen.test, chosen.train
-        else:
-            augmented, after_test, after_train = vehicle, nte, ntr
-        gap_before, gap_after = gap_of(nte.stats, data), gap_of(after_test.stats, data)
+        gap_before = gap_of(nte.stats, data)
+
+        def fit_many(c_ctx, c_cands, c_ntr, c_nte, initial):
+            return _fit_all(c_ctx, c_cands, c_ntr, c_nte, options.workers, lambda d, n: None, initial)
+
+        t_rf = time.perf_counter()
+        forces = residual_forces(data, vehicle, plan)
+        timings["forces_s"] = time.perf_counter() - t_rf
+        cache: dict[tuple[str, ...], SetFit] = {}
         further: list[FurtherEffect] = []
-        search = ""
-        while chosen is not None and len(further) < options.max_further_effects:
-            if gap_after.total < NOTHING_LEFT_GAP:
-                search = (f"no further effect sought: the held-out gap ({gap_after.total:.2f} x noise) is within "
-                          f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor")
-                break
-            t3 = time.perf_counter()
-            step = _further_effect(data, plan, augmented, [decision.chosen, *(f.fit.effect for f in further)], options)
-            timings[f"further_{len(further) + 1}_s"] = time.perf_counter() - t3
-            if isinstance(step, str):
-                search = step
-                break
-            further.append(step)
-            augmented = step.candidate.vehicle(augmented, step.fit.theta)
-            after_test, after_train = step.fit.test, step.fit.train
-            gap_after = step.gap_after
-        bar.update(90)
+        steps: dict[str, FurtherEffect] = {}
+        search, log = "", []
+        terms: TermSearch | None = None
+        if gap_before.total <= NOTHING_LEFT_GAP:
+            # The nominal model agrees with the flight to the noise floor: nothing to name.
+            fits, scores = [], []
+            decision = Decision("none", None, [], f"the held-out gap ({gap_before.total:.2f} x noise) is within "
+                                                  f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor")
+            current: SetFit | None = None
+            bar.update(90)
+        else:
+            fits = _fit_all(ctx, cands, ntr, nte, options.workers, lambda d, n: bar.update(20 + 50 * d / n))
+            timings["candidates_s"] = time.perf_counter() - t2
+            for f in fits:
+                if f.failed and "no sensitivity" in f.failed:
+                    unrevealed.setdefault(f.effect, "this flight shows no sensitivity to it")
+            scores = [score(f, ntr, nte, data) for f in fits]
+            decision = decide(scores)
+            for c, f, sc in zip(cands, fits, scores):
+                if sc.status == "fitted":
+                    cache[(c.effect,)] = single(c, f, sc)
+            current = cache.get((decision.chosen,)) if decision.chosen is not None else None
+            # Further effects, each against the model with the set so far; after each, the
+            # whole set is refitted together against the nominal model.
+            while current is not None and len(current.parts) <= options.max_further_effects:
+                if current.gap <= NOTHING_LEFT_GAP:
+                    search = (f"no further effect sought: the held-out gap ({current.gap:.2f} x noise) is within "
+                              f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor")
+                    break
+                t3 = time.perf_counter()
+                step = _further_effect(data, plan, current.vehicle(vehicle), list(current.effects), options)
+                timings[f"further_{len(current.parts)}_s"] = time.perf_counter() - t3
+                if isinstance(step, str):
+                    search = step
+                    break
+                parts = list(zip(current.parts, current.thetas())) + [(step.candidate, step.fit.theta)]
+                (joint_fit,) = fit_sets(ctx, ntr, nte, [parts], fit_many, data)
+                steps[step.fit.effect] = step
+                if not joint_fit.ok:
+                    search = f"{step.fit.effect} was found, but the set did not refit together ({joint_fit.fit.failed})"
+                    break
+                log.append(f"{step.fit.effect} found against {' + '.join(current.effects)}; refitted together: "
+                           f"held-out gap {joint_fit.gap:.2f} x noise")
+                current = joint_fit
+                cache[tuple(sorted(current.effects))] = current
+            if current is not None and len(current.parts) > 1:
+                pr = prune(ctx, ntr, nte, current, cache, fit_many, data)
+                current, log = pr.final, log + pr.log
+            # The term search: when what the library found leaves a gap above the floor. The
+            # terms are sought against the nominal model (an effect the library lacks is often
+            # "explained" in part by a wrong one, whose residual no longer shows the right
+            # term), and replace the library's set only if they close the gap better by the
+            # margin; the library's effects then get a chance to stay beside them (refit, prune).
+            left = current.gap if current is not None else gap_before.total
+            if left > NOTHING_LEFT_GAP:
+                t4 = time.perf_counter()
+                terms = term_search(data, plan, vehicle, vehicle, fit_many, ctx, (ntr, nte), forces)
+                log.append(f"term search: {terms.reason}")
+                if terms.qualifies and (current is None or terms.score.heldout_total < (1 - MIN_IMPROVEMENT) * left):
+                    alone = single(terms.candidate, terms.fit, terms.score)
+                    cache[(EXTRA_FORCE,)] = alone
+                    if current is None:
+                        current = alone
+                    else:
+                        log.append(f"the found terms alone leave {alone.gap:.2f} x noise against "
+                                   f"{left:.2f} with {' + '.join(current.effects)}")
+                        parts = list(zip(current.parts, current.thetas())) + [(terms.candidate, terms.fit.theta)]
+                        (joint_fit,) = fit_sets(ctx, ntr, nte, [parts], fit_many, data)
+                        if joint_fit.ok and joint_fit.gap < alone.gap:
+                            cache[tuple(sorted(joint_fit.effects))] = joint_fit
+                            pr = prune(ctx, ntr, nte, joint_fit, cache, fit_many, data)
+                            current, log = pr.final, log + pr.log
+                        else:
+                            current = alone
+                elif terms.qualifies:
+                    log.append(f"the found terms leave {terms.score.heldout_total:.2f} x noise: not better than "
+                               f"{left:.2f} with {' + '.join(current.effects)} by the margin; the library's set stays")
+                timings["terms_s"] = time.perf_counter() - t4
+            bar.update(90)
+
+        # The set as the report and the vehicle file take it.
+        if current is not None:
+            augmented = current.vehicle(vehicle)
+            after_train, after_test = current.fit.train, current.fit.test
+            part_fit = split_fit(current.cand, current.fit)
+            chosen = part_fit[0]
+            for part, pf in zip(current.parts[1:], part_fit[1:]):
+                st = steps.get(part.effect)
+                reason = st.decision.reason if st is not None else (terms.reason if part.effect == EXTRA_FORCE and terms
+                                                                    else "")
+                further.append(FurtherEffect(Decision(part.effect, part.effect, [], reason), pf, part,
+                                             st.scores if st else [], st.fits if st else [],
+                                             st.gap_before if st else gap_before, gap_of(after_test.stats, data)))
+        else:
+            augmented, after_train, after_test, chosen = vehicle, ntr, nte, None
+        gap_after = gap_of(after_test.stats, data)
+        kept = [p.effect for p in current.parts] if current is not None else []
+        library_kept = [e for e in kept if e != EXTRA_FORCE]
+        if gap_before.total <= NOTHING_LEFT_GAP:
+            verdict = "none"
+        elif library_kept:
+            verdict = "ambiguous" if decision.effect == "ambiguous" and decision.chosen in library_kept else "named"
+        else:
+            verdict = "unexplained"
+        if chosen is not None and chosen.effect != decision.chosen:
+            why = (terms.reason if chosen.effect == EXTRA_FORCE and terms is not None else
+                   f"{chosen.effect} kept after refitting the set together and pruning")
+            decision = Decision(chosen.effect, chosen.effect, [], why)
+        elif chosen is None and verdict == "unexplained":
+            why = decision.reason + (f"; {terms.reason}" if terms is not None else "")
+            if current is None and decision.chosen is not None:
+                why = f"{decision.chosen} was dropped when refitted with the found terms"
+            decision = Decision("unexplained", None, [], why)
         before = localise(data, [(ctx.train, ntr.raw), (ctx.test, nte.raw)], plan.t0_s, plan.length_s)
         after = localise(data, [(ctx.train, after_train.raw), (ctx.test, after_test.raw)], plan.t0_s, plan.length_s)
+        headline = _headline(before, forces)
         bar.update(95)
     timings["total_s"] = time.perf_counter() - t0
     return Diagnosis(str(flight_path), vehicle, augmented, data, plan, ctx, ntr, nte, cands, fits, scores,
                      decision, chosen, gap_before, gap_after, before, after, unrevealed, timings,
-                     further, after_train, after_test, search)
+                     further, after_train, after_test, search, verdict, headline, forces, terms, log, current)
+
+
+def _headline(loc: Localisation, forces: ResidualForces) -> str:
+    """'sway: 19x noise, follows roll': the worst DOF of what is left, and what its force follows."""
+    dofs = sorted(((v, k) for k, v in loc.dof_total.items() if v is not None), reverse=True)
+    if not dofs:
+        return ""
+    gap, dof = dofs[0]
+    follows = follows_words(forces, dof) if dof in forces.force else "its velocity is not measured"
+    return f"{dof}: {gap:.0f}x noise, {follows}" if gap >= 10 else f"{dof}: {gap:.1f}x noise, {follows}"
 
 
 def _further_effect(data: FlightData, plan: SegmentPlan, model: Vehicle, found: list[str],

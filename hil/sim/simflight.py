@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 from hil.link.flightlog import Flight, measured_state_at
 from hil.link.mavlink_io import Codec, TlogWriter
@@ -87,6 +87,8 @@ def fly(
     mode: str = "MANUAL",
     observer: Callable[[Simulator], None] | None = None,
     relay_cycle_s: float | None = None,
+    level_changes: Sequence[tuple[float, tuple[int, ...]]] | None = None,
+    relays_at_start: tuple[Sequence[int], Sequence[int], Sequence[float | None]] | None = None,
 ) -> int:
     """Fly for duration_s and write `out` (None: nothing written); return what was written:
     records of a .tlog, rows of a .csv (without `out`: the records the vehicle would report).
@@ -94,10 +96,20 @@ def fly(
     Open loop, relay levels come from levels_source(t). Closed loop, `controller(t, records)`
     sees the same noisy messages the vehicle reports, at 50 Hz, and returns continuous
     demands for the relay bank (the onboard autopilot's view of the world).
+    A replay gives `level_changes` instead: (time, levels) stamped anywhere, each commanded
+    at exactly its time (the contacts follow the switch delay later, inside a step if that
+    is where it falls, and SERVO_OUTPUT_RAW carries the same stamp); `relays_at_start`
+    (contacts, levels, commanded_s) starts between a command and its contacts.
     """
     sim = Simulator(vehicle, state=state0 if state0 is not None else initial_state((0.0, 0.0, 1.0)),
                     relay_cycle_s=relay_cycle_s)
     sim.t_s = t0_s
+    if relays_at_start is not None:
+        sim.relays.restore(*relays_at_start)
+        sim._forced = True
+    changes = sorted(level_changes or [], key=lambda c: c[0])
+    next_change = 0
+    change_stamp_us: int | None = None
     sensors = SensorSuite(vehicle, noise, seed)
     plan = TelemetryPlan(has_position=has_position)
     sink = FlightSink(out) if out is not None else None
@@ -122,8 +134,12 @@ def fly(
                     snap = sim.snapshot()
                     names = plan.due(t) if tick else []
                     batch: list[Record] = []
-                    if levels != last_levels and "SERVO_OUTPUT_RAW" not in names:
-                        batch.append(servo_output(levels, int(round(t * 1e6))))
+                    if levels != last_levels and ("SERVO_OUTPUT_RAW" not in names or change_stamp_us is not None):
+                        # A replayed change goes out with its own stamp, even when the periodic
+                        # report is also due (that one carries the step's time).
+                        stamp = change_stamp_us if change_stamp_us is not None else int(round(t * 1e6))
+                        batch.append(servo_output(levels, stamp))
+                    change_stamp_us = None
                     if names:
                         status = VehicleStatus(True, custom_mode, MAV_STATE_ACTIVE, sim.supply_V,
                                                current_A=sum(abs(x) for x in levels) * 4.0)
@@ -138,6 +154,12 @@ def fly(
                 last_levels = levels
                 if observer is not None and tick:
                     observer(sim)
+                while next_change < len(changes) and changes[next_change][0] < t + sim.dt_s:
+                    at, wanted = changes[next_change]
+                    next_change += 1
+                    if tuple(wanted) != sim.relays.levels:
+                        sim.set_levels(wanted, at_s=max(at, t))
+                        change_stamp_us = int(round(max(at, t) * 1e6))
                 if i < steps:
                     sim.step()
                 if i % 200 == 0:
@@ -169,13 +191,33 @@ def replay(vehicle: Vehicle, flight: Flight, out, *, seed: int | None = 0, noise
     t1 = float(flight.attitude.t_s[-1])
     state0 = measured_state_at(flight, t0)
 
-    def levels(t: float) -> tuple[int, int, int]:
-        lv = levels_at(flight, np.array([t]))[0]
-        return (int(lv[0]), int(lv[1]), int(lv[2]))
-
     def supply(t: float) -> float:
         return float(supply_at(flight, np.array([t]), vehicle.supply_V)[0])
 
-    return fly(vehicle, levels, t1 - t0, out, seed=seed, noise=noise if noise is not None else SensorNoise.ideal(),
+    start, changes = replay_schedule(flight, t0, vehicle.switch_delay_s)
+    return fly(vehicle, None, t1 - t0, out, seed=seed, noise=noise if noise is not None else SensorNoise.ideal(),
                state0=state0, t0_s=t0, supply_source=supply, has_position=flight.position is not None,
-               label="replaying")
+               label="replaying", level_changes=changes, relays_at_start=start)
+
+
+def replay_schedule(flight: Flight, t0_s: float, switch_delay_s: float):
+    """The relays of a recorded flight for a replay from t0_s: where the contacts and the
+    commanded levels are at t0_s (a command in the last switch delay is still on its way),
+    and every later change with its own stamp."""
+    from hil.link.flightlog import levels_at
+    import numpy as np
+
+    t, lv = flight.servo.t_s, flight.servo.values.astype(int)
+    changed = np.concatenate([[True], np.any(lv[1:] != lv[:-1], axis=1)])
+    ct, cl = t[changed], lv[changed]
+    levels = tuple(int(v) for v in levels_at(flight, np.array([t0_s]))[0])
+    contacts = tuple(int(v) for v in levels_at(flight, np.array([t0_s - switch_delay_s]))[0]) \
+        if t0_s - switch_delay_s >= t[0] else levels
+    commanded: list[float | None] = []
+    for k in range(len(levels)):
+        own = ct[(ct <= t0_s) & (ct > t0_s - switch_delay_s)]
+        rows = cl[(ct <= t0_s) & (ct > t0_s - switch_delay_s)]
+        hit = [float(a) for a, r in zip(own, rows) if r[k] == levels[k]]
+        commanded.append(hit[0] if hit and contacts[k] != levels[k] else None)
+    later = [(float(a), tuple(int(x) for x in r)) for a, r in zip(ct, cl) if a > t0_s]
+    return (contacts, levels, commanded), later
