@@ -146,8 +146,8 @@ def run_diagnose_campaign(flights: list[Path], out: Path, *, vehicle: Path | Non
     t0 = time.perf_counter()
 
     def record(o: Outcome) -> None:
-        rec = {"ok": o.ok, "id": o.task.id, "flight": o.task.label, "seconds": o.seconds, "worker": o.worker,
-               "started_unix_s": o.started_unix_s, "finished_unix_s": time.time()}
+        rec = {"ok": o.ok, "id": o.task.id, "flight": o.task.label, "seconds": o.seconds, "cpu_s": o.cpu_s,
+               "worker": o.worker, "started_unix_s": o.started_unix_s, "finished_unix_s": time.time()}
         if o.ok:
             rec["row"] = o.value
         else:

@@ -42,6 +42,7 @@ class Outcome:
     value: Any = None
     error: str | None = None
     seconds: float = 0.0  # wall time inside the task, on the worker
+    cpu_s: float = 0.0  # CPU time of the worker process over the task (robust to a busy machine)
     worker: str = ""
     started_unix_s: float = 0.0
     extra: dict = field(default_factory=dict)
@@ -51,6 +52,7 @@ def run_guarded(fn: Callable, args: tuple) -> dict:
     """Run fn(*args) on a worker; an exception becomes a record, not a lost task."""
     t0 = time.time()
     start = time.perf_counter()
+    cpu0 = time.process_time()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
         value = fn(*args)
@@ -58,8 +60,10 @@ def run_guarded(fn: Callable, args: tuple) -> dict:
         last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         where = f" ({os.path.basename(last.filename)}:{last.lineno})" if last else ""
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}{where}".replace("\n", " "),
-                "seconds": time.perf_counter() - start, "worker": worker, "started": t0}
-    return {"ok": True, "value": value, "seconds": time.perf_counter() - start, "worker": worker, "started": t0}
+                "seconds": time.perf_counter() - start, "cpu_s": time.process_time() - cpu0, "worker": worker,
+                "started": t0}
+    return {"ok": True, "value": value, "seconds": time.perf_counter() - start, "cpu_s": time.process_time() - cpu0,
+            "worker": worker, "started": t0}
 
 
 def dashboard_note(link: str | None) -> str:
@@ -144,8 +148,8 @@ class Engine:
                     task = futures[fut.key][1]
                     try:
                         r = fut.result()
-                        out = Outcome(task, r["ok"], r.get("value"), r.get("error"), r["seconds"], r["worker"],
-                                      r["started"])
+                        out = Outcome(task, r["ok"], r.get("value"), r.get("error"), r["seconds"], r.get("cpu_s", 0.0),
+                                      r["worker"], r["started"])
                     except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker, a lost connection
                         out = Outcome(task, False, error=f"{type(exc).__name__}: {exc}".replace("\n", " "))
                     outcomes.append(out)

@@ -272,6 +272,10 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise SpecError(f"{src}: no such sweep spec") from None
     except IsADirectoryError:
         raise SpecError(f"{src}: a folder, not a sweep spec") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{src}: not a sweep spec (not UTF-8 text)") from None
+    except OSError as exc:
+        raise SpecError(f"{src}: cannot read the sweep spec ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{src}: not valid TOML ({exc})") from None
     return parse_spec(data, src, base=path.parent)

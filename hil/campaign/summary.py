@@ -56,7 +56,8 @@ def diagnose_table_rows(records: list[dict]) -> list[dict]:
             "ambiguous_between": " or ".join(row.get("ambiguous_between", [])),
             "gap_before": row.get("gap_before"), "gap_after": row.get("gap_after"),
             "gap_reduction": row.get("gap_reduction"),
-            "diagnose_s": row.get("diagnose_s"), "task_s": rec.get("seconds"), "worker": rec.get("worker"),
+            "diagnose_s": row.get("diagnose_s"), "task_s": rec.get("seconds"), "task_cpu_s": rec.get("cpu_s"),
+            "worker": rec.get("worker"),
             "report": row.get("report"),
         }
         params = row.get("parameters", {})

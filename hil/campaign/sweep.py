@@ -147,8 +147,8 @@ def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = No
         print(f"hil campaign: resuming: {len(tasks) - len(todo)} of {len(tasks)} tasks already done", file=stream)
 
     def record(o: Outcome) -> None:
-        rec = {"ok": o.ok, "id": o.task.id, "label": o.task.label, "seconds": o.seconds, "worker": o.worker,
-               "started_unix_s": o.started_unix_s, "finished_unix_s": time.time()}
+        rec = {"ok": o.ok, "id": o.task.id, "label": o.task.label, "seconds": o.seconds, "cpu_s": o.cpu_s,
+               "worker": o.worker, "started_unix_s": o.started_unix_s, "finished_unix_s": time.time()}
         if o.ok:
             cols = o.value["columns"]
             pq.write_table(pa.table(cols), parts / f".{o.task.id}.tmp")
