@@ -69,9 +69,11 @@ class AutopilotParams:
     # relay operations, hil.control.steering), 0 = PD through the relay bank's
     # time-proportioning (tighter heading, many operations). The budget sizes the rest.
     steer_timed: float = 1.0
+    auto_steer_timed: float = 0.0  # the same choice for AUTO's legs (0: measured better, see README)
+    auto_full_thrust: float = 1.0  # AUTO's legs at full thrust (relays hold part speed only by switching)
     steer_band_rad: float = 0.035
     steer_lead_s: float = 0.2
-    steer_gap_s: float = 0.54  # for_budget(RelayBudget()): 1 / (100000 / (15 h x 3600 s))
+    steer_gap_s: float = 0.576  # for_budget(RelayBudget()): 1.6 / (100000 / (10 h x 3600 s))
     steer_surge_cycle_s: float = 10.8  # for_budget(RelayBudget())
     steer_turn_rad: float = 0.25
 
@@ -79,15 +81,16 @@ class AutopilotParams:
     def for_budget(cls, budget, **overrides) -> "AutopilotParams":
         """Defaults sized from a switching budget (hil.core.wear.RelayBudget).
 
-        Each timed correction costs one ENABLE relay two operations and alternates between
-        the two main relays, so corrections may come every 1 / (allowed operations per
-        second of one relay); rounding the surge costs each main relay two operations per
-        cycle, given a tenth of the allowed rate (a long cycle: surging on and off is cheap in
-        heading, and costly in operations).
+        Each timed correction costs one ENABLE relay two operations and they alternate
+        between the two main relays; spacing them 1.5 / (allowed operations per second of
+        one relay) leaves a third of the budget for turns and mode changes. Rounding the
+        surge costs each main relay two operations per cycle, given a fifteenth of the
+        allowed rate (a long cycle: surging on and off is cheap in heading, dear in
+        operations).
         """
         allowed_per_s = budget.enable_per_min / 60.0
-        gap = 1.0 / allowed_per_s
-        surge_cycle = min(120.0, max(0.2, 2.0 / (allowed_per_s / 10.0)))
+        gap = 1.6 / allowed_per_s
+        surge_cycle = min(120.0, max(0.2, 2.0 / (allowed_per_s / 15.0)))
         return cls(**{"steer_gap_s": min(30.0, gap), "steer_surge_cycle_s": surge_cycle, **overrides})
 
     def steering_params(self) -> SteeringParams:
@@ -127,6 +130,8 @@ PARAMETERS: dict[str, tuple[str, float, float]] = {
     "drift_filter_s": ("DRIFT_FILTER_S", 0.05, 30.0),
     "surface_depth_m": ("SURFACE_DEPTH_M", 0.0, 2.0),
     "steer_timed": ("STEER_TIMED", 0.0, 1.0),
+    "auto_steer_timed": ("AUTO_STEER_TIMED", 0.0, 1.0),
+    "auto_full_thrust": ("AUTO_FULL_THR", 0.0, 1.0),
     "steer_band_rad": ("STEER_BAND_RAD", 0.0, 0.5),
     "steer_lead_s": ("STEER_LEAD_S", 0.0, 5.0),
     "steer_gap_s": ("STEER_GAP_S", 0.0, 30.0),
@@ -222,9 +227,10 @@ class Autopilot:
             return self._auto(nav)
         return 0.0, 0.0, 0.0
 
-    def _main_pair(self, nav: NavState, surge: float, pilot_yaw: float = 0.0) -> tuple[float, float]:
+    def _main_pair(self, nav: NavState, surge: float, pilot_yaw: float = 0.0, timed: bool | None = None) -> tuple[float, float]:
         """Port and starboard demands that hold the heading target at a surge demand."""
-        if self.params.steer_timed < 0.5 or abs(pilot_yaw) > 0.05:
+        timed = self.params.steer_timed >= 0.5 if timed is None else timed
+        if not timed or abs(pilot_yaw) > 0.05:
             if abs(pilot_yaw) > 0.05:
                 self.steering.reset()
             return mix(surge, self._heading_demand(nav, pilot_yaw))
@@ -274,19 +280,27 @@ class Autopilot:
         error = self.depth_target_m - nav.depth_m
         return self._depth.update(nav.t_s, error, -nav.depth_rate_m_s)
 
-    def _drive_to_heading(self, nav: NavState, heading_rad: float, speed_demand: float) -> tuple[float, float]:
+    def _drive_to_heading(self, nav: NavState, heading_rad: float, speed_demand: float,
+                          timed: bool | None = None) -> tuple[float, float]:
         self.heading_target_rad = heading_rad
         err = wrap(heading_rad - nav.yaw_rad)
+        timed = self.params.steer_timed >= 0.5 if timed is None else timed
         # Turn on the spot when far off course; drive only when roughly pointed.
-        surge = speed_demand * max(0.0, math.cos(err)) ** 4 if abs(err) < math.radians(60) else 0.0
-        return self._main_pair(nav, surge)
+        if timed:
+            # Full ahead or nothing: a part surge would be rounded to off and on again.
+            surge = speed_demand if abs(err) < self.params.steer_turn_rad else 0.0
+        else:
+            surge = speed_demand * max(0.0, math.cos(err)) ** 4 if abs(err) < math.radians(60) else 0.0
+        return self._main_pair(nav, surge, timed=timed)
 
     def _drift_angle(self, nav: NavState) -> float | None:
         """Low-passed angle between course over ground and heading (None without velocity)."""
         if nav.vn_m_s is None or nav.ve_m_s is None:
             return None
         speed = math.hypot(nav.vn_m_s, nav.ve_m_s)
-        if speed > 0.12:
+        # Only while making way: slow or stopped, the ground velocity is mostly the current's
+        # and its angle to the heading says nothing about the crab needed at speed.
+        if speed > 0.3:
             raw = wrap(math.atan2(nav.ve_m_s, nav.vn_m_s) - nav.yaw_rad)
             raw = max(-0.6, min(0.6, raw))
             a = 0.02 / self.params.drift_filter_s
@@ -377,10 +391,11 @@ class Autopilot:
             heading = course - drift
         remaining = length - along
         speed = min(1.0, b.speed_m_s / MAX_SURGE_M_S)
-        if self.params.steer_timed >= 0.5:
+        timed = self.params.auto_steer_timed >= 0.5
+        if timed or self.params.auto_full_thrust >= 0.5:
             # Timed steering flies the legs at full thrust: a relay cannot hold part speed
             # without switching, and coasting in a cross current costs cross-track.
             speed = 1.0
         elif remaining < 1.0:
             speed *= max(0.4, remaining)
-        return (*self._drive_to_heading(nav, heading, speed), self._depth_demand(nav))
+        return (*self._drive_to_heading(nav, heading, speed, timed), self._depth_demand(nav))

@@ -98,7 +98,13 @@ class TimedSteering:
                                            / p.coast_b_s_rad), e)
                 change = wanted - yaw_rate_rad_s
                 width = abs(change) / p.yaw_accel_rad_s2
-                if width >= 0.5 * p.min_pulse_s and change * predicted > 0:
+                if width < p.min_pulse_s and change * predicted > 0:
+                    # The smallest pulse gives more than is wanted: make it only when the
+                    # heading it leads to is nearer the target than the one we are heading for.
+                    after = yaw_rate_rad_s + math.copysign(p.yaw_accel_rad_s2 * p.min_pulse_s, change)
+                    if abs(heading_error_rad - self._still_to_turn(after)) >= abs(predicted):
+                        change = 0.0
+                if change * predicted > 0:
                     width = max(p.min_pulse_s, min(p.max_pulse_s, width))
                     self._pulse_dir = 1 if change > 0 else -1
                     self._pulse_end_s = t_s + width

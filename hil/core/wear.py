@@ -35,7 +35,7 @@ OPS_PARAM_PREFIX = "RLY_OPS_"
 OPS_PARAMS = tuple(OPS_PARAM_PREFIX + n for n in RELAY_NAMES)
 
 DEFAULT_RATED_OPERATIONS = 100_000  # a small relay switching a bilge-pump motor
-DEFAULT_TARGET_LIFE_H = 15.0  # flight hours the relays should last at the controllers' rate
+DEFAULT_TARGET_LIFE_H = 10.0  # flight hours the relays should last at the controllers' rate
 WARN_LIFE_H = DEFAULT_TARGET_LIFE_H
 
 

@@ -33,7 +33,7 @@ RELAY_MODES = ("proportional", "threshold", "synchronous")
 LEVELS = (-1, 0, 1)
 # Share of each relay's allowed rate that the steady modulation of a partial demand may use;
 # the rest is left for corrections, turns and mode changes.
-MODULATION_SHARE = 0.9
+MODULATION_SHARE = 0.6
 BUCKET_S = 60.0  # the budget's token bucket holds this many seconds of the allowed rate
 
 
