@@ -818,8 +818,9 @@ void say_missing_sensors() {
 // frame swallowed by a false header is still found (as pymavlink resynchronises).
 uint8_t fbuf[MAVLINK_MAX_PACKET_LEN];
 uint16_t flen;
-uint8_t replay[MAVLINK_MAX_PACKET_LEN];
+uint8_t replay[MAVLINK_MAX_PACKET_LEN + 64];  // + the rest of one UART read (see task_rx)
 uint16_t rlen, rpos;
+bool verified_one;  // a signature was checked (21 ms of SHA-256): end this pass
 
 uint32_t last_rx_ms;
 
@@ -844,6 +845,9 @@ void feed(uint8_t c, uint32_t now) {
     }
     if (flen < sizeof(fbuf)) fbuf[flen++] = c;
     uint8_t r = mavlink_frame_char_buffer(&rxmsg, &rxstatus, c, 0, 0);
+    if ((r == MAVLINK_FRAMING_OK || r == MAVLINK_FRAMING_BAD_SIGNATURE) && rxstatus.signing &&
+        (rxmsg.incompat_flags & MAVLINK_IFLAG_SIGNED))
+        verified_one = true;
     if (r == MAVLINK_FRAMING_OK) {
         flen = 0;
         rx_frames++;
@@ -860,7 +864,8 @@ void feed(uint8_t c, uint32_t now) {
 
 bool task_rx(uint32_t now_us) {
     uint8_t buf[64];
-    uint16_t n = hal::uart_read(buf, sizeof(buf));
+    // Bytes deferred after a signature check are parsed first; new ones only while they fit.
+    uint16_t n = sizeof(replay) - (rlen - rpos) >= sizeof(buf) ? hal::uart_read(buf, sizeof(buf)) : 0;
     uint32_t now = hal::millis();
     if (n) last_rx_ms = now;
     if (!n && rpos == rlen) {
@@ -871,11 +876,20 @@ bool task_rx(uint32_t now_us) {
         resync();
     }
     uint16_t i = 0;
-    while (rpos < rlen || i < n) {
+    verified_one = false;
+    while ((rpos < rlen || i < n) && !verified_one) {
         if (rpos < rlen) feed(replay[rpos++], now);
         else feed(buf[i++], now);
     }
-    rlen = rpos = 0;
+    // After a signature check, the rest waits for the next pass: one SHA-256 per loop keeps
+    // the 5 ms control tick from waiting for several (the RX ring holds 44 ms of line).
+    uint16_t rest = (uint16_t)(rlen - rpos);
+    memmove(replay, replay + rpos, rest);
+    uint16_t more = (uint16_t)(n - i);
+    if (rest + more > sizeof(replay)) more = (uint16_t)(sizeof(replay) - rest);  // cannot happen: 280 + 64
+    memcpy(replay + rest, buf + i, more);
+    rlen = (uint16_t)(rest + more);
+    rpos = 0;
     return true;
 }
 
@@ -1089,7 +1103,7 @@ bool task_housekeeping(uint32_t now_us) {
 Task TASKS[] = {
     {task_rx, 0, 0, 0, 0, 0},
     {task_control, 5000, 0, 0, 0, 0},
-    {task_imu, 10000, 0, 0, 0, 0},
+    {task_imu, 20000, 0, 0, 0, 0},  // 50 Hz: the rate of ATTITUDE, DLPF 20 Hz
     {task_mag, 20000, 0, 0, 0, 0},
     {task_baro, 5000, 0, 0, 0, 0},
     {task_adc, 50000, 0, 0, 0, 0},

@@ -37,9 +37,9 @@ bool Mpu9250::init() {
     if (!hal::i2c_read_reg(MPU_ADDR, 0x75, &who, 1) || (who != 0x71 && who != 0x73)) return false;
     wreg(MPU_ADDR, 0x6B, 0x80);  // device reset
     hal::delay_ms(100);
-    bool ok = wreg(MPU_ADDR, 0x6B, 0x01) && wreg(MPU_ADDR, 0x6C, 0x00) && wreg(MPU_ADDR, 0x1A, 0x03) &&
+    bool ok = wreg(MPU_ADDR, 0x6B, 0x01) && wreg(MPU_ADDR, 0x6C, 0x00) && wreg(MPU_ADDR, 0x1A, 0x04) &&
               wreg(MPU_ADDR, 0x19, 0x04) && wreg(MPU_ADDR, 0x1B, 0x08) && wreg(MPU_ADDR, 0x1C, 0x08) &&
-              wreg(MPU_ADDR, 0x1D, 0x03) && wreg(MPU_ADDR, 0x6A, 0x00) && wreg(MPU_ADDR, 0x37, 0x02);
+              wreg(MPU_ADDR, 0x1D, 0x04) && wreg(MPU_ADDR, 0x6A, 0x00) && wreg(MPU_ADDR, 0x37, 0x02);
     present = ok;
     healthy = ok;
     return ok;
