@@ -78,8 +78,11 @@ class LinkPump:
     def step(self) -> int:
         """One loop iteration; returns the number of frames received."""
         c0 = time.thread_time()
+        timeout = self.poll_timeout_s
+        if self.pilot is not None:  # wake for the next MANUAL_CONTROL: on time, not up to a poll late
+            timeout = min(timeout, max(0.0, self._next_control - self._clock()))
         try:
-            frames = self.link.poll(self.poll_timeout_s)
+            frames = self.link.poll(timeout)
             self._error_reported = False
         except (OSError, ValueError, UserError) as exc:  # port gone: keep the UI alive, health says why
             frames = []
