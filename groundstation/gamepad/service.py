@@ -170,13 +170,15 @@ class Gamepad:
         try:
             src = open_gamepad(self.spec, self.mapping, lister=self._lister, opener=self._opener,
                                not_pads=self._not_pads)
-            values, keys = src.state()
-            reader = GamepadReader(self.mapping, src.ranges(), values, keys)
         except GamepadUnavailable as exc:
             self._not_found(str(exc))
             return
-        except (OSError, ValueError) as exc:
-            self._not_found(f"{self.spec}: {exc}")
+        try:
+            values, keys = src.state()
+            reader = GamepadReader(self.mapping, src.ranges(), values, keys)
+        except (OSError, ValueError) as exc:  # gone again while being opened
+            src.close()
+            self._not_found(f"{src.path}: {exc}")
             return
         with self._lock:
             self._src, self._reader = src, reader
