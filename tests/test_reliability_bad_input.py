@@ -54,8 +54,8 @@ def test_a_broken_vehicle_file_is_one_line_naming_key_and_file_on_both_ends(brok
 
 
 @pytest.mark.parametrize("argv, prefix, text", [
-    (["-m", "hil.cli", "run"], "hil run: ", "one of the arguments --port --sim is required"),
-    (["-m", "hil.cli", "run", "--sim", "--baud", "fast"], "hil run: ", "invalid int value: 'fast'"),
+    (["-m", "hil.cli", "run"], "hil run: ", "one of the arguments --port --sim"),
+    (["-m", "hil.cli", "run", "--sim", "--baud", "fast"], "hil run: ", "argument --baud: 'fast' is not a whole number"),
     (["-m", "hil.cli", "run", "--sim", "--port", "/dev/ttyACM0"], "hil run: ", "not allowed with argument"),
     (["-m", "firmware_sim"], "firmware_sim: ", "the following arguments are required: --port"),
     (["-m", "firmware_sim", "--port", "fd:0", "--start-attitude", "0,90"], "firmware_sim: ", "three finite numbers"),
@@ -104,6 +104,6 @@ def test_diagnose_and_replay_of_something_that_is_no_flight_log_say_so_in_one_li
     junk = tmp_path / "junk.tlog"
     junk.write_bytes(bytes(range(256)) * 20)
     msg = one_line(["-m", "hil.cli", "diagnose", str(junk), "--no-rrd"], "hil diagnose: ")
-    assert "no ATTITUDE" in msg
+    assert "junk.tlog: not a flight log" in msg
     missing = one_line(["-m", "hil.cli", "replay", str(tmp_path / "none.tlog")], "hil replay: ")
     assert "no such flight log" in missing

@@ -195,7 +195,7 @@ def test_the_emulated_firmware_dying_mid_run_is_a_runtime_failure(tmp_path, sour
 
 
 @pytest.mark.parametrize("args, text", [
-    (("--sim", "--duration", "0"), "--duration must be positive"),
+    (("--sim", "--duration", "0"), "argument --duration: must be more than 0"),
     (("--port", "/dev/null", "--speed", "3"), "--speed only applies to --sim"),
     (("--sim", "--eeprom", "x.bin"), "--eeprom only applies to --sim-board"),
     (("--sim", "--udp-out", "localhost:notaport"), "--udp-out wants HOST:PORT"),

@@ -259,7 +259,7 @@ def test_hil_keygen_and_signing_key_file_sign_both_directions_of_a_run(tmp_path)
 
 @pytest.mark.parametrize("content, text", [(None, "no such signing key file"),
                                            ("not hex\n", "holds 64 hex digits"),
-                                           ("abcd\n", "is 32 bytes")])
+                                           ("abcd\n", "holds 64 hex digits")])
 def test_a_missing_or_broken_key_file_is_one_line_and_exit_2(tmp_path, content, text):
     key_file = tmp_path / "k.key"
     if content is not None:

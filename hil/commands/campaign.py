@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
+from hil.commands.paths import InputFile, Number, OutputFile, flight_log_problem
 from hil.errors import UserError
 
 
@@ -13,7 +13,7 @@ def _engine_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("engine (Dask)")
     g.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="an existing Dask scheduler (e.g. tcp://10.0.0.5:8786) instead of a local cluster")
-    g.add_argument("--workers", type=int, default=None, metavar="N",
+    g.add_argument("--workers", type=Number(int, at_least=1), default=None, metavar="N",
                    help="worker processes of the local cluster (default: one per core)")
     g.add_argument("--resume", action="store_true", help="continue a campaign in --out: skip the tasks already done")
 
@@ -28,11 +28,14 @@ def register(sub) -> None:
                         description="Diagnose every flight into DIR/NAME/ (as `hil diagnose` does), and write "
                                     "DIR/summary.parquet and DIR/summary.md (effects across flights, each "
                                     "parameter against flight date with its interval and trend).")
-    d.add_argument("flights", type=Path, nargs="+", metavar="FLIGHT.tlog")
-    d.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
-    d.add_argument("--vehicle", type=Path, default=None, metavar="VEHICLE.toml",
+    d.add_argument("flights", type=InputFile("flight log", (".tlog",)), nargs="+", metavar="FLIGHT.tlog")
+    # A campaign folder is written into again (--resume, a rerun): the command's own job.
+    d.add_argument("--out", type=OutputFile("campaign folder", is_dir=True, replaces=True, option="--out"),
+                   required=True, metavar="DIR", help="campaign folder")
+    d.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="VEHICLE.toml",
                    help="vehicle file of the nominal model (default AMC ROV-IV)")
-    d.add_argument("--segment", type=float, default=None, metavar="S", help="segment length in seconds (default 3)")
+    d.add_argument("--segment", type=Number(float, above=0.5, unit="s"), default=None, metavar="S",
+                   help="segment length in seconds (default 3)")
     d.add_argument("--no-rrd", action="store_true", help="skip each flight's Rerun recording")
     _engine_args(d)
     d.set_defaults(func=run_diagnose)
@@ -40,8 +43,9 @@ def register(sub) -> None:
                         description="Fly a manoeuvre or relay programme over a grid or random draws of vehicle "
                                     "coefficients, effects, current, controller parameters and seeds, as "
                                     "batches of thousands of vehicles per task (docs/CAMPAIGNS.md).")
-    s.add_argument("spec", type=Path, metavar="SPEC.toml")
-    s.add_argument("--out", type=Path, required=True, metavar="DIR", help="campaign folder")
+    s.add_argument("spec", type=InputFile("campaign spec", (".toml",)), metavar="SPEC.toml")
+    s.add_argument("--out", type=OutputFile("campaign folder", is_dir=True, replaces=True, option="--out"),
+                   required=True, metavar="DIR", help="campaign folder")
     s.add_argument("--check", action="store_true", help="validate the spec, say what it would run, and stop")
     _engine_args(s)
     s.set_defaults(func=run_sweep)
@@ -57,6 +61,9 @@ def run_diagnose(args: argparse.Namespace) -> int:
     from hil.campaign.diagnose import run_diagnose_campaign
     from hil.model import VehicleFileError
 
+    problems = [flight_log_problem(f) for f in args.flights]
+    if all(problems):  # one broken flight is recorded and the others go on; none at all is a usage error
+        return _fail(UserError(problems[0] + ("" if len(problems) == 1 else f" (nor are the other {len(problems) - 1})")))
     try:
         res = run_diagnose_campaign(args.flights, args.out, vehicle=args.vehicle, scheduler=args.scheduler,
                                     workers=args.workers, resume=args.resume, rrd=not args.no_rrd,

@@ -103,7 +103,7 @@ def check_input(path: str | os.PathLike, *, kind: str = "file", allow_empty: boo
     if str(path) == "":
         raise UserError(f"an empty name is not a {kind}")
     if not p.exists():
-        raise UserError(f"{p}: no such {kind}")
+        raise UserError(f"{p}: no such {kind} file")
     if p.is_dir():
         raise UserError(f"{p}: is a directory, not a {kind}")
     if not p.is_file():
@@ -116,6 +116,25 @@ def check_input(path: str | os.PathLike, *, kind: str = "file", allow_empty: boo
     if not first and not allow_empty:
         raise UserError(f"{p}: empty file, not a {kind}")
     return p
+
+
+def flight_log_problem(path: str | os.PathLike) -> str | None:
+    """Why a file is not a flight log (no MAVLink record at all), or None. A log torn or
+    damaged after its first record is still one: its reader replays up to the damage."""
+    from hil.link.mavlink_io import TlogDamage, read_tlog
+
+    p = Path(path)
+    if next(read_tlog(p, TlogDamage()), None) is None:
+        return f"{p}: not a flight log (no MAVLink record in its {p.stat().st_size} bytes)"
+    return None
+
+
+def require_flight_log(path: str | os.PathLike) -> Path:
+    """The path, or a one-line UserError when the file holds no flight log (flight_log_problem)."""
+    problem = flight_log_problem(path)
+    if problem is not None:
+        raise UserError(problem)
+    return Path(path)
 
 
 def _probe_folder(folder: Path, label: str) -> None:

@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hil.commands.paths import InputFile, Number, OutputFile, check_output, free_name
+from hil.commands.paths import InputFile, Number, OutputFile, check_output, free_name, require_flight_log
 from hil.errors import UserError
 
 
@@ -57,7 +57,7 @@ def _output(args: argparse.Namespace) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from hil.link.mavlink_io import TlogDamage, read_tlog
+    from hil.link.mavlink_io import TlogDamage
     from hil.model import VehicleFileError, load_vehicle
 
     from groundstation.replay import play_in_console, tlog_to_rrd
@@ -66,9 +66,7 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError("--speed applies to --console only (the .rrd holds the flight's own timing)")
     if args.console and not sys.stdout.isatty():
         raise UserError("--console needs a terminal")
-    if next(read_tlog(args.tlog, TlogDamage()), None) is None:
-        size = args.tlog.stat().st_size
-        raise UserError(f"{args.tlog}: not a flight log (no MAVLink record in its {size} bytes)")
+    require_flight_log(args.tlog)
     try:
         vehicle = load_vehicle(args.vehicle)
     except VehicleFileError as exc:

@@ -76,7 +76,8 @@ def register(sub) -> None:
     p.add_argument("--speed", type=Number(float, above=0), default=1.0, metavar="X",
                    help="with --sim (or --sim-board, as far as simavr keeps up): run the emulated vehicle X times "
                         "faster than real time")
-    p.add_argument("--eeprom", type=Path, default=None, metavar="FILE",
+    p.add_argument("--eeprom", type=OutputFile("EEPROM image", replaces=True, option="--eeprom"), default=None,
+                   metavar="FILE",
                    help="with --sim-board: keep the board's EEPROM (parameters, signing key, relay counters) in FILE "
                         "across runs")
     p.add_argument("--script", default=None, metavar="NAME", type=Name("script", SCRIPTS),

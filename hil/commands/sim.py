@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hil.commands.paths import InputFile, Name, Number, OutputFile, os_errors
+from hil.commands.paths import InputFile, Name, Number, OutputFile, os_errors, require_flight_log
 from hil.errors import UserError
 from hil.model import VehicleFileError, load_vehicle
 from hil.model.programmes import PROGRAMME_NAMES, programme
@@ -86,6 +86,7 @@ def _run(args: argparse.Namespace) -> int:
     noise = SensorNoise.ideal() if args.no_noise else None
     what = "rows" if args.out.suffix.lower() == ".csv" else "records"
     if args.inputs is not None:
+        require_flight_log(args.inputs)
         flight = read_flight(args.inputs)  # every problem with the log is found before --out is made
         for note in flight.problems():
             print(f"hil sim: {args.inputs}: {note}", file=sys.stderr)
