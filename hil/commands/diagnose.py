@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from hil.commands.paths import InputFile, Number, OutputFile, free_name, require_flight_log
 from hil.errors import UserError
 from hil.model import VehicleFileError, load_vehicle
 
@@ -16,13 +17,18 @@ def register(sub) -> None:
         description="Replay a flight's thruster states through the model in short segments, measure the gap "
                     "on held-out segments, localise it, fit every effect of the library, name the one that "
                     "explains the flight (or none, or ambiguous), and write the augmented vehicle file.")
-    p.add_argument("flight", type=Path, metavar="FLIGHT.tlog", help="the flight log (.tlog)")
-    p.add_argument("--vehicle", type=Path, default=None, metavar="VEHICLE.toml",
+    p.add_argument("flight", type=InputFile("flight log", (".tlog",)), metavar="FLIGHT.tlog",
+                   help="the flight log (.tlog)")
+    p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="VEHICLE.toml",
                    help="vehicle file of the nominal model (default AMC ROV-IV)")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="output directory (default: FLIGHT-diagnosis next to the log)")
-    p.add_argument("--workers", type=int, default=2, metavar="N", help="processes for the fits (default 2)")
-    p.add_argument("--segment", type=float, default=None, metavar="S", help="segment length in seconds (default 3)")
+    p.add_argument("--out", type=OutputFile("diagnosis folder", is_dir=True, option="--out"), default=None,
+                   metavar="DIR", help="output directory (default: FLIGHT-diagnosis next to the log, or the next "
+                                       "free name when an earlier diagnosis is there)")
+    p.add_argument("--force", action="store_true", help="write into an existing --out folder")
+    p.add_argument("--workers", type=Number(int, at_least=1), default=2, metavar="N",
+                   help="processes for the fits (default 2)")
+    p.add_argument("--segment", type=Number(float, above=0.5, unit="s"), default=None, metavar="S",
+                   help="segment length in seconds (default 3)")
     p.add_argument("--no-rrd", action="store_true", help="skip the Rerun recording")
     p.set_defaults(func=run)
 
@@ -39,12 +45,11 @@ def _run(args: argparse.Namespace) -> int:
     from hil.diagnose.report import write_report
     from hil.diagnose.workflow import Options, diagnose
 
-    if not args.flight.exists():
-        raise UserError(f"{args.flight}: no such flight log")
+    require_flight_log(args.flight)
     if args.workers < 1:
         raise UserError("--workers must be at least 1")
     vehicle = load_vehicle(args.vehicle)
-    out = args.out if args.out is not None else args.flight.with_name(args.flight.stem + "-diagnosis")
+    out = args.out if args.out is not None else free_name(args.flight.with_name(args.flight.stem + "-diagnosis"))
     opts = Options(workers=args.workers) if args.segment is None else Options(workers=args.workers,
                                                                               segment_s=args.segment)
     if opts.segment_s <= 0.5:
@@ -61,6 +66,8 @@ def _run(args: argparse.Namespace) -> int:
         more = ", ".join(f"{k}={v['value']:.4g}" for k, v in f["parameters"].items()
                          if v["revealed"] and not v.get("held_at_vehicle_value"))
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
+    if d.verdict == "unexplained":
+        verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
     print(f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
           f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md")
     return 0

@@ -82,8 +82,9 @@ def decide(scores: list[Score]) -> Decision:
         best = min(scores, key=lambda s: s.heldout_total) if scores else None
         why = "no candidate beats the nominal model by a clear margin"
         if best is not None and best.status == "fitted":
-            why += (f" (best: {best.effect}, held-out gap {100 * best.improvement:+.1f}% "
-                    f"vs the {100 * MIN_IMPROVEMENT:.0f}% needed, dBIC {best.delta_bic:+.0f})")
+            # The sign of the report's candidate table: the change of the held-out gap (- is smaller).
+            why += (f" (best: {best.effect}, held-out gap {-100 * best.improvement:+.1f}% "
+                    f"where -{100 * MIN_IMPROVEMENT:.0f}% is needed, dBIC {best.delta_bic:+.0f})")
         return Decision("none", None, [], why)
     top = qualified[0]
     tied = [s for s in qualified[1:]
