@@ -87,7 +87,7 @@ async def arm_with_the_pad(pilot, rig: Rig) -> None:
     rig.button("BTN_START")
     assert await until(pilot, lambda: isinstance(rig.app.screen, ConfirmScreen), 2.0)
     assert await until(pilot, lambda: "ARM the thrusters?" in screen_text(rig.app), 1.0)
-    assert "BTN_START again confirms" in screen_text(rig.app)
+    assert "On the gamepad: Start (BTN_START) again confirms." in screen_text(rig.app)
     rig.button("BTN_START")  # the same button again confirms
     assert await until(pilot, lambda: status.armed, 3.0)
 
@@ -299,6 +299,6 @@ def test_the_help_lists_the_gamepad_mapping_in_use(vehicle_link):
             text = screen_text(rig.app)
             assert "Gamepad (packaged gamepad mapping)" in text
             assert "ABS_RY inverted" in text and "forward: deadzone 0.10, expo 0.30" in text
-            assert "BTN_START" in text and "no lateral thruster" in text
+            assert "Start (BTN_START)" in text and "D-pad up (ABS_HAT0Y-)" in text and "no lateral thruster" in text
 
     run(scenario())

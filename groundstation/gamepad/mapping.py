@@ -29,6 +29,22 @@ DEADZONE_MAX = 0.5
 
 DEFAULT_MAPPING_FILE = "default.toml"
 
+# What an Xbox-style pad's buttons are called on the pad itself (xpad's names), for the pilot.
+PAD_LABELS = {
+    "BTN_START": "Start", "BTN_SELECT": "Back", "BTN_MODE": "Guide", "BTN_A": "A", "BTN_SOUTH": "A",
+    "BTN_B": "B", "BTN_EAST": "B", "BTN_X": "X", "BTN_NORTH": "X", "BTN_Y": "Y", "BTN_WEST": "Y",
+    "BTN_TL": "LB", "BTN_TR": "RB", "BTN_THUMBL": "left stick press", "BTN_THUMBR": "right stick press",
+    "ABS_HAT0Y-": "D-pad up", "ABS_HAT0Y+": "D-pad down", "ABS_HAT0X-": "D-pad left", "ABS_HAT0X+": "D-pad right",
+    "BTN_DPAD_UP": "D-pad up", "BTN_DPAD_DOWN": "D-pad down", "BTN_DPAD_LEFT": "D-pad left",
+    "BTN_DPAD_RIGHT": "D-pad right",
+}
+
+
+def pad_label(control: str) -> str:
+    """'Start (BTN_START)': the pad's name for a control and the mapping file's."""
+    label = PAD_LABELS.get(control)
+    return f"{label} ({control})" if label else control
+
 
 class MappingError(ValueError):
     """A mapping file that cannot be used; str() is one line naming the file and the key."""

@@ -65,8 +65,10 @@ def gamepad_help(mapping) -> list[tuple[str, list[KeyHelp]]]:
         what = name + (" (no lateral thruster on this vehicle: sent, not acted on)" if name == "lateral" else "")
         rows.append(KeyHelp(a.source + (" inverted" if a.invert else ""),
                             f"{what}: deadzone {a.deadzone:.2f}, expo {a.expo:.2f}"))
+    from groundstation.gamepad.mapping import pad_label
+
     for b in mapping.buttons:
-        rows.append(KeyHelp(b.control, ACTION_HELP.get(b.action, b.action)))
+        rows.append(KeyHelp(pad_label(b.control), ACTION_HELP.get(b.action, b.action)))
     return [(f"Gamepad ({mapping.source})", rows)]
 
 

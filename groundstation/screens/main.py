@@ -212,7 +212,9 @@ class MainScreen(Screen):
                   else "All thrusters stop; the vehicle drifts.")
 
         if self.gamepad is not None:
-            button = " / ".join(self.gamepad.mapping.controls_for("arm" if arm else "disarm")
+            from groundstation.gamepad.mapping import pad_label
+
+            button = " / ".join(pad_label(c) for c in self.gamepad.mapping.controls_for("arm" if arm else "disarm")
                                 + self.gamepad.mapping.controls_for("arm_toggle"))
             if button:
                 detail += f"\nOn the gamepad: {button} again confirms."
