@@ -131,3 +131,43 @@ def test_recordings_round_trip(tmp_path):
     back = Recording.load(tmp_path / "pad.jsonl")
     assert back.axes == rec.axes and back.keys == rec.keys and back.name == rec.name
     assert [tuple(e) for e in back.events] == rec.events
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from groundstation.gamepad.mapping import ACTIONS  # noqa: E402
+
+STICKS = ("ABS_X", "ABS_Y", "ABS_RX", "ABS_RY")
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(STICKS), st.floats(-0.099, 0.099)), min_size=1, max_size=80))
+def test_a_stick_trembling_inside_its_deadzone_asks_for_nothing(jitter):
+    """A real stick never rests exactly at centre; inside the deadzone it must not make the
+    relays chatter."""
+    r = reader_for(xpad())
+    for name, frac in jitter:
+        r.feed([(EV_ABS, A[name], raw(frac)), SYN])
+        assert r.sticks().neutral
+
+
+EVENT = st.one_of(
+    st.tuples(st.just(EV_ABS), st.integers(0, 0x3F), st.integers(-(2 ** 31), 2 ** 31 - 1)),
+    st.tuples(st.just(EV_KEY), st.integers(0x100, 0x2FF), st.integers(0, 2)),
+    st.tuples(st.just(EV_SYN), st.sampled_from([SYN_REPORT, SYN_DROPPED, 1, 2]), st.integers(0, 1)),
+    st.tuples(st.integers(0, 0x1F), st.integers(0, 0x2FF), st.integers(-5, 5)),  # other event types
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(EVENT, max_size=120))
+def test_any_event_stream_keeps_the_demand_in_range_and_acts_only_on_mapped_buttons(events):
+    r = reader_for(xpad())
+    for i in range(0, len(events), 7):
+        actions = r.feed(events[i:i + 7])
+        assert all(a in ACTIONS for a in actions)
+        if r.needs_resync:
+            r.resync({}, set())
+        s = r.sticks()
+        assert all(-1.0 <= v <= 1.0 for v in (s.forward, s.lateral, s.vertical, s.yaw))
