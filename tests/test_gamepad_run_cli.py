@@ -3,7 +3,6 @@ a real terminal for the console, the emulated firmware on a pty."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 
