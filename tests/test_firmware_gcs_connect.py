@@ -8,19 +8,16 @@ HOME_POSITION both ways (REQUEST_MESSAGE 242 and MAV_CMD_GET_HOME_POSITION 410, 
 MAVProxy repeats until it has one). SYS_STATUS says what the vehicle has, and nothing that
 MAVProxy reads as a fence breach.
 
-One test body for every firmware: the emulated firmware (firmware_sim on a pty) here; the
-board firmware joins by adding its launcher to FIRMWARES.
+One test body for every firmware: conftest's `target` runs it on the emulated firmware
+(firmware_sim on a pty) and on the compiled board firmware (simboard).
 """
 
 from __future__ import annotations
-
-import contextlib
 
 import pytest
 
 from hil.control.mission import lawnmower
 from hil.link.mission_protocol import mission_to_items, upload_mission
-from hil.link.pty_pair import sim_link
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_UNSUPPORTED,
@@ -48,18 +45,21 @@ SENSORS = 0x1 | 0x2 | 0x8  # gyro, accelerometer, absolute pressure: what every 
 SPEED = 5.0
 
 
-@contextlib.contextmanager
-def firmware_sim(**options):
-    with sim_link(speed=SPEED, **options) as (sim, link):
-        yield link
+# What the board firmware does not answer yet (firmware/INTERFACE.md lists AUTOPILOT_VERSION
+# but neither the mission list nor HOME_POSITION): strict, so the day it does, these markers go.
+BOARD_GAPS = {
+    "test_every_request_of_a_connecting_ground_station_is_answered": "board: no MISSION_COUNT, no HOME_POSITION yet",
+    "test_home_is_where_the_vehicle_started": "board: MAV_CMD_GET_HOME_POSITION not answered yet",
+}
 
 
-FIRMWARES = {"firmware_sim": firmware_sim}
-
-
-@pytest.fixture(params=list(FIRMWARES))
-def link(request):
-    with FIRMWARES[request.param]() as link:
+@pytest.fixture
+def link(target, request):
+    """A connected link to each target of tests/conftest.py (the emulated firmware, the board)."""
+    gap = BOARD_GAPS.get(request.node.originalname)
+    if target.is_board and gap:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=gap))
+    with target.link(speed=SPEED) as (vehicle, link):
         yield link
 
 
