@@ -33,7 +33,7 @@ AVR_FLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu++11 -fno-exceptions -fno-
 AVR_LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections -Wl,-u,vfprintf -lprintf_flt -lm
 HOST_FLAGS = -O1 -g -std=gnu++11 -fno-exceptions $(COMMON_FLAGS) -DHOST_TEST
 
-.PHONY: all host-test relay-trace flash clean size mavlink
+.PHONY: all host-test relay-trace cycles flash clean size mavlink
 
 all: $(BUILD)/rov.hex size
 
@@ -89,6 +89,15 @@ relay-trace: $(BUILD)/relay-trace
 $(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util.h
 	@mkdir -p $(BUILD)
 	$(HOSTCXX) -O1 -std=gnu++11 -I src tests/relay_trace.cpp src/relays.cpp -lm -o $@
+
+# Cycle costs of the heavy pieces on the AVR (bench/bench_firmware_avr.py runs it on simavr).
+cycles: $(BUILD)/cycles.elf
+
+CYCLES_SRC = tests/avr_cycles.cpp src/ahrs.cpp src/control.cpp src/relays.cpp src/sensors.cpp src/mav_table.cpp src/text.cpp
+
+$(BUILD)/cycles.elf: $(CYCLES_SRC) $(HEADERS) $(MAVSTAMP)
+	@mkdir -p $(BUILD)
+	$(CXX_AVR) $(AVR_FLAGS) $(CYCLES_SRC) $(AVR_LDFLAGS) -o $@
 
 flash: $(BUILD)/rov.hex
 	avrdude -c wiring -p m2560 -P $(PORT) -b 115200 -D -U flash:w:$(BUILD)/rov.hex:i
