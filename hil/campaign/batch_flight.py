@@ -3,8 +3,8 @@
 The survey is the onboard autopilot's AUTO mode (hil.control.autopilot: line-of-sight
 guidance on the course over ground with the measured crab angle, the PD heading and depth
 laws with their boundary layer and deadzone, differential mixing) written on (N,) arrays.
-It is the autopilot's PD steering path (`steer_timed = 0`; the timed steering is not
-batched), and every vehicle flies behind its own relay bank (RelayBankBatch: RelayBank's
+It is the autopilot's PD steering path (`steer_timed = auto_steer_timed = 0`; the timed
+steering is not batched; `auto_full_thrust` is followed), and every vehicle flies behind its own relay bank (RelayBankBatch: RelayBank's
 sigma-delta time-proportioning at its fixed cycle, without a switching budget) with its own
 thrust law and coefficients (BatchPlant). Navigation is the true state at the autopilot's
 50 Hz (ideal sensors); the depth rate is the filtered difference the board uses. A test
@@ -31,6 +31,8 @@ from hil.model.simulator import initial_state
 from hil.model.vehicle import Vehicle
 
 CONTROL_DT_S = 0.02  # the autopilot's rate (the 50 Hz telemetry it is fed)
+# Autopilot._drift_angle learns the crab angle only above this ground speed (making way)
+DRIFT_MIN_SPEED_M_S = 0.3
 DEPTH_RATE_TAU_S = 0.3  # hil.control.navigation.Navigator's depth-rate filter
 
 
@@ -103,6 +105,8 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
     n = len(vehicles)
     if len(params) != n:
         raise ValueError(f"{len(params)} controller settings for {n} vehicles")
+    if any(getattr(p, "auto_steer_timed", 0.0) >= 0.5 for p in params):
+        raise ValueError("the batch survey flies AUTO's PD steering (auto_steer_timed = 0), not the timed steering")
     plant = BatchPlant(list(vehicles))
     relays = RelayBankBatch(plant.alloc.shape[1], n, min_dwell_s=plant.min_dwell_s,
                             switch_delay_s=plant.switch_delay_s)
@@ -126,7 +130,8 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
     S = {"alive": np.arange(n), "k": np.zeros(n, dtype=int), "drift": np.zeros(n), "depth_f": x[2].copy(),
          "depth_rate": np.zeros(n), "xte_sq": np.zeros(n), "xte_max": np.zeros(n), "dep_sq": np.zeros(n),
          "samples": np.zeros(n), "done_t": np.full(n, np.inf), "pos_kp": P["pos_kp"],
-         "drift_filter": P["drift_filter_s"], "lookahead": P["los_lookahead_m"]}
+         "drift_filter": P["drift_filter_s"], "lookahead": P["los_lookahead_m"],
+         "full_thrust": P.get("auto_full_thrust", np.zeros(n)) >= 0.5}
     out = {key: np.zeros(n) for key in ("xte_sq", "xte_max", "dep_sq", "samples", "switches")}
     out["done_t"] = np.full(n, np.inf)
 
@@ -178,13 +183,14 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
             S["samples"] += on_leg
             # guidance: LOS on the course over ground minus the filtered crab angle
             raw_drift = np.clip(_wrap(np.arctan2(ve, vn) - yaw), -0.6, 0.6)
-            upd = on_leg & (np.hypot(vn, ve) > 0.12)
+            upd = on_leg & (np.hypot(vn, ve) > DRIFT_MIN_SPEED_M_S)
             S["drift"] = np.where(upd, S["drift"] + (0.02 / S["drift_filter"]) * _wrap(raw_drift - S["drift"]),
                                   S["drift"])
             heading_leg = alpha - np.arctan(cross / S["lookahead"]) - S["drift"]
             remaining = length - along
             speed_leg = np.minimum(1.0, wspeed[ka] / MAX_SURGE_M_S)
             speed_leg = np.where(remaining < 1.0, speed_leg * np.maximum(0.4, remaining), speed_leg)
+            speed_leg = np.where(S["full_thrust"], 1.0, speed_leg)  # AUTO's legs at full thrust
             dn0, de0 = wn[0] - north, we[0] - east
             speed_first = np.minimum(min(1.0, wspeed[0] / MAX_SURGE_M_S), S["pos_kp"] * np.hypot(dn0, de0))
             heading = np.where(k == 0, np.arctan2(de0, dn0), heading_leg)

@@ -218,9 +218,9 @@ def check_name(src: str, name: str, survey: bool) -> None:
         if len(parts) != 2 or parts[1] not in CONTROLLER_PARAMETERS:
             raise SpecError(f"{src}: [vary] '{name}': not an autopilot parameter"
                             f"{_close(parts[-1], CONTROLLER_PARAMETERS)}")
-        if parts[1].startswith("steer_"):
+        if "steer" in parts[1]:
             raise SpecError(f"{src}: [vary] '{name}': the batch survey flies the PD steering path "
-                            "(steer_timed = 0); the timed steering's parameters do not apply")
+                            "(steer_timed = auto_steer_timed = 0); the timed steering's parameters do not apply")
     else:
         raise SpecError(f"{src}: [vary] '{name}': a varied quantity is one of {', '.join(kinds)}")
 

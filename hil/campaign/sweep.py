@@ -48,7 +48,9 @@ def build_sample(base, names: list[str], values):
     v = dataclasses.replace(base, **vfields) if vfields else base
     for effect, params in effects.items():
         v = dataclasses.replace(v, effects=v.effects.with_effect(effect, params))
-    return v, AutopilotParams(**ctrl)
+    # the batch flies the PD steering path: say so in the settings it flies
+    pd = {k: 0.0 for k in ("steer_timed", "auto_steer_timed") if k in AutopilotParams.__dataclass_fields__}
+    return v, AutopilotParams(**{**pd, **ctrl})
 
 
 def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:

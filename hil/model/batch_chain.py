@@ -14,8 +14,10 @@ from typing import Sequence
 
 import numpy as np
 
+from hil.core.thrust import thrust_N_array
 from hil.model.dynamics import PlantParams, plant_params, rotation_elements, stack_params
 from hil.model.integrate import rk4_step_batch
+from hil.model.simulator import input_term_names
 from hil.model.thrusters import allocation_matrix, thrust_law
 from hil.model.vehicle import Vehicle
 
@@ -144,6 +146,11 @@ class BatchPlant:
         for v in vehicle_list[1:]:
             if not np.allclose(allocation_matrix(v), self.alloc):
                 raise ValueError("a batch must share one thruster layout")
+        named = [input_term_names(v) for v in vehicle_list]
+        if any(named):
+            # their force depends on time, supply sag and contacts per step: simulate_batch's inputs
+            raise ValueError(f"[effects.extra_force] input terms ({', '.join(sorted({t for n in named for t in n}))}) "
+                             "are not flown by the closed-loop batch; use a vehicle without them")
         self.params = take_params(stack_params([plant_params(v) for v in vehicle_list]), inverse)
         laws = [thrust_law(v) for v in vehicle_list]
         self.k = np.array([law.k_N_per_V for law in laws])[inverse][None, :]
@@ -178,9 +185,7 @@ class BatchPlant:
 
     def thrust_from_volts(self, volts: np.ndarray) -> np.ndarray:
         """Thrust target (n_thr, N) [N] for terminal voltages (n_thr, N) [V]."""
-        excess = np.maximum(np.abs(volts) - self.dead, 0.0)
-        target = np.sign(volts) * self.k * excess * self.gains
-        return np.where(volts < 0, target * self.ratio, target)
+        return thrust_N_array(volts, self.k, self.dead, self.ratio, self.gains)
 
     def step(self, x: np.ndarray, contacts: np.ndarray, dt_s: float) -> np.ndarray:
         """One step from contact levels (n_thr, N) in {-1, 0, 1}: new state (13, N)."""
