@@ -811,6 +811,24 @@ void say_missing_sensors() {
     else if (!ms.crc_ok) say(MAV_SEVERITY_CRITICAL, FSTR("Depth sensor PROM CRC bad"));
 }
 
+// A cable fixed while the board runs: look again for what was missing (disarmed only; a
+// device that is still absent NACKs its address at once, one that appears is set up once,
+// with the MPU-9250's 100 ms reset wait).
+void reprobe_sensors() {
+    if (!mpu.present && mpu.init()) {
+        say(MAV_SEVERITY_INFO, FSTR("IMU MPU-9250 found"));
+        imu_have = false;
+    }
+    if (mpu.present && !ak.present && ak.init()) {
+        say(MAV_SEVERITY_INFO, FSTR("Magnetometer AK8963 found"));
+        mag_have = false;
+    }
+    if ((!ms.present || !ms.crc_ok) && ms.init()) {
+        say(MAV_SEVERITY_INFO, FSTR("Depth sensor MS5837-30BA found"));
+        baro_have = false;
+    }
+}
+
 // --- tasks -----------------------------------------------------------------------------
 
 // The bytes of the frame being parsed: when it fails its CRC (a false start byte inside
@@ -1072,7 +1090,10 @@ bool task_housekeeping(uint32_t now_us) {
     announce_rejects(now);
     if ((int32_t)(now - next_sensor_text_ms) >= 0) {
         next_sensor_text_ms = now + SENSOR_TEXT_MS;
-        if (!armed && !hil_active && (sensors_missing() || !ak.present)) say_missing_sensors();
+        if (!armed && !hil_active && (sensors_missing() || !ak.present)) {
+            reprobe_sensors();
+            say_missing_sensors();
+        }
     }
     if ((int32_t)(now - next_loop_text_ms) >= 0) {
         next_loop_text_ms = now + LOOP_TEXT_MS;

@@ -549,6 +549,19 @@ APP_TEST(without_sensors_it_boots_heartbeats_says_what_is_missing_and_refuses_to
     CHECK(!armed_in_heartbeat());
 }
 
+APP_TEST(a_sensor_plugged_in_after_boot_is_found_within_ten_seconds_while_disarmed) {
+    boot(false);
+    host::mpu_on = host::ms_on = true;  // the cable fixed
+    size_t from = gcs->msgs.size();
+    run_ms(11000);
+    CHECK(gcs->said("IMU MPU-9250 found", from));
+    CHECK(gcs->said("Magnetometer AK8963 found", from));
+    CHECK(gcs->said("Depth sensor MS5837-30BA found", from));
+    command(MAV_CMD_COMPONENT_ARM_DISARM, 1);
+    run_ms(50);
+    CHECK(last_ack(MAV_CMD_COMPONENT_ARM_DISARM) == MAV_RESULT_ACCEPTED);
+}
+
 APP_TEST(with_sensors_the_telemetry_plan_runs_at_its_rates) {
     host::reset_all();
     boot(true);
