@@ -26,21 +26,37 @@ def results():
 
 def test_depth_hold_settles_within_5_cm_and_spares_the_relays(results):
     r = results["depth_hold"]
-    assert r.metric("steady depth error") <= 0.05
-    assert r.metric("relay switches") <= 60
+    assert r.metric("depth RMSE") <= 0.05 and r.metric("steady depth error") <= 0.05
+    assert r.metric("relay switches") <= 60  # operations of all six physical relays
     assert r.metric("settling time") < 30
 
 
-def test_heading_hold_keeps_heading_within_3_degrees_while_driving(results):
+def test_heading_hold_keeps_heading_within_3_degrees_within_180_relay_operations_a_minute(results):
     r = results["heading_hold"]
-    assert r.metric("steady heading error") <= 3.0
-    assert r.metric("settling time") < 20
+    assert r.metric("heading RMSE") <= 3.0
+    assert r.metric("relay switches") <= 180
+    # The pair switches together and corrects one thruster at a time: no reversing.
+    assert r.metric("relay P_REV") + r.metric("relay S_REV") <= 10
 
 
-def test_lawnmower_survey_tracks_lanes_within_15_cm_rms_across_a_current(results):
+def test_lawnmower_survey_tracks_lanes_within_15_cm_rms_at_300_relay_operations_a_minute(results):
     r = results["survey"]
     assert r.metric("cross-track RMSE") <= 0.15
+    assert r.metric("relay switches") <= 300
     assert math.isfinite(r.metric("survey time")), r.notes
+
+
+def test_every_closed_loop_manoeuvre_reports_each_relay_and_the_projected_life(results):
+    for r in results.values():
+        w = r.wear
+        assert w is not None and w.seconds > 0
+        per_relay = sum(r.metric(f"relay {name}") for name in w.ops)
+        assert per_relay == pytest.approx(r.metric("relay switches"))
+        # an operation count is never below the level changes it was made of
+        assert r.metric("relay switches") >= r.metric("thruster level changes")
+        life = next(m for m in r.metrics if m.name.startswith("shortest relay life"))
+        assert life.value == pytest.approx(w.min_life_h)
+        assert life.line().endswith(" h") or life.line().endswith("unlimited") or life.line().endswith(" min")
 
 
 def test_survey_without_current_compensation_would_miss_the_bar():

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 
 from hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
+from hil.core.wear import RELAY_NAMES, WearReport, format_life_h
 from hil.control.mission import lawnmower, survey_errors
 from hil.control.navigation import Navigator
 from hil.model import Simulator, Vehicle, initial_state
@@ -34,6 +35,8 @@ class Metric:
     unit: str
 
     def line(self) -> str:
+        if self.unit == "h":  # a projected life
+            return f"{self.name}: {format_life_h(self.value)}"
         fmt = f"{self.value:.0f}" if self.unit in ("per minute",) else f"{self.value:.3g}" if abs(self.value) < 100 else f"{self.value:.1f}"
         return f"{self.name}: {fmt} {self.unit}".rstrip()
 
@@ -45,8 +48,9 @@ class ManoeuvreResult:
     metrics: list[Metric]
     track: np.ndarray  # (n, 5): t, north, east, down, yaw (true state at 50 Hz)
     planned: np.ndarray | None = None  # (k, 2) planned north/east waypoints
-    switches: int = 0
+    switches: int = 0  # thruster level changes over the whole flight
     notes: list[str] = field(default_factory=list)
+    wear: WearReport | None = None  # relay operations over the measured stretch
 
     def metric(self, name: str) -> float:
         return next(m.value for m in self.metrics if m.name == name)
@@ -71,11 +75,23 @@ class _Recorder:
     def __init__(self) -> None:
         self.rows: list[tuple[float, float, float, float, float]] = []
         self.sim: Simulator | None = None
+        self._ops: list[tuple[float, dict[str, int], int]] = []  # (t, operations, level changes) per tick
+        self._last_wear: WearReport | None = None
 
     def __call__(self, sim: Simulator) -> None:
         self.sim = sim
         s = sim.snapshot()
         self.rows.append((s.t_s, *s.position_ned_m, s.euler_rad[2]))
+        self._ops.append((s.t_s, sim.relays.operations, sim.relays.switch_count))
+
+    def wear(self, t0_s: float, t1_s: float) -> WearReport:
+        """Relay operations between two times of the flight (the measured stretch)."""
+        def at(t: float):
+            return next(((o, c) for tt, o, c in self._ops if tt >= t - 1e-9), self._ops[-1][1:])
+        (o0, c0), (o1, c1) = at(t0_s), at(t1_s)
+        budget = self.sim.relays.budget or self.sim.vehicle.relay_budget
+        self._last_wear = WearReport({r: o1[r] - o0[r] for r in RELAY_NAMES}, t1_s - t0_s, c1 - c0, budget)
+        return self._last_wear
 
     @property
     def track(self) -> np.ndarray:
@@ -111,8 +127,19 @@ def with_current(vehicle: Vehicle, north_m_s: float, east_m_s: float) -> Vehicle
     )
 
 
-def _switches_per_minute(switches: int, seconds: float) -> float:
-    return switches / max(seconds, 1e-9) * 60.0
+def _params(given: AutopilotParams | None, vehicle: Vehicle) -> AutopilotParams:
+    """The autopilot's parameters: as given, else sized from the vehicle's switching budget."""
+    return dataclasses.replace(given) if given else AutopilotParams.for_budget(vehicle.relay_budget)
+
+
+def wear_metrics(w: WearReport) -> list[Metric]:
+    """Relay wear as metrics: operations per minute of all six relays and of each, the old
+    level-change figure, and the shortest projected relay life at that rate."""
+    out = [Metric("relay switches", w.per_min(), "per minute"),
+           Metric("thruster level changes", w.level_changes_per_min, "per minute")]
+    out += [Metric(f"relay {r}", w.per_min(r), "per minute") for r in RELAY_NAMES]
+    out.append(Metric(f"shortest relay life ({w.worst_relay})", w.min_life_h, "h"))
+    return out
 
 
 def _settling_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
@@ -170,7 +197,8 @@ def fly_manoeuvre(
             rate = (d[tr[:, 0] <= 8][-1] - d[tr[:, 0] >= 4][0]) / 4.0
             metrics += [Metric("descent rate", rate, "m/s"), Metric("maximum depth", float(d.max()), "m")]
         else:
-            metrics.append(Metric("relay switches", rec.sim.relays.switch_count, ""))
+            metrics.append(Metric("relay switches", rec.sim.relays.operation_count, ""))
+            metrics += wear_metrics(rec.wear(0.0, seconds))[1:]
     elif name in ("turning_circle", "spiral_dive"):
         vertical = 0.5 if name == "spiral_dive" else 0.0
         open_loop(None, 60.0, demands=lambda t: (1.0, 0.5, vertical))
@@ -181,7 +209,7 @@ def fly_manoeuvre(
         metrics += [Metric("turning diameter", diameter, "m"), Metric("steady yaw rate", math.degrees(rate), "deg/s")]
         if vertical:
             metrics.append(Metric("descent rate", (steady[-1, 3] - steady[0, 3]) / (steady[-1, 0] - steady[0, 0]), "m/s"))
-        metrics.append(Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, 60.0), "per minute"))
+        metrics += wear_metrics(rec.wear(0.0, 60.0))
     elif name == "zigzag":
         state = {"dir": 1}
 
@@ -199,8 +227,9 @@ def fly_manoeuvre(
         yaw = np.degrees(np.unwrap(rec.track[:, 4]))
         overshoot = max(float(yaw.max()) - 20.0, float(-yaw.min()) - 20.0)
         metrics.append(Metric("heading overshoot", overshoot, "deg"))
+        metrics += wear_metrics(rec.wear(0.0, 60.0))
     elif name == "depth_hold":
-        ap = Autopilot(dataclasses.replace(autopilot_params) if autopilot_params else None)
+        ap = Autopilot(_params(autopilot_params, v))
         ctrl = OnboardController(ap, "ALT_HOLD")
         ap.update("ALT_HOLD", ctrl.nav.state(0.0), PilotInput())
         ap._last_mode = "ALT_HOLD"
@@ -209,16 +238,16 @@ def fly_manoeuvre(
         tr = rec.track
         err = tr[:, 3] - 2.0
         steady = tr[:, 0] > 30.0
-        sw_vertical = rec.sim.relays._channels[2].switches
+        w = rec.wear(0.0, 90.0)
         metrics += [
             Metric("settling time", _settling_time(tr[:, 0], err, 0.05), "s"),
             Metric("steady depth error", float(np.mean(np.abs(err[steady]))), "m"),
             Metric("depth RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), "m"),
-            Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, 90.0), "per minute"),
-            Metric("vertical relay switches", _switches_per_minute(sw_vertical, 90.0), "per minute"),
+            *wear_metrics(w),
+            Metric("vertical relay switches", w.per_min("V_EN") + w.per_min("V_REV"), "per minute"),
         ]
     elif name == "heading_hold":
-        ap = Autopilot(dataclasses.replace(autopilot_params) if autopilot_params else None)
+        ap = Autopilot(_params(autopilot_params, v))
         ctrl = OnboardController(ap, "STABILIZE", PilotInput(forward=0.5))
         ap.update("STABILIZE", ctrl.nav.state(0.0), PilotInput())
         ap._last_mode = "STABILIZE"
@@ -231,12 +260,12 @@ def fly_manoeuvre(
             Metric("settling time", _settling_time(tr[:, 0], err, 3.0), "s"),
             Metric("steady heading error", float(np.mean(np.abs(err[steady]))), "deg"),
             Metric("heading RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), "deg"),
-            Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, 60.0), "per minute"),
+            *wear_metrics(rec.wear(0.0, 60.0)),
         ]
     else:  # survey
         mission = survey_mission()
         planned = np.array([(w.north_m, w.east_m) for w in mission.waypoints])
-        ap = Autopilot(dataclasses.replace(autopilot_params) if autopilot_params else None)
+        ap = Autopilot(_params(autopilot_params, v))
         ap.set_mission(mission)
         ctrl = OnboardController(ap, "AUTO")
         fly(v, None, 240.0, out, controller=ctrl, mode="AUTO", state0=start, **common)
@@ -250,9 +279,11 @@ def fly_manoeuvre(
             Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else float("nan"), "m"),
             Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else float("nan"), "m"),
             Metric("survey time", done_t, "s"),
-            Metric("relay switches", _switches_per_minute(rec.sim.relays.switch_count, min(done_t, 240.0)), "per minute"),
+            # Counted until the last lane ends: the station keeping after it is not the survey.
+            *wear_metrics(rec.wear(0.0, min(done_t, 240.0))),
         ]
-    return ManoeuvreResult(name, MANOEUVRES[name], metrics, rec.track, planned, rec.sim.relays.switch_count, notes)
+    return ManoeuvreResult(name, MANOEUVRES[name], metrics, rec.track, planned, rec.sim.relays.switch_count, notes,
+                           rec._last_wear)
 
 
 def wrap_array(a: np.ndarray) -> np.ndarray:
