@@ -18,7 +18,7 @@ SIZE     = avr-size
 HOSTCXX  ?= g++
 
 SRC_LOGIC = src/relays.cpp src/ahrs.cpp src/control.cpp src/failsafe.cpp src/params.cpp src/storage.cpp \
-            src/text.cpp src/sensors.cpp src/scheduler.cpp src/app.cpp src/mav_table.cpp
+            src/text.cpp src/sensors.cpp src/scheduler.cpp src/app.cpp src/mav_table.cpp src/sha256.cpp
 SRC_AVR   = $(SRC_LOGIC) src/hal_avr.cpp src/main_avr.cpp
 SRC_TEST  = tests/test_main.cpp tests/hal_host.cpp tests/fake_bus.cpp
 
@@ -93,7 +93,8 @@ $(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util
 # Cycle costs of the heavy pieces on the AVR (bench/bench_firmware_avr.py runs it on simavr).
 cycles: $(BUILD)/cycles.elf
 
-CYCLES_SRC = tests/avr_cycles.cpp src/ahrs.cpp src/control.cpp src/relays.cpp src/sensors.cpp src/mav_table.cpp src/text.cpp
+CYCLES_SRC = tests/avr_cycles.cpp src/ahrs.cpp src/control.cpp src/relays.cpp src/sensors.cpp src/mav_table.cpp src/text.cpp \
+             src/sha256.cpp
 
 $(BUILD)/cycles.elf: $(CYCLES_SRC) $(HEADERS) $(MAVSTAMP)
 	@mkdir -p $(BUILD)

@@ -8,6 +8,7 @@
 #define MAVLINK_MAX_SIGNING_STREAMS 4
 #define MAVLINK_USE_CONVENIENCE_FUNCTIONS
 #define MAVLINK_GET_MSG_ENTRY
+#include "sha256.h"  // the library's HAVE_MAVLINK_SHA256 hook: SHA-256 fit for the AVR
 #include "mavlink_types.h"
 
 extern mavlink_system_t mavlink_system;

@@ -429,6 +429,32 @@ TEST(sensor_axes_map_to_body_frd) {
     CHECK_NEAR(m.z, 4.5, 1e-6);
 }
 
+static std::string sha_hex(const std::string &msg) {
+    mavlink_sha256_ctx c;
+    mavlink_sha256_init(&c);
+    // In uneven pieces, as the signing feeds key, header, payload, CRC and link/timestamp.
+    size_t pos = 0, piece = 1;
+    while (pos < msg.size()) {
+        size_t n = std::min(piece, msg.size() - pos);
+        mavlink_sha256_update(&c, msg.data() + pos, (uint32_t)n);
+        pos += n;
+        piece = piece * 3 + 1;
+    }
+    uint8_t d[32];
+    sha256_final(&c, d);
+    char hex[65];
+    for (int i = 0; i < 32; i++) snprintf(hex + 2 * i, 3, "%02x", d[i]);
+    return hex;
+}
+
+TEST(sha256_gives_the_fips_180_digests) {
+    CHECK(sha_hex("abc") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    CHECK(sha_hex("") == "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+    CHECK(sha_hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq") ==
+          "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+    CHECK(sha_hex(std::string(1000, 'a')) == "41edece42d63e8d9bf515a9ba6932e1c20cbc9f5a5d134645adb5db1b9737ea3");
+}
+
 TEST(pid_boundary_layer_and_deadzone) {
     Pid p;
     p.g = PidGains{4.0f, 0.0f, 3.0f, 1.0f, 0.04f, 0.08f, 0.3f};
