@@ -27,6 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="hardware-in-the-loop board: internal plant off, read HIL_SENSOR from the bridge")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", help="set a parameter at boot")
+    p.add_argument("--state", default=None, metavar="PATH",
+                   help="relay operation counts kept across power cycles (default "
+                        "$XDG_STATE_HOME/rov-hil/relay_ops.json, else ~/.local/state/rov-hil/relay_ops.json; "
+                        "'none' keeps nothing)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing key file (from `hil keygen`); unsigned, wrongly signed and replayed "
                         "commands are then refused")
@@ -91,7 +95,12 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--start-attitude/--start-rates set the internal plant, which --hil-sensors turns off")
         vehicle = load_vehicle(args.vehicle)
         key = load_key_file(args.signing_key) if args.signing_key else None
+        from firmware_sim.relay_ops import RelayOpsStore, default_state_path
+
+        state_path = None if args.state == "none" else (args.state or default_state_path())
+        relay_state = RelayOpsStore(state_path)
         board = Board(vehicle, seed=args.seed, hil_sensors=args.hil_sensors, speed=args.speed, signing_key=key,
+                      relay_state=relay_state,
                       noise=SensorNoise.ideal() if args.no_noise else None)
         board.params.override(args.param)
         if attitude or body_rates:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from hil.control.autopilot import PARAMETERS, Autopilot, PilotInput
+from hil.control.autopilot import PARAMETERS, Autopilot, AutopilotParams, PilotInput
 from hil.control.mission import Mission
 from hil.control.navigation import Navigator
 from hil.link.mission_protocol import mission_from_items
@@ -48,9 +48,9 @@ def pilot_input(pilot: ManualControl) -> PilotInput:
     return PilotInput(clamp(pilot.x / 1000.0), clamp(pilot.r / 1000.0), clamp((pilot.z - 500) / 500.0))
 
 
-def autopilot_param_specs() -> list[ParamSpec]:
+def autopilot_param_specs(budget=None) -> list[ParamSpec]:
     """The autopilot's gains and limits as parameters of the parameter protocol."""
-    defaults = Autopilot().params
+    defaults = AutopilotParams.for_budget(budget) if budget is not None else AutopilotParams()
     return [ParamSpec(pid, getattr(defaults, name), lo, hi, f"autopilot {name.replace('_', ' ')}")
             for name, (pid, lo, hi) in PARAMETERS.items()]
 
@@ -92,7 +92,8 @@ class OnboardAutopilot:
 
     def __init__(self, board) -> None:
         self.board = board
-        self.autopilot = Autopilot()
+        # Sized from the vehicle file's switching budget, as `hil sim --manoeuvre` flies it.
+        self.autopilot = Autopilot(AutopilotParams.for_budget(board.vehicle.relay_budget))
         self.nav = Navigator()
         self.missions = MissionReceiver()
         self._target_seen: SetPositionTargetLocalNed | None = None

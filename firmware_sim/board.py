@@ -85,12 +85,15 @@ from hil.sim.sensors import (
     vehicle_records,
 )
 
+from hil.core.wear import OPS_PARAM_PREFIX
+
 from firmware_sim.ahrs import ComplementaryAhrs
 from firmware_sim.autopilot import OnboardAutopilot
 from firmware_sim.failsafe import Failsafes
 from firmware_sim.gcs import ConnectionAnswers, sensor_bits
 from firmware_sim.board_params import NOISE_FIELDS, param_specs
 from firmware_sim.params import ParamTable
+from firmware_sim.relay_ops import RelayOpsStore
 from firmware_sim.pilot import NEUTRAL_PILOT, Controller, clamp, manual_controller, neutral_controller  # noqa: F401
 
 START_DEPTH_M = 1.0  # the plant starts at rest 1 m down, as `hil sim` does
@@ -105,7 +108,8 @@ class Board:
     dt_s = 0.005  # 200 Hz control and plant step
 
     def __init__(self, vehicle: Vehicle, *, seed: int | None = 0, hil_sensors: bool = False, speed: float = 1.0,
-                 signing_key: bytes | None = None, noise: SensorNoise | None = None) -> None:
+                 signing_key: bytes | None = None, noise: SensorNoise | None = None,
+                 relay_state: RelayOpsStore | None = None) -> None:
         self.vehicle = vehicle
         self.hil_sensors = hil_sensors
         self.speed = speed
@@ -119,7 +123,8 @@ class Board:
         if hil_sensors:
             self.sim = None
             self.relays = RelayBank(len(vehicle.thrusters), min_dwell_s=vehicle.min_dwell_s,
-                                    switch_delay_s=vehicle.switch_delay_s)
+                                    switch_delay_s=vehicle.switch_delay_s, mode="synchronous",
+                                    budget=vehicle.relay_budget)
             self._t_s = 0.0
             self.ahrs = ComplementaryAhrs()
             self.hil_sample: HilSensor | None = None
@@ -136,6 +141,9 @@ class Board:
         self.controllers: dict[int, Controller] = {MODES["MANUAL"]: manual_controller}
         self.params = ParamTable(param_specs(vehicle, speed, hil_sensors), check=self._cross_check,
                                  on_change=self._apply_param)
+        # Lifetime relay operations: earlier power cycles' (the state file) plus this one's.
+        self.relay_state = relay_state if relay_state is not None else RelayOpsStore(None)
+        self._publish_relay_ops()
         self.urgent: list[Record] = []
         self._param_stream: deque[int] = deque()
         self._reported_levels = tuple(self.relays.levels)
@@ -337,7 +345,7 @@ class Board:
     def _apply_param(self, name: str, value: float) -> None:
         rb = self.relays
         if name == "RELAY_MODE":
-            rb.mode = "threshold" if value >= 0.5 else "proportional"
+            rb.mode = "threshold" if value >= 0.5 else "synchronous"
         elif name == "RELAY_DWELL_S":
             rb.min_dwell_s = value
         elif name == "RELAY_ON_THR":
@@ -423,8 +431,18 @@ class Board:
         levels = tuple(self.relays.levels)
         if levels != self._reported_levels:
             self._reported_levels = levels
+            self._publish_relay_ops()
             # Stamped with the tick's time: the relays switched at t, before the plant step.
             self.urgent.append(servo_output(levels, int(round(t * 1e6))))
+
+    def _publish_relay_ops(self) -> None:
+        """Lifetime operations into the read-only RLY_OPS_* parameters."""
+        for relay, total in self.relay_state.totals(self.relays.operations).items():
+            self.params.update_reading(OPS_PARAM_PREFIX + relay, total)
+
+    def save_relay_ops(self) -> None:
+        """Write the lifetime counts to the state file (the runner calls it now and then and at exit)."""
+        self.relay_state.save(self.relays.operations)
 
     def _relays_off(self) -> None:
         if any(self.relays.levels):

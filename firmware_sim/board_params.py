@@ -3,7 +3,9 @@ sensor noise (names, defaults, ranges and meanings; ParamTable enforces them).""
 
 from __future__ import annotations
 
+from hil.core.wear import OPS_PARAMS
 from hil.model import Vehicle
+from hil.model.relays import cycle_for_budget
 from hil.sim.sensors import SensorNoise
 
 from firmware_sim.autopilot import autopilot_param_specs
@@ -17,15 +19,20 @@ def param_specs(vehicle: Vehicle, speed: float, hil_sensors: bool) -> list[Param
         ParamSpec("FS_GCS_TIMEOUT", 5.0, 0.5, 120.0, "seconds without GCS heartbeat before the GCS failsafe"),
         ParamSpec("FS_PILOT_INPUT", 1, 0, 1, "pilot input failsafe: 0 off, 1 neutral and disarm", integer=True),
         ParamSpec("FS_PILOT_TIMEOUT", 3.0, 0.1, 60.0, "seconds without MANUAL_CONTROL (MANUAL, armed)"),
-        ParamSpec("RELAY_MODE", 0, 0, 1, "demand to relay: 0 time-proportioning, 1 threshold", integer=True),
+        ParamSpec("RELAY_MODE", 0, 0, 1, "demand to relay: 0 time-proportioning (a shared cycle, with memory), "
+                  "1 threshold", integer=True),
         ParamSpec("RELAY_DWELL_S", vehicle.min_dwell_s, 0.0, max(5.0, vehicle.min_dwell_s),
                   "minimum time between two switchings of one relay [s]"),
         ParamSpec("RELAY_ON_THR", 0.5, 0.01, 1.0, "threshold mode: |demand| that switches a relay on"),
         ParamSpec("RELAY_OFF_THR", 0.25, 0.0, 1.0, "threshold mode: |demand| below which it switches off"),
-        ParamSpec("RELAY_CYCLE_S", 4.0 * max(vehicle.min_dwell_s, 1e-3), 0.01, 10.0,
-                  "time-proportioning cycle at half demand [s]"),
+        ParamSpec("RELAY_CYCLE_S", min(10.0, cycle_for_budget(vehicle.relay_budget, vehicle.min_dwell_s)), 0.01, 10.0,
+                  "time-proportioning cycle [s] (default: from the vehicle's switching budget)"),
+        # Lifetime operations of each physical relay (ENABLE / REVERSE per thruster), kept
+        # across power cycles; the console reads them. Read-only: the board counts.
+        *(ParamSpec(name, 0.0, 0.0, 1e9, f"lifetime operations of relay {name[8:]}", integer=True, read_only=True)
+          for name in OPS_PARAMS),
         ParamSpec("SIM_SPEED", speed, 0.01, max(1000.0, speed), "vehicle clock / wall clock"),
-        *autopilot_param_specs(),
+        *autopilot_param_specs(vehicle.relay_budget),
     ]
     if hil_sensors:
         specs.append(ParamSpec("AHRS_TAU_S", 0.5, 0.01, 60.0, "attitude filter time constant [s]"))

@@ -23,10 +23,13 @@ class ParamSpec:
     hi: float
     doc: str
     integer: bool = False
+    read_only: bool = False  # the board sets it (a counter); a PARAM_SET is refused
 
     def check(self, value: float) -> str | None:
         """Why value is refused, or None when it is acceptable."""
         # Kept within STATUSTEXT's 50 characters: the board sends this text as it is.
+        if self.read_only:
+            return f"{self.name} refused: read-only"
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
             return f"{self.name}={value} refused: not finite"
         if not self.lo <= value <= self.hi:
@@ -58,7 +61,7 @@ class ParamTable:
         for spec in specs:
             if len(spec.name) > MAX_NAME_LEN:
                 raise ValueError(f"parameter name {spec.name!r} is longer than {MAX_NAME_LEN} characters")
-            if spec.check(spec.default) is not None:
+            if not spec.read_only and spec.check(spec.default) is not None:
                 raise ValueError(f"default of {spec.name} is out of its own range")
             self.specs[spec.name] = spec
         self.names: list[str] = list(self.specs)
@@ -77,6 +80,12 @@ class ParamTable:
 
     def index(self, name: str) -> int:
         return self.names.index(name)
+
+    def update_reading(self, name: str, value: float) -> None:
+        """The board's own update of a read-only parameter (a counter); no check, no callback."""
+        if not self.specs[name].read_only:
+            raise ValueError(f"{name} is not a read-only parameter")
+        self.values[name] = float32(float(value))
 
     def set(self, name: str, value: float) -> str | None:
         """Set a parameter; return the refusal text (value unchanged) or None when accepted."""

@@ -39,7 +39,7 @@ class RelayOpsStore:
         self.base = dict.fromkeys(RELAY_NAMES, 0)  # what earlier power cycles counted
         if self.path is not None and self.path.exists():
             self.base = self._load(self.path)
-        self._saved: dict[str, int] | None = None
+        self._saved_session = dict.fromkeys(RELAY_NAMES, 0)  # this run's counts at the last save
 
     @staticmethod
     def _load(path: Path) -> dict[str, int]:
@@ -62,28 +62,48 @@ class RelayOpsStore:
         return out
 
     def totals(self, session: dict[str, int]) -> dict[str, int]:
-        """Lifetime counts: earlier power cycles plus this one's."""
-        return {n: self.base[n] + int(session.get(n, 0)) for n in RELAY_NAMES}
+        """Lifetime counts: what the file held at boot (and at the last save) plus this run's since."""
+        return {n: self.base[n] + int(session.get(n, 0)) - self._saved_session[n] for n in RELAY_NAMES}
 
     def save(self, session: dict[str, int]) -> None:
-        """Write the lifetime counts if they changed; never raises (a full disk must not stop the board)."""
+        """Add this run's new operations to the file; never raises (a full disk must not stop the board).
+
+        Under an exclusive lock the file is read again and only the operations since the
+        last save are added, so two emulated boards sharing a state file both count, and a
+        crash between saves loses at most the last interval.
+        """
         if self.path is None:
             return
-        totals = self.totals(session)
-        if totals == self._saved:
+        delta = {n: int(session.get(n, 0)) - self._saved_session[n] for n in RELAY_NAMES}
+        if not any(delta.values()):
             return
+        tmp = None
         try:
+            import fcntl
+
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=".relay_ops.")
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump({"version": STATE_VERSION, "relay_ops": totals}, f)
-            os.replace(tmp, self.path)
-            self._saved = totals
+            with open(self.path.with_name(self.path.name + ".lock"), "a") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                try:
+                    current = self._load(self.path) if self.path.exists() else dict.fromkeys(RELAY_NAMES, 0)
+                except RelayOpsStateError:
+                    return  # someone broke the file while we ran: leave it for the next boot to report
+                totals = {n: current[n] + delta[n] for n in RELAY_NAMES}
+                fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=".relay_ops.")
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
+                    json.dump({"version": STATE_VERSION, "relay_ops": totals}, f)
+                os.replace(tmp, self.path)
+                tmp = None
+            self.base = totals
+            self._saved_session = {n: int(session.get(n, 0)) for n in RELAY_NAMES}
         except OSError:
-            try:
-                os.unlink(tmp)  # type: ignore[possibly-undefined]
-            except (OSError, UnboundLocalError):
-                pass
+            pass
+        finally:
+            if tmp is not None:
+                try:
+                    os.unlink(tmp)
+                except OSError:
+                    pass
 
 
 __all__ = ["RelayOpsStateError", "RelayOpsStore", "default_state_path"]

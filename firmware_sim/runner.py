@@ -34,6 +34,7 @@ MAX_CATCHUP_STEPS = 40  # steps per loop pass before input is looked at again
 PTY_BUFFER_BYTES = 20_480  # what a Linux pty holds from the firmware before writes fail
 WAKE_MARGIN_S = 50e-6
 PEER_CHECK_S = 0.01  # wall seconds between looks at the other end's baud rate (and parent)
+RELAY_SAVE_S = 2.0  # wall seconds between writes of the lifetime relay counts (a kill loses at most this)
 
 
 @dataclass
@@ -119,6 +120,7 @@ class Runner:
         parent = os.getppid()
         next_peer_check = 0.0
         next_stats = start_wall + self.stats_every_s if self.stats_every_s else None
+        next_relay_save = start_wall + RELAY_SAVE_S
         fd = uart.transport.fileno()
         try:
             while self.stop_reason is None:
@@ -133,6 +135,9 @@ class Runner:
                         self.stop("parent process gone")
                         break
                     self._note_queues()
+                if now >= next_relay_save:
+                    next_relay_save = now + RELAY_SAVE_S
+                    board.save_relay_ops()
                 if next_stats is not None and now >= next_stats:
                     next_stats = now + self.stats_every_s
                     self._collect(start_wall, start_vehicle, cpu0)
@@ -180,6 +185,8 @@ class Runner:
                 self.stats.wakeups += 1
         except LineClosed:
             self.stop("the other end closed the line")
+        finally:
+            board.save_relay_ops()  # the counts survive the power cycle
         self._collect(start_wall, start_vehicle, cpu0)
         return self.stats
 

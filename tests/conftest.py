@@ -11,6 +11,9 @@ from hil.model import Vehicle, load_vehicle
 
 # Rerun's CLI must never phone home from a test run.
 os.environ.setdefault("RERUN_ANALYTICS", "0")
+# The emulated firmware keeps lifetime relay counts in $XDG_STATE_HOME: a test run keeps its
+# own, never the user's.
+os.environ["XDG_STATE_HOME"] = __import__("tempfile").mkdtemp(prefix="rov-hil-test-state-")
 
 
 @pytest.fixture(scope="session")

@@ -15,6 +15,7 @@ REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "amc_
 def test_packaged_vehicle_values_equal_the_reference_file():
     ours = tomllib.loads(default_vehicle_path().read_text())
     ours.pop("effects", None)
+    ours["relays"].pop("budget", None)  # the switching budget is this project's, not the paper's
     if REFERENCE.exists():
         assert ours == tomllib.loads(REFERENCE.read_text())
     v = load_vehicle()
