@@ -14,6 +14,7 @@ from test_recording_rrd import assert_poses_match
 
 def test_a_headless_run_writes_an_rrd_whose_poses_match_its_tlog(tmp_path):
     tlog = tmp_path / "logs" / "headless.tlog"
+    tlog.parent.mkdir()  # --tlog never creates a folder (a mistyped one would go unnoticed)
     out = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--headless", "--duration", "2.5",
                           "--tlog", str(tlog)], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr
@@ -26,6 +27,7 @@ def test_a_headless_run_writes_an_rrd_whose_poses_match_its_tlog(tmp_path):
 
 def test_a_console_run_over_the_hil_bridge_records_an_rrd_beside_its_tlog(tmp_path):
     tlog = tmp_path / "logs" / "hil.tlog"
+    tlog.parent.mkdir()  # --tlog never creates a folder (a mistyped one would go unnoticed)
     code, out = run_in_terminal(["run", "--sim", "--hil", "--duration", "3", "--tlog", str(tlog)])
     assert code == 0, out[-2000:]
     rrd = tlog.with_suffix(".rrd")

@@ -47,6 +47,7 @@ def run_in_terminal(argv: list[str], timeout_s: float = 40.0) -> tuple[int, str]
 
 def test_hil_run_with_a_terminal_records_an_rrd_beside_its_tlog(tmp_path: Path):
     tlog = tmp_path / "logs" / "run.tlog"
+    tlog.parent.mkdir()  # --tlog never creates a folder (a mistyped one would go unnoticed)
     code, out = run_in_terminal(["run", "--sim", "--duration", "4", "--tlog", str(tlog)])
     assert code == 0, out[-2000:]
     rrd = tlog.with_suffix(".rrd")
