@@ -168,8 +168,9 @@ The firmware's own reports during the unsigned flight: {'; '.join(u['texts'][-3:
 With signing: {'; '.join(s['texts'][-3:]) or 'none'}.
 
 Reading: without signing the loop keeps well over the 30 % bar; the attitude filter at
-50 Hz and the relay bank at 200 Hz are the largest shares. The generated library's
-SHA-256 takes about {costs.get('signature_check', 0) / F_CPU * 1e3:.0f} ms a signed frame on the AVR, so a ground station
+50 Hz and the relay bank at 200 Hz are the largest shares. A signature check (the library's
+mavlink_signature_check with the firmware's SHA-256 through its HAVE_MAVLINK_SHA256 hook)
+takes about {costs.get('signature_check', 0) / F_CPU * 1e3:.0f} ms a signed frame on the AVR, so a ground station
 that signs MANUAL_CONTROL at 20 Hz costs the loop about {20 * costs.get('signature_check', 0) / F_CPU * 100:.0f} % and its worst iteration
 becomes one signature check (the firmware checks at most one a pass). That is why the board
 verifies but does not sign its own telemetry (about 170 frames a second).
