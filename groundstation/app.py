@@ -116,7 +116,8 @@ def build_app(link: Link, *, recorder=None, vehicle=None, pilot: PilotInput | No
     """
     if heartbeat_hz == "auto":
         heartbeat_hz = None if getattr(link, "heartbeat_period_s", None) else 1.0
-    state = state or VehicleState()
+    # The relay-wear warning uses the vehicle file's budget (rated operations, target life).
+    state = state or VehicleState(relay_budget=vehicle.relay_budget if vehicle is not None else None)
     if read_only:
         pilot = None
         gamepad = None

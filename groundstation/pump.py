@@ -11,6 +11,7 @@ import queue
 import threading
 import time
 
+from hil.core.wear import OPS_PARAMS
 from hil.errors import UserError
 from hil.link.records import Link
 from hil.telemetry import (
@@ -20,6 +21,7 @@ from hil.telemetry import (
     MAV_TYPE_GCS,
     Heartbeat,
     ManualControl,
+    ParamRequestRead,
     Record,
 )
 
@@ -28,6 +30,7 @@ from groundstation.state import VehicleState
 
 CONTROL_HZ = 20.0  # MANUAL_CONTROL rate (the issue asks >= 10 Hz)
 HEALTH_HZ = 5.0
+WEAR_READ_S = 30.0  # wall seconds between reads of the vehicle's lifetime relay counts (RLY_OPS_*)
 
 GCS_HEARTBEAT = Heartbeat(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_ACTIVE)
 
@@ -59,7 +62,7 @@ class LinkPump:
         self.poll_timeout_s = poll_timeout_s
         self._clock = clock
         self._outbox: queue.SimpleQueue[Record] = queue.SimpleQueue()
-        self._next_control = self._next_heartbeat = self._next_health = 0.0
+        self._next_control = self._next_heartbeat = self._next_health = self._next_wear_read = 0.0
         self._error_reported = False
         # figures for the benchmark and the tests
         self.iterations = 0
@@ -110,6 +113,11 @@ class LinkPump:
                 self.controls_sent += 1
                 if now >= self._next_control:  # an urgent send comes on top of the steady rate
                     self._next_control = max(self._next_control + self.control_period_s, now)
+            if now >= self._next_wear_read and self.state.heard_vehicle:
+                # The lifetime counts; the rate between reads comes from SERVO_OUTPUT_RAW.
+                for name in OPS_PARAMS:
+                    self._send(ParamRequestRead(name), note=False)
+                self._next_wear_read = now + WEAR_READ_S
             if self.heartbeat_period_s and now >= self._next_heartbeat:
                 self._send(GCS_HEARTBEAT, note=False)
                 self._next_heartbeat = max(self._next_heartbeat + self.heartbeat_period_s, now)

@@ -14,6 +14,8 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
+from hil.core.servo import servo_us_to_level
+from hil.core.wear import OPS_PARAM_PREFIX, RELAY_NAMES, RelayBudget, WearTracker
 from hil.link.records import LinkHealth
 from hil.telemetry import (
     MAV_CMD_COMPONENT_ARM_DISARM,
@@ -36,6 +38,7 @@ from hil.telemetry import (
     ManualControl,
     MissionCurrent,
     NavControllerOutput,
+    ParamValue,
     Record,
     ScaledPressure2,
     ServoOutputRaw,
@@ -63,6 +66,19 @@ class LogLine:
     severity: int  # MAV_SEVERITY_*
     text: str
     source: str = "vehicle"  # "vehicle" (STATUSTEXT) or "console"
+
+
+@dataclass(frozen=True)
+class RelayWear:
+    """Each physical relay's count (the vehicle's lifetime counter when read, else this
+    session's) and its rate over the last minute, and the warning when a rate would wear a
+    relay out before the set number of flight hours."""
+
+    counts: tuple[int, ...]  # in RELAY_NAMES order
+    per_min: tuple[float, ...]
+    lifetime: bool  # counts are the vehicle's RLY_OPS_* (True) or seen this session (False)
+    warning: str | None = None
+    warn_h: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -99,6 +115,7 @@ class Snapshot:
     wp_dist_m: float | None = None
     # SERVO_OUTPUT_RAW
     servo_us: tuple[int, int, int] | None = None
+    relay_wear: RelayWear | None = None  # from SERVO_OUTPUT_RAW and the RLY_OPS_* parameters
     # SYS_STATUS
     battery_V: float | None = None
     current_A: float | None = None
@@ -138,8 +155,13 @@ class VehicleState:
     """Aggregates records into what the console shows; safe to update from one thread and
     snapshot from another."""
 
-    def __init__(self, *, clock=time.monotonic) -> None:
+    def __init__(self, *, clock=time.monotonic, relay_budget: RelayBudget | None = None,
+                 warn_life_h: float | None = None) -> None:
         self._clock = clock
+        self.wear = WearTracker(budget=relay_budget)
+        # warn when a relay's rate would use up its rated operations within this many flight hours
+        self.warn_life_h = warn_life_h if warn_life_h is not None else self.wear.budget.target_life_h
+        self._warned = False
         self._lock = threading.Lock()
         self._s: dict = {}
         self._seq = 0
@@ -251,6 +273,11 @@ class VehicleState:
                 s["depth_target_m"] = s["depth_m"] + r.alt_error_m
         elif isinstance(r, ServoOutputRaw):
             s["servo_us"] = tuple(r.servo_us[:3]) + (SERVO_NEUTRAL_US,) * (3 - len(r.servo_us[:3]))
+            self.wear.levels(r.time_usec / 1e6, [servo_us_to_level(us) for us in s["servo_us"]])
+            self._note_wear()
+        elif isinstance(r, ParamValue):
+            if r.param_id.startswith(OPS_PARAM_PREFIX):
+                self.wear.set_lifetime(r.param_id[len(OPS_PARAM_PREFIX):], r.value)
         elif isinstance(r, SysStatus):
             s["battery_V"] = r.voltage_V
             s["current_A"] = r.current_battery_cA / 100.0 if r.current_battery_cA >= 0 else None
@@ -270,6 +297,23 @@ class VehicleState:
             result = RESULT_NAMES.get(r.result, f"result {r.result}")
             sev = MAV_SEVERITY_INFO if r.result == MAV_RESULT_ACCEPTED else MAV_SEVERITY_WARNING
             self._log(sev, f"{name}: {result}", "console")
+
+    def _note_wear(self) -> None:
+        """Log the relay-wear warning when it starts (the panel and banner show it while it lasts)."""
+        warning = self.wear.warning(self.warn_life_h)
+        if warning is not None and not self._warned:
+            self._log(MAV_SEVERITY_CRITICAL, warning, "console")
+        elif warning is None and self._warned:
+            self._log(MAV_SEVERITY_NOTICE, "relay wear back within the budget", "console")
+        self._warned = warning is not None
+
+    def _relay_wear(self) -> RelayWear | None:
+        w = self.wear
+        if w._t_last is None:
+            return None
+        counts = w.lifetime_counts()
+        return RelayWear(tuple(counts[n] for n in RELAY_NAMES), tuple(w.per_min(n) for n in RELAY_NAMES),
+                         w.lifetime is not None, w.warning(self.warn_life_h), self.warn_life_h)
 
     def _heartbeat(self, r: Heartbeat) -> None:
         s = self._s
@@ -301,6 +345,10 @@ class VehicleState:
     def seq(self) -> int:
         return self._seq
 
+    @property
+    def heard_vehicle(self) -> bool:
+        return bool(self._s.get("heard_vehicle"))
+
     def snapshot(self) -> Snapshot:
         with self._lock:
             s = self._s
@@ -325,6 +373,7 @@ class VehicleState:
                 velocity_ned_m_s=s.get("velocity_ned_m_s"),
                 track_ne=tuple(self._track),
                 servo_us=s.get("servo_us"),
+                relay_wear=self._relay_wear(),
                 mission_seq=s.get("mission_seq") if s.get("mode") == "AUTO" else None,
                 mission_total=s.get("mission_total"),
                 xtrack_m=s.get("xtrack_m") if s.get("mode") in ("AUTO", "GUIDED", "POSHOLD") else None,
@@ -341,4 +390,4 @@ class VehicleState:
             )
 
 
-__all__ = ["LogLine", "Snapshot", "VehicleState", "THRUSTER_NAMES"]
+__all__ = ["LogLine", "RelayWear", "Snapshot", "VehicleState", "THRUSTER_NAMES"]

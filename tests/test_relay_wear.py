@@ -204,3 +204,58 @@ def test_a_broken_state_file_is_one_line_and_kept(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "not a relay state file" in proc.stderr
     assert state.read_text() == "{not json"
+
+
+def test_the_console_shows_each_relays_count_and_rate_and_a_warning_a_pilot_cannot_miss(tmp_path):
+    import asyncio
+    import dataclasses
+    import time
+
+    from hil.link.pty_pair import SimVehicle
+    from hil.link.vehicle_link import VehicleLink
+
+    from groundstation.app import build_app
+    from groundstation.widgets import StatusPanel, ThrusterPanel, WearBanner
+
+    # Relays rated for 300 operations that must last 10 h: any real switching is too much.
+    fragile = dataclasses.replace(load_vehicle(), relay_budget=RelayBudget(enable_rated_ops=300, reverse_rated_ops=300,
+                                                                            target_life_h=10))
+    with SimVehicle(speed=1.0, extra_args=("--state", str(tmp_path / "ops.json"))) as sim:
+        link = VehicleLink.open(sim.path, sim.baud)
+        try:
+            app = build_app(link, vehicle=fragile)
+
+            async def scenario():
+                async with app.run_test(size=(120, 40)) as pilot:
+                    status = app.screen.query_one(StatusPanel)
+                    deadline = time.monotonic() + 8
+                    while not status.heard and time.monotonic() < deadline:
+                        await pilot.pause(0.05)
+                    await pilot.press("A")
+                    await pilot.press("y")
+                    end = time.monotonic() + 7.0
+                    k = 0
+                    while time.monotonic() < end:  # forward, let go, forward: ENABLE operations
+                        for _ in range(6):
+                            await pilot.press("w" if k % 2 == 0 else "s")
+                            await pilot.pause(0.04)
+                        await pilot.pause(0.8)
+                        k += 1
+                    banner = app.screen.query_one(WearBanner)
+                    deadline = time.monotonic() + 5
+                    while not banner.has_class("-warn") and time.monotonic() < deadline:
+                        await pilot.pause(0.1)
+                    wear = app.screen.query_one(ThrusterPanel).wear
+                    assert wear is not None and wear.lifetime  # the vehicle's RLY_OPS_* were read
+                    p_en = RELAY_NAMES.index("P_EN")
+                    assert wear.counts[p_en] >= 4 and wear.per_min[p_en] > 0
+                    assert banner.has_class("-warn") and "RELAY WEAR" in banner.text
+                    snap = app.screen.last_snapshot
+                    assert any("RELAY WEAR" in line.text for line in snap.messages)  # logged once, in red
+                    text = "\n".join("".join(seg.text for seg in strip)
+                                     for strip in app.screen._compositor.render_strips())
+                    assert "relay ops (lifetime)" in text and "RELAY WEAR" in text
+
+            asyncio.run(scenario())
+        finally:
+            link.close()

@@ -38,6 +38,7 @@ from groundstation.widgets import (
     StatusPanel,
     StickPanel,
     ThrusterPanel,
+    WearBanner,
     TrackPlot,
     VelocityPanel,
 )
@@ -78,6 +79,7 @@ class MainScreen(Screen):
     def compose(self) -> ComposeResult:
         yield LinkBanner(id="banner")
         yield GamepadBanner(id="gamepad-banner")
+        yield WearBanner(id="wear-banner")
         with Grid(id="panels"):
             yield StatusPanel(id="status", classes="panel")
             yield BatteryPanel(id="battery", classes="panel", nominal_V=self.nominal_supply_V)
@@ -102,7 +104,7 @@ class MainScreen(Screen):
         self.query_one(StatusPanel).read_only = self.read_only
         self._panels = [self.query_one(t) for t in (LinkBanner, StatusPanel, BatteryPanel, LinkHealthPanel,
                                                     AttitudeIndicator, HeadingTape, DepthGauge, VelocityPanel,
-                                                    TrackPlot, MessageLog)]
+                                                    TrackPlot, MessageLog, WearBanner)]
         self._thrusters = self.query_one(ThrusterPanel)
         self._sticks = self.query_one(StickPanel)
         self._sticks.border_subtitle = "keys · stick · sent"

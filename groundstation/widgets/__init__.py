@@ -15,8 +15,9 @@ from groundstation.widgets.sticks import StickPanel
 from groundstation.widgets.thrusters import ThrusterPanel
 from groundstation.widgets.track import TrackPlot
 from groundstation.widgets.velocities import VelocityPanel
+from groundstation.widgets.wear_banner import WearBanner
 
 __all__ = [
     "AttitudeIndicator", "BatteryPanel", "DepthGauge", "GamepadBanner", "HeadingTape", "LinkBanner", "LinkHealthPanel",
-    "MessageLog", "StatusPanel", "StickPanel", "ThrusterPanel", "TrackPlot", "VelocityPanel",
+    "MessageLog", "StatusPanel", "StickPanel", "ThrusterPanel", "TrackPlot", "VelocityPanel", "WearBanner",
 ]

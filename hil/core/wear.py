@@ -25,6 +25,7 @@ analyses all count with these functions.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -198,7 +199,9 @@ class WearTracker:
         self.budget = budget or RelayBudget()
         self.ops = dict.fromkeys(RELAY_NAMES, 0)  # this session, from the levels seen
         self.lifetime: dict[str, int] | None = None  # the vehicle's counters, when read
-        self._events: list[tuple[float, str, int]] = []  # (t, relay, ops)
+        self._events: deque[tuple[float, str, int]] = deque()  # (t, relay, ops) within the window
+        self._in_window = dict.fromkeys(RELAY_NAMES, 0)
+        self._ops_at_read: dict[str, int] = {}
         self._last: tuple[int, ...] | None = None
         self._t_first: float | None = None
         self._t_last: float | None = None
@@ -207,6 +210,7 @@ class WearTracker:
         row = tuple(int(x) for x in levels[:3])
         if self._t_last is not None and t_s < self._t_last - 1.0:
             self._events.clear()  # the vehicle clock restarted (a reboot): rates start afresh
+            self._in_window = dict.fromkeys(RELAY_NAMES, 0)
             self._t_first = None
         if self._t_first is None:
             self._t_first = t_s
@@ -219,15 +223,26 @@ class WearTracker:
                         if n:
                             self.ops[relay] += n
                             self._events.append((t_s, relay, n))
+                            self._in_window[relay] += n
         self._last = row
         cutoff = t_s - self.window_s
         while self._events and self._events[0][0] < cutoff:
-            self._events.pop(0)
+            _, relay, n = self._events.popleft()
+            self._in_window[relay] -= n
 
     def set_lifetime(self, relay: str, ops: float) -> None:
+        """The vehicle's lifetime count of a relay (RLY_OPS_*), as read now."""
         if relay in RELAY_NAMES and math.isfinite(ops) and ops >= 0:
             self.lifetime = dict(self.lifetime or dict.fromkeys(RELAY_NAMES, 0))
             self.lifetime[relay] = int(ops)
+            self._ops_at_read[relay] = self.ops[relay]
+
+    def lifetime_counts(self) -> dict[str, int]:
+        """Lifetime counts now: the last read plus what was seen since (this session's counts
+        when the vehicle's were never read)."""
+        if self.lifetime is None:
+            return dict(self.ops)
+        return {r: self.lifetime[r] + self.ops[r] - self._ops_at_read.get(r, self.ops[r]) for r in RELAY_NAMES}
 
     def per_min(self, relay: str) -> float:
         """Operations per minute of one relay over the window (or since the first sample)."""
@@ -236,11 +251,11 @@ class WearTracker:
         span = min(self.window_s, self._t_last - self._t_first)
         if span < 5.0:
             return 0.0  # too short to call a rate
-        return sum(n for _, r, n in self._events if r == relay) / span * 60.0
+        return self._in_window[relay] / span * 60.0
 
     def life_h(self, relay: str) -> float:
         """Hours of flight left on this relay at the current rate (rated minus lifetime count)."""
-        used = (self.lifetime or {}).get(relay, 0)
+        used = self.lifetime_counts()[relay] if self.lifetime is not None else 0
         left = max(self.budget.rated(relay) - used, 0.0)
         return projected_life_h(left, self.per_min(relay))
 
