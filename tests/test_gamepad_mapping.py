@@ -1,5 +1,6 @@
 """The gamepad mapping file: ArduSub's layout by default, deadzone and expo, one-line errors."""
 
+import importlib.util
 import math
 
 import pytest
@@ -104,3 +105,17 @@ def test_the_setup_tool_prints_the_mapping_and_checks_a_file(tmp_path, capsys):
     assert main(["check", str(mine)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"gamepad mapping {mine}: buttons.BTN_B: unknown action 'mode TURBO'") and "\n" not in err
+
+
+def test_the_setup_tool_says_what_it_cannot_do(tmp_path, capsys, monkeypatch):
+    import groundstation.gamepad.__main__ as tool
+
+    monkeypatch.setattr(tool, "evdev_available", lambda: False)
+    assert tool.main(["list"]) == 2
+    assert capsys.readouterr().err.strip() == "gamepad: gamepad support needs python-evdev: pip install 'rov-hil[gamepad]' (or pip install evdev)"
+    monkeypatch.setattr(tool, "evdev_available", lambda: True)
+    monkeypatch.setattr(tool, "event_paths", lambda: [])
+    assert tool.main(["list"]) == 1 and "no input devices under /dev/input" in capsys.readouterr().out
+    if importlib.util.find_spec("evdev") is not None:  # recording opens the device through evdev
+        assert tool.main(["record", str(tmp_path / "event99"), str(tmp_path / "out.jsonl")]) == 2
+        assert capsys.readouterr().err.strip() == f"gamepad: {tmp_path / 'event99'}: no such device"
