@@ -190,3 +190,17 @@ def test_a_pc_at_the_wrong_baud_rate_reads_garbage():
             wrong.close()
     assert len(got) > 100
     assert bytes(range(64)) not in got and bytes(range(64, 128)) not in got
+
+
+def test_the_ms5837_raw_values_invert_the_datasheets_compensation():
+    """simboard's own check: its D1/D2 for a truth give back that truth through the
+    datasheet's first- and second-order compensation, 900-4000 hPa and -5..35 degC."""
+    require_toolchain()
+    import subprocess
+
+    from simboard.build import ensure_built
+
+    images = ensure_built(firmware=False)
+    out = subprocess.run([str(images.simboard), "--selftest"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "selftest ok" in out.stdout
