@@ -23,6 +23,18 @@ def link(target):
         yield link
 
 
+@pytest.fixture(scope="module", params=["firmware_sim", "board"])
+def refusing_link(request):
+    """One vehicle of each kind for all the refusal cases: a refused set changes nothing."""
+    from simboard.testing import Target, require_toolchain
+
+    target = Target(request.param)
+    if target.is_board:
+        require_toolchain()
+    with target.link(speed=SPEED) as (sim, link):
+        yield link
+
+
 @pytest.fixture
 def sim_only_link():
     """The emulated firmware only: for its plant and sensor parameters."""
@@ -67,7 +79,8 @@ def test_param_set_round_trips_through_set_read_and_list(link):
     ("RELAY_MODE", 2.0, "range"),
     ("RELAY_OFF_THR", 0.9, "> RELAY_ON_THR"),
 ])
-def test_a_bad_value_is_refused_the_old_value_echoed_and_the_reason_given(link, name, bad, why):
+def test_a_bad_value_is_refused_the_old_value_echoed_and_the_reason_given(refusing_link, name, bad, why):
+    link = refusing_link
     old = link.param_get(name).value
     echo = link.wait_for(lambda f: isinstance(f.record, ParamValue) and f.record.param_id == name, 2.0,
                          before=lambda: link.send(ParamSet(name, bad)))
@@ -138,8 +151,12 @@ def test_the_board_reads_the_battery_on_a0_through_its_divider_ratio():
         volts = _of(collect(link, 2.5), SysStatus)[-1].voltage_battery_mV / 1000.0
         assert volts == pytest.approx(14.0, abs=0.05)  # 10-bit ADC over 20 V: 20 mV a step
         assert link.param_set("BATT_DIV_RATIO", 5.0).value == 5.0  # a 40 k / 10 k divider, say
-        # The reading is low-passed over a second: five seconds settle it to 0.7 %.
-        volts = _of(collect(link, 5.0), SysStatus)[-1].voltage_battery_mV / 1000.0
+        # The reading is low-passed over a second: five seconds of the board's clock (a loaded
+        # machine may run it slower than the wall) settle it to 0.5 %.
+        t_set = link.latest(Attitude).time_boot_ms
+        frames = collect(link, 15.0, until=lambda f: isinstance(f.record, SysStatus) and f.src_system == 1
+                         and link.latest(Attitude).time_boot_ms - t_set > 5000)
+        volts = _of(frames, SysStatus)[-1].voltage_battery_mV / 1000.0
         assert volts == pytest.approx(14.0 * 5.0 / 4.0, abs=0.08)
 
 
