@@ -33,7 +33,7 @@ AVR_FLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu++11 -fno-exceptions -fno-
 AVR_LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections -Wl,-u,vfprintf -lprintf_flt -lm
 HOST_FLAGS = -O1 -g -std=gnu++11 -fno-exceptions $(COMMON_FLAGS) -DHOST_TEST
 
-.PHONY: all host-test relay-trace cycles flash clean size mavlink
+.PHONY: all host-test relay-trace logic-trace cycles flash clean size mavlink
 
 all: $(BUILD)/rov.hex size
 
@@ -89,6 +89,14 @@ relay-trace: $(BUILD)/relay-trace
 $(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util.h
 	@mkdir -p $(BUILD)
 	$(HOSTCXX) -O1 -std=gnu++11 -I src tests/relay_trace.cpp src/relays.cpp -lm -o $@
+
+# The attitude filter and the mode laws as a filter (compared with firmware_sim/ahrs.py and
+# hil/control/autopilot.py by the same test file).
+logic-trace: $(BUILD)/logic-trace
+
+$(BUILD)/logic-trace: tests/logic_trace.cpp src/ahrs.cpp src/control.cpp src/ahrs.h src/control.h src/util.h
+	@mkdir -p $(BUILD)
+	$(HOSTCXX) -O1 -std=gnu++11 -I src tests/logic_trace.cpp src/ahrs.cpp src/control.cpp -lm -o $@
 
 # Cycle costs of the heavy pieces on the AVR (bench/bench_firmware_avr.py runs it on simavr).
 cycles: $(BUILD)/cycles.elf

@@ -133,3 +133,86 @@ def test_the_image_boots_on_an_emulated_atmega2560_with_no_sensor_and_says_so():
         text = (exc.stdout or b"") + (exc.stderr or b"")
     for words in (b"ROV board 1.0 ready", b"IMU missing: no MPU-9250 at 0x68", b"Depth sensor missing: no MS5837 at 0x76"):
         assert words in text, f"{words!r} not in the emulated board's UART output"
+
+
+def _logic(lines: list[str]) -> list[tuple[float, ...]]:
+    out = _make("logic-trace")
+    assert out.returncode == 0, out.stderr
+    run = subprocess.run([str(FIRMWARE / "build" / "logic-trace")], input="\n".join(lines) + "\n",
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    return [tuple(float(v) for v in ln.split()) for ln in run.stdout.splitlines()]
+
+
+def test_the_firmware_attitude_filter_is_firmware_sims():
+    """The C++ filter (float32) follows firmware_sim's ComplementaryAhrs (float64) through a
+    tumbling, turning run to within a milliradian."""
+    _require_toolchain()
+    import math
+
+    from firmware_sim.ahrs import EARTH_FIELD_NED_GAUSS, ComplementaryAhrs
+
+    decl = math.atan2(EARTH_FIELD_NED_GAUSS[1], EARTH_FIELD_NED_GAUSS[0])
+    py = ComplementaryAhrs(tau_s=0.5)
+    rng = random.Random(4)
+    lines = [f"T 0.5 {decl!r}"]
+    expected = []
+    roll = pitch = yaw = 0.0
+    for k in range(1500):  # 30 s at 50 Hz
+        t = k * 0.02
+        rates = (0.4 * math.sin(0.7 * t), 0.3 * math.cos(0.5 * t), 0.6 * math.sin(0.2 * t))
+        roll, pitch, yaw = roll + 0.02 * rates[0], pitch + 0.02 * rates[1], yaw + 0.02 * rates[2]
+        cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                                  math.cos(yaw), math.sin(yaw))
+        g = 9.80665
+        acc = (g * sp + rng.gauss(0, 0.03), -g * sr * cp + rng.gauss(0, 0.03), -g * cr * cp + rng.gauss(0, 0.03))
+        mn, me, md = EARTH_FIELD_NED_GAUSS
+        x1, y1 = cy * mn + sy * me, -sy * mn + cy * me
+        x2, z2 = cp * x1 - sp * md, sp * x1 + cp * md
+        mag = (x2, cr * y1 + sr * z2, -sr * y1 + cr * z2)
+        gyro = tuple(r + rng.gauss(0, 0.002) for r in rates)
+        lines.append("A 0.02 " + " ".join(repr(v) for v in (*acc, *gyro, *mag)))
+        expected.append(py.update(0.02, acc, gyro, mag))
+    got = _logic(lines)
+    assert len(got) == len(expected)
+    wrap = lambda a: (a + math.pi) % (2 * math.pi) - math.pi
+    worst = max(abs(wrap(g - e)) for gs, es in zip(got, expected) for g, e in zip(gs, es))
+    assert worst < 1e-3, f"largest difference {worst:.2e} rad"
+
+
+@pytest.mark.parametrize("steer_timed", [1.0, 0.0], ids=["timed_steering", "pd_steering"])
+def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
+    """STABILIZE, ALT_HOLD and SURFACE of the firmware against hil/control/autopilot.py's
+    Autopilot with the same default gains, on the same navigation states and sticks, with
+    either steering of the main pair (STEER_TIMED)."""
+    _require_toolchain()
+    import math
+
+    from hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
+
+    py = Autopilot(AutopilotParams(steer_timed=steer_timed))
+    rng = random.Random(8)
+    modes = {0: "STABILIZE", 2: "ALT_HOLD", 9: "SURFACE"}
+    lines, expected = [f"G {steer_timed}"], []
+    mode = 2
+    depth, yaw = 1.0, 0.2
+    x = z = r = 0
+    for k in range(6000):  # 30 s at the 200 Hz control tick
+        t_ms = 5 * k
+        if k % 400 == 0:
+            mode = rng.choice(list(modes))
+        if k % 150 == 0:
+            x = rng.choice((0, 0, 300, -500, 1000))
+            z = rng.choice((500, 500, 500, 800, 200))
+            r = rng.choice((0, 0, 0, 400, -30))
+        depth += 0.005 * math.sin(k / 90.0) + rng.gauss(0, 0.001)
+        yaw = (yaw + 0.002 * math.cos(k / 70.0) + math.pi) % (2 * math.pi) - math.pi
+        rate, yaw_rate = math.cos(k / 90.0), 0.4 * math.cos(k / 70.0)
+        lines.append(f"C {mode} {t_ms} {depth!r} {rate!r} {yaw!r} {yaw_rate!r} {x} {z} {r}")
+        pilot = PilotInput(max(-1.0, min(1.0, x / 1000)), max(-1.0, min(1.0, r / 1000)), max(-1.0, min(1.0, (z - 500) / 500)))
+        expected.append(py.update(modes[mode], NavState(t_ms / 1000.0, depth, rate, yaw, yaw_rate), pilot))
+    got = _logic(lines)
+    assert len(got) == len(expected)
+    close = sum(all(abs(g - e) <= 1e-3 for g, e in zip(gs, es)) for gs, es in zip(got, expected))
+    # float32 against float64: only a demand right at a deadzone edge may fall the other way.
+    assert close / len(got) >= 0.999, f"{len(got) - close} of {len(got)} ticks differ"

@@ -210,7 +210,7 @@ void send_sys_status() {
         if (ak.healthy && fresh(mag_have, mag_ms, now)) health |= MAV_SYS_STATUS_SENSOR_3D_MAG;
         if (ms.healthy && fresh(baro_have, baro_ms, now)) health |= MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
     }
-    uint32_t errors = crc_errors + unknown_ids + sign_rejects + truncated;
+    uint32_t errors = crc_errors + unknown_ids + sign_rejects + truncated + hal::uart_rx_overruns();
     uint16_t mv = batt_have ? (uint16_t)clampf(batt_V * 1000.0f, 0, 65534) : 0;
     float busy = 100.0f - sched.stats.last_idle_pct;
     mavlink_msg_sys_status_send(MAVLINK_COMM_0, present, enabled, health, (uint16_t)(busy * 10.0f), mv, -1, -1,
@@ -929,7 +929,9 @@ bool task_control(uint32_t now_us) {
         } else {
             AutopilotGains g = {g_param[P_DEPTH_KP], g_param[P_DEPTH_KI], g_param[P_DEPTH_KD], g_param[P_DEPTH_BAND_M],
                                 g_param[P_DEPTH_DEADZONE], g_param[P_HDG_KP], g_param[P_HDG_KI], g_param[P_HDG_KD],
-                                g_param[P_HDG_BAND_RAD], g_param[P_HDG_DEADZONE], g_param[P_SURFACE_DEPTH_M]};
+                                g_param[P_HDG_BAND_RAD], g_param[P_HDG_DEADZONE], g_param[P_SURFACE_DEPTH_M],
+                                g_param[P_STEER_TIMED], g_param[P_STEER_BAND_RAD], g_param[P_STEER_LEAD_S],
+                                g_param[P_STEER_GAP_S], g_param[P_STEER_SURGE_CYC], g_param[P_STEER_TURN_RAD]};
             autopilot.set_gains(g);
             Nav nav = {dnav.depth_m, dnav.rate_m_s, ahrs.yaw, ahrs.rates.z};
             autopilot.update(mode, now, nav, pilot, d);

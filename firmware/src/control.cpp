@@ -41,17 +41,146 @@ void mix(float surge, float yaw, float *port, float *stbd) {
     *stbd = surge - yaw;
 }
 
+void TimedSteering::reset() {
+    surge_level = 0;
+    surge_error_s = 0.0f;
+    have_t = false;
+    pulsing_ever = false;  // pulse_end = -inf
+    pulsed_ever = false;   // last_pulse = -inf
+    pulse_dir = 0;
+}
+
+int8_t TimedSteering::surge(float dt, float demand) {
+    float d = clampf(demand, -1, 1);
+    if (fabsf(d) >= 0.97f) {
+        surge_error_s = 0.0f;
+        return d > 0 ? 1 : -1;
+    }
+    if (fabsf(d) <= 0.03f) {
+        surge_error_s = 0.0f;
+        return 0;
+    }
+    int8_t sign = d > 0 ? 1 : -1;
+    if (surge_level != 0 && surge_level != sign) {
+        surge_level = 0;
+        surge_error_s = 0.0f;
+    }
+    float h = p.surge_cycle_s / 8.0f;  // sigma-delta hysteresis: one cycle at d = 0.5 is 8 h
+    surge_error_s += (fabsf(d) - (surge_level != 0 ? 1.0f : 0.0f)) * dt;
+    surge_error_s = clampf(surge_error_s, -2 * h, 2 * h);
+    if (surge_level == 0 && surge_error_s > h) return sign;
+    if (surge_level != 0 && surge_error_s < -h) return 0;
+    return surge_level;
+}
+
+float TimedSteering::still_to_turn(float rate) const {
+    // Coasting yaw: the heading still gained from a rate r is A ln(1 + B |r|), after the lead.
+    return rate * p.lead_s + copysignf(p.coast_a_rad * logf(1.0f + p.coast_b_s_rad * fabsf(rate)), rate);
+}
+
+void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, float rate, float *port, float *stbd) {
+    float dt = 0.0f;
+    if (have_t) {
+        dt = (now_ms - last_ms) * 0.001f;
+        if (dt > 0.5f) dt = 0.5f;
+    }
+    last_ms = now_ms;
+    have_t = true;
+    surge_level = surge(dt, surge_demand);
+    bool pulse_over = !pulsing_ever || (now_ms - pulse_start_ms) * 0.001f >= pulse_width_s;
+    if (pulse_over) {
+        pulse_dir = 0;
+        float predicted = error - still_to_turn(rate);
+        bool gap_ok = !pulsed_ever || (now_ms - last_pulse_ms) * 0.001f >= p.min_gap_s;
+        if (fabsf(predicted) > p.band_rad && gap_ok) {
+            // The rate whose coast ends on the target (capped), and the pulse that sets it.
+            float e = error - rate * p.lead_s;
+            float x = fabsf(e) / p.coast_a_rad;
+            if (x > 20.0f) x = 20.0f;
+            float mag = (expf(x) - 1.0f) / p.coast_b_s_rad;  // avr-libc has no expm1f/log1pf
+            float wanted = copysignf(mag < p.max_rate_rad_s ? mag : p.max_rate_rad_s, e);
+            float change = wanted - rate;
+            float width = fabsf(change) / p.yaw_accel_rad_s2;
+            if (width < p.min_pulse_s && change * predicted > 0) {
+                // The smallest pulse gives more than is wanted: make it only when the heading
+                // it leads to is nearer the target than the one we are heading for.
+                float after = rate + copysignf(p.yaw_accel_rad_s2 * p.min_pulse_s, change);
+                if (fabsf(error - still_to_turn(after)) >= fabsf(predicted)) change = 0.0f;
+            }
+            if (change * predicted > 0) {
+                width = clampf(width, p.min_pulse_s, p.max_pulse_s);
+                pulse_dir = change > 0 ? 1 : -1;
+                pulse_start_ms = now_ms;
+                pulse_width_s = width;
+                pulsing_ever = true;
+                last_pulse_ms = now_ms;
+                pulsed_ever = true;
+                corrections++;
+            }
+        }
+    }
+    float s = (float)surge_level;
+    float pt = s, sb = s;
+    if (pulse_dir) {
+        // Turning right (positive yaw) wants port > starboard: drop starboard when surging
+        // ahead, run port when coasting (and mirror for reverse surge).
+        bool right = pulse_dir > 0;
+        if (surge_level > 0) {
+            if (right) sb = 0.0f;
+            else pt = 0.0f;
+        } else if (surge_level < 0) {
+            if (right) pt = 0.0f;
+            else sb = 0.0f;
+        } else {
+            pt = right ? 1.0f : 0.0f;
+            sb = right ? 0.0f : 1.0f;
+        }
+    }
+    *port = pt;
+    *stbd = sb;
+}
+
 void Autopilot::set_gains(const AutopilotGains &a) {
     PidGains d = {a.depth_kp, a.depth_ki, a.depth_kd, 1.0f, a.depth_band_m, a.depth_deadzone, 0.3f};
     PidGains h = {a.hdg_kp, a.hdg_ki, a.hdg_kd, 1.0f, a.hdg_band_rad, a.hdg_deadzone, 0.3f};
     depth.g = d;
     heading.g = h;
     surface_depth_m = a.surface_depth_m;
+    timed = a.steer_timed >= 0.5f;
+    turn_rad = a.steer_turn_rad;
+    steering.p.band_rad = a.steer_band_rad;
+    steering.p.lead_s = a.steer_lead_s;
+    steering.p.min_gap_s = a.steer_gap_s;
+    steering.p.surge_cycle_s = a.steer_surge_cycle_s;
+    steering.p.coast_a_rad = 0.377f;
+    steering.p.coast_b_s_rad = 4.0f;
+    steering.p.max_rate_rad_s = 0.8f;
+    steering.p.yaw_accel_rad_s2 = 4.4f;
+    steering.p.min_pulse_s = 0.05f;
+    steering.p.max_pulse_s = 0.4f;
+}
+
+void Autopilot::main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd) {
+    if (!timed || fabsf(pilot_yaw) > 0.05f) {
+        if (fabsf(pilot_yaw) > 0.05f) steering.reset();
+        mix(surge, heading_demand(now_ms, nav, pilot_yaw), port, stbd);
+        return;
+    }
+    float error = wrap_pi(heading_target - nav.yaw_rad);
+    if (fabsf(error) > turn_rad) {
+        // Far off: spin on the spot at full; the timed corrections stop the spin on the heading.
+        steering.reset();
+        *port = error > 0 ? 1.0f : -1.0f;
+        *stbd = -*port;
+        return;
+    }
+    steering.update(now_ms, surge, error, nav.yaw_rate_rad_s, port, stbd);
 }
 
 void Autopilot::enter(const Nav &nav) {
     depth.reset();
     heading.reset();
+    steering.reset();
     heading_target = nav.yaw_rad;
     depth_target = nav.depth_m;
     have_heading_target = have_depth_target = true;
@@ -91,11 +220,11 @@ void Autopilot::update(uint8_t mode, uint32_t now_ms, const Nav &nav, const Pilo
         out[2] = nav.depth_m > surface_depth_m ? -1.0f : 0.0f;
         return;
     case MODE_STABILIZE:
-        mix(forward, heading_demand(now_ms, nav, yaw), &out[0], &out[1]);
+        main_pair(now_ms, nav, forward, yaw, &out[0], &out[1]);
         out[2] = -vertical;
         return;
     case MODE_ALT_HOLD:
-        mix(forward, heading_demand(now_ms, nav, yaw), &out[0], &out[1]);
+        main_pair(now_ms, nav, forward, yaw, &out[0], &out[1]);
         out[2] = depth_demand(now_ms, nav, vertical);
         return;
     default:

@@ -25,10 +25,41 @@ struct Pilot { int16_t x, y, z, r; };  // MANUAL_CONTROL, clamped
 
 struct Nav { float depth_m, depth_rate_m_s, yaw_rad, yaw_rate_rad_s; };
 
+// hil/control/steering.py: the main pair within a switching budget. The surge demand is
+// rounded to off or full with memory (a sigma-delta on the common mode), and heading is held
+// by single timed corrections, each one thruster switched for the time that sets the yaw
+// rate which coasts onto the target. Outputs in {-1, 0, 1}.
+struct SteeringParams {
+    float band_rad, lead_s, min_gap_s, surge_cycle_s;
+    // Fixed in the model (SteeringParams' defaults): AMC ROV-IV's coasting and thrust.
+    float coast_a_rad, coast_b_s_rad, max_rate_rad_s, yaw_accel_rad_s2, min_pulse_s, max_pulse_s;
+};
+
+class TimedSteering {
+public:
+    SteeringParams p;
+    int8_t surge_level;
+    float surge_error_s;
+    bool have_t, pulsing_ever, pulsed_ever;
+    uint32_t last_ms, pulse_start_ms, last_pulse_ms;
+    float pulse_width_s;
+    int8_t pulse_dir;
+    uint32_t corrections;
+
+    void reset();
+    void update(uint32_t now_ms, float surge_demand, float heading_error_rad, float yaw_rate_rad_s, float *port,
+                float *stbd);
+
+private:
+    int8_t surge(float dt, float demand);
+    float still_to_turn(float rate) const;
+};
+
 struct AutopilotGains {
     float depth_kp, depth_ki, depth_kd, depth_band_m, depth_deadzone;
     float hdg_kp, hdg_ki, hdg_kd, hdg_band_rad, hdg_deadzone;
     float surface_depth_m;
+    float steer_timed, steer_band_rad, steer_lead_s, steer_gap_s, steer_surge_cycle_s, steer_turn_rad;
 };
 
 void manual_demands(const Pilot &p, float out[3]);
@@ -37,6 +68,7 @@ void mix(float surge, float yaw, float *port, float *stbd);
 class Autopilot {
 public:
     Pid depth, heading;
+    TimedSteering steering;
     float heading_target, depth_target;
     bool have_heading_target, have_depth_target;
     int16_t last_mode;  // -1: none (enter on the next update)
@@ -50,5 +82,8 @@ private:
     void enter(const Nav &nav);
     float heading_demand(uint32_t now_ms, const Nav &nav, float pilot_yaw);
     float depth_demand(uint32_t now_ms, const Nav &nav, float pilot_vertical);
+    void main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd);
     float surface_depth_m;
+    bool timed;
+    float turn_rad;
 };

@@ -934,6 +934,26 @@ APP_TEST(modes_are_set_refused_or_unknown_in_words) {
     CHECK(host::porta == 0);
 }
 
+APP_TEST(lights_follow_do_set_relay_only_while_armed) {
+    boot(true);
+    command(MAV_CMD_DO_SET_RELAY, 0, 1);
+    run_ms(30);
+    CHECK(last_ack(MAV_CMD_DO_SET_RELAY) == MAV_RESULT_DENIED && gcs->said("Lights refused: disarmed"));
+    CHECK(!(host::porta & 0x40));
+    command(MAV_CMD_COMPONENT_ARM_DISARM, 1);
+    manual(0, 500, 0);
+    command(MAV_CMD_DO_SET_RELAY, 0, 1);
+    run_ms(30);
+    CHECK(last_ack(MAV_CMD_DO_SET_RELAY) == MAV_RESULT_ACCEPTED);
+    CHECK(host::porta == 0x40);  // lights on, every thruster off
+    command(MAV_CMD_DO_SET_RELAY, 3, 1);
+    run_ms(30);
+    CHECK(last_ack(MAV_CMD_DO_SET_RELAY) == MAV_RESULT_DENIED);
+    command(MAV_CMD_COMPONENT_ARM_DISARM, 0);
+    run_ms(30);
+    CHECK(host::porta == 0);  // disarm: lights off too
+}
+
 static const char *EEPROM_FILE = "/tmp/rov-firmware-host-test-eeprom.bin";
 
 APP_TEST(relay_counters_are_saved_at_disarm_and_restored_after_a_power_cycle_step1) {

@@ -1,0 +1,53 @@
+// The firmware's attitude filter and mode laws as a filter on stdin/stdout, so the Python
+// tests can hold them against firmware_sim/ahrs.py and hil/control/autopilot.py:
+//   T TAU_S DECLINATION_RAD                      set the filter's constants
+//   A DT AX AY AZ GX GY GZ MX MY MZ              -> ROLL PITCH YAW        (Ahrs::update)
+//   C MODE T_MS DEPTH DEPTH_RATE YAW YAW_RATE X Z R  -> PORT STBD VERTICAL (Autopilot::update,
+//                                                  the default gains of the parameter table)
+#include <stdio.h>
+#include "ahrs.h"
+#include "control.h"
+
+int main() {
+    Ahrs a;
+    a.reset();
+    a.tau_s = 0.5f;
+    a.declination_rad = 0.0f;
+    Autopilot ap;
+    ap.reset();
+    AutopilotGains g = {4.0f, 0.0f, 3.0f, 0.04f, 0.15f, 4.0f, 0.0f, 0.6f, 0.015f, 0.04f, 0.1f,
+                        1.0f, 0.035f, 0.2f, 0.576f, 10.8f, 0.25f};
+    char line[512];
+    // "G STEER_TIMED": the PD path (0) or the timed corrections (1).
+    (void)line;
+    ap.set_gains(g);
+    while (fgets(line, sizeof(line), stdin)) {
+        if (line[0] == 'G') {
+            sscanf(line + 1, "%f", &g.steer_timed);
+            ap.set_gains(g);
+        } else if (line[0] == 'T') {
+            sscanf(line + 1, "%f %f", &a.tau_s, &a.declination_rad);
+        } else if (line[0] == 'A') {
+            float dt;
+            Vec3 f, w, m;
+            if (sscanf(line + 1, "%f %f %f %f %f %f %f %f %f %f", &dt, &f.x, &f.y, &f.z, &w.x, &w.y, &w.z, &m.x, &m.y,
+                       &m.z) != 10)
+                return 2;
+            a.update(dt, f, w, m, true);
+            printf("%.7g %.7g %.7g\n", a.roll, a.pitch, a.yaw);
+        } else if (line[0] == 'C') {
+            unsigned mode;
+            unsigned long t;
+            Nav nav;
+            int x, z, r;
+            if (sscanf(line + 1, "%u %lu %f %f %f %f %d %d %d", &mode, &t, &nav.depth_m, &nav.depth_rate_m_s, &nav.yaw_rad,
+                       &nav.yaw_rate_rad_s, &x, &z, &r) != 9)
+                return 2;
+            Pilot p = {(int16_t)x, 0, (int16_t)z, (int16_t)r};
+            float d[3];
+            ap.update((uint8_t)mode, (uint32_t)t, nav, p, d);
+            printf("%.7g %.7g %.7g\n", d[0], d[1], d[2]);
+        }
+    }
+    return 0;
+}
