@@ -373,8 +373,11 @@ def _headless_loop(link, bridge, sim, args, rec) -> int:
             # A request the firmware answers with an ACK and one SYS_STATUS: the status
             # line's command round trip (rtt) is measured, not left blank.
             next_ping = now + RTT_PING_S
-            link.send(CommandLong(MAV_CMD_REQUEST_MESSAGE, (float(MSG_SYS_STATUS),) + (0.0,) * 6,
-                                  link.target_system, link.target_component))
+            try:
+                link.send(CommandLong(MAV_CMD_REQUEST_MESSAGE, (float(MSG_SYS_STATUS),) + (0.0,) * 6,
+                                      link.target_system, link.target_component))
+            except PortLost:
+                pass  # the poll below notices and says so; the link reopens by itself
         try:
             frames = link.poll(min(0.02, max(0.0, end - now)))
         except PortLost:
