@@ -259,3 +259,42 @@ def test_the_console_shows_each_relays_count_and_rate_and_a_warning_a_pilot_cann
             asyncio.run(scenario())
         finally:
             link.close()
+
+
+def test_replay_and_diagnose_report_the_relay_wear_of_a_recorded_flight(tmp_path):
+    import subprocess
+    import sys
+
+    from hil.sim.manoeuvres import fly_manoeuvre
+
+    tlog = tmp_path / "hold.tlog"
+    r = fly_manoeuvre("heading_hold", load_vehicle(), seed=5, current_east_m_s=0.1, out=tlog)
+    replay = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(tlog), "--out", str(tmp_path / "h.rrd")],
+                            capture_output=True, text=True, timeout=300)
+    assert replay.returncode == 0, replay.stderr
+    lines = replay.stdout.splitlines()
+    total = next(line for line in lines if line.startswith("relay operations: "))
+    # the flight's own count, now derived from SERVO_OUTPUT_RAW alone
+    assert int(total.split()[2]) == sum(r.wear.ops.values())
+    assert any(line.strip().startswith("P_EN") and "/min" in line and "life" in line for line in lines)
+    assert any(line.startswith("shortest projected relay life: ") for line in lines)
+    # hil diagnose on a short programme flight: its report carries the same count as the model's relays
+    from hil.model.programmes import programme
+    from hil.sim.simflight import fly
+
+    seen = {}
+    short = tmp_path / "steps.tlog"
+    fly(load_vehicle(), programme("steps").levels_at, 20.0, short, observer=lambda sim: seen.update(sim=sim))
+    out = tmp_path / "diag"
+    diag = subprocess.run([sys.executable, "-m", "hil.cli", "diagnose", str(short), "--out", str(out), "--no-rrd"],
+                          capture_output=True, text=True, timeout=600)
+    assert diag.returncode == 0, diag.stderr
+    js = json.loads((out / "report.json").read_text())
+    # The log's first SERVO_OUTPUT_RAW already shows the programme's first levels: the switch
+    # from rest at t = 0 happened before anything was recorded, so it is not in the log's count.
+    first, _ = count_ops([(0, 0, 0), programme("steps").levels_at(0.0)])
+    model = seen["sim"].relays.operations
+    assert js["relay_wear"]["operations"] == {n: model[n] - first[n] for n in RELAY_NAMES}
+    md = (out / "report.md").read_text()
+    assert "## Relay wear" in md and "| P_EN |" in md
+    assert "relay wear: " in diag.stdout

@@ -56,6 +56,18 @@ def _output(args: argparse.Namespace) -> Path:
     return check_output(out, inputs=[args.tlog], force=args.force)
 
 
+def _print_wear(tlog: Path, vehicle) -> None:
+    """Relay wear of the recorded flight: each physical relay's operations, rate and projected life."""
+    from hil.link.flightlog import flight_wear, read_flight
+
+    flight = read_flight(tlog)
+    if len(flight.servo) < 2:
+        print(f"hil replay: {tlog}: no SERVO_OUTPUT_RAW: relay wear unknown", file=sys.stderr)
+        return
+    for line in flight_wear(flight, vehicle.relay_budget).lines():
+        print(line)
+
+
 def _run(args: argparse.Namespace) -> int:
     from hil.link.mavlink_io import TlogDamage
     from hil.model import VehicleFileError, load_vehicle
@@ -82,6 +94,7 @@ def _run(args: argparse.Namespace) -> int:
     if poses == 0:
         print(f"hil replay: {args.tlog}: no ATTITUDE messages: the recording has no vehicle pose", file=sys.stderr)
     print(f"{args.tlog}: {frames} messages, {poses} poses -> {out}")
+    _print_wear(args.tlog, vehicle)
     if args.console:
         return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle)
     return 0

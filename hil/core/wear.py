@@ -132,6 +132,42 @@ class WearReport:
         return out
 
 
+    def as_json(self) -> dict:
+        """The report's `relay_wear` object (report.json of `hil diagnose`)."""
+        life = {r: (None if math.isinf(self.life_h(r)) else round(self.life_h(r), 2)) for r in RELAY_NAMES}
+        return {
+            "definition": "operations of the six physical relays (ENABLE and REVERSE per thruster); "
+                          "level_changes is the thruster-level figure",
+            "seconds": round(self.seconds, 2),
+            "operations": dict(self.ops),
+            "operations_per_min": {r: round(self.per_min(r), 2) for r in RELAY_NAMES},
+            "total_per_min": round(self.per_min(), 2),
+            "level_changes": self.level_changes,
+            "level_changes_per_min": round(self.level_changes_per_min, 2),
+            "rated_operations": {r: self.budget.rated(r) for r in RELAY_NAMES},
+            "projected_life_h": life,
+            "shortest_life_relay": self.worst_relay,
+            "target_life_h": self.budget.target_life_h,
+        }
+
+    def markdown(self) -> list[str]:
+        """A report section: a table of each relay's operations, rate and projected life."""
+        out = ["## Relay wear\n",
+               f"Over {self.seconds:.0f} s of SERVO_OUTPUT_RAW: **{self.total_ops}** operations of the six physical "
+               f"relays ({self.per_min():.0f} per minute; {self.level_changes_per_min:.0f} thruster level changes "
+               "per minute). An operation is one change of one relay's contacts; a thruster's level change "
+               "costs one to three (a reversal: ENABLE off, REVERSE, ENABLE on).\n",
+               "| relay | operations | per minute | rated | projected life |", "|---|---|---|---|---|"]
+        for r in RELAY_NAMES:
+            out.append(f"| {r} | {self.ops.get(r, 0)} | {self.per_min(r):.1f} | {self.budget.rated(r):.0f} | "
+                       f"{format_life_h(self.life_h(r))} |")
+        worst = self.worst_relay
+        verdict = ("within" if self.life_h(worst) >= self.budget.target_life_h else "**short of**")
+        out.append(f"\nAt this rate {worst} wears out first, in {format_life_h(self.life_h(worst))} of such flying: "
+                   f"{verdict} the vehicle's target of {self.budget.target_life_h:g} h.\n")
+        return out
+
+
 def projected_life_h(rated_ops: float, ops_per_min: float) -> float:
     """Hours until rated_ops at ops_per_min (inf when the relay does not switch)."""
     if ops_per_min <= 0:

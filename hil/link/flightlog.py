@@ -240,3 +240,12 @@ def measured_state_at(flight: Flight, t_s: float) -> list[float]:
     v = r01 * vn + r11 * ve + r21 * vd
     w = r02 * vn + r12 * ve + r22 * vd
     return [x, y, z, qw, qx, qy, qz, u, v, w, p, q, r]
+
+
+def flight_wear(flight: Flight, budget=None):
+    """Relay operations per physical relay over a recorded flight, from its SERVO_OUTPUT_RAW
+    (sent at every relay change, so no change is missed): a hil.core.wear.WearReport."""
+    from hil.core.wear import wear_from_levels
+
+    levels = flight.servo.values.astype(int) if len(flight.servo) else np.zeros((0, 3), dtype=int)
+    return wear_from_levels(flight.servo.t_s, levels, budget)
