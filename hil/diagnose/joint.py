@@ -99,6 +99,14 @@ def extra_force_candidate(base: Vehicle, fits: list[TermFit]) -> Candidate:
                      note="terms proposed by the sparse regression of the residual forces")
 
 
+def extra_force_candidate_from(cand: Candidate, keep: list[int]) -> Candidate:
+    """The extra_force candidate with only the parameters `keep` (indices)."""
+    pick = lambda name: tuple(getattr(cand, name)[i] for i in keep)  # noqa: E731
+    keys = pick("params")
+    return Candidate(EXTRA_FORCE, keys, pick("start"), pick("lo"), pick("hi"), pick("step"), pick("plausible"),
+                     lambda th, _k=keys: {k: float(v) for k, v in zip(_k, th)}, note=cand.note)
+
+
 def part_fits(cand: Candidate, theta) -> list[tuple[Candidate, np.ndarray]]:
     """(part, its parameters) of a fitted joint candidate (or the candidate itself)."""
     if isinstance(cand, JointCandidate):

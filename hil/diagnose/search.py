@@ -37,8 +37,10 @@ from hil.model.effects import EXTRA_FORCE
 from hil.model.vehicle import Vehicle
 
 # A DOF's terms are proposed when they explain at least this share of its held-out residual
-# force (the replay then decides whether they close the gap).
+# force, and what they explain stands out of what sensor noise alone puts into it by this
+# factor (the replay then decides whether they close the gap).
 MIN_TERM_SHARE = 0.10
+MIN_TERM_OVER_NOISE = 2.0
 
 FitMany = Callable[[Context, list[Candidate], Replay, Replay, list[np.ndarray] | None], list[CandidateFit]]
 
@@ -140,6 +142,7 @@ class TermSearch:
     fit: CandidateFit | None = None
     score: Score | None = None
     reason: str = ""
+    dropped: list[str] = field(default_factory=list)  # proposed terms the replay showed no need of
 
     @property
     def qualifies(self) -> bool:
@@ -154,7 +157,8 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
     bias = variant_of(model).gyro_bias_rad_s
     rf = forces if forces is not None else residual_forces(data, model, plan, gyro_bias_rad_s=bias)
     fits = find_terms(rf)
-    proposed = [f for f in fits.values() if f.terms and f.explained >= MIN_TERM_SHARE]
+    proposed = [f for f in fits.values() if f.terms and f.explained >= MIN_TERM_SHARE
+                and f.explained_rms >= MIN_TERM_OVER_NOISE * rf.floor.get(f.dof, 0.0)]
     out = TermSearch(rf, fits, proposed)
     if not proposed:
         out.reason = (f"no catalogue term explains {100 * MIN_TERM_SHARE:.0f}% of any DOF's held-out residual force")
@@ -170,10 +174,14 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
         ntr, nte = reps
     cand = extra_force_candidate(base, proposed)
     (fit,) = fit_many(ctx, [cand], ntr, nte, None)
-    out.candidate, out.fit, out.score = cand, fit, score(fit, ntr, nte, data)
+    sc = score(fit, ntr, nte, data)
+    if sc.qualifies and cand.k > 1:
+        cand, fit, sc, dropped = _prune_terms(ctx, data, cand, fit, sc, ntr, nte, fit_many)
+        out.dropped = dropped
+    out.candidate, out.fit, out.score = cand, fit, sc
     s = out.score
     if s.status != "fitted":
-        out.reason = f"the proposed terms could not be fitted ({fit.failed})"
+        out.reason = f"the proposed terms could not be fitted ({out.fit.failed})"
     elif not s.qualifies:
         out.reason = (f"the proposed terms change the held-out gap by {-100 * s.improvement:+.0f}% "
                       f"(dBIC {s.delta_bic:+.0f}): not by the {100 * MIN_IMPROVEMENT:.0f}% needed")
@@ -181,7 +189,39 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
         against = "the nominal model" if model is base else "the model with the effects found before"
         out.reason = (f"the found terms cut the held-out gap by {100 * s.improvement:.0f}% (dBIC {s.delta_bic:+.0f}) "
                       f"against {against}")
+        if out.dropped:
+            out.reason += (f" (proposed but not needed by the replay, dropped: {', '.join(out.dropped)})")
     return out
+
+
+def _prune_terms(ctx: Context, data: FlightData, cand: Candidate, fit: CandidateFit, sc: Score, ntr: Replay,
+                 nte: Replay, fit_many: FitMany):
+    """Drop the fitted terms whose removal does not worsen the held-out gap by the naming
+    margin (each set to zero in turn, the others held: one lockstep replay for all), then
+    refit what is left. The regression of the residual forces proposes what correlates; the
+    replay keeps what the flight needs (a DOF whose residual is mostly the sensors' noise on
+    the model's own terms proposes a term no replay notices)."""
+    from hil.diagnose.joint import extra_force_candidate_from
+
+    models = []
+    for j in range(cand.k):
+        th = np.array(fit.theta, dtype=float)
+        th[j] = cand.start[j]
+        models.append((cand, th))
+    reps = replay_frozen(ctx, "test", models, starts=(nte.eta,))
+    keep = []
+    for j, rep in enumerate(reps):
+        without = total_of(rep.stats, data) if not isinstance(rep, Exception) else float("inf")
+        keep.append(without * (1.0 - MIN_IMPROVEMENT) >= sc.heldout_total)
+    if all(keep) or not any(keep):
+        return cand, fit, sc, []
+    dropped = [p for p, k in zip(cand.params, keep) if not k]
+    reduced = extra_force_candidate_from(cand, [i for i, k in enumerate(keep) if k])
+    (refit,) = fit_many(ctx, [reduced], ntr, nte, [np.array([fit.theta[i] for i, k in enumerate(keep) if k])])
+    rsc = score(refit, ntr, nte, data)
+    if rsc.status != "fitted":
+        return cand, fit, sc, []
+    return reduced, refit, rsc, dropped
 
 
 def gap_total(rep: Replay, data: FlightData) -> float:

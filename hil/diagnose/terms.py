@@ -79,6 +79,9 @@ class ResidualForces:
     theta: np.ndarray  # (W, N_TERMS) window means of every term
     usable: np.ndarray  # (N_TERMS,) bool: terms that vary on this flight
     inertia: dict[str, float]
+    # What sensor noise alone puts into a window's residual force (one sigma), per DOF: the
+    # smoothed velocity's noise at the window's two ends, over the window, times the inertia.
+    floor: dict[str, float] = field(default_factory=dict)
 
     def rms(self, dof: str) -> float:
         return float(np.sqrt(np.mean(self.force[dof] ** 2)))
@@ -184,11 +187,16 @@ def residual_forces(data: FlightData, vehicle: Vehicle, plan: SegmentPlan,
         dnu = nu[ends] - nu[starts]
         integral = cum_f[k, ends] - cum_f[k, starts]
         force[dof] = float(inertia[dof]) * (dnu - integral) / window_s
+    from scipy.signal import savgol_coeffs
+
+    half = max(int(round(SMOOTH_HALF_S / dt)), 1)
+    gain = float(np.sqrt(np.sum(savgol_coeffs(2 * half + 1, 2) ** 2)))
+    floor = {d: float(inertia[d]) * np.sqrt(2.0) * gain * ch[_VELOCITY_CHANNEL[d]].noise / window_s for d in dofs}
     spread = theta.std(axis=0)
     usable = spread > 1e-9
     usable[TERMS.index(next(t for t in TERMS if t.name == "constant"))] = True
     return ResidualForces(dofs, edges[starts] + 0.5 * window_s, segs, plan.held_out[segs], force, theta, usable,
-                          {d: float(v) for d, v in inertia.items()})
+                          {d: float(v) for d, v in inertia.items()}, floor)
 
 
 # -- sparse regression --------------------------------------------------------------------
@@ -205,6 +213,11 @@ class TermFit:
     heldout_mse: float
     heldout_mse_none: float  # with no term at all
     path: list[tuple[float, tuple[str, ...], float]] = field(default_factory=list)  # threshold, support, held-out mse
+
+    @property
+    def explained_rms(self) -> float:
+        """RMS of the held-out residual force the terms explain (the DOF's unit)."""
+        return float(np.sqrt(max(self.heldout_mse_none - self.heldout_mse, 0.0)))
 
     @property
     def explained(self) -> float:
