@@ -107,6 +107,7 @@ static struct {
 	size_t control_len;
 	ring_t rx, tx;
 	avr_irq_t *uart_in;
+	avr_uart_t *uart;
 	uint32_t avr_baud;     /* what the firmware programmed */
 	uint64_t cycles_per_byte;
 	int xoff;              /* simavr's RX fifo full */
@@ -269,10 +270,16 @@ static avr_cycle_count_t rx_feed(struct avr_t *avr, avr_cycle_count_t when, void
 	uint8_t b;
 	if (!ring_pop(&g.rx, &b))
 		return 0;
-	if (g.xoff)
-		g.rx_lost++; /* the firmware did not empty its receiver in time: the byte is lost */
 	g.rx_bytes++;
-	avr_raise_irq(g.uart_in, b);
+	/* The USART holds two received bytes and a third in its shift register; simavr's
+	 * receiver holds 64. A byte arriving while three wait unread is an overrun on the chip
+	 * (DOR): lost, and counted, as the firmware's RX interrupt came too late. */
+	avr_uart_t *u = g.uart;
+	unsigned waiting = u ? ((unsigned)(u->input.write + uart_fifo_fifo_size) - u->input.read) & (uart_fifo_fifo_size - 1) : 0;
+	if (g.xoff || waiting >= 3)
+		g.rx_lost++;
+	else
+		avr_raise_irq(g.uart_in, b);
 	return g.rx.len ? when + g.cycles_per_byte : 0;
 }
 
@@ -682,6 +689,7 @@ int main(int argc, char **argv)
 	uint32_t flags = 0; /* no console echo of UART lines, no usleep in the status reads */
 	avr_ioctl(g.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
 	g.uart_in = avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+	g.uart = uart0();
 	avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), uart_out_hook, NULL);
 	avr_irq_register_notify(avr_io_getirq(g.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), uart_xoff_hook, NULL);
 	avr_register_io_write(g.avr, R_UBRR0L, ubrr_write, NULL);
