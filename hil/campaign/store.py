@@ -40,6 +40,8 @@ class CampaignStore:
         self.kind = kind
         self.fingerprint = fingerprint(inputs)
         manifest = self.state / "manifest.json"
+        if manifest.exists() and not any(self.done_dir.glob("*.json")):
+            manifest.unlink()  # a campaign that never finished a task (e.g. no scheduler): nothing to keep
         if manifest.exists():
             try:
                 have = json.loads(manifest.read_text(encoding="utf-8"))
