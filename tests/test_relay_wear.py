@@ -297,4 +297,4 @@ def test_replay_and_diagnose_report_the_relay_wear_of_a_recorded_flight(tmp_path
     assert js["relay_wear"]["operations"] == {n: model[n] - first[n] for n in RELAY_NAMES}
     md = (out / "report.md").read_text()
     assert "## Relay wear" in md and "| P_EN |" in md
-    assert "relay wear: " in diag.stdout
+    assert len(diag.stdout.strip().splitlines()) == 1  # the verdict stays one line

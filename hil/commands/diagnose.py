@@ -68,14 +68,15 @@ def _run(args: argparse.Namespace) -> int:
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
     if d.verdict == "unexplained":
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
+    _add_wear(args.flight, vehicle, out, js)
     print(f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
           f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md")
-    _add_wear(args.flight, vehicle, out, js)
     return 0
 
 
 def _add_wear(flight_path, vehicle, out, js: dict) -> None:
-    """The flight's relay wear (from its SERVO_OUTPUT_RAW) in report.json, report.md and one line here."""
+    """The flight's relay wear (from its SERVO_OUTPUT_RAW) in report.json and report.md (the command's
+    one line of output stays the verdict)."""
     import json
 
     from hil.link.flightlog import flight_wear, read_flight
@@ -88,5 +89,3 @@ def _add_wear(flight_path, vehicle, out, js: dict) -> None:
     (out / "report.json").write_text(json.dumps(js, indent=2), encoding="utf-8")
     md = (out / "report.md").read_text(encoding="utf-8").rstrip("\n")
     (out / "report.md").write_text(md + "\n\n" + "\n".join(w.markdown()) + "\n", encoding="utf-8")
-    print(f"relay wear: {w.per_min():.0f} operations per minute (all six relays); shortest projected life "
-          f"{w.lines()[-1].split(': ', 1)[1]}")
