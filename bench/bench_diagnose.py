@@ -161,7 +161,7 @@ def summarise_outside(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-LIMIT_SCALES = (0.03, 0.1, 0.3, 1.0)  # of the magnitude the blind run draws
+LIMIT_SCALES = (0.03, 0.1, 0.3)  # of the magnitude the blind run draws (1.0: the one-effect blind run)
 
 
 def _limit(job: tuple[str, float, int, float, str]) -> dict:
@@ -191,15 +191,24 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
             "right": d.effects[:1] == [effect], "gap_before": d.gap_before.total}
 
 
-def summarise_limits(results: list[dict], plot: Path | None) -> str:
+def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | None = None) -> str:
+    """Rate of the right name per effect and magnitude; `full`: a one-effect blind run's
+    results, the curves' point at the full drawn magnitude (scale 1)."""
+    results = list(results)
+    for r in full or []:
+        if r["truth"] != "none":
+            results.append({"effect": r["truth"], "scale": 1.0, "seed": r["seed"], "named": [r["named"]],
+                            "verdict": r.get("verdict", ""), "right": r["named"] == r["truth"],
+                            "gap_before": r["gap_before"]})
+    scales = sorted({r["scale"] for r in results})
     effects = sorted({r["effect"] for r in results}, key=lambda e: LABELS.index(e))
     lines = ["detection limit: rate of the right name vs magnitude (fraction of the blind run's drawn size; "
              "median nominal held-out gap in brackets)",
-             f"{'effect':<22s}" + "".join(f"{s:>16g}" for s in LIMIT_SCALES)]
+             f"{'effect':<22s}" + "".join(f"{s:>16g}" for s in scales)]
     curves = {}
     for e in effects:
         row, curve = [], []
-        for sc in LIMIT_SCALES:
+        for sc in scales:
             rs = [r for r in results if r["effect"] == e and r["scale"] == sc]
             if not rs:
                 row.append(f"{'-':>16s}")
@@ -223,7 +232,7 @@ def summarise_limits(results: list[dict], plot: Path | None) -> str:
 
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
         for e, curve in curves.items():
-            a1.plot(LIMIT_SCALES, [c[1] for c in curve], "o-", label=e)
+            a1.plot(scales, [c[1] for c in curve], "o-", label=e)
             a2.plot([c[0] for c in curve], [c[1] for c in curve], "o-", label=e)
         a1.set_xscale("log")
         a1.set_xlabel("magnitude (fraction of the blind run's drawn size)")
@@ -424,11 +433,20 @@ def main() -> int:
     ap.add_argument("--limits", type=int, default=0, metavar="N",
                     help="also N flights per library effect and magnitude for the detection-limit curves")
     ap.add_argument("--limit-effects", default=None, help="comma-separated effects for --limits (default: all)")
+    ap.add_argument("--limits-full", type=Path, default=None, metavar="RESULTS.json",
+                    help="a one-effect run's --json: its flights are the curves' points at the full magnitude")
+    ap.add_argument("--summarise-limits", type=Path, default=None, metavar="LIMITS.json",
+                    help="only redraw the detection-limit summary and plot from a --limits run's json")
     ap.add_argument("--summarise", type=Path, default=None, metavar="RESULTS.json",
                     help="only print the summary of a previous run's --json file")
     args = ap.parse_args()
     if args.summarise:
         print(summarise(json.loads(args.summarise.read_text()))[0])
+        return 0
+    if args.summarise_limits:
+        full = json.loads(args.limits_full.read_text()) if args.limits_full else None
+        print(summarise_limits(json.loads(args.summarise_limits.read_text()),
+                               ROOT / "bench" / "diagnose_detection_limit.png", full))
         return 0
     n = args.flights if args.flights is not None else (3 if args.quick else 10)
     duration = args.duration or (90.0 if args.quick else 120.0)
@@ -485,7 +503,8 @@ def main() -> int:
                 for k, r in enumerate(pool.imap_unordered(_limit, jobs), 1):
                     lim.append(r)
                     print(f"[limit {k}/{len(jobs)}] {r['effect']:>22s} x{r['scale']:<5g} -> {r['named']}", flush=True)
-            text = summarise_limits(lim, ROOT / "bench" / "diagnose_detection_limit.png")
+            full = json.loads(args.limits_full.read_text()) if args.limits_full else None
+            text = summarise_limits(lim, ROOT / "bench" / "diagnose_detection_limit.png", full)
             print("\n" + text)
             text_parts.append(text)
             if args.json:

@@ -5,7 +5,6 @@ does not (a sensor effect): never a confident wrong library name."""
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys

@@ -181,7 +181,7 @@ def replay(vehicle: Vehicle, flight: Flight, out, *, seed: int | None = 0, noise
     Starts from the flight's first measured state, on the flight's own vehicle clock, so the
     output lines up sample for sample with the recording.
     """
-    from hil.link.flightlog import levels_at, supply_at
+    from hil.link.flightlog import supply_at
     import numpy as np
 
     if len(flight.attitude) == 0 or len(flight.servo) == 0:
