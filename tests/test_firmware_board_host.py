@@ -83,25 +83,34 @@ def _trace(lines: list[str]) -> list[tuple[int, int, int]]:
     return [tuple(int(v) for v in ln.split()) for ln in out.stdout.splitlines()]
 
 
-@pytest.mark.parametrize("mode", ["proportional", "threshold"])
+@pytest.mark.parametrize("mode", ["synchronous", "proportional", "threshold"])
 def test_the_firmware_relay_logic_is_the_models(mode):
-    """The C++ port and hil/model/relays.py on the same demands give the same levels (the
+    """The C++ port and hil/model/relays.py on the same demands give the same levels, with the
+    packaged vehicle's switching budget (as firmware_sim and the simulator run it). The
     firmware keeps time in integer milliseconds and float32: a rare switch one 5 ms tick
-    apart at an exact threshold is the only difference allowed)."""
+    apart at an exact tie is the only difference allowed."""
     _require_toolchain()
+    from hil.model import load_vehicle
+
     out = _make("relay-trace")
     assert out.returncode == 0, out.stderr
     rng = random.Random(12)
-    dwell, on, off, cycle = 0.05, 0.5, 0.25, 0.2
-    model = RelayBank(3, min_dwell_s=dwell, mode=mode, on_threshold=on, off_threshold=off, cycle_s=cycle)
-    lines = [f"{0 if mode == 'proportional' else 1} {dwell} {on} {off} {cycle}"]
+    dwell, on, off = 0.05, 0.5, 0.25
+    cycle = 1.2 if mode == "synchronous" else 0.2
+    budget = load_vehicle().relay_budget
+    assert (budget.enable_rated_ops, budget.reverse_rated_ops, budget.target_life_h, budget.priority) == (
+        100000.0, 100000.0, 10.0, "wear"), "the firmware's budget constants are the packaged vehicle's"
+    model = RelayBank(3, min_dwell_s=dwell, mode=mode, on_threshold=on, off_threshold=off, cycle_s=cycle,
+                      budget=budget)
+    code = {"proportional": 0, "threshold": 1, "synchronous": 2}[mode]
+    lines = [f"{code} {dwell} {on} {off} {cycle} 1"]
     expected = []
     demands = [0.0, 0.0, 0.0]
-    for k in range(12000):  # 60 s at the 200 Hz control tick
+    for k in range(24000):  # 120 s at the 200 Hz control tick: long enough to drain the buckets
         t_ms = 5 * k
-        if k % 97 == 0:
+        if k % 97 == 0 or (mode == "synchronous" and k % 701 == 0):
             # Steps, sign changes and full levels, the cases the relay logic branches on. (Demands
-            # such as 0.5 or 0.75 make the error integral land exactly on the hysteresis, where
+            # such as 0.5 or 0.75 make the error integral land exactly on a hysteresis, where
             # float32 and float64 round to different sides: the same algorithm, a tick apart.)
             demands = [rng.choice((-1.0, 0.0, 1.0, rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-0.2, 0.2)))
                        for _ in range(3)]
@@ -216,3 +225,24 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
     close = sum(all(abs(g - e) <= 1e-3 for g, e in zip(gs, es)) for gs, es in zip(got, expected))
     # float32 against float64: only a demand right at a deadzone edge may fall the other way.
     assert close / len(got) >= 0.999, f"{len(got) - close} of {len(got)} ticks differ"
+
+
+def test_the_firmware_refuses_switch_ons_its_relay_budget_cannot_pay_for_as_the_model_does():
+    """A pilot flapping a thruster every 60 ms for a minute: both banks make the same
+    switches and refuse the same switch-ons once the budget's bucket is empty."""
+    _require_toolchain()
+    from hil.model import load_vehicle
+
+    assert _make("relay-trace").returncode == 0
+    model = RelayBank(3, min_dwell_s=0.05, mode="threshold", on_threshold=0.5, off_threshold=0.25, cycle_s=1.2,
+                      budget=load_vehicle().relay_budget)
+    lines, expected = ["1 0.05 0.5 0.25 1.2 1"], []
+    for k in range(12000):
+        t_ms = 5 * k
+        d = 1.0 if (k // 12) % 2 == 0 else 0.0
+        demands = (d, -d, 0.3)
+        lines.append(f"{t_ms} {demands[0]!r} {demands[1]!r} {demands[2]!r}")
+        expected.append(model.command(t_ms / 1000.0, demands))
+    got = _trace(lines)
+    assert model.refused_count > 100, "the flapping should empty the bucket"
+    assert got == [tuple(e) for e in expected]

@@ -829,6 +829,24 @@ void reprobe_sensors() {
     }
 }
 
+// The relay bank's settings from the parameters, as firmware_sim applies them: RELAY_MODE 0
+// synchronous time-proportioning, 1 threshold; the packaged vehicle's switching budget.
+void relay_config() {
+    bank.cfg.mode = g_param[P_RELAY_MODE] >= 0.5f ? RELAY_THRESHOLD : RELAY_SYNCHRONOUS;
+    bank.cfg.dwell_s = g_param[P_RELAY_DWELL_S];
+    bank.cfg.on_thr = g_param[P_RELAY_ON_THR];
+    bank.cfg.off_thr = g_param[P_RELAY_OFF_THR];
+    bank.cfg.cycle_s = g_param[P_RELAY_CYCLE_S];
+    // 100 000 rated operations per relay over a 10 h target life (hil.core.wear.RelayBudget
+    // of hil/vehicles/amc_rov_iv.toml): 166.7 operations a minute, a 60 s bucket.
+    const float per_s = 100000.0f / (10.0f * 3600.0f);
+    bank.cfg.budget.enabled = true;
+    bank.cfg.budget.wear_priority = true;
+    bank.cfg.budget.en_per_s = per_s;
+    bank.cfg.budget.rev_per_s = per_s;
+    bank.cfg.budget.bucket_s = 60.0f;
+}
+
 // --- tasks -----------------------------------------------------------------------------
 
 // The bytes of the frame being parsed: when it fails its CRC (a false start byte inside
@@ -917,11 +935,7 @@ bool task_control(uint32_t now_us) {
                     g_param[P_FS_PILOT_TIMEOUT]};
     FsEvent ev[2];
     handle_events(ev, fs.check(now, armed, mode == MODE_MANUAL, cfg, ev));
-    bank.cfg.mode = g_param[P_RELAY_MODE] >= 0.5f ? RELAY_THRESHOLD : RELAY_PROPORTIONAL;
-    bank.cfg.dwell_s = g_param[P_RELAY_DWELL_S];
-    bank.cfg.on_thr = g_param[P_RELAY_ON_THR];
-    bank.cfg.off_thr = g_param[P_RELAY_OFF_THR];
-    bank.cfg.cycle_s = g_param[P_RELAY_CYCLE_S];
+    relay_config();
     if (armed) {
         float d[3] = {0, 0, 0};
         if (mode == MODE_MANUAL) {
@@ -1159,12 +1173,6 @@ float param_dynamic(uint8_t id) {
     }
 }
 
-bool param_counter_reset(uint8_t id) {
-    if (id < P_RLY_OPS_P_EN || id > P_RLY_OPS_V_REV) return false;
-    contacts.ops[id - P_RLY_OPS_P_EN] = 0;
-    save_counters(hal::millis(), true);
-    return true;
-}
 
 // --- boot and loop -------------------------------------------------------------------------
 
@@ -1173,9 +1181,10 @@ void app_setup() {
     reset_cause = hal::reset_cause();
     uint32_t now = hal::millis();
     contacts.reset(hal::micros());
-    bank.reset();
     hal::relays_write(0);
     uint8_t params_state = params_load();
+    relay_config();
+    bank.reset();  // after its settings: the budget's buckets start full
     load_counters();
     load_signing();
     ahrs.reset();

@@ -6,7 +6,7 @@
 #include <math.h>
 #include <stddef.h>
 
-enum { PF_INT = 1, PF_RO = 2, PF_COUNTER = 4 };
+enum { PF_INT = 1, PF_RO = 2 };
 
 struct ParamDef {
     char name[PARAM_NAME_LEN + 1];
@@ -23,7 +23,8 @@ static const ParamDef PARAMS[P_COUNT] PROGMEM = {
     {"RELAY_DWELL_S", 0.05f, 0.0f, 5.0f, 0},
     {"RELAY_ON_THR", 0.5f, 0.01f, 1.0f, 0},
     {"RELAY_OFF_THR", 0.25f, 0.0f, 1.0f, 0},
-    {"RELAY_CYCLE_S", 0.2f, 0.01f, 10.0f, 0},
+    // cycle_for_budget(the packaged vehicle's budget, 50 ms dwell): 2 / (0.6 x 166.7 / 60) s.
+    {"RELAY_CYCLE_S", 1.2f, 0.01f, 10.0f, 0},
     {"DEPTH_KP", 4.0f, 0.0f, 50.0f, 0},
     {"DEPTH_KI", 0.0f, 0.0f, 10.0f, 0},
     {"DEPTH_KD", 3.0f, 0.0f, 50.0f, 0},
@@ -51,12 +52,12 @@ static const ParamDef PARAMS[P_COUNT] PROGMEM = {
     {"COMPASS_OFS_X", 0.0f, -2000.0f, 2000.0f, 0},
     {"COMPASS_OFS_Y", 0.0f, -2000.0f, 2000.0f, 0},
     {"COMPASS_OFS_Z", 0.0f, -2000.0f, 2000.0f, 0},
-    {"RLY_OPS_P_EN", 0, 0, 0, PF_COUNTER},
-    {"RLY_OPS_P_REV", 0, 0, 0, PF_COUNTER},
-    {"RLY_OPS_S_EN", 0, 0, 0, PF_COUNTER},
-    {"RLY_OPS_S_REV", 0, 0, 0, PF_COUNTER},
-    {"RLY_OPS_V_EN", 0, 0, 0, PF_COUNTER},
-    {"RLY_OPS_V_REV", 0, 0, 0, PF_COUNTER},
+    {"RLY_OPS_P_EN", 0, 0, 0, PF_RO},
+    {"RLY_OPS_P_REV", 0, 0, 0, PF_RO},
+    {"RLY_OPS_S_EN", 0, 0, 0, PF_RO},
+    {"RLY_OPS_S_REV", 0, 0, 0, PF_RO},
+    {"RLY_OPS_V_EN", 0, 0, 0, PF_RO},
+    {"RLY_OPS_V_REV", 0, 0, 0, PF_RO},
     {"LOOP_MAX_US", 0, 0, 0, PF_RO},
     {"LOOP_IDLE_PCT", 0, 0, 0, PF_RO},
     {"STACK_FREE_B", 0, 0, 0, PF_RO},
@@ -139,6 +140,10 @@ bool param_set(uint8_t id, float v, char *why, uint8_t n) {
     char name[PARAM_NAME_LEN + 1];
     param_name(id, name);
     uint8_t flags = pgm_u8(&PARAMS[id].flags);
+    if (flags & PF_RO) {  // first, as firmware_sim: the board's own figures and counters
+        text_format(why, n, FSTR("%s refused: read-only"), name);
+        return false;
+    }
     if (isnan(v)) {  // Python's str(nan) has no sign; C's %g may print "-nan"
         text_format(why, n, FSTR("%s=nan refused: not finite"), name);
         return false;
@@ -146,18 +151,6 @@ bool param_set(uint8_t id, float v, char *why, uint8_t n) {
     if (!is_finite(v)) {
         text_format(why, n, FSTR("%s=%g refused: not finite"), name, (double)v);
         return false;
-    }
-    if (flags & PF_RO) {
-        text_format(why, n, FSTR("%s refused: read-only"), name);
-        return false;
-    }
-    if (flags & PF_COUNTER) {
-        if (v != 0.0f) {
-            text_format(why, n, FSTR("%s=%g refused: only 0 (reset)"), name, (double)v);
-            return false;
-        }
-        param_counter_reset(id);
-        return true;
     }
     float lo = pgm_float(&PARAMS[id].lo), hi = pgm_float(&PARAMS[id].hi);
     if (!(v >= lo && v <= hi)) {

@@ -24,7 +24,6 @@ enum { PARAM_TABLE_VERSION = 2, PARAM_NAME_LEN = 16 };  // a new table loads the
 
 // Board figures behind the read-only parameters and the counters (set by the vehicle).
 float param_dynamic(uint8_t id);
-bool param_counter_reset(uint8_t id);  // PARAM_SET RLY_OPS_* = 0
 
 // Loads the stored values: 0 = loaded, 1 = blank or bad (defaults loaded).
 uint8_t params_load();

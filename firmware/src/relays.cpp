@@ -2,31 +2,97 @@
 #include "util.h"
 #include <math.h>
 
+void transition_ops(int8_t before, int8_t after, uint8_t *en, uint8_t *rev) {
+    bool en0 = before != 0, rev0 = before < 0, en1 = after != 0, rev1 = after < 0;
+    if (rev0 != rev1) {
+        // REV may only move with EN low: EN drops first (if high) and picks up after (if wanted).
+        *en = (uint8_t)(en0 + en1);
+        *rev = 1;
+    } else {
+        *en = en0 != en1;
+        *rev = 0;
+    }
+}
+
 void RelayBank::reset() {
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
-        ch[i].level = 0;
-        ch[i].switched = false;
-        ch[i].updated = false;
-        ch[i].last_switch_ms = 0;
-        ch[i].last_update_ms = 0;
-        ch[i].error_s = 0.0f;
+        RelayChannel &c = ch[i];
+        c.level = 0;
+        c.switched = false;
+        c.updated = false;
+        c.last_switch_ms = 0;
+        c.last_update_ms = 0;
+        c.error_s = 0.0f;
+        c.cycle_valid = false;
+        c.cycle_k = 0;
+        c.cycle_sign = 0;
+        c.cycle_done = false;
+        c.cycle_on_s = 0.0f;
+        c.cycle_carry_s = 0.0f;
+        c.en_tokens = capacity_en();
+        c.rev_tokens = capacity_rev();
+        c.refused = 0;
     }
+    bucket_valid = false;
     switches = 0;
 }
 
 static uint32_t dwell_ms(float dwell_s) { return (uint32_t)lroundf(dwell_s * 1000.0f); }
 
+void RelayBank::refill(uint32_t now_ms) {
+    if (!cfg.budget.enabled) return;
+    if (bucket_valid && (int32_t)(now_ms - bucket_ms) > 0) {
+        float dt = (now_ms - bucket_ms) * 0.001f;
+        for (uint8_t i = 0; i < N_THRUSTERS; i++) {
+            float e = ch[i].en_tokens + cfg.budget.en_per_s * dt, r = ch[i].rev_tokens + cfg.budget.rev_per_s * dt;
+            ch[i].en_tokens = e < capacity_en() ? e : capacity_en();
+            ch[i].rev_tokens = r < capacity_rev() ? r : capacity_rev();
+        }
+    }
+    if (!bucket_valid || (int32_t)(now_ms - bucket_ms) > 0) bucket_ms = now_ms;
+    bucket_valid = true;
+}
+
+bool RelayBank::affordable(const RelayChannel &c, int8_t target) const {
+    // Priority "wear": a switch-on needs the operations it costs and the drop-out after it.
+    if (!cfg.budget.enabled || !cfg.budget.wear_priority || target == 0) return true;
+    uint8_t en, rev, back_en, back_rev;
+    transition_ops(c.level, target, &en, &rev);
+    transition_ops(target, 0, &back_en, &back_rev);
+    return c.en_tokens >= en + back_en && c.rev_tokens >= rev + back_rev;
+}
+
 void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
     const uint32_t dwell = dwell_ms(cfg.dwell_s);
+    refill(now_ms);
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         RelayChannel &c = ch[i];
         float d = demands[i];
         d = is_finite(d) ? clampf(d, -1.0f, 1.0f) : 0.0f;
-        if (c.updated) c.error_s += (d - c.level) * ((now_ms - c.last_update_ms) * 0.001f);
+        float dt = 0.0f;
+        if (c.updated) {
+            dt = (now_ms - c.last_update_ms) * 0.001f;
+            c.error_s += (d - c.level) * dt;
+        }
         c.last_update_ms = now_ms;
         c.updated = true;
-        if (c.switched && (now_ms - c.last_switch_ms) < dwell) continue;
-        int8_t target = cfg.mode == RELAY_PROPORTIONAL ? proportional(c, d) : threshold(c, d);
+        bool dwelling = c.switched && (now_ms - c.last_switch_ms) < dwell;
+        int8_t target;
+        if (cfg.mode == RELAY_SYNCHRONOUS) {
+            c.cycle_on_s += (c.level != 0 ? 1.0f : 0.0f) * dt;
+            target = synchronous(c, d, now_ms);
+        } else if (dwelling) {
+            continue;
+        } else if (cfg.mode == RELAY_PROPORTIONAL) {
+            target = proportional(c, d);
+        } else {
+            target = threshold(c, d);
+        }
+        if (target != c.level && dwelling) continue;
+        if (target != c.level && !affordable(c, target)) {
+            c.refused++;
+            continue;
+        }
         switch_to(c, now_ms, target);
     }
 }
@@ -35,6 +101,7 @@ void RelayBank::force_off(uint32_t now_ms) {
     bool any = false;
     for (uint8_t i = 0; i < N_THRUSTERS; i++) any |= ch[i].level != 0;
     if (!any) return;
+    refill(now_ms);
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         switch_to(ch[i], now_ms, 0);
         ch[i].last_update_ms = now_ms;
@@ -44,10 +111,55 @@ void RelayBank::force_off(uint32_t now_ms) {
 
 void RelayBank::switch_to(RelayChannel &c, uint32_t now_ms, int8_t target) {
     if (target == c.level) return;
+    uint8_t en, rev;
+    transition_ops(c.level, target, &en, &rev);
+    c.en_tokens -= en;
+    c.rev_tokens -= rev;
     c.level = target;
     c.last_switch_ms = now_ms;
     c.switched = true;
     switches++;
+}
+
+void RelayBank::new_cycle(RelayChannel &c, uint32_t k, int8_t sign) {
+    if (sign != c.cycle_sign) c.error_s = 0.0f;  // what a forward demand was owed means nothing in reverse
+    float cap = 0.5f * cfg.cycle_s;
+    c.error_s = clampf(c.error_s, -cap, cap);
+    c.cycle_valid = true;
+    c.cycle_k = k;
+    c.cycle_sign = sign;
+    c.cycle_carry_s = c.error_s;
+    c.cycle_on_s = 0.0f;
+    c.cycle_done = false;
+}
+
+int8_t RelayBank::synchronous(RelayChannel &c, float d, uint32_t now_ms) {
+    const float cycle = cfg.cycle_s;
+    // Cycles on the millisecond grid (cycle >= 10 ms), so k never suffers float rounding.
+    uint32_t cycle_ms = (uint32_t)lroundf(cycle * 1000.0f);
+    if (cycle_ms == 0) cycle_ms = 1;
+    uint32_t k = now_ms / cycle_ms;
+    int8_t sign = d > 0 ? 1 : (d < 0 ? -1 : 0);
+    if (!c.cycle_valid || k != c.cycle_k) new_cycle(c, k, sign);
+    if (sign == 0) return 0;
+    if (sign != c.cycle_sign) {
+        if (c.level != 0) return 0;  // the demand changed sign: drop out first (through off)
+        new_cycle(c, k, sign);        // off already: the new sign's pulse may start now
+    }
+    // This cycle's on-time: the demand's plus what earlier cycles owe, rounded to none or
+    // all of the cycle when a pulse or a gap would be shorter than the minimum pulse.
+    float min_pulse = cfg.dwell_s > 0.04f * cycle ? cfg.dwell_s : 0.04f * cycle;
+    float request = fabsf(d) * cycle + sign * c.cycle_carry_s;
+    if (request > cycle - min_pulse) return sign;
+    if (c.level == sign) {
+        if (c.cycle_on_s + 1e-6f >= request) {
+            c.cycle_done = true;
+            return 0;
+        }
+        return sign;
+    }
+    if (c.cycle_done || request < min_pulse) return 0;
+    return c.cycle_on_s + 1e-6f < request ? sign : 0;
 }
 
 int8_t RelayBank::proportional(RelayChannel &c, float d) {

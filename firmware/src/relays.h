@@ -1,13 +1,29 @@
-// Relay logic, ported from hil/model/relays.py (same algorithm, same parameters): continuous
-// demands in [-1, 1] become levels -1/0/+1 by time-proportioning (a first-order sigma-delta
-// with hysteresis h = cycle/8 on the error integral, never switching faster than the dwell)
-// or by a threshold with hysteresis. Then the contact sequencer turns levels into the
-// ENABLE/REVERSE pins without ever moving a reversing contact under current.
+// Relay logic, ported from hil/model/relays.py (same algorithms, same parameters): continuous
+// demands in [-1, 1] become levels -1/0/+1 by
+// - synchronous time-proportioning (RELAY_MODE 0, as firmware_sim): a cycle shared by every
+//   thruster, each relay on from the cycle's start for |demand| x cycle; pulses and gaps
+//   shorter than the minimum pulse round to off/full and the difference is owed to later
+//   cycles; at most one pick-up and one drop-out per relay per cycle;
+// - a first-order sigma-delta per thruster (the model's "proportional");
+// - a threshold with hysteresis (RELAY_MODE 1);
+// never faster than the dwell, and within a switching budget: a token bucket per physical
+// relay at its allowed rate (priority "wear": a switch-on the bucket cannot pay for, with its
+// drop-out, is refused; switching off always happens). Then the contact sequencer turns
+// levels into the ENABLE/REVERSE pins without ever moving a reversing contact under current.
 #pragma once
 #include <stdint.h>
 
 enum { N_THRUSTERS = 3 };
-enum RelayMode { RELAY_PROPORTIONAL = 0, RELAY_THRESHOLD = 1 };
+enum RelayMode { RELAY_PROPORTIONAL = 0, RELAY_THRESHOLD = 1, RELAY_SYNCHRONOUS = 2 };
+
+// The packaged vehicle's switching budget (hil/vehicles/amc_rov_iv.toml [relay_budget]):
+// 100 000 rated operations per relay, a 10 h target life, priority "wear".
+struct RelayBudget {
+    bool enabled;         // false: no budget (every switch made)
+    bool wear_priority;   // refuse switch-ons the bucket cannot pay for
+    float en_per_s, rev_per_s;  // allowed operations per second of one ENABLE / REVERSE relay
+    float bucket_s;       // the bucket holds this many seconds of the allowed rate (60)
+};
 
 struct RelayConfig {
     uint8_t mode;
@@ -15,7 +31,11 @@ struct RelayConfig {
     float on_thr;
     float off_thr;
     float cycle_s;
+    RelayBudget budget;
 };
+
+// (ENABLE, REVERSE) operations of a level change in the safe sequence (hil.core.wear).
+void transition_ops(int8_t before, int8_t after, uint8_t *en, uint8_t *rev);
 
 struct RelayChannel {
     int8_t level;
@@ -24,6 +44,16 @@ struct RelayChannel {
     uint32_t last_switch_ms;
     uint32_t last_update_ms;
     float error_s;          // integral of (demand - level) dt
+    // synchronous mode
+    bool cycle_valid;
+    uint32_t cycle_k;
+    int8_t cycle_sign;
+    bool cycle_done;        // dropped out this cycle: no second pulse
+    float cycle_on_s;       // on-time delivered in this cycle
+    float cycle_carry_s;    // error integral at the cycle's start (owed on-time)
+    // the budget's buckets (operations available)
+    float en_tokens, rev_tokens;
+    uint32_t refused;
 };
 
 class RelayBank {
@@ -32,7 +62,10 @@ public:
     RelayConfig cfg;
     uint32_t switches;
 
-    void reset();
+    bool bucket_valid;
+    uint32_t bucket_ms;
+
+    void reset();  // call after cfg is set: the buckets start full
     void command(uint32_t now_ms, const float demands[N_THRUSTERS]);
     void force_off(uint32_t now_ms);  // board._relays_off: levels to 0 when any is not
     int8_t level(uint8_t i) const { return ch[i].level; }
@@ -41,6 +74,12 @@ private:
     void switch_to(RelayChannel &c, uint32_t now_ms, int8_t target);
     int8_t proportional(RelayChannel &c, float d);
     int8_t threshold(RelayChannel &c, float d);
+    int8_t synchronous(RelayChannel &c, float d, uint32_t now_ms);
+    void new_cycle(RelayChannel &c, uint32_t k, int8_t sign);
+    void refill(uint32_t now_ms);
+    bool affordable(const RelayChannel &c, int8_t target) const;
+    float capacity_en() const { return cfg.budget.en_per_s * cfg.budget.bucket_s; }
+    float capacity_rev() const { return cfg.budget.rev_per_s * cfg.budget.bucket_s; }
 };
 
 // PORTA bits

@@ -1,6 +1,7 @@
 // The firmware's relay logic as a filter, so the Python tests can hold it against the
 // model's (hil/model/relays.py) on the same demands:
-//   line 1:  MODE DWELL_S ON_THR OFF_THR CYCLE_S
+//   line 1:  MODE DWELL_S ON_THR OFF_THR CYCLE_S BUDGET   (MODE 0 proportional, 1 threshold,
+//            2 synchronous; BUDGET 1: the packaged vehicle's switching budget, priority wear)
 //   then:    T_MS D0 D1 D2    -> prints L0 L1 L2     (RelayBank::command)
 //            T_MS off         -> prints L0 L1 L2     (RelayBank::force_off)
 #include <stdio.h>
@@ -9,10 +10,13 @@
 
 int main() {
     RelayBank b;
-    b.reset();
-    unsigned mode;
-    if (scanf("%u %f %f %f %f", &mode, &b.cfg.dwell_s, &b.cfg.on_thr, &b.cfg.off_thr, &b.cfg.cycle_s) != 5) return 2;
+    unsigned mode, budget;
+    if (scanf("%u %f %f %f %f %u", &mode, &b.cfg.dwell_s, &b.cfg.on_thr, &b.cfg.off_thr, &b.cfg.cycle_s, &budget) != 6)
+        return 2;
     b.cfg.mode = (uint8_t)mode;
+    const float per_s = 100000.0f / (10.0f * 3600.0f);
+    b.cfg.budget = RelayBudget{budget != 0, true, per_s, per_s, 60.0f};
+    b.reset();
     char line[256];
     while (fgets(line, sizeof(line), stdin)) {
         unsigned long t;

@@ -277,6 +277,33 @@ TEST(time_proportioning_delivers_the_demand_on_average_and_respects_the_dwell) {
     }
 }
 
+TEST(synchronous_mode_shares_one_cycle_delivers_the_demand_and_stays_in_budget) {
+    RelayBank b;
+    b.cfg.mode = RELAY_SYNCHRONOUS;
+    b.cfg.dwell_s = 0.05f;
+    b.cfg.on_thr = 0.5f;
+    b.cfg.off_thr = 0.25f;
+    b.cfg.cycle_s = 1.2f;
+    b.cfg.budget = RelayBudget{true, true, 100000.0f / 36000.0f, 100000.0f / 36000.0f, 60.0f};
+    b.reset();
+    float d[3] = {0.3f, 0.3f, -0.02f};
+    double sum[3] = {0, 0, 0};
+    uint32_t ups = 0;
+    int8_t prev = 0;
+    bool together = true;
+    for (uint32_t t = 0; t < 120000; t += 5) {
+        b.command(t, d);
+        together &= b.level(0) == b.level(1);  // port and starboard switch together
+        for (int i = 0; i < 3; i++) sum[i] += b.level(i);
+        ups += prev == 0 && b.level(0) != 0;
+        prev = b.level(0);
+    }
+    CHECK(together);
+    CHECK_NEAR(sum[0] / 24000.0, 0.3, 0.01);
+    CHECK_NEAR(sum[2] / 24000.0, -0.02, 0.01);  // short pulses owed and paid back later
+    CHECK(ups <= 101);                           // one pick-up a 1.2 s cycle at most
+}
+
 TEST(full_demands_give_full_levels_and_nan_gives_off) {
     RelayBank b = make_bank(RELAY_PROPORTIONAL);
     float d[3] = {1.0f, -1.0f, NAN};
@@ -680,7 +707,7 @@ APP_TEST(armed_manual_control_drives_the_pins_and_reversal_respects_the_dead_tim
     check_servo_reports(0);
     CHECK(gcs->said("Disarmed by GCS", from));
     check_sequencing(host::porta_log);
-    CHECK(param_value("RLY_OPS_P_EN") > 10.0f);
+    CHECK(param_value("RLY_OPS_P_EN") >= 6.0f);
     CHECK(param_value("RLY_OPS_P_REV") >= 2.0f);
 }
 
@@ -741,13 +768,13 @@ APP_TEST(the_parameter_protocol_lists_sets_and_refuses_in_words) {
     param_set("RELAY_DWELL_S", 7.0f);
     param_set("FS_PILOT_TIMEOUT", NAN);
     param_set("NOPE", 1.0f);
-    param_set("RLY_OPS_V_EN", 5.0f);
+    param_set("RLY_OPS_V_EN", 5.0f);  // the board counts: read-only
     param_set("HDG_KP", 6.0f);
     run_ms(100);
     CHECK(gcs->said("RELAY_DWELL_S=7 refused: range 0..5", from));
     CHECK(gcs->said("FS_PILOT_TIMEOUT=nan refused: not finite", from));
     CHECK(gcs->said("unknown parameter NOPE", from));
-    CHECK(gcs->said("RLY_OPS_V_EN=5 refused: only 0 (reset)", from));
+    CHECK(gcs->said("RLY_OPS_V_EN refused: read-only", from));
     auto vals = gcs->of(MAVLINK_MSG_ID_PARAM_VALUE, from);
     CHECK(vals.size() == 4);  // the unknown one gets no PARAM_VALUE
     if (vals.size() == 4) {
@@ -994,9 +1021,9 @@ APP_TEST(relay_counters_are_saved_at_disarm_and_restored_after_a_power_cycle_ste
     float got = param_value("RLY_OPS_P_EN");
     if (got != ops) printf("    ops saved %g, restored %g\n", ops, got);
     CHECK(got == ops);
-    param_set("RLY_OPS_P_EN", 0);
+    param_set("RLY_OPS_P_EN", 0);  // read-only: the lifetime count stays
     run_ms(50);
-    CHECK(param_value("RLY_OPS_P_EN") == 0.0f);
+    CHECK(param_value("RLY_OPS_P_EN") == ops);
 }
 
 APP_TEST(the_loop_figures_are_reported) {
