@@ -199,6 +199,13 @@ def test_with_no_sensor_on_the_bus_the_board_boots_names_them_and_refuses_to_arm
         assert "Arm refused: IMU missing (MPU-9250)" in texts(frames)
         assert link.param_get("FS_GCS_TIMEOUT").value == 5.0  # still answering the link
         assert board.pin_state == 0
+        # The cable is fixed: the board finds the parts at its next look (every 10 s) and arms.
+        board.set_present(imu=True, baro=True)
+        frames = collect(link, 12.0, until=lambda f: isinstance(f.record, StatusText)
+                         and f.record.text.startswith("Depth sensor MS5837-30BA found"))
+        frames += collect(link, 1.2)
+        assert {"IMU MPU-9250 found", "Depth sensor MS5837-30BA found"} <= set(texts(frames))
+        assert link.arm().result == MAV_RESULT_ACCEPTED
 
 
 def test_with_no_sensor_on_the_bus_hil_sensor_lets_it_arm():

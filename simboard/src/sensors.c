@@ -556,6 +556,13 @@ i2c_bus_t *i2c_bus_attach(avr_t *avr, const sensor_truth_t *truth, int imu_prese
 
 void i2c_bus_set_present(i2c_bus_t *b, int imu_present, int baro_present)
 {
+	/* A part plugged in (a cable fixed) comes up from its power-on state. */
+	if (imu_present && !b->imu_present) {
+		mpu_power_on(&b->mpu);
+		ak_power_on(&b->ak);
+	}
+	if (baro_present && !b->baro_present)
+		ms_power_on(&b->ms);
 	b->imu_present = imu_present;
 	b->baro_present = baro_present;
 }
