@@ -115,3 +115,15 @@ def test_script_survey_flies_the_readme_survey_and_writes_its_rrd(tmp_path):
         assert f"\n{name}: " in out, out
     assert "per minute per minute" not in out and "relay switches per minute" not in out
     assert tlog.with_suffix(".rrd").exists() and tlog.with_suffix(".rrd").stat().st_size > 10_000
+
+
+def test_the_console_link_panel_says_whether_the_link_is_signed():
+    from groundstation.state import Snapshot
+    from groundstation.widgets.link_health import LinkHealthPanel
+    from hil.link.records import LinkHealth
+
+    panel = LinkHealthPanel()
+    for signed, word in ((True, "connected signed"), (False, "connected unsigned")):
+        panel.show(Snapshot(health=LinkHealth(connected=True, heartbeat_age_s=0.2, signed=signed, command_rtt_s=0.012)))
+        text = panel.render().plain
+        assert text.startswith(word) and "cmd rtt 12 ms" in text
