@@ -204,3 +204,15 @@ def test_the_ms5837_raw_values_invert_the_datasheets_compensation():
     out = subprocess.run([str(images.simboard), "--selftest"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "selftest ok" in out.stdout
+
+
+def test_python_m_simboard_prints_the_port_and_stops_after_its_duration():
+    require_toolchain()
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "simboard", "--still", "--duration", "1.5"], capture_output=True,
+                         text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert out.returncode == 0, out.stderr
+    first = out.stdout.splitlines()[0]
+    assert first.startswith("simboard: the board's USB serial port is /dev/pts/") and "115200 baud" in first
