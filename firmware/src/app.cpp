@@ -69,6 +69,18 @@ float hil_hPa, hil_temp_c;
 float batt_V;
 bool batt_have, adc_busy;
 
+// Home: where the vehicle started, local NED (x = y = 0, z = the depth of the first fix).
+bool home_set;
+float home_z_m;
+uint32_t home_t_us;
+
+void note_home(float depth_m) {
+    if (home_set) return;
+    home_set = true;
+    home_z_m = depth_m;
+    home_t_us = hal::micros();
+}
+
 uint32_t rx_frames, crc_errors, unknown_ids, sign_rejects, tx_skipped, replies_dropped, truncated;
 uint16_t win_due, win_skipped, drop_rate_comm;
 uint32_t win_end_ms;
@@ -77,7 +89,8 @@ mavlink_message_t rxmsg;
 mavlink_status_t rxstatus;
 
 enum ReplyKind : uint8_t {
-    R_TEXT, R_ACK, R_PARAM, R_HEARTBEAT, R_SYS_STATUS, R_SERVO, R_AUTOPILOT_VERSION, R_MSG,
+    R_TEXT, R_ACK, R_PARAM, R_HEARTBEAT, R_SYS_STATUS, R_SERVO, R_AUTOPILOT_VERSION, R_MSG, R_HOME,
+    R_MISSION_COUNT, R_MISSION_ACK,
 };
 struct Reply { uint8_t kind, b; uint16_t a; uint32_t t; };
 Reply replies[N_REPLIES];
@@ -189,33 +202,54 @@ void send_heartbeat() {
     mavlink_msg_heartbeat_send(MAVLINK_COMM_0, MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_GENERIC, base, mode, st);
 }
 
+bool prearm_ok(uint32_t now);
+
+// SYS_STATUS bits as firmware_sim.gcs.sensor_bits has them, with the bus's truth: present =
+// what the board has (the sensors found at boot or since, or in HIL the HIL_SENSOR stream),
+// the AHRS, relays, supply, pre-arm checks and the heading and depth laws; enabled = the
+// sensors in use and the laws the mode runs (the relays while armed); healthy = all of it
+// but sensors gone stale and a failing pre-arm check, and the geofence bit (no fence: none
+// breached; MAVProxy reads an unhealthy fence bit as a breach).
 void send_sys_status() {
     uint32_t now = hal::millis();
-    const uint32_t imu_bits = MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
+    const uint32_t GYRO_ACCEL = MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
+    const uint32_t MAG = MAV_SYS_STATUS_SENSOR_3D_MAG, PRESSURE = MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
     const uint32_t MOTORS = MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, BATTERY = MAV_SYS_STATUS_SENSOR_BATTERY,
-                   AHRS = MAV_SYS_STATUS_AHRS;
-    uint32_t present = MOTORS | BATTERY | AHRS;
-    if (mpu.present) present |= imu_bits;
-    if (ak.present) present |= MAV_SYS_STATUS_SENSOR_3D_MAG;
-    if (ms.present && ms.crc_ok) present |= MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
-    uint32_t enabled = BATTERY | AHRS | (armed ? MOTORS : 0u);
-    uint32_t health = MOTORS | (batt_have ? BATTERY : 0u) | (attitude_fresh(now) ? AHRS : 0u);
+                   AHRS = MAV_SYS_STATUS_AHRS, PREARM = MAV_SYS_STATUS_PREARM_CHECK, FENCE = MAV_SYS_STATUS_GEOFENCE;
+    const uint32_t ATT = MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION, YAW = MAV_SYS_STATUS_SENSOR_YAW_POSITION,
+                   Z = MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL;
+    uint32_t sensors = 0, fresh_bits = 0;
     if (hil_active) {
-        uint32_t hil_bits = imu_bits | MAV_SYS_STATUS_SENSOR_3D_MAG | MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
-        enabled |= hil_bits;
-        if (fresh(hil_have, hil_ms, now)) health |= hil_bits;
+        sensors = GYRO_ACCEL | MAG | PRESSURE;
+        if (fresh(hil_have, hil_ms, now)) fresh_bits = sensors;
     } else {
-        enabled |= present & (imu_bits | MAV_SYS_STATUS_SENSOR_3D_MAG | MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE);
-        if (mpu.healthy && fresh(imu_have, imu_ms, now)) health |= imu_bits;
-        if (ak.healthy && fresh(mag_have, mag_ms, now)) health |= MAV_SYS_STATUS_SENSOR_3D_MAG;
-        if (ms.healthy && fresh(baro_have, baro_ms, now)) health |= MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE;
+        if (mpu.present) sensors |= GYRO_ACCEL;
+        if (ak.present) sensors |= MAG;
+        if (ms.present && ms.crc_ok) sensors |= PRESSURE;
+        if (mpu.healthy && fresh(imu_have, imu_ms, now)) fresh_bits |= GYRO_ACCEL;
+        if (ak.healthy && fresh(mag_have, mag_ms, now)) fresh_bits |= MAG;
+        if (ms.healthy && fresh(baro_have, baro_ms, now)) fresh_bits |= PRESSURE;
     }
+    uint32_t present = sensors | AHRS | MOTORS | BATTERY | PREARM | ATT | YAW | Z;
+    uint32_t enabled = sensors | AHRS | BATTERY | PREARM | (armed ? MOTORS : 0u);
+    if (mode == MODE_STABILIZE || mode == MODE_ALT_HOLD || mode == MODE_SURFACE) enabled |= ATT | YAW;
+    if (mode == MODE_ALT_HOLD || mode == MODE_SURFACE) enabled |= Z;
+    uint32_t health = (present | FENCE) & ~(sensors & ~fresh_bits);
+    if (!attitude_fresh(now)) health &= ~AHRS;
+    if (!batt_have) health &= ~BATTERY;
+    if (!armed && !prearm_ok(now)) health &= ~PREARM;  // "always healthy when armed" (MAVLink)
     uint32_t errors = crc_errors + unknown_ids + sign_rejects + truncated + hal::uart_rx_overruns();
     uint16_t mv = batt_have ? (uint16_t)clampf(batt_V * 1000.0f, 0, 65534) : 0;
     float busy = 100.0f - sched.stats.last_idle_pct;
     mavlink_msg_sys_status_send(MAVLINK_COMM_0, present, enabled, health, (uint16_t)(busy * 10.0f), mv, -1, -1,
                                 drop_rate_comm, (uint16_t)(errors > 65535 ? 65535 : errors), hil_active ? 1 : 0,
                                 0, 0, 0, 0, 0, 0);
+}
+
+void send_home() {
+    const float q[4] = {1.0f, 0.0f, 0.0f, 0.0f};
+    mavlink_msg_home_position_send(MAVLINK_COMM_0, 0, 0, 0, 0.0f, 0.0f, home_set ? home_z_m : 0.0f, q, 0.0f, 0.0f,
+                                   0.0f, home_t_us);
 }
 
 void send_attitude(uint32_t now) {
@@ -291,6 +325,9 @@ uint16_t payload_len(const Reply &r) {
     case R_SYS_STATUS: return MAVLINK_MSG_ID_SYS_STATUS_LEN;
     case R_SERVO: return MAVLINK_MSG_ID_SERVO_OUTPUT_RAW_LEN;
     case R_AUTOPILOT_VERSION: return MAVLINK_MSG_ID_AUTOPILOT_VERSION_LEN;
+    case R_HOME: return MAVLINK_MSG_ID_HOME_POSITION_LEN;
+    case R_MISSION_COUNT: return MAVLINK_MSG_ID_MISSION_COUNT_LEN;
+    case R_MISSION_ACK: return MAVLINK_MSG_ID_MISSION_ACK_LEN;
     default: return MAVLINK_MSG_ID_SYS_STATUS_LEN;  // the largest of the plan's messages
     }
 }
@@ -453,6 +490,18 @@ void handle_events(const FsEvent *ev, uint8_t n) {
 
 bool sensors_missing() { return !mpu.present || !ms.present || !ms.crc_ok; }
 
+// What arm() checks, without its words (SYS_STATUS's pre-arm bit).
+bool prearm_ok(uint32_t now) {
+    if (hil_active) {
+        if (!fresh(hil_have, hil_ms, now)) return false;
+    } else if (!mpu.present || !mpu.healthy || !fresh(imu_have, imu_ms, now) || !ms.present || !ms.crc_ok ||
+               !ms.healthy || !fresh(baro_have, baro_ms, now)) {
+        return false;
+    }
+    float min_v = g_param[P_BATT_ARM_V];
+    return !(min_v > 0 && (!batt_have || batt_V < min_v));
+}
+
 uint8_t arm(uint32_t now) {
     if (hil_active) {
         if (!fresh(hil_have, hil_ms, now)) {
@@ -566,13 +615,18 @@ void command_long(const mavlink_command_long_t &c, uint32_t now) {
         result = MAV_RESULT_ACCEPTED;
         then_version = true;
         break;
+    case MAV_CMD_GET_HOME_POSITION:  // MAVProxy asks every 2 s until it has one
+        result = MAV_RESULT_ACCEPTED;
+        then_msg = true;
+        msg_id = MAVLINK_MSG_ID_HOME_POSITION;
+        break;
     case MAV_CMD_REQUEST_MESSAGE: {
         float p = c.param1;
         uint32_t id = (is_finite(p) && p >= 0 && p < 100000.0f && p == floorf(p)) ? (uint32_t)p : 0xFFFFFFFFu;
         if (id == MAVLINK_MSG_ID_AUTOPILOT_VERSION) {
             result = MAV_RESULT_ACCEPTED;
             then_version = true;
-        } else if (is_plan_message(id)) {
+        } else if (is_plan_message(id) || id == MAVLINK_MSG_ID_HOME_POSITION) {
             result = MAV_RESULT_ACCEPTED;
             then_msg = true;
             msg_id = (uint16_t)id;
@@ -597,7 +651,7 @@ void command_long(const mavlink_command_long_t &c, uint32_t now) {
     }
     push_reply(R_ACK, c.command, result);
     if (then_version) push_reply(R_AUTOPILOT_VERSION);
-    if (then_msg) push_reply(R_MSG, msg_id);
+    if (then_msg) push_reply(msg_id == MAVLINK_MSG_ID_HOME_POSITION ? R_HOME : R_MSG, msg_id);
 }
 
 void param_set_msg(const mavlink_param_set_t &p) {
@@ -644,6 +698,7 @@ void hil_sensor_msg(const mavlink_hil_sensor_t &h, uint32_t now) {
     hil_temp_c = is_finite(h.temperature) ? h.temperature : 20.0f;
     ahrs.update(dt, hil_acc, hil_gyro, hil_mag, true);
     dnav.update(now, depth_from_pressure_m(hil_hPa));
+    note_home(dnav.depth_m);
     hil_ms = now;
     hil_have = true;
     if (!hil_active) {
@@ -732,6 +787,29 @@ void handle(const mavlink_message_t &m, uint32_t now) {
         mavlink_hil_sensor_t h;
         mavlink_msg_hil_sensor_decode(&m, &h);
         hil_sensor_msg(h, now);
+        break;
+    }
+    case MAVLINK_MSG_ID_MISSION_REQUEST_LIST: {
+        mavlink_mission_request_list_t r;
+        mavlink_msg_mission_request_list_decode(&m, &r);
+        if (for_us(r.target_system, r.target_component))
+            push_reply(R_MISSION_COUNT, (uint16_t)(m.sysid << 8 | m.compid), r.mission_type);
+        break;
+    }
+    case MAVLINK_MSG_ID_MISSION_COUNT: {  // an upload: the board flies no missions
+        mavlink_mission_count_t c;
+        mavlink_msg_mission_count_decode(&m, &c);
+        if (for_us(c.target_system, c.target_component)) {
+            say(MAV_SEVERITY_WARNING, FSTR("Mission refused: no position source"));
+            push_reply(R_MISSION_ACK, (uint16_t)(m.sysid << 8 | m.compid), c.mission_type, MAV_MISSION_DENIED);
+        }
+        break;
+    }
+    case MAVLINK_MSG_ID_MISSION_CLEAR_ALL: {
+        mavlink_mission_clear_all_t c;
+        mavlink_msg_mission_clear_all_decode(&m, &c);
+        if (for_us(c.target_system, c.target_component))
+            push_reply(R_MISSION_ACK, (uint16_t)(m.sysid << 8 | m.compid), c.mission_type, MAV_MISSION_ACCEPTED);
         break;
     }
     case MAVLINK_MSG_ID_SETUP_SIGNING: {
@@ -994,6 +1072,7 @@ bool task_baro(uint32_t now_us) {
         baro_ms = now;
         baro_have = true;
         dnav.update(now, depth_from_pressure_m(baro_hPa));
+        note_home(dnav.depth_m);
     }
     return true;
 }
@@ -1077,6 +1156,13 @@ bool task_output(uint32_t now_us) {
         case R_SERVO: send_servo_values(r.t, unpack_servo(r.b, 0), unpack_servo(r.b, 1), unpack_servo(r.b, 2)); break;
         case R_AUTOPILOT_VERSION: send_autopilot_version(); break;
         case R_MSG: send_plan_message(r.a, now); break;
+        case R_HOME: send_home(); break;
+        case R_MISSION_COUNT:  // an empty list of every type: the board keeps no mission
+            mavlink_msg_mission_count_send(MAVLINK_COMM_0, (uint8_t)(r.a >> 8), (uint8_t)r.a, 0, r.b);
+            break;
+        case R_MISSION_ACK:
+            mavlink_msg_mission_ack_send(MAVLINK_COMM_0, (uint8_t)(r.a >> 8), (uint8_t)r.a, (uint8_t)r.t, r.b);
+            break;
         }
         r_head = (uint8_t)((r_head + 1) % N_REPLIES);
         r_count--;

@@ -932,6 +932,46 @@ APP_TEST(connection_requests_and_unknown_commands_are_answered) {
     CHECK(n == 1);
 }
 
+APP_TEST(a_connecting_ground_station_gets_home_an_empty_mission_list_and_no_fence_breach) {
+    boot(true);
+    run_ms(1000);
+    size_t from = gcs->msgs.size();
+    command(MAV_CMD_GET_HOME_POSITION);
+    command(MAV_CMD_REQUEST_MESSAGE, MAVLINK_MSG_ID_HOME_POSITION);
+    mavlink_message_t m;
+    for (uint8_t type = 0; type < 3; type++) {
+        mavlink_msg_mission_request_list_pack(GCS_SYS, GCS_COMP, &m, 1, 1, type);
+        gcs->send(m);
+    }
+    mavlink_msg_mission_count_pack(GCS_SYS, GCS_COMP, &m, 1, 1, 3, 0);  // an upload
+    gcs->send(m);
+    run_ms(1100);
+    CHECK(last_ack(MAV_CMD_GET_HOME_POSITION) == MAV_RESULT_ACCEPTED);
+    auto homes = gcs->of(MAVLINK_MSG_ID_HOME_POSITION, from);
+    CHECK(homes.size() == 2);
+    if (!homes.empty()) CHECK_NEAR(mavlink_msg_home_position_get_z(&homes[0]), depth_from_pressure_m(3999.8f), 0.01);
+    auto counts = gcs->of(MAVLINK_MSG_ID_MISSION_COUNT, from);
+    CHECK(counts.size() == 3);
+    for (size_t i = 0; i < counts.size(); i++) {
+        CHECK(mavlink_msg_mission_count_get_count(&counts[i]) == 0);
+        CHECK(mavlink_msg_mission_count_get_mission_type(&counts[i]) == i);
+        CHECK(mavlink_msg_mission_count_get_target_system(&counts[i]) == GCS_SYS);
+    }
+    auto acks = gcs->of(MAVLINK_MSG_ID_MISSION_ACK, from);
+    CHECK(acks.size() == 1 && mavlink_msg_mission_ack_get_type(&acks[0]) == MAV_MISSION_DENIED);
+    CHECK(gcs->said("Mission refused: no position source", from));
+    auto ss = gcs->of(MAVLINK_MSG_ID_SYS_STATUS, from);
+    CHECK(!ss.empty());
+    if (!ss.empty()) {
+        uint32_t p = mavlink_msg_sys_status_get_onboard_control_sensors_present(&ss.back());
+        uint32_t e = mavlink_msg_sys_status_get_onboard_control_sensors_enabled(&ss.back());
+        uint32_t h = mavlink_msg_sys_status_get_onboard_control_sensors_health(&ss.back());
+        CHECK((p & e & ~h) == 0);  // nothing present and enabled is unhealthy
+        CHECK(!(p & MAV_SYS_STATUS_GEOFENCE) && (h & MAV_SYS_STATUS_GEOFENCE));
+        CHECK(h & MAV_SYS_STATUS_PREARM_CHECK);
+    }
+}
+
 APP_TEST(modes_are_set_refused_or_unknown_in_words) {
     boot(true);
     mavlink_message_t m;
