@@ -42,6 +42,7 @@ from simboard.eeprom import write_image
 from simboard.relays import PinEvent, levels_from_pins
 
 MODEL_STEP_S = 0.005
+CLOCK_EVERY_US = 5000  # simboard reports its clock this often; the model follows it
 SENSOR_PERIOD_S = 0.01  # truth written to the emulated sensors at 100 Hz (the MPU is read at 100 Hz)
 DESK_PRESSURE_HPA = 1013.25
 
@@ -104,6 +105,7 @@ class SimBoard:
         self._cond = threading.Condition()
         self._write_lock = threading.Lock()
         self._pins = 0
+        self.board_t_us = 0  # the board's clock (emulated time since power-on), from its events
         self.model = None  # hil.model.Simulator when sensors == "model"
         self.sensor_lines = 0
         self.recent_lines: deque[str] = deque(maxlen=50)
@@ -122,6 +124,8 @@ class SimBoard:
             cmd += ["--eeprom", str(self.eeprom)]
         if self.stats_every_s:
             cmd += ["--stats-every", repr(float(self.stats_every_s))]
+        if self.sensors == "model":
+            cmd += ["--clock-every-us", str(CLOCK_EVERY_US)]
         return cmd + [str(elf)]
 
     def start(self, timeout_s: float = 10.0) -> str:
@@ -294,6 +298,9 @@ class SimBoard:
                         ev = PinEvent(int(parts[1]), int(parts[2], 16), now)
                         rec.pins.append(ev)
                         self._pins = ev.pins
+                    elif kind == "clock":
+                        self.board_t_us = int(parts[1])
+                        continue  # 200 a second: no need to wake the waiters
                     elif kind == "reset":
                         rec.resets.append((int(parts[1]), parts[2]))
                     elif kind == "hang":
@@ -335,20 +342,26 @@ class SimBoard:
             return self.model.snapshot()
 
     def _feed(self) -> None:
+        """Step the model to the board's clock (not the wall's: a loaded machine may run the
+        board slower than real time, and the water must keep the firmware's time), its
+        thrusters on the relay pins, and write what the sensors would measure."""
         sim, suite = self.model, self._suite
-        wall0 = time.monotonic()
         next_sensor = 0.0
-        levels = (0, 0, 0)
+        seen = 0  # pin events applied
         while not self._stop.is_set() and self.alive:
-            target = (time.monotonic() - wall0) * self.speed
+            target = self.board_t_us / 1e6
+            with self._cond:
+                events = self.record.pins[seen:]
+            seen += len(events)
             with self._model_lock:
-                if target - sim.t_s > 0.25:  # a stall: skip ahead rather than race
-                    wall0 += (target - sim.t_s - MODEL_STEP_S) / self.speed
-                    target = (time.monotonic() - wall0) * self.speed
-                pins_levels = levels_from_pins(self._pins)
-                if pins_levels != levels:
-                    levels = pins_levels
-                    sim.set_levels(levels)
+                if target - sim.t_s > 0.25:  # we stalled: skip ahead, never race
+                    sim.t_s = target - MODEL_STEP_S
+                for ev in events:
+                    # The relays switch at the pin write's time, inside the coming step.
+                    at_s = ev.t_us / 1e6
+                    while sim.t_s + MODEL_STEP_S <= at_s:
+                        sim.step()
+                    sim.set_levels(levels_from_pins(ev.pins), at_s=max(at_s, sim.t_s))
                 while sim.t_s + MODEL_STEP_S <= target + 1e-9:
                     sim.step()
                 snap = sim.snapshot() if sim.t_s >= next_sensor else None

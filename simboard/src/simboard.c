@@ -18,6 +18,7 @@
  *                        uart T_US BAUD           the firmware (re)programmed UART0
  *                        hang T_US                the CPU was stopped (control 'hang')
  *                        stats k=v ...            with --stats-every, and at exit
+ *                        clock T_US               with --clock-every-us N: the board's time
  *                        exit REASON
  *   control, on stdin (or --control-fd N):
  *                        sensors AX AY AZ GX GY GZ MX MY MZ P_HPA T_C   (body axes; m/s^2, rad/s, gauss)
@@ -97,6 +98,8 @@ static struct {
 	double speed;          /* emulated / wall; 0 = unpaced */
 	double duration_s;     /* emulated seconds, 0 = forever */
 	double stats_every_s;
+	uint64_t clock_every_us; /* print "clock T_US" this often (the model follows the board's clock) */
+	uint64_t next_clock_us;
 	int uart_fd;           /* host end of UART0 */
 	int own_slave_fd;      /* our pty's slave, held open so the line never closes */
 	char uart_path[256];
@@ -583,7 +586,8 @@ static void usage(void)
 {
 	fprintf(stderr,
 	        "usage: simboard [--uart-fd N] [--speed X] [--duration S] [--no-imu] [--no-baro] [--battery V]\n"
-	        "                [--divider R] [--eeprom FILE] [--control-fd N] [--stats-every S] FIRMWARE.elf\n"
+	        "                [--divider R] [--eeprom FILE] [--control-fd N] [--stats-every S]\n"
+	        "                [--clock-every-us N] FIRMWARE.elf\n"
 	        "       simboard --selftest\n");
 }
 
@@ -642,6 +646,7 @@ int main(int argc, char **argv)
 		else if (!strcmp(a, "--speed")) { g.speed = num_arg(a, next, 0); i++; }
 		else if (!strcmp(a, "--duration")) { g.duration_s = num_arg(a, next, 0); i++; }
 		else if (!strcmp(a, "--stats-every")) { g.stats_every_s = num_arg(a, next, 0); i++; }
+		else if (!strcmp(a, "--clock-every-us")) { g.clock_every_us = (uint64_t)num_arg(a, next, 0); i++; }
 		else if (!strcmp(a, "--battery")) { g.battery_V = num_arg(a, next, 0); i++; }
 		else if (!strcmp(a, "--divider")) { g.divider = num_arg(a, next, 1); i++; }
 		else if (!strcmp(a, "--control-fd")) { g.control_fd = (int)num_arg(a, next, 0); i++; }
@@ -753,6 +758,10 @@ int main(int argc, char **argv)
 		}
 		uart_host_io();
 		control_io();
+		if (g.clock_every_us && t_us() >= g.next_clock_us) {
+			event("clock %llu", (unsigned long long)t_us());
+			g.next_clock_us = t_us() + g.clock_every_us;
+		}
 		double e = emu_s();
 		if (g.duration_s > 0 && e >= g.duration_s) {
 			g.stop_reason = "duration reached";
