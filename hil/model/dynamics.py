@@ -216,20 +216,36 @@ def rates(x, tau, p: PlantParams, tau_disturbance=None):
     )
 
 
-def _extra_state_force(x, coef: np.ndarray, f: tuple) -> tuple:
-    """f plus the state terms of [effects.extra_force] (the input terms are in tau)."""
+_EXTRA_PLANS: dict[int, tuple] = {}
+
+
+def _extra_plan(coef: np.ndarray) -> tuple:
+    """(state term indices, [(term, [(dof, coefficients)])]) of a coefficient array, cached
+    per array: a batch calls the rate function four times a step with the same one."""
+    hit = _EXTRA_PLANS.get(id(coef))
+    if hit is not None and hit[0] is coef:
+        return hit[1]
     used = coef.reshape(-1, coef.shape[-1]).any(axis=0)
     index = [j for j in STATE_TERMS if used[j]]
+    per = []
+    for j in index:
+        c = coef[..., :, j]
+        per.append([(i, c[..., i]) for i in range(6) if np.any(c[..., i])])
+    if len(_EXTRA_PLANS) > 256:
+        _EXTRA_PLANS.clear()
+    _EXTRA_PLANS[id(coef)] = (coef, (index, per))
+    return index, per
+
+
+def _extra_state_force(x, coef: np.ndarray, f: tuple) -> tuple:
+    """f plus the state terms of [effects.extra_force] (the input terms are in tau)."""
+    index, per = _extra_plan(coef)
     if not index:
         return f
-    values = state_term_values(index, x)
     out = list(f)
-    for j, val in zip(index, values):
-        c = coef[..., :, j]
-        for i in range(6):
-            ci = c[..., i]
-            if np.any(ci):
-                out[i] = out[i] + ci * val
+    for val, dofs in zip(state_term_values(index, x), per):
+        for i, ci in dofs:
+            out[i] = out[i] + ci * val
     return tuple(out)
 
 
