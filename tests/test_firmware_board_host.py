@@ -102,6 +102,10 @@ def test_the_firmware_relay_logic_is_the_models(mode):
         100000.0, 100000.0, 10.0, "wear"), "the firmware's budget constants are the packaged vehicle's"
     model = RelayBank(3, min_dwell_s=dwell, mode=mode, on_threshold=on, off_threshold=off, cycle_s=cycle,
                       budget=budget)
+    share = float(re.search(r"RELAY_MIN_PULSE_OF_CYCLE = ([0-9.]+)f;", (FIRMWARE / "src" / "relays.h").read_text()).group(1))
+    assert model.min_pulse_s == pytest.approx(max(dwell, share * cycle)), (
+        f"the model's synchronous minimum pulse is {model.min_pulse_s:g} s, the firmware's max(dwell, {share:g} x cycle): "
+        "update RELAY_MIN_PULSE_OF_CYCLE in firmware/src/relays.h")
     code = {"proportional": 0, "threshold": 1, "synchronous": 2}[mode]
     lines = [f"{code} {dwell} {on} {off} {cycle} 1"]
     expected = []

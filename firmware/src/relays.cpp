@@ -148,7 +148,7 @@ int8_t RelayBank::synchronous(RelayChannel &c, float d, uint32_t now_ms) {
     }
     // This cycle's on-time: the demand's plus what earlier cycles owe, rounded to none or
     // all of the cycle when a pulse or a gap would be shorter than the minimum pulse.
-    float min_pulse = cfg.dwell_s > 0.04f * cycle ? cfg.dwell_s : 0.04f * cycle;
+    float min_pulse = cfg.dwell_s > RELAY_MIN_PULSE_OF_CYCLE * cycle ? cfg.dwell_s : RELAY_MIN_PULSE_OF_CYCLE * cycle;
     float request = fabsf(d) * cycle + sign * c.cycle_carry_s;
     if (request > cycle - min_pulse) return sign;
     if (c.level == sign) {

@@ -16,6 +16,10 @@
 enum { N_THRUSTERS = 3 };
 enum RelayMode { RELAY_PROPORTIONAL = 0, RELAY_THRESHOLD = 1, RELAY_SYNCHRONOUS = 2 };
 
+// Synchronous mode: pulses and gaps shorter than max(dwell, this x cycle) round to off/full
+// (hil/model/relays.py's min_pulse_s; tests/test_firmware_board_host.py reads this line).
+static const float RELAY_MIN_PULSE_OF_CYCLE = 0.04f;
+
 // The packaged vehicle's switching budget (hil/vehicles/amc_rov_iv.toml [relay_budget]):
 // 100 000 rated operations per relay, a 10 h target life, priority "wear".
 struct RelayBudget {
