@@ -95,7 +95,8 @@ def plot_follows(rf: ResidualForces, path: Path, dofs: list[str] | None = None) 
     import matplotlib.pyplot as plt
 
     if dofs is None:
-        dofs = sorted(rf.dofs, key=lambda d: -rf.rms(d) / max(np.std(rf.force[d][rf.held_out]), 1e-12))[:3]
+        # The DOFs whose residual force stands out most from what sensor noise puts into it.
+        dofs = sorted(rf.dofs, key=lambda d: -rf.rms(d) / max(rf.floor.get(d, 0.0), 1e-12))[:3]
     dofs = [d for d in dofs if d in rf.force][:3] or list(rf.dofs)[:1]
     fig, axes = plt.subplots(len(dofs), 3, figsize=(12, 3.0 * len(dofs)), squeeze=False)
     for row, dof in zip(axes, dofs):
