@@ -45,20 +45,9 @@ SENSORS = 0x1 | 0x2 | 0x8  # gyro, accelerometer, absolute pressure: what every 
 SPEED = 5.0
 
 
-# What the board firmware does not answer yet (firmware/INTERFACE.md lists AUTOPILOT_VERSION
-# but neither the mission list nor HOME_POSITION): strict, so the day it does, these markers go.
-BOARD_GAPS = {
-    "test_every_request_of_a_connecting_ground_station_is_answered": "board: no MISSION_COUNT, no HOME_POSITION yet",
-    "test_home_is_where_the_vehicle_started": "board: MAV_CMD_GET_HOME_POSITION not answered yet",
-}
-
-
 @pytest.fixture
-def link(target, request):
+def link(target):
     """A connected link to each target of tests/conftest.py (the emulated firmware, the board)."""
-    gap = BOARD_GAPS.get(request.node.originalname)
-    if target.is_board and gap:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=gap))
     with target.link(speed=SPEED) as (vehicle, link):
         yield link
 
