@@ -132,12 +132,12 @@ def test_every_relay_is_low_after_disarm_and_stays_low_whatever_the_sticks(flown
     assert not of(frames, Heartbeat)[-1].armed
 
 
-def test_demands_while_disarmed_move_no_relay():
+def test_from_power_on_through_boot_and_while_disarmed_no_relay_moves():
     require_toolchain()
     with board_link() as (board, link):
-        n0 = len(board.pins)
         frames = collect(link, 1.5, manual=(1000, 0, 0, 1000))
-        assert board.pins[n0:] == [] and board.pin_state == 0
+        # Not one pin driven high since power-on: reset, boot, sensor probing, demands.
+        assert board.pins == [] and board.pin_state == 0
         assert all(s.servo_us[:3] == (1500, 1500, 1500) for s in of(frames, ServoOutputRaw))
 
 
