@@ -112,3 +112,26 @@ def test_the_command_refuses_a_bad_spec_before_starting_anything(tmp_path):
     assert len(lines) == 1 and "'current.east'" in lines[0], proc.stderr
     assert "cluster" not in proc.stderr  # no engine was started
     assert not out.exists()
+
+
+def test_check_says_what_would_run_and_starts_nothing(tmp_path):
+    spec = write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "campaign", "sweep", str(spec), "--out", str(out),
+                           "--check"], capture_output=True, text=True, timeout=120, env=ENV)
+    assert proc.returncode == 0, proc.stderr
+    assert "50 simulations (random) in 3 tasks of up to 20 vehicles" in proc.stdout
+    assert "current.east_m_s: [-0.2, 0.2] uniform" in proc.stdout
+    assert not out.exists() and "cluster" not in proc.stderr
+
+
+def test_the_dashboard_line_gives_the_address_or_says_how_to_get_one():
+    import importlib.util
+
+    from hil.campaign.engine import dashboard_note
+
+    note = dashboard_note("http://127.0.0.1:8787/status")
+    if importlib.util.find_spec("bokeh") is None:
+        assert "unavailable" in note and "pip install" in note and "bokeh" in note
+    else:
+        assert note == "dashboard: http://127.0.0.1:8787/status"
