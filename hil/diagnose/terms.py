@@ -194,6 +194,10 @@ def residual_forces(data: FlightData, vehicle: Vehicle, plan: SegmentPlan,
     floor = {d: float(inertia[d]) * np.sqrt(2.0) * gain * ch[_VELOCITY_CHANNEL[d]].noise / window_s for d in dofs}
     spread = theta.std(axis=0)
     usable = spread > 1e-9
+    # The supply reading's own noise (after the reader's minute-long running mean) is not a
+    # sag: a term of it would only fit chance.
+    usable[TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] &= spread[
+        TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] > 0.02
     usable[TERMS.index(next(t for t in TERMS if t.name == "constant"))] = True
     return ResidualForces(dofs, edges[starts] + 0.5 * window_s, segs, plan.held_out[segs], force, theta, usable,
                           {d: float(v) for d, v in inertia.items()}, floor)
