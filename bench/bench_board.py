@@ -15,7 +15,9 @@ through the emulated sensors.
    trial writes one MANUAL_CONTROL that switches the main thrusters on (or off) and waits
    for the pin change on simboard's event channel; the latency is wall time from the write
    to the event's arrival (it includes the pty, the AVR's UART at 115200, the firmware's
-   5 ms tick and the emulator's 1 ms slice). Bar: p99 <= 30 ms.
+   5 ms tick and the emulator's 1 ms slice). Trials are 0.45 s apart, inside the vehicle's
+   relay switching budget (the firmware refuses a switch-on the budget cannot pay). Bar:
+   p99 <= 30 ms.
 3. The AVR's loop: the firmware's own figures (LOOP_MAX_US, LOOP_IDLE_PCT, STACK_FREE_B
    parameters over the last 10 s, and its periodic "Loop max ... idle ...%" STATUSTEXT)
    with the full telemetry plan and the attitude filter running. Bar: >= 30 % idle.
@@ -46,6 +48,7 @@ from simboard import board_link, ensure_built  # noqa: E402
 PLAN_HZ = {"ATTITUDE": 50.0, "SCALED_IMU": 50.0, "SERVO_OUTPUT_RAW": 50.0, "SCALED_PRESSURE2": 10.0,
            "VFR_HUD": 5.0, "HEARTBEAT": 1.0, "SYS_STATUS": 1.0}
 LATENCY_BAR_S = 0.030
+HOLD_S = 0.45  # between two trials: 2.2 operations a second per ENABLE relay, under its budget
 IDLE_BAR_PCT = 30.0
 LOOP_TEXT = re.compile(r"Loop max (\d+) us idle (\d+)% stack free (\d+) B")
 
@@ -122,7 +125,9 @@ def latency(trials: int) -> list[float]:
             if got is None:
                 raise SystemExit(f"no pin change within 0.5 s of MANUAL_CONTROL (wanted {want})")
             out.append(got.wall_s - t_write)
-            collect(link, 0.12, manual=(1000 if on else 0, 0, 500, 0))  # hold, past the dwell
+            # Hold: past the dwell, and slow enough for the vehicle's switching budget (each relay
+            # may switch 100 000 / 10 h = 166 times a minute; a faster toggle is refused by design).
+            collect(link, HOLD_S, manual=(1000 if on else 0, 0, 500, 0))
         return out
 
 
