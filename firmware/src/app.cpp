@@ -959,6 +959,13 @@ void feed(uint8_t c, uint32_t now) {
     }
     if (flen < sizeof(fbuf)) fbuf[flen++] = c;
     uint8_t r = mavlink_frame_char_buffer(&rxmsg, &rxstatus, c, 0, 0);
+    if (r == MAVLINK_FRAMING_INCOMPLETE && rxstatus.parse_state <= MAVLINK_PARSE_STATE_IDLE) {
+        // The parser gave up on a header (an incompatibility flag it does not know): a real
+        // frame may start among the bytes it took.
+        crc_errors++;
+        resync();
+        return;
+    }
     if ((r == MAVLINK_FRAMING_OK || r == MAVLINK_FRAMING_BAD_SIGNATURE) && rxstatus.signing &&
         (rxmsg.incompat_flags & MAVLINK_IFLAG_SIGNED))
         verified_one = true;
@@ -977,34 +984,42 @@ void feed(uint8_t c, uint32_t now) {
 }
 
 bool task_rx(uint32_t now_us) {
-    uint8_t buf[64];
-    // Bytes deferred after a signature check are parsed first; new ones only while they fit.
-    uint16_t n = sizeof(replay) - (rlen - rpos) >= sizeof(buf) ? hal::uart_read(buf, sizeof(buf)) : 0;
     uint32_t now = hal::millis();
-    if (n) last_rx_ms = now;
-    if (!n && rpos == rlen) {
-        // A frame cut short (or a false header in noise) would wait for bytes that never
-        // come and swallow the next real frame: after 20 ms of silence, start over.
-        if (rxstatus.parse_state <= MAVLINK_PARSE_STATE_IDLE || now - last_rx_ms < 20) return false;
-        truncated++;
-        resync();
-    }
-    uint16_t i = 0;
+    bool worked = false;
     verified_one = false;
-    while ((rpos < rlen || i < n) && !verified_one) {
-        if (rpos < rlen) feed(replay[rpos++], now);
-        else feed(buf[i++], now);
+    // Everything the RX ring holds, in 64-byte reads (a loop pass can take a few ms: one read
+    // a pass would fall behind a full line and let the ring overflow).
+    for (uint8_t pass = 0; pass < 8 && !verified_one; pass++) {
+        uint8_t buf[64];
+        // Bytes deferred after a signature check are parsed first; new ones only while they fit.
+        uint16_t n = sizeof(replay) - (rlen - rpos) >= sizeof(buf) ? hal::uart_read(buf, sizeof(buf)) : 0;
+        if (n) last_rx_ms = now;
+        if (!n && rpos == rlen) {
+            if (pass > 0) break;
+            // A frame cut short (or a false header in noise) would wait for bytes that never
+            // come and swallow the next real frame: after 20 ms of silence, start over.
+            if (rxstatus.parse_state <= MAVLINK_PARSE_STATE_IDLE || now - last_rx_ms < 20) return false;
+            truncated++;
+            resync();
+        }
+        worked = true;
+        uint16_t i = 0;
+        while ((rpos < rlen || i < n) && !verified_one) {
+            if (rpos < rlen) feed(replay[rpos++], now);
+            else feed(buf[i++], now);
+        }
+        // After a signature check, the rest waits for the next pass of the loop: one SHA-256
+        // per pass keeps the 5 ms control tick from waiting for several (the ring holds 44 ms).
+        uint16_t rest = (uint16_t)(rlen - rpos);
+        memmove(replay, replay + rpos, rest);
+        uint16_t more = (uint16_t)(n - i);
+        if (rest + more > sizeof(replay)) more = (uint16_t)(sizeof(replay) - rest);  // cannot happen: 280 + 64
+        memcpy(replay + rest, buf + i, more);
+        rlen = (uint16_t)(rest + more);
+        rpos = 0;
+        if (!n) break;
     }
-    // After a signature check, the rest waits for the next pass: one SHA-256 per loop keeps
-    // the 5 ms control tick from waiting for several (the RX ring holds 44 ms of line).
-    uint16_t rest = (uint16_t)(rlen - rpos);
-    memmove(replay, replay + rpos, rest);
-    uint16_t more = (uint16_t)(n - i);
-    if (rest + more > sizeof(replay)) more = (uint16_t)(sizeof(replay) - rest);  // cannot happen: 280 + 64
-    memcpy(replay + rest, buf + i, more);
-    rlen = (uint16_t)(rest + more);
-    rpos = 0;
-    return true;
+    return worked;
 }
 
 bool task_control(uint32_t now_us) {
@@ -1252,7 +1267,13 @@ float param_dynamic(uint8_t id) {
     if (id >= P_RLY_OPS_P_EN && id <= P_RLY_OPS_V_REV) return (float)contacts.ops[id - P_RLY_OPS_P_EN];
     switch (id) {
     case P_LOOP_MAX_US: return (float)(sched.stats.have_window ? sched.stats.last_loop_max_us : sched.stats.loop_max_us);
-    case P_LOOP_IDLE_PCT: return sched.stats.last_idle_pct;
+    case P_LOOP_IDLE_PCT: {
+        if (sched.stats.have_window) return sched.stats.last_idle_pct;
+        // Before the first 10 s window: the share so far.
+        uint32_t elapsed = hal::micros() - sched.stats.window_start_us;
+        float busy = elapsed ? (float)sched.stats.busy_us / (float)elapsed : 0.0f;
+        return busy >= 1.0f ? 0.0f : 100.0f * (1.0f - busy);
+    }
     case P_STACK_FREE_B: return (float)hal::stack_free();
     case P_RESET_CAUSE: return (float)reset_cause;
     default: return 0.0f;

@@ -54,6 +54,7 @@ struct Reg {
 
 // --- the ground station ---------------------------------------------------------------------
 static const uint8_t GCS_SYS = 255, GCS_COMP = 190;
+static const char NO_NAME[16] = {0};  // param_id is char[16]: the pack functions copy all 16
 
 struct Gcs {
     mavlink_status_t st;
@@ -61,7 +62,10 @@ struct Gcs {
     size_t pos = 0;
     std::vector<mavlink_message_t> msgs;
     std::vector<uint64_t> times;  // host tick at which each message was complete
-    Gcs() { memset(&st, 0, sizeof(st)); }
+    Gcs() {
+        memset(&st, 0, sizeof(st));
+        memset(&buf, 0, sizeof(buf));
+    }
     void send(const mavlink_message_t &m) {
         uint8_t b[MAVLINK_MAX_PACKET_LEN];
         uint16_t n = mavlink_msg_to_send_buffer(b, &m);
@@ -178,7 +182,9 @@ static void manual(int16_t x, int16_t z, int16_t r) {
 
 static void param_set(const char *name, float v) {
     mavlink_message_t m;
-    mavlink_msg_param_set_pack(GCS_SYS, GCS_COMP, &m, 1, 1, name, v, MAV_PARAM_TYPE_REAL32);
+    char id[16] = {0};
+    strncpy(id, name, sizeof(id));
+    mavlink_msg_param_set_pack(GCS_SYS, GCS_COMP, &m, 1, 1, id, v, MAV_PARAM_TYPE_REAL32);
     gcs->send(m);
 }
 
@@ -196,7 +202,9 @@ static bool armed_in_heartbeat() {
 
 static float param_value(const char *name) {
     mavlink_message_t m;
-    mavlink_msg_param_request_read_pack(GCS_SYS, GCS_COMP, &m, 1, 1, name, -1);
+    char id[16] = {0};
+    strncpy(id, name, sizeof(id));
+    mavlink_msg_param_request_read_pack(GCS_SYS, GCS_COMP, &m, 1, 1, id, -1);
     size_t from = gcs->msgs.size();
     gcs->send(m);
     run_ms(30);
@@ -782,7 +790,7 @@ APP_TEST(the_parameter_protocol_lists_sets_and_refuses_in_words) {
         CHECK(mavlink_msg_param_value_get_param_value(&vals[1]) == 3.0f);
         CHECK(mavlink_msg_param_value_get_param_value(&vals[3]) == 6.0f);
     }
-    mavlink_msg_param_request_read_pack(GCS_SYS, GCS_COMP, &m, 1, 1, "", 200);
+    mavlink_msg_param_request_read_pack(GCS_SYS, GCS_COMP, &m, 1, 1, NO_NAME, 200);
     gcs->send(m);
     run_ms(30);
     CHECK(gcs->said("no parameter with index 200", from));
@@ -1071,6 +1079,47 @@ APP_TEST(the_loop_figures_are_reported) {
     run_ms(31000);
     CHECK(gcs->said_prefix("Loop max "));
     CHECK(param_value("LOOP_IDLE_PCT") >= 0.0f);
+}
+
+APP_TEST(noise_truncated_frames_and_bit_errors_lose_no_intact_request) {
+    // tests/test_reliability_fuzz.py's stream, at the line's rate: garbage of 50..400 bytes,
+    // a frame cut short three times in ten, then a PARAM_REQUEST_READ with bit errors at 1e-3.
+    boot(false);
+    srand(11);
+    size_t from = gcs->msgs.size();
+    int intact = 0;
+    std::vector<uint8_t> stream;
+    for (int k = 0; k < 400; k++) {
+        int junk = 50 + rand() % 351;
+        for (int i = 0; i < junk; i++) stream.push_back((uint8_t)rand());
+        mavlink_message_t m;
+        uint8_t b[MAVLINK_MAX_PACKET_LEN];
+        if (rand() % 10 < 3) {
+            mavlink_msg_param_request_read_pack(GCS_SYS, GCS_COMP, &m, 1, 1, NO_NAME, (int16_t)(k % P_COUNT));
+            uint16_t n = mavlink_msg_to_send_buffer(b, &m);
+            stream.insert(stream.end(), b, b + 2 + rand() % (n - 3));
+        }
+        mavlink_msg_param_request_read_pack(GCS_SYS, GCS_COMP, &m, 1, 1, NO_NAME, (int16_t)(k % P_COUNT));
+        uint16_t n = mavlink_msg_to_send_buffer(b, &m);
+        bool hit = false;
+        for (uint16_t i = 0; i < n; i++)
+            for (int bit = 0; bit < 8; bit++)
+                if (rand() % 1000 == 0) {
+                    b[i] ^= (uint8_t)(1 << bit);
+                    hit = true;
+                }
+        intact += !hit;
+        stream.insert(stream.end(), b, b + n);
+    }
+    for (size_t i = 0; i < stream.size(); i += 10) {  // 10 bytes a millisecond: 90 % of the line
+        host::rx_push(&stream[i], std::min<size_t>(10, stream.size() - i));
+        run_ms(1);
+    }
+    run_ms(1000);
+    size_t replies = gcs->of(MAVLINK_MSG_ID_PARAM_VALUE, from).size();
+    CHECK(intact > 250);
+    CHECK(replies >= (size_t)(0.99 * intact));
+    CHECK(replies <= (size_t)intact + 2);  // a damaged request is never taken for a real one
 }
 
 // --- main ---------------------------------------------------------------------------------
