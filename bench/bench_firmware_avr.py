@@ -5,7 +5,8 @@
 
 1. `make -C firmware`: flash and static RAM (data + bss + noinit) against the 6 KB budget.
 2. `make -C firmware cycles` run on simavr (ATmega2560, 16 MHz): cycles of one attitude
-   filter update, one relay-bank tick, one contact-sequencer step, one ALT_HOLD law step,
+   filter update, one relay-bank tick (synchronous mode with the budget, the default, and
+   the sigma-delta), one contact-sequencer step, one ALT_HOLD law step (timed steering),
    one MS5837 compensation and one MAVLink signature check (the generated library's).
 3. The compiled image on simboard (real time, the model in the loop through the emulated
    sensors), armed and driven through partial demands, reversals and yaw for --seconds,
@@ -131,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.record:
         date = datetime.now(timezone.utc).strftime("%Y-%m-%d")
-        per_hz = {"ahrs_update": 50, "relay_bank_command": 200, "contacts_step": 200, "alt_hold_law": 200,
+        per_hz = {"ahrs_update": 50, "relay_bank_command": 200, "relay_bank_proportional": 200, "contacts_step": 200,
+                  "alt_hold_law": 200,
                   "ms5837_compute": 50}
         rows = "\n".join(
             f"| {name} | {n} | {n / F_CPU * 1e3:.3f} ms | "

@@ -43,10 +43,12 @@ void RelayBank::refill(uint32_t now_ms) {
     if (!cfg.budget.enabled) return;
     if (bucket_valid && (int32_t)(now_ms - bucket_ms) > 0) {
         float dt = (now_ms - bucket_ms) * 0.001f;
+        const float add_en = cfg.budget.en_per_s * dt, add_rev = cfg.budget.rev_per_s * dt;
+        const float cap_en = capacity_en(), cap_rev = capacity_rev();
         for (uint8_t i = 0; i < N_THRUSTERS; i++) {
-            float e = ch[i].en_tokens + cfg.budget.en_per_s * dt, r = ch[i].rev_tokens + cfg.budget.rev_per_s * dt;
-            ch[i].en_tokens = e < capacity_en() ? e : capacity_en();
-            ch[i].rev_tokens = r < capacity_rev() ? r : capacity_rev();
+            float e = ch[i].en_tokens + add_en, r = ch[i].rev_tokens + add_rev;
+            ch[i].en_tokens = e < cap_en ? e : cap_en;
+            ch[i].rev_tokens = r < cap_rev ? r : cap_rev;
         }
     }
     if (!bucket_valid || (int32_t)(now_ms - bucket_ms) > 0) bucket_ms = now_ms;
@@ -65,6 +67,17 @@ bool RelayBank::affordable(const RelayChannel &c, int8_t target) const {
 void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
     const uint32_t dwell = dwell_ms(cfg.dwell_s);
     refill(now_ms);
+    // Synchronous mode's cycle number and minimum pulse, once a tick (a 32-bit division costs
+    // the AVR 600 cycles). Cycles on the millisecond grid (cycle >= 10 ms): k never suffers
+    // float rounding.
+    uint32_t k = 0;
+    float min_pulse = 0.0f;
+    if (cfg.mode == RELAY_SYNCHRONOUS) {
+        uint32_t cycle_ms = (uint32_t)lroundf(cfg.cycle_s * 1000.0f);
+        k = now_ms / (cycle_ms ? cycle_ms : 1);
+        float share = RELAY_MIN_PULSE_OF_CYCLE * cfg.cycle_s;
+        min_pulse = cfg.dwell_s > share ? cfg.dwell_s : share;
+    }
     for (uint8_t i = 0; i < N_THRUSTERS; i++) {
         RelayChannel &c = ch[i];
         float d = demands[i];
@@ -80,7 +93,7 @@ void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
         int8_t target;
         if (cfg.mode == RELAY_SYNCHRONOUS) {
             c.cycle_on_s += (c.level != 0 ? 1.0f : 0.0f) * dt;
-            target = synchronous(c, d, now_ms);
+            target = synchronous(c, d, k, min_pulse);
         } else if (dwelling) {
             continue;
         } else if (cfg.mode == RELAY_PROPORTIONAL) {
@@ -133,12 +146,8 @@ void RelayBank::new_cycle(RelayChannel &c, uint32_t k, int8_t sign) {
     c.cycle_done = false;
 }
 
-int8_t RelayBank::synchronous(RelayChannel &c, float d, uint32_t now_ms) {
+int8_t RelayBank::synchronous(RelayChannel &c, float d, uint32_t k, float min_pulse) {
     const float cycle = cfg.cycle_s;
-    // Cycles on the millisecond grid (cycle >= 10 ms), so k never suffers float rounding.
-    uint32_t cycle_ms = (uint32_t)lroundf(cycle * 1000.0f);
-    if (cycle_ms == 0) cycle_ms = 1;
-    uint32_t k = now_ms / cycle_ms;
     int8_t sign = d > 0 ? 1 : (d < 0 ? -1 : 0);
     if (!c.cycle_valid || k != c.cycle_k) new_cycle(c, k, sign);
     if (sign == 0) return 0;
@@ -148,7 +157,6 @@ int8_t RelayBank::synchronous(RelayChannel &c, float d, uint32_t now_ms) {
     }
     // This cycle's on-time: the demand's plus what earlier cycles owe, rounded to none or
     // all of the cycle when a pulse or a gap would be shorter than the minimum pulse.
-    float min_pulse = cfg.dwell_s > RELAY_MIN_PULSE_OF_CYCLE * cycle ? cfg.dwell_s : RELAY_MIN_PULSE_OF_CYCLE * cycle;
     float request = fabsf(d) * cycle + sign * c.cycle_carry_s;
     if (request > cycle - min_pulse) return sign;
     if (c.level == sign) {

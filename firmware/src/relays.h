@@ -78,7 +78,7 @@ private:
     void switch_to(RelayChannel &c, uint32_t now_ms, int8_t target);
     int8_t proportional(RelayChannel &c, float d);
     int8_t threshold(RelayChannel &c, float d);
-    int8_t synchronous(RelayChannel &c, float d, uint32_t now_ms);
+    int8_t synchronous(RelayChannel &c, float d, uint32_t k, float min_pulse);
     void new_cycle(RelayChannel &c, uint32_t k, int8_t sign);
     void refill(uint32_t now_ms);
     bool affordable(const RelayChannel &c, int8_t target) const;

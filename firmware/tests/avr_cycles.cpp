@@ -75,6 +75,11 @@ int main() {
     b.cfg.off_thr = 0.25f;
     b.cfg.cycle_s = 0.2f;
     float d[3] = {0.3f, -0.6f, 0.1f};
+    MEASURE("relay_bank_proportional", 50, b.command(i * 5u, d));
+    b.cfg.mode = RELAY_SYNCHRONOUS;
+    b.cfg.cycle_s = 1.2f;
+    b.cfg.budget = RelayBudget{true, true, 100000.0f / 36000.0f, 100000.0f / 36000.0f, 60.0f};
+    b.reset();
     MEASURE("relay_bank_command", 50, b.command(i * 5u, d));
 
     Contacts c;
