@@ -275,6 +275,16 @@ class SimBoard:
     def pin_state(self) -> int:
         return self._pins
 
+    def contact_violations(self):
+        """Every breach of the relay contact rules since power-on (simboard.relays.check_contacts;
+        the pins' release at a chip reset is the hardware's and not counted)."""
+        from simboard.relays import check_contacts
+
+        with self._cond:
+            pins = list(self.record.pins)
+            resets = {t for t, _cause in self.record.resets}
+        return check_contacts(pins, resets_us=resets)
+
     def wait_for(self, predicate, timeout_s: float) -> bool:
         """Wait until predicate(record) is true (evaluated at every event); False on timeout."""
         with self._cond:

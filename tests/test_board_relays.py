@@ -111,6 +111,7 @@ def test_servo_output_raw_reports_the_pins_at_every_change(flown):
 def test_reversals_drop_enable_wait_the_dead_time_then_reverse(flown):
     board, _frames, pins = flown
     assert check_contacts(pins, resets_us=resets_us(board)) == []
+    assert board.contact_violations() == []  # the whole session, boot included
     # The port thruster went forward -> reverse: see the whole sequence on its two pins.
     en, rev = enable_bit(0), reverse_bit(0)
     seen = 0
