@@ -203,10 +203,15 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
 
     from hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
 
-    py = Autopilot(AutopilotParams(steer_timed=steer_timed))
+    params = AutopilotParams(steer_timed=steer_timed)
+    py = Autopilot(params)
     rng = random.Random(8)
     modes = {0: "STABILIZE", 2: "ALT_HOLD", 9: "SURFACE"}
-    lines, expected = [f"G {steer_timed}"], []
+    gains = (params.depth_kp, params.depth_ki, params.depth_kd, params.depth_boundary_m, params.depth_deadzone,
+             params.heading_kp, params.heading_ki, params.heading_kd, params.heading_boundary_rad,
+             params.heading_deadzone, params.surface_depth_m, params.steer_timed, params.steer_band_rad,
+             params.steer_lead_s, params.steer_gap_s, params.steer_surge_cycle_s, params.steer_turn_rad)
+    lines, expected = ["G " + " ".join(repr(float(v)) for v in gains)], []
     mode = 2
     depth, yaw = 1.0, 0.2
     x = z = r = 0
@@ -250,3 +255,40 @@ def test_the_firmware_refuses_switch_ons_its_relay_budget_cannot_pay_for_as_the_
     got = _trace(lines)
     assert model.refused_count > 100, "the flapping should empty the bucket"
     assert got == [tuple(e) for e in expected]
+
+
+def _firmware_table() -> dict[str, tuple[float, float, float, bool, bool]]:
+    """The firmware's parameter table as firmware/src/params.cpp writes it:
+    name -> (default, lo, hi, whole numbers only, read-only)."""
+    text = (FIRMWARE / "src" / "params.cpp").read_text()
+    rows = re.findall(r'\{"([A-Z0-9_]+)", ([-0-9.e+f]+), ([-0-9.e+f]+), ([-0-9.e+f]+), ([A-Z_0-9| ]+)\}', text)
+    num = lambda v: float(v.rstrip("f"))
+    return {n: (num(d), num(lo), num(hi), "PF_INT" in f, "PF_RO" in f) for n, d, lo, hi, f in rows}
+
+
+def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
+    """Every parameter both firmwares have: the same default, range, whole-number rule and
+    read-only flag (the board's EEPROM table against firmware_sim's, HIL flavour: the board
+    has no simulated plant)."""
+    from firmware_sim.board_params import param_specs
+    from hil.model import load_vehicle
+
+    board = _firmware_table()
+    assert len(board) >= 40, "the table was not found in params.cpp"
+    sim = {s.name: s for s in param_specs(load_vehicle(), 1.0, True)}
+    # The board's own, and firmware_sim's that need a position source or a simulated plant.
+    board_only = {"AHRS_DECL_DEG", "BATT_DIV_RATIO", "BATT_VREF_V", "BATT_ARM_V", "COMPASS_OFS_X", "COMPASS_OFS_Y",
+                  "COMPASS_OFS_Z", "LOOP_MAX_US", "LOOP_IDLE_PCT", "STACK_FREE_B", "RESET_CAUSE"}
+    sim_only = {"SIM_SPEED", "POS_KP", "LOS_LOOKAHEAD_M", "LOS_INT_GAIN", "DRIFT_FILTER_S", "AUTO_STEER_TIMED",
+                "AUTO_FULL_THR"}
+    assert set(board) - set(sim) <= board_only, f"board parameters firmware_sim lacks: {set(board) - set(sim) - board_only}"
+    assert set(sim) - set(board) <= sim_only, f"firmware_sim parameters the board lacks: {set(sim) - set(board) - sim_only}"
+    for name in set(board) & set(sim):
+        default, lo, hi, whole, read_only = board[name]
+        spec = sim[name]
+        assert read_only == spec.read_only, f"{name}: read-only {read_only} on the board, {spec.read_only} in firmware_sim"
+        if read_only:
+            continue
+        assert (default, lo, hi) == pytest.approx((spec.default, spec.lo, spec.hi), rel=1e-6), (
+            f"{name}: board {default:g} in {lo:g}..{hi:g}, firmware_sim {spec.default:g} in {spec.lo:g}..{spec.hi:g}")
+        assert whole == spec.integer, f"{name}: whole numbers only on one side"

@@ -23,7 +23,14 @@ int main() {
     ap.set_gains(g);
     while (fgets(line, sizeof(line), stdin)) {
         if (line[0] == 'G') {
-            sscanf(line + 1, "%f", &g.steer_timed);
+            // G DEPTH_KP DEPTH_KI DEPTH_KD DEPTH_BAND_M DEPTH_DEADZONE HDG_KP HDG_KI HDG_KD
+            //   HDG_BAND_RAD HDG_DEADZONE SURFACE_DEPTH_M STEER_TIMED STEER_BAND_RAD STEER_LEAD_S
+            //   STEER_GAP_S STEER_SURGE_CYC STEER_TURN_RAD
+            if (sscanf(line + 1, "%f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f", &g.depth_kp, &g.depth_ki,
+                       &g.depth_kd, &g.depth_band_m, &g.depth_deadzone, &g.hdg_kp, &g.hdg_ki, &g.hdg_kd,
+                       &g.hdg_band_rad, &g.hdg_deadzone, &g.surface_depth_m, &g.steer_timed, &g.steer_band_rad,
+                       &g.steer_lead_s, &g.steer_gap_s, &g.steer_surge_cycle_s, &g.steer_turn_rad) != 17)
+                return 2;
             ap.set_gains(g);
         } else if (line[0] == 'T') {
             sscanf(line + 1, "%f %f", &a.tau_s, &a.declination_rad);
