@@ -43,7 +43,7 @@ from simboard.relays import PinEvent, levels_from_pins
 
 MODEL_STEP_S = 0.005
 CLOCK_EVERY_US = 5000  # simboard reports its clock this often; the model follows it
-SENSOR_PERIOD_S = 0.01  # truth written to the emulated sensors at 100 Hz (the MPU is read at 100 Hz)
+SENSOR_PERIOD_S = 0.005  # truth written to the emulated sensors at 200 Hz (the firmware reads them at 50 Hz)
 DESK_PRESSURE_HPA = 1013.25
 
 
