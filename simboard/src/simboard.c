@@ -67,6 +67,9 @@ enum {
 #define RX_RING 65536
 #define TX_RING 65536
 #define TX_HOLD_BYTES 4096  /* what the USB-serial side holds for a reader that is behind */
+/* PC -> board: the USB-serial chip takes what its buffer has room for and NAKs the rest, so
+ * a PC that writes faster than the line waits (its write blocks); nothing is lost on USB. */
+#define RX_HOLD_BYTES 512
 
 typedef struct ring_t {
 	uint8_t *buf;
@@ -350,9 +353,12 @@ static void uart_host_io(void)
 	uint8_t buf[4096], garbled[4096];
 	uint32_t hb;
 	int mismatch = baud_mismatch(&hb);
-	/* PC -> board */
+	/* PC -> board, as much as the USB-serial chip has room for (the rest waits in the pty) */
 	for (;;) {
-		ssize_t n = read(g.uart_fd, buf, sizeof buf);
+		size_t room = g.rx.len < RX_HOLD_BYTES ? RX_HOLD_BYTES - g.rx.len : 0;
+		if (room == 0)
+			break;
+		ssize_t n = read(g.uart_fd, buf, room < sizeof buf ? room : sizeof buf);
 		if (n <= 0)
 			break;
 		const uint8_t *p = buf;
@@ -784,7 +790,7 @@ int main(int argc, char **argv)
 				 * once (the AVR sees it as emulated time reaches it). */
 				struct pollfd fds[2];
 				int nfds = 0, ui = -1, ci = -1;
-				if (now >= g.uart_hup_until) {
+				if (now >= g.uart_hup_until && g.rx.len < RX_HOLD_BYTES) {
 					fds[nfds] = (struct pollfd){.fd = g.uart_fd, .events = POLLIN};
 					ui = nfds++;
 				}
