@@ -36,6 +36,7 @@ from hil.telemetry import (
 from firmware_sim.params import ParamSpec
 
 MAX_MISSION_ITEMS = 200
+CONTROL_PERIOD_S = 0.02  # the autopilot's control rate: 50 Hz
 GUIDANCE_PERIOD_S = 0.5  # MISSION_CURRENT / NAV_CONTROLLER_OUTPUT at 2 Hz in AUTO and GUIDED
 # SET_POSITION_TARGET_LOCAL_NED type_mask bits: position ignored (0x7) and yaw ignored (0x400).
 _IGNORE_POSITION = 0x7
@@ -98,6 +99,7 @@ class OnboardAutopilot:
         self.missions = MissionReceiver()
         self._target_seen: SetPositionTargetLocalNed | None = None
         self._next_guidance_s = 0.0
+        self._last_control: tuple[str, float, tuple[float, float, float]] | None = None
         for mode in ("STABILIZE", "ALT_HOLD", "POSHOLD", "GUIDED", "AUTO", "SURFACE"):
             board.register_controller(MODES[mode], self._controller(mode))
 
@@ -111,7 +113,15 @@ class OnboardAutopilot:
                     north, east = (self.nav.north_m or 0.0), (self.nav.east_m or 0.0)
                 yaw = None if target.type_mask & _IGNORE_YAW else target.yaw_rad
                 self.autopilot.set_guided_target(north, east, depth, yaw)
-            return self.autopilot.update(mode, self.nav.state(t_s), pilot_input(board.pilot))
+            # The control laws run at the navigation rate (50 Hz, the attitude's), as `hil sim
+            # --manoeuvre` runs them; between updates the demands hold. Recomputing them at the
+            # 200 Hz step from the same measurements only adds relay operations.
+            if (self._last_control is not None and self._last_control[0] == mode
+                    and 0.0 <= t_s - self._last_control[1] < CONTROL_PERIOD_S - 1e-6):
+                return self._last_control[2]
+            demands = self.autopilot.update(mode, self.nav.state(t_s), pilot_input(board.pilot))
+            self._last_control = (mode, t_s, demands)
+            return demands
         return control
 
     def observe(self, records: list[Record], t_s: float) -> None:

@@ -28,6 +28,7 @@ from typing import Callable
 from hil.link.mavlink_io import Codec, FrameParser
 from hil.link.mission_protocol import mission_to_items
 from hil.model import RelayBank, Simulator, Vehicle, initial_state, plant_params, thrust_law
+from hil.model.simulator import vertical_relays
 from hil.telemetry import (
     GCS_COMPONENT,
     GCS_SYSTEM,
@@ -125,6 +126,7 @@ class Board:
             self.relays = RelayBank(len(vehicle.thrusters), min_dwell_s=vehicle.min_dwell_s,
                                     switch_delay_s=vehicle.switch_delay_s, mode="synchronous",
                                     budget=vehicle.relay_budget)
+            vertical_relays(self.relays, vehicle)
             self._t_s = 0.0
             self.ahrs = ComplementaryAhrs()
             self.hil_sample: HilSensor | None = None

@@ -54,9 +54,9 @@ def test_every_closed_loop_manoeuvre_reports_each_relay_and_the_projected_life(r
         assert per_relay == pytest.approx(r.metric("relay switches"))
         # an operation count is never below the level changes it was made of
         assert r.metric("relay switches") >= r.metric("thruster level changes")
-        life = next(m for m in r.metrics if m.name.startswith("shortest relay life"))
-        assert life.value == pytest.approx(w.min_life_h)
-        assert life.line().endswith(" h") or life.line().endswith("unlimited") or life.line().endswith(" min")
+        life = next(m for m in r.metrics if m.name == "shortest relay life")
+        assert life.value == pytest.approx(w.min_life_h) and w.worst_relay in life.line()
+        assert life.line().startswith("shortest relay life: ") and life.line().endswith(", at this rate)")
 
 
 def test_survey_without_current_compensation_would_miss_the_bar():

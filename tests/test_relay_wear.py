@@ -126,6 +126,7 @@ def test_with_priority_wear_the_bank_refuses_switch_ons_the_budget_cannot_pay_bu
 
 def _vehicle_file(tmp_path, budget_text: str):
     text = default_vehicle_path().read_text()
+    text = text[:text.index("[relays.budget]")]  # the packaged budget, replaced by the test's
     path = tmp_path / "v.toml"
     path.write_text(text + "\n[relays.budget]\n" + budget_text + "\n")
     return path

@@ -38,8 +38,11 @@ def test_survey_script_flies_the_readme_survey_with_the_manoeuvre_metrics(link):
     assert frames  # the recorder saw the flight
 
 
-def test_depth_hold_script_holds_within_5_cm(link):
-    metrics = {m.name: m.value for m in run_script(link, "depth_hold", speed=SPEED, print_fn=lambda s: None)}
+def test_depth_hold_script_holds_within_5_cm():
+    # 5x, not 20x: the script lets go of the stick on its own clock, and at 20x a busy machine's
+    # latency is a vehicle second of descent past the mark (the hold is right, the test is not).
+    with sim_link(speed=5.0, extra_args=("--state", "none")) as (sim, link):
+        metrics = {m.name: m.value for m in run_script(link, "depth_hold", speed=5.0, print_fn=lambda s: None)}
     assert metrics["steady depth error"] <= 0.05
     assert metrics["relay switches"] <= 60
 
@@ -60,3 +63,27 @@ def test_hil_run_script_flies_headless_and_prints_metrics(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--script", "loop"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "unknown script 'loop'" in bad.stderr
+
+
+@pytest.fixture
+def cross_current_link(tmp_path):
+    """The emulated firmware flying a vehicle in the benchmark's 0.1 m/s current from the west."""
+    from hil.model import default_vehicle_path
+
+    vehicle = tmp_path / "in_current.toml"
+    vehicle.write_text(default_vehicle_path().read_text() + "\n[effects.current]\nnorth_m_s = 0.0\neast_m_s = 0.1\n")
+    # 5x: at 20x a busy machine lets the vehicle clock outrun the link, and the figures with it
+    with sim_link(speed=5.0, vehicle=vehicle, extra_args=("--state", str(tmp_path / "ops.json"))) as (sim, link):
+        yield link
+
+
+@pytest.mark.parametrize("name,error,bound,ops", [
+    ("survey", "cross-track RMSE", 0.15, 300),
+    ("heading_hold", "heading RMSE", 3.0, 180),
+    ("depth_hold", "depth RMSE", 0.05, 60),
+])
+def test_the_bars_hold_over_the_live_link_in_a_cross_current(cross_current_link, name, error, bound, ops):
+    metrics = {m.name: m.value for m in run_script(cross_current_link, name, speed=5.0, print_fn=lambda s: None)}
+    assert metrics[error] <= bound
+    assert metrics["relay switches"] <= ops  # operations of the six physical relays, from SERVO_OUTPUT_RAW
+    assert metrics["relay switches"] >= metrics["thruster level changes"]

@@ -53,7 +53,7 @@ class AutopilotParams:
     depth_kp: float = 4.0
     depth_ki: float = 0.0
     depth_kd: float = 3.0
-    depth_boundary_m: float = 0.04
+    depth_boundary_m: float = 0.02
     heading_kp: float = 4.0
     heading_ki: float = 0.0
     heading_kd: float = 0.6
@@ -62,7 +62,7 @@ class AutopilotParams:
     los_lookahead_m: float = 1.5
     los_integral_gain: float = 0.25
     drift_filter_s: float = 1.0
-    depth_deadzone: float = 0.15
+    depth_deadzone: float = 0.08
     heading_deadzone: float = 0.04
     surface_depth_m: float = 0.1
     # Steering of the main pair: 1 = timed corrections and surge rounded with memory (few
@@ -76,6 +76,7 @@ class AutopilotParams:
     steer_gap_s: float = 0.576  # for_budget(RelayBudget()): 1.6 / (100000 / (10 h x 3600 s))
     steer_surge_cycle_s: float = 10.8  # for_budget(RelayBudget())
     steer_turn_rad: float = 0.25
+    pivot_turn_rad: float = 0.0  # PD steering: beyond this heading error pivot on one thruster (0: never)
 
     @classmethod
     def for_budget(cls, budget, **overrides) -> "AutopilotParams":
@@ -137,6 +138,7 @@ PARAMETERS: dict[str, tuple[str, float, float]] = {
     "steer_gap_s": ("STEER_GAP_S", 0.0, 30.0),
     "steer_surge_cycle_s": ("STEER_SURGE_CYC", 0.2, 120.0),
     "steer_turn_rad": ("STEER_TURN_RAD", 0.05, 3.2),
+    "pivot_turn_rad": ("PIVOT_TURN_RAD", 0.0, 3.2),
 }
 
 
@@ -233,6 +235,13 @@ class Autopilot:
         if not timed or abs(pilot_yaw) > 0.05:
             if abs(pilot_yaw) > 0.05:
                 self.steering.reset()
+            elif self.params.pivot_turn_rad > 0 and self.heading_target_rad is not None:
+                error = wrap(self.heading_target_rad - nav.yaw_rad)
+                if abs(error) > self.params.pivot_turn_rad:
+                    # Far off: pivot on one thruster at full (no reversing relay moves), the
+                    # law takes over again within the angle.
+                    self._heading.reset()
+                    return (1.0, 0.0) if error > 0 else (0.0, 1.0)
             return mix(surge, self._heading_demand(nav, pilot_yaw))
         if self.heading_target_rad is None:
             self.heading_target_rad = nav.yaw_rad

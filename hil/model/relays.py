@@ -75,6 +75,9 @@ class _Channel:
     cycle_on_s: float = 0.0  # on-time delivered in this cycle
     cycle_done: bool = False  # dropped out this cycle: no second pulse
     cycle_carry_s: float = 0.0  # error integral at the cycle's start (owed on-time)
+    # a channel of its own: mode and cycle (None: the bank's)
+    mode: str | None = None
+    cycle_s: float | None = None
     # budget token buckets (operations available), per physical relay
     en_tokens: float = 0.0
     rev_tokens: float = 0.0
@@ -112,7 +115,7 @@ class RelayBank:
         if not self.cycle_s > 0:
             raise ValueError("relay cycle must be positive")
         # Synchronous mode: pulses and gaps shorter than this round to off / full (remembered).
-        self.min_pulse_s = min_pulse_s if min_pulse_s is not None else max(min_dwell_s, 0.04 * self.cycle_s)
+        self.min_pulse_s = min_pulse_s if min_pulse_s is not None else max(min_dwell_s, 0.15 * self.cycle_s)
         self.on_threshold = on_threshold
         self.off_threshold = off_threshold
         self._channels = [_Channel() for _ in range(n)]
@@ -157,6 +160,15 @@ class RelayBank:
         """Operations so far as a WearReport over `seconds` of flight."""
         return WearReport(self.operations, seconds, self.switch_count, self.budget or RelayBudget())
 
+    def set_channel(self, index: int, mode: RelayMode | None, cycle_s: float | None = None) -> None:
+        """Give one thruster its own modulation (None: the bank's mode and cycle)."""
+        if mode is not None and mode not in RELAY_MODES:
+            raise ValueError(f"relay mode must be one of {', '.join(RELAY_MODES)}, got {mode!r}")
+        if cycle_s is not None and not cycle_s > 0:
+            raise ValueError("relay cycle must be positive")
+        ch = self._channels[index]
+        ch.mode, ch.cycle_s = mode, cycle_s
+
     # -- commanding ---------------------------------------------------------------------------
 
     def command(self, t_s: float, demands: Sequence[float]) -> tuple[int, ...]:
@@ -169,12 +181,13 @@ class RelayBank:
                 dt = max(t_s - ch.last_update_s, 0.0)
                 ch.error_s += (d - ch.level) * dt
             ch.last_update_s = t_s
-            if self.mode == "synchronous":
+            mode = ch.mode or self.mode
+            if mode == "synchronous":
                 ch.cycle_on_s += abs(ch.level) * dt
                 target = self._synchronous(ch, d, t_s)
             elif t_s - ch.last_switch_s + 1e-12 < self.min_dwell_s:
                 continue
-            elif self.mode == "proportional":
+            elif mode == "proportional":
                 target = self._proportional(ch, d)
             else:
                 target = self._threshold(ch, d)
@@ -308,7 +321,7 @@ class RelayBank:
         # First-order sigma-delta with hysteresis h on the error integral: the relay sits at
         # hi until it has delivered h seconds too much, then at lo until h too little, so the
         # mean level is the demand and a demand of 0.5 makes one cycle of cycle_s.
-        h = self.cycle_s / 8.0
+        h = (ch.cycle_s or self.cycle_s) / 8.0
         ch.error_s = max(-2.0 * h, min(2.0 * h, ch.error_s))
         if ch.level not in (lo, hi):
             # Demand moved past this level (e.g. changed sign): go to the nearer candidate.

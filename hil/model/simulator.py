@@ -23,6 +23,15 @@ from hil.model.vehicle import Vehicle
 DEFAULT_DT_S = 0.005  # 200 Hz: resolves the 10 ms relay delay and 50 ms dwell
 
 
+def vertical_relays(bank: RelayBank, vehicle: Vehicle) -> None:
+    """Vertical thrusters keep the sigma-delta at 4 x min dwell: a depth law asks for rare,
+    small pushes, which a short cycle gives as short pulses (a long one would overshoot and
+    chatter); the main pair shares the budget's long synchronous cycle."""
+    for i, unit in enumerate(vehicle.thrusters):
+        if abs(unit.direction[2]) > 0.5:
+            bank.set_channel(i, "proportional", 4.0 * max(vehicle.min_dwell_s, 1e-3))
+
+
 def initial_state(
     position_ned_m: Sequence[float] = (0.0, 0.0, 0.0),
     euler_rad: Sequence[float] = (0.0, 0.0, 0.0),
@@ -70,6 +79,8 @@ class Simulator:
             n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s, mode=relay_mode,
             cycle_s=relay_cycle_s, budget=vehicle.relay_budget,  # the budget sets the cycle unless given
         )
+        if relay_mode == "synchronous":
+            vertical_relays(self.relays, vehicle)
         self.supply_V = vehicle.supply_V
         self.t_s = 0.0
         self.x: list[float] = list(state) if state is not None else initial_state()

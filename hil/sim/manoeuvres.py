@@ -33,10 +33,11 @@ class Metric:
     name: str
     value: float
     unit: str
+    note: str = ""  # said after the value, in brackets (which relay)
 
     def line(self) -> str:
         if self.unit == "h":  # a projected life
-            return f"{self.name}: {format_life_h(self.value)}"
+            return f"{self.name}: {format_life_h(self.value)}" + (f" ({self.note})" if self.note else "")
         fmt = f"{self.value:.0f}" if self.unit in ("per minute",) else f"{self.value:.3g}" if abs(self.value) < 100 else f"{self.value:.1f}"
         return f"{self.name}: {fmt} {self.unit}".rstrip()
 
@@ -138,7 +139,7 @@ def wear_metrics(w: WearReport) -> list[Metric]:
     out = [Metric("relay switches", w.per_min(), "per minute"),
            Metric("thruster level changes", w.level_changes_per_min, "per minute")]
     out += [Metric(f"relay {r}", w.per_min(r), "per minute") for r in RELAY_NAMES]
-    out.append(Metric(f"shortest relay life ({w.worst_relay})", w.min_life_h, "h"))
+    out.append(Metric("shortest relay life", w.min_life_h, "h", f"{w.worst_relay}, at this rate"))
     return out
 
 
@@ -162,13 +163,15 @@ def fly_manoeuvre(
     current_north_m_s: float = 0.0,
     autopilot_params: AutopilotParams | None = None,
     relay_cycle_s: float | None = None,
+    relay_mode: str = "synchronous",
 ) -> ManoeuvreResult:
     """Fly a named manoeuvre and measure it; ValueError lists the names when unknown."""
     if name not in MANOEUVRES:
         raise ValueError(f"unknown manoeuvre '{name}'; choose one of: {', '.join(MANOEUVRES)}")
     v = with_current(vehicle, current_north_m_s, current_east_m_s)
     rec = _Recorder()
-    common = dict(seed=seed, noise=noise, observer=rec, label=f"flying {name}", relay_cycle_s=relay_cycle_s)
+    common = dict(seed=seed, noise=noise, observer=rec, label=f"flying {name}", relay_cycle_s=relay_cycle_s,
+                  relay_mode=relay_mode)
     start = initial_state((0.0, 0.0, 1.0))
     metrics: list[Metric] = []
     planned = None

@@ -13,8 +13,10 @@ from typing import Callable
 import numpy as np
 
 from hil.control.mission import survey_errors
+from hil.core.servo import servo_us_to_level
+from hil.core.wear import RelayBudget, WearReport, wear_from_levels
 from hil.errors import UserError
-from hil.sim.manoeuvres import Metric, survey_mission
+from hil.sim.manoeuvres import Metric, survey_mission, wear_metrics
 from hil.link.mission_protocol import upload_mission
 from hil.telemetry import (
     MAV_RESULT_ACCEPTED,
@@ -23,14 +25,13 @@ from hil.telemetry import (
     MissionCurrent,
     ScaledPressure2,
     ServoOutputRaw,
-    SetPositionTargetLocalNed,
 )
 
 SCRIPTS: dict[str, str] = {
     "straight": "straight run: full forward for 20 s, then 10 s neutral (MANUAL)",
     "turn": "turn: full yaw to starboard for 10 s (MANUAL)",
     "dive": "dive: full down 6 s, neutral 3 s, full up 6 s (MANUAL)",
-    "depth_hold": "depth hold: GUIDED to 0.8 m deeper where it is, hold 40 s",
+    "depth_hold": "depth hold (ALT_HOLD): stick down 0.8 m, let go, hold 40 s",
     "heading_hold": "heading hold: STABILIZE at half forward demand for 30 s",
     "survey": "lawnmower survey (AUTO): upload 4 lanes of 10 m, 2 m apart, at 1.5 m depth, fly it",
 }
@@ -48,8 +49,7 @@ class _Recorder:
         self.pos: list[tuple[float, float, float, float]] = []
         self.depth: list[tuple[float, float]] = []
         self.yaw: list[tuple[float, float]] = []
-        self.servo_changes = 0
-        self._last_servo = None
+        self.servo: list[tuple[float, tuple[int, ...]]] = []  # (vehicle time, relay levels) of SERVO_OUTPUT_RAW
 
     def take(self, frames) -> None:
         if self.on_frames is not None and frames:
@@ -67,10 +67,19 @@ class _Recorder:
             elif isinstance(r, Attitude):
                 self.yaw.append((r.time_boot_ms / 1000.0, r.yaw_rad))
             elif isinstance(r, ServoOutputRaw):
-                levels = r.servo_us[:3]
-                if self._last_servo is not None:
-                    self.servo_changes += sum(a != b for a, b in zip(levels, self._last_servo))
-                self._last_servo = levels
+                self.servo.append((r.time_usec / 1e6, tuple(servo_us_to_level(us) for us in r.servo_us[:3])))
+
+    def wear(self, t0_s: float, t1_s: float | None = None, budget: RelayBudget | None = None) -> WearReport:
+        """Relay operations between two vehicle times, from SERVO_OUTPUT_RAW alone (it is sent at
+        every relay change); the level in force at t0 is the starting state."""
+        rows = sorted(self.servo)
+        t1_s = rows[-1][0] if t1_s is None and rows else (t1_s if t1_s is not None else t0_s)
+        before = [lv for t, lv in rows if t < t0_s][-1:]
+        inside = [(t, lv) for t, lv in rows if t0_s <= t <= t1_s]
+        times = [t0_s] + [t for t, _ in inside] + [t1_s]
+        levels = (before or [inside[0][1] if inside else (0, 0, 0)]) + [lv for _, lv in inside]
+        levels.append(levels[-1])
+        return wear_from_levels(times, levels, budget)
 
 
 def _fly(link, rec: _Recorder, vehicle_s: float, speed: float, manual=None, until: Callable[[], bool] | None = None):
@@ -100,6 +109,11 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
     rec = _Recorder(on_frames)
     print_fn(f"{name}: {SCRIPTS[name]}")
     _require(link.set_mode("MANUAL"), "MANUAL")
+    mission = survey_mission() if name == "survey" else None
+    if mission is not None:
+        # Uploaded before arming: armed in MANUAL, the pilot-input failsafe would disarm the
+        # vehicle while a slow link (or a fast vehicle clock) is still busy with the upload.
+        upload_mission(link, mission)
     _require(link.arm(), "arming")
     metrics: list[Metric] = []
     try:
@@ -112,12 +126,14 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             _fly(link, rec, 10.0, speed, manual=(0, 0, 500, 0))
             p = np.array(rec.pos)
             metrics.append(Metric("run distance", float(np.hypot(p[-1, 1] - p[0, 1], p[-1, 2] - p[0, 2])), "m"))
+            metrics += wear_metrics(rec.wear(p[0, 0], p[-1, 0]))
         elif name == "turn":
             _fly(link, rec, 10.0, speed, manual=(0, 0, 500, 1000))
             y = np.array(rec.yaw)
             late = y[y[:, 0] > y[0, 0] + 5]
             rate = np.diff(np.unwrap(late[:, 1])).sum() / max(late[-1, 0] - late[0, 0], 1e-9)
             metrics.append(Metric("steady yaw rate", math.degrees(rate), "deg/s"))
+            metrics += wear_metrics(rec.wear(y[0, 0], y[-1, 0]))
         elif name == "dive":
             _fly(link, rec, 6.0, speed, manual=(0, 0, 0, 0))
             d = np.array(rec.depth)
@@ -125,16 +141,22 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             _fly(link, rec, 3.0, speed, manual=(0, 0, 500, 0))
             _fly(link, rec, 6.0, speed, manual=(0, 0, 1000, 0))
             metrics.append(Metric("maximum depth", float(np.max(np.array(rec.depth)[:, 1])), "m"))
+            metrics += wear_metrics(rec.wear(rec.depth[0][0], rec.depth[-1][0]))
         elif name == "depth_hold":
+            # ALT_HOLD as a pilot uses it: stick down until 0.8 m deeper, let go, hold 40 s.
             _fly(link, rec, 1.0, speed)
-            here = rec.pos[-1]
-            target = rec.depth[-1][1] + 0.8
-            _require(link.set_mode("GUIDED"), "GUIDED")
-            link.send(SetPositionTargetLocalNed(0, here[1], here[2], target, rec.yaw[-1][1]))
-            t0 = rec.depth[-1][0]
-            switches0 = rec.servo_changes
-            _fly(link, rec, 40.0, speed)
+            _require(link.set_mode("ALT_HOLD"), "ALT_HOLD")
+            start = rec.depth[-1][1]
+            _fly(link, rec, 20.0, speed, manual=(0, 0, 0, 0), until=lambda: rec.depth[-1][1] >= start + 0.75)
+            seen_s = rec.depth[-1][0]  # vehicle time when the script let go (it acts a little later)
+            _fly(link, rec, 40.0, speed, manual=(0, 0, 500, 0))
+            # The hold's target is the depth where the vehicle took the neutral stick: the moment
+            # its vertical relay first left full down after the script let go (on the vehicle's
+            # clock: the link's latency, in vehicle seconds, grows with --speed and is no error).
+            t0 = next((t for t, lv in sorted(rec.servo) if t >= seen_s and lv[2] != 1), seen_s)
             d = np.array(rec.depth)
+            # ... and the depth the autopilot held is the last pressure sample it had by then
+            target = float(d[max(0, np.searchsorted(d[:, 0], t0, side="right") - 1), 1])
             d = d[d[:, 0] >= t0]
             err = d[:, 1] - target
             outside = np.nonzero(np.abs(err) > 0.05)[0]
@@ -142,7 +164,8 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             steady = err[d[:, 0] > t0 + 20]
             metrics += [Metric("settling time", settle, "s"),
                         Metric("steady depth error", float(np.mean(np.abs(steady))), "m"),
-                        Metric("relay switches", (rec.servo_changes - switches0) / 40.0 * 60.0, "per minute")]
+                        Metric("depth RMSE", float(np.sqrt(np.mean(steady ** 2))), "m"),
+                        *wear_metrics(rec.wear(t0, d[-1, 0]))]
         elif name == "heading_hold":
             _fly(link, rec, 1.0, speed)
             target = rec.yaw[-1][1]
@@ -152,14 +175,12 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             y = np.array(rec.yaw)
             err = np.degrees((y[y[:, 0] > t0 + 10, 1] - target + np.pi) % (2 * np.pi) - np.pi)
             metrics += [Metric("steady heading error", float(np.mean(np.abs(err))), "deg"),
-                        Metric("heading RMSE", float(np.sqrt(np.mean(err ** 2))), "deg")]
+                        Metric("heading RMSE", float(np.sqrt(np.mean(err ** 2))), "deg"),
+                        *wear_metrics(rec.wear(t0, y[-1, 0]))]
         else:  # survey: the mission and the metrics of `hil sim --manoeuvre survey` (README's table)
-            _fly(link, rec, 1.0, speed)
-            mission = survey_mission()
-            upload_mission(link, mission)
             _require(link.set_mode("AUTO"), "AUTO")
+            _fly(link, rec, 0.2, speed)
             t0 = rec.pos[-1][0]
-            switches0 = rec.servo_changes
             last = mission.waypoints[-1]
 
             def arrived() -> bool:  # at the last waypoint, having passed the others
@@ -179,8 +200,7 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
                         Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else nan, "m"),
                         Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else nan, "m"),
                         Metric("survey time", flown_s if done else float("inf"), "s"),
-                        Metric("relay switches", (rec.servo_changes - switches0) / max(flown_s, 1e-9) * 60.0,
-                               "per minute")]
+                        *wear_metrics(rec.wear(t0, t0 + flown_s))]
             if not done:
                 print_fn(f"note: the survey did not finish within {SURVEY_LIMIT_S:.0f} s")
     finally:

@@ -87,6 +87,7 @@ def fly(
     mode: str = "MANUAL",
     observer: Callable[[Simulator], None] | None = None,
     relay_cycle_s: float | None = None,
+    relay_mode: str = "synchronous",
     level_changes: Sequence[tuple[float, tuple[int, ...]]] | None = None,
     relays_at_start: tuple[Sequence[int], Sequence[int], Sequence[float | None]] | None = None,
 ) -> int:
@@ -102,7 +103,7 @@ def fly(
     (contacts, levels, commanded_s) starts between a command and its contacts.
     """
     sim = Simulator(vehicle, state=state0 if state0 is not None else initial_state((0.0, 0.0, 1.0)),
-                    relay_cycle_s=relay_cycle_s)
+                    relay_cycle_s=relay_cycle_s, relay_mode=relay_mode)
     sim.t_s = t0_s
     if relays_at_start is not None:
         sim.relays.restore(*relays_at_start)
