@@ -69,7 +69,7 @@ def flown():
         for manual in ((1000, 0, 500, 0), (-1000, 0, 500, 0), (400, 0, 300, 150), (0, 0, 500, 1000),
                        (0, 0, 500, -1000), (-300, 0, 800, 400), (1000, 0, 0, 0), (0, 0, 1000, -600)):
             frames += collect(link, 1.0, manual=manual)
-        collect(link, 0.05, manual=(1000, 0, 0, 1000))
+        frames += collect(link, 0.05, manual=(1000, 0, 0, 1000))
         assert link.disarm().result == MAV_RESULT_ACCEPTED
         n_disarmed = len(board.pins)
         frames += collect(link, 1.5, manual=(1000, 0, 0, 1000))  # full sticks, disarmed
