@@ -95,3 +95,17 @@ def test_a_replay_from_between_a_command_and_its_contacts_keeps_the_contacts_whe
     assert levels == (1, 1, -1) and contacts == (1, 0, 0)
     assert commanded == [None, pytest.approx(1.996), pytest.approx(1.996)]
     assert later == []
+
+
+def test_the_diagnosis_replay_grid_switches_at_exactly_stamp_plus_delay_late_in_a_long_flight():
+    from hil.diagnose.data import FlightData
+    from hil.diagnose.segments import voltage_grid
+
+    v = load_vehicle()  # 10 ms switch delay, 2 V deadband, 12 V supply
+    data = FlightData("<test>", {}, {}, np.array([0.0, 3600.003]), np.array([[0, 0, 0], [1, 0, 0]], float),
+                      np.array([0.0]), np.array([12.0]), [(0.0, 4000.0)])
+    # A segment that starts between the command (3600.003) and its contacts (3600.013).
+    volts = voltage_grid(data, np.array([3600.005]), 3, 0.005, v)[:, 0, 0]
+    assert volts[0] == 0.0  # [3600.005, 3600.010): contacts still open
+    assert volts[1] == pytest.approx(2.0 + 0.4 * 10.0, abs=1e-9)  # closed for 2 of the 5 ms
+    assert volts[2] == pytest.approx(12.0)

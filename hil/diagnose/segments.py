@@ -125,18 +125,26 @@ class SegmentSet:
         return SegmentSet(plan, self.index, samples, self.x0, self.anchor, self.volts[:total], self.t_grid0_s)
 
 
+def _us(t_s) -> np.ndarray:
+    return np.rint(np.asarray(t_s, dtype=float) * 1e6).astype(np.int64)
+
+
 def _level_integrals(data: FlightData, delay_s: float):
-    t = data.servo_t_s + delay_s
+    """Running integrals of the contacts' positive and negative levels, on an integer
+    microsecond clock: a change stamped t reaches the contacts at exactly t + delay_s, and
+    a window starting between a command and its contacts sees the contacts where they were."""
+    t = _us(data.servo_t_s) + int(_us(delay_s))
     lv = data.servo_levels
     pos, neg = np.maximum(lv, 0.0), np.maximum(-lv, 0.0)
-    dt = np.diff(t)
+    dt = np.diff(t).astype(float)
     ipos = np.concatenate([np.zeros((1, 3)), np.cumsum(pos[:-1] * dt[:, None], axis=0)])
     ineg = np.concatenate([np.zeros((1, 3)), np.cumsum(neg[:-1] * dt[:, None], axis=0)])
 
-    def integral(times: np.ndarray):
-        j = np.clip(np.searchsorted(t, times, side="right") - 1, 0, None)
-        before = times < t[0]
-        dtt = np.where(before, 0.0, times - t[j])[..., None]
+    def integral(times_us: np.ndarray):
+        """Level-microseconds up to each (integer microsecond) time."""
+        j = np.clip(np.searchsorted(t, times_us, side="right") - 1, 0, None)
+        before = times_us < t[0]
+        dtt = np.where(before, 0, times_us - t[j]).astype(float)[..., None]
         return ipos[j] + pos[j] * dtt, ineg[j] + neg[j] * dtt
 
     return integral
@@ -146,15 +154,17 @@ def voltage_grid(data: FlightData, t_start_s: np.ndarray, steps: int, dt_s: floa
     """Per-step terminal voltages (steps, 3, S) from the relay history, contacts delayed.
 
     A relay that switches inside a step gets the voltage whose thrust equals the step's mean
-    thrust, so a coarse step does not move every switching instant onto its grid.
+    thrust, so a coarse step does not move every switching instant onto its grid. The step
+    edges and the switching instants are integer microseconds (no float slip).
     """
     integral = _level_integrals(data, vehicle.switch_delay_s)
-    edges = t_start_s[None, :] + dt_s * np.arange(steps + 1)[:, None]  # (steps+1, S)
-    ip, ineg = integral(edges)
-    fpos = np.diff(ip, axis=0) / dt_s  # (steps, S, 3)
-    fneg = np.diff(ineg, axis=0) / dt_s
+    dt_us = int(_us(dt_s))
+    edges_us = _us(t_start_s)[None, :] + dt_us * np.arange(steps + 1, dtype=np.int64)[:, None]  # (steps+1, S)
+    ip, ineg = integral(edges_us)
+    fpos = np.diff(ip, axis=0) / dt_us  # (steps, S, 3)
+    fneg = np.diff(ineg, axis=0) / dt_us
     net = np.clip(fpos - fneg, -1.0, 1.0)
-    mid = 0.5 * (edges[1:] + edges[:-1])
+    mid = 0.5 * (edges_us[1:] + edges_us[:-1]) / 1e6
     supply = np.interp(mid, data.supply_t_s, data.supply_V)[..., None]
     v0 = vehicle.deadband_V
     mag = np.where(np.abs(net) > 1e-9, v0 + np.abs(net) * (supply - v0), 0.0)
