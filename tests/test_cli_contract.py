@@ -165,7 +165,7 @@ def _valid_value(action: argparse.Action, root: Path, files: dict[str, bytes], n
         p.write_bytes(files[t.kind])
         return [str(p)]
     if isinstance(t, OutputFile):
-        return [str(root / (f"output-{n}" + ("" if t.is_dir else _suffix(action))))]
+        return [str(root / (f"output-{n}" + ("" if t.makes_folder else _suffix(action))))]
     if action.choices:
         return [str(next(iter(action.choices)))]
     if isinstance(t, Name):
@@ -314,10 +314,10 @@ def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
             for label, p in cases.items():
                 yield f"{key} {label}", with_value(str(p)), [p.name, key]
         elif isinstance(t, OutputFile):
-            suffix = "" if t.is_dir else _suffix(action)
+            suffix = "" if t.makes_folder else _suffix(action)
             (root / "a-file").write_text("a file, not a folder\n")
             exists = root / f"exists{suffix}"
-            if t.is_dir:
+            if t.makes_folder:
                 exists.mkdir(exist_ok=True)
                 (exists / "keep.txt").write_text("keep me\n")
             else:
@@ -336,7 +336,7 @@ def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
                 yield f"{key} {label}", with_value(str(p)), [str(p), p.name]
             for inp in inputs:
                 same = base.values.get(_key(inp), [None])[0]
-                if same and (not t.suffixes or Path(same).suffix in t.suffixes) and not t.is_dir:
+                if same and (not t.suffixes or Path(same).suffix in t.suffixes) and not t.makes_folder:
                     yield f"{key} is the input {_key(inp)}", with_value(same), [Path(same).name]
         elif isinstance(t, Number) and action.option_strings:
             for bad in _outside(t):

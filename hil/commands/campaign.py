@@ -66,7 +66,6 @@ def run_diagnose(args: argparse.Namespace) -> int:
     if all(problems):  # one broken flight is recorded and the others go on; none at all is a usage error
         return _fail(UserError(problems[0] + ("" if len(problems) == 1 else f" (nor are the other {len(problems) - 1})")))
     try:
-        # plain paths: the campaign makes and re-enters its folder (OutputPath's is_dir is a flag)
         res = run_diagnose_campaign([Path(f) for f in args.flights], Path(args.out),
                                     vehicle=Path(args.vehicle) if args.vehicle else None, scheduler=args.scheduler,
                                     workers=args.workers, resume=args.resume, rrd=not args.no_rrd,

@@ -54,7 +54,7 @@ class OutputPath(_PathBase):
     kind = "file"
     option = ""
     replaces = False
-    is_dir = False
+    makes_folder = False  # not `is_dir`: that would shadow Path.is_dir()
 
 
 def os_error_text(path: str | os.PathLike | None, exc: OSError) -> str:
@@ -221,7 +221,7 @@ def check_outputs(args: argparse.Namespace) -> None:
     force = bool(getattr(args, "force", False))
     for v in flat:
         if isinstance(v, OutputPath):
-            check_output(v, option=v.option, inputs=inputs, force=force, replaces=v.replaces, is_dir=v.is_dir,
+            check_output(v, option=v.option, inputs=inputs, force=force, replaces=v.replaces, is_dir=v.makes_folder,
                          kind=v.kind)
 
 
@@ -261,7 +261,7 @@ class OutputFile:
         self.kind = kind
         self.suffixes = suffixes
         self.replaces = replaces
-        self.is_dir = is_dir
+        self.makes_folder = is_dir
         self.option = option
         self.stdout = stdout  # '-' means standard output
         self.__name__ = kind
@@ -274,7 +274,7 @@ class OutputFile:
         out = OutputPath(text)
         if self.suffixes and out.suffix.lower() not in self.suffixes:
             raise argparse.ArgumentTypeError(f"{text}: must end in {' or '.join(self.suffixes)}")
-        out.kind, out.replaces, out.is_dir, out.option = self.kind, self.replaces, self.is_dir, self.option
+        out.kind, out.replaces, out.makes_folder, out.option = self.kind, self.replaces, self.makes_folder, self.option
         return out
 
     def __repr__(self) -> str:
