@@ -1331,7 +1331,9 @@ void app_setup() {
 
 void app_loop_once() {
     hal::wdt_kick();
-    sched.run_once();
+    // Nothing worked this pass: sleep to the next interrupt (the time asleep is idle time, as
+    // the spinning was; simavr skips it, and a real board draws less).
+    if (!sched.run_once()) hal::idle();
 }
 
 void app_view(AppView *v) {

@@ -42,6 +42,9 @@ uint8_t eeprom_read(uint16_t addr);
 bool eeprom_ready();                       // no write in progress
 void eeprom_write(uint16_t addr, uint8_t v);  // starts one byte write; only when ready
 
+// --- idle ---
+void idle();  // nothing to do this pass: sleep until the next interrupt (1 ms tick at most)
+
 // --- watchdog and reset ---
 void wdt_start();  // 250 ms, system reset
 void wdt_kick();

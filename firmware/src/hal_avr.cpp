@@ -4,6 +4,7 @@
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
 #include <avr/wdt.h>
 #include <util/atomic.h>
 
@@ -45,6 +46,10 @@ uint16_t twi_timeouts;
 
 ISR(TIMER1_OVF_vect) { t1_high++; }
 
+// Timer2 compare match at 1 kHz: it only wakes the CPU from idle sleep, so no task waits
+// more than a millisecond past its due time.
+EMPTY_INTERRUPT(TIMER2_COMPA_vect);
+
 ISR(USART0_RX_vect) {
     uint8_t status = UCSR0A;
     uint8_t c = UDR0;
@@ -75,6 +80,12 @@ void init() {
     TCCR1A = 0;
     TCCR1B = (1 << CS11);
     TIMSK1 = (1 << TOIE1);
+    // Timer2: CTC, clk/64, OCR2A 249: 1 kHz wake-up.
+    TCCR2A = (1 << WGM21);
+    TCCR2B = (1 << CS22);
+    OCR2A = 249;
+    TIMSK2 = (1 << OCIE2A);
+    set_sleep_mode(SLEEP_MODE_IDLE);
     // UART0: 115200 8N1 with U2X (UBRR 16: 117647 baud, +2.1 %).
     UCSR0A = (1 << U2X0);
     UBRR0 = 16;
@@ -245,6 +256,17 @@ void eeprom_write(uint16_t addr, uint8_t v) {
         EECR = (1 << EEMPE);
         EECR |= (1 << EEPE);
     }
+}
+
+void idle() {
+    // Idle sleep keeps the timers, the UART and the TWI running; any interrupt (the 1 kHz
+    // tick, a received byte, the transmitter wanting its next byte) ends it. sleep_cpu()
+    // right after sei() runs before any pending interrupt, so none is slept through.
+    cli();
+    sleep_enable();
+    sei();
+    sleep_cpu();
+    sleep_disable();
 }
 
 void wdt_start() { wdt_enable(WDTO_250MS); }

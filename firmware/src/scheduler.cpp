@@ -18,8 +18,9 @@ void Scheduler::init(Task *t, uint8_t count, uint32_t now_us, uint32_t window) {
     stats.have_window = false;
 }
 
-void Scheduler::run_once() {
+bool Scheduler::run_once() {
     uint32_t loop_busy_ticks = 0;
+    bool any = false;
     for (uint8_t i = 0; i < n; i++) {
         Task &t = tasks[i];
         uint32_t now = hal::micros();
@@ -32,6 +33,7 @@ void Scheduler::run_once() {
             if ((int32_t)(now - t.next_us) >= 0) t.next_us = now + t.period_us;  // skip missed slots
         }
         if (worked) {
+            any = true;
             loop_busy_ticks += dt;
             t.runs++;
             if (dt / 2 > t.max_us) t.max_us = dt / 2;
@@ -51,4 +53,5 @@ void Scheduler::run_once() {
         stats.busy_us = 0;
         stats.loop_max_us = 0;
     }
+    return any;
 }

@@ -33,5 +33,5 @@ public:
     uint32_t window_us;
 
     void init(Task *t, uint8_t count, uint32_t now_us, uint32_t window);
-    void run_once();  // one pass over the due tasks
+    bool run_once();  // one pass over the due tasks; true when one of them worked
 };

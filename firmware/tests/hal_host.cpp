@@ -97,6 +97,7 @@ void eeprom_write(uint16_t addr, uint8_t v) {
     host::eeprom_busy_until = host::t_ticks + 6800;  // 3.4 ms a byte (datasheet)
 }
 
+void idle() {}
 void wdt_start() {}
 void wdt_kick() {}
 uint8_t reset_cause() { return host::reset_cause; }
