@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     images = ensure_built()
     load0 = os.getloadavg()
-    print(f"ceiling (unpaced, 20 emulated s) ...", flush=True)
+    print("ceiling (unpaced, 20 emulated s) ...", flush=True)
     speed_max = ceiling(images.elf, images.simboard)
     print(f"  {speed_max:.2f}x real time")
     print(f"MANUAL_CONTROL to pin, {args.trials} trials ...", flush=True)

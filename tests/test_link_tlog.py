@@ -13,7 +13,7 @@ from collections import Counter
 from pathlib import Path
 
 from hil.link.mavlink_io import TlogDamage, read_tlog
-from hil.link.pty_pair import collect, sim_link
+from hil.link.pty_pair import collect
 
 
 def mavlogdump() -> list[str]:

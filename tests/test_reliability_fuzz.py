@@ -19,7 +19,7 @@ import pytest
 from hil.link.fuzz_streams import flip_bits
 from hil.link.vehicle_link import VehicleLink
 from hil.link.mavlink_io import Codec
-from hil.link.pty_pair import PtyPair, sim_link
+from hil.link.pty_pair import PtyPair
 from hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, ParamValue, SysStatus
 
 MEGABYTE = 1_000_000
