@@ -107,7 +107,13 @@ def test_the_firmware_relay_logic_is_the_models(mode):
         f"the model's synchronous minimum pulse is {model.min_pulse_s:g} s, the firmware's max(dwell, {share:g} x cycle): "
         "update RELAY_MIN_PULSE_OF_CYCLE in firmware/src/relays.h")
     code = {"proportional": 0, "threshold": 1, "synchronous": 2}[mode]
-    lines = [f"{code} {dwell} {on} {off} {cycle} 1"]
+    vertical = mode == "synchronous"
+    if vertical:
+        # As firmware_sim and the simulator set the bank up (hil.model.simulator.vertical_relays).
+        from hil.model.simulator import vertical_relays
+
+        vertical_relays(model, load_vehicle())
+    lines = [f"{code} {dwell} {on} {off} {cycle} 1 {int(vertical)}"]
     expected = []
     demands = [0.0, 0.0, 0.0]
     for k in range(24000):  # 120 s at the 200 Hz control tick: long enough to drain the buckets
@@ -210,7 +216,8 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
     gains = (params.depth_kp, params.depth_ki, params.depth_kd, params.depth_boundary_m, params.depth_deadzone,
              params.heading_kp, params.heading_ki, params.heading_kd, params.heading_boundary_rad,
              params.heading_deadzone, params.surface_depth_m, params.steer_timed, params.steer_band_rad,
-             params.steer_lead_s, params.steer_gap_s, params.steer_surge_cycle_s, params.steer_turn_rad)
+             params.steer_lead_s, params.steer_gap_s, params.steer_surge_cycle_s, params.steer_turn_rad,
+             params.pivot_turn_rad)
     lines, expected = ["G " + " ".join(repr(float(v)) for v in gains)], []
     mode = 2
     depth, yaw = 1.0, 0.2

@@ -125,6 +125,10 @@ uint32_t last_counter_save_ms, counter_saves;
 bool save_at_rest;
 
 uint32_t next_loop_text_ms, next_sensor_text_ms;
+bool ctl_valid;  // the autopilot's last demands, held for 20 ms
+uint8_t ctl_mode;
+uint32_t ctl_ms;
+float ctl_demands[3];
 uint8_t led_phase;
 
 // --- outgoing ---------------------------------------------------------------------------
@@ -536,6 +540,7 @@ uint8_t arm(uint32_t now) {
         pilot = Pilot{0, 0, 500, 0};
         fs.armed(now);
         autopilot.reset();  // hold the heading and depth of the moment of arming
+        ctl_valid = false;
         char name[12];
         mode_name(mode, name, sizeof(name));
         say(MAV_SEVERITY_INFO, FSTR("Armed in %s"), name);
@@ -1038,10 +1043,24 @@ bool task_control(uint32_t now_us) {
                                 g_param[P_DEPTH_DEADZONE], g_param[P_HDG_KP], g_param[P_HDG_KI], g_param[P_HDG_KD],
                                 g_param[P_HDG_BAND_RAD], g_param[P_HDG_DEADZONE], g_param[P_SURFACE_DEPTH_M],
                                 g_param[P_STEER_TIMED], g_param[P_STEER_BAND_RAD], g_param[P_STEER_LEAD_S],
-                                g_param[P_STEER_GAP_S], g_param[P_STEER_SURGE_CYC], g_param[P_STEER_TURN_RAD]};
-            autopilot.set_gains(g);
-            Nav nav = {dnav.depth_m, dnav.rate_m_s, ahrs.yaw, ahrs.rates.z};
-            autopilot.update(mode, now, nav, pilot, d);
+                                g_param[P_STEER_GAP_S], g_param[P_STEER_SURGE_CYC], g_param[P_STEER_TURN_RAD],
+                                g_param[P_PIVOT_TURN_RAD]};
+            // The laws run at the navigation rate (50 Hz, as firmware_sim's autopilot); between
+            // updates the demands hold (recomputing them at 200 Hz from the same measurements
+            // only adds relay operations).
+            if (ctl_valid && ctl_mode == mode && now - ctl_ms < 20) {
+                d[0] = ctl_demands[0];
+                d[1] = ctl_demands[1];
+                d[2] = ctl_demands[2];
+            } else {
+                autopilot.set_gains(g);
+                Nav nav = {dnav.depth_m, dnav.rate_m_s, ahrs.yaw, ahrs.rates.z};
+                autopilot.update(mode, now, nav, pilot, d);
+                ctl_valid = true;
+                ctl_mode = mode;
+                ctl_ms = now;
+                for (uint8_t i = 0; i < 3; i++) ctl_demands[i] = d[i];
+            }
         }
         bank.command(now, d);
     } else {
@@ -1292,6 +1311,9 @@ void app_setup() {
     uint8_t params_state = params_load();
     relay_config();
     bank.reset();  // after its settings: the budget's buckets start full
+    // The vertical thruster keeps a short sigma-delta (hil.model.simulator.vertical_relays:
+    // 4 x the packaged vehicle's 50 ms dwell); the main pair shares the synchronous cycle.
+    bank.set_channel(2, RELAY_PROPORTIONAL, 0.2f);
     load_counters();
     load_signing();
     ahrs.reset();

@@ -148,6 +148,7 @@ void Autopilot::set_gains(const AutopilotGains &a) {
     surface_depth_m = a.surface_depth_m;
     timed = a.steer_timed >= 0.5f;
     turn_rad = a.steer_turn_rad;
+    pivot_rad = a.pivot_turn_rad;
     steering.p.band_rad = a.steer_band_rad;
     steering.p.lead_s = a.steer_lead_s;
     steering.p.min_gap_s = a.steer_gap_s;
@@ -162,7 +163,19 @@ void Autopilot::set_gains(const AutopilotGains &a) {
 
 void Autopilot::main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd) {
     if (!timed || fabsf(pilot_yaw) > 0.05f) {
-        if (fabsf(pilot_yaw) > 0.05f) steering.reset();
+        if (fabsf(pilot_yaw) > 0.05f) {
+            steering.reset();
+        } else if (pivot_rad > 0) {
+            float error = wrap_pi(heading_target - nav.yaw_rad);
+            if (fabsf(error) > pivot_rad) {
+                // Far off: pivot on one thruster at full (no reversing relay moves); the law
+                // takes over again within the angle.
+                heading.reset();
+                *port = error > 0 ? 1.0f : 0.0f;
+                *stbd = error > 0 ? 0.0f : 1.0f;
+                return;
+            }
+        }
         mix(surge, heading_demand(now_ms, nav, pilot_yaw), port, stbd);
         return;
     }

@@ -60,6 +60,7 @@ struct AutopilotGains {
     float hdg_kp, hdg_ki, hdg_kd, hdg_band_rad, hdg_deadzone;
     float surface_depth_m;
     float steer_timed, steer_band_rad, steer_lead_s, steer_gap_s, steer_surge_cycle_s, steer_turn_rad;
+    float pivot_turn_rad;  // PD steering: beyond this heading error pivot on one thruster (0: never)
 };
 
 void manual_demands(const Pilot &p, float out[3]);
@@ -85,5 +86,5 @@ private:
     void main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd);
     float surface_depth_m;
     bool timed;
-    float turn_rad;
+    float turn_rad, pivot_rad;
 };

@@ -28,8 +28,8 @@ static const ParamDef PARAMS[P_COUNT] PROGMEM = {
     {"DEPTH_KP", 4.0f, 0.0f, 50.0f, 0},
     {"DEPTH_KI", 0.0f, 0.0f, 10.0f, 0},
     {"DEPTH_KD", 3.0f, 0.0f, 50.0f, 0},
-    {"DEPTH_BAND_M", 0.04f, 0.0f, 1.0f, 0},
-    {"DEPTH_DEADZONE", 0.15f, 0.0f, 0.5f, 0},
+    {"DEPTH_BAND_M", 0.02f, 0.0f, 1.0f, 0},
+    {"DEPTH_DEADZONE", 0.08f, 0.0f, 0.5f, 0},
     {"HDG_KP", 4.0f, 0.0f, 50.0f, 0},
     {"HDG_KI", 0.0f, 0.0f, 10.0f, 0},
     {"HDG_KD", 0.6f, 0.0f, 50.0f, 0},
@@ -43,6 +43,7 @@ static const ParamDef PARAMS[P_COUNT] PROGMEM = {
     {"STEER_GAP_S", 0.576f, 0.0f, 30.0f, 0},
     {"STEER_SURGE_CYC", 10.8f, 0.2f, 120.0f, 0},
     {"STEER_TURN_RAD", 0.25f, 0.05f, 3.2f, 0},
+    {"PIVOT_TURN_RAD", 0.0f, 0.0f, 3.2f, 0},
     {"AHRS_TAU_S", 0.5f, 0.01f, 60.0f, 0},
     // atan2(0.05, 0.18): the declination of the model's earth field (hil.vehicle_report).
     {"AHRS_DECL_DEG", 15.524111f, -180.0f, 180.0f, 0},

@@ -10,6 +10,7 @@ enum ParamId {
     P_DEPTH_KP, P_DEPTH_KI, P_DEPTH_KD, P_DEPTH_BAND_M, P_DEPTH_DEADZONE,
     P_HDG_KP, P_HDG_KI, P_HDG_KD, P_HDG_BAND_RAD, P_HDG_DEADZONE, P_SURFACE_DEPTH_M,
     P_STEER_TIMED, P_STEER_BAND_RAD, P_STEER_LEAD_S, P_STEER_GAP_S, P_STEER_SURGE_CYC, P_STEER_TURN_RAD,
+    P_PIVOT_TURN_RAD,
     P_AHRS_TAU_S, P_AHRS_DECL_DEG,
     P_BATT_DIV_RATIO, P_BATT_VREF_V, P_BATT_ARM_V,
     P_COMPASS_OFS_X, P_COMPASS_OFS_Y, P_COMPASS_OFS_Z,
@@ -20,7 +21,7 @@ enum ParamId {
     P_COUNT
 };
 
-enum { PARAM_TABLE_VERSION = 2, PARAM_NAME_LEN = 16 };  // a new table loads the defaults
+enum { PARAM_TABLE_VERSION = 3, PARAM_NAME_LEN = 16 };  // a new table loads the defaults
 
 // Board figures behind the read-only parameters and the counters (set by the vehicle).
 float param_dynamic(uint8_t id);

@@ -32,6 +32,8 @@ void RelayBank::reset() {
         c.en_tokens = capacity_en();
         c.rev_tokens = capacity_rev();
         c.refused = 0;
+        c.own_mode = -1;
+        c.own_cycle_s = 0.0f;
     }
     bucket_valid = false;
     switches = 0;
@@ -90,14 +92,15 @@ void RelayBank::command(uint32_t now_ms, const float demands[N_THRUSTERS]) {
         c.last_update_ms = now_ms;
         c.updated = true;
         bool dwelling = c.switched && (now_ms - c.last_switch_ms) < dwell;
+        const uint8_t mode = c.own_mode >= 0 ? (uint8_t)c.own_mode : cfg.mode;
         int8_t target;
-        if (cfg.mode == RELAY_SYNCHRONOUS) {
+        if (mode == RELAY_SYNCHRONOUS) {
             c.cycle_on_s += (c.level != 0 ? 1.0f : 0.0f) * dt;
             target = synchronous(c, d, k, min_pulse);
         } else if (dwelling) {
             continue;
-        } else if (cfg.mode == RELAY_PROPORTIONAL) {
-            target = proportional(c, d);
+        } else if (mode == RELAY_PROPORTIONAL) {
+            target = proportional(c, d, c.own_cycle_s > 0 ? c.own_cycle_s : cfg.cycle_s);
         } else {
             target = threshold(c, d);
         }
@@ -170,7 +173,7 @@ int8_t RelayBank::synchronous(RelayChannel &c, float d, uint32_t k, float min_pu
     return c.cycle_on_s + 1e-6f < request ? sign : 0;
 }
 
-int8_t RelayBank::proportional(RelayChannel &c, float d) {
+int8_t RelayBank::proportional(RelayChannel &c, float d, float cycle_s) {
     float lo = floorf(d), hi = ceilf(d);
     if (lo == hi) {
         c.error_s = 0.0f;
@@ -178,7 +181,7 @@ int8_t RelayBank::proportional(RelayChannel &c, float d) {
     }
     // The relay sits at hi until it has delivered h seconds too much, then at lo until h
     // too little: the mean level is the demand, and a demand of 0.5 makes one cycle_s cycle.
-    float h = cfg.cycle_s / 8.0f;
+    float h = cycle_s / 8.0f;
     c.error_s = clampf(c.error_s, -2.0f * h, 2.0f * h);
     if (c.level != (int8_t)lo && c.level != (int8_t)hi)
         return (int8_t)(fabsf(d - lo) <= fabsf(d - hi) ? lo : hi);

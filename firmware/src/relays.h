@@ -18,7 +18,7 @@ enum RelayMode { RELAY_PROPORTIONAL = 0, RELAY_THRESHOLD = 1, RELAY_SYNCHRONOUS 
 
 // Synchronous mode: pulses and gaps shorter than max(dwell, this x cycle) round to off/full
 // (hil/model/relays.py's min_pulse_s; tests/test_firmware_board_host.py reads this line).
-static const float RELAY_MIN_PULSE_OF_CYCLE = 0.04f;
+static const float RELAY_MIN_PULSE_OF_CYCLE = 0.15f;
 
 // The packaged vehicle's switching budget (hil/vehicles/amc_rov_iv.toml [relay_budget]):
 // 100 000 rated operations per relay, a 10 h target life, priority "wear".
@@ -58,6 +58,9 @@ struct RelayChannel {
     // the budget's buckets (operations available)
     float en_tokens, rev_tokens;
     uint32_t refused;
+    // a modulation of its own (hil/model/relays.py set_channel): mode < 0 = the bank's
+    int8_t own_mode;
+    float own_cycle_s;  // 0 = the bank's
 };
 
 class RelayBank {
@@ -72,11 +75,12 @@ public:
     void reset();  // call after cfg is set: the buckets start full
     void command(uint32_t now_ms, const float demands[N_THRUSTERS]);
     void force_off(uint32_t now_ms);  // board._relays_off: levels to 0 when any is not
+    void set_channel(uint8_t i, int8_t mode, float cycle_s) { ch[i].own_mode = mode; ch[i].own_cycle_s = cycle_s; }
     int8_t level(uint8_t i) const { return ch[i].level; }
 
 private:
     void switch_to(RelayChannel &c, uint32_t now_ms, int8_t target);
-    int8_t proportional(RelayChannel &c, float d);
+    int8_t proportional(RelayChannel &c, float d, float cycle_s);
     int8_t threshold(RelayChannel &c, float d);
     int8_t synchronous(RelayChannel &c, float d, uint32_t k, float min_pulse);
     void new_cycle(RelayChannel &c, uint32_t k, int8_t sign);

@@ -89,7 +89,7 @@ int main() {
 
     Autopilot ap;
     ap.reset();
-    AutopilotGains gains = {4, 0, 3, 0.04f, 0.15f, 4, 0, 0.6f, 0.015f, 0.04f, 0.1f, 1, 0.035f, 0.2f, 0.576f, 10.8f, 0.25f};
+    AutopilotGains gains = {4, 0, 3, 0.02f, 0.08f, 4, 0, 0.6f, 0.015f, 0.04f, 0.1f, 1, 0.035f, 0.2f, 0.576f, 10.8f, 0.25f, 0};
     ap.set_gains(gains);
     Nav nav = {1.0f, 0.01f, 0.3f, 0.02f};
     Pilot p = {300, 0, 600, 0};
