@@ -31,7 +31,7 @@ SCRIPTS: dict[str, str] = {
     "straight": "straight run: full forward for 20 s, then 10 s neutral (MANUAL)",
     "turn": "turn: full yaw to starboard for 10 s (MANUAL)",
     "dive": "dive: full down 6 s, neutral 3 s, full up 6 s (MANUAL)",
-    "depth_hold": "depth hold (ALT_HOLD): stick down 0.8 m, let go, hold 40 s",
+    "depth_hold": "depth hold (ALT_HOLD): stick down 0.8 m (easing off for the last 0.2), let go, hold 40 s",
     "heading_hold": "heading hold: STABILIZE at half forward demand for 30 s",
     "survey": "lawnmower survey (AUTO): upload 4 lanes of 10 m, 2 m apart, at 1.5 m depth, fly it",
 }
@@ -147,11 +147,13 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             _fly(link, rec, 1.0, speed)
             _require(link.set_mode("ALT_HOLD"), "ALT_HOLD")
             start = rec.depth[-1][1]
-            _fly(link, rec, 20.0, speed, manual=(0, 0, 0, 0), until=lambda: rec.depth[-1][1] >= start + 0.75)
+            _fly(link, rec, 20.0, speed, manual=(0, 0, 0, 0), until=lambda: rec.depth[-1][1] >= start + 0.6)
+            # the last 0.2 m at a quarter stick, as a pilot eases off: a slow arrival, no overshoot
+            _fly(link, rec, 20.0, speed, manual=(0, 0, 375, 0), until=lambda: rec.depth[-1][1] >= start + 0.8)
             seen_s = rec.depth[-1][0]  # vehicle time when the script let go (it acts a little later)
             _fly(link, rec, 40.0, speed, manual=(0, 0, 500, 0))
             # The hold's target is the depth where the vehicle took the neutral stick: the moment
-            # its vertical relay first left full down after the script let go (on the vehicle's
+            # its vertical relay first left "down" after the script let go (on the vehicle's
             # clock: the link's latency, in vehicle seconds, grows with --speed and is no error).
             t0 = next((t for t, lv in sorted(rec.servo) if t >= seen_s and lv[2] != 1), seen_s)
             d = np.array(rec.depth)
