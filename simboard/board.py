@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.errors import UserError
-from hil.link.pty_pair import PtyPair
+from hil.link.pty_pair import ChildProcess, PtyPair
 
 from simboard.build import ensure_built
 from simboard.eeprom import write_image
@@ -60,7 +60,7 @@ class BoardRecord:
     ready_line: str = ""
 
 
-class SimBoard:
+class SimBoard(ChildProcess):
     """simboard running the firmware image on a pty pair, as a context manager.
 
     Options: baud (the PC side's termios), speed (emulated / wall; the board's clock is
@@ -164,27 +164,6 @@ class SimBoard:
         elif self.sensors == "hil":
             self.send("sensors 0 0 -9.80665 0 0 0 0.18 0.05 -0.55 %.2f 20" % DESK_PRESSURE_HPA)
         return self.path
-
-    @property
-    def pid(self) -> int | None:
-        return self.process.pid if self.process else None
-
-    @property
-    def alive(self) -> bool:
-        return self.process is not None and self.process.poll() is None
-
-    def stderr_text(self) -> str:
-        if self._stderr is None:
-            return ""
-        pos = self._stderr.tell()
-        self._stderr.seek(0)
-        text = self._stderr.read().decode("utf-8", "replace")
-        self._stderr.seek(pos)
-        return text
-
-    def last_error(self) -> str:
-        lines = [ln for ln in self.stderr_text().splitlines() if ln.strip()]
-        return lines[-1] if lines else ""
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
         """Stop the board (quit, then SIGTERM, then SIGKILL), close the pty; its exit code."""

@@ -90,7 +90,36 @@ class PtyPair:
         self.close()
 
 
-class SimVehicle:
+class ChildProcess:
+    """A vehicle process on the far end of a pty: its pid, whether it lives, what it said on
+    stderr. The class using it sets self.process (a Popen) and self._stderr (a temp file)."""
+
+    process: subprocess.Popen | None = None
+    _stderr = None
+
+    @property
+    def pid(self) -> int | None:
+        return self.process.pid if self.process else None
+
+    @property
+    def alive(self) -> bool:
+        return self.process is not None and self.process.poll() is None
+
+    def stderr_text(self) -> str:
+        if self._stderr is None:
+            return ""
+        pos = self._stderr.tell()
+        self._stderr.seek(0)
+        text = self._stderr.read().decode("utf-8", "replace")
+        self._stderr.seek(pos)
+        return text
+
+    def last_error(self) -> str:
+        lines = [ln for ln in self.stderr_text().splitlines() if ln.strip()]
+        return lines[-1] if lines else ""
+
+
+class SimVehicle(ChildProcess):
     """The emulated firmware on a pty pair, as a context manager.
 
         with SimVehicle(speed=5) as sim:
@@ -172,27 +201,6 @@ class SimVehicle:
         if self.process.poll() is not None:
             raise UserError(f"the emulated firmware failed to start: {self.last_error() or 'no message'}")
         return self.path
-
-    @property
-    def pid(self) -> int | None:
-        return self.process.pid if self.process else None
-
-    @property
-    def alive(self) -> bool:
-        return self.process is not None and self.process.poll() is None
-
-    def stderr_text(self) -> str:
-        if self._stderr is None:
-            return ""
-        pos = self._stderr.tell()
-        self._stderr.seek(0)
-        text = self._stderr.read().decode("utf-8", "replace")
-        self._stderr.seek(pos)
-        return text
-
-    def last_error(self) -> str:
-        lines = [ln for ln in self.stderr_text().splitlines() if ln.strip()]
-        return lines[-1] if lines else ""
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
         """Stop the firmware (SIGTERM, then SIGKILL) and close the pty; return its exit code."""
