@@ -194,6 +194,12 @@ def residual_forces(data: FlightData, vehicle: Vehicle, plan: SegmentPlan,
     floor = {d: float(inertia[d]) * np.sqrt(2.0) * gain * ch[_VELOCITY_CHANNEL[d]].noise / window_s for d in dofs}
     spread = theta.std(axis=0)
     usable = spread > 1e-9
+    # A thruster that only ever ran one way has its on/off term equal to (plus or minus) its
+    # level: the level stands for both (one of two identical columns, chosen the same way).
+    for k, name in enumerate(THRUSTER_TERMS):
+        lv = level[:, k]
+        if np.all(lv >= -1e-9) or np.all(lv <= 1e-9):
+            usable[TERMS.index(next(t for t in TERMS if t.name == f"on_{name}"))] = False
     # The supply reading's own noise (after the reader's minute-long running mean) is not a
     # sag: a term of it would only fit chance.
     usable[TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] &= spread[
