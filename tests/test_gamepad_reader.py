@@ -16,8 +16,11 @@ SYN = (EV_SYN, SYN_REPORT, 0)
 
 def reader_for(rec: Recording) -> GamepadReader:
     src = PipeSource.from_recording(rec)
-    values, keys = src.state()
-    return GamepadReader(load_mapping(), src.ranges(), values, keys)
+    try:
+        values, keys = src.state()
+        return GamepadReader(load_mapping(), src.ranges(), values, keys)
+    finally:
+        src.close()  # its pipe: hundreds of Hypothesis examples would otherwise use up the fds
 
 
 def test_ranges_normalise_any_pad_alike():
