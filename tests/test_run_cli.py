@@ -210,7 +210,9 @@ def test_with_a_terminal_the_run_hands_the_open_link_to_the_console_hook(tmp_pat
     """groundstation.app.run_console(link, args) gets a connected Link; its return is the exit code."""
     stub = tmp_path / "stub" / "groundstation"
     stub.mkdir(parents=True)
-    (stub / "__init__.py").write_text("")
+    # Only app.py is replaced: the real package's other modules (the gamepad, the recorder) stay
+    # reachable through the package path, whether the project is installed or editable.
+    (stub / "__init__.py").write_text("from pkgutil import extend_path\n__path__ = extend_path(__path__, __name__)\n")
     (stub / "app.py").write_text(textwrap.dedent("""
         def run_console(link, args):
             frames = []
