@@ -134,7 +134,7 @@ def contenders(peer_path: Path | None) -> tuple[dict, list[str]]:
 
         out["batch chain compiled"] = (1000 * N_BATCH, batch_chain_compiled)
     else:
-        notes.append("compiled kernel: not measured (numba not installed: pip install 'rov-hil[fast]')")
+        notes.append("compiled kernel: not measured (numba not installed: pip install numba)")
     return out, notes
 
 

@@ -9,7 +9,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# The commands parallelise with processes (the diagnosis's fits, the campaign's Dask workers);
+# BLAS threads on top of them only spin against each other on a small machine (a 6-minute
+# diagnosis spent a third more CPU than wall time in them). Set before numpy is imported; a
+# user's own setting stands.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from hil.commands.paths import UserError, check_outputs, one_line_errors, os_error_text
 
@@ -28,20 +35,26 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser, or with `only` (a command's name) that command's alone: its module is
+    the only one imported, so `hil diagnose` does not pay for identify's scipy and matplotlib
+    (about 2 s of start-up)."""
     parser = argparse.ArgumentParser(
         prog="hil",
         description="AMC ROV-IV: simulate, fly, record and diagnose a relay-driven ROV.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+        if only is None or name == f"hil.commands.{only}":
+            importlib.import_module(name).register(sub)
     one_line_errors(parser)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    given = sys.argv[1:] if argv is None else argv
+    # Each module registers the command of its own name (tests/test_cli_contract.py holds that).
+    parser = build_parser(given[0] if given and f"hil.commands.{given[0]}" in COMMAND_MODULES else None)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a one-line usage error (2): a return code like any other

@@ -15,7 +15,7 @@ from hil.model import batch_kernel
 from hil.model.batch_chain import BatchPlant, RelayBankBatch
 from hil.sim.manoeuvres import with_current
 
-pytestmark = pytest.mark.skipif(not batch_kernel.available(), reason="numba not installed (the [fast] extra)")
+pytestmark = pytest.mark.skipif(not batch_kernel.available(), reason="numba not installed (a dependency: pip install numba)")
 
 
 def _fleet(vehicle):
@@ -72,3 +72,36 @@ def test_what_the_kernel_cannot_run_is_said(vehicle):
                                                                                 {"coefficient_N_s2_m3": 1.0}))
     assert "tether" in batch_kernel.supported(BatchPlant([tethered, vehicle]).params)
     assert batch_kernel.supported(BatchPlant([vehicle]).params) is None
+
+
+def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
+    # simulate_batch (the diagnosis's replays) on the compiled plant: voltages -> thrust with
+    # its lag -> RK4, per-vehicle parameters, current, reverse ratio and a start thrust.
+    from hil.model.simulator import simulate_batch
+
+    fleet = _fleet(vehicle)
+    n = 3 * len(fleet)
+    vehicles = [fleet[i % len(fleet)] for i in range(n)]
+    rng = np.random.default_rng(11)
+    x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.1, 0.0, 0.3)))[:, None], (1, n))
+    x0[7:13] += rng.normal(0.0, 0.05, (6, n))
+    volts = rng.choice([-12.0, -6.0, 0.0, 0.4, 12.0], size=(400, 3, n))
+    thrust0 = rng.normal(0.0, 2.0, (3, n))
+    a = simulate_batch(x0, volts, 0.02, vehicles, thrust0_N=thrust0, kernel="numpy")
+    b = simulate_batch(x0, volts, 0.02, vehicles, thrust0_N=thrust0, kernel="compiled")
+    assert a.shape == b.shape == (401, 13, n)
+    assert np.allclose(a, b, rtol=0, atol=1e-10)
+    assert np.abs(a[-1] - a[0]).max() > 0.1  # the vehicles moved: the comparison is not of rest states
+
+
+def test_the_replay_plant_stays_on_numpy_for_what_the_kernel_cannot_run(vehicle):
+    from hil.model.simulator import simulate_batch
+
+    tethered = dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("tether_drag",
+                                                                                {"coefficient_N_s2_m3": 1.0}))
+    x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0)))[:, None], (1, 2))
+    volts = np.full((10, 3, 2), 12.0)
+    auto = simulate_batch(x0, volts, 0.02, [tethered, vehicle])
+    assert np.allclose(auto, simulate_batch(x0, volts, 0.02, [tethered, vehicle], kernel="numpy"))
+    with pytest.raises(RuntimeError, match="tether"):
+        simulate_batch(x0, volts, 0.02, [tethered, vehicle], kernel="compiled")

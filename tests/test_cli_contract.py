@@ -487,3 +487,16 @@ def test_the_package_survives_the_matrix():
     strays = [p.name for p in folder.iterdir() if p.name.startswith(("hil-contract", ".hil-probe", "."))]
     assert not strays, strays
     shutil.disk_usage(folder)  # the folder is still there and readable
+
+
+def test_each_command_module_registers_the_command_of_its_own_name():
+    # hil.cli imports only the named command's module (start-up time), which holds only if
+    # module hil.commands.X registers command X and nothing else.
+    from hil.cli import COMMAND_MODULES
+
+    for module in COMMAND_MODULES:
+        parser = build_parser(module.rsplit(".", 1)[1])
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        assert list(sub.choices) == [module.rsplit(".", 1)[1]]
+    assert sorted(next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices) \
+        == sorted(m.rsplit(".", 1)[1] for m in COMMAND_MODULES)

@@ -366,7 +366,7 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
         from hil.model.batch_kernel import available
 
         if not available():
-            raise SpecError(f"{src}: [sweep] kernel = \"compiled\" needs numba: pip install 'rov-hil[fast]'")
+            raise SpecError(f"{src}: [sweep] kernel = \"compiled\" needs numba, which is not installed: pip install numba")
         if not survey:
             raise SpecError(f"{src}: [sweep] kernel = \"compiled\" runs the survey; programmes fly on numpy")
     name = sw.get("name", Path(src).stem)

@@ -54,7 +54,10 @@ def _run(args: argparse.Namespace) -> int:
                                                                               segment_s=args.segment)
     if opts.segment_s <= 0.5:
         raise UserError("--segment must be longer than 0.5 s")
-    d = diagnose(args.flight, vehicle, opts)
+    from hil.link.flightlog import read_flight
+
+    flight = read_flight(args.flight)  # once: the diagnosis and the wear both read it
+    d = diagnose(args.flight, vehicle, opts, flight=flight)
     for note in d.data.notes:
         print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)
     js = write_report(d, out, rrd=not args.no_rrd)
@@ -68,20 +71,19 @@ def _run(args: argparse.Namespace) -> int:
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
     if d.verdict == "unexplained":
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
-    _add_wear(args.flight, vehicle, out, js)
+    _add_wear(flight, vehicle, out, js)
     print(f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
           f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md")
     return 0
 
 
-def _add_wear(flight_path, vehicle, out, js: dict) -> None:
+def _add_wear(flight, vehicle, out, js: dict) -> None:
     """The flight's relay wear (from its SERVO_OUTPUT_RAW) in report.json and report.md (the command's
     one line of output stays the verdict)."""
     import json
 
-    from hil.link.flightlog import flight_wear, read_flight
+    from hil.link.flightlog import flight_wear
 
-    flight = read_flight(flight_path)
     if len(flight.servo) < 2:
         return
     w = flight_wear(flight, vehicle.relay_budget)

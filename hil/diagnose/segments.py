@@ -352,6 +352,7 @@ def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[st
     out: dict[str, np.ndarray] = {}
     koff = (np.arange(K) * S)[:, None]
     last = traj.shape[0] - 1
+    angles: dict[str, np.ndarray] = {}
     for name, sm in sset.samples.items():
         cols = koff + sm.seg[None, :]
         i0 = sm.step[None, :]
@@ -363,11 +364,27 @@ def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[st
             if name in RATE_CHANNELS:
                 val = val + bias[:, RATE_CHANNELS.index(name)][:, None]
             out[name] = val
-        else:
+        elif name not in angles:
             q = traj[i0, 3:7, cols] * (1 - f[..., None]) + traj[i1, 3:7, cols] * f[..., None]  # (K, M, 4)
             roll, pitch, yaw = euler_from_quaternion(q[..., 0], q[..., 1], q[..., 2], q[..., 3])
-            out[name] = {"roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw}[name]
+            # The three angles usually come from one message: one interpolation serves all.
+            for other, value in zip(("roll_rad", "pitch_rad", "yaw_rad"), (roll, pitch, yaw)):
+                if other == name or (other in sset.samples and _same_times(sset, name, other)):
+                    angles[other] = value
+            out[name] = angles[name]
+        else:
+            out[name] = angles[name]
     return out
+
+
+def _same_times(sset: SegmentSet, a: str, b: str) -> bool:
+    """Whether two channels are sampled at the same places of the replay (cached per set)."""
+    key = ("same_times", *sorted((a, b)))
+    if key not in sset.cache:
+        x, y = sset.samples[a], sset.samples[b]
+        sset.cache[key] = (np.array_equal(x.seg, y.seg) and np.array_equal(x.step, y.step)
+                           and np.array_equal(x.frac, y.frac))
+    return sset.cache[key]
 
 
 def residuals(pred: dict[str, np.ndarray], sset: SegmentSet) -> dict[str, np.ndarray]:

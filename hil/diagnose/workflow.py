@@ -22,11 +22,11 @@ from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, score
 from hil.diagnose.terms import ResidualForces, residual_forces
 from hil.model.effects import EXTRA_FORCE
 from hil.errors import UserError
-from hil.link.flightlog import read_flight
+from hil.link.flightlog import Flight, read_flight
 from hil.model.vehicle import Vehicle
 from hil.progress import Progress
 
-REPLAY_DT_S = DEFAULT_DT_S  # replay step: the gap it adds is far below sensor noise (tested)
+REPLAY_DT_S = DEFAULT_DT_S  # replay step (20 ms): the gap it adds is far below sensor noise (tested)
 # After the first effect, look for more (a real vehicle may miss a tether's drag *and* have a
 # gyro bias), each against the model augmented so far, by the same naming rules.
 MAX_FURTHER_EFFECTS = 2
@@ -162,14 +162,18 @@ def _fit_all(ctx: Context, cands: list[Candidate], ntr: Replay, nte: Replay, wor
     return [fits[j] for j in range(len(cands))]
 
 
-def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Options()) -> Diagnosis:
-    """Run the whole workflow on one .tlog; raises UserError when the flight cannot be used."""
+def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Options(), *,
+             flight: Flight | None = None) -> Diagnosis:
+    """Run the whole workflow on one .tlog; raises UserError when the flight cannot be used.
+    `flight`: the log already read (read_flight(flight_path)), so a caller that needs it too
+    reads a long log once."""
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     with Progress("diagnosing", 100.0, force=False) as bar:
         if not options.progress:
             bar.enabled = False
-        flight = read_flight(flight_path)
+        if flight is None:
+            flight = read_flight(flight_path)
         data = prepare(flight, vehicle)
         for needed in ("roll_rad", "r_rad_s"):
             if needed not in data.channels:

@@ -12,6 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
+from hil.model import batch_kernel
 from hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
 from hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from hil.model.force_terms import INPUT_TERMS, TERMS, input_force, input_term_values
@@ -264,6 +265,7 @@ def simulate_batch(
     *,
     thrust0_N: np.ndarray | None = None,
     inputs: dict[str, np.ndarray] | None = None,
+    kernel: str = "auto",
 ) -> np.ndarray:
     """Step N vehicles at once: x0 (13, N), voltages (steps, n_thr, N) -> states (steps+1, 13, N).
 
@@ -272,6 +274,8 @@ def simulate_batch(
     `inputs`: what [effects.extra_force]'s input terms need, each (steps, N) per step:
     "time_s" (since the start), "supply_sag_V", "relay_port" ... (contact levels, step
     means); a vehicle whose extra force uses one that is not given is refused.
+    `kernel`: "auto" steps on the compiled kernel (hil.model.batch_kernel) when numba is
+    installed and the vehicles allow it, else on numpy; "numpy" or "compiled" insist.
     """
     x0 = np.asarray(x0, dtype=float)
     if x0.ndim != 2 or x0.shape[0] != STATE_SIZE:
@@ -322,10 +326,21 @@ def simulate_batch(
             source = f"relay_{name[3:]}" if name.startswith("on_") else name
             if source not in given:
                 raise ValueError(f"[effects.extra_force] uses '{name}': simulate_batch needs inputs['{source}']")
+    thrust = np.zeros((alloc.shape[1], n)) if thrust0_N is None else np.array(thrust0_N, dtype=float)
+    if kernel not in ("auto", "numpy", "compiled"):
+        raise ValueError(f"kernel must be auto, numpy or compiled, not {kernel!r}")
+    if kernel != "numpy":
+        why = batch_kernel.supported(params)
+        if why is None and input_coef is not None:
+            why = "the extra_force effect runs on numpy only"
+        if why is None:
+            return batch_kernel.run_plant(params, x0, np.asarray(voltages_V, dtype=float), dt_s, k, dead, ratio,
+                                          gains, decay, mean_gain, alloc, np.ascontiguousarray(thrust))
+        if kernel == "compiled":
+            raise RuntimeError(f"the compiled kernel cannot run this batch: {why}")
     out = np.empty((steps + 1, STATE_SIZE, n))
     out[0] = x0
     x = x0
-    thrust = np.zeros((alloc.shape[1], n)) if thrust0_N is None else np.array(thrust0_N, dtype=float)
     for i in range(steps):
         volts = voltages_V[i]
         excess = np.maximum(np.abs(volts) - dead, 0.0)

@@ -1,0 +1,235 @@
+"""The compiled kernels behind hil.model.batch_kernel (numba), defined at module level so
+numba can keep them in an on-disk cache.
+
+Importing this module compiles nothing: a kernel compiles on its first call in a process
+(about 4 s) and is stored, and every later process loads it (a few tenths of a second).
+That start-up is what makes the kernel usable by short commands such as `hil diagnose`.
+
+numba invalidates a cached kernel when *this* file changes, not when the physics it inlines
+(hil.model.dynamics.rates) does. So the cache lives in a folder named by a hash of both
+sources and numba's version: an edited model can never run a stale kernel.
+
+Only batch_kernel imports this module (after checking numba is installed).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+import types
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from hil.model import dynamics
+from hil.model.batch_kernel import _FIELDS, _SCALARS, ScalarParams
+
+
+def _cache_dir() -> str | None:
+    """The kernel cache folder for these sources, or None when nothing writable is at hand
+    (the kernels then compile in each process: slower to start, the same numbers)."""
+    digest = hashlib.sha256()
+    for path in (Path(__file__), Path(dynamics.__file__)):
+        digest.update(path.read_bytes())
+    digest.update(numba.__version__.encode())
+    base = os.environ.get("ROV_HIL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "rov-hil")
+    folder = os.path.join(base, f"numba-{digest.hexdigest()[:16]}")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError:
+        return None
+    return folder
+
+
+CACHE_DIR = _cache_dir()
+
+rotation_elements = numba.njit(inline="always")(dynamics.rotation_elements)
+
+
+@numba.njit(inline="always")
+def _no_extra(x, coef, f):  # pragma: no cover - compiled; has_extra is refused by supported()
+    return f
+
+
+# dynamics.rates itself, compiled: the same code object with the compiled rotation and no
+# extra_force (a vehicle carrying one stays on numpy).
+_globals = dict(dynamics.rates.__globals__)
+_globals["rotation_elements"] = rotation_elements
+_globals["_extra_state_force"] = _no_extra
+rates = numba.njit(inline="always")(
+    types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__))
+
+_NS = len(_SCALARS)
+_IX = {name: i for i, name in enumerate(_SCALARS)}
+_I = tuple(_IX[n] for n in ("m1", "m2", "m3", "j4", "j5", "j6", "a1", "a2", "a3", "w_minus_b_N", "hx", "hy",
+                            "hz", "current_n", "current_e", "current_d", "tether_c", "anchor_n", "anchor_e"))
+_DUMMY = np.zeros((1, 1))
+assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
+
+
+@numba.njit(inline="always")
+def make_params(P, j, has_current):
+    """Vehicle j's ScalarParams from its packed row (batch_kernel.pack)."""
+    r = P[j]
+    I, ns = _I, _NS
+    return ScalarParams(r[I[0]], r[I[1]], r[I[2]], r[I[3]], r[I[4]], r[I[5]], r[I[6]], r[I[7]], r[I[8]],
+                        (r[ns], r[ns + 1], r[ns + 2], r[ns + 3], r[ns + 4], r[ns + 5]),
+                        (r[ns + 6], r[ns + 7], r[ns + 8], r[ns + 9], r[ns + 10], r[ns + 11]),
+                        r[I[9]], r[I[10]], r[I[11]], r[I[12]], r[I[13]], r[I[14]], r[I[15]], r[I[16]],
+                        r[I[17]], r[I[18]], _DUMMY, has_current, False, False)
+
+
+@numba.njit(inline="always")
+def rk4_step(xs, tau, p, dt, xt, acc):
+    """One RK4 step of one vehicle in place (integrate.rk4_step_batch, quaternion renormalised)."""
+    k1 = rates(xs, tau, p)
+    for i in range(13):
+        acc[i] = k1[i]
+        xt[i] = xs[i] + 0.5 * dt * k1[i]
+    k2 = rates(xt, tau, p)
+    for i in range(13):
+        acc[i] += 2.0 * k2[i]
+        xt[i] = xs[i] + 0.5 * dt * k2[i]
+    k3 = rates(xt, tau, p)
+    for i in range(13):
+        acc[i] += 2.0 * k3[i]
+        xt[i] = xs[i] + dt * k3[i]
+    k4 = rates(xt, tau, p)
+    for i in range(13):
+        xs[i] = xs[i] + (dt / 6.0) * (acc[i] + k4[i])
+    qn = math.sqrt(xs[3] * xs[3] + xs[4] * xs[4] + xs[5] * xs[5] + xs[6] * xs[6])
+    for i in range(3, 7):
+        xs[i] /= qn
+
+
+@numba.njit(inline="always")
+def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
+    """Thruster c of vehicle j at terminal voltage `volts`: the step-mean force (the lag's
+    exact mean over the step), and the lag's end-of-step state in thrust[c, j]."""
+    excess = max(abs(volts) - dead[j], 0.0)
+    target_N = (1.0 if volts > 0 else -1.0 if volts < 0 else 0.0) * k[j] * excess * gains[c, j]
+    if volts < 0:
+        target_N *= ratio[j]
+    mean_N = target_N + (thrust[c, j] - target_N) * mean_gain[j]
+    thrust[c, j] = target_N + (thrust[c, j] - target_N) * decay[j]
+    return mean_N
+
+
+# error_model="numpy": a division is IEEE (no zero check per divide; the model divides by
+# inertias and a quaternion norm that are never zero): about 30% faster, the same numbers.
+# No fastmath: reassociation moves the relays' sigma-delta ties and so the tracks.
+_JIT = dict(cache=CACHE_DIR is not None, fastmath=False, error_model="numpy")
+
+
+def _cached(fn):
+    """njit with the on-disk cache in CACHE_DIR (numba picks the folder when decorating)."""
+    before = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = CACHE_DIR or before
+    try:
+        return numba.njit(**_JIT)(fn)
+    finally:
+        numba.config.CACHE_DIR = before
+
+
+@_cached
+def run_chain(x, P, has_current, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
+              level, last_switch, error, last_update, pend_t, pend_level, contact, switches,
+              demands, step0, dt, steps, min_dwell, delay, h):
+    """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
+    `steps` steps at held demands; every state array is updated in place."""
+    n = x.shape[1]
+    nthr = alloc.shape[1]
+    xs = np.empty(13)
+    xt = np.empty(13)
+    acc = np.empty(13)
+    tau = np.empty(6)
+    step_thrust = np.empty(nthr)
+    for j in range(n):
+        p = make_params(P, j, has_current)
+        for i in range(13):
+            xs[i] = x[i, j]
+        for s in range(steps):
+            t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
+            for c in range(nthr):
+                d = demands[c, j]
+                if not math.isfinite(d):
+                    d = 0.0
+                d = min(1.0, max(-1.0, d))
+                if not math.isnan(last_update[c, j]):
+                    error[c, j] += (d - level[c, j]) * max(t - last_update[c, j], 0.0)
+                last_update[c, j] = t
+                if t - last_switch[c, j] + 1e-12 >= min_dwell:
+                    lo, hi = math.floor(d), math.ceil(d)
+                    lv = level[c, j]
+                    if lo == hi:
+                        error[c, j] = 0.0
+                        target = lo
+                    else:
+                        e = min(2.0 * h, max(-2.0 * h, error[c, j]))
+                        error[c, j] = e
+                        if lv != lo and lv != hi:
+                            target = lo if abs(d - lo) <= abs(d - hi) else hi
+                        elif lv == hi and e < -h:
+                            target = lo
+                        elif lv == lo and e > h:
+                            target = hi
+                        else:
+                            target = lv
+                    if target != lv:
+                        level[c, j] = target
+                        last_switch[c, j] = t
+                        switches[c, j] += 1
+                        pend_t[c, j] = t + delay
+                        pend_level[c, j] = target
+                if pend_t[c, j] <= t + 1e-12:
+                    contact[c, j] = pend_level[c, j]
+                    pend_t[c, j] = np.inf
+                step_thrust[c] = thrust_step(c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay,
+                                             mean_gain, thrust)
+            for r_ in range(6):
+                acc_r = 0.0
+                for c in range(nthr):
+                    acc_r += alloc[r_, c] * step_thrust[c]
+                tau[r_] = acc_r
+            rk4_step(xs, tau, p, dt, xt, acc)
+        for i in range(13):
+            x[i, j] = xs[i]
+    return x
+
+
+@_cached
+def run_plant(x0, P, has_current, k, dead, ratio, gains, decay, mean_gain, alloc, thrust, volts, dt, out):
+    """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
+    out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
+    updated in place."""
+    n = x0.shape[1]
+    steps = volts.shape[0]
+    nthr = alloc.shape[1]
+    xs = np.empty(13)
+    xt = np.empty(13)
+    acc = np.empty(13)
+    tau = np.empty(6)
+    step_thrust = np.empty(nthr)
+    for j in range(n):
+        p = make_params(P, j, has_current)
+        for i in range(13):
+            xs[i] = x0[i, j]
+            out[0, i, j] = xs[i]
+        for s in range(steps):
+            for c in range(nthr):
+                step_thrust[c] = thrust_step(c, j, volts[s, c, j], k, dead, ratio, gains, decay, mean_gain, thrust)
+            for r_ in range(6):
+                acc_r = 0.0
+                for c in range(nthr):
+                    acc_r += alloc[r_, c] * step_thrust[c]
+                tau[r_] = acc_r
+            rk4_step(xs, tau, p, dt, xt, acc)
+            for i in range(13):
+                out[s + 1, i, j] = xs[i]
+    return out
