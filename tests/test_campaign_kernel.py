@@ -67,11 +67,19 @@ def test_a_survey_on_the_compiled_kernel_gives_the_numpy_metrics(vehicle):
     assert np.array_equal(a.survey_time_s, b.survey_time_s)
 
 
+def _with_extra(vehicle):
+    return dataclasses.replace(vehicle, effects=vehicle.effects.with_effect(
+        "extra_force", {"sway.sin_roll": -0.3, "yaw.u_abs_u": 0.4}))
+
+
+def _tethered(vehicle):
+    return dataclasses.replace(vehicle, effects=vehicle.effects.with_effect(
+        "tether_drag", {"coefficient_N_s2_m3": 1.0, "anchor_north_m": -2.0}))
+
+
 def test_what_the_kernel_cannot_run_is_said(vehicle):
-    tethered = dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("tether_drag",
-                                                                                {"coefficient_N_s2_m3": 1.0}))
-    assert "tether" in batch_kernel.supported(BatchPlant([tethered, vehicle]).params)
-    assert batch_kernel.supported(BatchPlant([vehicle]).params) is None
+    assert "extra_force" in batch_kernel.supported(BatchPlant([_with_extra(vehicle), vehicle]).params)
+    assert batch_kernel.supported(BatchPlant([vehicle, _tethered(vehicle)]).params) is None
 
 
 def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
@@ -79,7 +87,7 @@ def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
     # its lag -> RK4, per-vehicle parameters, current, reverse ratio and a start thrust.
     from hil.model.simulator import simulate_batch
 
-    fleet = _fleet(vehicle)
+    fleet = _fleet(vehicle) + [_tethered(vehicle)]
     n = 3 * len(fleet)
     vehicles = [fleet[i % len(fleet)] for i in range(n)]
     rng = np.random.default_rng(11)
@@ -97,11 +105,10 @@ def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
 def test_the_replay_plant_stays_on_numpy_for_what_the_kernel_cannot_run(vehicle):
     from hil.model.simulator import simulate_batch
 
-    tethered = dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("tether_drag",
-                                                                                {"coefficient_N_s2_m3": 1.0}))
-    x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0)))[:, None], (1, 2))
+    extra = _with_extra(vehicle)
+    x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.2, 0.0, 0.0)))[:, None], (1, 2))
     volts = np.full((10, 3, 2), 12.0)
-    auto = simulate_batch(x0, volts, 0.02, [tethered, vehicle])
-    assert np.allclose(auto, simulate_batch(x0, volts, 0.02, [tethered, vehicle], kernel="numpy"))
-    with pytest.raises(RuntimeError, match="tether"):
-        simulate_batch(x0, volts, 0.02, [tethered, vehicle], kernel="compiled")
+    auto = simulate_batch(x0, volts, 0.02, [extra, vehicle])
+    assert np.array_equal(auto, simulate_batch(x0, volts, 0.02, [extra, vehicle], kernel="numpy"))
+    with pytest.raises(RuntimeError, match="extra_force"):
+        simulate_batch(x0, volts, 0.02, [extra, vehicle], kernel="compiled")

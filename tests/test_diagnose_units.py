@@ -4,6 +4,8 @@ naming rules, the localisation's regimes, the harness's draws."""
 from __future__ import annotations
 
 import random
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,3 +130,36 @@ def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_tha
               "r_rad_s": noise.gyro_rad_s}
     for channel, rmse in rep.rmse.items():
         assert rmse < 0.5 * sensor[channel], channel
+
+
+def test_the_compiled_sample_interpolation_gives_the_numpy_predictions(monkeypatch):
+    from hil.diagnose.data import prepare
+    from hil.diagnose.segments import plan_segments, predictions, segment_set
+    from hil.link.flightlog import read_flight
+    from hil.model import batch_kernel
+    from hil.model.programmes import programme
+    from hil.model.simulator import initial_state, simulate_batch
+    from hil.sim.simflight import fly_programme
+
+    if batch_kernel.sampler() is None:
+        pytest.skip("numba not installed")
+    vehicle = load_vehicle()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "f.tlog"
+        fly_programme(vehicle, programme("mixed", seed=3), 30.0, path, seed=2, state0=initial_state((0.0, 0.0, 4.0)))
+        data = prepare(read_flight(path), vehicle)
+    plan = plan_segments(data)
+    sset = segment_set(data, plan, plan.train, vehicle)
+    K = 3
+    rng = np.random.default_rng(0)
+    x0 = np.tile(sset.x0, (1, K))
+    x0[7:13] += rng.normal(0.0, 0.02, x0[7:13].shape)  # three different variants
+    traj = simulate_batch(x0, np.tile(sset.volts, (1, 1, K)), plan.dt_s, vehicle)
+    bias = rng.normal(0.0, 1e-3, (K, 3))
+    fast = predictions(traj, sset, bias)
+    monkeypatch.setattr(batch_kernel, "sampler", lambda: None)
+    slow = predictions(traj, sset, bias)
+    assert list(fast) == list(slow) and "yaw_rad" in fast and "r_rad_s" in fast
+    for name in slow:
+        assert fast[name].shape == slow[name].shape == (K, len(sset.samples[name].y))
+        assert np.allclose(fast[name], slow[name], rtol=0, atol=1e-12), name

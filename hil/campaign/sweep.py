@@ -92,7 +92,7 @@ def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
             from hil.model.batch_chain import BatchPlant
 
             if supported(BatchPlant(vehicles).params) is not None:
-                kernel = "numpy"  # e.g. a tether in the sweep: its term is numpy code
+                kernel = "numpy"  # e.g. an extra_force effect in the sweep: its terms are numpy code
         r = fly_survey_batch(vehicles, params, mission, spec.duration_s, spec.dt_s, kernel=kernel)
         for metric in spec.metrics:
             cols[metric] = getattr(r, metric)

@@ -15,6 +15,7 @@ import numpy as np
 
 from hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_rows, smoothed_at
 from hil.errors import UserError
+from hil.model import batch_kernel
 from hil.model.effects import Effects
 from hil.core.attitude import euler_from_quaternion, wrap_pi
 from hil.model.simulator import input_term_names, simulate_batch
@@ -349,6 +350,9 @@ def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[st
     """Model values at each measured sample: linear interpolation between steps."""
     K = bias.shape[0]
     S = sset.n
+    compiled = batch_kernel.sampler()
+    if compiled is not None:
+        return _predictions_compiled(compiled, np.ascontiguousarray(traj, dtype=float), sset, bias)
     out: dict[str, np.ndarray] = {}
     koff = (np.arange(K) * S)[:, None]
     last = traj.shape[0] - 1
@@ -375,6 +379,36 @@ def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[st
         else:
             out[name] = angles[name]
     return out
+
+
+def _predictions_compiled(sample_states, traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[str, np.ndarray]:
+    """predictions() with the interpolation compiled (the numpy code above is the reference;
+    tests/test_diagnose_units.py holds them equal): numpy's gathers were a third of a replay's
+    cost. The Euler angles stay on numpy, whose vectorised atan2 beats a compiled loop."""
+    K, S = bias.shape[0], sset.n
+    out: dict[str, np.ndarray] = {}
+    for name, sm in sset.samples.items():
+        key = ("samples_i64", name)
+        if key not in sset.cache:
+            sset.cache[key] = (np.ascontiguousarray(sm.seg, dtype=np.int64), np.ascontiguousarray(sm.step, dtype=np.int64),
+                               np.ascontiguousarray(sm.frac, dtype=float))
+        seg, step, frac = sset.cache[key]
+        if name in _STATE_INDEX:
+            val = sample_states(traj, np.array([_STATE_INDEX[name]], dtype=np.int64), S, seg, step, frac, K,
+                                np.empty((1, K, len(seg))))[0]
+            if name in RATE_CHANNELS:
+                val += bias[:, RATE_CHANNELS.index(name)][:, None]
+            out[name] = val
+        elif name not in out:
+            q = sample_states(traj, _QUATERNION_ROWS, S, seg, step, frac, K, np.empty((4, K, len(seg))))
+            angles = euler_from_quaternion(q[0], q[1], q[2], q[3])
+            for other, value in zip(("roll_rad", "pitch_rad", "yaw_rad"), angles):
+                if other == name or (other in sset.samples and _same_times(sset, name, other)):
+                    out[other] = value
+    return {name: out[name] for name in sset.samples}  # in the samples' order, as the numpy path
+
+
+_QUATERNION_ROWS = np.arange(3, 7, dtype=np.int64)
 
 
 def _same_times(sset: SegmentSet, a: str, b: str) -> bool:

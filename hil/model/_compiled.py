@@ -74,7 +74,7 @@ assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in 
 
 
 @numba.njit(inline="always")
-def make_params(P, j, has_current):
+def make_params(P, j, has_current, has_tether):
     """Vehicle j's ScalarParams from its packed row (batch_kernel.pack)."""
     r = P[j]
     I, ns = _I, _NS
@@ -82,7 +82,7 @@ def make_params(P, j, has_current):
                         (r[ns], r[ns + 1], r[ns + 2], r[ns + 3], r[ns + 4], r[ns + 5]),
                         (r[ns + 6], r[ns + 7], r[ns + 8], r[ns + 9], r[ns + 10], r[ns + 11]),
                         r[I[9]], r[I[10]], r[I[11]], r[I[12]], r[I[13]], r[I[14]], r[I[15]], r[I[16]],
-                        r[I[17]], r[I[18]], _DUMMY, has_current, False, False)
+                        r[I[17]], r[I[18]], _DUMMY, has_current, has_tether, False)
 
 
 @numba.njit(inline="always")
@@ -111,14 +111,17 @@ def rk4_step(xs, tau, p, dt, xt, acc):
 @numba.njit(inline="always")
 def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     """Thruster c of vehicle j at terminal voltage `volts`: the step-mean force (the lag's
-    exact mean over the step), and the lag's end-of-step state in thrust[c, j]."""
-    excess = max(abs(volts) - dead[j], 0.0)
-    target_N = (1.0 if volts > 0 else -1.0 if volts < 0 else 0.0) * k[j] * excess * gains[c, j]
-    if volts < 0:
-        target_N *= ratio[j]
-    mean_N = target_N + (thrust[c, j] - target_N) * mean_gain[j]
-    thrust[c, j] = target_N + (thrust[c, j] - target_N) * decay[j]
-    return mean_N
+    exact mean over the step), and the lag's end-of-step state in thrust[c, j].
+
+    Written as plain selects: the same numbers as sign(v) k excess gains (x ratio reversed),
+    but a chained conditional expression and min/max here made the loop 25x slower."""
+    excess = abs(volts) - dead[j]
+    excess = excess if excess > 0.0 else 0.0
+    target_N = k[j] * excess * gains[c, j]
+    target_N = target_N if volts > 0.0 else (-target_N * ratio[j] if volts < 0.0 else 0.0)
+    before = thrust[c, j]
+    thrust[c, j] = target_N + (before - target_N) * decay[j]
+    return target_N + (before - target_N) * mean_gain[j]
 
 
 # error_model="numpy": a division is IEEE (no zero check per divide; the model divides by
@@ -138,7 +141,7 @@ def _cached(fn):
 
 
 @_cached
-def run_chain(x, P, has_current, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
+def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
               level, last_switch, error, last_update, pend_t, pend_level, contact, switches,
               demands, step0, dt, steps, min_dwell, delay, h):
     """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
@@ -151,7 +154,7 @@ def run_chain(x, P, has_current, k, dead, ratio, gains, supply, decay, mean_gain
     tau = np.empty(6)
     step_thrust = np.empty(nthr)
     for j in range(n):
-        p = make_params(P, j, has_current)
+        p = make_params(P, j, has_current, has_tether)
         for i in range(13):
             xs[i] = x[i, j]
         for s in range(steps):
@@ -203,33 +206,89 @@ def run_chain(x, P, has_current, k, dead, ratio, gains, supply, decay, mean_gain
     return x
 
 
+@numba.njit(inline="always")
+def params_column(PT, j, has_current, has_tether):
+    """Vehicle j's ScalarParams from column j of the transposed pack (PT = pack(...).T), for
+    the loops that run across vehicles."""
+    I, ns = _I, _NS
+    return ScalarParams(PT[I[0], j], PT[I[1], j], PT[I[2], j], PT[I[3], j], PT[I[4], j], PT[I[5], j], PT[I[6], j],
+                        PT[I[7], j], PT[I[8], j],
+                        (PT[ns, j], PT[ns + 1, j], PT[ns + 2, j], PT[ns + 3, j], PT[ns + 4, j], PT[ns + 5, j]),
+                        (PT[ns + 6, j], PT[ns + 7, j], PT[ns + 8, j], PT[ns + 9, j], PT[ns + 10, j], PT[ns + 11, j]),
+                        PT[I[9], j], PT[I[10], j], PT[I[11], j], PT[I[12], j], PT[I[13], j], PT[I[14], j],
+                        PT[I[15], j], PT[I[16], j], PT[I[17], j], PT[I[18], j], _DUMMY, has_current, has_tether,
+                        False)
+
+
+@numba.njit(inline="always")
+def _axpy13(x, h, k):
+    """x + h k on 13-tuples (a tuple, not an array: the loop over vehicles stays in registers)."""
+    return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4],
+            x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7], x[8] + h * k[8], x[9] + h * k[9],
+            x[10] + h * k[10], x[11] + h * k[11], x[12] + h * k[12])
+
+
 @_cached
-def run_plant(x0, P, has_current, k, dead, ratio, gains, decay, mean_gain, alloc, thrust, volts, dt, out):
+def run_plant(x0, PT, has_current, has_tether, k, dead, ratio, gains, decay, mean_gain, alloc, thrust, volts, dt,
+              out):
     """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
     out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
-    updated in place."""
+    updated in place. PT is the transposed pack (fields, N).
+
+    The loop runs across vehicles inside each step, on tuples, so LLVM vectorises it (3x the
+    vehicle-at-a-time loop of run_chain); the arithmetic is rk4_step_batch's, in its order."""
     n = x0.shape[1]
     steps = volts.shape[0]
     nthr = alloc.shape[1]
-    xs = np.empty(13)
-    xt = np.empty(13)
-    acc = np.empty(13)
-    tau = np.empty(6)
-    step_thrust = np.empty(nthr)
-    for j in range(n):
-        p = make_params(P, j, has_current)
-        for i in range(13):
-            xs[i] = x0[i, j]
-            out[0, i, j] = xs[i]
-        for s in range(steps):
+    X = x0.copy()  # the state apart from `out`: loads and stores that cannot alias vectorise
+    for i in range(13):
+        for j in range(n):
+            out[0, i, j] = X[i, j]
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    for s in range(steps):
+        for j in range(n):
+            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
             for c in range(nthr):
-                step_thrust[c] = thrust_step(c, j, volts[s, c, j], k, dead, ratio, gains, decay, mean_gain, thrust)
-            for r_ in range(6):
-                acc_r = 0.0
-                for c in range(nthr):
-                    acc_r += alloc[r_, c] * step_thrust[c]
-                tau[r_] = acc_r
-            rk4_step(xs, tau, p, dt, xt, acc)
+                f = thrust_step(c, j, volts[s, c, j], k, dead, ratio, gains, decay, mean_gain, thrust)
+                t0 += alloc[0, c] * f
+                t1 += alloc[1, c] * f
+                t2 += alloc[2, c] * f
+                t3 += alloc[3, c] * f
+                t4 += alloc[4, c] * f
+                t5 += alloc[5, c] * f
+            tau = (t0, t1, t2, t3, t4, t5)
+            p = params_column(PT, j, has_current, has_tether)
+            xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j],
+                  X[10, j], X[11, j], X[12, j])
+            k1 = rates(xs, tau, p)
+            k2 = rates(_axpy13(xs, h2, k1), tau, p)
+            k3 = rates(_axpy13(xs, h2, k2), tau, p)
+            k4 = rates(_axpy13(xs, dt, k3), tau, p)
             for i in range(13):
-                out[s + 1, i, j] = xs[i]
+                X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+            qn = math.sqrt(X[3, j] * X[3, j] + X[4, j] * X[4, j] + X[5, j] * X[5, j] + X[6, j] * X[6, j])
+            for i in range(3, 7):
+                X[i, j] /= qn
+            for i in range(13):
+                out[s + 1, i, j] = X[i, j]
     return out
+
+
+@_cached
+def sample_states(traj, rows, S, seg, step, frac, K, out):
+    """Linear interpolation of state rows `rows` between steps at each sample, for K variants
+    of S segments (segments.predictions): out[r, k, m] from column k * S + seg[m]."""
+    last = traj.shape[0] - 1
+    M = seg.shape[0]
+    for k in range(K):
+        for m in range(M):
+            col = k * S + seg[m]
+            i0 = step[m]
+            i1 = min(i0 + 1, last)
+            f = frac[m]
+            for r in range(rows.shape[0]):
+                j = rows[r]
+                out[r, k, m] = traj[i0, j, col] * (1.0 - f) + traj[i1, j, col] * f
+    return out
+

@@ -9,8 +9,8 @@ the same fields in place of the PlantParams dataclass). What is restated, on sca
 the relay bank's time-proportioning law and the thrust law with its lag; tests hold them
 to RelayBank and BatchPlant step for step.
 
-Vehicles carrying the generic extra_force effect, or a tether, are not compiled here (their
-terms are numpy code); `supported()` says so and the caller stays on numpy.
+Vehicles carrying the generic extra_force effect are not compiled here (its terms are numpy
+code); `supported()` says so and the caller stays on numpy.
 """
 
 from __future__ import annotations
@@ -39,8 +39,6 @@ def supported(params: PlantParams) -> str | None:
         return "numba is not installed (pip install numba)"
     if getattr(params, "has_extra", False):
         return "the extra_force effect runs on numpy only"
-    if params.has_tether:
-        return "the tether_drag effect runs on numpy only"
     return None
 
 
@@ -67,6 +65,16 @@ def plant_kernel():
     return _compiled.run_plant
 
 
+def sampler():
+    """The compiled sample interpolator of the diagnosis's replays (state rows between steps
+    at each sample), or None without numba (segments.predictions then interpolates on numpy)."""
+    if not available():
+        return None
+    from hil.model import _compiled
+
+    return _compiled.sample_states
+
+
 def run_plant(params: PlantParams, x0: np.ndarray, voltages_V: np.ndarray, dt_s: float, k: np.ndarray,
               dead: np.ndarray, ratio: np.ndarray, gains: np.ndarray, decay: np.ndarray, mean_gain: np.ndarray,
               alloc: np.ndarray, thrust_N: np.ndarray) -> np.ndarray:
@@ -79,7 +87,9 @@ def run_plant(params: PlantParams, x0: np.ndarray, voltages_V: np.ndarray, dt_s:
     n = x0.shape[1]
     row = lambda a: np.ascontiguousarray(np.broadcast_to(np.ravel(a), (n,)), dtype=float)  # noqa: E731
     out = np.empty((voltages_V.shape[0] + 1, 13, n))
-    return plant_kernel()(np.ascontiguousarray(x0, dtype=float), pack(params, n), bool(params.has_current),
+    return plant_kernel()(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(pack(params, n).T),
+                          bool(params.has_current),
+                          bool(params.has_tether),
                           row(k), row(dead), row(ratio),
                           np.ascontiguousarray(np.broadcast_to(gains, (alloc.shape[1], n)), dtype=float),
                           row(decay), row(mean_gain), np.ascontiguousarray(alloc, dtype=float), thrust_N,
@@ -100,7 +110,7 @@ def run_chain(plant, relays, x: np.ndarray, demands: np.ndarray, step0: int, dt_
     cache = getattr(plant, "_kernel_pack", None)
     if cache is None or cache[0] != key:
         f = lambda a: np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)  # noqa: E731
-        cache = (key, (pack(plant.params, n), bool(plant.params.has_current), f(plant.k[0]), f(plant.dead[0]),
+        cache = (key, (pack(plant.params, n), bool(plant.params.has_current), bool(plant.params.has_tether), f(plant.k[0]), f(plant.dead[0]),
                        f(plant.ratio[0]), np.ascontiguousarray(plant.gains, dtype=float), f(plant.supply_V[0]),
                        f(decay[0]), f(mean_gain[0]), np.ascontiguousarray(plant.alloc, dtype=float)))
         plant._kernel_pack = cache
@@ -118,4 +128,4 @@ def run_chain(plant, relays, x: np.ndarray, demands: np.ndarray, step0: int, dt_
                     relays.min_dwell_s, relays.switch_delay_s, relays.h)
 
 
-__all__ = ["available", "kernel", "pack", "plant_kernel", "run_chain", "run_plant", "supported"]
+__all__ = ["available", "kernel", "pack", "plant_kernel", "run_chain", "run_plant", "sampler", "supported"]
