@@ -163,3 +163,25 @@ def test_the_compiled_sample_interpolation_gives_the_numpy_predictions(monkeypat
     for name in slow:
         assert fast[name].shape == slow[name].shape == (K, len(sset.samples[name].y))
         assert np.allclose(fast[name], slow[name], rtol=0, atol=1e-12), name
+
+
+def test_the_compiled_normal_equations_are_numpys_to_the_last_bit(monkeypatch):
+    from hil.diagnose import lm
+    from hil.diagnose.replays import Evaluation, Nuisance, Rows
+
+    if lm._segment_sums is None:
+        pytest.skip("numba not installed")
+    rng = np.random.default_rng(5)
+    S, n, k, m = 7, 400, 3, 4
+    seg = np.sort(rng.integers(0, S - 1, n))  # the last segment has no rows: its sums stay zero
+    rows = Rows(("x",), {"x": slice(0, n)}, seg, np.ones(n))
+    ev = Evaluation(np.zeros(k), rng.normal(0, 1e-3, (S, m)), rng.normal(size=n), {})
+    ev.j_theta, ev.j_eta = rng.normal(size=(n, k)), rng.normal(size=(n, m))
+    ev.j_theta[:, 1] = 0.0  # a parameter the flight does not see
+    nuis = Nuisance((7, 8, 9, 12), (0.1, 0.03, 0.05, 0.01), (1e-3,) * 4)
+    fast = lm.normal_equations(ev, rows, nuis, S)
+    monkeypatch.setattr(lm, "_segment_sums", None)
+    slow = lm.normal_equations(ev, rows, nuis, S)
+    for name in ("A", "B", "D", "g_theta", "g_eta"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
+    assert np.all(fast.B[-1] == 0.0) and np.allclose(fast.D[-1], np.diag(1.0 / np.array(nuis.prior_sigma) ** 2))

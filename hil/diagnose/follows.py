@@ -104,7 +104,7 @@ def plot_follows(rf: ResidualForces, path: Path, dofs: list[str] | None = None) 
         y = rf.force[dof]
         for ax, f in zip(row, fl):
             x = rf.theta[:, TERMS.index(next(t for t in TERMS if t.name == f.term))]
-            ax.plot(x, y, ".", ms=1.5, color="0.6")
+            ax.plot(x, y, ",", color="0.6")  # pixel markers: thousands of samples (plots.plot_residuals)
             edges = np.unique(np.quantile(x, np.linspace(0, 1, 13)))
             if len(edges) > 2:
                 idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)

@@ -20,6 +20,12 @@ from typing import Generator, Sequence
 import numpy as np
 
 from hil.diagnose.replays import Evaluation, Nuisance, Problem, Request, Rows, evaluate_many
+from hil.model import batch_kernel
+
+if batch_kernel.available():
+    from hil.diagnose._compiled import segment_sums as _segment_sums
+else:  # numpy's bincounts below: the same sums, slower
+    _segment_sums = None
 
 
 @dataclass
@@ -46,6 +52,11 @@ def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int,
     seg = rows.seg
     A = jt.T @ jt
     g_theta = jt.T @ r
+    if _segment_sums is not None:
+        B, D, g_eta = _segment_sums(np.ascontiguousarray(seg, dtype=np.int64), np.ascontiguousarray(jt, dtype=float),
+                                    np.ascontiguousarray(je, dtype=float), np.ascontiguousarray(r, dtype=float),
+                                    np.zeros((S, k, m)), np.zeros((S, m, m)), np.zeros((S, m)))
+        return _with_prior(A, B, D, g_theta, g_eta, ev, nuis)
     B = np.empty((S, k, m))
     for a in range(k):
         if not jt[:, a].any():
@@ -58,6 +69,12 @@ def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int,
         for b in range(a, m):
             D[:, a, b] = D[:, b, a] = np.bincount(seg, weights=je[:, a] * je[:, b], minlength=S)
     g_eta = np.stack([np.bincount(seg, weights=je[:, a] * r, minlength=S) for a in range(m)], axis=1)
+    return _with_prior(A, B, D, g_theta, g_eta, ev, nuis)
+
+
+def _with_prior(A, B, D, g_theta, g_eta, ev: Evaluation, nuis: Nuisance) -> Normal:
+    """The corrections' Gaussian prior added to their block and gradient."""
+    m = D.shape[1]
     inv_var = 1.0 / np.array(nuis.prior_sigma) ** 2
     D = D + np.eye(m)[None] * inv_var[None, :, None]
     g_eta = g_eta + ev.eta * inv_var[None, :]

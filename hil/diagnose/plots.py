@@ -36,6 +36,15 @@ def _top_channels(d: Diagnosis, n: int = 6) -> list[str]:
     return ranked[:n]
 
 
+def _broken(seg: np.ndarray, *arrays: np.ndarray) -> list[np.ndarray]:
+    """The arrays with a NaN after each segment's samples, so one line draws every segment
+    without joining them (samples are in time order within a segment)."""
+    order = np.argsort(seg, kind="stable")
+    seg = seg[order]
+    ends = np.nonzero(np.diff(seg))[0] + 1
+    return [np.insert(a[order].astype(float), ends, np.nan) for a in arrays]
+
+
 def plot_tracks(d: Diagnosis, path: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -46,13 +55,14 @@ def plot_tracks(d: Diagnosis, path: Path) -> None:
         y = np.unwrap(ch.values) if name == "yaw_rad" else ch.values
         ax.plot(ch.t_s, y, color="0.3", lw=0.8, label="measured")
         for t, seg, _, nom, aug, held in _tracks(d, name):
-            for s in np.unique(seg):
-                m = seg == s
-                ax.plot(t[m], nom[m], color="tab:red", lw=1.0, label="nominal model" if s == 0 and not held else None)
-                ax.plot(t[m], aug[m], color="tab:blue", lw=1.0, ls="--",
-                        label="augmented model" if s == 0 and not held else None)
-                if held:
-                    ax.axvspan(t[m][0], t[m][-1], color="0.9", zorder=-1)
+            # One line per model and set, broken between segments (a line per segment made
+            # a 6-minute flight's plot 1,400 artists and seconds to draw).
+            tt, nn, aa = _broken(seg, t, nom, aug)
+            ax.plot(tt, nn, color="tab:red", lw=1.0, label=None if held else "nominal model")
+            ax.plot(tt, aa, color="tab:blue", lw=1.0, ls="--", label=None if held else "augmented model")
+            if held:
+                spans = [(t[seg == s][0], t[seg == s][-1] - t[seg == s][0]) for s in np.unique(seg)]
+                ax.broken_barh(spans, (0, 1), transform=ax.get_xaxis_transform(), color="0.9", zorder=-1)
         ax.set_ylabel(f"{name}\n[{unit_of(name)}]")
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=3)
     axes[0, 0].set_title("measured vs nominal vs augmented (segments re-started from the measured state; "
@@ -74,8 +84,10 @@ def plot_residuals(d: Diagnosis, path: Path) -> None:
         before_all, after_all = [], []
         for t, seg, y, nom, aug, held in _tracks(d, name):
             rb, ra = (nom - y) / noise, (aug - y) / noise
-            row[0].plot(t, rb, ".", ms=1.0, color="tab:red")
-            row[0].plot(t, ra, ".", ms=1.0, color="tab:blue")
+            # pixel markers: a 6-minute flight has ~20,000 residuals per channel, and "."
+            # markers of a pixel's size took seconds to draw
+            row[0].plot(t, rb, ",", color="tab:red")
+            row[0].plot(t, ra, ",", color="tab:blue")
             if held:
                 before_all.append(rb)
                 after_all.append(ra)
