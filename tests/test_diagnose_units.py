@@ -185,3 +185,24 @@ def test_the_compiled_normal_equations_are_numpys_to_the_last_bit(monkeypatch):
     for name in ("A", "B", "D", "g_theta", "g_eta"):
         assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
     assert np.all(fast.B[-1] == 0.0) and np.allclose(fast.D[-1], np.diag(1.0 / np.array(nuis.prior_sigma) ** 2))
+
+
+def test_the_plotted_yaw_tracks_sit_on_the_measured_tracks_branch(tmp_path):
+    # The model's yaw track is measured + residual; with the measured samples unwrapped on
+    # their own, each segment set started on its own branch and sat whole turns away.
+    from hil.diagnose.plots import _tracks
+    from hil.diagnose.workflow import Options, diagnose
+    from hil.model.programmes import programme
+    from hil.model.simulator import initial_state
+    from hil.sim.simflight import fly_programme
+
+    vehicle = load_vehicle()
+    path = tmp_path / "turns.tlog"
+    fly_programme(vehicle, programme("mixed", seed=7), 75.0, path, seed=4, state0=initial_state((0.0, 0.0, 5.0)))
+    d = diagnose(path, vehicle, Options(workers=1, progress=False))
+    ch = d.data.channels["yaw_rad"]
+    measured = np.unwrap(ch.values)
+    assert np.ptp(measured) > 2 * np.pi  # the flight turns through more than a full circle
+    for t, _, y, nom, aug, _ in _tracks(d, "yaw_rad"):
+        assert np.abs(y - np.interp(t, ch.t_s, measured)).max() < 0.1
+        assert np.abs(nom - y).max() < np.pi and np.abs(aug - y).max() < np.pi

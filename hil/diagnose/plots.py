@@ -26,7 +26,12 @@ def _tracks(d: Diagnosis, name: str):
             continue
         y = sm.y
         if name == "yaw_rad":
-            y = np.unwrap(y)
+            # On the branch of the measured track's unwrap (plot_tracks draws np.unwrap of the
+            # whole channel): unwrapping the segments' samples alone started each set on its
+            # own branch, and the model tracks sat whole turns away from the measured one.
+            ch = d.data.channels[name]
+            ref = np.interp(sm.t_s, ch.t_s, np.unwrap(ch.values))
+            y = y + 2.0 * np.pi * np.round((ref - y) / (2.0 * np.pi))
         out.append((sm.t_s, sm.seg, y, y + nom.raw[name], y + aug.raw[name], sset is d.ctx.test))
     return out
 
