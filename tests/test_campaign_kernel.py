@@ -102,13 +102,34 @@ def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
     assert np.abs(a[-1] - a[0]).max() > 0.1  # the vehicles moved: the comparison is not of rest states
 
 
-def test_the_replay_plant_stays_on_numpy_for_what_the_kernel_cannot_run(vehicle):
+def test_the_compiled_replay_plant_flies_every_extra_force_term_as_numpy(vehicle):
+    # The generic effect the term search proposes: every state term of the catalogue (each
+    # on some DOF) and the input terms (time, supply sag, relay levels), per-vehicle tables.
+    from hil.model.force_terms import DOFS, INPUT_TERMS, STATE_TERMS, TERMS
     from hil.model.simulator import simulate_batch
 
-    extra = _with_extra(vehicle)
-    x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.2, 0.0, 0.0)))[:, None], (1, 2))
-    volts = np.full((10, 3, 2), 12.0)
-    auto = simulate_batch(x0, volts, 0.02, [extra, vehicle])
-    assert np.array_equal(auto, simulate_batch(x0, volts, 0.02, [extra, vehicle], kernel="numpy"))
-    with pytest.raises(RuntimeError, match="extra_force"):
-        simulate_batch(x0, volts, 0.02, [extra, vehicle], kernel="compiled")
+    rng = np.random.default_rng(8)
+    fleet = [vehicle]
+    for _ in range(4):
+        table = {f"{DOFS[rng.integers(6)]}.{TERMS[j].name}": float(rng.normal(0.0, 0.05))
+                 for j in STATE_TERMS + INPUT_TERMS}
+        fleet.append(dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("extra_force", table)))
+    n = 2 * len(fleet)
+    vehicles = [fleet[i % len(fleet)] for i in range(n)]
+    steps = 300
+    x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.1, 0.05, 0.3)))[:, None], (1, n))
+    x0[7:13] += rng.normal(0.0, 0.05, (6, n))
+    volts = rng.choice([-12.0, 0.0, 12.0], size=(steps, 3, n))
+    inputs = {"time_s": np.tile(0.02 * np.arange(steps)[:, None], (1, n)),
+              "supply_sag_V": rng.uniform(0.0, 1.0, (steps, n)),
+              **{f"relay_{t}": volts[:, k, :] / 12.0 for k, t in enumerate(("port", "starboard", "vertical"))}}
+    a = simulate_batch(x0, volts, 0.02, vehicles, inputs=inputs, kernel="numpy")
+    b = simulate_batch(x0, volts, 0.02, vehicles, inputs=inputs, kernel="compiled")
+    assert np.allclose(a, b, rtol=0, atol=1e-10)
+    plain = simulate_batch(x0, volts, 0.02, [vehicle] * n, kernel="compiled")
+    assert np.abs(b[-1] - plain[-1])[:, 1:].max() > 1e-3  # the terms acted
+
+
+def test_the_relay_chain_stays_on_numpy_for_the_extra_force(vehicle):
+    assert "extra_force" in batch_kernel.supported(BatchPlant([_with_extra(vehicle), vehicle]).params)
+    assert batch_kernel.supported(BatchPlant([_with_extra(vehicle), vehicle]).params, "plant") is None

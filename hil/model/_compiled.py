@@ -24,7 +24,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from hil.model import dynamics
+from hil.model import dynamics, force_terms
 from hil.model.batch_kernel import _FIELDS, _SCALARS, ScalarParams
 
 
@@ -52,16 +52,61 @@ CACHE_DIR = _cache_dir()
 rotation_elements = numba.njit(inline="always")(dynamics.rotation_elements)
 
 
+# The state terms of [effects.extra_force] in the catalogue's order (force_terms.TERMS), as
+# force_terms.state_term_values computes them; checked against the catalogue at import.
+_STATE_TERM_NAMES = (
+    "constant", "depth_m", "u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s",
+    "u_abs_u", "v_abs_v", "w_abs_w", "p_abs_p", "q_abs_q", "r_abs_r", "u2", "v2", "w2", "p2", "q2", "r2",
+    "u_v", "u_w", "u_p", "u_q", "u_r", "v_w", "v_p", "v_q", "v_r", "w_p", "w_q", "w_r", "p_q", "p_r", "q_r",
+    "sin_roll", "sin_pitch", "sin_heading", "cos_heading")
+if tuple(force_terms.TERMS[j].name for j in force_terms.STATE_TERMS) != _STATE_TERM_NAMES:
+    raise ImportError("hil.model._compiled: the extra_force state terms no longer match force_terms' catalogue")
+_STATE_TERM_INDEX = tuple(force_terms.STATE_TERMS)
+
+
 @numba.njit(inline="always")
-def _no_extra(x, coef, f):  # pragma: no cover - compiled; has_extra is refused by supported()
-    return f
+def state_terms(x):
+    """The values of every state term at state x, in _STATE_TERM_NAMES' order."""
+    n, e, d, qw, qx, qy, qz, u, v, w, p, q, r = x
+    r20 = 2.0 * (qx * qz - qw * qy)
+    c2 = 1.0 - r20 * r20
+    cp = math.sqrt(c2 if c2 > 1e-12 else 1e-12)
+    return (1.0, d, u, v, w, p, q, r,
+            u * abs(u), v * abs(v), w * abs(w), p * abs(p), q * abs(q), r * abs(r),
+            u * u, v * v, w * w, p * p, q * q, r * r,
+            u * v, u * w, u * p, u * q, u * r, v * w, v * p, v * q, v * r, w * p, w * q, w * r, p * q, p * r, q * r,
+            2.0 * (qy * qz + qw * qx) / cp, -r20, 2.0 * (qx * qy + qw * qz) / cp, (1.0 - 2.0 * (qy * qy + qz * qz)) / cp)
 
 
-# dynamics.rates itself, compiled: the same code object with the compiled rotation and no
-# extra_force (a vehicle carrying one stays on numpy).
+@numba.njit(inline="always")
+def extra_state_force(x, coef, f):
+    """dynamics._extra_state_force compiled: f plus coef[dof, term] x term, the terms in the
+    catalogue's order as numpy adds them."""
+    vals = state_terms(x)
+    f0, f1, f2, f3, f4, f5 = f
+    for jj in range(len(_STATE_TERM_INDEX)):
+        j = _STATE_TERM_INDEX[jj]
+        val = vals[jj]
+        if coef[0, j] != 0.0:
+            f0 = f0 + coef[0, j] * val
+        if coef[1, j] != 0.0:
+            f1 = f1 + coef[1, j] * val
+        if coef[2, j] != 0.0:
+            f2 = f2 + coef[2, j] * val
+        if coef[3, j] != 0.0:
+            f3 = f3 + coef[3, j] * val
+        if coef[4, j] != 0.0:
+            f4 = f4 + coef[4, j] * val
+        if coef[5, j] != 0.0:
+            f5 = f5 + coef[5, j] * val
+    return (f0, f1, f2, f3, f4, f5)
+
+
+# dynamics.rates itself, compiled: the same code object with the compiled rotation and
+# extra_force state terms.
 _globals = dict(dynamics.rates.__globals__)
 _globals["rotation_elements"] = rotation_elements
-_globals["_extra_state_force"] = _no_extra
+_globals["_extra_state_force"] = extra_state_force
 rates = numba.njit(inline="always")(
     types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__))
 
@@ -69,7 +114,7 @@ _NS = len(_SCALARS)
 _IX = {name: i for i, name in enumerate(_SCALARS)}
 _I = tuple(_IX[n] for n in ("m1", "m2", "m3", "j4", "j5", "j6", "a1", "a2", "a3", "w_minus_b_N", "hx", "hy",
                             "hz", "current_n", "current_e", "current_d", "tether_c", "anchor_n", "anchor_e"))
-_DUMMY = np.zeros((1, 1))
+_DUMMY = np.zeros((6, force_terms.N_TERMS))  # the extra_force coefficients of a vehicle without one
 assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
 
 
@@ -207,17 +252,18 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
 
 
 @numba.njit(inline="always")
-def params_column(PT, j, has_current, has_tether):
-    """Vehicle j's ScalarParams from column j of the transposed pack (PT = pack(...).T), for
-    the loops that run across vehicles."""
+def params_column(PT, CO, j, has_current, has_tether, has_extra):
+    """Vehicle j's ScalarParams from column j of the transposed pack (PT = pack(...).T) and
+    its extra_force coefficients CO[j] (CO[0] for all without one), for the loops that run
+    across vehicles."""
     I, ns = _I, _NS
     return ScalarParams(PT[I[0], j], PT[I[1], j], PT[I[2], j], PT[I[3], j], PT[I[4], j], PT[I[5], j], PT[I[6], j],
                         PT[I[7], j], PT[I[8], j],
                         (PT[ns, j], PT[ns + 1, j], PT[ns + 2, j], PT[ns + 3, j], PT[ns + 4, j], PT[ns + 5, j]),
                         (PT[ns + 6, j], PT[ns + 7, j], PT[ns + 8, j], PT[ns + 9, j], PT[ns + 10, j], PT[ns + 11, j]),
                         PT[I[9], j], PT[I[10], j], PT[I[11], j], PT[I[12], j], PT[I[13], j], PT[I[14], j],
-                        PT[I[15], j], PT[I[16], j], PT[I[17], j], PT[I[18], j], _DUMMY, has_current, has_tether,
-                        False)
+                        PT[I[15], j], PT[I[16], j], PT[I[17], j], PT[I[18], j], CO[j if has_extra else 0],
+                        has_current, has_tether, has_extra)
 
 
 @numba.njit(inline="always")
@@ -229,11 +275,12 @@ def _axpy13(x, h, k):
 
 
 @_cached
-def run_plant(x0, PT, has_current, has_tether, k, dead, ratio, gains, decay, mean_gain, alloc, thrust, volts, dt,
-              out):
+def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, gains, decay, mean_gain, alloc,
+              thrust, volts, tau_in, has_input, dt, out):
     """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
     out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
-    updated in place. PT is the transposed pack (fields, N).
+    updated in place. PT is the transposed pack (fields, N), CO the extra_force coefficients
+    (N, 6, terms), tau_in (steps, 6, N) the input terms' force when has_input.
 
     The loop runs across vehicles inside each step, on tuples, so LLVM vectorises it (3x the
     vehicle-at-a-time loop of run_chain); the arithmetic is rk4_step_batch's, in its order."""
@@ -257,8 +304,15 @@ def run_plant(x0, PT, has_current, has_tether, k, dead, ratio, gains, decay, mea
                 t3 += alloc[3, c] * f
                 t4 += alloc[4, c] * f
                 t5 += alloc[5, c] * f
+            if has_input:
+                t0 += tau_in[s, 0, j]
+                t1 += tau_in[s, 1, j]
+                t2 += tau_in[s, 2, j]
+                t3 += tau_in[s, 3, j]
+                t4 += tau_in[s, 4, j]
+                t5 += tau_in[s, 5, j]
             tau = (t0, t1, t2, t3, t4, t5)
-            p = params_column(PT, j, has_current, has_tether)
+            p = params_column(PT, CO, j, has_current, has_tether, has_extra)
             xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j],
                   X[10, j], X[11, j], X[12, j])
             k1 = rates(xs, tau, p)

@@ -33,12 +33,13 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def supported(params: PlantParams) -> str | None:
-    """None when the kernel can run these parameters, else why not (one line)."""
+def supported(params: PlantParams, kernel: str = "chain") -> str | None:
+    """None when the kernel ("chain": the campaign's relays-to-RK4 chain; "plant": the
+    replays' voltages-to-RK4 plant) can run these parameters, else why not (one line)."""
     if not available():
         return "numba is not installed (pip install numba)"
-    if getattr(params, "has_extra", False):
-        return "the extra_force effect runs on numpy only"
+    if kernel == "chain" and getattr(params, "has_extra", False):
+        return "the extra_force effect runs on numpy only in the relay chain"
     return None
 
 
@@ -77,23 +78,30 @@ def sampler():
 
 def run_plant(params: PlantParams, x0: np.ndarray, voltages_V: np.ndarray, dt_s: float, k: np.ndarray,
               dead: np.ndarray, ratio: np.ndarray, gains: np.ndarray, decay: np.ndarray, mean_gain: np.ndarray,
-              alloc: np.ndarray, thrust_N: np.ndarray) -> np.ndarray:
+              alloc: np.ndarray, thrust_N: np.ndarray, tau_in: np.ndarray | None = None) -> np.ndarray:
     """simulator.simulate_batch's loop, compiled: x0 (13, N), voltages (steps, n_thr, N) ->
     states (steps + 1, 13, N). The per-vehicle constants are simulate_batch's (N,) rows (or
-    (n_thr, N) for the gains); thrust_N (n_thr, N), the lag's state, is stepped in place."""
-    why = supported(params)
+    (n_thr, N) for the gains); thrust_N (n_thr, N), the lag's state, is stepped in place;
+    tau_in (steps, 6, N): the extra_force input terms' force, added to the thrusters'."""
+    why = supported(params, "plant")
     if why is not None:
         raise RuntimeError(f"the compiled kernel cannot run this batch: {why}")
     n = x0.shape[1]
     row = lambda a: np.ascontiguousarray(np.broadcast_to(np.ravel(a), (n,)), dtype=float)  # noqa: E731
     out = np.empty((voltages_V.shape[0] + 1, 13, n))
-    return plant_kernel()(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(pack(params, n).T),
-                          bool(params.has_current),
-                          bool(params.has_tether),
+    if params.has_extra:
+        coef = np.ascontiguousarray(np.broadcast_to(params.extra_coef, (n, *np.shape(params.extra_coef)[-2:])),
+                                    dtype=float)
+    else:
+        coef = np.zeros((1, 6, np.shape(params.extra_coef)[-1]))
+    has_input = tau_in is not None
+    tau_in = np.ascontiguousarray(tau_in, dtype=float) if has_input else np.zeros((0, 6, n))
+    return plant_kernel()(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(pack(params, n).T), coef,
+                          bool(params.has_current), bool(params.has_tether), bool(params.has_extra),
                           row(k), row(dead), row(ratio),
                           np.ascontiguousarray(np.broadcast_to(gains, (alloc.shape[1], n)), dtype=float),
                           row(decay), row(mean_gain), np.ascontiguousarray(alloc, dtype=float), thrust_N,
-                          np.ascontiguousarray(voltages_V, dtype=float), float(dt_s), out)
+                          np.ascontiguousarray(voltages_V, dtype=float), tau_in, has_input, float(dt_s), out)
 
 
 def run_chain(plant, relays, x: np.ndarray, demands: np.ndarray, step0: int, dt_s: float, steps: int) -> np.ndarray:

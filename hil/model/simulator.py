@@ -330,12 +330,17 @@ def simulate_batch(
     if kernel not in ("auto", "numpy", "compiled"):
         raise ValueError(f"kernel must be auto, numpy or compiled, not {kernel!r}")
     if kernel != "numpy":
-        why = batch_kernel.supported(params)
-        if why is None and input_coef is not None:
-            why = "the extra_force effect runs on numpy only"
+        why = batch_kernel.supported(params, "plant")
         if why is None:
+            tau_in = None
+            if input_coef is not None:
+                # The input terms' force of every step at once (the loop below adds it step by step).
+                levels = [inputs[f"relay_{t}"] if f"relay_{t}" in inputs else 0.0 for t in ("port", "starboard", "vertical")]
+                extra = input_force(input_coef, input_term_values(inputs.get("time_s", 0.0), inputs.get("supply_sag_V", 0.0),
+                                                                  levels))
+                tau_in = np.stack([np.broadcast_to(e, (steps, n)) for e in extra], axis=1)
             return batch_kernel.run_plant(params, x0, np.asarray(voltages_V, dtype=float), dt_s, k, dead, ratio,
-                                          gains, decay, mean_gain, alloc, np.ascontiguousarray(thrust))
+                                          gains, decay, mean_gain, alloc, np.ascontiguousarray(thrust), tau_in)
         if kernel == "compiled":
             raise RuntimeError(f"the compiled kernel cannot run this batch: {why}")
     out = np.empty((steps + 1, STATE_SIZE, n))
