@@ -56,7 +56,13 @@ class AutopilotParams:
     depth_boundary_m: float = 0.02
     heading_kp: float = 4.0
     heading_ki: float = 0.0
-    heading_kd: float = 0.6
+    # The rate term is kept small: on AUTO's legs the PD drives the main pair through the
+    # relay bank's 1.2 s shared cycle, and each pulse kicks the yaw rate (one thruster turns
+    # AMC ROV-IV at 4.4 rad/s^2); at 0.6 the law answered its own pulses' rate ripple with a
+    # pulse on the other side, two pulses a cycle where one does. At 0.3 the survey tracks as
+    # well (0.127 m RMS, 10 seeds) on a quarter fewer operations (223/min against 289, worst
+    # seed 230 against 302): bench/RESULTS.md, relay wear.
+    heading_kd: float = 0.3
     heading_boundary_rad: float = 0.015
     pos_kp: float = 0.8
     los_lookahead_m: float = 1.5
