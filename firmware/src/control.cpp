@@ -48,9 +48,13 @@ void TimedSteering::reset() {
     pulsing_ever = false;  // pulse_end = -inf
     pulsed_ever = false;   // last_pulse = -inf
     pulse_dir = 0;
+    lag_index = -1;
+    lag_level = 0;
+    lagging_ever = false;  // lag_end = -inf
+    edge_corrections = 0;
 }
 
-int8_t TimedSteering::surge(float dt, float demand) {
+int8_t TimedSteering::surge(float dt, float demand, bool early) {
     float d = clampf(demand, -1, 1);
     if (fabsf(d) >= 0.97f) {
         surge_error_s = 0.0f;
@@ -68,8 +72,9 @@ int8_t TimedSteering::surge(float dt, float demand) {
     float h = p.surge_cycle_s / 8.0f;  // sigma-delta hysteresis: one cycle at d = 0.5 is 8 h
     surge_error_s += (fabsf(d) - (surge_level != 0 ? 1.0f : 0.0f)) * dt;
     surge_error_s = clampf(surge_error_s, -2 * h, 2 * h);
-    if (surge_level == 0 && surge_error_s > h) return sign;
-    if (surge_level != 0 && surge_error_s < -h) return 0;
+    float edge = early ? p.early_edge * h : h;  // a fine correction waiting brings the edge forward
+    if (surge_level == 0 && surge_error_s > edge) return sign;
+    if (surge_level != 0 && surge_error_s < -edge) return 0;
     return surge_level;
 }
 
@@ -86,30 +91,35 @@ void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, flo
     }
     last_ms = now_ms;
     have_t = true;
-    surge_level = surge(dt, surge_demand);
+    float predicted = error - still_to_turn(rate);
+    // The rate whose coast ends on the target (capped), and the change that sets it.
+    float e = error - rate * p.lead_s;
+    float x = fabsf(e) / p.coast_a_rad;
+    if (x > 20.0f) x = 20.0f;
+    float mag = (expf(x) - 1.0f) / p.coast_b_s_rad;  // avr-libc has no expm1f/log1pf
+    float wanted = copysignf(mag < p.max_rate_rad_s ? mag : p.max_rate_rad_s, e);
+    float change = wanted - rate;
     bool pulse_over = !pulsing_ever || (now_ms - pulse_start_ms) * 0.001f >= pulse_width_s;
+    // A correction finer than a minimum pulse is wanted: the surge's edge is brought forward
+    // and carries it (hil/control/steering.py).
+    bool fine = pulse_over && fabsf(predicted) > p.band_rad && fabsf(change) / p.yaw_accel_rad_s2 < p.min_pulse_s;
+    int8_t old_surge = surge_level;
+    surge_level = surge(dt, surge_demand, fine);
     if (pulse_over) {
         pulse_dir = 0;
-        float predicted = error - still_to_turn(rate);
         bool gap_ok = !pulsed_ever || (now_ms - last_pulse_ms) * 0.001f >= p.min_gap_s;
         if (fabsf(predicted) > p.band_rad && gap_ok) {
-            // The rate whose coast ends on the target (capped), and the pulse that sets it.
-            float e = error - rate * p.lead_s;
-            float x = fabsf(e) / p.coast_a_rad;
-            if (x > 20.0f) x = 20.0f;
-            float mag = (expf(x) - 1.0f) / p.coast_b_s_rad;  // avr-libc has no expm1f/log1pf
-            float wanted = copysignf(mag < p.max_rate_rad_s ? mag : p.max_rate_rad_s, e);
-            float change = wanted - rate;
-            float width = fabsf(change) / p.yaw_accel_rad_s2;
-            if (width < p.min_pulse_s && change * predicted > 0) {
+            float pulse = change;
+            float width = fabsf(pulse) / p.yaw_accel_rad_s2;
+            if (width < p.min_pulse_s && pulse * predicted > 0) {
                 // The smallest pulse gives more than is wanted: make it only when the heading
                 // it leads to is nearer the target than the one we are heading for.
-                float after = rate + copysignf(p.yaw_accel_rad_s2 * p.min_pulse_s, change);
-                if (fabsf(error - still_to_turn(after)) >= fabsf(predicted)) change = 0.0f;
+                float after = rate + copysignf(p.yaw_accel_rad_s2 * p.min_pulse_s, pulse);
+                if (fabsf(error - still_to_turn(after)) >= fabsf(predicted)) pulse = 0.0f;
             }
-            if (change * predicted > 0) {
+            if (pulse * predicted > 0) {
                 width = clampf(width, p.min_pulse_s, p.max_pulse_s);
-                pulse_dir = change > 0 ? 1 : -1;
+                pulse_dir = pulse > 0 ? 1 : -1;
                 pulse_start_ms = now_ms;
                 pulse_width_s = width;
                 pulsing_ever = true;
@@ -119,8 +129,24 @@ void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, flo
             }
         }
     }
+    if (surge_level != old_surge && pulse_dir == 0 && fabsf(predicted) > p.band_rad && change * predicted > 0) {
+        // The surge edge carries the correction, no operation added: the thruster that should
+        // push less (on the way up) or more (on the way down) keeps its old level for the time
+        // the rate change needs. Turning right wants port above starboard.
+        bool right = change > 0;
+        lag_index = surge_level > old_surge ? (right ? 1 : 0) : (right ? 0 : 1);
+        lag_level = old_surge;
+        lag_start_ms = now_ms;
+        float w = fabsf(change) / p.yaw_accel_rad_s2;
+        lag_width_s = w < p.max_pulse_s ? w : p.max_pulse_s;
+        lagging_ever = true;
+        edge_corrections++;
+    }
+    if (pulse_dir || !lagging_ever || (now_ms - lag_start_ms) * 0.001f >= lag_width_s) lag_index = -1;
     float s = (float)surge_level;
     float pt = s, sb = s;
+    if (lag_index == 0) pt = (float)lag_level;
+    else if (lag_index == 1) sb = (float)lag_level;
     if (pulse_dir) {
         // Turning right (positive yaw) wants port > starboard: drop starboard when surging
         // ahead, run port when coasting (and mirror for reverse surge).
@@ -159,6 +185,7 @@ void Autopilot::set_gains(const AutopilotGains &a) {
     steering.p.yaw_accel_rad_s2 = 4.4f;
     steering.p.min_pulse_s = 0.05f;
     steering.p.max_pulse_s = 0.4f;
+    steering.p.early_edge = 0.5f;
 }
 
 void Autopilot::main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd) {

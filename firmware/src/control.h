@@ -33,6 +33,7 @@ struct SteeringParams {
     float band_rad, lead_s, min_gap_s, surge_cycle_s;
     // Fixed in the model (SteeringParams' defaults): AMC ROV-IV's coasting and thrust.
     float coast_a_rad, coast_b_s_rad, max_rate_rad_s, yaw_accel_rad_s2, min_pulse_s, max_pulse_s;
+    float early_edge;  // share of the surge hysteresis from which a fine correction brings the edge forward
 };
 
 class TimedSteering {
@@ -45,13 +46,20 @@ public:
     float pulse_width_s;
     int8_t pulse_dir;
     uint32_t corrections;
+    // A correction carried by a surge edge: one thruster (0 port, 1 starboard, -1 none) keeps
+    // its old level for lag_width_s after the edge.
+    int8_t lag_index, lag_level;
+    bool lagging_ever;
+    uint32_t lag_start_ms;
+    float lag_width_s;
+    uint32_t edge_corrections;
 
     void reset();
     void update(uint32_t now_ms, float surge_demand, float heading_error_rad, float yaw_rate_rad_s, float *port,
                 float *stbd);
 
 private:
-    int8_t surge(float dt, float demand);
+    int8_t surge(float dt, float demand, bool early);
     float still_to_turn(float rate) const;
 };
 
