@@ -20,6 +20,7 @@ from hil.telemetry import (
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_WARNING,
     MODES,
+    Attitude,
     Frame,
     ManualControl,
     MissionAck,
@@ -36,7 +37,8 @@ from hil.telemetry import (
 from firmware_sim.params import ParamSpec
 
 MAX_MISSION_ITEMS = 200
-CONTROL_PERIOD_S = 0.02  # the autopilot's control rate: 50 Hz
+CONTROL_PERIOD_S = 0.02  # the autopilot's control rate: 50 Hz, once per ATTITUDE sample
+STALE_CONTROL_S = 2.5 * CONTROL_PERIOD_S  # without samples the laws still run this often
 GUIDANCE_PERIOD_S = 0.5  # MISSION_CURRENT / NAV_CONTROLLER_OUTPUT at 2 Hz in AUTO and GUIDED
 # SET_POSITION_TARGET_LOCAL_NED type_mask bits: position ignored (0x7) and yaw ignored (0x400).
 _IGNORE_POSITION = 0x7
@@ -100,6 +102,8 @@ class OnboardAutopilot:
         self._target_seen: SetPositionTargetLocalNed | None = None
         self._next_guidance_s = 0.0
         self._last_control: tuple[str, float, tuple[float, float, float]] | None = None
+        self._samples_seen = 0  # attitude samples observed (the laws' clock)
+        self._samples_used = 0  # ... when the laws last ran
         for mode in ("STABILIZE", "ALT_HOLD", "POSHOLD", "GUIDED", "AUTO", "SURFACE"):
             board.register_controller(MODES[mode], self._controller(mode))
 
@@ -113,12 +117,19 @@ class OnboardAutopilot:
                     north, east = (self.nav.north_m or 0.0), (self.nav.east_m or 0.0)
                 yaw = None if target.type_mask & _IGNORE_YAW else target.yaw_rad
                 self.autopilot.set_guided_target(north, east, depth, yaw)
-            # The control laws run at the navigation rate (50 Hz, the attitude's), as `hil sim
-            # --manoeuvre` runs them; between updates the demands hold. Recomputing them at the
-            # 200 Hz step from the same measurements only adds relay operations.
-            if (self._last_control is not None and self._last_control[0] == mode
-                    and 0.0 <= t_s - self._last_control[1] < CONTROL_PERIOD_S - 1e-6):
+            # The control laws run once per attitude sample (50 Hz on the vehicle clock), in the
+            # tick that sample is first seen, as `hil sim --manoeuvre` runs them; between
+            # samples the demands hold (recomputing them at the 200 Hz step from the same
+            # measurements only adds relay operations). Timed from the samples, not from the
+            # previous update, the laws keep the same phase to the sensors whenever a mode
+            # starts: counted from the tick a SET_MODE happened to arrive, they ran 0-15 ms
+            # behind the samples, by the link's timing, and each live flight was another one.
+            fresh = self._samples_seen != self._samples_used
+            last = self._last_control
+            if (last is not None and last[0] == mode and not fresh
+                    and 0.0 <= t_s - last[1] < STALE_CONTROL_S):  # no samples (HIL bridge gone): still run
                 return self._last_control[2]
+            self._samples_used = self._samples_seen
             demands = self.autopilot.update(mode, self.nav.state(t_s), pilot_input(board.pilot))
             self._last_control = (mode, t_s, demands)
             return demands
@@ -127,6 +138,8 @@ class OnboardAutopilot:
     def observe(self, records: list[Record], t_s: float) -> None:
         """The board's own sensor messages, as the autopilot's navigation inputs."""
         self.nav.observe(records, t_s)
+        if any(isinstance(r, Attitude) for r in records):
+            self._samples_seen += 1
 
     def handle(self, frame: Frame, t_s: float) -> list[Record] | None:
         """Replies to a mission-protocol frame, or None when the frame is not ours."""

@@ -84,10 +84,9 @@ def cross_current_link(tmp_path):
 ])
 def test_the_bars_hold_over_the_live_link_in_a_cross_current(cross_current_link, name, error, bound, ops):
     metrics = {m.name: m.value for m in run_script(cross_current_link, name, speed=5.0, print_fn=lambda s: None)}
-    # Over the live link the figures scatter around the bars from run to run (the firmware's
-    # clock against the machine's load; bench/RESULTS.md: survey 266-315 operations a minute,
-    # heading 1.7-3.1 deg): the bars with 10% for that scatter. `hil sim --manoeuvre` holds
-    # the bars themselves (tests/test_control_manoeuvres.py).
-    assert metrics[error] <= bound * 1.1
-    assert metrics["relay switches"] <= ops * 1.1  # operations of the six physical relays, from SERVO_OUTPUT_RAW
+    # The bars themselves, as `hil sim --manoeuvre` holds them (tests/test_control_manoeuvres.py):
+    # the script's stretches run on the vehicle's clock and the onboard laws on its sensor
+    # samples, so the machine's load does not change the flight (bench/RESULTS.md, relay wear).
+    assert metrics[error] <= bound
+    assert metrics["relay switches"] <= ops  # operations of the six physical relays, from SERVO_OUTPUT_RAW
     assert metrics["relay switches"] >= metrics["thruster level changes"]

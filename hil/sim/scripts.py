@@ -50,6 +50,7 @@ class _Recorder:
         self.depth: list[tuple[float, float]] = []
         self.yaw: list[tuple[float, float]] = []
         self.servo: list[tuple[float, tuple[int, ...]]] = []  # (vehicle time, relay levels) of SERVO_OUTPUT_RAW
+        self.vehicle_s: float | None = None  # the vehicle's clock: the latest stamp it reported
 
     def take(self, frames) -> None:
         if self.on_frames is not None and frames:
@@ -58,6 +59,9 @@ class _Recorder:
             r = f.record
             if f.src_system != 1:
                 continue
+            stamp = getattr(r, "time_boot_ms", None)
+            if stamp is not None and (self.vehicle_s is None or stamp / 1000.0 > self.vehicle_s):
+                self.vehicle_s = stamp / 1000.0
             if isinstance(r, LocalPositionNed):
                 self.pos.append((r.time_boot_ms / 1000.0, r.x_m, r.y_m, r.z_m))
             elif isinstance(r, MissionCurrent):
@@ -82,17 +86,38 @@ class _Recorder:
         return wear_from_levels(times, levels, budget)
 
 
+# A script waits this many wall seconds beyond its stretch at the asked speed for the
+# vehicle's clock before it gives up (a firmware starved of CPU runs slow, not wrong).
+CLOCK_PATIENCE_S = 30.0
+
+
 def _fly(link, rec: _Recorder, vehicle_s: float, speed: float, manual=None, until: Callable[[], bool] | None = None):
-    end = time.monotonic() + vehicle_s / speed
+    """Fly for vehicle_s seconds of the VEHICLE's clock (the stamps of its telemetry, from the
+    first one read here: commands in between may have read some), sending the stick every
+    50 ms of wall time. Timed on the wall clock, a stretch was as long as the firmware
+    managed at the asked speed: where the machine is busy it falls behind its clock, and
+    a 30 s hold became less flight, with the transient a larger part of the window."""
+    wall_start = time.monotonic()
+    wall_limit = wall_start + vehicle_s / speed * 10.0 + CLOCK_PATIENCE_S
+    start = None
+    rec.vehicle_s = None
     next_manual = 0.0
-    while time.monotonic() < end:
+    while True:
         now = time.monotonic()
         if manual is not None and now >= next_manual:
             link.manual_control(*manual)
             next_manual = now + 0.05
         rec.take(link.poll(0.01))
+        if start is None:
+            start = rec.vehicle_s  # the first stamp: the stretch starts there
         if until is not None and until():
             return
+        if start is not None and rec.vehicle_s - start >= vehicle_s:
+            return
+        if now > wall_limit:
+            raise UserError(f"script: the vehicle's clock did not advance {vehicle_s:g} s in "
+                            f"{now - wall_start:.0f} s of wall time "
+                            f"(telemetry stopped, or --speed {speed:g} is far beyond this machine)")
 
 
 def _require(ack, what: str) -> None:
