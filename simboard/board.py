@@ -168,20 +168,7 @@ class SimBoard(ChildProcess):
     def stop(self, timeout_s: float = 5.0) -> int | None:
         """Stop the board (quit, then SIGTERM, then SIGKILL), close the pty; its exit code."""
         self._stop.set()
-        code = None
-        if self.process is not None:
-            if self.process.poll() is None:
-                try:
-                    self.send("quit")
-                    self.process.wait(timeout_s)
-                except (OSError, subprocess.TimeoutExpired):
-                    self.process.terminate()
-                    try:
-                        self.process.wait(timeout_s)
-                    except subprocess.TimeoutExpired:
-                        self.process.kill()
-                        self.process.wait(timeout_s)
-            code = self.process.returncode
+        code = self._end_process(timeout_s, ask=lambda: self.send("quit"))
         for t in (self._feeder, self._reader):
             if t is not None:
                 t.join(2.0)

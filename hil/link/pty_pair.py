@@ -118,6 +118,27 @@ class ChildProcess:
         lines = [ln for ln in self.stderr_text().splitlines() if ln.strip()]
         return lines[-1] if lines else ""
 
+    def _end_process(self, timeout_s: float, ask=None) -> int | None:
+        """End the child and return its exit code: ask() first when given (a polite quit that
+        raises OSError or TimeoutExpired when it does not work), then SIGTERM, then SIGKILL,
+        each wait bounded by timeout_s."""
+        if self.process is None:
+            return None
+        if self.process.poll() is None:
+            try:
+                if ask is None:
+                    raise subprocess.TimeoutExpired("", 0)
+                ask()
+                self.process.wait(timeout_s)
+            except (OSError, subprocess.TimeoutExpired):
+                self.process.terminate()
+                try:
+                    self.process.wait(timeout_s)
+                except subprocess.TimeoutExpired:
+                    self.process.kill()
+                    self.process.wait(timeout_s)
+        return self.process.returncode
+
 
 class SimVehicle(ChildProcess):
     """The emulated firmware on a pty pair, as a context manager.
@@ -204,16 +225,7 @@ class SimVehicle(ChildProcess):
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
         """Stop the firmware (SIGTERM, then SIGKILL) and close the pty; return its exit code."""
-        code = None
-        if self.process is not None:
-            if self.process.poll() is None:
-                self.process.terminate()
-                try:
-                    self.process.wait(timeout_s)
-                except subprocess.TimeoutExpired:
-                    self.process.kill()
-                    self.process.wait(timeout_s)
-            code = self.process.returncode
+        code = self._end_process(timeout_s)
         if self.pty is not None:
             self.pty.close()
         return code
