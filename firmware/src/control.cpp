@@ -185,7 +185,7 @@ void Autopilot::set_gains(const AutopilotGains &a) {
     steering.p.yaw_accel_rad_s2 = 4.4f;
     steering.p.min_pulse_s = 0.05f;
     steering.p.max_pulse_s = 0.4f;
-    steering.p.early_edge = 0.5f;
+    steering.p.early_edge = 0.3f;
 }
 
 void Autopilot::main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd) {

@@ -18,7 +18,7 @@ second. `TimedSteering` spends operations only where they buy heading:
   switches (both thrusters together, two operations it spends anyway), one thruster follows
   the other later by the time the correction needs, any length, no operation added. While
   such a correction is wanted, the surge's next edge is brought forward within its
-  hysteresis (from half of it on; the memory still gives the mean). Without this the finest
+  hysteresis (from 30% of it on; the memory still gives the mean). Without this the finest
   move is a minimum pulse, which turns AMC ROV-IV by about 13 degrees from rest: a hold either
   sat up to half of that off (a pulse would overshoot further) or bounced between two
   corrections at every gap, up to 190 operations a minute (bench/RESULTS.md, relay wear).
@@ -46,7 +46,10 @@ class SteeringParams:
     max_pulse_s: float = 0.4
     min_gap_s: float = 0.5  # shortest time between two corrections (from the budget)
     surge_cycle_s: float = 6.0  # common-mode rounding cycle at half demand (from the budget)
-    early_edge: float = 0.5  # share of the surge hysteresis from which a fine correction brings its edge forward
+    # Share of the surge hysteresis from which a wanted fine correction brings the surge's edge
+    # forward (1: never). 0.3: heading hold 1.65 deg RMS at 133 operations a minute over 10
+    # seeds (0.5: 1.90 at 132, 0.2: 1.55 at 145, the worst seed at 168).
+    early_edge: float = 0.3
 
 
 class TimedSteering:
