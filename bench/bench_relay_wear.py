@@ -2,6 +2,7 @@
 operations per minute, over a sweep of the switching budget (the target life in flight hours).
 
 Run: python bench/bench_relay_wear.py [--plot docs/relay_tradeoff.png] [--seeds 5,1,2] [--workers 2]
+     python bench/bench_relay_wear.py --live 5 [--no-sweep]   # also over the live link, 5 flights each
 
 Conditions as bench/bench_manoeuvres.py: sensor noise on, a 0.1 m/s current from the west
 (across the survey lanes). For each target life the vehicle's [relays.budget] is replaced and
@@ -10,6 +11,11 @@ default budget's point is marked, and so is the controller before the budget ("b
 steering through a 50 ms-dwell sigma-delta at a 0.2 s cycle, part-thrust survey legs).
 "Switches" are operations of the six physical relays (ENABLE and REVERSE per thruster); the
 old figure, thruster level changes, is printed beside them.
+
+--live N flies survey, heading_hold and depth_hold N times each over the live link as
+`hil run --sim --speed 5 --script NAME` does (the emulated firmware on a pty, the vehicle file
+with the same current in `[effects.current]`, figures from the vehicle's telemetry), one flight
+at a time, and prints every flight, the mean and worst, the achieved speed and the load.
 
 The closed loops are the scalar onboard autopilot on the vehicle's own noisy messages, so the
 sweep runs as separate flights over a process pool (the vectorised batch in hil.model runs
@@ -20,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import platform
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -46,7 +53,7 @@ def _one(job: tuple[str, str, float | None, int]) -> dict:
         v = dataclasses.replace(v, relay_budget=RelayBudget(priority="tracking"))
         kw = dict(relay_mode="proportional", relay_cycle_s=0.2,
                   autopilot_params=AutopilotParams(steer_timed=0.0, auto_steer_timed=0.0, auto_full_thrust=0.0,
-                                                   depth_deadzone=0.08))
+                                                   depth_deadzone=0.08, heading_kd=0.6))
     elif life_h is not None:
         v = dataclasses.replace(v, relay_budget=dataclasses.replace(v.relay_budget, target_life_h=life_h))
     t0 = time.perf_counter()
@@ -69,6 +76,63 @@ def sweep(seeds: list[int], workers: int) -> list[dict]:
                 jobs.append((name, DEFAULT if life == default_h else "sweep", life, s))
     with ProcessPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(_one, jobs))
+
+
+LIVE_SPEED = 5.0
+LIVE = {"survey": ("cross-track RMSE", "m", 0.15, 300.0), "heading_hold": ("heading RMSE", "deg", 3.0, 180.0),
+        "depth_hold": ("depth RMSE", "m", 0.05, 60.0)}
+
+
+def live_flight(name: str, workdir) -> dict:
+    """One flight of a script over the live link, in the bench's cross current."""
+    import json
+    import os
+    from pathlib import Path
+
+    from hil.link.pty_pair import sim_link
+    from hil.model import default_vehicle_path
+    from hil.sim.scripts import run_script
+
+    workdir = Path(workdir)
+    vehicle = workdir / "in_current.toml"
+    vehicle.write_text(default_vehicle_path().read_text() + "\n[effects.current]\nnorth_m_s = 0.0\neast_m_s = 0.1\n")
+    stats = workdir / f"{name}-stats.json"
+    stats.unlink(missing_ok=True)
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    with sim_link(speed=LIVE_SPEED, vehicle=vehicle, stats_json=stats,
+                  extra_args=("--state", str(workdir / "ops.json"))) as (sim, link):
+        metrics = {m.name: m.value for m in run_script(link, name, speed=LIVE_SPEED, print_fn=lambda s: None)}
+    wall = time.perf_counter() - t0
+    achieved = json.loads(stats.read_text()).get("achieved_speed", float("nan")) if stats.exists() else float("nan")
+    return {"name": name, "error": metrics[LIVE[name][0]], "ops_min": metrics["relay switches"],
+            "changes_min": metrics["thruster level changes"], "achieved": achieved, "wall_s": wall,
+            "load": 0.5 * (load0 + os.getloadavg()[0])}
+
+
+def live(runs: int) -> list[dict]:
+    import tempfile
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in LIVE:
+            for i in range(runs):
+                r = live_flight(name, tmp)
+                rows.append(r)
+                unit = LIVE[name][1]
+                print(f"live {name} #{i + 1}: {LIVE[name][0]} {r['error']:.4f} {unit}, {r['ops_min']:.0f} relay "
+                      f"operations/min ({r['changes_min']:.0f} level changes), firmware at {r['achieved']:.2f}x "
+                      f"of {LIVE_SPEED:g}x, {r['wall_s']:.1f} s wall, load {r['load']:.1f}", flush=True)
+    print("| script (live link, --speed 5) | error (mean / worst) | relay operations per minute (mean / worst) | bars |")
+    print("|---|---|---|---|")
+    for name, (metric, unit, bar_e, bar_ops) in LIVE.items():
+        v = [r for r in rows if r["name"] == name]
+        err = [r["error"] for r in v]
+        ops = [r["ops_min"] for r in v]
+        ok = max(err) <= bar_e and max(ops) <= bar_ops
+        print(f"| {name} ({len(v)} flights) | {np.mean(err):.3f} / {max(err):.3f} {unit} | {np.mean(ops):.0f} / "
+              f"{max(ops):.0f} | {bar_e:g} {unit}, {bar_ops:.0f}/min: {'pass' if ok else 'MISS'} |")
+    return rows
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -131,7 +195,18 @@ def main() -> None:
     ap.add_argument("--rows", default=None, metavar="JSON", help="save the flights' figures here (or read them, "
                                                                   "with --replot)")
     ap.add_argument("--replot", action="store_true", help="plot from --rows without flying")
+    ap.add_argument("--live", type=int, default=0, metavar="N", help="also fly each closed-loop script N times over "
+                                                                     "the live link (one flight at a time)")
+    ap.add_argument("--no-sweep", action="store_true", help="with --live: only the live flights")
     args = ap.parse_args()
+    if args.live:
+        from _results import machine
+
+        print(f"# live link: {machine()}, load average {os.getloadavg()[0]:.2f} at the start, "
+              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+        live(args.live)
+        if args.no_sweep:
+            return
     seeds = [int(s) for s in args.seeds.split(",")]
     import json
 
