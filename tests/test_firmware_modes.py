@@ -109,7 +109,7 @@ def test_autopilot_gains_are_parameters(any_link):
     assert link.param_get("DEPTH_KP").value == pytest.approx(4.0)
     assert link.param_set("DEPTH_KP", 3.0).value == pytest.approx(3.0)
     refused = link.param_set("HDG_KD", float("nan"))
-    assert refused.value == pytest.approx(0.6)
+    assert refused.value == pytest.approx(0.3)  # the default stays
 
 
 def test_the_board_in_stabilize_holds_heading_while_the_pilot_drives_forward():
