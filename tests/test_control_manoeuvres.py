@@ -119,3 +119,32 @@ def test_sim_manoeuvre_command_prints_metrics_and_plots(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "cross-track RMSE: " in proc.stdout
     assert png.stat().st_size > 10_000 and tlog.stat().st_size > 100_000
+
+
+def _level_changes(values) -> int:
+    return sum(a != b for a, b in zip(values, values[1:]))
+
+
+def test_a_heading_correction_finer_than_a_pulse_rides_on_a_surge_edge_at_no_operation():
+    from hil.control.steering import SteeringParams, TimedSteering
+
+    def fly(error_rad: float):
+        steer = TimedSteering(SteeringParams(surge_cycle_s=4.0))
+        rows = [(k * 0.02, *steer.update(k * 0.02, 0.5, error_rad, 0.0), steer.surge_level) for k in range(500)]
+        return steer, rows
+
+    # 2 deg to starboard at rest: a minimum pulse would turn the vehicle ~13 deg, so none is made.
+    steer, rows = fly(math.radians(2.0))
+    assert steer.corrections == 0 and steer.edge_corrections >= 2
+    port, stbd, surge = ([r[i] for r in rows] for i in (1, 2, 3))
+    lag = [k for k, r in enumerate(rows) if r[1] != r[2]]
+    assert lag and all(rows[k][1] > rows[k][2] for k in lag)  # port leads: a turn to starboard
+    # Only at surge edges, so one 20 ms tick each: finer than any pulse could be.
+    assert all(rows[k][3] != rows[k - 1][3] for k in lag) and 0.02 < steer.params.min_pulse_s
+    # Each thruster switches exactly when the surge does: the correction adds no operation.
+    assert _level_changes(port) == _level_changes(stbd) == _level_changes(surge) > 0
+    # ... and while it is wanted, the surge's edge comes early (within its hysteresis).
+    _, calm = fly(0.0)
+    first_edge = lambda rs: next(r[0] for r in rs if r[3] != 0)
+    assert first_edge(rows) < first_edge(calm)
+    assert _level_changes([r[3] for r in calm]) > 0

@@ -128,3 +128,34 @@ def test_the_board_in_stabilize_holds_heading_while_the_pilot_drives_forward():
         # from another process, a few milliseconds late on a loaded machine (measured 3.0025).
         assert max(abs(y) for y in yaws) < 3.5
         assert board.model_snapshot().position_ned_m[0] - x0 > 3.0
+
+
+@pytest.mark.parametrize("late_ticks", [0, 1, 3])
+def test_the_onboard_laws_run_on_the_attitude_samples_whatever_tick_the_mode_change_arrives(late_ticks):
+    # A command lands on whichever 5 ms tick the link delivers it; the laws must keep their
+    # phase to the 50 Hz attitude samples all the same (as `hil sim --manoeuvre` runs them),
+    # or each live flight is a different flight.
+    from firmware_sim.board import Board
+    from hil.link.mavlink_io import Codec
+    from hil.model import load_vehicle
+    from hil.telemetry import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MODES, CommandLong
+
+    board = Board(load_vehicle())
+    gcs = Codec(255, 190)
+    ap = board.autopilot.autopilot
+    ran: list[float] = []
+    update = ap.update
+    ap.update = lambda mode, nav, pilot: (ran.append(board.t_s), update(mode, nav, pilot))[1]
+
+    def until(t_s: float) -> None:
+        while board.t_s < t_s - 1e-9:
+            board.step()
+            board.telemetry()
+
+    until(0.5 + late_ticks * board.dt_s)
+    for cmd, params in ((MAV_CMD_COMPONENT_ARM_DISARM, (1.0,)), (MAV_CMD_DO_SET_MODE, (1.0, float(MODES["STABILIZE"])))):
+        board.receive(gcs.encode(CommandLong(cmd, params + (0.0,) * (7 - len(params)), 1, 1)), board.t_s)
+    until(1.5)
+    assert board.armed and len(ran) >= 49
+    # The first run is the mode's entry, at the command's tick; every later one on a sample.
+    assert all(abs(t / 0.02 - round(t / 0.02)) < 1e-6 for t in ran[1:]), ran[:6]

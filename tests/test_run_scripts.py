@@ -90,3 +90,14 @@ def test_the_bars_hold_over_the_live_link_in_a_cross_current(cross_current_link,
     assert metrics[error] <= bound
     assert metrics["relay switches"] <= ops  # operations of the six physical relays, from SERVO_OUTPUT_RAW
     assert metrics["relay switches"] >= metrics["thruster level changes"]
+
+
+def test_a_script_stretch_lasts_its_vehicle_seconds_even_when_the_firmware_runs_slower_than_asked(link):
+    # Asked for 4x the speed the firmware runs at (a machine too busy for the asked speed):
+    # timed on the wall clock the stretch would be a quarter of its length.
+    from hil.sim.scripts import _fly, _Recorder
+
+    rec = _Recorder()
+    _fly(link, rec, 3.0, SPEED * 4)
+    stamps = [t for t, _ in rec.yaw]
+    assert 3.0 - 0.05 <= stamps[-1] - stamps[0] <= 3.0 + 0.5
