@@ -125,9 +125,10 @@ uint32_t last_counter_save_ms, counter_saves;
 bool save_at_rest;
 
 uint32_t next_loop_text_ms, next_sensor_text_ms;
-bool ctl_valid;  // the autopilot's last demands, held for 20 ms
+bool ctl_valid;  // the autopilot's last demands, held until the next attitude sample
 uint8_t ctl_mode;
 uint32_t ctl_ms;
+uint32_t ahrs_samples, ctl_samples;  // attitude updates so far, and at the laws' last run
 float ctl_demands[3];
 uint8_t led_phase;
 
@@ -702,6 +703,7 @@ void hil_sensor_msg(const mavlink_hil_sensor_t &h, uint32_t now) {
     hil_hPa = h.abs_pressure;
     hil_temp_c = is_finite(h.temperature) ? h.temperature : 20.0f;
     ahrs.update(dt, hil_acc, hil_gyro, hil_mag, true);
+    ahrs_samples++;
     dnav.update(now, depth_from_pressure_m(hil_hPa));
     note_home(dnav.depth_m);
     hil_ms = now;
@@ -1045,10 +1047,11 @@ bool task_control(uint32_t now_us) {
                                 g_param[P_STEER_TIMED], g_param[P_STEER_BAND_RAD], g_param[P_STEER_LEAD_S],
                                 g_param[P_STEER_GAP_S], g_param[P_STEER_SURGE_CYC], g_param[P_STEER_TURN_RAD],
                                 g_param[P_PIVOT_TURN_RAD]};
-            // The laws run at the navigation rate (50 Hz, as firmware_sim's autopilot); between
-            // updates the demands hold (recomputing them at 200 Hz from the same measurements
-            // only adds relay operations).
-            if (ctl_valid && ctl_mode == mode && now - ctl_ms < 20) {
+            // The laws run once per attitude sample (50 Hz, as firmware_sim's autopilot and
+            // hil sim), in phase with the samples whenever a mode starts; between samples the
+            // demands hold (recomputing them at 200 Hz from the same measurements only adds
+            // relay operations). Without samples (HIL bridge gone) they still run every 50 ms.
+            if (ctl_valid && ctl_mode == mode && ctl_samples == ahrs_samples && now - ctl_ms < 50) {
                 d[0] = ctl_demands[0];
                 d[1] = ctl_demands[1];
                 d[2] = ctl_demands[2];
@@ -1059,6 +1062,7 @@ bool task_control(uint32_t now_us) {
                 ctl_valid = true;
                 ctl_mode = mode;
                 ctl_ms = now;
+                ctl_samples = ahrs_samples;
                 for (uint8_t i = 0; i < 3; i++) ctl_demands[i] = d[i];
             }
         }
@@ -1082,6 +1086,7 @@ bool task_imu(uint32_t now_us) {
     ahrs.tau_s = g_param[P_AHRS_TAU_S];
     ahrs.declination_rad = g_param[P_AHRS_DECL_DEG] * (PI_F / 180.0f);
     ahrs.update(dt, mpu.acc_m_s2, mpu.gyro_rad_s, mag, fresh(mag_have, mag_ms, now));
+    ahrs_samples++;
     imu_ms = now;
     imu_have = true;
     return true;
