@@ -115,42 +115,8 @@ _IX = {name: i for i, name in enumerate(_SCALARS)}
 _I = tuple(_IX[n] for n in ("m1", "m2", "m3", "j4", "j5", "j6", "a1", "a2", "a3", "w_minus_b_N", "hx", "hy",
                             "hz", "current_n", "current_e", "current_d", "tether_c", "anchor_n", "anchor_e"))
 _DUMMY = np.zeros((6, force_terms.N_TERMS))  # the extra_force coefficients of a vehicle without one
+_NO_EXTRA = np.zeros((1, 6, force_terms.N_TERMS))
 assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
-
-
-@numba.njit(inline="always")
-def make_params(P, j, has_current, has_tether):
-    """Vehicle j's ScalarParams from its packed row (batch_kernel.pack)."""
-    r = P[j]
-    I, ns = _I, _NS
-    return ScalarParams(r[I[0]], r[I[1]], r[I[2]], r[I[3]], r[I[4]], r[I[5]], r[I[6]], r[I[7]], r[I[8]],
-                        (r[ns], r[ns + 1], r[ns + 2], r[ns + 3], r[ns + 4], r[ns + 5]),
-                        (r[ns + 6], r[ns + 7], r[ns + 8], r[ns + 9], r[ns + 10], r[ns + 11]),
-                        r[I[9]], r[I[10]], r[I[11]], r[I[12]], r[I[13]], r[I[14]], r[I[15]], r[I[16]],
-                        r[I[17]], r[I[18]], _DUMMY, has_current, has_tether, False)
-
-
-@numba.njit(inline="always")
-def rk4_step(xs, tau, p, dt, xt, acc):
-    """One RK4 step of one vehicle in place (integrate.rk4_step_batch, quaternion renormalised)."""
-    k1 = rates(xs, tau, p)
-    for i in range(13):
-        acc[i] = k1[i]
-        xt[i] = xs[i] + 0.5 * dt * k1[i]
-    k2 = rates(xt, tau, p)
-    for i in range(13):
-        acc[i] += 2.0 * k2[i]
-        xt[i] = xs[i] + 0.5 * dt * k2[i]
-    k3 = rates(xt, tau, p)
-    for i in range(13):
-        acc[i] += 2.0 * k3[i]
-        xt[i] = xs[i] + dt * k3[i]
-    k4 = rates(xt, tau, p)
-    for i in range(13):
-        xs[i] = xs[i] + (dt / 6.0) * (acc[i] + k4[i])
-    qn = math.sqrt(xs[3] * xs[3] + xs[4] * xs[4] + xs[5] * xs[5] + xs[6] * xs[6])
-    for i in range(3, 7):
-        xs[i] /= qn
 
 
 @numba.njit(inline="always")
@@ -190,27 +156,29 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
               level, last_switch, error, last_update, pend_t, pend_level, contact, switches,
               demands, step0, dt, steps, min_dwell, delay, h):
     """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
-    `steps` steps at held demands; every state array is updated in place."""
+    `steps` steps at held demands; every state array is updated in place.
+
+    Each step runs two loops across vehicles: the relay law and thrust (branchy, scalar) into
+    tau, then RK4 on tuples, which LLVM vectorises (run_plant's loop)."""
     n = x.shape[1]
     nthr = alloc.shape[1]
-    xs = np.empty(13)
-    xt = np.empty(13)
-    acc = np.empty(13)
-    tau = np.empty(6)
-    step_thrust = np.empty(nthr)
-    for j in range(n):
-        p = make_params(P, j, has_current, has_tether)
-        for i in range(13):
-            xs[i] = x[i, j]
-        for s in range(steps):
-            t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
-            for c in range(nthr):
+    PT = np.ascontiguousarray(P.T)
+    tau_s = np.empty((6, n))
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    step_N = np.empty((nthr, n))
+    for s in range(steps):
+        t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
+        # thruster by thruster, across vehicles (unit stride: these rows are contiguous)
+        for c in range(nthr):
+            for j in range(n):
                 d = demands[c, j]
-                if not math.isfinite(d):
-                    d = 0.0
-                d = min(1.0, max(-1.0, d))
-                if not math.isnan(last_update[c, j]):
-                    error[c, j] += (d - level[c, j]) * max(t - last_update[c, j], 0.0)
+                d = d if math.isfinite(d) else 0.0
+                d = 1.0 if d > 1.0 else (-1.0 if d < -1.0 else d)
+                lu = last_update[c, j]
+                if not math.isnan(lu):
+                    dt_u = t - lu
+                    error[c, j] += (d - level[c, j]) * (dt_u if dt_u > 0.0 else 0.0)
                 last_update[c, j] = t
                 if t - last_switch[c, j] + 1e-12 >= min_dwell:
                     lo, hi = math.floor(d), math.ceil(d)
@@ -219,7 +187,8 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
                         error[c, j] = 0.0
                         target = lo
                     else:
-                        e = min(2.0 * h, max(-2.0 * h, error[c, j]))
+                        e = error[c, j]
+                        e = 2.0 * h if e > 2.0 * h else (-2.0 * h if e < -2.0 * h else e)
                         error[c, j] = e
                         if lv != lo and lv != hi:
                             target = lo if abs(d - lo) <= abs(d - hi) else hi
@@ -238,16 +207,28 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
                 if pend_t[c, j] <= t + 1e-12:
                     contact[c, j] = pend_level[c, j]
                     pend_t[c, j] = np.inf
-                step_thrust[c] = thrust_step(c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay,
-                                             mean_gain, thrust)
-            for r_ in range(6):
+                step_N[c, j] = thrust_step(c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay,
+                                           mean_gain, thrust)
+        for r_ in range(6):
+            for j in range(n):
                 acc_r = 0.0
                 for c in range(nthr):
-                    acc_r += alloc[r_, c] * step_thrust[c]
-                tau[r_] = acc_r
-            rk4_step(xs, tau, p, dt, xt, acc)
-        for i in range(13):
-            x[i, j] = xs[i]
+                    acc_r += alloc[r_, c] * step_N[c, j]
+                tau_s[r_, j] = acc_r
+        for j in range(n):
+            p = params_column(PT, _NO_EXTRA, j, has_current, has_tether, False)
+            xs = (x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j], x[9, j],
+                  x[10, j], x[11, j], x[12, j])
+            tau = (tau_s[0, j], tau_s[1, j], tau_s[2, j], tau_s[3, j], tau_s[4, j], tau_s[5, j])
+            k1 = rates(xs, tau, p)
+            k2 = rates(_axpy13(xs, h2, k1), tau, p)
+            k3 = rates(_axpy13(xs, h2, k2), tau, p)
+            k4 = rates(_axpy13(xs, dt, k3), tau, p)
+            for i in range(13):
+                x[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+            qn = math.sqrt(x[3, j] * x[3, j] + x[4, j] * x[4, j] + x[5, j] * x[5, j] + x[6, j] * x[6, j])
+            for i in range(3, 7):
+                x[i, j] /= qn
     return x
 
 
