@@ -164,8 +164,6 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
     nthr = alloc.shape[1]
     PT = np.ascontiguousarray(P.T)
     tau_s = np.empty((6, n))
-    h2 = 0.5 * dt
-    h6 = dt / 6.0
     step_N = np.empty((nthr, n))
     for s in range(steps):
         t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
@@ -217,18 +215,7 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
                 tau_s[r_, j] = acc_r
         for j in range(n):
             p = params_column(PT, _NO_EXTRA, j, has_current, has_tether, False)
-            xs = (x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j], x[9, j],
-                  x[10, j], x[11, j], x[12, j])
-            tau = (tau_s[0, j], tau_s[1, j], tau_s[2, j], tau_s[3, j], tau_s[4, j], tau_s[5, j])
-            k1 = rates(xs, tau, p)
-            k2 = rates(_axpy13(xs, h2, k1), tau, p)
-            k3 = rates(_axpy13(xs, h2, k2), tau, p)
-            k4 = rates(_axpy13(xs, dt, k3), tau, p)
-            for i in range(13):
-                x[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-            qn = math.sqrt(x[3, j] * x[3, j] + x[4, j] * x[4, j] + x[5, j] * x[5, j] + x[6, j] * x[6, j])
-            for i in range(3, 7):
-                x[i, j] /= qn
+            rk4_column(x, j, (tau_s[0, j], tau_s[1, j], tau_s[2, j], tau_s[3, j], tau_s[4, j], tau_s[5, j]), p, dt)
     return x
 
 
@@ -245,6 +232,24 @@ def params_column(PT, CO, j, has_current, has_tether, has_extra):
                         PT[I[9], j], PT[I[10], j], PT[I[11], j], PT[I[12], j], PT[I[13], j], PT[I[14], j],
                         PT[I[15], j], PT[I[16], j], PT[I[17], j], PT[I[18], j], CO[j if has_extra else 0],
                         has_current, has_tether, has_extra)
+
+
+@numba.njit(inline="always")
+def rk4_column(X, j, tau, p, dt):
+    """One RK4 step of vehicle j, column j of the state X (13, N), in place: rk4_step_batch's
+    arithmetic in its order, on tuples so the loop across vehicles around it vectorises."""
+    xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j],
+          X[10, j], X[11, j], X[12, j])
+    k1 = rates(xs, tau, p)
+    k2 = rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
+    k3 = rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
+    k4 = rates(_axpy13(xs, dt, k3), tau, p)
+    h6 = dt / 6.0
+    for i in range(13):
+        X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    qn = math.sqrt(X[3, j] * X[3, j] + X[4, j] * X[4, j] + X[5, j] * X[5, j] + X[6, j] * X[6, j])
+    for i in range(3, 7):
+        X[i, j] /= qn
 
 
 @numba.njit(inline="always")
@@ -272,8 +277,6 @@ def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, ga
     for i in range(13):
         for j in range(n):
             out[0, i, j] = X[i, j]
-    h2 = 0.5 * dt
-    h6 = dt / 6.0
     for s in range(steps):
         for j in range(n):
             t0 = t1 = t2 = t3 = t4 = t5 = 0.0
@@ -293,18 +296,7 @@ def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, ga
                 t4 += tau_in[s, 4, j]
                 t5 += tau_in[s, 5, j]
             tau = (t0, t1, t2, t3, t4, t5)
-            p = params_column(PT, CO, j, has_current, has_tether, has_extra)
-            xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j],
-                  X[10, j], X[11, j], X[12, j])
-            k1 = rates(xs, tau, p)
-            k2 = rates(_axpy13(xs, h2, k1), tau, p)
-            k3 = rates(_axpy13(xs, h2, k2), tau, p)
-            k4 = rates(_axpy13(xs, dt, k3), tau, p)
-            for i in range(13):
-                X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-            qn = math.sqrt(X[3, j] * X[3, j] + X[4, j] * X[4, j] + X[5, j] * X[5, j] + X[6, j] * X[6, j])
-            for i in range(3, 7):
-                X[i, j] /= qn
+            rk4_column(X, j, tau, params_column(PT, CO, j, has_current, has_tether, has_extra), dt)
             for i in range(13):
                 out[s + 1, i, j] = X[i, j]
     return out
