@@ -206,3 +206,24 @@ def test_the_plotted_yaw_tracks_sit_on_the_measured_tracks_branch(tmp_path):
     for t, _, y, nom, aug, _ in _tracks(d, "yaw_rad"):
         assert np.abs(y - np.interp(t, ch.t_s, measured)).max() < 0.1
         assert np.abs(nom - y).max() < np.pi and np.abs(aug - y).max() < np.pi
+
+
+def _write_png(path):
+    path.write_bytes(b"\x89PNG")
+
+
+def _broken_plot(path):
+    raise ValueError("no data to plot")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_report_plots_are_drawn_on_the_workers_and_a_failure_is_named(tmp_path, workers):
+    from hil.diagnose.report import _Plotter
+
+    jobs = [(_write_png, tmp_path / f"p{i}.png") for i in range(5)]
+    with _Plotter(jobs, workers) as plotting:
+        pass
+    assert plotting.failed == "" and all((tmp_path / f"p{i}.png").exists() for i in range(5))
+    with _Plotter(jobs[:2] + [(_broken_plot, tmp_path / "bad.png")], workers) as plotting:
+        pass
+    assert plotting.failed == "bad.png: ValueError: no data to plot"

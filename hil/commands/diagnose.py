@@ -60,7 +60,7 @@ def _run(args: argparse.Namespace) -> int:
     d = diagnose(args.flight, vehicle, opts, flight=flight)
     for note in d.data.notes:
         print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)
-    js = write_report(d, out, rrd=not args.no_rrd)
+    js = write_report(d, out, rrd=not args.no_rrd, workers=args.workers)
     params = ", ".join(f"{k}={v['value']:.4g}" for k, v in js["parameters"].items() if v["revealed"] and not v.get("held_at_vehicle_value"))
     verdict = d.decision.effect + (f" ({params})" if params else "")
     if d.decision.effect == "ambiguous":

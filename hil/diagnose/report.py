@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import multiprocessing
 import math
 from pathlib import Path
 
@@ -316,8 +317,55 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     return "\n".join(L)
 
 
-def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True) -> dict:
-    """Write report.json, report.md, the plots, vehicle.toml and the .rrd into out_dir."""
+_PLOT_JOBS: list = []
+
+
+def _plot_job(i: int) -> str:
+    fn, *args = _PLOT_JOBS[i]
+    try:
+        fn(*args)
+    except Exception as exc:  # noqa: BLE001 - said by the parent, with the plot's name
+        return f"{args[-1].name}: {type(exc).__name__}: {exc}"
+    return ""
+
+
+class _Plotter:
+    """The report's PNGs: drawn by `workers` forked processes while the caller goes on
+    (matplotlib's layout and text took ~3 s of a 6-minute flight's report on one core), or in
+    this process on exit with one worker. `failed`: what went wrong, if anything."""
+
+    def __init__(self, jobs: list, workers: int) -> None:
+        self.jobs, self.failed, self.pool, self.pending = jobs, "", None, None
+        self.parallel = workers > 1 and not multiprocessing.current_process().daemon
+
+    def __enter__(self) -> "_Plotter":
+        if self.parallel:
+            import matplotlib.pyplot  # noqa: F401 - imported once here, inherited by the forked workers
+
+            _PLOT_JOBS[:] = self.jobs
+            self.pool = multiprocessing.get_context("fork").Pool(2)
+            self.pending = self.pool.map_async(_plot_job, range(len(self.jobs)), chunksize=1)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            if self.pool is not None:
+                results = self.pending.get()
+                self.pool.close()
+                self.pool.join()
+            else:
+                _PLOT_JOBS[:] = self.jobs
+                results = [_plot_job(i) for i in range(len(self.jobs))]
+        finally:
+            _PLOT_JOBS.clear()
+            if self.pool is not None:
+                self.pool.terminate()
+        self.failed = "; ".join(r for r in results if r)
+
+
+def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers: int = 1) -> dict:
+    """Write report.json, report.md, the plots, vehicle.toml and the .rrd into out_dir
+    (the plots on `workers` processes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -348,17 +396,18 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True) -> dict
     (out / "vehicle.toml").write_text(
         augmented_vehicle_text(d.vehicle, d.augmented, d.decision.chosen, header, revealed, more), encoding="utf-8")
     js = report_json(d, out)
-    plot_tracks(d, out / "tracks.png")
-    plot_residuals(d, out / "residuals.png")
-    plot_gap_map(d, out / "gap_map.png")
-    plot_gap_by_channel(d, out / "gap_by_channel.png")
-    plot_candidates(d, out / "candidates.png")
+    jobs = [(plot_residuals, d, out / "residuals.png"), (plot_tracks, d, out / "tracks.png"),
+            (plot_gap_by_channel, d, out / "gap_by_channel.png"), (plot_gap_map, d, out / "gap_map.png"),
+            (plot_candidates, d, out / "candidates.png")]
     if d.forces is not None:
-        plot_follows(d.forces, out / "follows.png")
-    if rrd:
-        from hil.diagnose.rrd import write_rrd
+        jobs.insert(1, (plot_follows, d.forces, out / "follows.png"))
+    with _Plotter(jobs, workers) as plotting:
+        if rrd:  # meanwhile, in this process
+            from hil.diagnose.rrd import write_rrd
 
-        write_rrd(d, out / "diagnosis.rrd")
+            write_rrd(d, out / "diagnosis.rrd")
+    if plotting.failed:
+        raise RuntimeError(f"{out}: a plot could not be drawn: {plotting.failed}")
     (out / "report.json").write_text(json.dumps(js, indent=2), encoding="utf-8")
     (out / "report.md").write_text(report_markdown(d, js), encoding="utf-8")
     return js
