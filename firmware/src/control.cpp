@@ -3,13 +3,7 @@
 #include <math.h>
 
 float Pid::update(uint32_t now_ms, float error, float error_rate) {
-    float dt = 0.0f;
-    if (have_t) {
-        dt = (now_ms - last_ms) * 0.001f;
-        if (dt > 0.5f) dt = 0.5f;
-    }
-    last_ms = now_ms;
-    have_t = true;
+    float dt = clock.step_s(now_ms);
     float shaped;
     if (fabsf(error) <= g.boundary) shaped = 0.0f;
     else shaped = error > 0 ? error - g.boundary : error + g.boundary;
@@ -44,7 +38,7 @@ void mix(float surge, float yaw, float *port, float *stbd) {
 void TimedSteering::reset() {
     surge_level = 0;
     surge_error_s = 0.0f;
-    have_t = false;
+    clock.reset();
     pulsing_ever = false;  // pulse_end = -inf
     pulsed_ever = false;   // last_pulse = -inf
     pulse_dir = 0;
@@ -84,13 +78,7 @@ float TimedSteering::still_to_turn(float rate) const {
 }
 
 void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, float rate, float *port, float *stbd) {
-    float dt = 0.0f;
-    if (have_t) {
-        dt = (now_ms - last_ms) * 0.001f;
-        if (dt > 0.5f) dt = 0.5f;
-    }
-    last_ms = now_ms;
-    have_t = true;
+    float dt = clock.step_s(now_ms);
     float predicted = error - still_to_turn(rate);
     // The rate whose coast ends on the target (capped), and the change that sets it.
     float e = error - rate * p.lead_s;

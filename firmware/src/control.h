@@ -11,13 +11,31 @@ enum {
 
 struct PidGains { float kp, ki, kd, limit, boundary, deadzone, integral_limit; };
 
+// The seconds since a law's previous update, 0 on its first and at most 0.5 (a law stepped
+// again after a pause must not integrate the pause): the laws' dt, as pid.py's and
+// steering.py's.
+struct StepClock {
+    bool have_t;
+    uint32_t last_ms;
+    void reset() { have_t = false; }
+    float step_s(uint32_t now_ms) {
+        float dt = 0.0f;
+        if (have_t) {
+            dt = (now_ms - last_ms) * 0.001f;
+            if (dt > 0.5f) dt = 0.5f;
+        }
+        last_ms = now_ms;
+        have_t = true;
+        return dt;
+    }
+};
+
 class Pid {
 public:
     PidGains g;
     float integral;
-    bool have_t;
-    uint32_t last_ms;
-    void reset() { integral = 0.0f; have_t = false; }
+    StepClock clock;
+    void reset() { integral = 0.0f; clock.reset(); }
     float update(uint32_t now_ms, float error, float error_rate);
 };
 
@@ -41,8 +59,9 @@ public:
     SteeringParams p;
     int8_t surge_level;
     float surge_error_s;
-    bool have_t, pulsing_ever, pulsed_ever;
-    uint32_t last_ms, pulse_start_ms, last_pulse_ms;
+    StepClock clock;
+    bool pulsing_ever, pulsed_ever;
+    uint32_t pulse_start_ms, last_pulse_ms;
     float pulse_width_s;
     int8_t pulse_dir;
     uint32_t corrections;

@@ -54,13 +54,14 @@ def _run(args: argparse.Namespace) -> int:
                                                                               segment_s=args.segment)
     if opts.segment_s <= 0.5:
         raise UserError("--segment must be longer than 0.5 s")
-    from hil.link.flightlog import read_flight
+    from hil.link.flightlog import flight_wear, read_flight
 
     flight = read_flight(args.flight)  # once: the diagnosis and the wear both read it
     d = diagnose(args.flight, vehicle, opts, flight=flight)
     for note in d.data.notes:
         print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)
-    js = write_report(d, out, rrd=not args.no_rrd, workers=args.workers)
+    wear = flight_wear(flight, vehicle.relay_budget) if len(flight.servo) >= 2 else None
+    js = write_report(d, out, rrd=not args.no_rrd, workers=args.workers, wear=wear)
     params = ", ".join(f"{k}={v['value']:.4g}" for k, v in js["parameters"].items() if v["revealed"] and not v.get("held_at_vehicle_value"))
     verdict = d.decision.effect + (f" ({params})" if params else "")
     if d.decision.effect == "ambiguous":
@@ -71,23 +72,7 @@ def _run(args: argparse.Namespace) -> int:
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
     if d.verdict == "unexplained":
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
-    _add_wear(flight, vehicle, out, js)
     print(f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
           f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md")
     return 0
 
-
-def _add_wear(flight, vehicle, out, js: dict) -> None:
-    """The flight's relay wear (from its SERVO_OUTPUT_RAW) in report.json and report.md (the command's
-    one line of output stays the verdict)."""
-    import json
-
-    from hil.link.flightlog import flight_wear
-
-    if len(flight.servo) < 2:
-        return
-    w = flight_wear(flight, vehicle.relay_budget)
-    js["relay_wear"] = w.as_json()
-    (out / "report.json").write_text(json.dumps(js, indent=2), encoding="utf-8")
-    md = (out / "report.md").read_text(encoding="utf-8").rstrip("\n")
-    (out / "report.md").write_text(md + "\n\n" + "\n".join(w.markdown()) + "\n", encoding="utf-8")

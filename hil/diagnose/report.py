@@ -363,9 +363,10 @@ class _Plotter:
         self.failed = "; ".join(r for r in results if r)
 
 
-def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers: int = 1) -> dict:
+def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers: int = 1, wear=None) -> dict:
     """Write report.json, report.md, the plots, vehicle.toml and the .rrd into out_dir
-    (the plots on `workers` processes)."""
+    (the plots on `workers` processes). `wear`: the flight's relay wear (core.wear's report,
+    from link.flightlog.flight_wear), added to both reports when given."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -408,8 +409,12 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers
             write_rrd(d, out / "diagnosis.rrd")
     if plotting.failed:
         raise RuntimeError(f"{out}: a plot could not be drawn: {plotting.failed}")
+    md = report_markdown(d, js)
+    if wear is not None:
+        js["relay_wear"] = wear.as_json()
+        md = md.rstrip("\n") + "\n\n" + "\n".join(wear.markdown()) + "\n"
     (out / "report.json").write_text(json.dumps(js, indent=2), encoding="utf-8")
-    (out / "report.md").write_text(report_markdown(d, js), encoding="utf-8")
+    (out / "report.md").write_text(md, encoding="utf-8")
     return js
 
 

@@ -347,44 +347,13 @@ def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict
 
 
 def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[str, np.ndarray]:
-    """Model values at each measured sample: linear interpolation between steps."""
-    K = bias.shape[0]
-    S = sset.n
-    compiled = batch_kernel.sampler()
-    if compiled is not None:
-        return _predictions_compiled(compiled, np.ascontiguousarray(traj, dtype=float), sset, bias)
-    out: dict[str, np.ndarray] = {}
-    koff = (np.arange(K) * S)[:, None]
-    last = traj.shape[0] - 1
-    angles: dict[str, np.ndarray] = {}
-    for name, sm in sset.samples.items():
-        cols = koff + sm.seg[None, :]
-        i0 = sm.step[None, :]
-        i1 = np.minimum(i0 + 1, last)
-        f = sm.frac[None, :]
-        if name in _STATE_INDEX:
-            j = _STATE_INDEX[name]
-            val = traj[i0, j, cols] * (1 - f) + traj[i1, j, cols] * f
-            if name in RATE_CHANNELS:
-                val = val + bias[:, RATE_CHANNELS.index(name)][:, None]
-            out[name] = val
-        elif name not in angles:
-            q = traj[i0, 3:7, cols] * (1 - f[..., None]) + traj[i1, 3:7, cols] * f[..., None]  # (K, M, 4)
-            roll, pitch, yaw = euler_from_quaternion(q[..., 0], q[..., 1], q[..., 2], q[..., 3])
-            # The three angles usually come from one message: one interpolation serves all.
-            for other, value in zip(("roll_rad", "pitch_rad", "yaw_rad"), (roll, pitch, yaw)):
-                if other == name or (other in sset.samples and _same_times(sset, name, other)):
-                    angles[other] = value
-            out[name] = angles[name]
-        else:
-            out[name] = angles[name]
-    return out
+    """Model values at each measured sample: linear interpolation between steps.
 
-
-def _predictions_compiled(sample_states, traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[str, np.ndarray]:
-    """predictions() with the interpolation compiled (the numpy code above is the reference;
-    tests/test_diagnose_units.py holds them equal): numpy's gathers were a third of a replay's
-    cost. The Euler angles stay on numpy, whose vectorised atan2 beats a compiled loop."""
+    The interpolation runs compiled where numba is installed (numpy's gathers were a third of
+    a replay's cost), else on numpy (_sample_numpy: the same formula; tests hold the two
+    equal). The Euler angles stay on numpy, whose vectorised atan2 beats a compiled loop."""
+    sample = batch_kernel.sampler() or _sample_numpy
+    traj = np.ascontiguousarray(traj, dtype=float)
     K, S = bias.shape[0], sset.n
     out: dict[str, np.ndarray] = {}
     for name, sm in sset.samples.items():
@@ -394,21 +363,34 @@ def _predictions_compiled(sample_states, traj: np.ndarray, sset: SegmentSet, bia
                                np.ascontiguousarray(sm.frac, dtype=float))
         seg, step, frac = sset.cache[key]
         if name in _STATE_INDEX:
-            val = sample_states(traj, np.array([_STATE_INDEX[name]], dtype=np.int64), S, seg, step, frac, K,
-                                np.empty((1, K, len(seg))))[0]
+            val = sample(traj, np.array([_STATE_INDEX[name]], dtype=np.int64), S, seg, step, frac, K,
+                         np.empty((1, K, len(seg))))[0]
             if name in RATE_CHANNELS:
                 val += bias[:, RATE_CHANNELS.index(name)][:, None]
             out[name] = val
         elif name not in out:
-            q = sample_states(traj, _QUATERNION_ROWS, S, seg, step, frac, K, np.empty((4, K, len(seg))))
+            q = sample(traj, _QUATERNION_ROWS, S, seg, step, frac, K, np.empty((4, K, len(seg))))
             angles = euler_from_quaternion(q[0], q[1], q[2], q[3])
+            # The three angles usually come from one message: one interpolation serves all.
             for other, value in zip(("roll_rad", "pitch_rad", "yaw_rad"), angles):
                 if other == name or (other in sset.samples and _same_times(sset, name, other)):
                     out[other] = value
-    return {name: out[name] for name in sset.samples}  # in the samples' order, as the numpy path
+    return {name: out[name] for name in sset.samples}  # in the samples' order
 
 
 _QUATERNION_ROWS = np.arange(3, 7, dtype=np.int64)
+
+
+def _sample_numpy(traj, rows, S, seg, step, frac, K, out):
+    """State rows `rows` between steps at each sample, for K variants of S segments:
+    out[r, k, m] from column k * S + seg[m] (hil.model._compiled.sample_states on numpy)."""
+    cols = (np.arange(K) * S)[:, None] + seg[None, :]
+    i0 = step[None, :]
+    i1 = np.minimum(i0 + 1, traj.shape[0] - 1)
+    f = frac[None, :]
+    for r, j in enumerate(rows):
+        out[r] = traj[i0, j, cols] * (1.0 - f) + traj[i1, j, cols] * f
+    return out
 
 
 def _same_times(sset: SegmentSet, a: str, b: str) -> bool:

@@ -152,7 +152,7 @@ def _cached(fn):
 
 
 @_cached
-def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
+def run_chain(x, PT, has_current, has_tether, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
               level, last_switch, error, last_update, pend_t, pend_level, contact, switches,
               demands, step0, dt, steps, min_dwell, delay, h):
     """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
@@ -162,7 +162,6 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
     tau, then RK4 on tuples, which LLVM vectorises (run_plant's loop)."""
     n = x.shape[1]
     nthr = alloc.shape[1]
-    PT = np.ascontiguousarray(P.T)
     tau_s = np.empty((6, n))
     step_N = np.empty((nthr, n))
     for s in range(steps):
@@ -221,7 +220,7 @@ def run_chain(x, P, has_current, has_tether, k, dead, ratio, gains, supply, deca
 
 @numba.njit(inline="always")
 def params_column(PT, CO, j, has_current, has_tether, has_extra):
-    """Vehicle j's ScalarParams from column j of the transposed pack (PT = pack(...).T) and
+    """Vehicle j's ScalarParams from column j of the pack (PT = batch_kernel.pack(...)) and
     its extra_force coefficients CO[j] (CO[0] for all without one), for the loops that run
     across vehicles."""
     I, ns = _I, _NS
@@ -265,7 +264,7 @@ def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, ga
               thrust, volts, tau_in, has_input, dt, out):
     """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
     out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
-    updated in place. PT is the transposed pack (fields, N), CO the extra_force coefficients
+    updated in place. PT is the pack (fields, N), CO the extra_force coefficients
     (N, 6, terms), tau_in (steps, 6, N) the input terms' force when has_input.
 
     The loop runs across vehicles inside each step, on tuples, so LLVM vectorises it (3x the

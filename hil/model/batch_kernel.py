@@ -44,11 +44,12 @@ def supported(params: PlantParams, kernel: str = "chain") -> str | None:
 
 
 def pack(params: PlantParams, n: int) -> np.ndarray:
-    """(n, k) rows: the scalar fields then lin (6) and quad (6), per vehicle."""
-    cols = [np.broadcast_to(np.asarray(getattr(params, f), dtype=float), (n,)) for f in _SCALARS]
-    cols += [np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in params.lin]
-    cols += [np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in params.quad]
-    return np.ascontiguousarray(np.column_stack(cols))
+    """(k, n): the scalar fields then lin (6) and quad (6), a row each, a column per vehicle
+    (the kernels' loops run across vehicles, so a field's values lie side by side)."""
+    rows = [np.broadcast_to(np.asarray(getattr(params, f), dtype=float), (n,)) for f in _SCALARS]
+    rows += [np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in params.lin]
+    rows += [np.broadcast_to(np.asarray(c, dtype=float), (n,)) for c in params.quad]
+    return np.ascontiguousarray(np.vstack(rows))
 
 
 def kernel():
@@ -96,7 +97,7 @@ def run_plant(params: PlantParams, x0: np.ndarray, voltages_V: np.ndarray, dt_s:
         coef = np.zeros((1, 6, np.shape(params.extra_coef)[-1]))
     has_input = tau_in is not None
     tau_in = np.ascontiguousarray(tau_in, dtype=float) if has_input else np.zeros((0, 6, n))
-    return plant_kernel()(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(pack(params, n).T), coef,
+    return plant_kernel()(np.ascontiguousarray(x0, dtype=float), pack(params, n), coef,
                           bool(params.has_current), bool(params.has_tether), bool(params.has_extra),
                           row(k), row(dead), row(ratio),
                           np.ascontiguousarray(np.broadcast_to(gains, (alloc.shape[1], n)), dtype=float),

@@ -327,18 +327,17 @@ def simulate_batch(
             if source not in given:
                 raise ValueError(f"[effects.extra_force] uses '{name}': simulate_batch needs inputs['{source}']")
     thrust = np.zeros((alloc.shape[1], n)) if thrust0_N is None else np.array(thrust0_N, dtype=float)
+    tau_in = None  # (steps, 6, N): the input terms' force of every step, added to the thrusters'
+    if input_coef is not None:
+        levels = [inputs[f"relay_{t}"] if f"relay_{t}" in inputs else 0.0 for t in ("port", "starboard", "vertical")]
+        extra = input_force(input_coef, input_term_values(inputs.get("time_s", 0.0), inputs.get("supply_sag_V", 0.0),
+                                                          levels))
+        tau_in = np.stack([np.broadcast_to(e, (steps, n)) for e in extra], axis=1)
     if kernel not in ("auto", "numpy", "compiled"):
         raise ValueError(f"kernel must be auto, numpy or compiled, not {kernel!r}")
     if kernel != "numpy":
         why = batch_kernel.supported(params, "plant")
         if why is None:
-            tau_in = None
-            if input_coef is not None:
-                # The input terms' force of every step at once (the loop below adds it step by step).
-                levels = [inputs[f"relay_{t}"] if f"relay_{t}" in inputs else 0.0 for t in ("port", "starboard", "vertical")]
-                extra = input_force(input_coef, input_term_values(inputs.get("time_s", 0.0), inputs.get("supply_sag_V", 0.0),
-                                                                  levels))
-                tau_in = np.stack([np.broadcast_to(e, (steps, n)) for e in extra], axis=1)
             return batch_kernel.run_plant(params, x0, np.asarray(voltages_V, dtype=float), dt_s, k, dead, ratio,
                                           gains, decay, mean_gain, alloc, np.ascontiguousarray(thrust), tau_in)
         if kernel == "compiled":
@@ -354,13 +353,8 @@ def simulate_batch(
         step_thrust = target + (thrust - target) * mean_gain
         thrust = target + (thrust - target) * decay
         tau = alloc @ step_thrust
-        if input_coef is not None:
-            levels = [inputs[f"relay_{t}"][i] if f"relay_{t}" in inputs else 0.0
-                      for t in ("port", "starboard", "vertical")]
-            extra = input_force(input_coef, input_term_values(
-                inputs["time_s"][i] if "time_s" in inputs else 0.0,
-                inputs["supply_sag_V"][i] if "supply_sag_V" in inputs else 0.0, levels))
-            tau = tau + np.array([np.broadcast_to(e, (n,)) for e in extra])
+        if tau_in is not None:
+            tau = tau + tau_in[i]
         x = rk4_step_batch(x, tau, dt_s, params)
         out[i + 1] = x
     return out
