@@ -218,12 +218,12 @@ def _broken_plot(path):
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_the_report_plots_are_drawn_on_the_workers_and_a_failure_is_named(tmp_path, workers):
-    from hil.diagnose.report import _Plotter
+    from hil.diagnose.plots import Plotter
 
     jobs = [(_write_png, tmp_path / f"p{i}.png") for i in range(5)]
-    with _Plotter(jobs, workers) as plotting:
+    with Plotter(jobs, workers) as plotting:
         pass
     assert plotting.failed == "" and all((tmp_path / f"p{i}.png").exists() for i in range(5))
-    with _Plotter(jobs[:2] + [(_broken_plot, tmp_path / "bad.png")], workers) as plotting:
+    with Plotter(jobs[:2] + [(_broken_plot, tmp_path / "bad.png")], workers) as plotting:
         pass
     assert plotting.failed == "bad.png: ValueError: no data to plot"

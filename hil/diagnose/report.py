@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import multiprocessing
 import math
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from hil.diagnose.gap import channels_made_worse, unit_of
 from hil.diagnose.localise import DOFS, REGIMES
 from hil.diagnose.plots import (
     PLOTS,
+    Plotter,
     plot_candidates,
     plot_gap_by_channel,
     plot_gap_map,
@@ -317,52 +317,6 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     return "\n".join(L)
 
 
-_PLOT_JOBS: list = []
-
-
-def _plot_job(i: int) -> str:
-    fn, *args = _PLOT_JOBS[i]
-    try:
-        fn(*args)
-    except Exception as exc:  # noqa: BLE001 - said by the parent, with the plot's name
-        return f"{args[-1].name}: {type(exc).__name__}: {exc}"
-    return ""
-
-
-class _Plotter:
-    """The report's PNGs: drawn by `workers` forked processes while the caller goes on
-    (matplotlib's layout and text took ~3 s of a 6-minute flight's report on one core), or in
-    this process on exit with one worker. `failed`: what went wrong, if anything."""
-
-    def __init__(self, jobs: list, workers: int) -> None:
-        self.jobs, self.failed, self.pool, self.pending = jobs, "", None, None
-        self.parallel = workers > 1 and not multiprocessing.current_process().daemon
-
-    def __enter__(self) -> "_Plotter":
-        if self.parallel:
-            import matplotlib.pyplot  # noqa: F401 - imported once here, inherited by the forked workers
-
-            _PLOT_JOBS[:] = self.jobs
-            self.pool = multiprocessing.get_context("fork").Pool(2)
-            self.pending = self.pool.map_async(_plot_job, range(len(self.jobs)), chunksize=1)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        try:
-            if self.pool is not None:
-                results = self.pending.get()
-                self.pool.close()
-                self.pool.join()
-            else:
-                _PLOT_JOBS[:] = self.jobs
-                results = [_plot_job(i) for i in range(len(self.jobs))]
-        finally:
-            _PLOT_JOBS.clear()
-            if self.pool is not None:
-                self.pool.terminate()
-        self.failed = "; ".join(r for r in results if r)
-
-
 def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers: int = 1, wear=None) -> dict:
     """Write report.json, report.md, the plots, vehicle.toml and the .rrd into out_dir
     (the plots on `workers` processes). `wear`: the flight's relay wear (core.wear's report,
@@ -402,7 +356,7 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers
             (plot_candidates, d, out / "candidates.png")]
     if d.forces is not None:
         jobs.insert(1, (plot_follows, d.forces, out / "follows.png"))
-    with _Plotter(jobs, workers) as plotting:
+    with Plotter(jobs, workers) as plotting:
         if rrd:  # meanwhile, in this process
             from hil.diagnose.rrd import write_rrd
 
