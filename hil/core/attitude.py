@@ -38,8 +38,19 @@ def euler_from_quaternion(qw, qx, qy, qz):
 
 
 def wrap_pi(angle_rad):
-    """Wrap an angle (or array) to [-pi, pi)."""
-    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
+    """Wrap an angle (or array) to [-pi, pi).
+
+    Arrays take a fast path: where angle + pi already lies in [0, 2 pi), the remainder is
+    that number itself (fmod is exact there), so only the others pay for numpy's slow
+    floating remainder, and the result is the same to the last bit."""
+    shifted = np.asarray(angle_rad) + np.pi
+    if shifted.ndim == 0:
+        return shifted % (2.0 * np.pi) - np.pi
+    out = shifted - np.pi
+    outside = (shifted < 0.0) | (shifted >= 2.0 * np.pi)
+    if outside.any():
+        out[outside] = shifted[outside] % (2.0 * np.pi) - np.pi
+    return out
 
 
 def quaternion_xyzw(roll_rad, pitch_rad, yaw_rad):

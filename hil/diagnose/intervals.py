@@ -91,6 +91,6 @@ def parameter_covariance(problem: Problem, ev: Evaluation, active: np.ndarray) -
 def interval_quantile(n_clusters: int, n_params: int) -> float:
     """The two-sided 95 % quantile for an interval estimated from n_clusters clusters:
     Student's t with n_clusters - n_params degrees of freedom (few clusters, heavy tails)."""
-    from scipy.stats import t as student_t
+    from scipy.special import stdtrit  # scipy.stats' t.ppf is this, for a fifth of the import
 
-    return float(student_t.ppf(0.975, max(n_clusters - n_params, 1)))
+    return float(stdtrit(max(n_clusters - n_params, 1), 0.975))

@@ -290,10 +290,13 @@ def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
     x0[10:13] -= np.repeat(bias.T, S, axis=1)
     volts = np.tile(sset.volts, (1, 1, K))
     vehicles = []
+    lagged: dict[int, np.ndarray] = {}  # the correction columns repeat their base variant's vehicle
     for k, v in enumerate(variants):
         veh = v.vehicle
         if veh.effects.get("thruster_lag", "time_constant_s") > 0:
-            volts[:, :, k * S:(k + 1) * S] = lagged_voltages(data, sset, veh)
+            if id(veh) not in lagged:
+                lagged[id(veh)] = lagged_voltages(data, sset, veh)
+            volts[:, :, k * S:(k + 1) * S] = lagged[id(veh)]
             veh = _without_lag(veh)
         vehicles.extend([veh] * S)
 

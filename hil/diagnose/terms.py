@@ -29,7 +29,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil.diagnose.data import FlightData
+from hil.diagnose.intervals import interval_quantile
 from hil.diagnose.segments import SegmentPlan, voltage_grid
+from hil.diagnose.smoothing import savgol_coefficients, savgol_smooth
 from hil.model.dynamics import plant_params, rates
 from hil.model.force_terms import DOFS, INPUT_TERMS, N_TERMS, STATE_TERMS, TERMS, THRUSTER_TERMS, \
     coefficient_unit, input_force, input_term_values, state_term_values, words
@@ -51,12 +53,10 @@ def _uniform(t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
 
 def local_quadratic(grid_y: np.ndarray, dt_s: float, half_s: float) -> np.ndarray:
     """Savitzky-Golay smoothing (quadratic, centred) of a uniformly sampled signal."""
-    from scipy.signal import savgol_filter
-
     n = max(int(round(half_s / dt_s)), 1)
     if len(grid_y) < 2 * n + 1:
         return grid_y.copy()
-    return savgol_filter(grid_y, 2 * n + 1, 2, mode="interp")
+    return savgol_smooth(grid_y, 2 * n + 1, 2)
 
 
 def _quaternion(roll, pitch, yaw) -> np.ndarray:
@@ -187,10 +187,8 @@ def residual_forces(data: FlightData, vehicle: Vehicle, plan: SegmentPlan,
         dnu = nu[ends] - nu[starts]
         integral = cum_f[k, ends] - cum_f[k, starts]
         force[dof] = float(inertia[dof]) * (dnu - integral) / window_s
-    from scipy.signal import savgol_coeffs
-
     half = max(int(round(SMOOTH_HALF_S / dt)), 1)
-    gain = float(np.sqrt(np.sum(savgol_coeffs(2 * half + 1, 2) ** 2)))
+    gain = float(np.sqrt(np.sum(savgol_coefficients(2 * half + 1, 2) ** 2)))
     floor = {d: float(inertia[d]) * np.sqrt(2.0) * gain * ch[_VELOCITY_CHANNEL[d]].noise / window_s for d in dofs}
     spread = theta.std(axis=0)
     usable = spread > 1e-9
@@ -273,8 +271,6 @@ def _ols(X: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _cluster_intervals(X: np.ndarray, y: np.ndarray, coef: np.ndarray, cluster: np.ndarray) -> np.ndarray:
-    from scipy.stats import t as student_t
-
     k = X.shape[1]
     if k == 0:
         return np.zeros((0, 2))
@@ -288,7 +284,7 @@ def _cluster_intervals(X: np.ndarray, y: np.ndarray, coef: np.ndarray, cluster: 
         meat += np.outer(s, s)
     G = len(groups)
     cov = bread @ meat @ bread * G / max(G - 1, 1)
-    q = float(student_t.ppf(0.975, max(G - k, 1)))
+    q = interval_quantile(G, k)
     sd = np.sqrt(np.clip(np.diag(cov), 0, None))
     return np.stack([coef - q * sd, coef + q * sd], axis=1)
 
