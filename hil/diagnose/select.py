@@ -64,6 +64,19 @@ def information_criteria(train: Replay, nominal_train: Replay, k: int) -> tuple[
     return d + 2 * k, d + k * math.log(n)
 
 
+def lowers_the_cost(fit: CandidateFit, nominal_train: Replay) -> bool:
+    """Whether a fit lowered the training cost below the nominal model's by more than its
+    parameters' BIC penalty, before the overdispersion scaling of information_criteria.
+
+    A second effect of a flight shows so against the nominal model too: its own share of
+    the residual goes whatever the first effect leaves. The scaled BIC would hide it (the
+    first effect's large residual is the dispersion that divides it)."""
+    if fit.failed or fit.train is None:
+        return False
+    k = sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False) and p not in fit.tied)
+    return nominal_train.cost - fit.train.cost > k * math.log(max(fit.train.n_equiv, 2.0))
+
+
 def score(fit: CandidateFit, nominal_train: Replay, nominal_test: Replay, data: FlightData) -> Score:
     base = total_of(nominal_test.stats, data)
     k = sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False) and p not in fit.tied)

@@ -18,7 +18,7 @@ from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, 
 from hil.diagnose.follows import follows_words
 from hil.diagnose.joint import split_fit
 from hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, term_search
-from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, score
+from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, lowers_the_cost, score
 from hil.diagnose.terms import ResidualForces, residual_forces
 from hil.model.effects import EXTRA_FORCE
 from hil.errors import UserError
@@ -229,6 +229,11 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                 if sc.status == "fitted":
                     cache[(c.effect,)] = single(c, f, sc)
             current = cache.get((decision.chosen,)) if decision.chosen is not None else None
+            # The further rounds try only the effects whose fit against the nominal model
+            # already lowered its cost by more than their parameters' worth: a flight's
+            # second effect does (tested on the two-effect blind set), and each round costs
+            # as many fits as it has candidates.
+            promising = {f.effect for f in fits if lowers_the_cost(f, ntr)}
             # Further effects, each against the model with the set so far; after each, the
             # whole set is refitted together against the nominal model.
             while current is not None and len(current.parts) <= options.max_further_effects:
@@ -237,7 +242,8 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                               f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor")
                     break
                 t3 = time.perf_counter()
-                step = _further_effect(data, plan, current.vehicle(vehicle), list(current.effects), options)
+                step = _further_effect(data, plan, current.vehicle(vehicle), list(current.effects), options,
+                                       promising)
                 timings[f"further_{len(current.parts)}_s"] = time.perf_counter() - t3
                 if isinstance(step, str):
                     search = step
@@ -341,17 +347,20 @@ def _headline(loc: Localisation, forces: ResidualForces) -> str:
 
 
 def _further_effect(data: FlightData, plan: SegmentPlan, model: Vehicle, found: list[str],
-                    options: Options) -> FurtherEffect | str:
+                    options: Options, promising: set[str]) -> FurtherEffect | str:
     """One more round of the library against `model` (the vehicle with the effects found so
-    far): the named effect, or why none was added."""
+    far), over the `promising` effects: the named effect, or why none was added."""
+    if not promising - set(found):
+        return ("no further effect sought: no other effect lowered the nominal model's cost "
+                "by more than its parameters' worth")
     ctx = make_context(data, model, plan)
     ntr = replay_frozen(ctx, "train", [(None, None)])[0]
     nte = replay_frozen(ctx, "test", [(None, None)])[0]
     if isinstance(ntr, Exception) or isinstance(nte, Exception):
         return "no further effect sought: the augmented model does not run from this flight's states"
-    cands = [c for c in library(model, data)[0] if c.effect not in found]
+    cands = [c for c in library(model, data)[0] if c.effect not in found and c.effect in promising]
     if not cands:
-        return "no further effect sought: every candidate is already in the model"
+        return "no further effect sought: every promising candidate is already in the model"
     fits = _fit_all(ctx, cands, ntr, nte, options.workers, lambda d, n: None)
     scores = [score(f, ntr, nte, data) for f in fits]
     decision = decide(scores)
