@@ -292,8 +292,10 @@ def _cluster_intervals(X: np.ndarray, y: np.ndarray, coef: np.ndarray, cluster: 
 EXHAUSTIVE = 3  # supports of up to this many terms are all tried
 
 
-def _exhaustive(Zt: np.ndarray, yt: np.ndarray, Zh: np.ndarray, yh: np.ndarray, upto: int):
-    """(support, held-out MSE) of every support of 1..upto columns, fitted on (Zt, yt)."""
+def _exhaustive(Zt: np.ndarray, yt: np.ndarray, Zh: np.ndarray, yh: np.ndarray,
+                upto: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Every support of 1..upto columns fitted on (Zt, yt), by size: (supports (C, size),
+    held-out MSE (C,), inf where the fit is not finite), all at once from the Gram matrices."""
     from itertools import combinations
 
     k = Zt.shape[1]
@@ -301,8 +303,9 @@ def _exhaustive(Zt: np.ndarray, yt: np.ndarray, Zh: np.ndarray, yh: np.ndarray, 
     Gh, bh, yy = Zh.T @ Zh, Zh.T @ yh, float(yh @ yh)
     n = len(yh)
     ridge = 1e-9 * np.trace(G) / max(k, 1)
+    out = []
     for size in range(1, upto + 1):
-        combos = np.array(list(combinations(range(k), size)), dtype=int)
+        combos = np.array(list(combinations(range(k), size)), dtype=int).reshape(-1, size)
         if len(combos) == 0:
             continue
         Gs = G[combos[:, :, None], combos[:, None, :]] + ridge * np.eye(size)[None]
@@ -313,9 +316,9 @@ def _exhaustive(Zt: np.ndarray, yt: np.ndarray, Zh: np.ndarray, yh: np.ndarray, 
             continue
         Ghs = Gh[combos[:, :, None], combos[:, None, :]]
         sse = yy - 2.0 * np.einsum("ck,ck->c", c, bh[combos]) + np.einsum("ck,ckj,cj->c", c, Ghs, c)
-        for sup, e in zip(combos, sse / n):
-            if np.isfinite(e):
-                yield tuple(int(i) for i in sup), float(max(e, 0.0))
+        mse = np.maximum(sse / n, 0.0)
+        out.append((combos, np.where(np.isfinite(mse), mse, np.inf)))
+    return out
 
 
 def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.ndarray | None = None) -> TermFit:
@@ -349,10 +352,14 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
     # Every support of up to EXHAUSTIVE terms too (closed form from the Gram matrices, all at
     # once): STLSQ and forward selection follow the strongest correlate (on a sinking vehicle
     # the heave speed w, which the missing force drives) and may never visit the right pair.
-    for sup, mse in _exhaustive(Z[train], y[train], Z[test], y[test], min(EXHAUSTIVE, max_terms)):
-        if sup not in supports:
-            supports[sup] = mse
-            path.append((float("nan"), tuple(TERMS[cols[i]].name for i in sup), mse))
+    # A support the path scored keeps the path's score; of the thousands of others only those
+    # within one standard error of the best can be chosen, so only those become tuples.
+    groups = _exhaustive(Z[train], y[train], Z[test], y[test], min(EXHAUSTIVE, max_terms))
+    for combos, mse in groups:
+        for sup in supports:
+            if len(sup) == combos.shape[1]:
+                mse[np.all(combos == np.array(sup), axis=1)] = np.inf
+
     # Held-out error per segment, for the standard error of the best.
     def per_segment(sup):
         sol = _ols(Z[train][:, list(sup)], y[train]) if sup else np.zeros(0)
@@ -362,9 +369,21 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
         return np.array([np.mean(err[s == g] ** 2) for g in u])
 
     best = min(supports, key=supports.get)
+    best_mse = supports[best]
+    for combos, mse in groups:  # the first of equals wins, as in the path's order
+        i = int(np.argmin(mse))
+        if mse[i] < best_mse:
+            best, best_mse = tuple(int(j) for j in combos[i]), float(mse[i])
     per = per_segment(best)
     se = float(np.std(per, ddof=1) / np.sqrt(len(per))) if len(per) > 1 else 0.0
-    ok = [s for s in supports if supports[s] <= supports[best] + se]
+    bound = best_mse + se
+    for combos, mse in groups:
+        for i in np.nonzero(mse <= bound)[0]:
+            sup = tuple(int(j) for j in combos[i])
+            if sup not in supports:
+                supports[sup] = float(mse[i])
+                path.append((float("nan"), tuple(TERMS[cols[j]].name for j in sup), supports[sup]))
+    ok = [s for s in supports if supports[s] <= bound]
     chosen = min(ok, key=lambda s: (len(s), supports[s]))
     # Final coefficients on every window (train and held out), in the terms' own units.
     Xs = X[:, list(chosen)]

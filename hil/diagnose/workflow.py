@@ -276,6 +276,14 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                     cache[(EXTRA_FORCE,)] = alone
                     if current is None:
                         current = alone
+                    elif alone.gap <= NOTHING_LEFT_GAP:
+                        # Beside terms that leave the gap within the margin of the noise floor,
+                        # no library effect can worsen it by the margin when dropped: the
+                        # pruning would drop each, so the set is not refitted to find that out.
+                        log.append(f"the found terms alone leave {alone.gap:.2f} x noise, within "
+                                   f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor: "
+                                   f"{' + '.join(current.effects)} not kept beside them")
+                        current = alone
                     else:
                         log.append(f"the found terms alone leave {alone.gap:.2f} x noise against "
                                    f"{left:.2f} with {' + '.join(current.effects)}")
