@@ -132,9 +132,10 @@ def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_tha
         assert rmse < 0.5 * sensor[channel], channel
 
 
-def test_the_compiled_sample_interpolation_gives_the_numpy_predictions(monkeypatch):
+def test_the_compiled_sample_interpolation_gives_the_numpy_residuals(monkeypatch):
     from hil.diagnose.data import prepare
-    from hil.diagnose.segments import plan_segments, predictions, segment_set
+    from hil.diagnose.replays import row_layout
+    from hil.diagnose.segments import plan_segments, residual_rows, segment_set
     from hil.link.flightlog import read_flight
     from hil.model import batch_kernel
     from hil.model.programmes import programme
@@ -156,13 +157,29 @@ def test_the_compiled_sample_interpolation_gives_the_numpy_predictions(monkeypat
     x0[7:13] += rng.normal(0.0, 0.02, x0[7:13].shape)  # three different variants
     traj = simulate_batch(x0, np.tile(sset.volts, (1, 1, K)), plan.dt_s, vehicle)
     bias = rng.normal(0.0, 1e-3, (K, 3))
-    fast = predictions(traj, sset, bias)
+    rows = row_layout(data, sset)
+    layout = [(name, rows.slices[name]) for name in rows.channels]
+    assert "yaw_rad" in rows.channels and "r_rad_s" in rows.channels
+    fast = residual_rows(traj, sset, bias, layout, rows.n)
     monkeypatch.setattr(batch_kernel, "sampler", lambda: None)
-    slow = predictions(traj, sset, bias)
-    assert list(fast) == list(slow) and "yaw_rad" in fast and "r_rad_s" in fast
-    for name in slow:
-        assert fast[name].shape == slow[name].shape == (K, len(sset.samples[name].y))
-        assert np.allclose(fast[name], slow[name], rtol=0, atol=1e-12), name
+    slow = residual_rows(traj, sset, bias, layout, rows.n)
+    assert fast.shape == slow.shape == (K, rows.n)
+    assert np.allclose(fast, slow, rtol=0, atol=1e-12)
+    # Each block is its channel's model minus measurement, by hand at a few samples: the
+    # modelled yaw rate with the variant's gyro bias, the yaw angle wrapped.
+    from hil.core.attitude import euler_from_quaternion, wrap_pi
+
+    for name in ("r_rad_s", "yaw_rad"):
+        sm, sl = sset.samples[name], rows.slices[name]
+        for k in range(K):
+            for m in (0, len(sm.y) // 2, len(sm.y) - 1):
+                col, i0, f = k * sset.n + sm.seg[m], sm.step[m], sm.frac[m]
+                state = traj[i0, :, col] * (1.0 - f) + traj[min(i0 + 1, len(traj) - 1), :, col] * f
+                if name == "r_rad_s":
+                    want = state[12] + bias[k, 2] - sm.y[m]
+                else:
+                    want = wrap_pi(euler_from_quaternion(*(float(v) for v in state[3:7]))[2] - sm.y[m])
+                assert fast[k, sl][m] == pytest.approx(want, abs=1e-12), (name, k, m)
 
 
 def test_the_compiled_normal_equations_are_numpys_to_the_last_bit(monkeypatch):

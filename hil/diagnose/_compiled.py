@@ -16,19 +16,20 @@ from hil.model._compiled import _cached
 @_cached
 def segment_sums(seg, jt, je, r, B, D, g_eta):
     """B[s] += jt_i^T je_i, D[s] += je_i^T je_i (upper triangle, mirrored after) and
-    g_eta[s] += je_i r_i over rows i of segment s = seg[i]; the arrays start at zero."""
-    n, k = jt.shape
-    m = je.shape[1]
+    g_eta[s] += je_i r_i over samples i of segment s = seg[i]; the arrays start at zero.
+    jt (k, n) and je (m, n) hold one Jacobian column per row, as replays.py makes them."""
+    k, n = jt.shape
+    m = je.shape[0]
     for i in range(n):
         s = seg[i]
         for a in range(k):
-            ja = jt[i, a]
+            ja = jt[a, i]
             for b in range(m):
-                B[s, a, b] += ja * je[i, b]
+                B[s, a, b] += ja * je[b, i]
         for a in range(m):
-            ea = je[i, a]
+            ea = je[a, i]
             for b in range(a, m):
-                D[s, a, b] += ea * je[i, b]
+                D[s, a, b] += ea * je[b, i]
             g_eta[s, a] += ea * r[i]
     for s in range(D.shape[0]):
         for a in range(m):

@@ -53,8 +53,10 @@ def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int,
     A = jt.T @ jt
     g_theta = jt.T @ r
     if _segment_sums is not None:
-        B, D, g_eta = _segment_sums(np.ascontiguousarray(seg, dtype=np.int64), np.ascontiguousarray(jt, dtype=float),
-                                    np.ascontiguousarray(je, dtype=float), np.ascontiguousarray(r, dtype=float),
+        # The Jacobians come as transposes of (columns, samples) arrays (replays.py): the
+        # compiled sums read those rows along the samples, with no copy.
+        B, D, g_eta = _segment_sums(np.ascontiguousarray(seg, dtype=np.int64), np.ascontiguousarray(jt.T, dtype=float),
+                                    np.ascontiguousarray(je.T, dtype=float), np.ascontiguousarray(r, dtype=float),
                                     np.zeros((S, k, m)), np.zeros((S, m, m)), np.zeros((S, m)))
         return _with_prior(A, B, D, g_theta, g_eta, ev, nuis)
     B = np.empty((S, k, m))
@@ -233,7 +235,7 @@ def _merge(base: Evaluation, new: Evaluation, take: np.ndarray, rows: Rows) -> E
         raw[name] = np.where(m, new.raw[name], base.raw[name])
     out = Evaluation(base.theta, np.where(take[:, None], new.eta, base.eta), np.where(mask, new.r, base.r), raw)
     if base.j_eta is not None and new.j_eta is not None:
-        out.j_eta = np.where(mask[:, None], new.j_eta, base.j_eta)
+        out.j_eta = np.where(mask[None, :], new.j_eta.T, base.j_eta.T).T  # stays a transpose (see normal_equations)
         out.j_theta = base.j_theta
     return out
 

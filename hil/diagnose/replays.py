@@ -15,7 +15,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from hil.diagnose.data import FlightData
-from hil.diagnose.segments import SegmentSet, Variant, residuals, simulate
+from hil.diagnose.segments import SegmentSet, Variant, residual_rows, simulate
 
 MAX_BATCH_COLUMNS = 3000  # bounds memory of one replay (steps x 13 x columns doubles)
 
@@ -165,30 +165,29 @@ class Problem:
                 offsets.append(self._offsets(e))
         return variants, offsets, steps
 
-    def evaluation(self, req: Request, res: dict[str, np.ndarray], steps: list[float]) -> Evaluation:
-        """Turn replayed residuals (K, M) per channel into weighted rows and Jacobians."""
+    def evaluation(self, req: Request, res: np.ndarray, steps: list[float]) -> Evaluation:
+        """Turn replayed residuals (K, rows), unweighted, into weighted rows and Jacobians."""
         with np.errstate(all="ignore"):  # a diverged replay is non-finite; it is rejected, not an error
             return self._evaluation(req, res, steps)
 
-    def _evaluation(self, req: Request, res: dict[str, np.ndarray], steps: list[float]) -> Evaluation:
-        n = self.rows.n
-        K = next(iter(res.values())).shape[0]
-        stacked = np.empty((K, n))
-        for name in self.rows.channels:
-            stacked[:, self.rows.slices[name]] = res[name]
-        stacked *= self.rows.weight[None, :]
-        raw = {name: res[name][0] for name in self.rows.channels}
+    def _evaluation(self, req: Request, res: np.ndarray, steps: list[float]) -> Evaluation:
+        raw = {name: res[0, self.rows.slices[name]].copy() for name in self.rows.channels}
+        stacked = res * self.rows.weight[None, :]
         ev = Evaluation(req.theta.copy(), req.eta.copy(), stacked[0], raw)
         if req.jac:
-            k = len(req.theta)
+            # The difference quotients as rows (columns x samples, C order), handed on as
+            # their transposes: the normal equations read each column along the samples.
             act = np.nonzero(req.active)[0]
-            jt = np.zeros((n, k))
-            if len(act):
-                jt[:, act] = ((stacked[1:1 + len(act)] - stacked[0]) / np.array(steps)[:, None]).T
-            je = ((stacked[1 + len(act):] - stacked[0]) / np.array(self.nuis.step)[:, None]).T
-            jt[~np.isfinite(jt)] = 0.0
-            je[~np.isfinite(je)] = 0.0
-            ev.j_theta, ev.j_eta = jt, je
+            diff = stacked[1:] - stacked[0]
+            diff /= np.concatenate([np.asarray(steps, dtype=float), np.asarray(self.nuis.step, dtype=float)])[:, None]
+            diff[~np.isfinite(diff)] = 0.0
+            a = len(act)
+            if a == len(req.theta):
+                jt_rows = diff[:a]
+            else:
+                jt_rows = np.zeros((len(req.theta), self.rows.n))
+                jt_rows[act] = diff[:a]
+            ev.j_theta, ev.j_eta = jt_rows.T, diff[a:].T
         return ev
 
 
@@ -197,6 +196,9 @@ def evaluate_many(problems: Sequence[Problem], requests: Sequence[Request]) -> l
     if not problems:
         return []
     data, sset = problems[0].data, problems[0].sset
+    # Every problem of one flight and segment set has the same rows (row_layout of the two).
+    rows = problems[0].rows
+    layout = [(name, rows.slices[name]) for name in rows.channels]
     out: list[Evaluation | Exception | None] = [None] * len(problems)
     plans = []
     for i, (p, r) in enumerate(zip(problems, requests)):
@@ -215,12 +217,13 @@ def evaluate_many(problems: Sequence[Problem], requests: Sequence[Request]) -> l
         variants = [v for i in chunk for v in plans[i][0]]
         offsets = [o for i in chunk for o in plans[i][1]]
         with np.errstate(all="ignore"):
-            res = residuals(simulate(data, sset, variants, offsets), sset)
+            traj, bias = simulate(data, sset, variants, offsets)
+            res = residual_rows(traj, sset, bias, layout, rows.n)
+        del traj
         start = 0
         for i in chunk:
             count = len(plans[i][0])
-            part = {c: r[start:start + count] for c, r in res.items()}
-            out[i] = problems[i].evaluation(requests[i], part, plans[i][2])
+            out[i] = problems[i].evaluation(requests[i], res[start:start + count], plans[i][2])
             start += count
         chunk, width = [], 0
 

@@ -277,8 +277,10 @@ def lagged_voltages(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> np.
 
 
 def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
-             offsets: Sequence[np.ndarray | None] | None = None) -> dict[str, np.ndarray]:
-    """Replay every segment of the set under every variant; channel -> predictions (K, M).
+             offsets: Sequence[np.ndarray | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Replay every segment of the set under every variant: the states (steps + 1, 13, K * S),
+    column k * S + s for variant k and segment s, and each variant's gyro bias (K, 3), which
+    residual_rows adds to the modelled rates.
 
     offsets[k] (13, S) is added to variant k's state at each window start (the per-segment
     initial-state corrections that multiple shooting estimates alongside the effect).
@@ -326,7 +328,7 @@ def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
         if off is not None:
             x0 = x0 + off
         traj = simulate_batch(x0, volts, plan.dt_s, vehicles, inputs=inputs)
-    return predictions(traj, sset, bias)
+    return traj, bias
 
 
 def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict[str, np.ndarray]:
@@ -349,36 +351,78 @@ def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict
     return out
 
 
-def predictions(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray) -> dict[str, np.ndarray]:
-    """Model values at each measured sample: linear interpolation between steps.
+def residual_rows(traj: np.ndarray, sset: SegmentSet, bias: np.ndarray,
+                  layout: Sequence[tuple[str, slice]], n: int) -> np.ndarray:
+    """Model minus measurement at every sample, (K, n): channel `name` in columns `slice` of
+    the layout (the fit's stacked rows), angles wrapped to [-pi, pi).
 
-    The interpolation runs compiled where numba is installed (numpy's gathers were a third of
-    a replay's cost), else on numpy (_sample_numpy: the same formula; tests hold the two
-    equal). The Euler angles stay on numpy, whose vectorised atan2 beats a compiled loop."""
+    The model's value at a sample is linear interpolation between steps, compiled where numba
+    is installed (numpy's gathers were a third of a replay's cost), else on numpy
+    (_sample_numpy: the same formula; tests hold the two equal), one pass for all channels
+    sampled at the same instants (ATTITUDE's angles and rates). The Euler angles stay on
+    numpy, whose vectorised atan2 beats a compiled loop. Written straight into the rows: one
+    array for every fit a batch serves, not a dictionary of channels copied into each fit's."""
     sample = batch_kernel.sampler() or _sample_numpy
     traj = np.ascontiguousarray(traj, dtype=float)
     K, S = bias.shape[0], sset.n
-    out: dict[str, np.ndarray] = {}
-    for name, sm in sset.samples.items():
-        key = ("samples_i64", name)
-        if key not in sset.cache:
-            sset.cache[key] = (np.ascontiguousarray(sm.seg, dtype=np.int64), np.ascontiguousarray(sm.step, dtype=np.int64),
-                               np.ascontiguousarray(sm.frac, dtype=float))
-        seg, step, frac = sset.cache[key]
-        if name in _STATE_INDEX:
-            val = sample(traj, np.array([_STATE_INDEX[name]], dtype=np.int64), S, seg, step, frac, K,
-                         np.empty((1, K, len(seg))))[0]
-            if name in RATE_CHANNELS:
-                val += bias[:, RATE_CHANNELS.index(name)][:, None]
-            out[name] = val
-        elif name not in out:
-            q = sample(traj, _QUATERNION_ROWS, S, seg, step, frac, K, np.empty((4, K, len(seg))))
-            angles = euler_from_quaternion(q[0], q[1], q[2], q[3])
-            # The three angles usually come from one message: one interpolation serves all.
-            for other, value in zip(("roll_rad", "pitch_rad", "yaw_rad"), angles):
-                if other == name or (other in sset.samples and _same_times(sset, name, other)):
-                    out[other] = value
-    return {name: out[name] for name in sset.samples}  # in the samples' order
+    out = np.empty((K, n))
+    where = dict(layout)
+    for group in _sample_groups(sset, tuple(where)):
+        seg, step, frac = group.where
+        values = sample(traj, group.state_rows, S, seg, step, frac, K, np.empty((len(group.state_rows), K, len(seg))))
+        angles = None
+        for name in group.names:
+            sm, sl = sset.samples[name], where[name]
+            if name in _STATE_INDEX:
+                val = values[group.state_rows_of[name]]
+                if name in RATE_CHANNELS:
+                    val += bias[:, RATE_CHANNELS.index(name)][:, None]
+                np.subtract(val, sm.y[None, :], out=out[:, sl])
+                continue
+            if angles is None:
+                q = values[group.quaternion:group.quaternion + 4]
+                angles = dict(zip(("roll_rad", "pitch_rad", "yaw_rad"), euler_from_quaternion(q[0], q[1], q[2], q[3])))
+            out[:, sl] = wrap_pi(angles[name] - sm.y[None, :])
+    return out
+
+
+@dataclass(frozen=True)
+class _SampleGroup:
+    """Channels sampled at the same instants of a segment set: one interpolation pass."""
+
+    names: tuple[str, ...]
+    where: tuple[np.ndarray, np.ndarray, np.ndarray]  # seg, step, frac (int64, int64, float)
+    state_rows: np.ndarray  # the state rows to interpolate (int64)
+    state_rows_of: dict[str, int]  # state channel -> its row of the interpolated values
+    quaternion: int  # where the quaternion's four rows start, -1 without an angle channel
+
+
+def _sample_groups(sset: SegmentSet, names: tuple[str, ...]) -> list[_SampleGroup]:
+    key = ("sample_groups", names)
+    if key in sset.cache:
+        return sset.cache[key]
+    groups: list[list[str]] = []
+    for name in names:
+        home = next((g for g in groups if _same_times(sset, g[0], name)), None)
+        if home is None:
+            groups.append([name])
+        else:
+            home.append(name)
+    out = []
+    for g in groups:
+        sm = sset.samples[g[0]]
+        rows = [_STATE_INDEX[c] for c in g if c in _STATE_INDEX]
+        quaternion = -1
+        if any(c not in _STATE_INDEX for c in g):
+            quaternion = len(rows)
+            rows += list(_QUATERNION_ROWS)
+        out.append(_SampleGroup(tuple(g), (np.ascontiguousarray(sm.seg, dtype=np.int64),
+                                           np.ascontiguousarray(sm.step, dtype=np.int64),
+                                           np.ascontiguousarray(sm.frac, dtype=float)),
+                                np.array(rows, dtype=np.int64),
+                                {c: i for i, c in enumerate(c for c in g if c in _STATE_INDEX)}, quaternion))
+    sset.cache[key] = out
+    return out
 
 
 _QUATERNION_ROWS = np.arange(3, 7, dtype=np.int64)
@@ -406,14 +450,5 @@ def _same_times(sset: SegmentSet, a: str, b: str) -> bool:
     return sset.cache[key]
 
 
-def residuals(pred: dict[str, np.ndarray], sset: SegmentSet) -> dict[str, np.ndarray]:
-    """Model minus measurement per channel (K, M); angles wrapped to [-pi, pi)."""
-    out = {}
-    for name, p in pred.items():
-        r = p - sset.samples[name].y[None, :]
-        out[name] = wrap_pi(r) if name in ("roll_rad", "pitch_rad", "yaw_rad") else r
-    return out
-
-
-__all__ = ["CHANNELS", "SegmentPlan", "SegmentSet", "Variant", "plan_segments", "predictions",
-           "residuals", "segment_set", "simulate", "voltage_grid", "measured_states"]
+__all__ = ["CHANNELS", "SegmentPlan", "SegmentSet", "Variant", "plan_segments", "residual_rows",
+           "segment_set", "simulate", "voltage_grid", "measured_states"]
