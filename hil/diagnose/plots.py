@@ -87,23 +87,28 @@ def plot_residuals(d: Diagnosis, path: Path) -> None:
                              gridspec_kw={"width_ratios": [4, 1]})
     for row, name in zip(axes, chans):
         noise = d.data.channels[name].noise
-        before_all, after_all = [], []
+        before_all, after_all, ts, rbs, ras = [], [], [], [], []
         for t, seg, y, nom, aug, held in _tracks(d, name):
             rb, ra = (nom - y) / noise, (aug - y) / noise
-            # pixel markers: a 6-minute flight has ~20,000 residuals per channel, and "."
-            # markers of a pixel's size took seconds to draw
-            row[0].plot(t, rb, ",", color="tab:red")
-            row[0].plot(t, ra, ",", color="tab:blue")
+            ts.append(t)
+            rbs.append(rb)
+            ras.append(ra)
             if held:
                 before_all.append(rb)
                 after_all.append(ra)
+        if ts:
+            # pixel markers, one artist per model: a 6-minute flight has ~20,000 residuals per
+            # channel in 120 segments; "." markers, or an artist per segment, took seconds
+            t = np.concatenate(ts)
+            row[0].plot(t, np.concatenate(rbs), ",", color="tab:red")
+            row[0].plot(t, np.concatenate(ras), ",", color="tab:blue")
         row[0].set_ylabel(f"{name}\n[noise]")
         if before_all:
             b, a = np.concatenate(before_all), np.concatenate(after_all)
             lim = max(np.percentile(np.abs(b), 99), 3.0)
             bins = np.linspace(-lim, lim, 41)
-            row[1].hist(b, bins=bins, color="tab:red", alpha=0.6, label="nominal")
-            row[1].hist(a, bins=bins, color="tab:blue", alpha=0.6, label="augmented")
+            row[1].hist(b, bins=bins, color="tab:red", alpha=0.6, label="nominal", histtype="stepfilled")
+            row[1].hist(a, bins=bins, color="tab:blue", alpha=0.6, label="augmented", histtype="stepfilled")
     axes[0, 0].set_title("residuals (model - measured) in units of sensor noise: red nominal, blue augmented", fontsize=9)
     axes[0, 1].set_title("held out", fontsize=9)
     axes[0, 1].legend(fontsize=7)
