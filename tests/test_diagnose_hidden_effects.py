@@ -149,3 +149,25 @@ def test_a_flight_with_a_tethers_drag_and_a_gyro_bias_names_both_and_writes_both
 def test_a_single_effect_found_down_to_the_noise_floor_stops_the_search(diagnosed):
     _, d = diagnosed("current")
     assert d.effects == ["current"] and "noise floor" in d.further_search
+
+
+def test_an_effect_named_first_in_the_place_of_the_true_one_is_swapped_out(tmp_path):
+    """A thruster lag with a CB offset (a flight of the blind bench's two-effect set, seed
+    20311217): added mass, which also slows the response, is named first and the lag then
+    closes only 13% of what is left (15% needed). The swap replaces it: exactly the two."""
+    import random
+
+    from hil.diagnose.harness import draw_effect
+
+    seed = 20311217
+    offset = draw_effect("cb_offset", random.Random(seed + 1))
+    truth = fly_hidden("thruster_lag", seed, tmp_path / "pair.tlog", duration_s=120.0, also={"cb_offset": offset})
+    d = diagnose(truth.path, load_vehicle(), Options(progress=False))
+    assert sorted(d.effects) == ["cb_offset", "thruster_lag"], d.set_log
+    assert any(line.startswith("swapped to cb_offset + thruster_lag") for line in d.set_log), d.set_log
+    found = {f.effect: f for f in [d.chosen, *(x.fit for x in d.further)]}
+    for effect, params in (("thruster_lag", truth.parameters), ("cb_offset", offset)):
+        fit = found[effect]
+        for name, value in params.items():
+            assert float(fit.theta[fit.params.index(name)]) == pytest.approx(value, rel=0.10), (effect, name)
+    assert d.gap_after.total < 1.2 and d.verdict == "named"

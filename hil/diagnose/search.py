@@ -10,6 +10,11 @@ the earlier ones added). Two things keep it honest:
   refitted without it); one whose removal does not worsen the held-out gap by the naming
   margin goes. Of several that may go, the found terms go first (a named effect that fits
   as well is preferred), then the one whose removal costs least.
+- **Swap.** A set of two or more that still leaves the gap above the floor may hold a wrong
+  first name in a right one's place (added mass for a thruster lag: both slow the response).
+  Each of its library effects is replaced in turn by each effect that lowered the nominal
+  model's cost on its own, the set refitted together; the best replacement is taken if it
+  beats the set's held-out gap by the naming margin (and the set is pruned again).
 
 When the set so found leaves a gap above the noise floor (by the naming margin), the term
 search (hil.diagnose.terms) proposes the missing force as a few catalogue terms; they are
@@ -131,6 +136,49 @@ def prune(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, cache: dict[t
     return Pruning(current, log)
 
 
+def swap(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, pool: list[tuple[Candidate, np.ndarray]],
+         cache: dict[tuple[str, ...], SetFit], fit_many: FitMany, data: FlightData) -> Pruning:
+    """Each library effect of the set replaced in turn by each effect of `pool` (candidate,
+    where its own fit ended) not in it, the new set refitted together; the best is taken if
+    it beats the set's held-out gap by the naming margin.
+
+    Forward selection commits to its first name: on a flight with thruster lag and a CB
+    offset, added mass (which also slows the response) may come first and hold the lag's
+    place, the lag then closing less than the margin of what is left. A set of two or more
+    that leaves the gap far above the floor is the sign; the swap is the way out."""
+    thetas = current.thetas()
+    sets, keys, known = [], set(), []
+    for i, part in enumerate(current.parts):
+        if part.effect == EXTRA_FORCE:
+            continue
+        rest = [(q, thetas[j]) for j, q in enumerate(current.parts) if j != i]
+        for cand, theta in pool:
+            if cand.effect in current.effects:
+                continue
+            key = tuple(sorted([q.effect for q, _ in rest] + [cand.effect]))
+            if key in keys:
+                continue
+            keys.add(key)
+            if key in cache:
+                known.append(cache[key])  # fitted as a set already
+            else:
+                sets.append(rest + [(cand, theta)])
+    log: list[str] = []
+    fitted = fit_sets(ctx, ntr, nte, sets, fit_many, data)
+    for f in fitted:
+        cache[tuple(sorted(f.effects))] = f
+    fits = [f for f in fitted + known if f.ok]
+    if not fits:
+        return Pruning(current, log)
+    best = min(fits, key=lambda f: f.gap)
+    log.append(f"swaps tried: {len(keys)} sets; best {' + '.join(best.effects)} at {best.gap:.2f} x noise "
+               f"against {current.gap:.2f} with {' + '.join(current.effects)}")
+    if best.gap < (1.0 - MIN_IMPROVEMENT) * current.gap:
+        log.append(f"swapped to {' + '.join(best.effects)}: held-out gap {current.gap:.2f} -> {best.gap:.2f} x noise")
+        return Pruning(best, log)
+    return Pruning(current, log)
+
+
 @dataclass
 class TermSearch:
     """What the term search proposed and how its candidate did against the model so far."""
@@ -228,4 +276,4 @@ def gap_total(rep: Replay, data: FlightData) -> float:
     return total_of(rep.stats, data)
 
 
-__all__ = ["MIN_TERM_SHARE", "Pruning", "SetFit", "TermSearch", "fit_sets", "prune", "single", "term_search"]
+__all__ = ["MIN_TERM_SHARE", "Pruning", "SetFit", "TermSearch", "fit_sets", "prune", "single", "swap", "term_search"]

@@ -17,7 +17,7 @@ from hil.diagnose.localise import Localisation, localise
 from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
 from hil.diagnose.follows import follows_words
 from hil.diagnose.joint import split_fit
-from hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, term_search
+from hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, swap, term_search
 from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, lowers_the_cost, score
 from hil.diagnose.terms import ResidualForces, residual_forces
 from hil.model.effects import EXTRA_FORCE
@@ -261,6 +261,15 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
             if current is not None and len(current.parts) > 1:
                 pr = prune(ctx, ntr, nte, current, cache, fit_many, data)
                 current, log = pr.final, log + pr.log
+            if current is not None and len(current.parts) > 1 and current.gap > NOTHING_LEFT_GAP:
+                t5 = time.perf_counter()
+                pool = [(c, f.theta) for c, f in zip(cands, fits) if f.effect in promising]
+                sw = swap(ctx, ntr, nte, current, pool, cache, fit_many, data)
+                log += sw.log
+                if sw.final is not current:
+                    pr = prune(ctx, ntr, nte, sw.final, cache, fit_many, data)
+                    current, log = pr.final, log + pr.log
+                timings["swap_s"] = time.perf_counter() - t5
             # The term search: when what the library found leaves a gap above the floor. The
             # terms are sought against the nominal model (an effect the library lacks is often
             # "explained" in part by a wrong one, whose residual no longer shows the right
