@@ -226,7 +226,9 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     if d.chosen is not None:
         L += _parameter_table(d.chosen.effect, js["parameters"])
     for f in js["further_effects"]:
-        L.append(f"**Also: `{f['effect']}`** - against the model with the effects above added: {f['reason']} "
+        how = f["reason"] if f["reason"].startswith("swapped in") else \
+            f"against the model with the effects above added: {f['reason']}"
+        L.append(f"**Also: `{f['effect']}`** - {how} "
                  f"(held-out gap {f['gap_before_total']:.2f} -> {f['gap_after_total']:.2f} x noise).\n")
         L += _parameter_table(f["effect"], f["parameters"])
     if d.further_search and d.chosen is not None:

@@ -102,6 +102,7 @@ def fit_sets(ctx: Context, ntr: Replay, nte: Replay, sets: list[list[tuple[Candi
 class Pruning:
     final: SetFit
     log: list[str] = field(default_factory=list)
+    swapped: dict[str, str] = field(default_factory=dict)  # effect swapped in -> why, in words
 
 
 def prune(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, cache: dict[tuple[str, ...], SetFit],
@@ -175,7 +176,11 @@ def swap(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, pool: list[tup
                f"against {current.gap:.2f} with {' + '.join(current.effects)}")
     if best.gap < (1.0 - MIN_IMPROVEMENT) * current.gap:
         log.append(f"swapped to {' + '.join(best.effects)}: held-out gap {current.gap:.2f} -> {best.gap:.2f} x noise")
-        return Pruning(best, log)
+        out = [e for e in current.effects if e not in best.effects]
+        why = {e: f"swapped in for {' + '.join(out)}: held-out gap {current.gap:.2f} -> {best.gap:.2f} x noise "
+                  f"with {' + '.join(best.effects)} refitted together"
+               for e in best.effects if e not in current.effects}
+        return Pruning(best, log, why)
     return Pruning(current, log)
 
 

@@ -209,6 +209,7 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
         further: list[FurtherEffect] = []
         steps: dict[str, FurtherEffect] = {}
         search, log = "", []
+        swapped_in: dict[str, str] = {}  # effect -> how the swap step brought it in
         terms: TermSearch | None = None
         if gap_before.total <= NOTHING_LEFT_GAP:
             # The nominal model agrees with the flight to the noise floor: nothing to name.
@@ -266,7 +267,9 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                 pool = [(c, f.theta) for c, f in zip(cands, fits) if f.effect in promising]
                 sw = swap(ctx, ntr, nte, current, pool, cache, fit_many, data)
                 log += sw.log
-                if sw.final is not current:
+                if sw.swapped:
+                    swapped_in.update(sw.swapped)
+                    search = f"{search}; then {'; '.join(sw.swapped.values())}" if search else next(iter(sw.swapped.values()))
                     pr = prune(ctx, ntr, nte, sw.final, cache, fit_many, data)
                     current, log = pr.final, log + pr.log
                 timings["swap_s"] = time.perf_counter() - t5
@@ -318,8 +321,9 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
             chosen = part_fit[0]
             for part, pf in zip(current.parts[1:], part_fit[1:]):
                 st = steps.get(part.effect)
-                reason = st.decision.reason if st is not None else (terms.reason if part.effect == EXTRA_FORCE and terms
-                                                                    else "")
+                reason = (swapped_in[part.effect] if part.effect in swapped_in else
+                          st.decision.reason if st is not None else
+                          terms.reason if part.effect == EXTRA_FORCE and terms else "")
                 further.append(FurtherEffect(Decision(part.effect, part.effect, [], reason), pf, part,
                                              st.scores if st else [], st.fits if st else [],
                                              st.gap_before if st else gap_before, gap_of(after_test.stats, data)))
