@@ -135,7 +135,8 @@ def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_tha
 def test_the_compiled_sample_interpolation_gives_the_numpy_residuals(monkeypatch):
     from hil.diagnose.data import prepare
     from hil.diagnose.replays import row_layout
-    from hil.diagnose.segments import plan_segments, residual_rows, segment_set
+    from hil.diagnose.sampling import residual_rows
+    from hil.diagnose.segments import plan_segments, segment_set
     from hil.link.flightlog import read_flight
     from hil.model import batch_kernel
     from hil.model.programmes import programme

@@ -15,7 +15,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from hil.diagnose.data import FlightData
-from hil.diagnose.segments import SegmentSet, Variant, residual_rows, simulate
+from hil.diagnose.sampling import residual_rows
+from hil.diagnose.segments import SegmentSet, Variant, simulate
 
 MAX_BATCH_COLUMNS = 3000  # bounds memory of one replay (steps x 13 x columns doubles)
 
