@@ -8,8 +8,6 @@ same sums to the last bit). Cached on disk as hil.model._compiled's kernels are.
 
 from __future__ import annotations
 
-import numpy as np
-
 from hil.model._compiled import _cached
 
 

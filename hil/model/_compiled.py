@@ -304,7 +304,7 @@ def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, ga
 @_cached
 def sample_states(traj, rows, S, seg, step, frac, K, out):
     """Linear interpolation of state rows `rows` between steps at each sample, for K variants
-    of S segments (segments.predictions): out[r, k, m] from column k * S + seg[m]."""
+    of S segments (diagnose.sampling.residual_rows): out[r, k, m] from column k * S + seg[m]."""
     last = traj.shape[0] - 1
     M = seg.shape[0]
     for k in range(K):

@@ -69,7 +69,7 @@ def plant_kernel():
 
 def sampler():
     """The compiled sample interpolator of the diagnosis's replays (state rows between steps
-    at each sample), or None without numba (segments.predictions then interpolates on numpy)."""
+    at each sample), or None without numba (sampling.residual_rows then interpolates on numpy)."""
     if not available():
         return None
     from hil.model import _compiled
