@@ -87,3 +87,20 @@ def test_a_compass_deviation_is_unexplained_localised_in_yaw_and_no_term_is_adde
     assert not [e for e in d.effects if e != EXTRA_FORCE]  # never a library name
     assert EXTRA_FORCE not in d.effects  # a sensor effect: no force closes it
     assert d.augmented.effects.active() == ()
+
+
+def test_terms_the_replay_prefers_win_over_the_windows_first_choice(tmp_path):
+    """A buoyant vehicle with a compressible float (the blind bench's seed 20331214, 1.9 l
+    of air): on the windows, heave drag w|w| and the vertical relay fit its heave force best,
+    but they leave the replay 14x the noise off; the best terms without them (depth) replay
+    better, and the found force is the float's: it follows depth."""
+    truth = fly_outside("compressible_float", 20331214, tmp_path / "float.tlog", duration_s=120.0)
+    d = diagnose(truth.path, load_vehicle(), Options(progress=False))
+    assert d.verdict == "unexplained"
+    assert d.terms is not None and d.terms.alternative.startswith("heave: ")
+    kept = d.chosen if d.chosen is not None and d.chosen.effect == EXTRA_FORCE else None
+    assert kept is not None and "heave.depth_m" in kept.params, d.set_log
+    assert "heave.w_abs_w" not in kept.params
+    depth = float(kept.theta[kept.params.index("heave.depth_m")])
+    assert depth > 0.0  # deeper, less air: the vehicle grows heavier (NED +z is down)
+    assert d.gap_after.total < 0.2 * d.gap_before.total

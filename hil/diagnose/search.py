@@ -36,7 +36,7 @@ from hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay
 from hil.diagnose.gap import total_of
 from hil.diagnose.joint import extra_force_candidate, joint
 from hil.diagnose.segments import SegmentPlan
-from hil.diagnose.select import MIN_IMPROVEMENT, Score, score
+from hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Score, score
 from hil.diagnose.terms import ResidualForces, TermFit, find_terms, residual_forces
 from hil.model.effects import EXTRA_FORCE
 from hil.model.vehicle import Vehicle
@@ -196,6 +196,7 @@ class TermSearch:
     score: Score | None = None
     reason: str = ""
     dropped: list[str] = field(default_factory=list)  # proposed terms the replay showed no need of
+    alternative: str = ""  # a DOF's alternative terms that replayed better, in words
 
     @property
     def qualifies(self) -> bool:
@@ -204,9 +205,11 @@ class TermSearch:
 
 def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehicle, fit_many: FitMany,
                 ctx: Context | None = None, reps: tuple[Replay, Replay] | None = None,
-                forces: ResidualForces | None = None) -> TermSearch:
+                forces: ResidualForces | None = None, to_beat: float | None = None) -> TermSearch:
     """Propose terms for the residual forces of `model` (the vehicle with the effects found
-    so far, or the nominal one) and fit them as an [effects.extra_force] candidate against it."""
+    so far, or the nominal one) and fit them as an [effects.extra_force] candidate against it.
+    `to_beat`: the held-out gap the terms must go under to replace what the library found
+    (None: nothing found); only terms that do are refined by their alternatives."""
     bias = variant_of(model).gyro_bias_rad_s
     rf = forces if forces is not None else residual_forces(data, model, plan, gyro_bias_rad_s=bias)
     fits = find_terms(rf)
@@ -228,6 +231,8 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
     cand = extra_force_candidate(base, proposed)
     (fit,) = fit_many(ctx, [cand], ntr, nte, None)
     sc = score(fit, ntr, nte, data)
+    if sc.qualifies and sc.heldout_total > NOTHING_LEFT_GAP and (to_beat is None or sc.heldout_total < to_beat):
+        cand, fit, sc, out.alternative = _alternatives(ctx, data, base, proposed, cand, fit, sc, ntr, nte, fit_many)
     if sc.qualifies and cand.k > 1:
         cand, fit, sc, dropped = _prune_terms(ctx, data, cand, fit, sc, ntr, nte, fit_many)
         out.dropped = dropped
@@ -242,9 +247,34 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
         against = "the nominal model" if model is base else "the model with the effects found before"
         out.reason = (f"the found terms cut the held-out gap by {100 * s.improvement:.0f}% (dBIC {s.delta_bic:+.0f}) "
                       f"against {against}")
+        if out.alternative:
+            out.reason += f" ({out.alternative})"
         if out.dropped:
             out.reason += (f" (proposed but not needed by the replay, dropped: {', '.join(out.dropped)})")
     return out
+
+
+def _alternatives(ctx: Context, data: FlightData, base: Vehicle, proposed: list[TermFit], cand: Candidate,
+                  fit: CandidateFit, sc: Score, ntr: Replay, nte: Replay, fit_many: FitMany):
+    """When the proposed terms leave the gap above the floor: each DOF's terms replaced in
+    turn by that DOF's best support sharing none of them, all fitted by replay in one go; the
+    lowest held-out gap wins (the regression scores the force on windows at the measured
+    states, the replay what the force does, and the two can disagree). Returns the winner
+    and, when an alternative won, what was swapped, in words."""
+    trials = []
+    for i, f in enumerate(proposed):
+        if f.alternative is not None:
+            trials.append((f, extra_force_candidate(base, proposed[:i] + [f.alternative] + proposed[i + 1:])))
+    if not trials:
+        return cand, fit, sc, ""
+    fits = fit_many(ctx, [c for _, c in trials], ntr, nte, None)
+    best = (cand, fit, sc, "")
+    for (f, c), af in zip(trials, fits):
+        asc = score(af, ntr, nte, data)
+        if asc.qualifies and asc.heldout_total < best[2].heldout_total:
+            best = (c, af, asc, f"{f.dof}: {', '.join(f.alternative.terms)} in place of {', '.join(f.terms)}, "
+                                f"held-out gap {asc.heldout_total:.2f} against {sc.heldout_total:.2f}")
+    return best
 
 
 def _prune_terms(ctx: Context, data: FlightData, cand: Candidate, fit: CandidateFit, sc: Score, ntr: Replay,

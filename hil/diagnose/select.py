@@ -16,6 +16,9 @@ from hil.diagnose.fit import CandidateFit, Replay
 from hil.diagnose.gap import total_of
 
 MIN_IMPROVEMENT = 0.15  # held-out total must fall by at least this fraction of the nominal's
+# A held-out gap below this (in sensor-noise units) cannot fall by the naming margin without
+# going under the noise floor: nothing is left to find.
+NOTHING_LEFT_GAP = 1.0 / (1.0 - MIN_IMPROVEMENT)
 MIN_BIC_EVIDENCE = 10.0  # "very strong" on Kass and Raftery's scale
 AMBIGUITY = 0.05  # held-out totals within 5% of each other...
 AMBIGUITY_BIC = 10.0  # ...and BICs within this of each other: the data cannot tell them apart

@@ -221,6 +221,9 @@ class TermFit:
     heldout_mse: float
     heldout_mse_none: float  # with no term at all
     path: list[tuple[float, tuple[str, ...], float]] = field(default_factory=list)  # threshold, support, held-out mse
+    # The best support sharing no term with the chosen one (its own fit, no alternative of
+    # its own): what the replay tries when the chosen terms leave the gap above the floor.
+    alternative: "TermFit | None" = None
 
     @property
     def explained_rms(self) -> float:
@@ -385,12 +388,29 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
                 path.append((float("nan"), tuple(TERMS[cols[j]].name for j in sup), supports[sup]))
     ok = [s for s in supports if supports[s] <= bound]
     chosen = min(ok, key=lambda s: (len(s), supports[s]))
-    # Final coefficients on every window (train and held out), in the terms' own units.
-    Xs = X[:, list(chosen)]
-    coef = _ols(Xs, y)
-    ci = _cluster_intervals(Xs, y, coef, seg)
-    names = tuple(TERMS[cols[i]].name for i in chosen)
-    return TermFit(dof, names, coef, ci, supports[chosen], base, path)
+    # The best support with none of the chosen terms: on a vehicle whose residual force
+    # follows depth while it runs away in heave, w|w| can beat depth on the windows and lose
+    # on the replay (the windows see the force, the replay its consequences).
+    alt, alt_mse = None, np.inf
+    for sup, mse in supports.items():
+        if sup and not set(sup) & set(chosen) and mse < alt_mse:
+            alt, alt_mse = sup, mse
+    for combos, mse in groups:
+        clear = ~np.isin(combos, chosen).any(axis=1)
+        if clear.any():
+            i = int(np.argmin(np.where(clear, mse, np.inf)))
+            if mse[i] < alt_mse:
+                alt, alt_mse = tuple(int(j) for j in combos[i]), float(mse[i])
+
+    def term_fit(sup, mse, alternative=None, record=()) -> TermFit:
+        # Final coefficients on every window (train and held out), in the terms' own units.
+        Xs = X[:, list(sup)]
+        coef = _ols(Xs, y)
+        return TermFit(dof, tuple(TERMS[cols[i]].name for i in sup), coef, _cluster_intervals(Xs, y, coef, seg),
+                       mse, base, list(record), alternative)
+
+    alternative = term_fit(alt, alt_mse) if alt is not None and chosen else None
+    return term_fit(chosen, supports[chosen], alternative, path)
 
 
 def find_terms(rf: ResidualForces, max_terms: int = 4) -> dict[str, TermFit]:

@@ -18,7 +18,7 @@ from hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, 
 from hil.diagnose.follows import follows_words
 from hil.diagnose.joint import split_fit
 from hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, swap, term_search
-from hil.diagnose.select import MIN_IMPROVEMENT, Decision, Score, decide, lowers_the_cost, score
+from hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Decision, Score, decide, lowers_the_cost, score
 from hil.diagnose.terms import ResidualForces, residual_forces
 from hil.model.effects import EXTRA_FORCE
 from hil.errors import UserError
@@ -30,9 +30,6 @@ REPLAY_DT_S = DEFAULT_DT_S  # replay step (20 ms): the gap it adds is far below 
 # After the first effect, look for more (a real vehicle may miss a tether's drag *and* have a
 # gyro bias), each against the model augmented so far, by the same naming rules.
 MAX_FURTHER_EFFECTS = 2
-# A held-out gap below this (in sensor-noise units) cannot fall by the naming margin without
-# going under the noise floor: nothing is left to find.
-NOTHING_LEFT_GAP = 1.0 / (1.0 - MIN_IMPROVEMENT)
 
 
 @dataclass(frozen=True)
@@ -281,7 +278,8 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
             left = current.gap if current is not None else gap_before.total
             if left > NOTHING_LEFT_GAP:
                 t4 = time.perf_counter()
-                terms = term_search(data, plan, vehicle, vehicle, fit_many, ctx, (ntr, nte), forces)
+                terms = term_search(data, plan, vehicle, vehicle, fit_many, ctx, (ntr, nte), forces,
+                                    to_beat=None if current is None else (1 - MIN_IMPROVEMENT) * left)
                 log.append(f"term search: {terms.reason}")
                 if terms.qualifies and (current is None or terms.score.heldout_total < (1 - MIN_IMPROVEMENT) * left):
                     alone = single(terms.candidate, terms.fit, terms.score)
