@@ -166,7 +166,7 @@ def test_an_effect_named_first_in_the_place_of_the_true_one_is_swapped_out(tmp_p
     assert sorted(d.effects) == ["cb_offset", "thruster_lag"], d.set_log
     assert any(line.startswith("swapped to cb_offset + thruster_lag") for line in d.set_log), d.set_log
     # The report says how the lag came in, and that the search's "none" was not the last word.
-    (lag,) = [f for f in d.further if f.fit.effect == "thruster_lag"] or [None]
+    lag = next((f for f in d.further if f.fit.effect == "thruster_lag"), None)
     assert lag is not None and lag.decision.reason.startswith("swapped in for added_mass_scale")
     assert "then swapped in for added_mass_scale" in d.further_search
     found = {f.effect: f for f in [d.chosen, *(x.fit for x in d.further)]}

@@ -112,13 +112,10 @@ def _sample_numpy(traj, rows, S, seg, step, frac, K, out):
 
 
 def _same_times(sset: SegmentSet, a: str, b: str) -> bool:
-    """Whether two channels are sampled at the same places of the replay (cached per set)."""
-    key = ("same_times", *sorted((a, b)))
-    if key not in sset.cache:
-        x, y = sset.samples[a], sset.samples[b]
-        sset.cache[key] = (np.array_equal(x.seg, y.seg) and np.array_equal(x.step, y.step)
-                           and np.array_equal(x.frac, y.frac))
-    return sset.cache[key]
+    """Whether two channels are sampled at the same places of the replay (asked only while
+    _sample_groups builds its cached groups)."""
+    x, y = sset.samples[a], sset.samples[b]
+    return np.array_equal(x.seg, y.seg) and np.array_equal(x.step, y.step) and np.array_equal(x.frac, y.frac)
 
 
 __all__ = ["STATE_INDEX", "residual_rows"]

@@ -76,13 +76,19 @@ def lowers_the_cost(fit: CandidateFit, nominal_train: Replay) -> bool:
     first effect's large residual is the dispersion that divides it)."""
     if fit.failed or fit.train is None:
         return False
-    k = sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False) and p not in fit.tied)
+    k = free_parameters(fit)
     return nominal_train.cost - fit.train.cost > k * math.log(max(fit.train.n_equiv, 2.0))
+
+
+def free_parameters(fit: CandidateFit) -> int:
+    """The parameters a fit moved freely: revealed, not held at the vehicle file's value, not
+    tied to a partner (what the information criteria charge for)."""
+    return sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False) and p not in fit.tied)
 
 
 def score(fit: CandidateFit, nominal_train: Replay, nominal_test: Replay, data: FlightData) -> Score:
     base = total_of(nominal_test.stats, data)
-    k = sum(1 for p, ok in fit.revealed.items() if ok and not fit.snapped.get(p, False) and p not in fit.tied)
+    k = free_parameters(fit)
     if fit.failed or fit.train is None or fit.test is None:
         status = "not revealed" if "no sensitivity" in fit.failed else "failed"
         return Score(fit.effect, status, base, 0.0, 0.0, 0.0, k, fit.failed)

@@ -324,6 +324,24 @@ def _exhaustive(Zt: np.ndarray, yt: np.ndarray, Zh: np.ndarray, yh: np.ndarray,
     return out
 
 
+def _lowest(supports: dict[tuple[int, ...], float], groups: list[tuple[np.ndarray, np.ndarray]],
+            avoid: tuple[int, ...] | None = None) -> tuple[tuple[int, ...] | None, float]:
+    """The support of lowest held-out MSE, the path's (`supports`) first and then the
+    exhaustive ones (_exhaustive's groups), the first of equals winning; with `avoid`, only
+    non-empty supports sharing none of its columns. (None, inf) when there is none."""
+    out, low = None, np.inf
+    for sup, mse in supports.items():
+        if mse < low and (avoid is None or (sup and not set(sup) & set(avoid))):
+            out, low = sup, mse
+    for combos, mse in groups:
+        if avoid is not None:
+            mse = np.where(np.isin(combos, avoid).any(axis=1), np.inf, mse)
+        i = int(np.argmin(mse))
+        if mse[i] < low:
+            out, low = tuple(int(j) for j in combos[i]), float(mse[i])
+    return out, low
+
+
 def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.ndarray | None = None) -> TermFit:
     """STLSQ of one DOF's residual force over the catalogue; the threshold chosen on the
     held-out windows (one-standard-error rule, fewest terms)."""
@@ -371,12 +389,7 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
         u = np.unique(s)
         return np.array([np.mean(err[s == g] ** 2) for g in u])
 
-    best = min(supports, key=supports.get)
-    best_mse = supports[best]
-    for combos, mse in groups:  # the first of equals wins, as in the path's order
-        i = int(np.argmin(mse))
-        if mse[i] < best_mse:
-            best, best_mse = tuple(int(j) for j in combos[i]), float(mse[i])
+    best, best_mse = _lowest(supports, groups)
     per = per_segment(best)
     se = float(np.std(per, ddof=1) / np.sqrt(len(per))) if len(per) > 1 else 0.0
     bound = best_mse + se
@@ -391,16 +404,7 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
     # The best support with none of the chosen terms: on a vehicle whose residual force
     # follows depth while it runs away in heave, w|w| can beat depth on the windows and lose
     # on the replay (the windows see the force, the replay its consequences).
-    alt, alt_mse = None, np.inf
-    for sup, mse in supports.items():
-        if sup and not set(sup) & set(chosen) and mse < alt_mse:
-            alt, alt_mse = sup, mse
-    for combos, mse in groups:
-        clear = ~np.isin(combos, chosen).any(axis=1)
-        if clear.any():
-            i = int(np.argmin(np.where(clear, mse, np.inf)))
-            if mse[i] < alt_mse:
-                alt, alt_mse = tuple(int(j) for j in combos[i]), float(mse[i])
+    alt, alt_mse = _lowest(supports, groups, avoid=chosen) if chosen else (None, np.inf)
 
     def term_fit(sup, mse, alternative=None, record=()) -> TermFit:
         # Final coefficients on every window (train and held out), in the terms' own units.
@@ -409,7 +413,7 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
         return TermFit(dof, tuple(TERMS[cols[i]].name for i in sup), coef, _cluster_intervals(Xs, y, coef, seg),
                        mse, base, list(record), alternative)
 
-    alternative = term_fit(alt, alt_mse) if alt is not None and chosen else None
+    alternative = term_fit(alt, alt_mse) if alt is not None else None
     return term_fit(chosen, supports[chosen], alternative, path)
 
 

@@ -278,10 +278,10 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
             left = current.gap if current is not None else gap_before.total
             if left > NOTHING_LEFT_GAP:
                 t4 = time.perf_counter()
-                terms = term_search(data, plan, vehicle, vehicle, fit_many, ctx, (ntr, nte), forces,
-                                    to_beat=None if current is None else (1 - MIN_IMPROVEMENT) * left)
+                to_beat = None if current is None else (1 - MIN_IMPROVEMENT) * left
+                terms = term_search(data, plan, vehicle, vehicle, fit_many, ctx, (ntr, nte), forces, to_beat=to_beat)
                 log.append(f"term search: {terms.reason}")
-                if terms.qualifies and (current is None or terms.score.heldout_total < (1 - MIN_IMPROVEMENT) * left):
+                if terms.qualifies and (to_beat is None or terms.score.heldout_total < to_beat):
                     alone = single(terms.candidate, terms.fit, terms.score)
                     cache[(EXTRA_FORCE,)] = alone
                     if current is None:

@@ -81,7 +81,9 @@ def state_terms(x):
 @numba.njit(inline="always")
 def extra_state_force(x, coef, f):
     """dynamics._extra_state_force compiled: f plus coef[dof, term] x term, the terms in the
-    catalogue's order as numpy adds them."""
+    catalogue's order as numpy adds them. Six scalar accumulators, not a loop over an array
+    of DOFs: an array here would be allocated inside the loop across vehicles that LLVM
+    vectorises."""
     vals = state_terms(x)
     f0, f1, f2, f3, f4, f5 = f
     for jj in range(len(_STATE_TERM_INDEX)):
