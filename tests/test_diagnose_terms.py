@@ -12,7 +12,8 @@ from hil.diagnose.data import prepare
 from hil.diagnose.follows import follows, follows_words
 from hil.diagnose.outside import EXPECTED_TERMS, OUTSIDE_EFFECTS, draw_outside, fly_outside
 from hil.diagnose.segments import plan_segments
-from hil.diagnose.terms import ResidualForces, find_terms, residual_forces, sparse_terms
+from hil.diagnose.regression import find_terms, sparse_terms
+from hil.diagnose.terms import ResidualForces, residual_forces
 from hil.link.flightlog import read_flight
 from hil.model import load_vehicle
 from hil.model.force_terms import N_TERMS, TERM_INDEX

@@ -6,7 +6,7 @@ only those whose removal worsens the held-out gap by the naming margin are kept.
 candidate is one Candidate whose parameter vector is the parts' vectors end to end; the
 machinery that fits one effect fits it unchanged.
 
-The terms a sparse regression proposes (hil.diagnose.terms) become a candidate of the
+The terms a sparse regression proposes (hil.diagnose.regression) become a candidate of the
 generic `[effects.extra_force]` effect: its parameters are the terms' coefficients, from
 zero (the vehicle file's value), with a plausible size from the regression's estimate.
 """
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.diagnose.candidates import Candidate, variant_of
+from hil.diagnose.regression import TermFit
 from hil.diagnose.segments import Variant
-from hil.diagnose.terms import TermFit
 from hil.model.effects import EXTRA_FORCE
 from hil.model.vehicle import Vehicle
 

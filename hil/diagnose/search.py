@@ -17,7 +17,7 @@ the earlier ones added). Two things keep it honest:
   beats the set's held-out gap by the naming margin (and the set is pruned again).
 
 When the set so found leaves a gap above the noise floor (by the naming margin), the term
-search (hil.diagnose.terms) proposes the missing force as a few catalogue terms; they are
+search (hil.diagnose.terms, hil.diagnose.regression) proposes the missing force as a few catalogue terms; they are
 fitted as an `[effects.extra_force]` candidate against the model with the set added, by
 the same replay and the same naming rules as a library effect, and, if they qualify, join
 the set (jointly refitted and pruned again).
@@ -35,9 +35,10 @@ from hil.diagnose.data import FlightData
 from hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from hil.diagnose.gap import total_of
 from hil.diagnose.joint import extra_force_candidate, joint
+from hil.diagnose.regression import TermFit, find_terms
 from hil.diagnose.segments import SegmentPlan
 from hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Score, score
-from hil.diagnose.terms import ResidualForces, TermFit, find_terms, residual_forces
+from hil.diagnose.terms import ResidualForces, residual_forces
 from hil.model.effects import EXTRA_FORCE
 from hil.model.vehicle import Vehicle
 
