@@ -3,7 +3,7 @@
     python bench/bench_board.py [--minutes 10] [--trials 300] [--results bench/RESULTS.md]
 
 Everything runs the real image on the emulated ATmega2560 (simavr, paced to real time),
-its UART on a pty read through hil.link.VehicleLink as a USB port, the model in the loop
+its UART on a pty read through rov_hil.link.VehicleLink as a USB port, the model in the loop
 through the emulated sensors.
 
 1. Telemetry at 115200 for --minutes: the vehicle armed and driven (relays switching),
@@ -41,9 +41,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
-from hil.link.pty_pair import collect  # noqa: E402
-from hil.telemetry import MAV_RESULT_ACCEPTED, Attitude, StatusText, SysStatus  # noqa: E402
-from simboard import board_link, ensure_built  # noqa: E402
+from rov_hil.link.pty_pair import collect  # noqa: E402
+from rov_hil.telemetry import MAV_RESULT_ACCEPTED, Attitude, StatusText, SysStatus  # noqa: E402
+from rov_hil.simboard import board_link, ensure_built  # noqa: E402
 
 PLAN_HZ = {"ATTITUDE": 50.0, "SCALED_IMU": 50.0, "SERVO_OUTPUT_RAW": 50.0, "SCALED_PRESSURE2": 10.0,
            "VFR_HUD": 5.0, "HEARTBEAT": 1.0, "SYS_STATUS": 1.0}

@@ -38,7 +38,7 @@ EFFECTS = ("none", "thruster_gain", "current", "buoyancy_offset", "tether_drag",
 
 
 def _fly(job: tuple[str, int, float, str]) -> str:
-    from hil.diagnose.harness import fly_hidden
+    from rov_hil.diagnose.harness import fly_hidden
 
     effect, seed, duration, path = job
     fly_hidden(effect, seed, path, duration_s=duration)
@@ -53,7 +53,7 @@ def fly_flights(n: int, duration_s: float, folder: Path) -> list[Path]:
 
 def hil(*args, timeout=7200) -> tuple[subprocess.CompletedProcess, float]:
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", *map(str, args)], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", *map(str, args)], capture_output=True, text=True,
                           env=ENV, cwd=ROOT, timeout=timeout)
     return proc, time.perf_counter() - t0
 
@@ -66,7 +66,7 @@ def engine_overhead(tasks: int = 200) -> dict:
     """Cluster start-up, and the round trip of a task that does nothing, through our Engine."""
     import io
 
-    from hil.campaign.engine import Engine, Task
+    from rov_hil.campaign.engine import Engine, Task
 
     t0 = time.perf_counter()
     with Engine(workers=2, stream=io.StringIO()) as eng:
@@ -186,7 +186,7 @@ def main() -> int:
                 f"{(one['wall_s'] - one['task_sum_s']) / args.flights:.2f} s per flight",
             ]
         if not args.no_sweep:
-            from hil.model.batch_kernel import available
+            from rov_hil.model.batch_kernel import available
 
             kernel = "compiled" if available() else "numpy"
             s = sweep_run(args.surveys, args.per_task, kernel, tmp)

@@ -3,7 +3,7 @@
     python bench/bench_console.py [--seconds 20] [--record-seconds 15] [--repeats 3] [--no-results]
 
 1. Console: the real app in a real terminal (a pty, 120x36, TERM=xterm-256color), over a
-   VehicleLink to `python -m firmware_sim` streaming its 50 Hz telemetry; the pilot arms and
+   VehicleLink to `python -m rov_hil.firmware_sim` streaming its 50 Hz telemetry; the pilot arms and
    holds "forward" (keys written into the terminal, auto-repeat at 30 Hz). Figures: panel
    redraws per second, terminal updates per second (distinct bursts of output the parent
    reads), CPU of the console process (UI + link worker, all threads) as % of one core.
@@ -47,9 +47,9 @@ COLS, ROWS = 120, 36
 
 def console_child(device: str, baud: int, seconds: float, stats_path: str) -> None:
     """Runs in the pty child: the console as `hil run` builds it, for `seconds`."""
-    from hil.link.vehicle_link import VehicleLink
+    from rov_hil.link.vehicle_link import VehicleLink
 
-    from groundstation.app import build_app
+    from rov_hil.console.app import build_app
 
     link = VehicleLink.open(device, baud)
     app = build_app(link)
@@ -90,7 +90,7 @@ def _cpu_s() -> float:
 
 
 def bench_console(seconds: float) -> dict:
-    from hil.link.pty_pair import SimVehicle
+    from rov_hil.link.pty_pair import SimVehicle
 
     with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory() as tmp:
         stats_path = os.path.join(tmp, "console.json")
@@ -164,12 +164,12 @@ def bench_console(seconds: float) -> dict:
 
 
 def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: int) -> dict:
-    from hil.link.vehicle_link import VehicleLink
+    from rov_hil.link.vehicle_link import VehicleLink
 
-    from groundstation.piloting import PilotInput
-    from groundstation.pump import LinkPump
-    from groundstation.recording import open_recorder
-    from groundstation.state import VehicleState
+    from rov_hil.console.piloting import PilotInput
+    from rov_hil.console.pump import LinkPump
+    from rov_hil.recording import open_recorder
+    from rov_hil.console.state import VehicleState
 
     link = VehicleLink.open(device, baud, tlog=os.path.join(tmp, f"run{k}.tlog"))
     recorder = open_recorder(os.path.join(tmp, f"run{k}.rrd")) if record else None
@@ -199,7 +199,7 @@ def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: 
 
 def bench_recording(seconds: float, repeats: int) -> dict:
     """Alternating runs in fresh processes, so one run's leftovers do not bill the next."""
-    from hil.link.pty_pair import SimVehicle
+    from rov_hil.link.pty_pair import SimVehicle
 
     runs = []
     with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory() as tmp:

@@ -39,7 +39,7 @@ from _results import append_results  # noqa: E402  (bench/ is the script's folde
 
 import numpy as np  # noqa: E402
 
-from hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
+from rov_hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
 
 LABELS = (*HARNESS_EFFECTS, "none")
 PARAM_REL_TOL = 0.10
@@ -56,9 +56,9 @@ def _pair(job: tuple[int, int, float, str]) -> dict:
     """Fly one flight carrying two hidden effects and diagnose it (a worker process)."""
     import random
 
-    from hil.diagnose.harness import draw_effect
-    from hil.diagnose.workflow import Options, diagnose
-    from hil.model import load_vehicle
+    from rov_hil.diagnose.harness import draw_effect
+    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.model import load_vehicle
 
     k, seed, duration, tmp = job
     first, second = PAIRS[k % len(PAIRS)]
@@ -118,10 +118,10 @@ def summarise_pairs(results: list[dict]) -> str:
 
 def _outside(job: tuple[int, int, float, str]) -> dict:
     """Fly one flight with an effect outside the library and diagnose it (a worker process)."""
-    from hil.diagnose.outside import OUTSIDE_EFFECTS, fly_outside
-    from hil.diagnose.workflow import Options, diagnose
-    from hil.model import load_vehicle
-    from hil.model.effects import EXTRA_FORCE
+    from rov_hil.diagnose.outside import OUTSIDE_EFFECTS, fly_outside
+    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.model import load_vehicle
+    from rov_hil.model.effects import EXTRA_FORCE
 
     k, seed, duration, tmp = job
     effect = OUTSIDE_EFFECTS[k % len(OUTSIDE_EFFECTS)]
@@ -168,13 +168,13 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
     """One flight of a detection-limit curve: an effect at a fraction of its drawn size."""
     import random
 
-    from hil.diagnose.harness import draw_effect, vehicle_with
-    from hil.diagnose.workflow import Options, diagnose
-    from hil.model import load_vehicle
-    from hil.model.effects import EFFECT_PARAMETERS
-    from hil.model.programmes import programme
-    from hil.model.simulator import initial_state
-    from hil.sim.simflight import fly_programme
+    from rov_hil.diagnose.harness import draw_effect, vehicle_with
+    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.model import load_vehicle
+    from rov_hil.model.effects import EFFECT_PARAMETERS
+    from rov_hil.model.programmes import programme
+    from rov_hil.model.simulator import initial_state
+    from rov_hil.sim.simflight import fly_programme
 
     effect, scale, seed, duration, tmp = job
     rng = random.Random(seed)
@@ -253,8 +253,8 @@ def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | 
 
 def _one(job: tuple[str, int, float, str]) -> dict:
     """Fly one hidden-effect flight and diagnose it (runs in a worker process)."""
-    from hil.diagnose.workflow import Options, diagnose
-    from hil.model import load_vehicle
+    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.model import load_vehicle
 
     effect, seed, duration, tmp = job
     path = Path(tmp) / f"{effect}_{seed}.tlog"
@@ -268,15 +268,15 @@ def _one(job: tuple[str, int, float, str]) -> dict:
         fitted = dict(zip(d.chosen.params, map(float, d.chosen.theta)))
         ci95 = {p: [float(lo), float(hi)] for p, (lo, hi) in zip(d.chosen.params, d.chosen.ci95)}
         tied = dict(d.chosen.tied)
-    from hil.diagnose.gap import channels_made_worse
+    from rov_hil.diagnose.gap import channels_made_worse
 
     change = {c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0}
     truth_change = {}
     if d.chosen is not None and d.chosen.effect == effect and change and max(change.values()) > 0.05:
         # Would the hidden effect at its true value make the same channel worse? Then the
         # nominal model fitted that channel better by chance, and no diagnosis could avoid it.
-        from hil.diagnose.fit import replay_frozen
-        from hil.diagnose.gap import gap_of
+        from rov_hil.diagnose.fit import replay_frozen
+        from rov_hil.diagnose.gap import gap_of
 
         cand = next(c for c in d.candidates if c.effect == effect)
         th = [truth.parameters.get(n, s) for n, s in zip(cand.params, cand.start)]
@@ -391,7 +391,7 @@ def speed_run(duration_s: float, tmp: str) -> dict:
     """The whole `hil diagnose` command on two long flights at once (the machine's two cores
     shared between them), wall clock of each: one flight whose effect the library names
     (thruster_gain) and one whose effect is outside it (hull lift: the term search runs)."""
-    from hil.diagnose.outside import fly_outside
+    from rov_hil.diagnose.outside import fly_outside
 
     paths = {"thruster_gain": Path(tmp) / "long_gain.tlog", "hull_lift": Path(tmp) / "long_lift.tlog"}
     truth = {"thruster_gain": fly_hidden("thruster_gain", 4242, paths["thruster_gain"], duration_s=duration_s).parameters,
@@ -400,7 +400,7 @@ def speed_run(duration_s: float, tmp: str) -> dict:
     procs, t0 = {}, time.perf_counter()
     for name, path in paths.items():
         out = Path(tmp) / f"{name}-diagnosis"
-        procs[name] = (subprocess.Popen([sys.executable, "-m", "hil.cli", "diagnose", str(path), "--out", str(out)],
+        procs[name] = (subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "diagnose", str(path), "--out", str(out)],
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT),
                        out)
     res = {}

@@ -3,8 +3,8 @@ much of a core it leaves idle when it keeps real time.
 
     python bench/bench_firmware.py [--seconds 10] [--results bench/RESULTS.md]
 
-Both run the real thing: `python -m firmware_sim` on a pty pair, a ground station reading
-every frame through hil.link.vehicle_link.VehicleLink (so the firmware's writes are consumed as on a
+Both run the real thing: `python -m rov_hil.firmware_sim` on a pty pair, a ground station reading
+every frame through rov_hil.link.vehicle_link.VehicleLink (so the firmware's writes are consumed as on a
 real link), the vehicle armed and driven with MANUAL_CONTROL (relays switching, the model
 moving), GCS heartbeats at 1 Hz of the vehicle clock.
 
@@ -28,9 +28,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
-from hil.link.vehicle_link import VehicleLink  # noqa: E402
-from hil.link.pty_pair import SimVehicle, collect  # noqa: E402
-from hil.telemetry import Attitude  # noqa: E402
+from rov_hil.link.vehicle_link import VehicleLink  # noqa: E402
+from rov_hil.link.pty_pair import SimVehicle, collect  # noqa: E402
+from rov_hil.telemetry import Attitude  # noqa: E402
 
 SPEED_BAR = 20.0
 IDLE_BAR = 0.80

@@ -81,9 +81,9 @@ def cycle_costs() -> dict[str, int]:
 
 
 def loop_figures(seconds: float, signed: bool) -> dict:
-    from hil.link.pty_pair import collect
-    from hil.telemetry import MAV_RESULT_ACCEPTED, StatusText
-    from simboard.testing import Target
+    from rov_hil.link.pty_pair import collect
+    from rov_hil.telemetry import MAV_RESULT_ACCEPTED, StatusText
+    from rov_hil.simboard.testing import Target
 
     opts = {"signing_key": KEY, "signing_key_text": KEY.hex()} if signed else {}
     texts: list[str] = []

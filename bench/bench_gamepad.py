@@ -3,9 +3,9 @@ and what reading the pad costs.
 
     python bench/bench_gamepad.py [--moves 200] [--unplugs 30] [--seconds 10] [--no-results]
 
-The pad is a recorded-stream device (groundstation.gamepad.replay.PipeSource: the kernel's
+The pad is a recorded-stream device (rov_hil.console.gamepad.replay.PipeSource: the kernel's
 struct input_event through a pipe) read by the real gamepad service; the console's link loop
-(LinkPump, no UI) sends MANUAL_CONTROL at 20 Hz over a VehicleLink to `python -m firmware_sim`
+(LinkPump, no UI) sends MANUAL_CONTROL at 20 Hz over a VehicleLink to `python -m rov_hil.firmware_sim`
 on a pty. Figures:
 
 1. stick -> wire: from writing a stick frame to the first MANUAL_CONTROL carrying it. The
@@ -36,18 +36,18 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 from _results import append_results, machine  # noqa: E402
 
-from groundstation.gamepad.codes import ABS_CODES as A  # noqa: E402
-from groundstation.gamepad.codes import EV_ABS  # noqa: E402
-from groundstation.gamepad.mapping import load_mapping  # noqa: E402
-from groundstation.gamepad.pilot import PadPilot  # noqa: E402
-from groundstation.gamepad.reader import AxisRange  # noqa: E402
-from groundstation.gamepad.replay import DeviceDirectory, PipeSource  # noqa: E402
-from groundstation.gamepad.service import Gamepad  # noqa: E402
-from groundstation.pump import CONTROL_HZ, LinkPump  # noqa: E402
-from groundstation.state import VehicleState  # noqa: E402
-from hil.link.pty_pair import SimVehicle  # noqa: E402
-from hil.link.vehicle_link import VehicleLink  # noqa: E402
-from hil.telemetry import ManualControl  # noqa: E402
+from rov_hil.console.gamepad.codes import ABS_CODES as A  # noqa: E402
+from rov_hil.console.gamepad.codes import EV_ABS  # noqa: E402
+from rov_hil.console.gamepad.mapping import load_mapping  # noqa: E402
+from rov_hil.console.gamepad.pilot import PadPilot  # noqa: E402
+from rov_hil.console.gamepad.reader import AxisRange  # noqa: E402
+from rov_hil.console.gamepad.replay import DeviceDirectory, PipeSource  # noqa: E402
+from rov_hil.console.gamepad.service import Gamepad  # noqa: E402
+from rov_hil.console.pump import CONTROL_HZ, LinkPump  # noqa: E402
+from rov_hil.console.state import VehicleState  # noqa: E402
+from rov_hil.link.pty_pair import SimVehicle  # noqa: E402
+from rov_hil.link.vehicle_link import VehicleLink  # noqa: E402
+from rov_hil.telemetry import ManualControl  # noqa: E402
 
 from gamepad_streams import raw, xpad  # noqa: E402
 
@@ -206,7 +206,7 @@ def main() -> int:
             f"{datetime.date.today().isoformat()}\n"
             f"Machine: {machine()}. Shared with other sessions' tests while it ran. A recorded-stream pad "
             f"(pipe, struct input_event) read by the gamepad service; LinkPump sending MANUAL_CONTROL at "
-            f"{CONTROL_HZ:.0f} Hz over a VehicleLink to `python -m firmware_sim` on a pty.\n\n"
+            f"{CONTROL_HZ:.0f} Hz over a VehicleLink to `python -m rov_hil.firmware_sim` on a pty.\n\n"
             f"| figure | result | bar |\n|---|---|---|\n{table}\n\n"
             "The stick's latency is the steady tick's by design (ArduSub's pilot-input failsafe wants a "
             "steady stream, not bursts): uniform over one 50 ms period. An unplug does not wait for the "

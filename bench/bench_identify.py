@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from hil.identify.drag import fit_drag_axis
-from hil.identify.thrust import fit_thrust, thrust_law_N
+from rov_hil.identify.drag import fit_drag_axis
+from rov_hil.identify.thrust import fit_thrust, thrust_law_N
 
 
 def _bench(n: int, noise: float, seed: int):

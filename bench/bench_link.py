@@ -4,9 +4,9 @@ MANUAL_CONTROL written by the ground station to the SERVO_OUTPUT_RAW that reflec
     python bench/bench_link.py [--commands 1000] [--baud 115200] [--results bench/RESULTS.md]
 
 Everything runs end to end: the emulated firmware as a subprocess on a pty pair, the ground
-station through hil.link.vehicle_link.VehicleLink and pyserial, the firmware pacing its UART to the baud.
+station through rov_hil.link.vehicle_link.VehicleLink and pyserial, the firmware pacing its UART to the baud.
 
-Line share, computed: the telemetry plan's rates (hil.sim.sensors.TELEMETRY_RATES_HZ)
+Line share, computed: the telemetry plan's rates (rov_hil.sim.sensors.TELEMETRY_RATES_HZ)
 times the mean frame size of each message as the firmware encodes it (MAVLink 2 trims
 trailing zero bytes, so sizes depend on the values), 10 bits a byte. Measured: bytes of
 vehicle frames received per second of the vehicle clock over a run. Room for commands and
@@ -34,14 +34,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
 
-from firmware_sim.board import Board  # noqa: E402
-from hil.link.vehicle_link import VehicleLink  # noqa: E402
-from hil.model import load_vehicle  # noqa: E402
-from hil.link.pty_pair import SimVehicle, collect  # noqa: E402
-from hil.telemetry import Attitude, ServoOutputRaw, SysStatus  # noqa: E402
-from hil.sim.sensors import TELEMETRY_RATES_HZ, TelemetryPlan  # noqa: E402
+from rov_hil.firmware_sim.board import Board  # noqa: E402
+from rov_hil.link.vehicle_link import VehicleLink  # noqa: E402
+from rov_hil.model import load_vehicle  # noqa: E402
+from rov_hil.link.pty_pair import SimVehicle, collect  # noqa: E402
+from rov_hil.telemetry import Attitude, ServoOutputRaw, SysStatus  # noqa: E402
+from rov_hil.sim.sensors import TELEMETRY_RATES_HZ, TelemetryPlan  # noqa: E402
 
-from hil.link.mavlink_io import message_name  # noqa: E402
+from rov_hil.link.mavlink_io import message_name  # noqa: E402
 
 BAR_MS = 30.0
 

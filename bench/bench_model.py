@@ -11,7 +11,7 @@ Everything runs in this one process, pinned to one core, and the contenders are 
 alternating rounds (best of each, and the median of the per-round ratios), so a busy
 neighbour on a shared machine slows both alike. Ours: one vehicle (RK4 on Python floats;
 the full chain of relays, thrust law, lag and RK4), and a batch of 1024 with the full chain
-on numpy and, when numba is installed, on the compiled kernel (hil.model.batch_kernel).
+on numpy and, when numba is installed, on the compiled kernel (rov_hil.model.batch_kernel).
 Bar: the batch of 1024 with the full chain >= 400x the peer's step.
 """
 
@@ -33,9 +33,9 @@ from _results import append_results, machine  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from hil.model import Simulator, initial_state, load_vehicle, plant_params, rk4_step, rk4_step_batch  # noqa: E402
-from hil.model import batch_kernel  # noqa: E402
-from hil.model.batch_chain import BatchPlant, RelayBankBatch  # noqa: E402
+from rov_hil.model import Simulator, initial_state, load_vehicle, plant_params, rk4_step, rk4_step_batch  # noqa: E402
+from rov_hil.model import batch_kernel  # noqa: E402
+from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch  # noqa: E402
 
 BAR_BATCH_OVER_PEER = 400.0
 N_BATCH = 1024

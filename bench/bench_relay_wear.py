@@ -18,7 +18,7 @@ with the same current in `[effects.current]`, figures from the vehicle's telemet
 at a time, and prints every flight, the mean and worst, the achieved speed and the load.
 
 The closed loops are the scalar onboard autopilot on the vehicle's own noisy messages, so the
-sweep runs as separate flights over a process pool (the vectorised batch in hil.model runs
+sweep runs as separate flights over a process pool (the vectorised batch in rov_hil.model runs
 open-loop programmes; the autopilot is not vectorised).
 """
 
@@ -42,10 +42,10 @@ ERROR_METRIC = {"survey": "cross-track RMSE", "heading_hold": "heading RMSE"}
 
 def _one(job: tuple[str, str, float | None, int]) -> dict:
     name, label, life_h, seed = job
-    from hil.control.autopilot import AutopilotParams
-    from hil.core.wear import RelayBudget
-    from hil.model import load_vehicle
-    from hil.sim.manoeuvres import fly_manoeuvre
+    from rov_hil.control.autopilot import AutopilotParams
+    from rov_hil.core.wear import RelayBudget
+    from rov_hil.model import load_vehicle
+    from rov_hil.sim.manoeuvres import fly_manoeuvre
 
     v = load_vehicle()
     kw: dict = {}
@@ -65,7 +65,7 @@ def _one(job: tuple[str, str, float | None, int]) -> dict:
 
 
 def sweep(seeds: list[int], workers: int) -> list[dict]:
-    from hil.model import load_vehicle
+    from rov_hil.model import load_vehicle
 
     default_h = load_vehicle().relay_budget.target_life_h
     jobs = []
@@ -89,9 +89,9 @@ def live_flight(name: str, workdir) -> dict:
     import os
     from pathlib import Path
 
-    from hil.link.pty_pair import sim_link
-    from hil.model import default_vehicle_path
-    from hil.sim.scripts import run_script
+    from rov_hil.link.pty_pair import sim_link
+    from rov_hil.model import default_vehicle_path
+    from rov_hil.sim.scripts import run_script
 
     workdir = Path(workdir)
     vehicle = workdir / "in_current.toml"

@@ -2,12 +2,12 @@
 
     python bench/bench_soak.py [--vehicle-hours 1] [--speed 20] [--quick] [--no-results]
 
-The emulated firmware (`python -m firmware_sim`, a separate process on a pty pair at
+The emulated firmware (`python -m rov_hil.firmware_sim`, a separate process on a pty pair at
 115200 baud) flies --vehicle-hours of vehicle time at --speed; the ground station is this
-process: the real console app (groundstation.app.build_app, as `hil run` builds it) run
+process: the real console app (rov_hil.console.app.build_app, as `hil run` builds it) run
 headless under Textual's App.run_test, so it really renders at its 12 Hz, over a
 VehicleLink writing the two-way .tlog, with the Rerun recorder writing the .rrd beside it
-(groundstation.recording.recorder_for_run, as `hil run` does). The pilot arms and flies a
+(rov_hil.recording.recorder_for_run, as `hil run` does). The pilot arms and flies a
 one-minute pattern (forward, yaw, dive, climb, yaw back, hover) over and over, with
 auto-repeating key presses through the console's own key handling.
 
@@ -40,7 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
-from firmware_sim.runner import rss_kb  # noqa: E402
+from rov_hil.firmware_sim.runner import rss_kb  # noqa: E402
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 PATTERN = (  # (vehicle seconds, key); None: hands off (neutral MANUAL_CONTROL still flows)
@@ -62,14 +62,14 @@ def key_at(vehicle_s: float) -> str | None:
 
 
 async def soak(args, tmp: Path) -> dict:
-    from hil.commands.run import settle_heap
-    from hil.link.vehicle_link import VehicleLink
-    from hil.model import load_vehicle
-    from hil.link.pty_pair import SimVehicle
-    from hil.telemetry import Attitude, Heartbeat, StatusText
+    from rov_hil.cli.run import settle_heap
+    from rov_hil.link.vehicle_link import VehicleLink
+    from rov_hil.model import load_vehicle
+    from rov_hil.link.pty_pair import SimVehicle
+    from rov_hil.telemetry import Attitude, Heartbeat, StatusText
 
-    from groundstation.app import build_app
-    from groundstation.recording import recorder_for_run
+    from rov_hil.console.app import build_app
+    from rov_hil.recording import recorder_for_run
 
     speed = args.speed
     vehicle = load_vehicle()
@@ -174,7 +174,7 @@ async def soak(args, tmp: Path) -> dict:
     sim.stop()
     fw_final = fw_stats()
     # What the log says about the flight: arming, failsafes, the vehicle's own loss view.
-    from hil.link.mavlink_io import TlogDamage, read_tlog
+    from rov_hil.link.mavlink_io import TlogDamage, read_tlog
 
     damage = TlogDamage()
     texts, disarm_events, att = [], 0, 0

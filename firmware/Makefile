@@ -83,15 +83,15 @@ host-test: $(BUILD)/host-tests
 	./$(BUILD)/host-tests
 
 # The relay logic as a stdin/stdout filter (tests/test_firmware_board_host.py compares it
-# with hil/model/relays.py).
+# with rov_hil/model/relays.py).
 relay-trace: $(BUILD)/relay-trace
 
 $(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util.h
 	@mkdir -p $(BUILD)
 	$(HOSTCXX) -O1 -std=gnu++11 -I src tests/relay_trace.cpp src/relays.cpp -lm -o $@
 
-# The attitude filter and the mode laws as a filter (compared with firmware_sim/ahrs.py and
-# hil/control/autopilot.py by the same test file).
+# The attitude filter and the mode laws as a filter (compared with rov_hil/firmware_sim/ahrs.py and
+# rov_hil/control/autopilot.py by the same test file).
 logic-trace: $(BUILD)/logic-trace
 
 $(BUILD)/logic-trace: tests/logic_trace.cpp src/ahrs.cpp src/control.cpp src/ahrs.h src/control.h src/util.h

@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from hil.model import Vehicle, load_vehicle
+from rov_hil.model import Vehicle, load_vehicle
 
 # Rerun's CLI must never phone home from a test run.
 os.environ.setdefault("RERUN_ANALYTICS", "0")
@@ -33,10 +33,10 @@ def target(request):
 
         with target.link(speed=SPEED) as (vehicle, link): ...   # time with vehicle.speed
 
-    The board runs in real time (simboard.testing.BOARD_SPEED) whatever speed is asked.
+    The board runs in real time (rov_hil.simboard.testing.BOARD_SPEED) whatever speed is asked.
     A test that pairs the target with other parameters names it in its own parametrize
     (indirect=["target"]) to leave out combinations the board need not run twice."""
-    from simboard.testing import Target, require_toolchain
+    from rov_hil.simboard.testing import Target, require_toolchain
 
     t = Target(request.param)
     if t.is_board:

@@ -3,10 +3,10 @@
 
 from __future__ import annotations
 
-from groundstation.gamepad.codes import ABS_CODES as A
-from groundstation.gamepad.codes import EV_ABS, EV_KEY, EV_SYN, SYN_REPORT
-from groundstation.gamepad.codes import KEY_CODES as K
-from groundstation.gamepad.replay import Recording
+from rov_hil.console.gamepad.codes import ABS_CODES as A
+from rov_hil.console.gamepad.codes import EV_ABS, EV_KEY, EV_SYN, SYN_REPORT
+from rov_hil.console.gamepad.codes import KEY_CODES as K
+from rov_hil.console.gamepad.replay import Recording
 
 STICK = (-32768, 32767, 128)
 XPAD_KEYS = tuple(K[n] for n in ("BTN_A", "BTN_B", "BTN_X", "BTN_Y", "BTN_TL", "BTN_TR", "BTN_SELECT",

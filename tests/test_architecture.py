@@ -14,37 +14,43 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-PURE = {"hil.core"}
-RECORDS = PURE | {"hil.telemetry", "hil.errors"}
+PURE = {"rov_hil.core"}
+RECORDS = PURE | {"rov_hil.telemetry", "rov_hil.errors"}
+LIBRARY = RECORDS | {"rov_hil.progress", "rov_hil.model", "rov_hil.control", "rov_hil.link", "rov_hil.sim"}
 
-# room -> the rooms it may import (its own room is always allowed)
+# room -> the rooms it may import (its own room is always allowed). Three layers: the CLI on
+# top; the console and the two emulators under it; the library (everything else) at the bottom.
 ROOMS: dict[str, set[str]] = {
-    "hil.core": set(),  # pure maths: nothing of the project
-    "hil.telemetry": PURE,  # the typed records every room speaks
-    "hil.errors": set(),
-    "hil.progress": set(),
-    "hil.model": PURE,  # physics knows nothing of links, UIs or records
-    "hil.control": RECORDS,  # onboard control works on measurements (records), not the model
-    "hil.identify": RECORDS | {"hil.model"},
-    "hil.link": RECORDS | {"hil.control.mission"},  # the wire; missions travel on it
-    "hil.sim": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link"},
-    "hil.diagnose": RECORDS | {"hil.progress", "hil.model", "hil.link", "hil.sim", "groundstation.recording"},
-    "hil.campaign": RECORDS | {"hil.progress", "hil.model", "hil.control", "hil.link", "hil.sim", "hil.diagnose"},
-    "firmware_sim": RECORDS | {"hil.model", "hil.control", "hil.link", "hil.sim"},
-    "simboard": RECORDS | {"hil.progress", "hil.model", "hil.link", "hil.sim"},
+    # the library
+    "rov_hil.core": set(),  # pure maths: nothing of the project
+    "rov_hil.telemetry": PURE,  # the typed records every room speaks
+    "rov_hil.errors": set(),
+    "rov_hil.progress": set(),
+    "rov_hil.model": PURE,  # physics knows nothing of links, UIs or records
+    "rov_hil.control": RECORDS,  # onboard control works on measurements (records), not the model
+    "rov_hil.identify": RECORDS | {"rov_hil.model"},
+    "rov_hil.link": RECORDS | {"rov_hil.control.mission"},  # the wire; missions travel on it
+    "rov_hil.sim": RECORDS | {"rov_hil.progress", "rov_hil.model", "rov_hil.control", "rov_hil.link"},
+    # the Rerun recording: what the console and the diagnosis both write
+    "rov_hil.recording": RECORDS | {"rov_hil.link", "rov_hil.model.vehicle"},
+    "rov_hil.diagnose": LIBRARY - {"rov_hil.control"} | {"rov_hil.recording"},
+    "rov_hil.campaign": LIBRARY | {"rov_hil.diagnose"},
+    # the console and the emulators
+    "rov_hil.firmware_sim": RECORDS | {"rov_hil.model", "rov_hil.control", "rov_hil.link", "rov_hil.sim"},
+    "rov_hil.simboard": LIBRARY - {"rov_hil.control"},
     # the console and the recorder consume telemetry; the vehicle FILE gives static geometry
-    "groundstation": RECORDS | {"hil.link", "hil.model.vehicle"},
-    "hil.commands": {"*"},  # the commands wire the rooms together
-    "hil.cli": {"hil.commands"},
+    "rov_hil.console": RECORDS | {"rov_hil.link", "rov_hil.model.vehicle", "rov_hil.recording"},
+    # the commands wire the rooms together
+    "rov_hil.cli": {"*"},
 }
 
 # only these may import the third-party I/O and UI libraries
 THIRD_PARTY = {
-    "pymavlink": {"hil.link.mavlink_io"},
-    "serial": {"hil.link.mavlink_io"},
-    "textual": {"groundstation"},
-    "rerun": {"groundstation.recording", "hil.diagnose.rrd"},
-    "evdev": {"groundstation.gamepad.device"},  # optional: the console runs without it
+    "pymavlink": {"rov_hil.link.mavlink_io"},
+    "serial": {"rov_hil.link.mavlink_io"},
+    "textual": {"rov_hil.console"},
+    "rerun": {"rov_hil.recording"},
+    "evdev": {"rov_hil.console.gamepad.device"},  # optional: the console runs without it
 }
 
 
@@ -76,13 +82,11 @@ def _imports(path: Path) -> set[str]:
 
 
 def _sources():
-    for top in ("hil", "firmware_sim", "groundstation", "simboard"):
-        if (ROOT / top).is_dir():
-            yield from sorted((ROOT / top).rglob("*.py"))
+    yield from sorted((ROOT / "rov_hil").rglob("*.py"))
 
 
 def _project(module: str) -> bool:
-    return module.split(".")[0] in ("hil", "firmware_sim", "groundstation", "simboard")
+    return module.split(".")[0] == "rov_hil"
 
 
 def _allowed(target: str, allowed: set[str]) -> bool:
@@ -94,7 +98,7 @@ SOURCES = list(_sources())
 
 def test_every_module_belongs_to_a_room():
     homeless = [_module_name(p) for p in SOURCES if _room_of(_module_name(p)) is None
-                and _module_name(p) not in ("hil",)]
+                and _module_name(p) not in ("rov_hil",)]
     assert not homeless, f"modules outside every room of ROOMS: {homeless}"
 
 
@@ -106,7 +110,7 @@ def test_imports_follow_the_room_rules(path):
         return
     wrong = []
     for target in _imports(path):
-        if not _project(target) or target == "hil":
+        if not _project(target) or target == "rov_hil":
             continue
         if _room_of(target) == room or target.startswith(room + "."):
             continue
@@ -129,15 +133,15 @@ def test_third_party_io_and_ui_libraries_stay_in_their_rooms():
 def test_exactly_one_module_wraps_pymavlink_and_pyserial():
     users = {path.relative_to(ROOT).as_posix() for path in SOURCES
              if any(m.split(".")[0] in ("pymavlink", "serial") for m in _imports(path))}
-    assert users == {"hil/link/mavlink_io.py"}
+    assert users == {"rov_hil/link/mavlink_io.py"}
 
 
 def test_a_wrong_arrow_is_caught():
     # the rule table itself: the model may not reach the link, the console may not run the model
-    assert not _allowed("hil.link.vehicle_link", ROOMS["hil.model"])
-    assert not _allowed("hil.model.simulator", ROOMS["groundstation"])
-    assert _allowed("hil.model.vehicle", ROOMS["groundstation"])
-    assert _allowed("hil.core.attitude", ROOMS["groundstation"])
+    assert not _allowed("rov_hil.link.vehicle_link", ROOMS["rov_hil.model"])
+    assert not _allowed("rov_hil.model.simulator", ROOMS["rov_hil.console"])
+    assert _allowed("rov_hil.model.vehicle", ROOMS["rov_hil.console"])
+    assert _allowed("rov_hil.core.attitude", ROOMS["rov_hil.console"])
 
 
 def test_no_project_file_cites_the_seed_folder():

@@ -20,8 +20,8 @@ import time
 
 import pytest
 
-from hil.link.pty_pair import collect
-from hil.telemetry import (
+from rov_hil.link.pty_pair import collect
+from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
     Heartbeat,
@@ -29,9 +29,9 @@ from hil.telemetry import (
     StatusText,
     SysStatus,
 )
-from simboard import board_link, check_contacts, levels_from_pins
-from simboard.relays import enable_bit, reverse_bit
-from simboard.testing import require_toolchain
+from rov_hil.simboard import board_link, check_contacts, levels_from_pins
+from rov_hil.simboard.relays import enable_bit, reverse_bit
+from rov_hil.simboard.testing import require_toolchain
 
 ENABLE_MASK = enable_bit(0) | enable_bit(1) | enable_bit(2)
 GYRO_ACCEL, MAG, PRESSURE = 0x3, 0x4, 0x8
@@ -211,8 +211,8 @@ def test_with_no_sensor_on_the_bus_the_board_boots_names_them_and_refuses_to_arm
 
 def test_with_no_sensor_on_the_bus_hil_sensor_lets_it_arm():
     require_toolchain()
-    from hil.sim.hil_bridge import HilBridge
-    from hil.model import load_vehicle
+    from rov_hil.sim.hil_bridge import HilBridge
+    from rov_hil.model import load_vehicle
 
     with board_link(imu=False, baro=False, sensors="hil") as (board, link):
         bridge = HilBridge(link, load_vehicle())

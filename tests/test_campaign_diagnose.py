@@ -20,7 +20,7 @@ BIN = Path(sys.executable).parent
 
 
 def campaign(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "hil.cli", "campaign", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "campaign", *map(str, args)], capture_output=True,
                           text=True, timeout=timeout, env=ENV)
 
 
@@ -32,7 +32,7 @@ def flights(tmp_path_factory) -> list[Path]:
     procs = []
     for i, (prog, secs) in enumerate((("mixed", 30), ("mixed", 24), ("steps", 30), ("mixed", 26))):
         path = d / f"pool_{i}.tlog"
-        procs.append(subprocess.Popen([sys.executable, "-m", "hil.cli", "sim", "--programme", prog, "--duration",
+        procs.append(subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "sim", "--programme", prog, "--duration",
                                        str(secs), "--seed", str(i + 1), "--out", str(path)], env=ENV,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE))
         out.append(path)
@@ -110,7 +110,7 @@ def test_an_existing_cluster_and_a_worker_killed_mid_campaign(flights, tmp_path)
         client.wait_for_workers(2, timeout=60)
         pids = client.run(os.getpid)  # worker address -> its process
         out = tmp_path / "camp"
-        run = subprocess.Popen([sys.executable, "-m", "hil.cli", "campaign", "diagnose", *map(str, flights),
+        run = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "campaign", "diagnose", *map(str, flights),
                                 "--out", str(out), "--scheduler", address, "--no-rrd"], env=ENV,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         victim = None

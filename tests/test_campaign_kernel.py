@@ -7,13 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hil.campaign.batch_flight import fly_survey_batch
-from hil.control.autopilot import AutopilotParams
-from hil.control.mission import lawnmower
-from hil.model import initial_state
-from hil.model import batch_kernel
-from hil.model.batch_chain import BatchPlant, RelayBankBatch
-from hil.sim.manoeuvres import with_current
+from rov_hil.campaign.batch_flight import fly_survey_batch
+from rov_hil.control.autopilot import AutopilotParams
+from rov_hil.control.mission import lawnmower
+from rov_hil.model import initial_state
+from rov_hil.model import batch_kernel
+from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch
+from rov_hil.sim.manoeuvres import with_current
 
 pytestmark = pytest.mark.skipif(not batch_kernel.available(), reason="numba not installed (a dependency: pip install numba)")
 
@@ -85,7 +85,7 @@ def test_what_the_kernel_cannot_run_is_said(vehicle):
 def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
     # simulate_batch (the diagnosis's replays) on the compiled plant: voltages -> thrust with
     # its lag -> RK4, per-vehicle parameters, current, reverse ratio and a start thrust.
-    from hil.model.simulator import simulate_batch
+    from rov_hil.model.simulator import simulate_batch
 
     fleet = _fleet(vehicle) + [_tethered(vehicle)]
     n = 3 * len(fleet)
@@ -105,8 +105,8 @@ def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
 def test_the_compiled_replay_plant_flies_every_extra_force_term_as_numpy(vehicle):
     # The generic effect the term search proposes: every state term of the catalogue (each
     # on some DOF) and the input terms (time, supply sag, relay levels), per-vehicle tables.
-    from hil.model.force_terms import DOFS, INPUT_TERMS, STATE_TERMS, TERMS
-    from hil.model.simulator import simulate_batch
+    from rov_hil.model.force_terms import DOFS, INPUT_TERMS, STATE_TERMS, TERMS
+    from rov_hil.model.simulator import simulate_batch
 
     rng = np.random.default_rng(8)
     fleet = [vehicle]

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.campaign.spec import SpecError, load_spec, parse_spec
+from rov_hil.campaign.spec import SpecError, load_spec, parse_spec
 
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 
@@ -105,7 +105,7 @@ def test_a_bad_spec_is_one_line_naming_the_key(tmp_path, text, message):
 def test_the_command_refuses_a_bad_spec_before_starting_anything(tmp_path):
     spec = write(tmp_path, "[sweep]\nmanoeuvre = 'survey'\n[vary]\n'current.east' = { min = 0, max = 1 }\n")
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", "campaign", "sweep", str(spec), "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "campaign", "sweep", str(spec), "--out", str(out)],
                           capture_output=True, text=True, timeout=120, env=ENV)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
@@ -117,7 +117,7 @@ def test_the_command_refuses_a_bad_spec_before_starting_anything(tmp_path):
 def test_check_says_what_would_run_and_starts_nothing(tmp_path):
     spec = write(tmp_path, GOOD)
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", "campaign", "sweep", str(spec), "--out", str(out),
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "campaign", "sweep", str(spec), "--out", str(out),
                            "--check"], capture_output=True, text=True, timeout=120, env=ENV)
     assert proc.returncode == 0, proc.stderr
     assert "50 simulations (random) in 3 tasks of up to 20 vehicles" in proc.stdout
@@ -128,7 +128,7 @@ def test_check_says_what_would_run_and_starts_nothing(tmp_path):
 def test_the_dashboard_line_gives_the_address_or_says_how_to_get_one():
     import importlib.util
 
-    from hil.campaign.engine import dashboard_note
+    from rov_hil.campaign.engine import dashboard_note
 
     note = dashboard_note("http://127.0.0.1:8787/status")
     if importlib.util.find_spec("bokeh") is None:

@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.campaign.summary import weighted_trend, write_diagnose_summary
+from rov_hil.campaign.summary import weighted_trend, write_diagnose_summary
 
 
 @settings(max_examples=40, deadline=None)

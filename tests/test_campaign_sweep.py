@@ -16,7 +16,7 @@ ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 
 
 def campaign(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "hil.cli", "campaign", *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "campaign", *map(str, args)], capture_output=True,
                           text=True, timeout=timeout, env=ENV)
 
 

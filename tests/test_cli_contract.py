@@ -1,7 +1,7 @@
 """The CLI keeps its word on bad input, every sub-command of it.
 
 Every leaf command is discovered from hil's argparse parser, so a new one is covered without
-editing this file. Its file arguments are declared with hil.commands.paths (InputFile,
+editing this file. Its file arguments are declared with rov_hil.cli.paths (InputFile,
 OutputFile, Number); from those declarations each command gets a matrix of bad inputs:
 a missing file, a directory, an empty file, a text file, binary garbage, a truncated .tlog,
 an unwritable output, an output whose folder is a file or does not exist, an output that is
@@ -32,8 +32,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hil.cli import build_parser, main
-from hil.commands.paths import InputFile, Name, Number, OutputFile
+from rov_hil.cli.main import build_parser, main
+from rov_hil.cli.paths import InputFile, Name, Number, OutputFile
 
 HIL = Path(sys.executable).with_name("hil")
 TIMEOUT_S = 60  # a refused command returns at once; one that starts working instead is a failure
@@ -59,7 +59,7 @@ LEAF_IDS = [" ".join(words) for words in LEAVES]
 
 
 def _file_like(action: argparse.Action) -> bool:
-    """An argument that names a file but is not declared through hil.commands.paths."""
+    """An argument that names a file but is not declared through rov_hil.cli.paths."""
     if isinstance(action.type, (InputFile, OutputFile)):
         return False
     if action.type is Path:
@@ -73,14 +73,14 @@ FILE_DESTS = {"out", "tlog", "json", "plot", "vehicle", "inputs", "signing_key",
 
 
 def test_every_file_and_number_argument_is_declared():
-    """The contract can only test what it can see: file arguments go through hil.commands.paths."""
+    """The contract can only test what it can see: file arguments go through rov_hil.cli.paths."""
     undeclared = [f"hil {' '.join(words)} {a.option_strings or a.dest}"
                   for words, p in LEAVES.items() for a in p._actions if _file_like(a)]
-    assert not undeclared, f"file arguments not declared with hil.commands.paths: {undeclared}"
+    assert not undeclared, f"file arguments not declared with rov_hil.cli.paths: {undeclared}"
     untyped_numbers = [f"hil {' '.join(words)} {a.option_strings}" for words, p in LEAVES.items()
                        for a in p._actions if a.type in (int, float) and a.nargs is None
                        and a.dest not in ("seed", "heading")]
-    assert not untyped_numbers, f"numbers without declared bounds (hil.commands.paths.Number): {untyped_numbers}"
+    assert not untyped_numbers, f"numbers without declared bounds (rov_hil.cli.paths.Number): {untyped_numbers}"
 
 
 # --- valid files of each kind --------------------------------------------------------------
@@ -101,9 +101,9 @@ samples = 2
 @pytest.fixture(scope="module")
 def valid_files(tmp_path_factory) -> dict[str, bytes]:
     """The bytes of one valid file of each kind a command reads."""
-    from hil.control.mission import dump_mission, lawnmower
-    from hil.model.vehicle import default_vehicle_path
-    from hil.link.signing import KEY_BYTES
+    from rov_hil.control.mission import dump_mission, lawnmower
+    from rov_hil.model.vehicle import default_vehicle_path
+    from rov_hil.link.signing import KEY_BYTES
 
     d = tmp_path_factory.mktemp("valid")
     with _quiet():
@@ -125,7 +125,7 @@ def valid_files(tmp_path_factory) -> dict[str, bytes]:
 def gamepad_mapping() -> bytes:
     from importlib import resources
 
-    return (resources.files("groundstation.gamepad") / "default.toml").read_bytes()
+    return (resources.files("rov_hil.console.gamepad") / "default.toml").read_bytes()
 
 
 # --- building an invocation --------------------------------------------------------------
@@ -274,7 +274,7 @@ def unwritable_folder() -> Path | None:
 
 
 def package_file(suffix: str) -> Path:
-    from hil.model.vehicle import default_vehicle_path
+    from rov_hil.model.vehicle import default_vehicle_path
 
     packaged = default_vehicle_path()
     return packaged if suffix == ".toml" else packaged.parent / f"hil-contract{suffix}"
@@ -490,9 +490,9 @@ def test_the_package_survives_the_matrix():
 
 
 def test_each_command_module_registers_the_command_of_its_own_name():
-    # hil.cli imports only the named command's module (start-up time), which holds only if
-    # module hil.commands.X registers command X and nothing else.
-    from hil.cli import COMMAND_MODULES
+    # rov_hil.cli.main imports only the named command's module (start-up time), which holds only if
+    # module rov_hil.cli.X registers command X and nothing else.
+    from rov_hil.cli.main import COMMAND_MODULES
 
     for module in COMMAND_MODULES:
         parser = build_parser(module.rsplit(".", 1)[1])

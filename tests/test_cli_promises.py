@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from hil.cli import main
-from hil.model import load_vehicle
-from hil.model.vehicle import default_vehicle_path
+from rov_hil.cli.main import main
+from rov_hil.model import load_vehicle
+from rov_hil.model.vehicle import default_vehicle_path
 
 HIL = Path(sys.executable).with_name("hil")
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
@@ -58,7 +58,7 @@ def test_sim_reports_the_rows_of_a_csv_and_the_records_of_a_tlog(tmp_path, capsy
     assert f": {rows} rows -> " in capsys.readouterr().out
     tlog = tmp_path / "turn.tlog"
     assert main(["sim", "--programme", "turn", "--duration", "3", "--out", str(tlog)]) == 0
-    from hil.link.mavlink_io import read_tlog
+    from rov_hil.link.mavlink_io import read_tlog
 
     assert f": {sum(1 for _ in read_tlog(tlog))} records -> " in capsys.readouterr().out
 
@@ -118,9 +118,9 @@ def test_script_survey_flies_the_readme_survey_and_writes_its_rrd(tmp_path):
 
 
 def test_the_console_link_panel_says_whether_the_link_is_signed():
-    from groundstation.state import Snapshot
-    from groundstation.widgets.link_health import LinkHealthPanel
-    from hil.link.records import LinkHealth
+    from rov_hil.console.state import Snapshot
+    from rov_hil.console.widgets.link_health import LinkHealthPanel
+    from rov_hil.link.records import LinkHealth
 
     panel = LinkHealthPanel()
     for signed, word in ((True, "connected signed"), (False, "connected unsigned")):

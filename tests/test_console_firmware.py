@@ -1,4 +1,4 @@
-"""The console against the emulated firmware over a real pty (hil.link.pty_pair.SimVehicle).
+"""The console against the emulated firmware over a real pty (rov_hil.link.pty_pair.SimVehicle).
 
 Each test builds the app the way `hil run` does (build_app over a VehicleLink), drives it
 with Textual's Pilot, and checks what the panels show and what went over the wire.
@@ -13,13 +13,13 @@ import time
 
 import pytest
 
-from hil.link.vehicle_link import VehicleLink
-from hil.model.vehicle import load_vehicle
-from hil.link.pty_pair import SimVehicle
-from hil.telemetry import ManualControl, ScaledPressure2, ServoOutputRaw, SysStatus
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.model.vehicle import load_vehicle
+from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.telemetry import ManualControl, ScaledPressure2, ServoOutputRaw, SysStatus
 
-from groundstation.app import build_app
-from groundstation.widgets import (
+from rov_hil.console.app import build_app
+from rov_hil.console.widgets import (
     AttitudeIndicator,
     BatteryPanel,
     DepthGauge,
@@ -256,9 +256,9 @@ def test_arming_needs_confirmation_and_modes_are_selected_by_number(vehicle_link
 
 
 def test_help_screen_lists_every_key():
-    from groundstation.piloting import AXIS_KEYS
-    from groundstation.screens.help import HelpScreen
-    from groundstation.screens.keys import MODE_KEYS
+    from rov_hil.console.piloting import AXIS_KEYS
+    from rov_hil.console.screens.help import HelpScreen
+    from rov_hil.console.screens.keys import MODE_KEYS
 
     class Silent:
         def poll(self, timeout_s=0.05):
@@ -269,7 +269,7 @@ def test_help_screen_lists_every_key():
             pass
 
         def health(self):
-            from hil.link.records import LinkHealth
+            from rov_hil.link.records import LinkHealth
             return LinkHealth(True, None)
 
         def close(self):

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from groundstation.state import VehicleState
-from groundstation.widgets.track import TrackPlot
-from hil.telemetry import Heartbeat, LocalPositionNed, MissionCurrent, NavControllerOutput, ScaledPressure2
+from rov_hil.console.state import VehicleState
+from rov_hil.console.widgets.track import TrackPlot
+from rov_hil.telemetry import Heartbeat, LocalPositionNed, MissionCurrent, NavControllerOutput, ScaledPressure2
 
 
 def _auto_state():

@@ -3,7 +3,7 @@
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from groundstation.piloting import (
+from rov_hil.console.piloting import (
     AXIS_KEYS,
     FIRST_HOLD_S,
     REPEAT_HOLD_S,

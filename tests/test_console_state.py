@@ -2,8 +2,8 @@
 
 import math
 
-from hil.link.records import LinkHealth
-from hil.telemetry import (
+from rov_hil.link.records import LinkHealth
+from rov_hil.telemetry import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_STATE_ACTIVE,
@@ -21,7 +21,7 @@ from hil.telemetry import (
     pressure_from_depth_hPa,
 )
 
-from groundstation.state import VehicleState
+from rov_hil.console.state import VehicleState
 
 
 def hb(mode="MANUAL", armed=False, status=MAV_STATE_STANDBY):

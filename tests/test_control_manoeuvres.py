@@ -8,11 +8,11 @@ import sys
 
 import pytest
 
-from hil.control.autopilot import Autopilot, NavState, PilotInput, mix
-from hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
-from hil.control.pid import Pid, PidGains
-from hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre
-from hil.model import load_vehicle
+from rov_hil.control.autopilot import Autopilot, NavState, PilotInput, mix
+from rov_hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
+from rov_hil.control.pid import Pid, PidGains
+from rov_hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre
+from rov_hil.model import load_vehicle
 
 CROSS_CURRENT = 0.1  # m/s east, across the survey's north-south lanes
 
@@ -62,7 +62,7 @@ def test_every_closed_loop_manoeuvre_reports_each_relay_and_the_projected_life(r
 def test_survey_without_current_compensation_would_miss_the_bar():
     # The same survey with the drift estimate disabled (no ground velocity) and no ILOS
     # integral: proves the bar above measures the guidance, not an easy case.
-    from hil.control.autopilot import AutopilotParams
+    from rov_hil.control.autopilot import AutopilotParams
 
     weak = AutopilotParams(los_integral_gain=0.0, drift_filter_s=1e9)
     r = fly_manoeuvre("survey", load_vehicle(), seed=5, current_east_m_s=0.2, autopilot_params=weak)
@@ -114,7 +114,7 @@ def test_every_manoeuvre_prints_named_metrics(tmp_path):
 
 def test_sim_manoeuvre_command_prints_metrics_and_plots(tmp_path):
     png, tlog = tmp_path / "survey.png", tmp_path / "survey.tlog"
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", "sim", "--manoeuvre", "survey", "--current", "0", "0.1",
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "sim", "--manoeuvre", "survey", "--current", "0", "0.1",
                            "--plot", str(png), "--out", str(tlog)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "cross-track RMSE: " in proc.stdout
@@ -126,7 +126,7 @@ def _level_changes(values) -> int:
 
 
 def test_a_heading_correction_finer_than_a_pulse_rides_on_a_surge_edge_at_no_operation():
-    from hil.control.steering import SteeringParams, TimedSteering
+    from rov_hil.control.steering import SteeringParams, TimedSteering
 
     def fly(error_rad: float):
         steer = TimedSteering(SteeringParams(surge_cycle_s=4.0))

@@ -12,16 +12,16 @@ from pathlib import Path
 
 import pytest
 
-from hil.diagnose.harness import draw_effect, fly_hidden
-from hil.model import default_vehicle_path, load_vehicle
-from hil.model.programmes import programme
-from hil.sim.simflight import fly_programme
+from rov_hil.diagnose.harness import draw_effect, fly_hidden
+from rov_hil.model import default_vehicle_path, load_vehicle
+from rov_hil.model.programmes import programme
+from rov_hil.sim.simflight import fly_programme
 
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
 
 
 def hil(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", *map(str, args)], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", *map(str, args)], capture_output=True, text=True,
                           timeout=600, env=ENV)
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr)

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import pytest
 
-from hil.diagnose.gap import channels_made_worse
-from hil.diagnose.harness import fly_hidden
-from hil.diagnose.workflow import Options, diagnose
-from hil.model import load_vehicle
+from rov_hil.diagnose.gap import channels_made_worse
+from rov_hil.diagnose.harness import fly_hidden
+from rov_hil.diagnose.workflow import Options, diagnose
+from rov_hil.model import load_vehicle
 
 DURATION_S = 75.0
 SEEDS = {"none": 101, "current": 102, "buoyancy_offset": 103, "gyro_bias": 104, "thruster_gain": 105,
@@ -83,7 +83,7 @@ def test_hidden_thruster_gain_is_named_within_10_percent_on_every_thruster(diagn
 
 
 def test_hidden_damping_change_is_named_with_both_terms_and_says_which_it_could_not_separate(diagnosed):
-    from hil.diagnose.report import parameters_json
+    from rov_hil.diagnose.report import parameters_json
 
     truth, d = diagnosed("damping_scale")
     assert d.decision.effect == "damping_scale", d.decision.reason
@@ -130,8 +130,8 @@ def test_the_localisation_points_at_the_degrees_of_freedom_the_effect_acts_on(di
 
 
 def test_a_flight_with_a_tethers_drag_and_a_gyro_bias_names_both_and_writes_both(diagnosed, tmp_path):
-    from hil.diagnose.report import write_report
-    from hil.model import load_vehicle
+    from rov_hil.diagnose.report import write_report
+    from rov_hil.model import load_vehicle
 
     truth, d = diagnosed("tether_drag+gyro_bias")
     assert d.effects == ["tether_drag", "gyro_bias"], (d.decision.reason, d.further_search)
@@ -157,7 +157,7 @@ def test_an_effect_named_first_in_the_place_of_the_true_one_is_swapped_out(tmp_p
     closes only 13% of what is left (15% needed). The swap replaces it: exactly the two."""
     import random
 
-    from hil.diagnose.harness import draw_effect
+    from rov_hil.diagnose.harness import draw_effect
 
     seed = 20311217
     offset = draw_effect("cb_offset", random.Random(seed + 1))

@@ -1,4 +1,4 @@
-"""The one change the diagnosis made in hil/model: simulate_batch sets up each distinct vehicle
+"""The one change the diagnosis made in rov_hil/model: simulate_batch sets up each distinct vehicle
 object once (a batch of segments x parameter sets repeats every vehicle many times)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hil.model import initial_state, load_vehicle, simulate_batch
+from rov_hil.model import initial_state, load_vehicle, simulate_batch
 
 
 @pytest.fixture(scope="module")

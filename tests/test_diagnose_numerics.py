@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.signal import savgol_coeffs, savgol_filter
 
-from hil.core.attitude import wrap_pi
-from hil.diagnose.smoothing import savgol_coefficients, savgol_smooth
+from rov_hil.core.attitude import wrap_pi
+from rov_hil.diagnose.smoothing import savgol_coefficients, savgol_smooth
 
 
 @pytest.mark.parametrize("n, window, order", [(100, 13, 2), (1000, 25, 2), (13, 13, 2), (50, 5, 3), (40, 3, 1)])

@@ -8,15 +8,15 @@ import random
 import numpy as np
 import pytest
 
-from hil.diagnose.data import prepare
-from hil.diagnose.follows import follows, follows_words
-from hil.diagnose.outside import EXPECTED_TERMS, OUTSIDE_EFFECTS, draw_outside, fly_outside
-from hil.diagnose.segments import plan_segments
-from hil.diagnose.regression import find_terms, sparse_terms
-from hil.diagnose.terms import ResidualForces, residual_forces
-from hil.link.flightlog import read_flight
-from hil.model import load_vehicle
-from hil.model.force_terms import N_TERMS, TERM_INDEX
+from rov_hil.diagnose.data import prepare
+from rov_hil.diagnose.follows import follows, follows_words
+from rov_hil.diagnose.outside import EXPECTED_TERMS, OUTSIDE_EFFECTS, draw_outside, fly_outside
+from rov_hil.diagnose.segments import plan_segments
+from rov_hil.diagnose.regression import find_terms, sparse_terms
+from rov_hil.diagnose.terms import ResidualForces, residual_forces
+from rov_hil.link.flightlog import read_flight
+from rov_hil.model import load_vehicle
+from rov_hil.model.force_terms import N_TERMS, TERM_INDEX
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.diagnose.candidates import DAMPING_PARAMS, Candidate, expand_ties
-from hil.diagnose.fit import tie_plan
+from rov_hil.diagnose.candidates import DAMPING_PARAMS, Candidate, expand_ties
+from rov_hil.diagnose.fit import tie_plan
 
 
 def _pair(info: np.ndarray) -> Candidate:

@@ -11,11 +11,11 @@ import sys
 
 import pytest
 
-from hil.diagnose.outside import fly_outside
-from hil.diagnose.report import write_report
-from hil.diagnose.workflow import Options, diagnose
-from hil.model import load_vehicle
-from hil.model.effects import EXTRA_FORCE
+from rov_hil.diagnose.outside import fly_outside
+from rov_hil.diagnose.report import write_report
+from rov_hil.diagnose.workflow import Options, diagnose
+from rov_hil.model import load_vehicle
+from rov_hil.model.effects import EXTRA_FORCE
 
 DURATION_S = 60.0
 ENV = {**os.environ, "RERUN_ANALYTICS": "0"}
@@ -58,13 +58,13 @@ def test_a_pitch_moment_from_the_vertical_thrusters_wash_is_unexplained_and_its_
 
 
 def test_the_found_term_flies_in_hil_sim_and_its_replay_follows_the_flight(diagnosed):
-    from hil.link.flightlog import read_flight
+    from rov_hil.link.flightlog import read_flight
 
     truth, d, tmp = diagnosed("vertical_wash", 21)
     if not (tmp / "out" / "vehicle.toml").exists():
         write_report(d, tmp / "out", rrd=False)
     for name, vehicle in (("nominal", None), ("found", tmp / "out" / "vehicle.toml")):
-        args = [sys.executable, "-m", "hil.cli", "sim", "--inputs", str(truth.path), "--out", str(tmp / f"{name}.tlog")]
+        args = [sys.executable, "-m", "rov_hil.cli.main", "sim", "--inputs", str(truth.path), "--out", str(tmp / f"{name}.tlog")]
         if vehicle is not None:
             args += ["--vehicle", str(vehicle)]
         subprocess.run(args, check=True, capture_output=True, env=ENV, timeout=300)

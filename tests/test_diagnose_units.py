@@ -12,13 +12,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.diagnose.data import Channel, FlightData, noise_sigma, smoothed_at
-from hil.diagnose.harness import HARNESS_EFFECTS, draw_effect
-from hil.diagnose.localise import regimes_at
-from hil.diagnose.segments import voltage_grid
-from hil.diagnose.select import Score, decide
-from hil.model import load_vehicle
-from hil.model.effects import check_effect
+from rov_hil.diagnose.data import Channel, FlightData, noise_sigma, smoothed_at
+from rov_hil.diagnose.harness import HARNESS_EFFECTS, draw_effect
+from rov_hil.diagnose.localise import regimes_at
+from rov_hil.diagnose.segments import voltage_grid
+from rov_hil.diagnose.select import Score, decide
+from rov_hil.model import load_vehicle
+from rov_hil.model.effects import check_effect
 
 
 def _data(servo_t, levels, supply=12.0) -> FlightData:
@@ -105,15 +105,15 @@ def test_the_harness_draws_valid_effect_tables_of_the_library(effect):
 
 
 def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_than_sensor_noise(tmp_path):
-    from hil.diagnose.data import prepare
-    from hil.diagnose.fit import make_context, replay_frozen
-    from hil.diagnose.segments import plan_segments
-    from hil.diagnose.workflow import REPLAY_DT_S
-    from hil.link.flightlog import read_flight
-    from hil.model.programmes import programme
-    from hil.model.simulator import initial_state
-    from hil.sim.simflight import fly_programme
-    from hil.sim.sensors import SensorNoise
+    from rov_hil.diagnose.data import prepare
+    from rov_hil.diagnose.fit import make_context, replay_frozen
+    from rov_hil.diagnose.segments import plan_segments
+    from rov_hil.diagnose.workflow import REPLAY_DT_S
+    from rov_hil.link.flightlog import read_flight
+    from rov_hil.model.programmes import programme
+    from rov_hil.model.simulator import initial_state
+    from rov_hil.sim.simflight import fly_programme
+    from rov_hil.sim.sensors import SensorNoise
 
     vehicle = load_vehicle()
     path = tmp_path / "clean.tlog"
@@ -133,15 +133,15 @@ def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_tha
 
 
 def test_the_compiled_sample_interpolation_gives_the_numpy_residuals(monkeypatch):
-    from hil.diagnose.data import prepare
-    from hil.diagnose.replays import row_layout
-    from hil.diagnose.sampling import residual_rows
-    from hil.diagnose.segments import plan_segments, segment_set
-    from hil.link.flightlog import read_flight
-    from hil.model import batch_kernel
-    from hil.model.programmes import programme
-    from hil.model.simulator import initial_state, simulate_batch
-    from hil.sim.simflight import fly_programme
+    from rov_hil.diagnose.data import prepare
+    from rov_hil.diagnose.replays import row_layout
+    from rov_hil.diagnose.sampling import residual_rows
+    from rov_hil.diagnose.segments import plan_segments, segment_set
+    from rov_hil.link.flightlog import read_flight
+    from rov_hil.model import batch_kernel
+    from rov_hil.model.programmes import programme
+    from rov_hil.model.simulator import initial_state, simulate_batch
+    from rov_hil.sim.simflight import fly_programme
 
     if batch_kernel.sampler() is None:
         pytest.skip("numba not installed")
@@ -168,7 +168,7 @@ def test_the_compiled_sample_interpolation_gives_the_numpy_residuals(monkeypatch
     assert np.allclose(fast, slow, rtol=0, atol=1e-12)
     # Each block is its channel's model minus measurement, by hand at a few samples: the
     # modelled yaw rate with the variant's gyro bias, the yaw angle wrapped.
-    from hil.core.attitude import euler_from_quaternion, wrap_pi
+    from rov_hil.core.attitude import euler_from_quaternion, wrap_pi
 
     for name in ("r_rad_s", "yaw_rad"):
         sm, sl = sset.samples[name], rows.slices[name]
@@ -184,8 +184,8 @@ def test_the_compiled_sample_interpolation_gives_the_numpy_residuals(monkeypatch
 
 
 def test_the_compiled_normal_equations_are_numpys_to_the_last_bit(monkeypatch):
-    from hil.diagnose import lm
-    from hil.diagnose.replays import Evaluation, Nuisance, Rows
+    from rov_hil.diagnose import lm
+    from rov_hil.diagnose.replays import Evaluation, Nuisance, Rows
 
     if lm._segment_sums is None:
         pytest.skip("numba not installed")
@@ -208,11 +208,11 @@ def test_the_compiled_normal_equations_are_numpys_to_the_last_bit(monkeypatch):
 def test_the_plotted_yaw_tracks_sit_on_the_measured_tracks_branch(tmp_path):
     # The model's yaw track is measured + residual; with the measured samples unwrapped on
     # their own, each segment set started on its own branch and sat whole turns away.
-    from hil.diagnose.plots import _tracks
-    from hil.diagnose.workflow import Options, diagnose
-    from hil.model.programmes import programme
-    from hil.model.simulator import initial_state
-    from hil.sim.simflight import fly_programme
+    from rov_hil.diagnose.plots import _tracks
+    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.model.programmes import programme
+    from rov_hil.model.simulator import initial_state
+    from rov_hil.sim.simflight import fly_programme
 
     vehicle = load_vehicle()
     path = tmp_path / "turns.tlog"
@@ -236,7 +236,7 @@ def _broken_plot(path):
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_the_report_plots_are_drawn_on_the_workers_and_a_failure_is_named(tmp_path, workers):
-    from hil.diagnose.plots import Plotter
+    from rov_hil.diagnose.plots import Plotter
 
     jobs = [(_write_png, tmp_path / f"p{i}.png") for i in range(5)]
     with Plotter(jobs, workers) as plotting:

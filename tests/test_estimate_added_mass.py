@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.errors import UserError
-from hil.identify.added_mass import (
+from rov_hil.errors import UserError
+from rov_hil.identify.added_mass import (
     Component,
     components_added_mass_kg,
     eq13_added_mass_kg,
@@ -17,7 +17,7 @@ from hil.identify.added_mass import (
     half_inertia_rule,
     lamb_coefficients,
 )
-from hil.model.vehicle import load_vehicle
+from rov_hil.model.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
 RHO = 1000.0

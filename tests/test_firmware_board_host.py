@@ -19,12 +19,12 @@ from pathlib import Path
 
 import pytest
 
-from hil.model.relays import RelayBank
+from rov_hil.model.relays import RelayBank
 
 ROOT = Path(__file__).resolve().parent.parent
 FIRMWARE = ROOT / "firmware"
 RAM_BUDGET_BYTES = 6144
-LOCK = ROOT / "simboard" / ".build.lock"  # the lock simboard.build takes around make
+LOCK = ROOT / "simboard" / ".build.lock"  # the lock rov_hil.simboard.build takes around make
 
 
 def _require_toolchain(*tools: str) -> None:
@@ -85,12 +85,12 @@ def _trace(lines: list[str]) -> list[tuple[int, int, int]]:
 
 @pytest.mark.parametrize("mode", ["synchronous", "proportional", "threshold"])
 def test_the_firmware_relay_logic_is_the_models(mode):
-    """The C++ port and hil/model/relays.py on the same demands give the same levels, with the
+    """The C++ port and rov_hil/model/relays.py on the same demands give the same levels, with the
     packaged vehicle's switching budget (as firmware_sim and the simulator run it). The
     firmware keeps time in integer milliseconds and float32: a rare switch one 5 ms tick
     apart at an exact tie is the only difference allowed."""
     _require_toolchain()
-    from hil.model import load_vehicle
+    from rov_hil.model import load_vehicle
 
     out = _make("relay-trace")
     assert out.returncode == 0, out.stderr
@@ -109,8 +109,8 @@ def test_the_firmware_relay_logic_is_the_models(mode):
     code = {"proportional": 0, "threshold": 1, "synchronous": 2}[mode]
     vertical = mode == "synchronous"
     if vertical:
-        # As firmware_sim and the simulator set the bank up (hil.model.simulator.vertical_relays).
-        from hil.model.simulator import vertical_relays
+        # As firmware_sim and the simulator set the bank up (rov_hil.model.simulator.vertical_relays).
+        from rov_hil.model.simulator import vertical_relays
 
         vertical_relays(model, load_vehicle())
     lines = [f"{code} {dwell} {on} {off} {cycle} 1 {int(vertical)}"]
@@ -141,7 +141,7 @@ def test_the_firmware_relay_logic_is_the_models(mode):
 
 
 def test_the_image_boots_on_an_emulated_atmega2560_with_no_sensor_and_says_so():
-    """A smoke test on plain simavr (simboard/ runs it properly, with the sensors)."""
+    """A smoke test on plain simavr (rov_hil/simboard/ runs it properly, with the sensors)."""
     _require_toolchain("simavr")
     assert _make().returncode == 0
     try:
@@ -169,7 +169,7 @@ def test_the_firmware_attitude_filter_is_firmware_sims():
     _require_toolchain()
     import math
 
-    from firmware_sim.ahrs import EARTH_FIELD_NED_GAUSS, ComplementaryAhrs
+    from rov_hil.firmware_sim.ahrs import EARTH_FIELD_NED_GAUSS, ComplementaryAhrs
 
     decl = math.atan2(EARTH_FIELD_NED_GAUSS[1], EARTH_FIELD_NED_GAUSS[0])
     py = ComplementaryAhrs(tau_s=0.5)
@@ -201,13 +201,13 @@ def test_the_firmware_attitude_filter_is_firmware_sims():
 
 @pytest.mark.parametrize("steer_timed", [1.0, 0.0], ids=["timed_steering", "pd_steering"])
 def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
-    """STABILIZE, ALT_HOLD and SURFACE of the firmware against hil/control/autopilot.py's
+    """STABILIZE, ALT_HOLD and SURFACE of the firmware against rov_hil/control/autopilot.py's
     Autopilot with the same default gains, on the same navigation states and sticks, with
     either steering of the main pair (STEER_TIMED)."""
     _require_toolchain()
     import math
 
-    from hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
+    from rov_hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
 
     params = AutopilotParams(steer_timed=steer_timed)
     py = Autopilot(params)
@@ -247,7 +247,7 @@ def test_the_firmware_refuses_switch_ons_its_relay_budget_cannot_pay_for_as_the_
     """A pilot flapping a thruster every 60 ms for a minute: both banks make the same
     switches and refuse the same switch-ons once the budget's bucket is empty."""
     _require_toolchain()
-    from hil.model import load_vehicle
+    from rov_hil.model import load_vehicle
 
     assert _make("relay-trace").returncode == 0
     model = RelayBank(3, min_dwell_s=0.05, mode="threshold", on_threshold=0.5, off_threshold=0.25, cycle_s=1.2,
@@ -277,8 +277,8 @@ def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
     """Every parameter both firmwares have: the same default, range, whole-number rule and
     read-only flag (the board's EEPROM table against firmware_sim's, HIL flavour: the board
     has no simulated plant)."""
-    from firmware_sim.board_params import param_specs
-    from hil.model import load_vehicle
+    from rov_hil.firmware_sim.board_params import param_specs
+    from rov_hil.model import load_vehicle
 
     board = _firmware_table()
     assert len(board) >= 40, "the table was not found in params.cpp"

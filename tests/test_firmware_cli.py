@@ -1,4 +1,4 @@
-"""`python -m firmware_sim` as a program: a device path works like the pty master, and bad
+"""`python -m rov_hil.firmware_sim` as a program: a device path works like the pty master, and bad
 options are one line with exit code 2."""
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ import time
 
 import pytest
 
-from hil.link.mavlink_io import Codec, FrameParser
-from hil.link.pty_pair import PtyPair
-from hil.telemetry import Heartbeat
+from rov_hil.link.mavlink_io import Codec, FrameParser
+from rov_hil.link.pty_pair import PtyPair
+from rov_hil.telemetry import Heartbeat
 
 
 def test_the_firmware_speaks_on_a_device_path_and_stops_after_its_duration():
     with PtyPair() as pty:
-        proc = subprocess.Popen([sys.executable, "-m", "firmware_sim", "--port", pty.path, "--speed", "5",
+        proc = subprocess.Popen([sys.executable, "-m", "rov_hil.firmware_sim", "--port", pty.path, "--speed", "5",
                                  "--duration", "1.5"], stderr=subprocess.PIPE, text=True)
         parser = FrameParser(Codec(0, 0))
         beats = []
@@ -37,7 +37,7 @@ def test_the_firmware_speaks_on_a_device_path_and_stops_after_its_duration():
     (["--port", "fd:0", "--speed", "0"], "firmware_sim: --speed must be positive"),
 ])
 def test_bad_firmware_options_are_one_line_and_exit_2(args, message):
-    out = subprocess.run([sys.executable, "-m", "firmware_sim", *args], capture_output=True, text=True, timeout=30,
+    out = subprocess.run([sys.executable, "-m", "rov_hil.firmware_sim", *args], capture_output=True, text=True, timeout=30,
                          stdin=subprocess.DEVNULL)
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from hil.link.pty_pair import collect, sim_link
-from hil.telemetry import (
+from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,
     Heartbeat,

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from hil.telemetry import (
+from rov_hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_RESULT_ACCEPTED,
     MAV_STATE_ACTIVE,

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import pytest
 
-from hil.control.mission import lawnmower
-from hil.link.mission_protocol import mission_to_items, upload_mission
-from hil.telemetry import (
+from rov_hil.control.mission import lawnmower
+from rov_hil.link.mission_protocol import mission_to_items, upload_mission
+from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_UNSUPPORTED,
     AutopilotVersion,

@@ -10,11 +10,11 @@ import math
 
 import pytest
 
-from hil.control.mission import Mission, Waypoint, lawnmower
-from hil.errors import UserError
-from hil.link.mission_protocol import mission_to_items, upload_items, upload_mission
-from hil.link.pty_pair import collect, sim_link
-from hil.telemetry import (
+from rov_hil.control.mission import Mission, Waypoint, lawnmower
+from rov_hil.errors import UserError
+from rov_hil.link.mission_protocol import mission_to_items, upload_items, upload_mission
+from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,
     LocalPositionNed,
@@ -114,8 +114,8 @@ def test_autopilot_gains_are_parameters(any_link):
 
 def test_the_board_in_stabilize_holds_heading_while_the_pilot_drives_forward():
     # The board has no position source: how far it went is read from the model in the loop.
-    from simboard import board_link
-    from simboard.testing import require_toolchain
+    from rov_hil.simboard import board_link
+    from rov_hil.simboard.testing import require_toolchain
 
     require_toolchain()
     with board_link() as (board, link):
@@ -135,10 +135,10 @@ def test_the_onboard_laws_run_on_the_attitude_samples_whatever_tick_the_mode_cha
     # A command lands on whichever 5 ms tick the link delivers it; the laws must keep their
     # phase to the 50 Hz attitude samples all the same (as `hil sim --manoeuvre` runs them),
     # or each live flight is a different flight.
-    from firmware_sim.board import Board
-    from hil.link.mavlink_io import Codec
-    from hil.model import load_vehicle
-    from hil.telemetry import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MODES, CommandLong
+    from rov_hil.firmware_sim.board import Board
+    from rov_hil.link.mavlink_io import Codec
+    from rov_hil.model import load_vehicle
+    from rov_hil.telemetry import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MODES, CommandLong
 
     board = Board(load_vehicle())
     gcs = Codec(255, 190)

@@ -10,9 +10,9 @@ import statistics
 
 import pytest
 
-from hil.errors import UserError
-from hil.link.pty_pair import collect, sim_link
-from hil.telemetry import MAV_PARAM_TYPE_REAL32, Attitude, ParamSet, ParamValue, StatusText, SysStatus
+from rov_hil.errors import UserError
+from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.telemetry import MAV_PARAM_TYPE_REAL32, Attitude, ParamSet, ParamValue, StatusText, SysStatus
 
 SPEED = 5.0
 
@@ -26,7 +26,7 @@ def link(target):
 @pytest.fixture(scope="module", params=["firmware_sim", "board"])
 def refusing_link(request):
     """One vehicle of each kind for all the refusal cases: a refused set changes nothing."""
-    from simboard.testing import Target, require_toolchain
+    from rov_hil.simboard.testing import Target, require_toolchain
 
     target = Target(request.param)
     if target.is_board:
@@ -143,8 +143,8 @@ def test_sim_speed_changes_the_vehicle_clock_rate_while_running(sim_only_link):
 
 
 def test_the_board_reads_the_battery_on_a0_through_its_divider_ratio():
-    from simboard import board_link
-    from simboard.testing import require_toolchain
+    from rov_hil.simboard import board_link
+    from rov_hil.simboard.testing import require_toolchain
 
     require_toolchain()
     with board_link(battery_V=14.0) as (board, link):
@@ -161,8 +161,8 @@ def test_the_board_reads_the_battery_on_a0_through_its_divider_ratio():
 
 
 def test_the_board_keeps_its_parameters_in_eeprom_across_a_power_cycle(tmp_path):
-    from simboard import board_link
-    from simboard.testing import require_toolchain
+    from rov_hil.simboard import board_link
+    from rov_hil.simboard.testing import require_toolchain
 
     require_toolchain()
     eeprom = tmp_path / "eeprom.bin"

@@ -11,11 +11,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.board import Board
-from hil.link.mavlink_io import Codec
-from hil.model import load_vehicle
-from hil.link.pty_pair import collect, sim_link
-from hil.telemetry import (
+from rov_hil.firmware_sim.board import Board
+from rov_hil.link.mavlink_io import Codec
+from rov_hil.model import load_vehicle
+from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.telemetry import (
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -97,8 +97,8 @@ def test_an_unknown_mode_and_a_bad_arm_argument_are_denied(link):
 
 
 def test_the_board_refuses_the_modes_that_need_a_position_source():
-    from simboard import board_link
-    from simboard.testing import require_toolchain
+    from rov_hil.simboard import board_link
+    from rov_hil.simboard.testing import require_toolchain
 
     require_toolchain()
     with board_link() as (board, link):

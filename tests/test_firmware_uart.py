@@ -11,10 +11,10 @@ import time
 
 import pytest
 
-from firmware_sim.uart import FdTransport, Uart, resample
-from hil.link.vehicle_link import LinkTimeout, VehicleLink
-from hil.link.pty_pair import PtyPair, collect, sim_link
-from hil.telemetry import Attitude, Heartbeat, SysStatus
+from rov_hil.firmware_sim.uart import FdTransport, Uart, resample
+from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
+from rov_hil.link.pty_pair import PtyPair, collect, sim_link
+from rov_hil.telemetry import Attitude, Heartbeat, SysStatus
 
 SPEED = 5.0
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from hil.link.flightlog import read_flight
-from hil.link.mavlink_io import Codec, TlogWriter
-from hil.telemetry import Attitude, ScaledPressure2, ServoOutputRaw
+from rov_hil.link.flightlog import read_flight
+from rov_hil.link.mavlink_io import Codec, TlogWriter
+from rov_hil.telemetry import Attitude, ScaledPressure2, ServoOutputRaw
 
 
 def _write(path, records):

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.gamepad import codes
+from rov_hil.console.gamepad import codes
 
 HEADER = Path("/usr/include/linux/input-event-codes.h")
 

@@ -1,7 +1,7 @@
 """The console flown with a gamepad against the emulated firmware over a real pty.
 
 The pad is a recorded Xbox-style stream played through a pipe into the same gamepad service a
-device feeds (groundstation.gamepad.replay); the console is built as `hil run` builds it and
+device feeds (rov_hil.console.gamepad.replay); the console is built as `hil run` builds it and
 driven with Textual's Pilot; what went over the wire is read from the real VehicleLink. The
 proportional-demand test runs on both targets: the Python firmware and the C++ firmware on
 the emulated board, each turning a part demand into relay states with its own relay logic.
@@ -14,21 +14,21 @@ import time
 
 import pytest
 
-from hil.link.vehicle_link import VehicleLink
-from hil.link.pty_pair import SimVehicle
-from hil.telemetry import ManualControl
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.telemetry import ManualControl
 
-from groundstation.app import build_app
-from groundstation.gamepad.codes import ABS_CODES as A
-from groundstation.gamepad.codes import EV_ABS, EV_KEY
-from groundstation.gamepad.codes import KEY_CODES as K
-from groundstation.gamepad.mapping import load_mapping
-from groundstation.gamepad.replay import DeviceDirectory, PipeSource
-from groundstation.gamepad.service import Gamepad
-from groundstation.screens.confirm import ConfirmScreen
-from groundstation.widgets import StatusPanel
-from groundstation.widgets.gamepad_banner import GamepadBanner
-from groundstation.widgets.sticks import StickPanel
+from rov_hil.console.app import build_app
+from rov_hil.console.gamepad.codes import ABS_CODES as A
+from rov_hil.console.gamepad.codes import EV_ABS, EV_KEY
+from rov_hil.console.gamepad.codes import KEY_CODES as K
+from rov_hil.console.gamepad.mapping import load_mapping
+from rov_hil.console.gamepad.replay import DeviceDirectory, PipeSource
+from rov_hil.console.gamepad.service import Gamepad
+from rov_hil.console.screens.confirm import ConfirmScreen
+from rov_hil.console.widgets import StatusPanel
+from rov_hil.console.widgets.gamepad_banner import GamepadBanner
+from rov_hil.console.widgets.sticks import StickPanel
 
 from gamepad_streams import raw, xpad
 from test_console_firmware import SIZE, Spy, screen_text, until
@@ -286,7 +286,7 @@ def test_a_pad_that_is_not_there_yet_is_picked_up_when_plugged_in(vehicle_link):
 
 
 def test_the_help_lists_the_gamepad_mapping_in_use(vehicle_link):
-    from groundstation.screens.help import HelpScreen
+    from rov_hil.console.screens.help import HelpScreen
 
     sim, link = vehicle_link
     rig = Rig(link)

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from groundstation.gamepad.codes import ABS_CODES, EV_ABS, EV_KEY, KEY_CODES
-from groundstation.gamepad.mapping import MappingError, load_mapping, parse_mapping, shape
+from rov_hil.console.gamepad.codes import ABS_CODES, EV_ABS, EV_KEY, KEY_CODES
+from rov_hil.console.gamepad.mapping import MappingError, load_mapping, parse_mapping, shape
 
 
 def test_the_default_follows_ardusub():
@@ -93,7 +93,7 @@ def test_a_missing_file_is_one_line(tmp_path):
 
 
 def test_the_setup_tool_prints_the_mapping_and_checks_a_file(tmp_path, capsys):
-    from groundstation.gamepad.__main__ import main
+    from rov_hil.console.gamepad.__main__ import main
 
     assert main(["mapping"]) == 0
     printed = capsys.readouterr().out
@@ -108,7 +108,7 @@ def test_the_setup_tool_prints_the_mapping_and_checks_a_file(tmp_path, capsys):
 
 
 def test_the_setup_tool_says_what_it_cannot_do(tmp_path, capsys, monkeypatch):
-    import groundstation.gamepad.__main__ as tool
+    import rov_hil.console.gamepad.__main__ as tool
 
     monkeypatch.setattr(tool, "evdev_available", lambda: False)
     assert tool.main(["list"]) == 2

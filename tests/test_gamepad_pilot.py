@@ -6,12 +6,12 @@ import time
 
 import pytest
 
-from groundstation.gamepad.codes import ABS_CODES as A
-from groundstation.gamepad.codes import EV_ABS
-from groundstation.gamepad.mapping import load_mapping
-from groundstation.gamepad.pilot import PadPilot
-from groundstation.gamepad.replay import DeviceDirectory, PipeSource
-from groundstation.gamepad.service import Gamepad
+from rov_hil.console.gamepad.codes import ABS_CODES as A
+from rov_hil.console.gamepad.codes import EV_ABS
+from rov_hil.console.gamepad.mapping import load_mapping
+from rov_hil.console.gamepad.pilot import PadPilot
+from rov_hil.console.gamepad.replay import DeviceDirectory, PipeSource
+from rov_hil.console.gamepad.service import Gamepad
 
 from gamepad_streams import raw, xpad
 

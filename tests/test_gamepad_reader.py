@@ -2,12 +2,12 @@
 
 import pytest
 
-from groundstation.gamepad.codes import ABS_CODES as A
-from groundstation.gamepad.codes import EV_ABS, EV_KEY, EV_SYN, SYN_DROPPED, SYN_REPORT
-from groundstation.gamepad.codes import KEY_CODES as K
-from groundstation.gamepad.mapping import load_mapping, shape
-from groundstation.gamepad.reader import AxisRange, GamepadReader
-from groundstation.gamepad.replay import PipeSource, Recording
+from rov_hil.console.gamepad.codes import ABS_CODES as A
+from rov_hil.console.gamepad.codes import EV_ABS, EV_KEY, EV_SYN, SYN_DROPPED, SYN_REPORT
+from rov_hil.console.gamepad.codes import KEY_CODES as K
+from rov_hil.console.gamepad.mapping import load_mapping, shape
+from rov_hil.console.gamepad.reader import AxisRange, GamepadReader
+from rov_hil.console.gamepad.replay import PipeSource, Recording
 
 from gamepad_streams import Script, raw, xpad
 
@@ -139,7 +139,7 @@ def test_recordings_round_trip(tmp_path):
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from groundstation.gamepad.mapping import ACTIONS  # noqa: E402
+from rov_hil.console.gamepad.mapping import ACTIONS  # noqa: E402
 
 STICKS = ("ABS_X", "ABS_Y", "ABS_RX", "ABS_RY")
 

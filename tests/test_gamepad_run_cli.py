@@ -10,7 +10,7 @@ from test_recording_hil_run import run_in_terminal
 
 
 def hil(*args, env=None, timeout=60) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hil.cli", "run", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", *args], capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL, env=env)
 
 

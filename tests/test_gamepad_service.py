@@ -8,11 +8,11 @@ import time
 
 import pytest
 
-from groundstation.gamepad.codes import ABS_CODES as A
-from groundstation.gamepad.device import GamepadUnavailable, open_gamepad
-from groundstation.gamepad.mapping import load_mapping
-from groundstation.gamepad.replay import DeviceDirectory, PipeSource, play
-from groundstation.gamepad.service import Gamepad
+from rov_hil.console.gamepad.codes import ABS_CODES as A
+from rov_hil.console.gamepad.device import GamepadUnavailable, open_gamepad
+from rov_hil.console.gamepad.mapping import load_mapping
+from rov_hil.console.gamepad.replay import DeviceDirectory, PipeSource, play
+from rov_hil.console.gamepad.service import Gamepad
 
 from gamepad_streams import Script, raw, xpad, xpad_axes
 

@@ -12,9 +12,9 @@ import time
 
 import pytest
 
-from groundstation.gamepad.device import event_paths
-from groundstation.gamepad.mapping import load_mapping
-from groundstation.gamepad.service import Gamepad
+from rov_hil.console.gamepad.device import event_paths
+from rov_hil.console.gamepad.mapping import load_mapping
+from rov_hil.console.gamepad.service import Gamepad
 
 evdev = pytest.importorskip("evdev", reason="python-evdev not installed (pip install '.[gamepad]')")
 if not os.path.exists("/dev/uinput"):

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.cli import main
-from hil.model.vehicle import default_vehicle_path, load_vehicle
+from rov_hil.cli.main import main
+from rov_hil.model.vehicle import default_vehicle_path, load_vehicle
 
 TODAY = dt.date.today().isoformat()
 
@@ -174,7 +174,7 @@ def test_estimate_added_mass_sums_listed_components(tmp_path, capsys):
 def test_the_installed_entry_point_runs_identify(tmp_path):
     bench = write_bench(tmp_path / "BENCH.csv")
     proc = subprocess.run(
-        [sys.executable, "-m", "hil.cli", "identify", "thrust", str(bench), "--json", "-"],
+        [sys.executable, "-m", "rov_hil.cli.main", "identify", "thrust", str(bench), "--json", "-"],
         capture_output=True,
         text=True,
         timeout=120,

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.errors import UserError
-from hil.identify.drag import (
+from rov_hil.errors import UserError
+from rov_hil.identify.drag import (
     DRAG_AXES,
     drag_coefficient,
     fit_drag,
@@ -16,8 +16,8 @@ from hil.identify.drag import (
     quadratic_drag_coefficient,
     reference_geometry,
 )
-from hil.identify.plots import drag_figure, png_bytes
-from hil.model.vehicle import load_vehicle
+from rov_hil.identify.plots import drag_figure, png_bytes
+from rov_hil.model.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
 

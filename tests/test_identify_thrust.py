@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.errors import UserError
-from hil.identify.plots import png_bytes, thrust_figure
-from hil.identify.thrust import fit_thrust, fit_thrust_by_thruster, thrust_law_N
-from hil.model.thrusters import ThrustLaw
+from rov_hil.errors import UserError
+from rov_hil.identify.plots import png_bytes, thrust_figure
+from rov_hil.identify.thrust import fit_thrust, fit_thrust_by_thruster, thrust_law_N
+from rov_hil.model.thrusters import ThrustLaw
 
 SUPPLY_V = 12.0
 
@@ -105,7 +105,7 @@ def test_deadband_is_found_from_points_above_it_alone():
     volts=st.lists(st.floats(-12.0, 12.0), min_size=1, max_size=20),
 )
 def test_fitted_law_is_the_law_the_model_flies(k, deadband, ratio, volts):
-    # What the bench fits must be what hil.model.thrusters applies, or --write would lie.
+    # What the bench fits must be what rov_hil.model.thrusters applies, or --write would lie.
     law = ThrustLaw(k, deadband, ratio, gains=(1.0,))
     model = [law.thrust_N([v])[0] for v in volts]
     np.testing.assert_allclose(thrust_law_N(volts, k, deadband, ratio), model, rtol=1e-12, atol=1e-12)

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import hil.telemetry as telemetry
-from hil.link.mavlink_io import REGISTRY, Codec, FrameParser, message_name
+import rov_hil.telemetry as telemetry
+from rov_hil.link.mavlink_io import REGISTRY, Codec, FrameParser, message_name
 
 # Values that survive the wire exactly: small integers fit every MAVLink integer type, and
 # binary fractions are exact in float32.

@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from groundstation import rrd_check
-from simboard.testing import require_toolchain
+from rov_hil.console import rrd_check
+from rov_hil.simboard.testing import require_toolchain
 
 from test_recording_hil_run import run_in_terminal
 from test_recording_rrd import assert_poses_match
@@ -22,7 +22,7 @@ def test_a_headless_run_writes_an_rrd_whose_poses_match_its_tlog(tmp_path, sourc
         require_toolchain()
     tlog = tmp_path / "logs" / "headless.tlog"
     tlog.parent.mkdir()  # --tlog never creates a folder (a mistyped one would go unnoticed)
-    out = subprocess.run([sys.executable, "-m", "hil.cli", "run", source, "--headless", "--duration", "2.5",
+    out = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", source, "--headless", "--duration", "2.5",
                           "--tlog", str(tlog)], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr
     rrd = tlog.with_suffix(".rrd")

@@ -7,10 +7,10 @@ import pwd
 
 import pytest
 
-from hil.errors import UserError
-from hil.link.vehicle_link import VehicleLink
-from hil.link.mavlink_io import SerialPort
-from hil.link.pty_pair import PtyPair
+from rov_hil.errors import UserError
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.link.mavlink_io import SerialPort
+from rov_hil.link.pty_pair import PtyPair
 
 
 def test_no_such_port_is_one_line_naming_the_port():

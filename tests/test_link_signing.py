@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import pytest
 
-from hil.link.vehicle_link import LinkTimeout
-from hil.link.mavlink_io import signing_key_from_text
-from hil.link.pty_pair import collect
-from hil.telemetry import Heartbeat
+from rov_hil.link.vehicle_link import LinkTimeout
+from rov_hil.link.mavlink_io import signing_key_from_text
+from rov_hil.link.pty_pair import collect
+from rov_hil.telemetry import Heartbeat
 
 PASSPHRASE = "amc-pool-2026"
 

@@ -12,8 +12,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from hil.link.mavlink_io import TlogDamage, read_tlog
-from hil.link.pty_pair import collect
+from rov_hil.link.mavlink_io import TlogDamage, read_tlog
+from rov_hil.link.pty_pair import collect
 
 
 def mavlogdump() -> list[str]:
@@ -58,7 +58,7 @@ def test_a_killed_ground_station_loses_at_most_a_fraction_of_a_second_of_log(tmp
     path = tmp_path / "crash.tlog"
     script = textwrap.dedent(f"""
         import os, signal, sys, time
-        from hil.link.pty_pair import collect, sim_link
+        from rov_hil.link.pty_pair import collect, sim_link
         with sim_link(speed=1.0, tlog={str(path)!r}) as (sim, link):
             collect(link, 1.5)
             print(sim.pid, time.time(), flush=True)

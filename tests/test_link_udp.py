@@ -11,10 +11,10 @@ import textwrap
 
 import pytest
 
-from hil.errors import UserError
-from hil.link.mavlink_io import parse_udp_target
-from hil.link.pty_pair import collect, sim_link
-from hil.telemetry import ParamValue
+from rov_hil.errors import UserError
+from rov_hil.link.mavlink_io import parse_udp_target
+from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.telemetry import ParamValue
 
 # A stand-in for QGroundControl / MAVProxy: listens on UDP, parses with pymavlink, and once it
 # has heard the vehicle asks it for a parameter through the forward.

@@ -5,11 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from hil.link.pty_pair import SimVehicle
+from rov_hil.link.pty_pair import SimVehicle
 
 
 def hil(*args):
-    return subprocess.run([sys.executable, "-m", "hil.cli", "mission", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "mission", *map(str, args)],
                           capture_output=True, text=True, timeout=120)
 
 

@@ -11,11 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from hil.link.flightlog import read_flight
-from hil.model import Simulator, default_vehicle_path, initial_state, load_vehicle, simulate_batch
-from hil.model.effects import nest_extra_force
-from hil.model.force_terms import TERMS, words
-from hil.model.vehicle import VehicleFileError
+from rov_hil.link.flightlog import read_flight
+from rov_hil.model import Simulator, default_vehicle_path, initial_state, load_vehicle, simulate_batch
+from rov_hil.model.effects import nest_extra_force
+from rov_hil.model.force_terms import TERMS, words
+from rov_hil.model.vehicle import VehicleFileError
 
 TABLE = {"sway.sin_roll": -0.3, "heave.depth_m": 0.5, "yaw.u_abs_u": 0.4, "pitch.relay_vertical": 0.2,
          "surge.time_s": 0.01}
@@ -90,7 +90,7 @@ def test_hil_sim_flies_a_vehicle_file_with_an_extra_force(tmp_path):
     path.write_text(vehicle_text({"heave.constant": 3.0}))
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
     for name, vehicle in (("plain", default_vehicle_path()), ("extra", path)):
-        subprocess.run([sys.executable, "-m", "hil.cli", "sim", "--vehicle", str(vehicle), "--programme", "straight",
+        subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "sim", "--vehicle", str(vehicle), "--programme", "straight",
                         "--duration", "8", "--seed", "1", "--no-noise", "--out", str(tmp_path / f"{name}.tlog")],
                        check=True, capture_output=True, env=env, timeout=120)
     plain, extra = (read_flight(tmp_path / f"{n}.tlog").depth for n in ("plain", "extra"))

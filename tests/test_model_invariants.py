@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.model import energy_J, initial_state, plant_params, rates, rk4_step
+from rov_hil.model import energy_J, initial_state, plant_params, rates, rk4_step
 
 speeds = st.floats(-1.0, 1.0)
 spins = st.floats(-1.5, 1.5)

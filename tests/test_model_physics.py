@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.model import (
+from rov_hil.model import (
     Simulator,
     euler_from_quaternion,
     initial_state,
@@ -17,7 +17,7 @@ from hil.model import (
     simulate_batch,
     simulate_reference,
 )
-from hil.model.effects import Effects
+from rov_hil.model.effects import Effects
 
 FULL_THRUST_N = 0.373 * (12.0 - 2.0)  # k (V_supply - V0)
 
@@ -151,7 +151,7 @@ def test_positive_net_buoyancy_floats_the_vehicle_up(vehicle):
 
 
 def test_thrust_law_has_a_2_volt_deadband_and_0_373_newton_per_volt(vehicle):
-    from hil.model import thrust_law
+    from rov_hil.model import thrust_law
 
     law = thrust_law(vehicle)
     assert law.thrust_N([1.9, 2.0, 12.0]) == [0.0, 0.0, pytest.approx(3.73)]

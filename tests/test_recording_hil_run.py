@@ -12,7 +12,7 @@ import termios
 import time
 from pathlib import Path
 
-from groundstation import rrd_check
+from rov_hil.console import rrd_check
 
 from test_recording_rrd import assert_poses_match
 
@@ -22,7 +22,7 @@ def run_in_terminal(argv: list[str], timeout_s: float = 40.0) -> tuple[int, str]
     if pid == 0:  # the child: hil with a terminal attached
         os.environ["TERM"] = "xterm-256color"
         try:
-            os.execv(sys.executable, [sys.executable, "-m", "hil.cli", *argv])
+            os.execv(sys.executable, [sys.executable, "-m", "rov_hil.cli.main", *argv])
         finally:
             os._exit(127)
     fcntl.ioctl(fd, termios.TIOCSWINSZ, struct.pack("HHHH", 36, 120, 0, 0))

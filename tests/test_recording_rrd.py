@@ -16,15 +16,15 @@ import time
 import numpy as np
 import pytest
 
-from hil.link.vehicle_link import VehicleLink
-from hil.link.mavlink_io import read_tlog
-from hil.model.vehicle import load_vehicle
-from hil.link.pty_pair import SimVehicle
-from hil.telemetry import VEHICLE_SYSTEM, Attitude, LocalPositionNed, ScaledPressure2, ServoOutputRaw
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.link.mavlink_io import read_tlog
+from rov_hil.model.vehicle import load_vehicle
+from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.telemetry import VEHICLE_SYSTEM, Attitude, LocalPositionNed, ScaledPressure2, ServoOutputRaw
 
-from groundstation import rrd_check
-from groundstation.app import build_app
-from groundstation.recording import (
+from rov_hil.console import rrd_check
+from rov_hil.console.app import build_app
+from rov_hil.recording import (
     VehicleClock,
     open_recorder,
     quaternion_xyzw,
@@ -111,7 +111,7 @@ def test_a_console_run_records_an_rrd_whose_poses_match_the_telemetry(tmp_path):
 def test_the_static_scene_is_the_vehicle_at_its_real_dimensions(tmp_path):
     tlog = tmp_path / "sim.tlog"
     _sim(tlog, 3.0)
-    from groundstation.replay import tlog_to_rrd
+    from rov_hil.console.replay import tlog_to_rrd
 
     rrd, frames, poses = tlog_to_rrd(tlog)
     assert rrd == tmp_path / "sim.rrd" and poses > 100
@@ -134,7 +134,7 @@ def test_the_static_scene_is_the_vehicle_at_its_real_dimensions(tmp_path):
 
 def _sim(tlog, seconds):
     """A headless simulated flight, through `hil sim`."""
-    from hil.cli import main
+    from rov_hil.cli.main import main
 
     assert main(["sim", "--programme", "mixed", "--duration", str(seconds), "--out", str(tlog)]) == 0
 
@@ -192,7 +192,7 @@ def test_quaternion_matches_the_zyx_euler_rotation():
 
 
 def test_a_threaded_recorder_folds_on_its_own_thread_and_the_caller_only_queues(tmp_path):
-    from hil.telemetry import VEHICLE_COMPONENT, Frame, StatusText
+    from rov_hil.telemetry import VEHICLE_COMPONENT, Frame, StatusText
 
     rrd = tmp_path / "threaded.rrd"
     recorder = open_recorder(rrd, vehicle=load_vehicle())  # as a run opens it: threaded

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.core.wear import (
+from rov_hil.core.wear import (
     RELAY_NAMES,
     RelayBudget,
     WearTracker,
@@ -18,8 +18,8 @@ from hil.core.wear import (
     transition_ops,
     wear_from_levels,
 )
-from hil.model import RelayBank, VehicleFileError, default_vehicle_path, load_vehicle
-from hil.model.relays import cycle_for_budget
+from rov_hil.model import RelayBank, VehicleFileError, default_vehicle_path, load_vehicle
+from rov_hil.model.relays import cycle_for_budget
 
 DT = 0.005
 
@@ -165,7 +165,7 @@ def test_the_console_tracker_warns_when_the_rate_would_wear_a_relay_out_before_t
 
 
 def _drive_and_read(state_path, speed=20.0):
-    from hil.link.pty_pair import sim_link
+    from rov_hil.link.pty_pair import sim_link
 
     with sim_link(speed=speed, extra_args=("--state", str(state_path))) as (sim, link):
         before = {n: link.param_get(f"RLY_OPS_{n}").value for n in RELAY_NAMES}
@@ -201,7 +201,7 @@ def test_a_broken_state_file_is_one_line_and_kept(tmp_path):
 
     state = tmp_path / "relay_ops.json"
     state.write_text("{not json")
-    proc = subprocess.run([sys.executable, "-m", "firmware_sim", "--port", "/dev/null", "--state", str(state)],
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.firmware_sim", "--port", "/dev/null", "--state", str(state)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "not a relay state file" in proc.stderr
     assert state.read_text() == "{not json"
@@ -212,11 +212,11 @@ def test_the_console_shows_each_relays_count_and_rate_and_a_warning_a_pilot_cann
     import dataclasses
     import time
 
-    from hil.link.pty_pair import SimVehicle
-    from hil.link.vehicle_link import VehicleLink
+    from rov_hil.link.pty_pair import SimVehicle
+    from rov_hil.link.vehicle_link import VehicleLink
 
-    from groundstation.app import build_app
-    from groundstation.widgets import StatusPanel, ThrusterPanel, WearBanner
+    from rov_hil.console.app import build_app
+    from rov_hil.console.widgets import StatusPanel, ThrusterPanel, WearBanner
 
     # Relays rated for 300 operations that must last 10 h: any real switching is too much.
     fragile = dataclasses.replace(load_vehicle(), relay_budget=RelayBudget(enable_rated_ops=300, reverse_rated_ops=300,
@@ -266,11 +266,11 @@ def test_replay_and_diagnose_report_the_relay_wear_of_a_recorded_flight(tmp_path
     import subprocess
     import sys
 
-    from hil.sim.manoeuvres import fly_manoeuvre
+    from rov_hil.sim.manoeuvres import fly_manoeuvre
 
     tlog = tmp_path / "hold.tlog"
     r = fly_manoeuvre("heading_hold", load_vehicle(), seed=5, current_east_m_s=0.1, out=tlog)
-    replay = subprocess.run([sys.executable, "-m", "hil.cli", "replay", str(tlog), "--out", str(tmp_path / "h.rrd")],
+    replay = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "replay", str(tlog), "--out", str(tmp_path / "h.rrd")],
                             capture_output=True, text=True, timeout=300)
     assert replay.returncode == 0, replay.stderr
     lines = replay.stdout.splitlines()
@@ -280,14 +280,14 @@ def test_replay_and_diagnose_report_the_relay_wear_of_a_recorded_flight(tmp_path
     assert any(line.strip().startswith("P_EN") and "/min" in line and "life" in line for line in lines)
     assert any(line.startswith("shortest projected relay life: ") for line in lines)
     # hil diagnose on a short programme flight: its report carries the same count as the model's relays
-    from hil.model.programmes import programme
-    from hil.sim.simflight import fly
+    from rov_hil.model.programmes import programme
+    from rov_hil.sim.simflight import fly
 
     seen = {}
     short = tmp_path / "steps.tlog"
     fly(load_vehicle(), programme("steps").levels_at, 20.0, short, observer=lambda sim: seen.update(sim=sim))
     out = tmp_path / "diag"
-    diag = subprocess.run([sys.executable, "-m", "hil.cli", "diagnose", str(short), "--out", str(out), "--no-rrd"],
+    diag = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "diagnose", str(short), "--out", str(out), "--no-rrd"],
                           capture_output=True, text=True, timeout=600)
     assert diag.returncode == 0, diag.stderr
     js = json.loads((out / "report.json").read_text())

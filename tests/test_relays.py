@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.model import RelayBank
+from rov_hil.model import RelayBank
 
 DT = 0.005
 

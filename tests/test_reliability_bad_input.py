@@ -10,20 +10,20 @@ import re
 
 import pytest
 
-from firmware_sim.__main__ import main as firmware_main
-from hil.cli import main
-from hil.link.flightlog import read_flight
-from hil.model import default_vehicle_path
+from rov_hil.firmware_sim.__main__ import main as firmware_main
+from rov_hil.cli.main import main
+from rov_hil.link.flightlog import read_flight
+from rov_hil.model import default_vehicle_path
 
 
 @pytest.fixture
 def one_line(capsys):
-    """Run `-m hil.cli ...` or `-m firmware_sim ...` (in this process: the same main() the
+    """Run `-m rov_hil.cli.main ...` or `-m firmware_sim ...` (in this process: the same main() the
     module runs) and return its one stderr line, checking exit code 2."""
 
     def run(argv: list[str], prefix: str) -> str:
         assert argv[0] == "-m"
-        entry = main if argv[1] == "hil.cli" else firmware_main
+        entry = main if argv[1] == "rov_hil.cli.main" else firmware_main
         capsys.readouterr()
         try:
             code = entry(argv[2:])
@@ -47,21 +47,21 @@ def broken_vehicle(tmp_path_factory):
 
 
 def test_a_broken_vehicle_file_is_one_line_naming_key_and_file_on_both_ends(broken_vehicle, one_line):
-    for argv, prefix in ((["-m", "hil.cli", "run", "--sim", "--headless"], "hil run: "),
-                         (["-m", "firmware_sim", "--port", "fd:0"], "firmware_sim: ")):
+    for argv, prefix in ((["-m", "rov_hil.cli.main", "run", "--sim", "--headless"], "hil run: "),
+                         (["-m", "rov_hil.firmware_sim", "--port", "fd:0"], "firmware_sim: ")):
         msg = one_line(argv + ["--vehicle", str(broken_vehicle)], prefix)
         assert "broken.toml" in msg and "mass_kg" in msg and "finite" in msg
 
 
 @pytest.mark.parametrize("argv, prefix, text", [
-    (["-m", "hil.cli", "run"], "hil run: ", "one of the arguments --port --sim"),
-    (["-m", "hil.cli", "run", "--sim", "--baud", "fast"], "hil run: ", "argument --baud: 'fast' is not a whole number"),
-    (["-m", "hil.cli", "run", "--sim", "--port", "/dev/ttyACM0"], "hil run: ", "not allowed with argument"),
-    (["-m", "firmware_sim"], "firmware_sim: ", "the following arguments are required: --port"),
-    (["-m", "firmware_sim", "--port", "fd:0", "--start-attitude", "0,90"], "firmware_sim: ", "three finite numbers"),
-    (["-m", "firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=nan"], "firmware_sim: ", "not finite"),
-    (["-m", "firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=1e9"], "firmware_sim: ", "range"),
-    (["-m", "firmware_sim", "--port", "fd:0", "--speed", "inf"], "firmware_sim: ", "--speed must be positive"),
+    (["-m", "rov_hil.cli.main", "run"], "hil run: ", "one of the arguments --port --sim"),
+    (["-m", "rov_hil.cli.main", "run", "--sim", "--baud", "fast"], "hil run: ", "argument --baud: 'fast' is not a whole number"),
+    (["-m", "rov_hil.cli.main", "run", "--sim", "--port", "/dev/ttyACM0"], "hil run: ", "not allowed with argument"),
+    (["-m", "rov_hil.firmware_sim"], "firmware_sim: ", "the following arguments are required: --port"),
+    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--start-attitude", "0,90"], "firmware_sim: ", "three finite numbers"),
+    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=nan"], "firmware_sim: ", "not finite"),
+    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=1e9"], "firmware_sim: ", "range"),
+    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--speed", "inf"], "firmware_sim: ", "--speed must be positive"),
 ])
 def test_wrong_command_lines_are_one_line_and_exit_2(argv, prefix, text, one_line):
     assert text in one_line(argv, prefix)
@@ -103,7 +103,7 @@ def test_a_corrupted_log_is_read_around_the_damage_for_diagnose(flight, tmp_path
 def test_diagnose_and_replay_of_something_that_is_no_flight_log_say_so_in_one_line(tmp_path, one_line):
     junk = tmp_path / "junk.tlog"
     junk.write_bytes(bytes(range(256)) * 20)
-    msg = one_line(["-m", "hil.cli", "diagnose", str(junk), "--no-rrd"], "hil diagnose: ")
+    msg = one_line(["-m", "rov_hil.cli.main", "diagnose", str(junk), "--no-rrd"], "hil diagnose: ")
     assert "junk.tlog: not a flight log" in msg
-    missing = one_line(["-m", "hil.cli", "replay", str(tmp_path / "none.tlog")], "hil replay: ")
+    missing = one_line(["-m", "rov_hil.cli.main", "replay", str(tmp_path / "none.tlog")], "hil replay: ")
     assert "no such flight log" in missing

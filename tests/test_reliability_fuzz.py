@@ -2,7 +2,7 @@
 bit errors (a bit error rate of 1e-3). Neither end stops, >= 99 % of the intact frames
 that follow the garbage are read, and nothing broken is ever handed on as a message.
 
-The firmware end is the real `python -m firmware_sim` process behind its pty (at 20x, so
+The firmware end is the real `python -m rov_hil.firmware_sim` process behind its pty (at 20x, so
 the megabyte crosses its paced 115200-baud line in a few seconds), and the compiled firmware
 on the emulated board (in real time, so a smaller stream); the ground-station end is
 a VehicleLink on a pty whose far end this test writes.
@@ -16,11 +16,11 @@ import time
 
 import pytest
 
-from hil.link.fuzz_streams import flip_bits
-from hil.link.vehicle_link import VehicleLink
-from hil.link.mavlink_io import Codec
-from hil.link.pty_pair import PtyPair
-from hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, ParamValue, SysStatus
+from rov_hil.link.fuzz_streams import flip_bits
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.pty_pair import PtyPair
+from rov_hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, ParamValue, SysStatus
 
 MEGABYTE = 1_000_000
 BIT_ERROR_RATE = 1e-3

@@ -9,12 +9,12 @@ import threading
 
 import pytest
 
-from firmware_sim.board import Board
-from firmware_sim.runner import Runner
-from firmware_sim.uart import FdTransport, Uart
-from hil.link.vehicle_link import VehicleLink
-from hil.link.pty_pair import PtyPair, collect, sim_link
-from hil.telemetry import Attitude, LocalPositionNed, StatusText
+from rov_hil.firmware_sim.board import Board
+from rov_hil.firmware_sim.runner import Runner
+from rov_hil.firmware_sim.uart import FdTransport, Uart
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.link.pty_pair import PtyPair, collect, sim_link
+from rov_hil.telemetry import Attitude, LocalPositionNed, StatusText
 
 
 def test_pitch_90_and_a_20_rad_s_spin_never_stop_the_firmware_process():

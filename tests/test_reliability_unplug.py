@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from hil.link.vehicle_link import VehicleLink
-from hil.link.mavlink_io import FrameParser, PortLost, TlogDamage, read_tlog
-from hil.link.pty_pair import SimVehicle, UnpluggableLine, collect
-from hil.telemetry import Attitude, Heartbeat, ServoOutputRaw, StatusText
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.link.mavlink_io import FrameParser, PortLost, TlogDamage, read_tlog
+from rov_hil.link.pty_pair import SimVehicle, UnpluggableLine, collect
+from rov_hil.telemetry import Attitude, Heartbeat, ServoOutputRaw, StatusText
 
 SPEED = 4.0
 
@@ -80,8 +80,8 @@ def test_an_unplugged_device_is_seen_at_once_the_vehicle_fails_safe_and_the_link
 
 
 def test_the_console_shows_the_unplugging_at_once_and_the_link_regained(tmp_path):
-    from groundstation.app import build_app
-    from groundstation.widgets import LinkHealthPanel
+    from rov_hil.console.app import build_app
+    from rov_hil.console.widgets import LinkHealthPanel
 
     with SimVehicle(speed=2.0) as sim, UnpluggableLine(sim.path, tmp_path / "ttyROV") as line:
         link = VehicleLink.open(line.path, 115200, heartbeat_period_s=0.5)
@@ -124,7 +124,7 @@ def test_hil_run_reconnects_by_itself_when_a_rebooted_board_returns_at_the_same_
     first.start()
     os.symlink(first.path, device)
     second = SimVehicle(seed=1)
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", "--port", str(device), "--headless",
+    proc = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "run", "--port", str(device), "--headless",
                              "--duration", "6.5", "--tlog", str(tlog)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
     try:
@@ -155,7 +155,7 @@ def test_hil_run_reconnects_by_itself_when_a_rebooted_board_returns_at_the_same_
     assert damage.clean
     resets = sum(1 for a, b in zip(beats, beats[1:]) if b.time_boot_ms < a.time_boot_ms)
     assert resets == 1  # the second board's clock starts again: both flights are in the log
-    from groundstation import rrd_check
+    from rov_hil.console import rrd_check
 
     ok, msg = rrd_check.verify(tlog.with_suffix(".rrd"))
     assert ok, msg
@@ -171,7 +171,7 @@ def mavlogdump_count(path: Path) -> int:
 
 def test_after_kill_9_of_hil_run_the_tlog_is_readable_to_its_last_record(tmp_path):
     tlog = tmp_path / "killed.tlog"
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", "--sim", "--headless", "--duration", "30",
+    proc = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--headless", "--duration", "30",
                              "--tlog", str(tlog)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             stdin=subprocess.DEVNULL)
     try:

@@ -7,13 +7,13 @@ import time
 
 import pytest
 
-from hil.cli import main
-from hil.telemetry import Attitude
+from rov_hil.cli.main import main
+from rov_hil.telemetry import Attitude
 
-from groundstation import rrd_check
-from groundstation.app import build_app
-from groundstation.replay import ReplayLink
-from groundstation.widgets import DepthGauge, LinkBanner, StatusPanel, ThrusterPanel
+from rov_hil.console import rrd_check
+from rov_hil.console.app import build_app
+from rov_hil.console.replay import ReplayLink
+from rov_hil.console.widgets import DepthGauge, LinkBanner, StatusPanel, ThrusterPanel
 
 
 @pytest.fixture(scope="module")

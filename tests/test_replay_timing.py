@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hil.model import RelayBank, Simulator, initial_state, load_vehicle
+from rov_hil.model import RelayBank, Simulator, initial_state, load_vehicle
 
 
 def fly(vehicle, dt_s, changes, until_s=3.0):
@@ -61,9 +61,9 @@ def test_hil_sim_replay_of_off_grid_relay_changes_matches_the_flight(tmp_path):
     """A flight whose relay changes are stamped between the 5 ms steps, replayed as `hil sim
     --inputs` does: the replay's track matches the flight's (the 5 ms slip of a float clock
     would leave it centimetres off)."""
-    from hil.link.flightlog import read_flight
-    from hil.sim.sensors import SensorNoise
-    from hil.sim.simflight import fly, replay
+    from rov_hil.link.flightlog import read_flight
+    from rov_hil.sim.sensors import SensorNoise
+    from rov_hil.sim.simflight import fly, replay
 
     v = load_vehicle()
     changes = [(0.5031, (1, 1, 0)), (4.0017, (1, -1, 1)), (6.5043, (0, 0, -1)), (9.0029, (-1, -1, 0))]
@@ -84,9 +84,9 @@ def test_hil_sim_replay_of_off_grid_relay_changes_matches_the_flight(tmp_path):
 
 
 def test_a_replay_from_between_a_command_and_its_contacts_keeps_the_contacts_where_they_were(tmp_path):
-    from hil.link.flightlog import read_flight
-    from hil.sim.sensors import SensorNoise
-    from hil.sim.simflight import fly, replay_schedule
+    from rov_hil.link.flightlog import read_flight
+    from rov_hil.sim.sensors import SensorNoise
+    from rov_hil.sim.simflight import fly, replay_schedule
 
     v = load_vehicle()
     path = tmp_path / "f.tlog"
@@ -98,8 +98,8 @@ def test_a_replay_from_between_a_command_and_its_contacts_keeps_the_contacts_whe
 
 
 def test_the_diagnosis_replay_grid_switches_at_exactly_stamp_plus_delay_late_in_a_long_flight():
-    from hil.diagnose.data import FlightData
-    from hil.diagnose.segments import voltage_grid
+    from rov_hil.diagnose.data import FlightData
+    from rov_hil.diagnose.segments import voltage_grid
 
     v = load_vehicle()  # 10 ms switch delay, 2 V deadband, 12 V supply
     data = FlightData("<test>", {}, {}, np.array([0.0, 3600.003]), np.array([[0, 0, 0], [1, 0, 0]], float),

@@ -14,12 +14,12 @@ from pathlib import Path
 
 import pytest
 
-from hil.link.pty_pair import PtyPair, SimVehicle
-from simboard.testing import require_toolchain
+from rov_hil.link.pty_pair import PtyPair, SimVehicle
+from rov_hil.simboard.testing import require_toolchain
 
 
 def hil(*args, timeout=60, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hil.cli", "run", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", *args], capture_output=True, text=True,
                           timeout=timeout, cwd=cwd, stdin=subprocess.DEVNULL)
 
 
@@ -124,7 +124,7 @@ def test_no_such_port_is_one_line_and_exit_2():
 
 
 def test_a_busy_port_is_one_line_and_exit_2():
-    from hil.link.mavlink_io import SerialPort
+    from rov_hil.link.mavlink_io import SerialPort
 
     with PtyPair() as pty, SerialPort(pty.path, 115200):
         out = hil("--port", pty.path, "--headless", "--duration", "1")
@@ -177,7 +177,7 @@ def test_the_wrong_baud_against_the_emulated_board_is_reported_the_same_way(tmp_
 def test_the_emulated_firmware_dying_mid_run_is_a_runtime_failure(tmp_path, source):
     if source == "--sim-board":
         require_toolchain()
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", source, "--headless", "--duration", "20",
+    proc = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "run", source, "--headless", "--duration", "20",
                              "--tlog", str(tmp_path / "d.tlog")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, stdin=subprocess.DEVNULL)
     try:
@@ -207,13 +207,16 @@ def test_bad_options_are_one_line_and_exit_2(args, text):
 
 
 def test_with_a_terminal_the_run_hands_the_open_link_to_the_console_hook(tmp_path):
-    """groundstation.app.run_console(link, args) gets a connected Link; its return is the exit code."""
-    stub = tmp_path / "stub" / "groundstation"
-    stub.mkdir(parents=True)
-    # Only app.py is replaced: the real package's other modules (the gamepad, the recorder) stay
-    # reachable through the package path, whether the project is installed or editable.
-    (stub / "__init__.py").write_text("from pkgutil import extend_path\n__path__ = extend_path(__path__, __name__)\n")
-    (stub / "app.py").write_text(textwrap.dedent("""
+    """rov_hil.console.app.run_console(link, args) gets a connected Link; its return is the exit code."""
+    # The real console is replaced by a stand-in module registered as rov_hil.console.app
+    # before `hil run` imports it (a sitecustomize on PYTHONPATH runs at interpreter start):
+    # the run's lookup of the console entry point finds the stand-in, nothing else changes.
+    stub = tmp_path / "stub"
+    stub.mkdir()
+    (stub / "sitecustomize.py").write_text(textwrap.dedent("""
+        import sys
+        import types
+
         def run_console(link, args):
             frames = []
             for _ in range(50):
@@ -221,13 +224,17 @@ def test_with_a_terminal_the_run_hands_the_open_link_to_the_console_hook(tmp_pat
             h = link.health()
             print("CONSOLE", type(link).__name__, h.connected, len(frames) > 10, args.vehicle_obj.name, flush=True)
             return 7
+
+        stand_in = types.ModuleType("rov_hil.console.app")
+        stand_in.run_console = run_console
+        sys.modules["rov_hil.console.app"] = stand_in
     """))
     master, slave = os.openpty()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(stub.parent), os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(stub), os.environ.get("PYTHONPATH", "")]))
     try:
-        proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--tlog", str(tmp_path / "c.tlog")],
+        proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--tlog", str(tmp_path / "c.tlog")],
                               stdin=slave, stdout=slave, stderr=subprocess.PIPE, env=env, timeout=60,
-                              cwd=tmp_path)  # not the checkout: its real groundstation would win
+                              cwd=tmp_path)
         os.close(slave)
         slave = -1
         out = b""

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from hil.errors import UserError
-from hil.link.pty_pair import sim_link
-from hil.sim.scripts import run_script
+from rov_hil.errors import UserError
+from rov_hil.link.pty_pair import sim_link
+from rov_hil.sim.scripts import run_script
 
 SPEED = 20.0
 
@@ -25,8 +25,8 @@ def test_straight_script_reports_the_steady_speed_over_the_link(link):
 
 
 def test_survey_script_flies_the_readme_survey_with_the_manoeuvre_metrics(link):
-    from hil.sim.manoeuvres import fly_manoeuvre
-    from hil.model import load_vehicle
+    from rov_hil.sim.manoeuvres import fly_manoeuvre
+    from rov_hil.model import load_vehicle
 
     frames = []
     metrics = run_script(link, "survey", speed=SPEED, print_fn=lambda s: None, on_frames=frames.extend)
@@ -56,11 +56,11 @@ def test_hil_run_script_flies_headless_and_prints_metrics(tmp_path):
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--speed", "20", "--script", "turn",
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--speed", "20", "--script", "turn",
                            "--tlog", str(tmp_path / "turn.tlog")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "steady yaw rate: " in proc.stdout
-    bad = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--script", "loop"],
+    bad = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--script", "loop"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "unknown script 'loop'" in bad.stderr
 
@@ -68,7 +68,7 @@ def test_hil_run_script_flies_headless_and_prints_metrics(tmp_path):
 @pytest.fixture
 def cross_current_link(tmp_path):
     """The emulated firmware flying a vehicle in the benchmark's 0.1 m/s current from the west."""
-    from hil.model import default_vehicle_path
+    from rov_hil.model import default_vehicle_path
 
     vehicle = tmp_path / "in_current.toml"
     vehicle.write_text(default_vehicle_path().read_text() + "\n[effects.current]\nnorth_m_s = 0.0\neast_m_s = 0.1\n")
@@ -95,7 +95,7 @@ def test_the_bars_hold_over_the_live_link_in_a_cross_current(cross_current_link,
 def test_a_script_stretch_lasts_its_vehicle_seconds_even_when_the_firmware_runs_slower_than_asked(link):
     # Asked for 4x the speed the firmware runs at (a machine too busy for the asked speed):
     # timed on the wall clock the stretch would be a quarter of its length.
-    from hil.sim.scripts import _fly, _Recorder
+    from rov_hil.sim.scripts import _fly, _Recorder
 
     rec = _Recorder()
     _fly(link, rec, 3.0, SPEED * 4)

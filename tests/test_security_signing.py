@@ -18,12 +18,12 @@ import time
 
 import pytest
 
-from hil.commands.run import status_line
-from hil.link.vehicle_link import LinkTimeout, VehicleLink
-from hil.link.mavlink_io import Codec, FrameParser, read_tlog
-from hil.link.pty_pair import PtyPair, collect, sim_link
-from hil.link.signing import generate_key_file
-from hil.telemetry import (
+from rov_hil.cli.run import status_line
+from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
+from rov_hil.link.mavlink_io import Codec, FrameParser, read_tlog
+from rov_hil.link.pty_pair import PtyPair, collect, sim_link
+from rov_hil.link.signing import generate_key_file
+from rov_hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_RESULT_ACCEPTED,
@@ -175,8 +175,8 @@ def test_the_board_does_not_sign_and_the_ground_station_still_reads_it():
     # SHA-256 on the AVR costs ~21 ms a frame (firmware/INTERFACE.md): the board checks what it
     # receives but sends its 170 frames a second unsigned; the link accepts that from a vehicle
     # it has never heard signing.
-    from simboard import board_link
-    from simboard.testing import require_toolchain
+    from rov_hil.simboard import board_link
+    from rov_hil.simboard.testing import require_toolchain
 
     require_toolchain()
     with board_link(signing_key=KEY, board_key=KEY) as (board, link):
@@ -187,7 +187,7 @@ def test_the_board_does_not_sign_and_the_ground_station_still_reads_it():
 
 
 def test_the_console_shows_the_vehicle_refusing_an_unsigned_arm():
-    from groundstation.app import build_app
+    from rov_hil.console.app import build_app
 
     with sim_link(speed=2.0, signing_key_text=KEY.hex()) as (sim, link):
         app = build_app(link)
@@ -237,12 +237,12 @@ def test_once_the_vehicle_is_heard_signing_the_ground_station_refuses_frames_for
 
 def test_hil_keygen_and_signing_key_file_sign_both_directions_of_a_run(tmp_path):
     key_file = tmp_path / "rov.key"
-    made = subprocess.run([sys.executable, "-m", "hil.cli", "keygen", str(key_file)], capture_output=True, text=True,
+    made = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "keygen", str(key_file)], capture_output=True, text=True,
                           timeout=30)
     assert made.returncode == 0, made.stderr
     assert oct(key_file.stat().st_mode & 0o777) == "0o600"
     tlog = tmp_path / "signed.tlog"
-    out = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--headless", "--no-rrd", "--speed", "4",
+    out = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--headless", "--no-rrd", "--speed", "4",
                           "--duration", "1.5", "--signing-key", str(key_file), "--tlog", str(tlog)],
                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr
@@ -264,7 +264,7 @@ def test_a_missing_or_broken_key_file_is_one_line_and_exit_2(tmp_path, content, 
     key_file = tmp_path / "k.key"
     if content is not None:
         key_file.write_text(content)
-    for argv in (["-m", "hil.cli", "run", "--sim", "--headless"], ["-m", "firmware_sim", "--port", "fd:0"]):
+    for argv in (["-m", "rov_hil.cli.main", "run", "--sim", "--headless"], ["-m", "rov_hil.firmware_sim", "--port", "fd:0"]):
         out = subprocess.run([sys.executable, *argv, "--signing-key", str(key_file)], capture_output=True, text=True,
                              timeout=30, stdin=subprocess.DEVNULL)
         lines = [ln for ln in out.stderr.splitlines() if ln.strip()]

@@ -10,9 +10,9 @@ import sys
 
 import pytest
 
-from hil.link.mavlink_io import Codec, UdpForward
-from hil.link.pty_pair import collect, sim_link
-from hil.telemetry import ParamRequestRead, ParamValue
+from rov_hil.link.mavlink_io import Codec, UdpForward
+from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.telemetry import ParamRequestRead, ParamValue
 
 
 def udp_listener(host: str = "127.0.0.1") -> socket.socket:
@@ -67,7 +67,7 @@ def test_a_forward_to_another_machine_warns_that_it_can_command_the_vehicle(tmp_
         pytest.skip("this machine has no non-loopback IPv4 address")
     with udp_listener(addr) as qgc:
         port = qgc.getsockname()[1]
-        out = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--sim", "--headless", "--no-rrd",
+        out = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--headless", "--no-rrd",
                               "--duration", "1.2", "--udp-out", f"{addr}:{port}", "--tlog", str(tmp_path / "u.tlog")],
                              capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
         data, _ = qgc.recvfrom(65535)

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.link.flightlog import read_flight
-from hil.model import Simulator, initial_state, load_vehicle
-from hil.model.programmes import programme
+from rov_hil.link.flightlog import read_flight
+from rov_hil.model import Simulator, initial_state, load_vehicle
+from rov_hil.model.programmes import programme
 
 
 def hil(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "hil.cli", *map(str, args)], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", *map(str, args)], capture_output=True, text=True, timeout=300)
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr)
     return proc

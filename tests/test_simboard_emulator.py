@@ -11,10 +11,10 @@ import time
 
 import pytest
 
-from hil.link.mavlink_io import SerialPort
-from simboard import SimBoard
-from simboard.build import PROBE_ELF
-from simboard.testing import require_toolchain
+from rov_hil.link.mavlink_io import SerialPort
+from rov_hil.simboard import SimBoard
+from rov_hil.simboard.build import PROBE_ELF
+from rov_hil.simboard.testing import require_toolchain
 
 MPU, AK, MS = 0x68, 0x0C, 0x76
 
@@ -106,7 +106,7 @@ def test_the_mpu9250_and_its_ak8963_behind_the_bypass_answer_at_register_level(p
 
 def test_the_ms5837_prom_passes_its_crc4_and_a_conversion_needs_its_time(probe):
     _board, p = probe
-    from simboard.ms5837 import compensate, crc4
+    from rov_hil.simboard.ms5837 import compensate, crc4
 
     words = []
     for i in range(7):
@@ -198,7 +198,7 @@ def test_the_ms5837_raw_values_invert_the_datasheets_compensation():
     require_toolchain()
     import subprocess
 
-    from simboard.build import ensure_built
+    from rov_hil.simboard.build import ensure_built
 
     images = ensure_built(firmware=False)
     out = subprocess.run([str(images.simboard), "--selftest"], capture_output=True, text=True, timeout=60)
@@ -211,7 +211,7 @@ def test_python_m_simboard_prints_the_port_and_stops_after_its_duration():
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-m", "simboard", "--still", "--duration", "1.5"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "rov_hil.simboard", "--still", "--duration", "1.5"], capture_output=True,
                          text=True, timeout=120, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stderr
     first = out.stdout.splitlines()[0]

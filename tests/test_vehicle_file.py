@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.model import VehicleFileError, default_vehicle_path, load_vehicle
+from rov_hil.model import VehicleFileError, default_vehicle_path, load_vehicle
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "amc_rov_iv.toml"
 

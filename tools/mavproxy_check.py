@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=20.0, help="how long MAVProxy stays connected")
     args = p.parse_args(argv)
 
-    from hil.link.pty_pair import SimVehicle
+    from rov_hil.link.pty_pair import SimVehicle
 
     with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
         try:

@@ -1,4 +1,4 @@
-// Attitude from raw IMU samples: the complementary filter of firmware_sim/ahrs.py (gyro
+// Attitude from raw IMU samples: the complementary filter of rov_hil/firmware_sim/ahrs.py (gyro
 // rates through the Euler kinematics, pulled towards roll/pitch from gravity and yaw from
 // the tilt-compensated magnetometer with time constant tau_s), in float32.
 #pragma once
@@ -23,7 +23,7 @@ public:
     void update(float dt_s, const Vec3 &acc, const Vec3 &gyro, const Vec3 &mag, bool have_mag);
 };
 
-// hil/control/navigation.py's depth and its filtered rate (no velocity sensor).
+// rov_hil/control/navigation.py's depth and its filtered rate (no velocity sensor).
 class DepthNav {
 public:
     bool have;

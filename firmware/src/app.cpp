@@ -209,7 +209,7 @@ void send_heartbeat() {
 
 bool prearm_ok(uint32_t now);
 
-// SYS_STATUS bits as firmware_sim.gcs.sensor_bits has them, with the bus's truth: present =
+// SYS_STATUS bits as rov_hil.firmware_sim.gcs.sensor_bits has them, with the bus's truth: present =
 // what the board has (the sensors found at boot or since, or in HIL the HIL_SENSOR stream),
 // the AHRS, relays, supply, pre-arm checks and the heading and depth laws; enabled = the
 // sensors in use and the laws the mode runs (the relays while armed); healthy = all of it
@@ -922,8 +922,8 @@ void relay_config() {
     bank.cfg.on_thr = g_param[P_RELAY_ON_THR];
     bank.cfg.off_thr = g_param[P_RELAY_OFF_THR];
     bank.cfg.cycle_s = g_param[P_RELAY_CYCLE_S];
-    // 100 000 rated operations per relay over a 10 h target life (hil.core.wear.RelayBudget
-    // of hil/vehicles/amc_rov_iv.toml): 166.7 operations a minute, a 60 s bucket.
+    // 100 000 rated operations per relay over a 10 h target life (rov_hil.core.wear.RelayBudget
+    // of rov_hil/vehicles/amc_rov_iv.toml): 166.7 operations a minute, a 60 s bucket.
     const float per_s = 100000.0f / (10.0f * 3600.0f);
     bank.cfg.budget.enabled = true;
     bank.cfg.budget.wear_priority = true;
@@ -1316,7 +1316,7 @@ void app_setup() {
     uint8_t params_state = params_load();
     relay_config();
     bank.reset();  // after its settings: the budget's buckets start full
-    // The vertical thruster keeps a short sigma-delta (hil.model.simulator.vertical_relays:
+    // The vertical thruster keeps a short sigma-delta (rov_hil.model.simulator.vertical_relays:
     // 4 x the packaged vehicle's 50 ms dwell); the main pair shares the synchronous cycle.
     bank.set_channel(2, RELAY_PROPORTIONAL, 0.2f);
     load_counters();

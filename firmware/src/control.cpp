@@ -89,7 +89,7 @@ void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, flo
     float change = wanted - rate;
     bool pulse_over = !pulsing_ever || (now_ms - pulse_start_ms) * 0.001f >= pulse_width_s;
     // A correction finer than a minimum pulse is wanted: the surge's edge is brought forward
-    // and carries it (hil/control/steering.py).
+    // and carries it (rov_hil/control/steering.py).
     bool fine = pulse_over && fabsf(predicted) > p.band_rad && fabsf(change) / p.yaw_accel_rad_s2 < p.min_pulse_s;
     int8_t old_surge = surge_level;
     surge_level = surge(dt, surge_demand, fine);

@@ -1,6 +1,6 @@
-// The onboard laws of hil/control/autopilot.py that a board without positioning can fly:
+// The onboard laws of rov_hil/control/autopilot.py that a board without positioning can fly:
 // MANUAL (firmware_sim's manual_demands), STABILIZE (heading hold), ALT_HOLD (heading and
-// depth hold), SURFACE. PID with boundary layer and output deadzone (hil/control/pid.py).
+// depth hold), SURFACE. PID with boundary layer and output deadzone (rov_hil/control/pid.py).
 #pragma once
 #include <stdint.h>
 
@@ -43,7 +43,7 @@ struct Pilot { int16_t x, y, z, r; };  // MANUAL_CONTROL, clamped
 
 struct Nav { float depth_m, depth_rate_m_s, yaw_rad, yaw_rate_rad_s; };
 
-// hil/control/steering.py: the main pair within a switching budget. The surge demand is
+// rov_hil/control/steering.py: the main pair within a switching budget. The surge demand is
 // rounded to off or full with memory (a sigma-delta on the common mode), and heading is held
 // by single timed corrections, each one thruster switched for the time that sets the yaw
 // rate which coasts onto the target. Outputs in {-1, 0, 1}.

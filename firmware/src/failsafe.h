@@ -1,4 +1,4 @@
-// The two failsafes of firmware_sim/failsafe.py, on the board's millisecond clock.
+// The two failsafes of rov_hil/firmware_sim/failsafe.py, on the board's millisecond clock.
 #pragma once
 #include <stdint.h>
 

@@ -32,11 +32,11 @@ static const ParamDef PARAMS[P_COUNT] PROGMEM = {
     {"DEPTH_DEADZONE", 0.08f, 0.0f, 0.5f, 0},
     {"HDG_KP", 4.0f, 0.0f, 50.0f, 0},
     {"HDG_KI", 0.0f, 0.0f, 10.0f, 0},
-    {"HDG_KD", 0.3f, 0.0f, 50.0f, 0},  // hil/control: the rate term small (AUTO legs: one pulse a cycle, not two)
+    {"HDG_KD", 0.3f, 0.0f, 50.0f, 0},  // rov_hil/control: the rate term small (AUTO legs: one pulse a cycle, not two)
     {"HDG_BAND_RAD", 0.015f, 0.0f, 0.5f, 0},
     {"HDG_DEADZONE", 0.04f, 0.0f, 0.5f, 0},
     {"SURFACE_DEPTH_M", 0.1f, 0.0f, 2.0f, 0},
-    // hil/control's switching-budget steering (AutopilotParams' defaults, for_budget of a 10 h life).
+    // rov_hil/control's switching-budget steering (AutopilotParams' defaults, for_budget of a 10 h life).
     {"STEER_TIMED", 1.0f, 0.0f, 1.0f, 0},
     {"STEER_BAND_RAD", 0.035f, 0.0f, 0.5f, 0},
     {"STEER_LEAD_S", 0.2f, 0.0f, 5.0f, 0},

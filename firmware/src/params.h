@@ -1,4 +1,4 @@
-// The parameter table: names, defaults and ranges of firmware_sim/params.py (relay,
+// The parameter table: names, defaults and ranges of rov_hil/firmware_sim/params.py (relay,
 // failsafe and control parameters), then the board's own; values stored in EEPROM with a
 // version and a CRC. Read-only figures and the relay counters are computed on request.
 #pragma once

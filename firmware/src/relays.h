@@ -1,4 +1,4 @@
-// Relay logic, ported from hil/model/relays.py (same algorithms, same parameters): continuous
+// Relay logic, ported from rov_hil/model/relays.py (same algorithms, same parameters): continuous
 // demands in [-1, 1] become levels -1/0/+1 by
 // - synchronous time-proportioning (RELAY_MODE 0, as firmware_sim): a cycle shared by every
 //   thruster, each relay on from the cycle's start for |demand| x cycle; pulses and gaps
@@ -17,10 +17,10 @@ enum { N_THRUSTERS = 3 };
 enum RelayMode { RELAY_PROPORTIONAL = 0, RELAY_THRESHOLD = 1, RELAY_SYNCHRONOUS = 2 };
 
 // Synchronous mode: pulses and gaps shorter than max(dwell, this x cycle) round to off/full
-// (hil/model/relays.py's min_pulse_s; tests/test_firmware_board_host.py reads this line).
+// (rov_hil/model/relays.py's min_pulse_s; tests/test_firmware_board_host.py reads this line).
 static const float RELAY_MIN_PULSE_OF_CYCLE = 0.15f;
 
-// The packaged vehicle's switching budget (hil/vehicles/amc_rov_iv.toml [relay_budget]):
+// The packaged vehicle's switching budget (rov_hil/vehicles/amc_rov_iv.toml [relay_budget]):
 // 100 000 rated operations per relay, a 10 h target life, priority "wear".
 struct RelayBudget {
     bool enabled;         // false: no budget (every switch made)
@@ -38,7 +38,7 @@ struct RelayConfig {
     RelayBudget budget;
 };
 
-// (ENABLE, REVERSE) operations of a level change in the safe sequence (hil.core.wear).
+// (ENABLE, REVERSE) operations of a level change in the safe sequence (rov_hil.core.wear).
 void transition_ops(int8_t before, int8_t after, uint8_t *en, uint8_t *rev);
 
 struct RelayChannel {
@@ -58,7 +58,7 @@ struct RelayChannel {
     // the budget's buckets (operations available)
     float en_tokens, rev_tokens;
     uint32_t refused;
-    // a modulation of its own (hil/model/relays.py set_channel): mode < 0 = the bank's
+    // a modulation of its own (rov_hil/model/relays.py set_channel): mode < 0 = the bank's
     int8_t own_mode;
     float own_cycle_s;  // 0 = the bank's
 };

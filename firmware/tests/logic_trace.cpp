@@ -1,5 +1,5 @@
 // The firmware's attitude filter and mode laws as a filter on stdin/stdout, so the Python
-// tests can hold them against firmware_sim/ahrs.py and hil/control/autopilot.py:
+// tests can hold them against rov_hil/firmware_sim/ahrs.py and rov_hil/control/autopilot.py:
 //   T TAU_S DECLINATION_RAD                      set the filter's constants
 //   A DT AX AY AZ GX GY GZ MX MY MZ              -> ROLL PITCH YAW        (Ahrs::update)
 //   C MODE T_MS DEPTH DEPTH_RATE YAW YAW_RATE X Z R  -> PORT STBD VERTICAL (Autopilot::update,

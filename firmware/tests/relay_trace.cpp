@@ -1,9 +1,9 @@
 // The firmware's relay logic as a filter, so the Python tests can hold it against the
-// model's (hil/model/relays.py) on the same demands:
+// model's (rov_hil/model/relays.py) on the same demands:
 //   line 1:  MODE DWELL_S ON_THR OFF_THR CYCLE_S BUDGET   (MODE 0 proportional, 1 threshold,
 //            2 synchronous; BUDGET 1: the packaged vehicle's switching budget, priority wear;
 //            an optional 7th field VERTICAL 1: channel 2 its own sigma-delta at a 0.2 s cycle,
-//            as hil.model.simulator.vertical_relays gives the vertical thruster)
+//            as rov_hil.model.simulator.vertical_relays gives the vertical thruster)
 //   then:    T_MS D0 D1 D2    -> prints L0 L1 L2     (RelayBank::command)
 //            T_MS off         -> prints L0 L1 L2     (RelayBank::force_off)
 #include <stdio.h>

@@ -1,7 +1,0 @@
-"""Simulated flights: the model flown with the vehicle's sensor suite and telemetry plan.
-
-sensors (what the vehicle would report), simflight (`hil sim` flights and replays),
-manoeuvres (the named manoeuvre library), scripts (manoeuvres over the live link),
-hil_bridge (the model on the PC feeding a real board HIL_SENSOR).
-May import hil.core, hil.telemetry, hil.errors, hil.progress, hil.model, hil.control, hil.link.
-"""

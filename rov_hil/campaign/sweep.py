@@ -1,0 +1,189 @@
+"""`hil campaign sweep`: a manoeuvre or programme over a grid or random draws, in batches.
+
+The spec's samples (one row of varied values each) are cut into tasks of
+`vehicles_per_task` consecutive samples; each task builds its vehicles and controller
+settings and flies them all at once in the batch model (rov_hil.campaign.batch_flight), so a
+task is thousands of vehicles. Each finished task's rows go to DIR/parts/ID.parquet at once;
+DIR/results.parquet is every part, in sample order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rov_hil.campaign.engine import Engine, Outcome, Task
+from rov_hil.campaign.spec import SweepSpec
+from rov_hil.campaign.store import CampaignStore
+
+
+def build_sample(base, names: list[str], values):
+    """The vehicle, controller settings and programme of one sample (names = spec.vary)."""
+    from rov_hil.control.autopilot import AutopilotParams
+    from rov_hil.model.vehicle import DOF_NAMES
+
+    effects: dict[str, dict[str, float]] = {}
+    vfields: dict[str, object] = {}
+    ctrl: dict[str, float] = {}
+    for name, value in zip(names, values):
+        parts = name.split(".")
+        value = float(value)
+        if parts[0] == "current":
+            effects.setdefault("current", {})[parts[1]] = value
+        elif parts[0] == "effects":
+            effects.setdefault(parts[1], {})[parts[2]] = value
+        elif parts[0] == "vehicle":
+            if len(parts) == 2:
+                vfields[parts[1]] = value
+            else:
+                tup = list(vfields.get(parts[1], getattr(base, parts[1])))
+                tup[DOF_NAMES.index(parts[2])] = value
+                vfields[parts[1]] = tuple(tup)
+        else:
+            ctrl[parts[1]] = value
+    v = dataclasses.replace(base, **vfields) if vfields else base
+    for effect, params in effects.items():
+        v = dataclasses.replace(v, effects=v.effects.with_effect(effect, params))
+    # the batch flies the PD steering path: say so in the settings it flies
+    pd = {k: 0.0 for k in ("steer_timed", "auto_steer_timed") if k in AutopilotParams.__dataclass_fields__}
+    return v, AutopilotParams(**{**pd, **ctrl})
+
+
+def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
+    """Fly samples start .. start + len(values) of the spec at once (a Dask task): columns."""
+    from rov_hil.control.mission import lawnmower
+    from rov_hil.model import load_vehicle
+    from rov_hil.model.programmes import programme
+
+    base = load_vehicle(spec.vehicle)
+    names = [q.name for q in spec.vary]
+    m = len(values)
+    seeds = spec.seed * 1_000_003 + start + np.arange(m)
+    vehicles, params = [], []
+    cache: dict[tuple, tuple] = {}
+    for row in values:
+        key = tuple(row)
+        if key not in cache:  # a grid repeats its rows: one vehicle object each (the batch sets up once)
+            cache[key] = build_sample(base, names, row)
+        v, p = cache[key]
+        vehicles.append(v)
+        params.append(p)
+    cols: dict[str, np.ndarray] = {"index": start + np.arange(m), "seed": seeds}
+    for j, name in enumerate(names):
+        cols[name] = values[:, j].astype(float)
+    t0 = time.perf_counter()
+    if spec.is_survey:
+        from rov_hil.campaign.batch_flight import fly_survey_batch
+
+        ms = spec.mission
+        mission = lawnmower(lanes=int(ms["lanes"]), lane_length_m=ms["lane_length_m"],
+                            lane_spacing_m=ms["lane_spacing_m"], depth_m=ms["depth_m"], speed_m_s=ms["speed_m_s"],
+                            heading_deg=ms["heading_deg"])
+        if ms["acceptance_radius_m"] != 0.5:
+            mission = dataclasses.replace(mission, waypoints=tuple(
+                dataclasses.replace(w, acceptance_radius_m=ms["acceptance_radius_m"]) for w in mission.waypoints))
+        kernel = spec.task_kernel(m)
+        if kernel == "compiled":
+            from rov_hil.model.batch_kernel import supported
+            from rov_hil.model.batch_chain import BatchPlant
+
+            if supported(BatchPlant(vehicles).params) is not None:
+                kernel = "numpy"  # e.g. an extra_force effect in the sweep: its terms are numpy code
+        r = fly_survey_batch(vehicles, params, mission, spec.duration_s, spec.dt_s, kernel=kernel)
+        for metric in spec.metrics:
+            cols[metric] = getattr(r, metric)
+        cols["finished"] = r.finished
+        ok = r.finished.copy()
+        if "max_time_s" in spec.success:
+            ok &= r.survey_time_s <= spec.success["max_time_s"]
+        if "max_cross_track_m" in spec.success:
+            ok &= np.nan_to_num(r.max_cross_track_m, nan=np.inf) <= spec.success["max_cross_track_m"]
+        if "max_depth_rmse_m" in spec.success:
+            ok &= np.nan_to_num(r.depth_rmse_m, nan=np.inf) <= spec.success["max_depth_rmse_m"]
+        cols["success"] = ok
+    else:
+        from rov_hil.campaign.batch_flight import fly_programme_batch
+
+        seeded = spec.programme in ("prbs", "mixed")
+        progs = [programme(spec.programme, seed=int(s)) for s in seeds] if seeded else [programme(spec.programme)] * m
+        kernel = "numpy"
+        r = fly_programme_batch(vehicles, progs, spec.duration_s, spec.dt_s)
+        for metric in (*spec.metrics, "final_north_m", "final_east_m"):
+            cols[metric] = getattr(r, metric)
+    cols["simulated_s"] = r.simulated_s
+    seconds = time.perf_counter() - t0
+    return {"columns": {k: np.asarray(v) for k, v in cols.items()}, "vehicle_steps": int(r.vehicle_steps),
+            "sim_s": seconds, "kernel": kernel}
+
+
+def task_list(spec: SweepSpec, table: np.ndarray) -> list[Task]:
+    per = spec.vehicles_per_task
+    return [Task(f"t{i // per:06d}", (spec, i, table[i:i + per]), label=f"samples {i}-{min(i + per, len(table)) - 1}")
+            for i in range(0, len(table), per)]
+
+
+def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
+                       resume: bool = False, stream=None) -> dict:
+    """Run (or resume) a sweep into out; returns the figures the command prints."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from rov_hil.campaign.summary import write_sweep_summary
+    from rov_hil.model import load_vehicle
+
+    stream = stream or sys.stderr
+    load_vehicle(spec.vehicle)  # a bad vehicle file is one line now, not one per task
+    table = spec.samples_table()
+    out.mkdir(parents=True, exist_ok=True)
+    parts = out / "parts"
+    parts.mkdir(exist_ok=True)
+    store = CampaignStore(out, "sweep", spec.as_dict() | {"source": None}, resume=resume)
+    tasks = task_list(spec, table)
+    done = store.succeeded()
+    todo = [t for t in tasks if t.id not in done or not (parts / f"{t.id}.parquet").exists()]
+    if resume:
+        print(f"hil campaign: resuming: {len(tasks) - len(todo)} of {len(tasks)} tasks already done", file=stream)
+
+    def record(o: Outcome) -> None:
+        rec = {"ok": o.ok, "id": o.task.id, "label": o.task.label, "seconds": o.seconds, "cpu_s": o.cpu_s,
+               "worker": o.worker, "started_unix_s": o.started_unix_s, "finished_unix_s": time.time()}
+        if o.ok:
+            cols = o.value["columns"]
+            pq.write_table(pa.table(cols), parts / f".{o.task.id}.tmp")
+            (parts / f".{o.task.id}.tmp").replace(parts / f"{o.task.id}.parquet")
+            rec.update(rows=int(len(cols["index"])), vehicle_steps=o.value["vehicle_steps"], sim_s=o.value["sim_s"],
+                       kernel=o.value.get("kernel"),
+                       simulated_s=float(np.sum(cols["simulated_s"])))
+        else:
+            rec["error"] = o.error
+            print(f"hil campaign: task {o.task.id} ({o.task.label}): failed: {o.error}", file=stream)
+        store.write(o.task.id, rec)
+
+    t0 = time.perf_counter()
+    if todo:
+        with Engine(scheduler, workers, stream=stream) as eng:
+            eng.run(sweep_task, todo, record, label=f"sweeping {len(table)} simulations",
+                    key_prefix=f"sweep-{store.fingerprint}")
+    wall = time.perf_counter() - t0
+    records = store.records()
+    files = [parts / f"{t.id}.parquet" for t in tasks if records.get(t.id, {}).get("ok")]
+    tables = [pq.read_table(f) for f in files if f.exists()]
+    results = pa.concat_tables(tables).sort_by("index") if tables else pa.table({"index": pa.array([], pa.int64())})
+    tmp = out / ".results.parquet.tmp"
+    pq.write_table(results, tmp)
+    tmp.replace(out / "results.parquet")
+    if "simulated_s" not in results.column_names:
+        results = results.append_column("simulated_s", pa.array(np.zeros(results.num_rows)))
+    fig = write_sweep_summary(out, spec, results, [records[t.id] for t in tasks if t.id in records])
+    run_now = [records[t.id] for t in todo if t.id in records and records[t.id].get("ok")]
+    run_minutes = sum(r.get("simulated_s", 0.0) for r in run_now) / 60.0
+    return {"rows": results.num_rows, "tasks": len(tasks), "failed": fig["failed"], "wall_s": wall,
+            "vehicle_minutes": run_minutes, "vehicle_minutes_total": fig["vehicle_minutes"],
+            "vehicle_steps": sum(r.get("vehicle_steps", 0) for r in run_now)}
+
+
+__all__ = ["build_sample", "run_sweep_campaign", "sweep_task", "task_list"]

@@ -1,0 +1,100 @@
+"""`hil replay FLIGHT.tlog [--out X.rrd] [--console]`: a recorded flight as a 3D recording.
+
+Writes the Rerun recording of any .tlog (beside it by default), the same entities a live
+run records; --console also plays the flight through the pilot console (read-only), and
+--rerun-spawn opens the Rerun viewer on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rov_hil.cli.paths import InputFile, Number, OutputFile, check_output, free_name, require_flight_log
+from rov_hil.errors import UserError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("replay", help="turn a recorded flight (.tlog) into a 3D recording (.rrd), or play it",
+                       description="Write the Rerun recording (.rrd) of a recorded flight; optionally play it "
+                                   "through the pilot console. The .rrd goes beside the .tlog; when one is "
+                                   "already there (the run's own), the replay takes the next free name.")
+    p.add_argument("tlog", type=InputFile("flight log", (".tlog",)), metavar="FLIGHT.tlog", help="flight log to replay")
+    p.add_argument("--out", type=OutputFile("recording", (".rrd",), option="--out"), default=None, metavar="X.rrd",
+                   help="where to write (default: beside the .tlog)")
+    p.add_argument("--force", action="store_true", help="replace an existing .rrd")
+    p.add_argument("--console", action="store_true", help="also play the flight through the console (read-only)")
+    p.add_argument("--speed", type=Number(float, above=0), default=None, metavar="X",
+                   help="with --console: playback speed (default 1)")
+    p.add_argument("--rerun-spawn", action="store_true", help="open the Rerun viewer on the recording")
+    p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="FILE",
+                   help="vehicle file for the box and thrusters (default AMC ROV-IV)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        return _run(args)
+    except (UserError, ValueError, FileNotFoundError, OSError) as exc:
+        print(f"hil replay: {exc}", file=sys.stderr)
+        return 2
+
+
+def _output(args: argparse.Namespace) -> Path:
+    """The .rrd to write: --out (checked by rov_hil.cli.main), else beside the .tlog, at the next free
+    name when a recording is already there (unless --force)."""
+    from rov_hil.recording import rrd_path_for
+
+    if args.out is not None:
+        return args.out
+    out = rrd_path_for(args.tlog)
+    if out.exists() and not args.force:
+        free = free_name(out)
+        print(f"hil replay: {out} exists (kept): writing {free}", file=sys.stderr)
+        out = free
+    return check_output(out, inputs=[args.tlog], force=args.force)
+
+
+def _print_wear(tlog: Path, vehicle) -> None:
+    """Relay wear of the recorded flight: each physical relay's operations, rate and projected life."""
+    from rov_hil.link.flightlog import flight_wear, read_flight
+
+    flight = read_flight(tlog)
+    if len(flight.servo) < 2:
+        print(f"hil replay: {tlog}: no SERVO_OUTPUT_RAW: relay wear unknown", file=sys.stderr)
+        return
+    for line in flight_wear(flight, vehicle.relay_budget).lines():
+        print(line)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from rov_hil.link.mavlink_io import TlogDamage
+    from rov_hil.model import VehicleFileError, load_vehicle
+
+    from rov_hil.console.replay import play_in_console, tlog_to_rrd
+
+    if args.speed is not None and not args.console:
+        raise UserError("--speed applies to --console only (the .rrd holds the flight's own timing)")
+    if args.console and not sys.stdout.isatty():
+        raise UserError("--console needs a terminal")
+    require_flight_log(args.tlog)
+    try:
+        vehicle = load_vehicle(args.vehicle)
+    except VehicleFileError as exc:
+        raise UserError(str(exc)) from None
+    out = _output(args)
+    damage = TlogDamage()
+    try:
+        out, frames, poses = tlog_to_rrd(args.tlog, out, vehicle=vehicle, spawn=args.rerun_spawn, damage=damage)
+    except RuntimeError as exc:  # Rerun's own file sink
+        raise UserError(f"{out}: cannot write the recording ({exc})") from None
+    if not damage.clean:
+        print(f"hil replay: {args.tlog}: {damage.summary()}; replayed up to the damage", file=sys.stderr)
+    if poses == 0:
+        print(f"hil replay: {args.tlog}: no ATTITUDE messages: the recording has no vehicle pose", file=sys.stderr)
+    print(f"{args.tlog}: {frames} messages, {poses} poses -> {out}")
+    _print_wear(args.tlog, vehicle)
+    if args.console:
+        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle)
+    return 0

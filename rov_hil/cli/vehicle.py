@@ -1,0 +1,89 @@
+"""`hil vehicle init NAME.toml`: an editable copy of the reference vehicle, and `hil vehicle show`.
+
+The packaged vehicle file (AMC ROV-IV, rov_hil/vehicles/amc_rov_iv.toml) is never edited; a
+vehicle of your own starts as a copy of it, every comment and provenance note included, which
+`hil identify ... --vehicle NAME.toml --write` and `hil diagnose` then refine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from rov_hil.cli.paths import InputFile, OutputFile, os_errors
+from rov_hil.errors import UserError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("vehicle", help="make and check vehicle files",
+                       description="Vehicle files are TOML: mass, inertia, damping, thrusters, each value with "
+                                   "its provenance in a comment.")
+    vsub = p.add_subparsers(dest="vehicle_command", metavar="ACTION", required=True)
+    init = vsub.add_parser("init", help="write an editable copy of the reference vehicle (AMC ROV-IV)",
+                           description="Copy the packaged AMC ROV-IV vehicle file, comments included, to NAME.toml "
+                                       "for you to edit (the packaged file itself is never edited).")
+    init.add_argument("file", type=OutputFile("vehicle file", (".toml",)), metavar="NAME.toml",
+                      help="the vehicle file to create")
+    init.add_argument("--name", default=None, help="the vehicle's name in the file (default: NAME without .toml)")
+    init.add_argument("--force", action="store_true", help="replace an existing file")
+    init.set_defaults(func=_init)
+    show = vsub.add_parser("show", help="check a vehicle file and print its main values")
+    show.add_argument("file", type=InputFile("vehicle"), metavar="VEHICLE.toml")
+    show.set_defaults(func=_show)
+
+
+def _fail(exc: Exception) -> int:
+    print(f"hil vehicle: {exc}", file=sys.stderr)
+    return 2
+
+
+def reference_text(name: str | None = None) -> str:
+    """The packaged vehicle file's text, every comment kept, under a line saying where it came
+    from; [vehicle] name replaced when a name is given."""
+    import datetime
+    import tomllib
+
+    import tomlkit
+
+    from rov_hil.model.vehicle import default_vehicle_path, vehicle_from_dict
+
+    text = default_vehicle_path().read_text(encoding="utf-8")
+    if name is not None:
+        doc = tomlkit.parse(text)
+        if "vehicle" in doc and "name" in doc["vehicle"]:
+            doc["vehicle"]["name"] = name
+        text = tomlkit.dumps(doc)
+    head = (f"# Made by `hil vehicle init` on {datetime.date.today().isoformat()} from the packaged AMC ROV-IV file:\n"
+            "# edit the values below for your vehicle, and keep each provenance comment true.\n#\n")
+    text = head + text
+    vehicle_from_dict(tomllib.loads(text), source="the new vehicle file")  # still a valid vehicle
+    return text
+
+
+def _init(args: argparse.Namespace) -> int:
+    from rov_hil.identify.datafiles import atomic_write
+
+    try:
+        name = args.name if args.name is not None else args.file.stem
+        text = reference_text(name)
+        with os_errors(args.file, "writing the vehicle file"):
+            atomic_write(args.file, text.encode("utf-8"))
+    except UserError as exc:
+        return _fail(exc)
+    print(f"vehicle file {args.file}: a copy of AMC ROV-IV to edit; use it with --vehicle {args.file}")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from rov_hil.model import VehicleFileError, load_vehicle
+
+    try:
+        v = load_vehicle(args.file)
+    except VehicleFileError as exc:
+        return _fail(exc)
+    print(f"{v.name} ({os.fspath(args.file)}): mass {v.mass_kg:g} kg, buoyancy {v.buoyancy_N:g} N, "
+          f"{len(v.thrusters)} thrusters, k {v.k_N_per_V:g} N/V, deadband {v.deadband_V:g} V, supply {v.supply_V:g} V")
+    for name, values in v.effects.values.items():
+        print(f"  effect {name}: " + ", ".join(f"{k}={x:g}" for k, x in values.items()))
+    return 0

@@ -1,0 +1,248 @@
+"""A flight prepared for diagnosis: measured channels, noise levels, relay history, valid spans.
+
+Everything the fit compares is a Channel (times on the vehicle clock, values, one-sigma noise
+estimated from the data itself). What the flight does not carry is listed with a reason, so
+the report can say which channels were unavailable instead of failing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rov_hil.link.flightlog import Flight, Series
+from rov_hil.core.attitude import ned_to_body, quaternion_from_euler
+from rov_hil.model.vehicle import Vehicle
+
+# channel -> (degree of freedom it speaks for, unit, smallest credible noise figure).
+# The floor keeps a quantised or suspiciously clean channel from getting infinite weight.
+CHANNELS: dict[str, tuple[str, str, float]] = {
+    "north_m": ("surge/sway", "m", 2e-3),
+    "east_m": ("surge/sway", "m", 2e-3),
+    "depth_m": ("heave", "m", 5e-4),
+    "roll_rad": ("roll", "rad", 5e-4),
+    "pitch_rad": ("pitch", "rad", 5e-4),
+    "yaw_rad": ("yaw", "rad", 5e-4),
+    "u_m_s": ("surge", "m/s", 2e-3),
+    "v_m_s": ("sway", "m/s", 2e-3),
+    "w_m_s": ("heave", "m/s", 2e-3),
+    "p_rad_s": ("roll", "rad/s", 5e-4),
+    "q_rad_s": ("pitch", "rad/s", 5e-4),
+    "r_rad_s": ("yaw", "rad/s", 5e-4),
+}
+ANGLE_CHANNELS = ("roll_rad", "pitch_rad", "yaw_rad")
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One measured quantity: samples on the vehicle clock and its estimated noise."""
+
+    name: str
+    t_s: np.ndarray
+    values: np.ndarray
+    noise: float  # one-sigma, in the channel's unit
+
+    @property
+    def is_angle(self) -> bool:
+        return self.name in ANGLE_CHANNELS
+
+
+@dataclass
+class FlightData:
+    """What a diagnosis needs from one flight."""
+
+    source: str
+    channels: dict[str, Channel]
+    unavailable: dict[str, str]  # channel -> why it is not compared
+    servo_t_s: np.ndarray  # relay level changes as commanded (SERVO_OUTPUT_RAW), vehicle clock
+    servo_levels: np.ndarray  # (n, 3)
+    supply_t_s: np.ndarray
+    supply_V: np.ndarray  # smoothed thruster supply at supply_t_s
+    valid_s: list[tuple[float, float]]  # spans with every needed stream present
+    notes: list[str] = field(default_factory=list)
+    has_position: bool = True
+    flight: Flight | None = None
+
+    @property
+    def t_start_s(self) -> float:
+        return min(a for a, _ in self.valid_s) if self.valid_s else 0.0
+
+    @property
+    def t_end_s(self) -> float:
+        return max(b for _, b in self.valid_s) if self.valid_s else 0.0
+
+
+def noise_sigma(values: np.ndarray) -> float:
+    """White-noise sigma of a smooth signal plus noise, from robust third differences."""
+    if len(values) < 8:
+        return 0.0
+    d3 = np.diff(values, 3)
+    mad = np.median(np.abs(d3 - np.median(d3)))
+    return float(1.4826 * mad / np.sqrt(20.0))  # var(d3) = 20 sigma^2 for white noise
+
+
+def _gaps(t: np.ndarray, max_step_s: float) -> list[tuple[float, float]]:
+    if len(t) < 2:
+        return []
+    d = np.diff(t)
+    return [(float(t[i]), float(t[i + 1])) for i in np.nonzero(d > max_step_s)[0]]
+
+
+def _subtract(spans: list[tuple[float, float]], holes: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Spans minus holes (all closed intervals on one clock)."""
+    out = spans
+    for a, b in holes:
+        nxt = []
+        for s, e in out:
+            if b <= s or a >= e:
+                nxt.append((s, e))
+                continue
+            if a > s:
+                nxt.append((s, a))
+            if b < e:
+                nxt.append((b, e))
+        out = nxt
+    return [(s, e) for s, e in out if e - s > 0]
+
+
+def _dedupe(series: Series) -> Series:
+    """Drop repeated timestamps (a resent or duplicated record), keeping the first."""
+    if len(series) < 2:
+        return series
+    keep = np.concatenate([[True], np.diff(series.t_s) > 0])
+    return Series(series.t_s[keep], series.values[keep], series.names)
+
+
+def body_velocity(vel_ned: np.ndarray, euler: np.ndarray) -> np.ndarray:
+    """Rotate NED velocities (n, 3) into body axes with zyx Euler angles (n, 3)."""
+    u, v, w = ned_to_body(vel_ned[:, 0], vel_ned[:, 1], vel_ned[:, 2], euler[:, 0], euler[:, 1], euler[:, 2])
+    return np.stack([u, v, w], axis=1)
+
+
+def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
+    """Turn a Flight into channels, relay history and valid spans; never raises on thin data."""
+    notes = list(flight.problems())
+    unavailable: dict[str, str] = {}
+    att = _dedupe(flight.attitude)
+    dep = _dedupe(flight.depth)
+    pos = _dedupe(flight.position) if flight.position is not None else None
+    srv = _dedupe(flight.servo)
+    channels: dict[str, Channel] = {}
+
+    def add(name: str, t: np.ndarray, y: np.ndarray) -> None:
+        floor = CHANNELS[name][2]
+        clean = y if name != "yaw_rad" else np.unwrap(y)
+        channels[name] = Channel(name, t, y, max(noise_sigma(clean), floor))
+
+    if len(att) >= 8:
+        for k, name in enumerate(("roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s")):
+            add(name, att.t_s, att.values[:, k])
+    else:
+        for name in ("roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s"):
+            unavailable[name] = "no ATTITUDE messages"
+    if len(dep) >= 8:
+        add("depth_m", dep.t_s, dep.values[:, 0])
+    else:
+        unavailable["depth_m"] = "no SCALED_PRESSURE2 (external depth sensor)"
+    has_position = pos is not None and len(pos) >= 8
+    if has_position and len(att) >= 8:
+        add("north_m", pos.t_s, pos.values[:, 0])
+        add("east_m", pos.t_s, pos.values[:, 1])
+        if len(dep) < 8:
+            add("depth_m", pos.t_s, pos.values[:, 2])
+            unavailable.pop("depth_m", None)
+        euler = np.stack([np.interp(pos.t_s, att.t_s, np.unwrap(att.values[:, k]) if k == 2 else att.values[:, k])
+                          for k in range(3)], axis=1)
+        body = body_velocity(pos.values[:, 3:6], euler)
+        for k, name in enumerate(("u_m_s", "v_m_s", "w_m_s")):
+            add(name, pos.t_s, body[:, k])
+    else:
+        has_position = False
+        for name in ("north_m", "east_m", "u_m_s", "v_m_s", "w_m_s"):
+            unavailable[name] = "no LOCAL_POSITION_NED (external positioning)"
+
+    # Valid spans: where attitude, relay states and depth all keep arriving.
+    spans: list[tuple[float, float]] = []
+    if len(att) >= 8 and len(srv) >= 1:
+        start = max(float(att.t_s[0]), float(srv.t_s[0]))
+        end = float(att.t_s[-1])
+        if len(dep) >= 8:
+            start, end = max(start, float(dep.t_s[0])), min(end, float(dep.t_s[-1]))
+        spans = [(start, end)] if end > start else []
+        holes = _gaps(att.t_s, 0.25) + _gaps(srv.t_s, 0.5) + list(flight.gaps)
+        if len(dep) >= 8:
+            holes += _gaps(dep.t_s, 0.6)
+        if has_position:
+            holes += _gaps(pos.t_s, 0.6)
+        holes += [(t - 1.0, t) for t in flight.clock_resets_s]
+        spans = _subtract(spans, holes)
+
+    # Supply: a running median (one wild SYS_STATUS must not move the thrust), then a 1-minute
+    # running mean: thrust goes with (V - deadband), so 0.02 V of reading noise would otherwise
+    # pass for a 0.2% thrust-gain effect. A battery's own sag is far slower.
+    sup = flight.supply
+    if len(sup):
+        volts = sup.values[:, 0]
+        k = min(7, len(volts) // 2 * 2 + 1)
+        pad = np.pad(volts, (k // 2, k // 2), mode="edge")
+        med = np.median(np.lib.stride_tricks.sliding_window_view(pad, k), axis=1)
+        supply_t, supply_v = sup.t_s, _running_mean(sup.t_s, med, 30.0)
+        ok = supply_v > 0.5 * vehicle.supply_V
+        if not np.all(ok):
+            notes.append("implausible thruster supply readings ignored")
+            supply_t, supply_v = supply_t[ok], supply_v[ok]
+        if len(supply_t) == 0:
+            supply_t, supply_v = np.array([0.0]), np.array([vehicle.supply_V])
+    else:
+        notes.append(f"no SYS_STATUS: thruster supply taken as the vehicle's {vehicle.supply_V:g} V")
+        supply_t, supply_v = np.array([0.0]), np.array([vehicle.supply_V])
+
+    return FlightData(
+        source=flight.source,
+        channels=channels,
+        unavailable=unavailable,
+        servo_t_s=srv.t_s,
+        servo_levels=srv.values,
+        supply_t_s=supply_t,
+        supply_V=supply_v,
+        valid_s=spans,
+        notes=notes,
+        has_position=has_position,
+        flight=flight,
+    )
+
+
+def _running_mean(t: np.ndarray, y: np.ndarray, half_window_s: float) -> np.ndarray:
+    """Mean of y over [t - h, t + h] at each sample (cumulative sums: O(n))."""
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    lo = np.searchsorted(t, t - half_window_s, side="left")
+    hi = np.searchsorted(t, t + half_window_s, side="right")
+    return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
+
+
+def smoothed_at(ch: Channel, t_s: np.ndarray, half_window_s: float, degree: int = 2) -> np.ndarray:
+    """Local polynomial fit of a channel at each time (noise-reduced initial states).
+
+    Quadratic by default: a straight line through a roll oscillation or a dive's curve would
+    bias the start state by more than the noise it removes.
+    """
+    y = np.unwrap(ch.values) if ch.name == "yaw_rad" else ch.values
+    t = ch.t_s
+    out = np.empty(len(t_s))
+    lo = np.searchsorted(t, t_s - half_window_s, side="left")
+    hi = np.searchsorted(t, t_s + half_window_s, side="right")
+    for i, (a, b) in enumerate(zip(lo, hi)):
+        if b - a < degree + 2:
+            out[i] = np.interp(t_s[i], t, y)
+            continue
+        tt, yy = t[a:b] - t_s[i], y[a:b]
+        A = np.vander(tt, degree + 1, increasing=True)
+        coef, *_ = np.linalg.lstsq(A, yy, rcond=None)
+        out[i] = coef[0]
+    return out
+
+
+def quaternion_rows(euler: np.ndarray) -> np.ndarray:
+    """(4, n) quaternions from (n, 3) zyx Euler angles."""
+    return np.array([quaternion_from_euler(*map(float, e)) for e in euler]).T

@@ -1,0 +1,42 @@
+"""The pilot's MANUAL_CONTROL as thruster demands: ArduSub's MANUAL for a differential relay
+vehicle, and the controller signature every flight mode implements."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
+from rov_hil.telemetry import ManualControl
+
+if TYPE_CHECKING:
+    from rov_hil.firmware_sim.board import Board
+
+Controller = Callable[["Board", float], tuple[float, float, float]]
+
+
+def clamp(v: float, lo: float = -1.0, hi: float = 1.0) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+def manual_demands(pilot: ManualControl) -> tuple[float, float, float]:
+    """ArduSub MANUAL for a differential relay vehicle; out-of-range inputs are clamped.
+
+    port = x + r, starboard = x - r (per 1000), vertical = -(z - 500) / 500: z above 500
+    asks for up, and positive vertical thrust pushes down (ROV-LINK.md sign convention).
+    """
+    x = clamp(pilot.x, -1000, 1000) / 1000.0
+    r = clamp(pilot.r, -1000, 1000) / 1000.0
+    z = clamp(pilot.z, 0, 1000)
+    return clamp(x + r), clamp(x - r), clamp(-(z - 500) / 500.0)
+
+
+def manual_controller(board: "Board", t_s: float) -> tuple[float, float, float]:
+    return manual_demands(board.pilot)
+
+
+def neutral_controller(board: "Board", t_s: float) -> tuple[float, float, float]:
+    return (0.0, 0.0, 0.0)
+
+
+NEUTRAL_PILOT = ManualControl(0, 0, 500, 0)
+
+

@@ -1,0 +1,251 @@
+"""A recorded flight as arrays on the vehicle's clock, read from a .tlog.
+
+Analysis uses the vehicle clock in the messages (time_boot_ms, time_usec), never the
+record timestamps. Clock resets, gaps, damaged records and missing channels (no external
+positioning, say) are found and reported here, so every consumer meets them the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rov_hil.link.mavlink_io import TlogDamage, read_tlog
+from rov_hil.telemetry import (
+    G_DEPTH_M_S2,
+    VEHICLE_COMPONENT,
+    VEHICLE_SYSTEM,
+    Attitude,
+    CommandLong,
+    Heartbeat,
+    LocalPositionNed,
+    ManualControl,
+    ScaledImu,
+    ScaledPressure2,
+    ServoOutputRaw,
+    StatusText,
+    SysStatus,
+)
+
+G0_M_S2 = 9.80665
+USEC32_WRAP_S = 2**32 / 1e6  # a uint32 microsecond counter wraps after 4294.97 s
+
+
+@dataclass
+class Series:
+    """Samples of one channel group: t_s (n,) on the vehicle clock, values (n, k)."""
+
+    t_s: np.ndarray
+    values: np.ndarray
+    names: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def column(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]
+
+    @classmethod
+    def empty(cls, names: tuple[str, ...]) -> "Series":
+        return cls(np.zeros(0), np.zeros((0, len(names))), names)
+
+
+@dataclass
+class Flight:
+    """Everything a diagnosis or a replay needs from a .tlog."""
+
+    source: str
+    attitude: Series  # roll, pitch, yaw [rad], p, q, r [rad/s]
+    imu: Series  # ax, ay, az [m/s^2], gx, gy, gz [rad/s]
+    depth: Series  # depth_m
+    position: Series | None  # x, y, z [m], vx, vy, vz [m/s] (NED), None when never reported
+    servo: Series  # port, starboard, vertical relay levels (-1, 0, 1)
+    supply: Series  # voltage_V
+    armed: Series  # armed (0/1), custom_mode
+    status_texts: list[tuple[float, int, str]] = field(default_factory=list)
+    gcs_commands: int = 0
+    damage: TlogDamage = field(default_factory=TlogDamage)
+    clock_resets_s: list[float] = field(default_factory=list)
+    gaps: list[tuple[float, float]] = field(default_factory=list)  # (start, end) on the vehicle clock
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.attitude.t_s[-1] - self.attitude.t_s[0]) if len(self.attitude) else 0.0
+
+    def problems(self) -> list[str]:
+        """Plain-language notes on what is missing or damaged (empty when all is well)."""
+        notes = []
+        if not self.damage.clean:
+            notes.append(f"log damaged: {self.damage.summary()}; read up to the damage")
+        if self.position is None:
+            notes.append("no LOCAL_POSITION_NED: horizontal position and velocity not measured")
+        if len(self.attitude) == 0:
+            notes.append("no ATTITUDE messages")
+        if len(self.servo) == 0:
+            notes.append("no SERVO_OUTPUT_RAW: thruster states unknown")
+        if len(self.depth) == 0:
+            notes.append("no SCALED_PRESSURE2: depth not measured")
+        for t in self.clock_resets_s:
+            notes.append(f"vehicle clock reset at {t:.1f} s (board rebooted?)")
+        for a, b in self.gaps:
+            notes.append(f"telemetry gap from {a:.1f} s to {b:.1f} s")
+        return notes
+
+
+class _Clock:
+    """Makes a vehicle clock monotonic across reboots, remembering where it reset."""
+
+    def __init__(self) -> None:
+        self.offset_s = 0.0
+        self.last_raw_s: float | None = None
+        self.last_s = 0.0
+        self.resets: list[float] = []
+
+    def __call__(self, raw_s: float) -> float:
+        if self.last_raw_s is not None and raw_s < self.last_raw_s - 1.0:
+            # A reboot: continue after the last time seen, with a 1 s gap as a marker.
+            self.offset_s = self.last_s + 1.0 - raw_s
+            self.resets.append(self.last_s + 1.0)
+        self.last_raw_s = raw_s
+        t = raw_s + self.offset_s
+        self.last_s = max(self.last_s, t)
+        return t
+
+
+def read_flight(path: str | Path, *, system: int = VEHICLE_SYSTEM) -> Flight:
+    """Read a .tlog into a Flight; damage and gaps are reported in the Flight, not raised."""
+    damage = TlogDamage()
+    clock = _Clock()
+    att, imu, dep, pos, srv, sup, arm = ([] for _ in range(7))
+    texts: list[tuple[float, int, str]] = []
+    gcs = 0
+    last_t = 0.0
+    for entry in read_tlog(path, damage):
+        f = entry.frame
+        rec = f.record
+        if f.src_system != system or f.src_component != VEHICLE_COMPONENT:
+            if isinstance(rec, (ManualControl, CommandLong)):
+                gcs += 1
+            continue
+        if isinstance(rec, Attitude):
+            t = last_t = clock(rec.time_boot_ms / 1000.0)
+            att.append((t, rec.roll_rad, rec.pitch_rad, rec.yaw_rad, rec.rollspeed_rad_s, rec.pitchspeed_rad_s, rec.yawspeed_rad_s))
+        elif isinstance(rec, ScaledImu):
+            t = last_t = clock(rec.time_boot_ms / 1000.0)
+            imu.append((t, rec.xacc_mG * G0_M_S2 / 1000, rec.yacc_mG * G0_M_S2 / 1000, rec.zacc_mG * G0_M_S2 / 1000,
+                        rec.xgyro_mrad_s / 1000, rec.ygyro_mrad_s / 1000, rec.zgyro_mrad_s / 1000))
+        elif isinstance(rec, ScaledPressure2):
+            t = last_t = clock(rec.time_boot_ms / 1000.0)
+            dep.append((t, rec.depth_m))
+        elif isinstance(rec, LocalPositionNed):
+            t = last_t = clock(rec.time_boot_ms / 1000.0)
+            pos.append((t, rec.x_m, rec.y_m, rec.z_m, rec.vx_m_s, rec.vy_m_s, rec.vz_m_s))
+        elif isinstance(rec, ServoOutputRaw):
+            # SERVO_OUTPUT_RAW.time_usec is a uint32 on the wire: it wraps every 71.6 min.
+            # Unwrap it against the millisecond clock of the other messages.
+            raw_s = rec.time_usec / 1e6
+            if clock.last_raw_s is not None:
+                raw_s += round((clock.last_raw_s - raw_s) / USEC32_WRAP_S) * USEC32_WRAP_S
+            t = last_t = clock(raw_s)
+            srv.append((t, *rec.levels))
+        elif isinstance(rec, SysStatus):
+            sup.append((last_t, rec.voltage_V))
+        elif isinstance(rec, Heartbeat):
+            arm.append((last_t, float(rec.armed), float(rec.custom_mode)))
+        elif isinstance(rec, StatusText):
+            texts.append((last_t, rec.severity, rec.text))
+
+    def series(rows, names) -> Series:
+        if not rows:
+            return Series.empty(names)
+        a = np.array(rows, dtype=float)
+        order = np.argsort(a[:, 0], kind="stable")
+        a = a[order]
+        return Series(a[:, 0], a[:, 1:], names)
+
+    attitude = series(att, ("roll", "pitch", "yaw", "p", "q", "r"))
+    flight = Flight(
+        source=str(path),
+        attitude=attitude,
+        imu=series(imu, ("ax", "ay", "az", "gx", "gy", "gz")),
+        depth=series(dep, ("depth_m",)),
+        position=series(pos, ("x", "y", "z", "vx", "vy", "vz")) if pos else None,
+        servo=series(srv, ("port", "starboard", "vertical")),
+        supply=series(sup, ("voltage_V",)),
+        armed=series(arm, ("armed", "custom_mode")),
+        status_texts=texts,
+        gcs_commands=gcs,
+        damage=damage,
+        clock_resets_s=clock.resets,
+    )
+    if len(attitude) > 2:
+        dt = np.diff(attitude.t_s)
+        nominal = float(np.median(dt))
+        for i in np.nonzero(dt > max(10 * nominal, 0.25))[0]:
+            flight.gaps.append((float(attitude.t_s[i]), float(attitude.t_s[i + 1])))
+    return flight
+
+
+def levels_at(flight: Flight, t_s: np.ndarray) -> np.ndarray:
+    """Relay levels (n, 3) in force at each time: zero-order hold of SERVO_OUTPUT_RAW."""
+    if len(flight.servo) == 0:
+        return np.zeros((len(t_s), 3))
+    idx = np.searchsorted(flight.servo.t_s, t_s, side="right") - 1
+    out = flight.servo.values[np.clip(idx, 0, None)].copy()
+    out[idx < 0] = 0.0
+    return out
+
+
+def supply_at(flight: Flight, t_s: np.ndarray, default_V: float) -> np.ndarray:
+    """Thruster supply voltage at each time (held from SYS_STATUS; the default before any)."""
+    if len(flight.supply) == 0:
+        return np.full(len(t_s), default_V)
+    idx = np.searchsorted(flight.supply.t_s, t_s, side="right") - 1
+    out = flight.supply.values[np.clip(idx, 0, None), 0].copy()
+    out[idx < 0] = flight.supply.values[0, 0]
+    return out
+
+
+__all__ = ["Flight", "Series", "levels_at", "read_flight", "supply_at", "G_DEPTH_M_S2"]
+
+
+def _interp(series: Series, t_s: float) -> np.ndarray:
+    return np.array([np.interp(t_s, series.t_s, series.values[:, k]) for k in range(series.values.shape[1])])
+
+
+def measured_state_at(flight: Flight, t_s: float) -> list[float]:
+    """Model state (13) at t_s from the measurements: pose, and body velocity from NED velocity.
+
+    Without external positioning the horizontal position starts at the origin and the
+    velocity at zero: the caller should then compare only what was measured.
+    """
+    from rov_hil.core.attitude import quaternion_from_euler
+
+    roll, pitch, yaw, p, q, r = (float(v) for v in _interp(flight.attitude, t_s))
+    if flight.position is not None and len(flight.position):
+        x, y, z, vn, ve, vd = (float(v) for v in _interp(flight.position, t_s))
+    else:
+        x = y = vn = ve = vd = 0.0
+        z = float(_interp(flight.depth, t_s)[0]) if len(flight.depth) else 0.0
+    if len(flight.depth):
+        z = float(_interp(flight.depth, t_s)[0])  # the pressure sensor is the better depth
+    qw, qx, qy, qz = quaternion_from_euler(roll, pitch, yaw)
+    # Body velocity = R^T v_ned.
+    r00 = 1 - 2 * (qy * qy + qz * qz); r01 = 2 * (qx * qy - qw * qz); r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz); r11 = 1 - 2 * (qx * qx + qz * qz); r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy); r21 = 2 * (qy * qz + qw * qx); r22 = 1 - 2 * (qx * qx + qy * qy)
+    u = r00 * vn + r10 * ve + r20 * vd
+    v = r01 * vn + r11 * ve + r21 * vd
+    w = r02 * vn + r12 * ve + r22 * vd
+    return [x, y, z, qw, qx, qy, qz, u, v, w, p, q, r]
+
+
+def flight_wear(flight: Flight, budget=None):
+    """Relay operations per physical relay over a recorded flight, from its SERVO_OUTPUT_RAW
+    (sent at every relay change, so no change is missed): a rov_hil.core.wear.WearReport."""
+    from rov_hil.core.wear import wear_from_levels
+
+    levels = flight.servo.values.astype(int) if len(flight.servo) else np.zeros((0, 3), dtype=int)
+    return wear_from_levels(flight.servo.t_s, levels, budget)

@@ -1,0 +1,322 @@
+"""The compiled kernels behind rov_hil.model.batch_kernel (numba), defined at module level so
+numba can keep them in an on-disk cache.
+
+Importing this module compiles nothing: a kernel compiles on its first call in a process
+(about 4 s) and is stored, and every later process loads it (a few tenths of a second).
+That start-up is what makes the kernel usable by short commands such as `hil diagnose`.
+
+numba invalidates a cached kernel when *this* file changes, not when the physics it inlines
+(rov_hil.model.dynamics.rates) does. So the cache lives in a folder named by a hash of both
+sources and numba's version: an edited model can never run a stale kernel.
+
+Only batch_kernel imports this module (after checking numba is installed).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+import types
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from rov_hil.model import dynamics, force_terms
+from rov_hil.model.batch_kernel import _FIELDS, _SCALARS, ScalarParams
+
+
+def _cache_dir() -> str | None:
+    """The kernel cache folder for these sources, or None when nothing writable is at hand
+    (the kernels then compile in each process: slower to start, the same numbers)."""
+    digest = hashlib.sha256()
+    for path in (Path(__file__), Path(dynamics.__file__)):
+        digest.update(path.read_bytes())
+    digest.update(numba.__version__.encode())
+    base = os.environ.get("ROV_HIL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "rov-hil")
+    folder = os.path.join(base, f"numba-{digest.hexdigest()[:16]}")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError:
+        return None
+    return folder
+
+
+CACHE_DIR = _cache_dir()
+
+rotation_elements = numba.njit(inline="always")(dynamics.rotation_elements)
+
+
+# The state terms of [effects.extra_force] in the catalogue's order (force_terms.TERMS), as
+# force_terms.state_term_values computes them; checked against the catalogue at import.
+_STATE_TERM_NAMES = (
+    "constant", "depth_m", "u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s",
+    "u_abs_u", "v_abs_v", "w_abs_w", "p_abs_p", "q_abs_q", "r_abs_r", "u2", "v2", "w2", "p2", "q2", "r2",
+    "u_v", "u_w", "u_p", "u_q", "u_r", "v_w", "v_p", "v_q", "v_r", "w_p", "w_q", "w_r", "p_q", "p_r", "q_r",
+    "sin_roll", "sin_pitch", "sin_heading", "cos_heading")
+if tuple(force_terms.TERMS[j].name for j in force_terms.STATE_TERMS) != _STATE_TERM_NAMES:
+    raise ImportError("rov_hil.model._compiled: the extra_force state terms no longer match force_terms' catalogue")
+_STATE_TERM_INDEX = tuple(force_terms.STATE_TERMS)
+
+
+@numba.njit(inline="always")
+def state_terms(x):
+    """The values of every state term at state x, in _STATE_TERM_NAMES' order."""
+    n, e, d, qw, qx, qy, qz, u, v, w, p, q, r = x
+    r20 = 2.0 * (qx * qz - qw * qy)
+    c2 = 1.0 - r20 * r20
+    cp = math.sqrt(c2 if c2 > 1e-12 else 1e-12)
+    return (1.0, d, u, v, w, p, q, r,
+            u * abs(u), v * abs(v), w * abs(w), p * abs(p), q * abs(q), r * abs(r),
+            u * u, v * v, w * w, p * p, q * q, r * r,
+            u * v, u * w, u * p, u * q, u * r, v * w, v * p, v * q, v * r, w * p, w * q, w * r, p * q, p * r, q * r,
+            2.0 * (qy * qz + qw * qx) / cp, -r20, 2.0 * (qx * qy + qw * qz) / cp, (1.0 - 2.0 * (qy * qy + qz * qz)) / cp)
+
+
+@numba.njit(inline="always")
+def extra_state_force(x, coef, f):
+    """dynamics._extra_state_force compiled: f plus coef[dof, term] x term, the terms in the
+    catalogue's order as numpy adds them. Six scalar accumulators, not a loop over an array
+    of DOFs: an array here would be allocated inside the loop across vehicles that LLVM
+    vectorises."""
+    vals = state_terms(x)
+    f0, f1, f2, f3, f4, f5 = f
+    for jj in range(len(_STATE_TERM_INDEX)):
+        j = _STATE_TERM_INDEX[jj]
+        val = vals[jj]
+        if coef[0, j] != 0.0:
+            f0 = f0 + coef[0, j] * val
+        if coef[1, j] != 0.0:
+            f1 = f1 + coef[1, j] * val
+        if coef[2, j] != 0.0:
+            f2 = f2 + coef[2, j] * val
+        if coef[3, j] != 0.0:
+            f3 = f3 + coef[3, j] * val
+        if coef[4, j] != 0.0:
+            f4 = f4 + coef[4, j] * val
+        if coef[5, j] != 0.0:
+            f5 = f5 + coef[5, j] * val
+    return (f0, f1, f2, f3, f4, f5)
+
+
+# dynamics.rates itself, compiled: the same code object with the compiled rotation and
+# extra_force state terms.
+_globals = dict(dynamics.rates.__globals__)
+_globals["rotation_elements"] = rotation_elements
+_globals["_extra_state_force"] = extra_state_force
+rates = numba.njit(inline="always")(
+    types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__))
+
+_NS = len(_SCALARS)
+_IX = {name: i for i, name in enumerate(_SCALARS)}
+_I = tuple(_IX[n] for n in ("m1", "m2", "m3", "j4", "j5", "j6", "a1", "a2", "a3", "w_minus_b_N", "hx", "hy",
+                            "hz", "current_n", "current_e", "current_d", "tether_c", "anchor_n", "anchor_e"))
+_DUMMY = np.zeros((6, force_terms.N_TERMS))  # the extra_force coefficients of a vehicle without one
+_NO_EXTRA = np.zeros((1, 6, force_terms.N_TERMS))
+assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
+
+
+@numba.njit(inline="always")
+def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
+    """Thruster c of vehicle j at terminal voltage `volts`: the step-mean force (the lag's
+    exact mean over the step), and the lag's end-of-step state in thrust[c, j].
+
+    Written as plain selects: the same numbers as sign(v) k excess gains (x ratio reversed),
+    but a chained conditional expression and min/max here made the loop 25x slower."""
+    excess = abs(volts) - dead[j]
+    excess = excess if excess > 0.0 else 0.0
+    target_N = k[j] * excess * gains[c, j]
+    target_N = target_N if volts > 0.0 else (-target_N * ratio[j] if volts < 0.0 else 0.0)
+    before = thrust[c, j]
+    thrust[c, j] = target_N + (before - target_N) * decay[j]
+    return target_N + (before - target_N) * mean_gain[j]
+
+
+# error_model="numpy": a division is IEEE (no zero check per divide; the model divides by
+# inertias and a quaternion norm that are never zero): about 30% faster, the same numbers.
+# No fastmath: reassociation moves the relays' sigma-delta ties and so the tracks.
+_JIT = dict(cache=CACHE_DIR is not None, fastmath=False, error_model="numpy")
+
+
+def _cached(fn):
+    """njit with the on-disk cache in CACHE_DIR (numba picks the folder when decorating)."""
+    before = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = CACHE_DIR or before
+    try:
+        return numba.njit(**_JIT)(fn)
+    finally:
+        numba.config.CACHE_DIR = before
+
+
+@_cached
+def run_chain(x, PT, has_current, has_tether, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
+              level, last_switch, error, last_update, pend_t, pend_level, contact, switches,
+              demands, step0, dt, steps, min_dwell, delay, h):
+    """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
+    `steps` steps at held demands; every state array is updated in place.
+
+    Each step runs two loops across vehicles: the relay law and thrust (branchy, scalar) into
+    tau, then RK4 on tuples, which LLVM vectorises (run_plant's loop)."""
+    n = x.shape[1]
+    nthr = alloc.shape[1]
+    tau_s = np.empty((6, n))
+    step_N = np.empty((nthr, n))
+    for s in range(steps):
+        t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
+        # thruster by thruster, across vehicles (unit stride: these rows are contiguous)
+        for c in range(nthr):
+            for j in range(n):
+                d = demands[c, j]
+                d = d if math.isfinite(d) else 0.0
+                d = 1.0 if d > 1.0 else (-1.0 if d < -1.0 else d)
+                lu = last_update[c, j]
+                if not math.isnan(lu):
+                    dt_u = t - lu
+                    error[c, j] += (d - level[c, j]) * (dt_u if dt_u > 0.0 else 0.0)
+                last_update[c, j] = t
+                if t - last_switch[c, j] + 1e-12 >= min_dwell:
+                    lo, hi = math.floor(d), math.ceil(d)
+                    lv = level[c, j]
+                    if lo == hi:
+                        error[c, j] = 0.0
+                        target = lo
+                    else:
+                        e = error[c, j]
+                        e = 2.0 * h if e > 2.0 * h else (-2.0 * h if e < -2.0 * h else e)
+                        error[c, j] = e
+                        if lv != lo and lv != hi:
+                            target = lo if abs(d - lo) <= abs(d - hi) else hi
+                        elif lv == hi and e < -h:
+                            target = lo
+                        elif lv == lo and e > h:
+                            target = hi
+                        else:
+                            target = lv
+                    if target != lv:
+                        level[c, j] = target
+                        last_switch[c, j] = t
+                        switches[c, j] += 1
+                        pend_t[c, j] = t + delay
+                        pend_level[c, j] = target
+                if pend_t[c, j] <= t + 1e-12:
+                    contact[c, j] = pend_level[c, j]
+                    pend_t[c, j] = np.inf
+                step_N[c, j] = thrust_step(c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay,
+                                           mean_gain, thrust)
+        for r_ in range(6):
+            for j in range(n):
+                acc_r = 0.0
+                for c in range(nthr):
+                    acc_r += alloc[r_, c] * step_N[c, j]
+                tau_s[r_, j] = acc_r
+        for j in range(n):
+            p = params_column(PT, _NO_EXTRA, j, has_current, has_tether, False)
+            rk4_column(x, j, (tau_s[0, j], tau_s[1, j], tau_s[2, j], tau_s[3, j], tau_s[4, j], tau_s[5, j]), p, dt)
+    return x
+
+
+@numba.njit(inline="always")
+def params_column(PT, CO, j, has_current, has_tether, has_extra):
+    """Vehicle j's ScalarParams from column j of the pack (PT = batch_kernel.pack(...)) and
+    its extra_force coefficients CO[j] (CO[0] for all without one), for the loops that run
+    across vehicles."""
+    I, ns = _I, _NS
+    return ScalarParams(PT[I[0], j], PT[I[1], j], PT[I[2], j], PT[I[3], j], PT[I[4], j], PT[I[5], j], PT[I[6], j],
+                        PT[I[7], j], PT[I[8], j],
+                        (PT[ns, j], PT[ns + 1, j], PT[ns + 2, j], PT[ns + 3, j], PT[ns + 4, j], PT[ns + 5, j]),
+                        (PT[ns + 6, j], PT[ns + 7, j], PT[ns + 8, j], PT[ns + 9, j], PT[ns + 10, j], PT[ns + 11, j]),
+                        PT[I[9], j], PT[I[10], j], PT[I[11], j], PT[I[12], j], PT[I[13], j], PT[I[14], j],
+                        PT[I[15], j], PT[I[16], j], PT[I[17], j], PT[I[18], j], CO[j if has_extra else 0],
+                        has_current, has_tether, has_extra)
+
+
+@numba.njit(inline="always")
+def rk4_column(X, j, tau, p, dt):
+    """One RK4 step of vehicle j, column j of the state X (13, N), in place: rk4_step_batch's
+    arithmetic in its order, on tuples so the loop across vehicles around it vectorises."""
+    xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j],
+          X[10, j], X[11, j], X[12, j])
+    k1 = rates(xs, tau, p)
+    k2 = rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
+    k3 = rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
+    k4 = rates(_axpy13(xs, dt, k3), tau, p)
+    h6 = dt / 6.0
+    for i in range(13):
+        X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    qn = math.sqrt(X[3, j] * X[3, j] + X[4, j] * X[4, j] + X[5, j] * X[5, j] + X[6, j] * X[6, j])
+    for i in range(3, 7):
+        X[i, j] /= qn
+
+
+@numba.njit(inline="always")
+def _axpy13(x, h, k):
+    """x + h k on 13-tuples (a tuple, not an array: the loop over vehicles stays in registers)."""
+    return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4],
+            x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7], x[8] + h * k[8], x[9] + h * k[9],
+            x[10] + h * k[10], x[11] + h * k[11], x[12] + h * k[12])
+
+
+@_cached
+def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, gains, decay, mean_gain, alloc,
+              thrust, volts, tau_in, has_input, dt, out):
+    """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
+    out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
+    updated in place. PT is the pack (fields, N), CO the extra_force coefficients
+    (N, 6, terms), tau_in (steps, 6, N) the input terms' force when has_input.
+
+    The loop runs across vehicles inside each step, on tuples, so LLVM vectorises it (3x the
+    vehicle-at-a-time loop of run_chain); the arithmetic is rk4_step_batch's, in its order."""
+    n = x0.shape[1]
+    steps = volts.shape[0]
+    nthr = alloc.shape[1]
+    X = x0.copy()  # the state apart from `out`: loads and stores that cannot alias vectorise
+    for i in range(13):
+        for j in range(n):
+            out[0, i, j] = X[i, j]
+    for s in range(steps):
+        for j in range(n):
+            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+            for c in range(nthr):
+                f = thrust_step(c, j, volts[s, c, j], k, dead, ratio, gains, decay, mean_gain, thrust)
+                t0 += alloc[0, c] * f
+                t1 += alloc[1, c] * f
+                t2 += alloc[2, c] * f
+                t3 += alloc[3, c] * f
+                t4 += alloc[4, c] * f
+                t5 += alloc[5, c] * f
+            if has_input:
+                t0 += tau_in[s, 0, j]
+                t1 += tau_in[s, 1, j]
+                t2 += tau_in[s, 2, j]
+                t3 += tau_in[s, 3, j]
+                t4 += tau_in[s, 4, j]
+                t5 += tau_in[s, 5, j]
+            tau = (t0, t1, t2, t3, t4, t5)
+            rk4_column(X, j, tau, params_column(PT, CO, j, has_current, has_tether, has_extra), dt)
+            for i in range(13):
+                out[s + 1, i, j] = X[i, j]
+    return out
+
+
+@_cached
+def sample_states(traj, rows, S, seg, step, frac, K, out):
+    """Linear interpolation of state rows `rows` between steps at each sample, for K variants
+    of S segments (diagnose.sampling.residual_rows): out[r, k, m] from column k * S + seg[m]."""
+    last = traj.shape[0] - 1
+    M = seg.shape[0]
+    for k in range(K):
+        for m in range(M):
+            col = k * S + seg[m]
+            i0 = step[m]
+            i1 = min(i0 + 1, last)
+            f = frac[m]
+            for r in range(rows.shape[0]):
+                j = rows[r]
+                out[r, k, m] = traj[i0, j, col] * (1.0 - f) + traj[i1, j, col] * f
+    return out
+

@@ -1,0 +1,85 @@
+"""Where a recording goes: the RecordingStream and its sinks (a .rrd file, a live viewer),
+and the recorder a run opens from its command-line options.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import rerun as rr
+import rerun.sinks  # noqa: F401  (rr.sinks.spawn)
+
+from rov_hil.recording.recorder import Recorder
+from rov_hil.recording.rerun_cli import disable_analytics, rerun_cli
+from rov_hil.recording.scene import APPLICATION_ID, FLUSH_EVERY_S, LIVE_FLUSH_EVERY_S, default_blueprint
+
+
+def open_stream(rrd_path: str | Path | None = None, *, spawn: bool = False,
+                recording_name: str | None = None) -> rr.RecordingStream:
+    """A RecordingStream saving to rrd_path and/or streaming to a spawned viewer."""
+    disable_analytics()
+    # Our rows arrive already batched (send_columns): the batcher need not wake often.
+    tick = LIVE_FLUSH_EVERY_S if spawn else FLUSH_EVERY_S
+    rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig(flush_tick=tick))
+    if recording_name:
+        rec.send_recording_name(recording_name)
+    bp = default_blueprint()
+    sinks = []
+    if spawn:
+        # the viewer bundled beside this Python (the venv's bin need not be on PATH)
+        try:
+            rr.sinks.spawn(connect=False, executable_path=rerun_cli(), hide_welcome_screen=True, recording=rec)
+            sinks.append(rr.GrpcSink())
+        except (RuntimeError, OSError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            print(f"hil: could not start the Rerun viewer ({first}); recording to the file only", file=sys.stderr)
+    if rrd_path is not None:
+        Path(rrd_path).parent.mkdir(parents=True, exist_ok=True)
+        sinks.append(rr.FileSink(str(rrd_path)))
+    if sinks:
+        rec.set_sinks(*sinks, default_blueprint=bp)
+    return rec
+
+
+def rrd_path_for(tlog_path: str | Path) -> Path:
+    """Where a run's .rrd goes by default: beside its .tlog, same stem."""
+    return Path(tlog_path).with_suffix(".rrd")
+
+
+
+def _default_vehicle():
+    from rov_hil.model.vehicle import load_vehicle  # static geometry only: the model is never run
+
+    return load_vehicle(None)
+
+
+def open_recorder(rrd_path: str | Path | None, *, spawn: bool = False, vehicle=None,
+                  vehicle_path: str | Path | None = None) -> Recorder | None:
+    """The recorder a run uses: None when neither a file nor a viewer is wanted."""
+    if rrd_path is None and not spawn:
+        return None
+    if vehicle is None and vehicle_path is not None:
+        from rov_hil.model.vehicle import load_vehicle
+
+        vehicle = load_vehicle(vehicle_path)
+    name = Path(rrd_path).stem if rrd_path is not None else None
+    recorder = Recorder(open_stream(rrd_path, spawn=spawn, recording_name=name), vehicle=vehicle,
+                        flush_every_s=LIVE_FLUSH_EVERY_S if spawn else FLUSH_EVERY_S, threaded=True)
+    recorder.path = Path(rrd_path) if rrd_path is not None else None
+    return recorder
+
+
+def add_recording_arguments(parser) -> None:
+    """The recording options of a command that flies (`hil run`)."""
+    parser.add_argument("--rerun-spawn", action="store_true",
+                        help="open the Rerun viewer and stream the flight to it live")
+    parser.add_argument("--no-rrd", action="store_true", help="do not write a .rrd beside the .tlog")
+
+
+def recorder_for_run(args, tlog_path: str | Path | None, *, vehicle=None) -> Recorder | None:
+    """A run's recorder from its arguments: the .rrd beside the .tlog unless --no-rrd."""
+    rrd = None if getattr(args, "no_rrd", False) or tlog_path is None else rrd_path_for(tlog_path)
+    return open_recorder(rrd, spawn=getattr(args, "rerun_spawn", False), vehicle=vehicle,
+                         vehicle_path=getattr(args, "vehicle", None) if vehicle is None else None)
+

@@ -1,0 +1,212 @@
+"""What the vehicle reports: sensor emulation and the telemetry plan of ROV-LINK.md.
+
+Shared by the emulated firmware and `hil sim`, so a headless simulated flight and a flight
+over the serial link carry the same messages, rates, units and noise.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from rov_hil.core.attitude import ned_to_body
+from rov_hil.model.simulator import SimSnapshot
+from rov_hil.model.vehicle import Vehicle
+from rov_hil.telemetry import (
+    MAV_AUTOPILOT_GENERIC,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    MAV_TYPE_SUBMARINE,
+    Attitude,
+    Heartbeat,
+    LocalPositionNed,
+    Record,
+    ScaledImu,
+    ScaledPressure2,
+    ServoOutputRaw,
+    SysStatus,
+    VfrHud,
+    level_to_servo_us,
+    pressure_from_depth_hPa,
+)
+
+G0_M_S2 = 9.80665  # 1 G for the mG unit of SCALED_IMU
+# Earth field in NED at the AMC pool (Launceston, Tasmania): ~0.58 gauss, inclination -72 deg.
+EARTH_FIELD_NED_GAUSS = (0.18, 0.05, -0.55)
+
+# message -> rate [Hz] (ROV-LINK.md). SERVO_OUTPUT_RAW is also sent at every relay change.
+TELEMETRY_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 50.0,
+    "SCALED_IMU": 50.0,
+    "SCALED_PRESSURE2": 10.0,
+    "LOCAL_POSITION_NED": 10.0,
+    "SERVO_OUTPUT_RAW": 50.0,
+    "SYS_STATUS": 1.0,
+    "VFR_HUD": 5.0,
+}
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """One-sigma white noise of each sensor (set to zero for ideal sensors)."""
+
+    accel_m_s2: float = 0.03
+    gyro_rad_s: float = 0.002
+    mag_gauss: float = 0.003
+    attitude_rad: float = 0.002
+    pressure_hPa: float = 0.08
+    position_m: float = 0.01
+    velocity_m_s: float = 0.01
+    voltage_V: float = 0.02
+
+    @classmethod
+    def ideal(cls) -> "SensorNoise":
+        return cls(0, 0, 0, 0, 0, 0, 0, 0)
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """Firmware state that goes into HEARTBEAT and SYS_STATUS."""
+
+    armed: bool
+    custom_mode: int
+    system_status: int
+    supply_V: float
+    current_A: float = 0.0
+    errors_comm: int = 0
+    drop_rate_comm: int = 0
+    sensors: tuple[int, int, int] = (0, 0, 0)  # SYS_STATUS present, enabled, health bits
+
+
+class SensorSuite:
+    """Turns plant snapshots into the integer-unit messages of the real electronics."""
+
+    def __init__(self, vehicle: Vehicle, noise: SensorNoise | None = None, seed: int | None = 0) -> None:
+        self.noise = noise or SensorNoise()
+        self._rng = random.Random(seed)
+        fx = vehicle.effects
+        self.gyro_bias_rad_s = (fx.get("gyro_bias", "p_rad_s"), fx.get("gyro_bias", "q_rad_s"), fx.get("gyro_bias", "r_rad_s"))
+
+    def _n(self, sigma: float) -> float:
+        return self._rng.gauss(0.0, sigma) if sigma > 0 else 0.0
+
+    def gyro_rad_s(self, snap: SimSnapshot) -> tuple[float, float, float]:
+        b, s = self.gyro_bias_rad_s, self.noise.gyro_rad_s
+        return tuple(snap.nu[3 + i] + b[i] + self._n(s) for i in range(3))  # type: ignore[return-value]
+
+    def attitude(self, snap: SimSnapshot, time_boot_ms: int) -> Attitude:
+        s = self.noise.attitude_rad
+        roll, pitch, yaw = (a + self._n(s) for a in snap.euler_rad)
+        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
+        p, q, r = self.gyro_rad_s(snap)
+        return Attitude(time_boot_ms, roll, pitch, yaw, p, q, r)
+
+    def accel_m_s2(self, snap: SimSnapshot) -> tuple[float, float, float]:
+        s = self.noise.accel_m_s2
+        return tuple(f + self._n(s) for f in snap.specific_force_body_m_s2)  # type: ignore[return-value]
+
+    def mag_gauss(self, snap: SimSnapshot) -> tuple[float, float, float]:
+        roll, pitch, yaw = snap.euler_rad
+        x, y, z = ned_to_body(*EARTH_FIELD_NED_GAUSS, roll, pitch, yaw)  # the Earth's field in body axes
+        s = self.noise.mag_gauss
+        return (x + self._n(s), y + self._n(s), z + self._n(s))
+
+    def scaled_imu(self, snap: SimSnapshot, time_boot_ms: int) -> ScaledImu:
+        acc = self.accel_m_s2(snap)
+        gyro = self.gyro_rad_s(snap)
+        mag = self.mag_gauss(snap)
+        return ScaledImu(
+            time_boot_ms,
+            *(_clamp16(round(a / G0_M_S2 * 1000.0)) for a in acc),
+            *(_clamp16(round(g * 1000.0)) for g in gyro),
+            *(_clamp16(round(m * 1000.0)) for m in mag),
+        )
+
+    def scaled_pressure2(self, snap: SimSnapshot, time_boot_ms: int) -> ScaledPressure2:
+        depth = snap.position_ned_m[2]
+        press = pressure_from_depth_hPa(depth) + self._n(self.noise.pressure_hPa)
+        return ScaledPressure2(time_boot_ms, press, 0.0, 2000)
+
+    def local_position(self, snap: SimSnapshot, time_boot_ms: int) -> LocalPositionNed:
+        sp, sv = self.noise.position_m, self.noise.velocity_m_s
+        x, y, z = (c + self._n(sp) for c in snap.position_ned_m)
+        vx, vy, vz = (c + self._n(sv) for c in snap.velocity_ned_m_s)
+        return LocalPositionNed(time_boot_ms, x, y, z, vx, vy, vz)
+
+    def supply_mV(self, supply_V: float) -> int:
+        return max(0, round((supply_V + self._n(self.noise.voltage_V)) * 1000.0))
+
+
+def _clamp16(v: int) -> int:
+    return max(-32768, min(32767, int(v)))
+
+
+def heartbeat(status: VehicleStatus) -> Heartbeat:
+    """The vehicle's HEARTBEAT for its current state."""
+    base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if status.armed else 0)
+    return Heartbeat(MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_GENERIC, base, status.custom_mode, status.system_status)
+
+
+def servo_output(levels, time_usec: int) -> ServoOutputRaw:
+    """SERVO_OUTPUT_RAW of relay levels: 1100 / 1500 / 1900 us only."""
+    return ServoOutputRaw(time_usec, tuple(level_to_servo_us(lv) for lv in levels) + (0,) * 5)
+
+
+class TelemetryPlan:
+    """Which messages are due at a vehicle time, at the rates of ROV-LINK.md."""
+
+    def __init__(self, rates_hz: dict[str, float] | None = None, has_position: bool = True) -> None:
+        self.rates_hz = dict(rates_hz or TELEMETRY_RATES_HZ)
+        if not has_position:
+            self.rates_hz.pop("LOCAL_POSITION_NED", None)
+        self._next_s = {name: 0.0 for name in self.rates_hz}
+
+    def due(self, t_s: float) -> list[str]:
+        """Names of the messages due at t_s (each advances to its next slot)."""
+        out = []
+        for name, rate in self.rates_hz.items():
+            if rate > 0 and t_s + 1e-9 >= self._next_s[name]:
+                out.append(name)
+                # Stay on the grid of the vehicle clock; skip missed slots instead of bursting.
+                nxt = self._next_s[name] + 1.0 / rate
+                if nxt <= t_s:
+                    nxt = t_s + 1.0 / rate
+                self._next_s[name] = nxt
+        return out
+
+    def line_share(self, baud: int, frame_bytes: dict[str, int]) -> float:
+        """Fraction of a UART line (10 bits a byte) this plan uses, given frame sizes."""
+        bytes_per_s = sum(rate * frame_bytes[name] for name, rate in self.rates_hz.items())
+        return bytes_per_s * 10.0 / baud
+
+
+def vehicle_records(
+    names: list[str], snap: SimSnapshot, status: VehicleStatus, sensors: SensorSuite
+) -> list[Record]:
+    """Build the due messages from one snapshot, in ROV-LINK.md's units."""
+    t_ms = int(round(snap.t_s * 1000.0))
+    t_us = int(round(snap.t_s * 1e6))
+    out: list[Record] = []
+    for name in names:
+        if name == "HEARTBEAT":
+            out.append(heartbeat(status))
+        elif name == "ATTITUDE":
+            out.append(sensors.attitude(snap, t_ms))
+        elif name == "SCALED_IMU":
+            out.append(sensors.scaled_imu(snap, t_ms))
+        elif name == "SCALED_PRESSURE2":
+            out.append(sensors.scaled_pressure2(snap, t_ms))
+        elif name == "LOCAL_POSITION_NED":
+            out.append(sensors.local_position(snap, t_ms))
+        elif name == "SERVO_OUTPUT_RAW":
+            out.append(servo_output(snap.relay_levels, t_us))
+        elif name == "SYS_STATUS":
+            out.append(SysStatus(sensors.supply_mV(status.supply_V), round(status.current_A * 100),
+                                 status.errors_comm, status.drop_rate_comm, *status.sensors))
+        elif name == "VFR_HUD":
+            heading = round(math.degrees(snap.euler_rad[2])) % 360
+            speed = math.hypot(snap.velocity_ned_m_s[0], snap.velocity_ned_m_s[1])
+            out.append(VfrHud(heading, -snap.position_ned_m[2], speed, -snap.velocity_ned_m_s[2], 0, 0.0))
+    return out
