@@ -35,15 +35,15 @@ import subprocess
 import sys
 import time
 from collections import Counter
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
+from _results import RESULTS, append_results, machine
 
-from rov_hil.link.pty_pair import collect  # noqa: E402
-from rov_hil.telemetry import MAV_RESULT_ACCEPTED, Attitude, StatusText, SysStatus  # noqa: E402
-from rov_hil.simboard import board_link, ensure_built  # noqa: E402
+from rov_hil.link.pty_pair import collect
+from rov_hil.simboard import board_link, ensure_built
+from rov_hil.telemetry import MAV_RESULT_ACCEPTED, Attitude, StatusText, SysStatus
 
 PLAN_HZ = {"ATTITUDE": 50.0, "SCALED_IMU": 50.0, "SERVO_OUTPUT_RAW": 50.0, "SCALED_PRESSURE2": 10.0,
            "VFR_HUD": 5.0, "HEARTBEAT": 1.0, "SYS_STATUS": 1.0}
@@ -95,10 +95,23 @@ def telemetry(minutes: float) -> dict:
         # emulator delivered in real time: the same when simboard keeps up).
         rates = {names[k]: v / vehicle_s for k, v in counts.items() if k in names}
         wall_rates = {names[k]: v / wall for k, v in counts.items() if k in names}
-        return {"wall_s": wall, "vehicle_s": vehicle_s, "rates": rates, "wall_rates": wall_rates, "lost": health.lost, "received": health.received,
-                "crc_errors": health.crc_errors, "bad_bytes": health.bad_bytes, "drop_rates": drop_rates,
-                "tx_lost": stats.get("tx_lost", -1), "rx_lost": stats.get("rx_lost", -1),
-                "speed": stats.get("run_speed", 0.0), "behind": stats.get("behind", 0), "loop_texts": loop_texts, "params": params}
+        return {
+            "wall_s": wall,
+            "vehicle_s": vehicle_s,
+            "rates": rates,
+            "wall_rates": wall_rates,
+            "lost": health.lost,
+            "received": health.received,
+            "crc_errors": health.crc_errors,
+            "bad_bytes": health.bad_bytes,
+            "drop_rates": drop_rates,
+            "tx_lost": stats.get("tx_lost", -1),
+            "rx_lost": stats.get("rx_lost", -1),
+            "speed": stats.get("run_speed", 0.0),
+            "behind": stats.get("behind", 0),
+            "loop_texts": loop_texts,
+            "params": params,
+        }
 
 
 def latency(trials: int) -> list[float]:
@@ -132,8 +145,13 @@ def latency(trials: int) -> list[float]:
 
 
 def ceiling(elf: Path, simboard: Path, seconds: float = 20.0) -> float:
-    out = subprocess.run([str(simboard), "--speed", "0", "--duration", str(seconds), str(elf)],
-                         capture_output=True, text=True, timeout=600, stdin=subprocess.DEVNULL)
+    out = subprocess.run(
+        [str(simboard), "--speed", "0", "--duration", str(seconds), str(elf)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        stdin=subprocess.DEVNULL,
+    )
     line = [ln for ln in out.stdout.splitlines() if ln.startswith("stats ")][-1]
     return float(dict(p.split("=") for p in line.split()[1:])["speed"])
 
@@ -164,24 +182,35 @@ def main(argv=None) -> int:
     worst_loop = max([tel["params"]["LOOP_MAX_US"]] + [t[0] for t in tel["loop_texts"]])
     min_idle = min([idle] + [t[1] for t in tel["loop_texts"]])
     lines = [f"{n} {rates.get(n, 0.0):.2f} Hz (plan {hz:g})" for n, hz in PLAN_HZ.items()]
-    print(f"  vehicle clock {tel['vehicle_s']:.1f} s in {tel['wall_s']:.1f} s wall "
-          f"(simboard: {tel['speed']:.4f}x over its run, fell behind {tel['behind']:.0f} times)")
+    print(
+        f"  vehicle clock {tel['vehicle_s']:.1f} s in {tel['wall_s']:.1f} s wall "
+        f"(simboard: {tel['speed']:.4f}x over its run, fell behind {tel['behind']:.0f} times)"
+    )
     print("  " + "; ".join(lines))
-    print(f"  lost {tel['lost']} of {tel['received']} frames, CRC errors {tel['crc_errors']}, "
-          f"emulator tx_lost {tel['tx_lost']:.0f} rx_lost {tel['rx_lost']:.0f}, drop_rate_comm max "
-          f"{max(tel['drop_rates'] or [0])}")
-    print(f"  loop: max {worst_loop:.0f} us, idle {min_idle:.0f} % (worst of {len(tel['loop_texts'])} reports), "
-          f"stack free {tel['params']['STACK_FREE_B']:.0f} B")
+    print(
+        f"  lost {tel['lost']} of {tel['received']} frames, CRC errors {tel['crc_errors']}, "
+        f"emulator tx_lost {tel['tx_lost']:.0f} rx_lost {tel['rx_lost']:.0f}, drop_rate_comm max "
+        f"{max(tel['drop_rates'] or [0])}"
+    )
+    print(
+        f"  loop: max {worst_loop:.0f} us, idle {min_idle:.0f} % (worst of {len(tel['loop_texts'])} reports), "
+        f"stack free {tel['params']['STACK_FREE_B']:.0f} B"
+    )
     verdict = {
-        "rates": rate_ok, "lost": lost_total == 0 and max(tel["drop_rates"] or [0]) == 0,
-        "latency": p99 <= LATENCY_BAR_S, "idle": min_idle >= IDLE_BAR_PCT,
+        "rates": rate_ok,
+        "lost": lost_total == 0 and max(tel["drop_rates"] or [0]) == 0,
+        "latency": p99 <= LATENCY_BAR_S,
+        "idle": min_idle >= IDLE_BAR_PCT,
     }
     print("verdict:", ", ".join(f"{k} {'pass' if v else 'MISS'}" for k, v in verdict.items()))
     if not args.no_results:
-        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-        shared = (f"load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end on "
-                  f"{os.cpu_count()} cores: the machine was shared with other work" if max(load0[0], load1[0]) > 0.5
-                  else "the machine was otherwise idle")
+        stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+        shared = (
+            f"load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end on "
+            f"{os.cpu_count()} cores: the machine was shared with other work"
+            if max(load0[0], load1[0]) > 0.5
+            else "the machine was otherwise idle"
+        )
         append_results(
             f"\n## Emulated board ({stamp})\n\n"
             f"Machine: {machine()}; {shared}. Command: `python bench/bench_board.py --minutes {args.minutes:g} "
@@ -191,11 +220,13 @@ def main(argv=None) -> int:
             f"through the emulated MPU-9250/AK8963/MS5837. Rates per second of the firmware's clock (per wall "
             f"second in brackets).\n\n"
             f"| figure | value | bar | |\n|---|---|---|---|\n"
-            + "".join(f"| {n} rate | {rates.get(n, 0.0):.2f} Hz ({tel['wall_rates'].get(n, 0.0):.2f}) | {hz:g} Hz | "
-                      f"{'pass' if rates.get(n, 0) >= 0.97 * hz else 'MISS'} |\n"
-                      for n, hz in PLAN_HZ.items())
+            + "".join(
+                f"| {n} rate | {rates.get(n, 0.0):.2f} Hz ({tel['wall_rates'].get(n, 0.0):.2f}) | {hz:g} Hz | "
+                f"{'pass' if rates.get(n, 0) >= 0.97 * hz else 'MISS'} |\n"
+                for n, hz in PLAN_HZ.items()
+            )
             + f"| frames lost over {tel['wall_s'] / 60:.1f} min (seq gaps + CRC + emulator tx/rx) | {lost_total} of "
-              f"{tel['received']} | 0 | {'pass' if verdict['lost'] else 'MISS'} |\n"
+            f"{tel['received']} | 0 | {'pass' if verdict['lost'] else 'MISS'} |\n"
             f"| drop_rate_comm (max) | {max(tel['drop_rates'] or [0])} | 0 | |\n"
             f"| MANUAL_CONTROL to relay pin p50 / p99 / max ({len(lat)} trials) | {p50 * 1e3:.1f} / {p99 * 1e3:.1f} / "
             f"{lat[-1] * 1e3:.1f} ms | p99 <= 30 ms | {'pass' if verdict['latency'] else 'MISS'} |\n"
@@ -206,7 +237,8 @@ def main(argv=None) -> int:
             f"| emulator unpaced (disarmed, idle link) | {speed_max:.2f}x real time | | |\n\n"
             "The loop figures are the firmware's own (Timer1 ticks of its main loop); simavr's TWI takes 9 us a byte "
             "(~1 MHz) where the real bus at 400 kHz takes 22.5 us, so bus time on the real board is longer than here.\n",
-            args.results)
+            args.results,
+        )
     return 0 if all(verdict.values()) else 1
 
 

@@ -138,10 +138,22 @@ def sweep_run(n: int, per: int, kernel: str, tmp: Path) -> dict:
     summary = (out / "summary.md").read_text()
     rate_line = next((line for line in summary.splitlines() if line.startswith("Success rate")), "")
     print(f"sweep {n} ({kernel}): {wall:.1f} s; {proc.stdout.strip()}", flush=True)
-    return {"n": n, "kernel": kernel, "wall_s": wall, "vehicle_minutes": minutes, "vehicle_steps": steps,
-            "vmin_per_s": minutes / wall, "vmin_per_cpu_s": minutes / max(cpu, 1e-9), "cpu_s": cpu, "steps_per_s": steps / wall, "tasks": len(recs),
-            "task_median_s": statistics.median(r["seconds"] for r in recs), "bytes_per_row": size / n,
-            "success": rate_line, "stdout": proc.stdout.strip()}
+    return {
+        "n": n,
+        "kernel": kernel,
+        "wall_s": wall,
+        "vehicle_minutes": minutes,
+        "vehicle_steps": steps,
+        "vmin_per_s": minutes / wall,
+        "vmin_per_cpu_s": minutes / max(cpu, 1e-9),
+        "cpu_s": cpu,
+        "steps_per_s": steps / wall,
+        "tasks": len(recs),
+        "task_median_s": statistics.median(r["seconds"] for r in recs),
+        "bytes_per_row": size / n,
+        "success": rate_line,
+        "stdout": proc.stdout.strip(),
+    }
 
 
 def main() -> int:
@@ -160,8 +172,10 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         ov = engine_overhead()
-        lines.append(f"engine: local cluster of 2 workers up in {ov['startup_s']:.1f} s; a no-op task's round trip "
-                     f"{ov['per_task_ms']:.1f} ms ({ov['tasks']} tasks)")
+        lines.append(
+            f"engine: local cluster of 2 workers up in {ov['startup_s']:.1f} s; a no-op task's round trip "
+            f"{ov['per_task_ms']:.1f} ms ({ov['tasks']} tasks)"
+        )
         print(lines[-1], flush=True)
         if not args.no_diagnose:
             t0 = time.perf_counter()
@@ -190,27 +204,35 @@ def main() -> int:
 
             kernel = "compiled" if available() else "numpy"
             s = sweep_run(args.surveys, args.per_task, kernel, tmp)
-            lines += [f"sweep: {s['n']} lawnmower surveys (4 x 10 m lanes; random current and heading gain), "
-                      f"{s['tasks']} tasks on 2 workers, kernel {kernel}: {s['wall_s']:.1f} s wall, "
-                      f"{s['vehicle_minutes']:,.0f} vehicle-minutes: **{s['vmin_per_s']:,.1f} vehicle-minutes/s** "
-                      f"({s['steps_per_s']:,.0f} vehicle-steps/s); {s['vmin_per_cpu_s']:,.1f} vehicle-minutes per CPU second; "
-                      f"task median {s['task_median_s']:.1f} s; "
-                      f"{s['bytes_per_row']:.0f} bytes per result row; {s['success']}"]
+            lines += [
+                f"sweep: {s['n']} lawnmower surveys (4 x 10 m lanes; random current and heading gain), "
+                f"{s['tasks']} tasks on 2 workers, kernel {kernel}: {s['wall_s']:.1f} s wall, "
+                f"{s['vehicle_minutes']:,.0f} vehicle-minutes: **{s['vmin_per_s']:,.1f} vehicle-minutes/s** "
+                f"({s['steps_per_s']:,.0f} vehicle-steps/s); {s['vmin_per_cpu_s']:,.1f} vehicle-minutes per CPU second; "
+                f"task median {s['task_median_s']:.1f} s; "
+                f"{s['bytes_per_row']:.0f} bytes per result row; {s['success']}"
+            ]
             if args.numpy_surveys:
                 s2 = sweep_run(args.numpy_surveys, max(1, args.numpy_surveys // 2), "numpy", tmp)
-                lines.append(f"  the same on numpy, {s2['n']} surveys in 2 tasks: {s2['wall_s']:.1f} s wall, "
-                             f"{s2['vmin_per_s']:,.1f} vehicle-minutes/s, {s2['vmin_per_cpu_s']:,.1f} per CPU second")
+                lines.append(
+                    f"  the same on numpy, {s2['n']} surveys in 2 tasks: {s2['wall_s']:.1f} s wall, "
+                    f"{s2['vmin_per_s']:,.1f} vehicle-minutes/s, {s2['vmin_per_cpu_s']:,.1f} per CPU second"
+                )
             print(lines[-1], flush=True)
     load1 = os.getloadavg()
-    head = (f"machine: {machine()}; load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end "
-            "(the machine is shared with other work)")
+    head = (
+        f"machine: {machine()}; load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end "
+        "(the machine is shared with other work)"
+    )
     text = head + "\n\n" + "\n".join(lines)
     print("\n" + text)
     if args.record:
-        append_results(f"\n## Campaigns (`python bench/bench_campaign.py"
-                       f"{'' if args.flights == 32 and args.duration == 360 else f' --flights {args.flights} --duration {args.duration:g}'}"
-                       f"{'' if args.surveys == 10_000 else f' --surveys {args.surveys}'}`), "
-                       f"{dt.date.today().isoformat()}\n\n```\n{text}\n```\n")
+        append_results(
+            f"\n## Campaigns (`python bench/bench_campaign.py"
+            f"{'' if args.flights == 32 and args.duration == 360 else f' --flights {args.flights} --duration {args.duration:g}'}"
+            f"{'' if args.surveys == 10_000 else f' --surveys {args.surveys}'}`), "
+            f"{dt.date.today().isoformat()}\n\n```\n{text}\n```\n"
+        )
     return 0
 
 

@@ -47,9 +47,8 @@ COLS, ROWS = 120, 36
 
 def console_child(device: str, baud: int, seconds: float, stats_path: str) -> None:
     """Runs in the pty child: the console as `hil run` builds it, for `seconds`."""
-    from rov_hil.link.vehicle_link import VehicleLink
-
     from rov_hil.console.app import build_app
+    from rov_hil.link.vehicle_link import VehicleLink
 
     link = VehicleLink.open(device, baud)
     app = build_app(link)
@@ -164,12 +163,11 @@ def bench_console(seconds: float) -> dict:
 
 
 def pump_run(device: str, baud: int, seconds: float, record: bool, tmp: str, k: int) -> dict:
-    from rov_hil.link.vehicle_link import VehicleLink
-
     from rov_hil.console.piloting import PilotInput
     from rov_hil.console.pump import LinkPump
-    from rov_hil.recording import open_recorder
     from rov_hil.console.state import VehicleState
+    from rov_hil.link.vehicle_link import VehicleLink
+    from rov_hil.recording import open_recorder
 
     link = VehicleLink.open(device, baud, tlog=os.path.join(tmp, f"run{k}.tlog"))
     recorder = open_recorder(os.path.join(tmp, f"run{k}.rrd")) if record else None
@@ -292,7 +290,7 @@ def main() -> int:
     args = ap.parse_args()
     c = None if args.skip_console else bench_console(args.seconds)
     if c is not None:
-        print(json.dumps({k: v for k, v in c.items()}, indent=1))
+        print(json.dumps(dict(c.items()), indent=1))
     r = None if args.skip_recording else bench_recording(args.record_seconds, args.repeats)
     if r is not None:
         print(json.dumps({k: v for k, v in r.items() if k != "runs"}, indent=1))

@@ -35,9 +35,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from _results import append_results  # noqa: E402  (bench/ is the script's folder)
-
 import numpy as np  # noqa: E402
+from _results import append_results  # noqa: E402  (bench/ is the script's folder)
 
 from rov_hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
 
@@ -104,15 +103,24 @@ def summarise_pairs(results: list[dict]) -> str:
         lines.append(f"{' + '.join(pair):<34s} {len(rows):>7d}  {both:>5d}/{len(rows):<4d}  {only:>6d}/{len(rows):<5d}"
                      f" {ok:>5d}/{len(rows)}")
     for r in results:
-        bad = [k for k, e in r["errors"].items() if e > (CURRENT_ABS_TOL_M_S if k.startswith("current.") else PARAM_REL_TOL)]
+        bad = [
+            k
+            for k, e in r["errors"].items()
+            if e > (CURRENT_ABS_TOL_M_S if k.startswith("current.") else PARAM_REL_TOL)
+        ]
         if set(r["pair"]) != set(r["named"]) or bad:
             errs = r["errors"]
             off = ", ".join(f"{k} {errs[k]:.3f}" for k in bad)
-            lines.append(f"  seed {r['seed']}: {' + '.join(r['pair'])} -> named {r['named']}"
-                         + (f", off by more than the bar: {off}" if bad else "") + f"; {r['search'][:300]}")
-    lines.append(f"held-out gap after (x noise): {min(r['gap_after'] for r in results):.2f}-"
-                 f"{max(r['gap_after'] for r in results):.2f}; diagnosis time median "
-                 f"{sorted(r['seconds'] for r in results)[len(results) // 2]:.1f} s")
+            lines.append(
+                f"  seed {r['seed']}: {' + '.join(r['pair'])} -> named {r['named']}"
+                + (f", off by more than the bar: {off}" if bad else "")
+                + f"; {r['search'][:300]}"
+            )
+    lines.append(
+        f"held-out gap after (x noise): {min(r['gap_after'] for r in results):.2f}-"
+        f"{max(r['gap_after'] for r in results):.2f}; diagnosis time median "
+        f"{sorted(r['seconds'] for r in results)[len(results) // 2]:.1f} s"
+    )
     return "\n".join(lines)
 
 
@@ -143,21 +151,36 @@ def _outside(job: tuple[int, int, float, str]) -> dict:
         outcome = "unexplained, correct term found"
     else:
         outcome = "unexplained, no term"
-    return {"effect": effect, "seed": seed, "params": truth.parameters, "verdict": d.verdict, "named": d.effects,
-            "headline": d.headline, "terms": terms, "outcome": outcome, "gap_before": d.gap_before.total,
-            "gap_after": d.gap_after.total, "seconds": seconds, "expected": sorted(truth.expected_terms)}
+    return {
+        "effect": effect,
+        "seed": seed,
+        "params": truth.parameters,
+        "verdict": d.verdict,
+        "named": d.effects,
+        "headline": d.headline,
+        "terms": terms,
+        "outcome": outcome,
+        "gap_before": d.gap_before.total,
+        "gap_after": d.gap_after.total,
+        "seconds": seconds,
+        "expected": sorted(truth.expected_terms),
+    }
 
 
 def summarise_outside(results: list[dict]) -> str:
     ok = sum(r["outcome"] in ("unexplained, correct term found", "unexplained, no term") for r in results)
-    lines = [f"effects outside the library: `unexplained` or a correct found term (never a library name): "
-             f"{ok}/{len(results)} (bar >= 9/10)"]
+    lines = [
+        f"effects outside the library: `unexplained` or a correct found term (never a library name): "
+        f"{ok}/{len(results)} (bar >= 9/10)"
+    ]
     for r in sorted(results, key=lambda r: (r["effect"], r["seed"])):
         terms = ", ".join(f"{k}={v:.4g}" for k, v in r["terms"].items()) or "-"
         params = ", ".join(f"{k}={v:.3g}" for k, v in r["params"].items())
-        lines.append(f"  {r['effect']:<19s} ({params}) seed {r['seed']}: {r['outcome']}; verdict {r['verdict']} "
-                     f"{r['named'] or ''}; \"{r['headline']}\"; kept terms {terms}; gap {r['gap_before']:.2f} -> "
-                     f"{r['gap_after']:.2f}; {r['seconds']:.0f} s")
+        lines.append(
+            f"  {r['effect']:<19s} ({params}) seed {r['seed']}: {r['outcome']}; verdict {r['verdict']} "
+            f'{r["named"] or ""}; "{r["headline"]}"; kept terms {terms}; gap {r["gap_before"]:.2f} -> '
+            f"{r['gap_after']:.2f}; {r['seconds']:.0f} s"
+        )
     return "\n".join(lines)
 
 
@@ -183,12 +206,25 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
     params = {k: neutral[k] + scale * (v - neutral[k]) for k, v in drawn.items()}
     path = Path(tmp) / f"limit_{effect}_{scale}_{seed}.tlog"
     prog_seed, noise_seed = rng.randrange(1, 10**6), rng.randrange(1, 10**6)
-    fly_programme(vehicle_with(effect, params), programme("mixed", seed=prog_seed), duration, path, seed=noise_seed,
-                  state0=initial_state((0.0, 0.0, 5.0)))
+    fly_programme(
+        vehicle_with(effect, params),
+        programme("mixed", seed=prog_seed),
+        duration,
+        path,
+        seed=noise_seed,
+        state0=initial_state((0.0, 0.0, 5.0)),
+    )
     d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
     path.unlink(missing_ok=True)
-    return {"effect": effect, "scale": scale, "seed": seed, "named": d.effects, "verdict": d.verdict,
-            "right": d.effects[:1] == [effect], "gap_before": d.gap_before.total}
+    return {
+        "effect": effect,
+        "scale": scale,
+        "seed": seed,
+        "named": d.effects,
+        "verdict": d.verdict,
+        "right": d.effects[:1] == [effect],
+        "gap_before": d.gap_before.total,
+    }
 
 
 def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | None = None) -> str:
@@ -197,14 +233,24 @@ def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | 
     results = list(results)
     for r in full or []:
         if r["truth"] != "none":
-            results.append({"effect": r["truth"], "scale": 1.0, "seed": r["seed"], "named": [r["named"]],
-                            "verdict": r.get("verdict", ""), "right": r["named"] == r["truth"],
-                            "gap_before": r["gap_before"]})
+            results.append(
+                {
+                    "effect": r["truth"],
+                    "scale": 1.0,
+                    "seed": r["seed"],
+                    "named": [r["named"]],
+                    "verdict": r.get("verdict", ""),
+                    "right": r["named"] == r["truth"],
+                    "gap_before": r["gap_before"],
+                }
+            )
     scales = sorted({r["scale"] for r in results})
     effects = sorted({r["effect"] for r in results}, key=lambda e: LABELS.index(e))
-    lines = ["detection limit: rate of the right name vs magnitude (fraction of the blind run's drawn size; "
-             "median nominal held-out gap in brackets)",
-             f"{'effect':<22s}" + "".join(f"{s:>16g}" for s in scales)]
+    lines = [
+        "detection limit: rate of the right name vs magnitude (fraction of the blind run's drawn size; "
+        "median nominal held-out gap in brackets)",
+        f"{'effect':<22s}" + "".join(f"{s:>16g}" for s in scales),
+    ]
     curves = {}
     for e in effects:
         row, curve = [], []
@@ -221,9 +267,10 @@ def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | 
         lines.append(f"{e:<22s}" + "".join(row))
         curves[e] = curve
     wrong = [r for r in results if r["named"] and not r["right"]]
-    lines.append(f"flights with a wrong name (any magnitude): {len(wrong)}/{len(results)}"
-                 + "".join(f"\n  {r['effect']} x{r['scale']:g} seed {r['seed']}: {r['named']} ({r['verdict']})"
-                           for r in wrong))
+    lines.append(
+        f"flights with a wrong name (any magnitude): {len(wrong)}/{len(results)}"
+        + "".join(f"\n  {r['effect']} x{r['scale']:g} seed {r['seed']}: {r['named']} ({r['verdict']})" for r in wrong)
+    )
     if plot is not None:
         import matplotlib
 
@@ -270,7 +317,9 @@ def _one(job: tuple[str, int, float, str]) -> dict:
         tied = dict(d.chosen.tied)
     from rov_hil.diagnose.gap import channels_made_worse
 
-    change = {c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0}
+    change = {
+        c: d.gap_after.rmse[c] / d.gap_before.rmse[c] - 1.0 for c in d.gap_before.rmse if d.gap_before.rmse[c] > 0
+    }
     truth_change = {}
     if d.chosen is not None and d.chosen.effect == effect and change and max(change.values()) > 0.05:
         # Would the hidden effect at its true value make the same channel worse? Then the
@@ -285,16 +334,25 @@ def _one(job: tuple[str, int, float, str]) -> dict:
             g = gap_of(rep.stats, d.data)
             truth_change = {c: g.rmse[c] / d.gap_before.rmse[c] - 1.0 for c, ch in change.items() if ch > 0.05}
     return {
-        "truth": effect, "seed": seed, "truth_params": truth.parameters,
-        "named": d.decision.effect if d.verdict != "unexplained" else "unexplained", "verdict": d.verdict,
-        "tied": d.decision.tied, "chosen": d.decision.chosen, "fitted": fitted, "ci95": ci95, "tied_params": tied,
-        "gap_before": d.gap_before.total, "gap_after": d.gap_after.total,
+        "truth": effect,
+        "seed": seed,
+        "truth_params": truth.parameters,
+        "named": d.decision.effect if d.verdict != "unexplained" else "unexplained",
+        "verdict": d.verdict,
+        "tied": d.decision.tied,
+        "chosen": d.decision.chosen,
+        "fitted": fitted,
+        "ci95": ci95,
+        "tied_params": tied,
+        "gap_before": d.gap_before.total,
+        "gap_after": d.gap_after.total,
         "worst_channel_change": max(change.values()) if change else 0.0,
         "worst_channel": max(change, key=change.get) if change else "",
         "worse_beyond_floor": channels_made_worse(d.gap_before, d.gap_after),
         "worse_with_true_parameters": truth_change,
         "further": [f.fit.effect for f in d.further],
-        "unrevealed": d.unrevealed, "seconds": seconds,
+        "unrevealed": d.unrevealed,
+        "seconds": seconds,
     }
 
 
@@ -319,7 +377,10 @@ def parameter_errors(r: dict) -> dict[str, tuple[float, bool]]:
 def summarise(results: list[dict]) -> tuple[str, dict]:
     lines = []
     width = max(len(x) for x in LABELS) + 1
-    named = sorted({r["named"] for r in results} | set(LABELS), key=lambda x: (x not in LABELS, LABELS.index(x) if x in LABELS else 0))
+    named = sorted(
+        {r["named"] for r in results} | set(LABELS),
+        key=lambda x: (x not in LABELS, LABELS.index(x) if x in LABELS else 0),
+    )
     short = {n: (n[:9] if n not in ("ambiguous",) else "ambig.") for n in named}
     lines.append("confusion matrix (rows: hidden effect, columns: named)")
     lines.append(" " * width + " ".join(f"{short[n]:>9s}" for n in named))
@@ -338,12 +399,21 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
         strict = sum(r["worst_channel_change"] <= 0.05 for r in hits)
         floor = sum(not r["worse_beyond_floor"] for r in hits)
         gap_ok = sum(r["gap_after"] <= 0.5 * r["gap_before"] and not r["worse_beyond_floor"] for r in hits)
-        bars[truth] = {"flights": len(rows), "right": right, "params_ok": p_ok, "gap_ok": gap_ok,
-                       "halved": halved, "no_channel_worse_strict": strict, "no_channel_worse_floor": floor,
-                       "param_errors": [{k: round(e, 4) for k, (e, _) in pe.items()} for pe in perr]}
+        bars[truth] = {
+            "flights": len(rows),
+            "right": right,
+            "params_ok": p_ok,
+            "gap_ok": gap_ok,
+            "halved": halved,
+            "no_channel_worse_strict": strict,
+            "no_channel_worse_floor": floor,
+            "param_errors": [{k: round(e, 4) for k, (e, _) in pe.items()} for pe in perr],
+        }
     lines.append("")
-    lines.append(f"{'effect':<{width}s} right  params-ok  gap-halved  no-channel-worse(+5%: floor-aware / strict)"
-                 f"  median |param error|")
+    lines.append(
+        f"{'effect':<{width}s} right  params-ok  gap-halved  no-channel-worse(+5%: floor-aware / strict)"
+        f"  median |param error|"
+    )
     for truth, b in bars.items():
         errs = sorted(e for pe in b["param_errors"] for e in pe.values() if math.isfinite(e))
         med = f"{errs[len(errs) // 2]:.4f}" if errs else "-"
@@ -351,39 +421,57 @@ def summarise(results: list[dict]) -> tuple[str, dict]:
         if truth == "none":
             lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}")
         else:
-            lines.append(f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}  {b['params_ok']:>3d}/{b['right']:<3d}"
-                         f"      {b['halved']:>3d}/{b['right']:<3d}     {b['no_channel_worse_floor']:>3d}/{b['right']:<3d} / "
-                         f"{b['no_channel_worse_strict']:>3d}/{b['right']:<3d}                    {med}{unit}")
-    worse = [r for r in results if r["named"] == r["truth"] and r["truth"] != "none"
-             and r["worst_channel_change"] > 0.05]
+            lines.append(
+                f"{truth:<{width}s} {b['right']:>2d}/{b['flights']:<2d}  {b['params_ok']:>3d}/{b['right']:<3d}"
+                f"      {b['halved']:>3d}/{b['right']:<3d}     {b['no_channel_worse_floor']:>3d}/{b['right']:<3d} / "
+                f"{b['no_channel_worse_strict']:>3d}/{b['right']:<3d}                    {med}{unit}"
+            )
+    worse = [
+        r for r in results if r["named"] == r["truth"] and r["truth"] != "none" and r["worst_channel_change"] > 0.05
+    ]
     if worse:
         lines.append("")
         lines.append("channels worse by > 5% (strict), and the same channel replayed with the hidden true values:")
         for r in worse:
             tc = r.get("worse_with_true_parameters", {}).get(r["worst_channel"])
-            lines.append(f"  {r['truth']} seed {r['seed']}: {r['worst_channel']} {100 * r['worst_channel_change']:+.1f}%"
-                         + ("" if tc is None else f"; with the true values {100 * tc:+.1f}%"))
+            lines.append(
+                f"  {r['truth']} seed {r['seed']}: {r['worst_channel']} {100 * r['worst_channel_change']:+.1f}%"
+                + ("" if tc is None else f"; with the true values {100 * tc:+.1f}%")
+            )
     extra = [r for r in results if r.get("further")]
     lines.append("")
-    lines.append(f"further effects named after the first on these one-effect flights: {len(extra)}"
-                 + "".join(f"\n  {r['truth']} seed {r['seed']}: + {', '.join(r['further'])}" for r in extra))
+    lines.append(
+        f"further effects named after the first on these one-effect flights: {len(extra)}"
+        + "".join(f"\n  {r['truth']} seed {r['seed']}: + {', '.join(r['further'])}" for r in extra)
+    )
     misses = [r for r in results if r["named"] != r["truth"]]
     if misses:
         lines.append("")
         lines.append("misses:")
         for r in misses:
             tp = ", ".join(f"{k}={v:.4g}" for k, v in r["truth_params"].items())
-            lines.append(f"  {r['truth']} ({tp}) seed {r['seed']} -> {r['named']} {r['tied'] or ''} "
-                         f"gap {r['gap_before']:.2f}->{r['gap_after']:.2f}")
-    inside = [lo <= r["truth_params"][k] <= hi for r in results if r["named"] == r["truth"] and r["truth"] != "none"
-              for k, (lo, hi) in r.get("ci95", {}).items() if k in r["truth_params"] and math.isfinite(lo)]
+            lines.append(
+                f"  {r['truth']} ({tp}) seed {r['seed']} -> {r['named']} {r['tied'] or ''} "
+                f"gap {r['gap_before']:.2f}->{r['gap_after']:.2f}"
+            )
+    inside = [
+        lo <= r["truth_params"][k] <= hi
+        for r in results
+        if r["named"] == r["truth"] and r["truth"] != "none"
+        for k, (lo, hi) in r.get("ci95", {}).items()
+        if k in r["truth_params"] and math.isfinite(lo)
+    ]
     if inside:
         lines.append("")
-        lines.append(f"95% intervals that contain the hidden value: {sum(inside)}/{len(inside)} "
-                     f"({100 * sum(inside) / len(inside):.0f}%)")
+        lines.append(
+            f"95% intervals that contain the hidden value: {sum(inside)}/{len(inside)} "
+            f"({100 * sum(inside) / len(inside):.0f}%)"
+        )
     secs = [r["seconds"] for r in results]
     lines.append("")
-    lines.append(f"diagnosis time per flight: median {sorted(secs)[len(secs) // 2]:.1f} s, max {max(secs):.1f} s (one core each)")
+    lines.append(
+        f"diagnosis time per flight: median {sorted(secs)[len(secs) // 2]:.1f} s, max {max(secs):.1f} s (one core each)"
+    )
     return "\n".join(lines), bars
 
 
@@ -394,23 +482,40 @@ def speed_run(duration_s: float, tmp: str) -> dict:
     from rov_hil.diagnose.outside import fly_outside
 
     paths = {"thruster_gain": Path(tmp) / "long_gain.tlog", "hull_lift": Path(tmp) / "long_lift.tlog"}
-    truth = {"thruster_gain": fly_hidden("thruster_gain", 4242, paths["thruster_gain"], duration_s=duration_s).parameters,
-             "hull_lift": fly_outside("hull_lift", 4243, paths["hull_lift"], duration_s=duration_s).parameters}
+    truth = {
+        "thruster_gain": fly_hidden("thruster_gain", 4242, paths["thruster_gain"], duration_s=duration_s).parameters,
+        "hull_lift": fly_outside("hull_lift", 4243, paths["hull_lift"], duration_s=duration_s).parameters,
+    }
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
     procs, t0 = {}, time.perf_counter()
     for name, path in paths.items():
         out = Path(tmp) / f"{name}-diagnosis"
-        procs[name] = (subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "diagnose", str(path), "--out", str(out)],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT),
-                       out)
+        procs[name] = (
+            subprocess.Popen(
+                [sys.executable, "-m", "rov_hil.cli.main", "diagnose", str(path), "--out", str(out)],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                env=env,
+                cwd=ROOT,
+            ),
+            out,
+        )
     res = {}
     for name, (proc, out) in procs.items():
         stdout, stderr = proc.communicate()
         wall = time.perf_counter() - t0
         js = json.loads((out / "report.json").read_text()) if proc.returncode == 0 else {}
-        res[name] = {"wall_s": wall, "rc": proc.returncode, "stdout": stdout.strip(), "stderr": stderr.strip()[-500:],
-                     "truth": truth[name], "verdict": js.get("verdict"), "effect": js.get("effect"),
-                     "timing_s": js.get("timing_s")}
+        res[name] = {
+            "wall_s": wall,
+            "rc": proc.returncode,
+            "stdout": stdout.strip(),
+            "stderr": stderr.strip()[-500:],
+            "truth": truth[name],
+            "verdict": js.get("verdict"),
+            "effect": js.get("effect"),
+            "timing_s": js.get("timing_s"),
+        }
     return {"duration_s": duration_s, "flights": res, "wall_s": max(r["wall_s"] for r in res.values())}
 
 
@@ -426,27 +531,60 @@ def main() -> int:
     ap.add_argument("--effects", default=None, help="comma-separated subset of effects (and none)")
     ap.add_argument("--record", action="store_true", help="append the results to bench/RESULTS.md")
     ap.add_argument("--json", type=Path, default=None, help="write every flight's result here")
-    ap.add_argument("--pairs", type=int, default=0, metavar="N",
-                    help="also N flights with two hidden effects each (pairs in PAIRS, in turn)")
-    ap.add_argument("--outside", type=int, default=0, metavar="N",
-                    help="also N flights with an effect outside the library (OUTSIDE_EFFECTS in turn)")
-    ap.add_argument("--limits", type=int, default=0, metavar="N",
-                    help="also N flights per library effect and magnitude for the detection-limit curves")
+    ap.add_argument(
+        "--pairs",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also N flights with two hidden effects each (pairs in PAIRS, in turn)",
+    )
+    ap.add_argument(
+        "--outside",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also N flights with an effect outside the library (OUTSIDE_EFFECTS in turn)",
+    )
+    ap.add_argument(
+        "--limits",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also N flights per library effect and magnitude for the detection-limit curves",
+    )
     ap.add_argument("--limit-effects", default=None, help="comma-separated effects for --limits (default: all)")
-    ap.add_argument("--limits-full", type=Path, default=None, metavar="RESULTS.json",
-                    help="a one-effect run's --json: its flights are the curves' points at the full magnitude")
-    ap.add_argument("--summarise-limits", type=Path, default=None, metavar="LIMITS.json",
-                    help="only redraw the detection-limit summary and plot from a --limits run's json")
-    ap.add_argument("--summarise", type=Path, default=None, metavar="RESULTS.json",
-                    help="only print the summary of a previous run's --json file")
+    ap.add_argument(
+        "--limits-full",
+        type=Path,
+        default=None,
+        metavar="RESULTS.json",
+        help="a one-effect run's --json: its flights are the curves' points at the full magnitude",
+    )
+    ap.add_argument(
+        "--summarise-limits",
+        type=Path,
+        default=None,
+        metavar="LIMITS.json",
+        help="only redraw the detection-limit summary and plot from a --limits run's json",
+    )
+    ap.add_argument(
+        "--summarise",
+        type=Path,
+        default=None,
+        metavar="RESULTS.json",
+        help="only print the summary of a previous run's --json file",
+    )
     args = ap.parse_args()
     if args.summarise:
         print(summarise(json.loads(args.summarise.read_text()))[0])
         return 0
     if args.summarise_limits:
         full = json.loads(args.limits_full.read_text()) if args.limits_full else None
-        print(summarise_limits(json.loads(args.summarise_limits.read_text()),
-                               ROOT / "bench" / "diagnose_detection_limit.png", full))
+        print(
+            summarise_limits(
+                json.loads(args.summarise_limits.read_text()), ROOT / "bench" / "diagnose_detection_limit.png", full
+            )
+        )
         return 0
     n = args.flights if args.flights is not None else (3 if args.quick else 10)
     duration = args.duration or (90.0 if args.quick else 120.0)
@@ -461,12 +599,17 @@ def main() -> int:
             with multiprocessing.get_context("fork").Pool(args.workers) as pool:
                 for k, r in enumerate(pool.imap_unordered(_one, jobs), 1):
                     results.append(r)
-                    print(f"[{k}/{len(jobs)}] {r['truth']:>22s} -> {r['named']:<22s} gap {r['gap_before']:7.2f} -> "
-                          f"{r['gap_after']:6.2f}  {r['seconds']:5.1f} s", flush=True)
+                    print(
+                        f"[{k}/{len(jobs)}] {r['truth']:>22s} -> {r['named']:<22s} gap {r['gap_before']:7.2f} -> "
+                        f"{r['gap_after']:6.2f}  {r['seconds']:5.1f} s",
+                        flush=True,
+                    )
             wall = time.perf_counter() - t0
             text, bars = summarise(results)
-            text = (f"blind run: {len(jobs)} flights ({n} per effect, {duration:g} s each, mixed relay programme, "
-                    f"sensor noise, master seed {args.seed}), {wall / 60:.1f} min on {args.workers} processes\n\n" + text)
+            text = (
+                f"blind run: {len(jobs)} flights ({n} per effect, {duration:g} s each, mixed relay programme, "
+                f"sensor noise, master seed {args.seed}), {wall / 60:.1f} min on {args.workers} processes\n\n" + text
+            )
             print("\n" + text)
             text_parts.append(text)
             if args.json:
@@ -477,8 +620,10 @@ def main() -> int:
                 pairs = []
                 for k, r in enumerate(pool.imap_unordered(_pair, jobs), 1):
                     pairs.append(r)
-                    print(f"[pair {k}/{len(jobs)}] {' + '.join(r['pair']):>34s} -> {' + '.join(r['named']) or 'none'}",
-                          flush=True)
+                    print(
+                        f"[pair {k}/{len(jobs)}] {' + '.join(r['pair']):>34s} -> {' + '.join(r['named']) or 'none'}",
+                        flush=True,
+                    )
             text = summarise_pairs(pairs)
             print("\n" + text)
             text_parts.append(text)
@@ -488,7 +633,9 @@ def main() -> int:
                 outs = []
                 for k, r in enumerate(pool.imap_unordered(_outside, jobs), 1):
                     outs.append(r)
-                    print(f"[outside {k}/{len(jobs)}] {r['effect']:>19s} -> {r['outcome']} ({r['verdict']})", flush=True)
+                    print(
+                        f"[outside {k}/{len(jobs)}] {r['effect']:>19s} -> {r['outcome']} ({r['verdict']})", flush=True
+                    )
             text = summarise_outside(outs)
             print("\n" + text)
             text_parts.append(text)
@@ -496,8 +643,12 @@ def main() -> int:
                 args.json.with_suffix(".outside.json").write_text(json.dumps(outs, indent=1, default=str))
         if args.limits and not args.only_speed:
             effects = HARNESS_EFFECTS if args.limit_effects is None else tuple(args.limit_effects.split(","))
-            jobs = [(e, sc, args.seed + 90_000 + 100 * LABELS.index(e) + j, min(duration, 90.0), tmp)
-                    for e in effects for sc in LIMIT_SCALES for j in range(args.limits)]
+            jobs = [
+                (e, sc, args.seed + 90_000 + 100 * LABELS.index(e) + j, min(duration, 90.0), tmp)
+                for e in effects
+                for sc in LIMIT_SCALES
+                for j in range(args.limits)
+            ]
             with multiprocessing.get_context("fork").Pool(args.workers) as pool:
                 lim = []
                 for k, r in enumerate(pool.imap_unordered(_limit, jobs), 1):
@@ -509,25 +660,31 @@ def main() -> int:
             text_parts.append(text)
             if args.json:
                 args.json.with_suffix(".limits.json").write_text(json.dumps(lim, indent=1, default=str))
-        if not args.no_speed and not args.quick or args.only_speed:
+        if (not args.no_speed and not args.quick) or args.only_speed:
             sp = speed_run(360.0, tmp)
-            lines = [f"speed: two 6-minute flights at 50 Hz diagnosed at once (`hil diagnose` each, the 2 cores "
-                     f"shared): slowest {sp['wall_s']:.1f} s (bar 20 s)"]
+            lines = [
+                f"speed: two 6-minute flights at 50 Hz diagnosed at once (`hil diagnose` each, the 2 cores "
+                f"shared): slowest {sp['wall_s']:.1f} s (bar 20 s)"
+            ]
             for name, r in sp["flights"].items():
-                lines.append(f"  {name}: {r['wall_s']:.1f} s, rc {r['rc']}, verdict {r['verdict']}, effect {r['effect']}; "
-                             f"stages {r['timing_s']}\n    {r['stdout']}")
+                lines.append(
+                    f"  {name}: {r['wall_s']:.1f} s, rc {r['rc']}, verdict {r['verdict']}, effect {r['effect']}; "
+                    f"stages {r['timing_s']}\n    {r['stdout']}"
+                )
             text = "\n".join(lines)
             print("\n" + text)
             text_parts.append(text)
     if args.record:
         cpu = platform.processor() or platform.machine()
         try:
-            model = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
+            model = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
         except (OSError, StopIteration):
             model = cpu
-        head = (f"\n## hil diagnose: blind benchmark ({dt.date.today().isoformat()})\n\n"
-                f"Machine: {model}, {os.cpu_count()} cores, Python {platform.python_version()}. "
-                f"Command: `python bench/bench_diagnose.py{' --quick' if args.quick else ''}`.\n\n")
+        head = (
+            f"\n## hil diagnose: blind benchmark ({dt.date.today().isoformat()})\n\n"
+            f"Machine: {model}, {os.cpu_count()} cores, Python {platform.python_version()}. "
+            f"Command: `python bench/bench_diagnose.py{' --quick' if args.quick else ''}`.\n\n"
+        )
         append_results(head + "```\n" + "\n\n".join(text_parts) + "\n```\n")
     return 0
 

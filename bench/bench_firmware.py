@@ -22,15 +22,15 @@ import json
 import sys
 import tempfile
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
+from _results import RESULTS, append_results, machine
 
-from rov_hil.link.vehicle_link import VehicleLink  # noqa: E402
-from rov_hil.link.pty_pair import SimVehicle, collect  # noqa: E402
-from rov_hil.telemetry import Attitude  # noqa: E402
+from rov_hil.link.pty_pair import SimVehicle, collect
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.telemetry import Attitude
 
 SPEED_BAR = 20.0
 IDLE_BAR = 0.80
@@ -96,13 +96,13 @@ def main() -> int:
         section = f"""
 ## Emulated firmware: speed and idle (bench/bench_firmware.py)
 
-{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; {machine()}; {a.seconds:g} s wall per run, armed and driven, a ground station reading every frame.
+{datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}; {machine()}; {a.seconds:g} s wall per run, armed and driven, a ground station reading every frame.
 
 | run | achieved | firmware CPU | telemetry | bar | verdict |
 |---|---|---|---|---|---|
-| --speed 20 | {s20['achieved_speed']:.1f}x | {s20['cpu_s'] / s20['wall_s'] * 100:.0f} % of a core | {s20['attitude_per_vehicle_s']:.1f} ATTITUDE per vehicle s, {s20['tx_skipped']} skipped | >= 20x | {'ok' if speed_ok else 'MISS'} |
-| --speed 1000 (ceiling) | {ceiling['achieved_speed']:.1f}x | {ceiling['cpu_s'] / ceiling['wall_s'] * 100:.0f} % of a core | {ceiling['attitude_per_vehicle_s']:.1f} per vehicle s | (flat out) | - |
-| --speed 1 | {one['achieved_speed']:.3f}x | {one['cpu_s'] / one['wall_s'] * 100:.1f} % of a core ({one['wakeups'] / one['wall_s']:.0f} wake-ups/s) | {one['attitude_per_vehicle_s']:.1f} per vehicle s | >= 80 % of a core idle | {'ok' if idle_ok else 'MISS'} ({idle * 100:.1f} % idle) |
+| --speed 20 | {s20["achieved_speed"]:.1f}x | {s20["cpu_s"] / s20["wall_s"] * 100:.0f} % of a core | {s20["attitude_per_vehicle_s"]:.1f} ATTITUDE per vehicle s, {s20["tx_skipped"]} skipped | >= 20x | {"ok" if speed_ok else "MISS"} |
+| --speed 1000 (ceiling) | {ceiling["achieved_speed"]:.1f}x | {ceiling["cpu_s"] / ceiling["wall_s"] * 100:.0f} % of a core | {ceiling["attitude_per_vehicle_s"]:.1f} per vehicle s | (flat out) | - |
+| --speed 1 | {one["achieved_speed"]:.3f}x | {one["cpu_s"] / one["wall_s"] * 100:.1f} % of a core ({one["wakeups"] / one["wall_s"]:.0f} wake-ups/s) | {one["attitude_per_vehicle_s"]:.1f} per vehicle s | >= 80 % of a core idle | {"ok" if idle_ok else "MISS"} ({idle * 100:.1f} % idle) |
 """
         if a.note:
             section += f"\n{a.note}\n"

@@ -25,7 +25,7 @@ import re
 import subprocess
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -82,8 +82,8 @@ def cycle_costs() -> dict[str, int]:
 
 def loop_figures(seconds: float, signed: bool) -> dict:
     from rov_hil.link.pty_pair import collect
-    from rov_hil.telemetry import MAV_RESULT_ACCEPTED, StatusText
     from rov_hil.simboard.testing import Target
+    from rov_hil.telemetry import MAV_RESULT_ACCEPTED, StatusText
 
     opts = {"signing_key": KEY, "signing_key_text": KEY.hex()} if signed else {}
     texts: list[str] = []
@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"   {t}")
 
     if args.record:
-        date = datetime.now(timezone.utc).strftime("%Y-%m-%d")
+        date = datetime.now(UTC).strftime("%Y-%m-%d")
         per_hz = {"ahrs_update": 50, "relay_bank_command": 200, "relay_bank_proportional": 200, "contacts_step": 200,
                   "alt_hold_law": 200,
                   "ms5837_compute": 50}
@@ -154,11 +154,11 @@ VFR_HUD 5 Hz, HEARTBEAT and SYS_STATUS 1 Hz, plus every relay change).
 
 | figure | value |
 |---|---|
-| flash | {size['flash']} B of 262 144 ({100 * size['flash'] / 262144:.1f} %) |
-| static RAM (data + bss + noinit) | {size['ram']} B (data {size['data']}, bss {size['bss']}, noinit {size['noinit']}) of 8 192; budget 6 144 |
-| stack never touched (painted at boot), unsigned flight | {u['params']['STACK_FREE_B']:.0f} B: the stack reached {stack_used} B |
-| main loop, unsigned | idle {u['idle_pct']:.1f} %, worst iteration {u['worst_us']:.0f} us (bar >= {IDLE_BAR_PCT:.0f} % idle: {'met' if u['idle_pct'] >= IDLE_BAR_PCT else 'MISSED'}) |
-| main loop, signing on, every command signed (MANUAL_CONTROL 20 Hz) | idle {s['idle_pct']:.1f} %, worst iteration {s['worst_us']:.0f} us (bar: {'met' if s['idle_pct'] >= IDLE_BAR_PCT else 'MISSED'}) |
+| flash | {size["flash"]} B of 262 144 ({100 * size["flash"] / 262144:.1f} %) |
+| static RAM (data + bss + noinit) | {size["ram"]} B (data {size["data"]}, bss {size["bss"]}, noinit {size["noinit"]}) of 8 192; budget 6 144 |
+| stack never touched (painted at boot), unsigned flight | {u["params"]["STACK_FREE_B"]:.0f} B: the stack reached {stack_used} B |
+| main loop, unsigned | idle {u["idle_pct"]:.1f} %, worst iteration {u["worst_us"]:.0f} us (bar >= {IDLE_BAR_PCT:.0f} % idle: {"met" if u["idle_pct"] >= IDLE_BAR_PCT else "MISSED"}) |
+| main loop, signing on, every command signed (MANUAL_CONTROL 20 Hz) | idle {s["idle_pct"]:.1f} %, worst iteration {s["worst_us"]:.0f} us (bar: {"met" if s["idle_pct"] >= IDLE_BAR_PCT else "MISSED"}) |
 
 Cycle costs on the AVR (16 MHz):
 
@@ -166,14 +166,14 @@ Cycle costs on the AVR (16 MHz):
 |---|---|---|---|
 {rows}
 
-The firmware's own reports during the unsigned flight: {'; '.join(u['texts'][-3:]) or 'none (flight shorter than 31 s)'}.
-With signing: {'; '.join(s['texts'][-3:]) or 'none'}.
+The firmware's own reports during the unsigned flight: {"; ".join(u["texts"][-3:]) or "none (flight shorter than 31 s)"}.
+With signing: {"; ".join(s["texts"][-3:]) or "none"}.
 
 Reading: without signing the loop keeps well over the 30 % bar; the attitude filter at
 50 Hz and the relay bank at 200 Hz are the largest shares. A signature check (the library's
 mavlink_signature_check with the firmware's SHA-256 through its HAVE_MAVLINK_SHA256 hook)
-takes about {costs.get('signature_check', 0) / F_CPU * 1e3:.0f} ms a signed frame on the AVR, so a ground station
-that signs MANUAL_CONTROL at 20 Hz costs the loop about {20 * costs.get('signature_check', 0) / F_CPU * 100:.0f} % and its worst iteration
+takes about {costs.get("signature_check", 0) / F_CPU * 1e3:.0f} ms a signed frame on the AVR, so a ground station
+that signs MANUAL_CONTROL at 20 Hz costs the loop about {20 * costs.get("signature_check", 0) / F_CPU * 100:.0f} % and its worst iteration
 becomes one signature check (the firmware checks at most one a pass). That is why the board
 verifies but does not sign its own telemetry (about 170 frames a second).
 """

@@ -35,6 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 from _results import append_results, machine  # noqa: E402
+from gamepad_streams import raw, xpad  # noqa: E402
 
 from rov_hil.console.gamepad.codes import ABS_CODES as A  # noqa: E402
 from rov_hil.console.gamepad.codes import EV_ABS  # noqa: E402
@@ -48,8 +49,6 @@ from rov_hil.console.state import VehicleState  # noqa: E402
 from rov_hil.link.pty_pair import SimVehicle  # noqa: E402
 from rov_hil.link.vehicle_link import VehicleLink  # noqa: E402
 from rov_hil.telemetry import ManualControl  # noqa: E402
-
-from gamepad_streams import raw, xpad  # noqa: E402
 
 PAD = "/dev/input/event-bench"
 PERIOD_S = 1.0 / CONTROL_HZ
@@ -75,7 +74,7 @@ class Wire:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             with self._lock:
-                for t, mc in reversed(self.sent):
+                for t, _mc in reversed(self.sent):
                     if t < t0:
                         break
                 hit = [t for t, mc in self.sent if t >= t0 and pred(mc)]

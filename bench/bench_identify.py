@@ -39,10 +39,10 @@ def _time(fn, repeat: int) -> float:
 def main() -> None:
     for n in (25, 100, 1000):
         data = _bench(n, 0.03, 0)
-        print(f"thrust fit, {n:5d} points: {1e3 * _time(lambda: fit_thrust(*data), 20):7.2f} ms")
+        print(f"thrust fit, {n:5d} points: {1e3 * _time(lambda data=data: fit_thrust(*data), 20):7.2f} ms")
     for n in (12, 40, 1000):
         data = _tank(n, 0.01, 0)
-        print(f"drag fit,   {n:5d} points: {1e3 * _time(lambda: fit_drag_axis(*data, 'surge'), 200):7.3f} ms")
+        print(f"drag fit,   {n:5d} points: {1e3 * _time(lambda data=data: fit_drag_axis(*data, 'surge'), 200):7.3f} ms")
 
     trials = 1000
     truth = np.array([0.373, 2.0, 0.8])

@@ -28,20 +28,19 @@ import statistics
 import sys
 import time
 from collections import defaultdict
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from _results import RESULTS, append_results, machine  # noqa: E402  (bench/ is the script's folder)
+from _results import RESULTS, append_results, machine
 
-from rov_hil.firmware_sim.board import Board  # noqa: E402
-from rov_hil.link.vehicle_link import VehicleLink  # noqa: E402
-from rov_hil.model import load_vehicle  # noqa: E402
-from rov_hil.link.pty_pair import SimVehicle, collect  # noqa: E402
-from rov_hil.telemetry import Attitude, ServoOutputRaw, SysStatus  # noqa: E402
-from rov_hil.sim.sensors import TELEMETRY_RATES_HZ, TelemetryPlan  # noqa: E402
-
-from rov_hil.link.mavlink_io import message_name  # noqa: E402
+from rov_hil.firmware_sim.board import Board
+from rov_hil.link.mavlink_io import message_name
+from rov_hil.link.pty_pair import SimVehicle, collect
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.model import load_vehicle
+from rov_hil.sim.sensors import TELEMETRY_RATES_HZ, TelemetryPlan
+from rov_hil.telemetry import Attitude, ServoOutputRaw, SysStatus
 
 BAR_MS = 30.0
 
@@ -177,15 +176,15 @@ def main() -> int:
         section = f"""
 ## Link: line share and command latency (bench/bench_link.py)
 
-{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; {machine()}; {a.baud} baud, emulated firmware on a pty pair, ground station through pyserial.
+{datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")}; {machine()}; {a.baud} baud, emulated firmware on a pty pair, ground station through pyserial.
 
 | figure | value | bar | verdict |
 |---|---|---|---|
-| telemetry plan, computed | {share * 100:.1f} % of the line ({share * a.baud / 10:.0f} B/s) | leaves room for commands and parameters | {'ok' if fits else 'MISS'} |
-| telemetry plan, measured | {m['share'] * 100:.1f} % ({m['bytes_per_s']:.0f} B/s per vehicle second) | | {'ok' if m['share'] < 0.8 else 'MISS'} |
-| parameter download during telemetry | {m['params']} parameters in {m['param_s']:.2f} s, telemetry skipped {'n/a' if drop is None else f'{drop:.1f} %'} | | ok |
-| MANUAL_CONTROL -> SERVO_OUTPUT_RAW, median | {med:.1f} ms | <= {BAR_MS:g} ms | {'ok' if med <= BAR_MS else 'MISS'} |
-| same, 99th percentile ({len(lat)} commands) | {p99:.1f} ms (p90 {pct(lat, 0.9):.1f}, max {worst:.1f}, min {min(lat):.1f}) | <= {BAR_MS:g} ms | {'ok' if p99 <= BAR_MS else 'MISS'} |
+| telemetry plan, computed | {share * 100:.1f} % of the line ({share * a.baud / 10:.0f} B/s) | leaves room for commands and parameters | {"ok" if fits else "MISS"} |
+| telemetry plan, measured | {m["share"] * 100:.1f} % ({m["bytes_per_s"]:.0f} B/s per vehicle second) | | {"ok" if m["share"] < 0.8 else "MISS"} |
+| parameter download during telemetry | {m["params"]} parameters in {m["param_s"]:.2f} s, telemetry skipped {"n/a" if drop is None else f"{drop:.1f} %"} | | ok |
+| MANUAL_CONTROL -> SERVO_OUTPUT_RAW, median | {med:.1f} ms | <= {BAR_MS:g} ms | {"ok" if med <= BAR_MS else "MISS"} |
+| same, 99th percentile ({len(lat)} commands) | {p99:.1f} ms (p90 {pct(lat, 0.9):.1f}, max {worst:.1f}, min {min(lat):.1f}) | <= {BAR_MS:g} ms | {"ok" if p99 <= BAR_MS else "MISS"} |
 """
         if a.note:
             section += f"\n{a.note}\n"

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from rov_hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre, plot_survey
 from rov_hil.model import load_vehicle
+from rov_hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre, plot_survey
 
 
 def _condensed(r) -> list[str]:

@@ -29,13 +29,19 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import append_results, machine  # noqa: E402
+import numpy as np
+from _results import append_results, machine
 
-import numpy as np  # noqa: E402
-
-from rov_hil.model import Simulator, initial_state, load_vehicle, plant_params, rk4_step, rk4_step_batch  # noqa: E402
-from rov_hil.model import batch_kernel  # noqa: E402
-from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch  # noqa: E402
+from rov_hil.model import (
+    Simulator,
+    batch_kernel,
+    initial_state,
+    load_vehicle,
+    plant_params,
+    rk4_step,
+    rk4_step_batch,
+)
+from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch
 
 BAR_BATCH_OVER_PEER = 400.0
 N_BATCH = 1024
@@ -46,8 +52,8 @@ def load_peer(path: Path):
     """The peer's REMUS 100 and attitudeEuler from an extracted copy; ImportError if not there."""
     src = path / "src"
     sys.path.insert(0, str(src if src.is_dir() else path))
-    from python_vehicle_simulator.lib.gnc import attitudeEuler  # noqa: PLC0415
-    from python_vehicle_simulator.vehicles.remus100 import remus100  # noqa: PLC0415
+    from python_vehicle_simulator.lib.gnc import attitudeEuler
+    from python_vehicle_simulator.vehicles.remus100 import remus100
 
     return remus100, attitudeEuler
 
@@ -128,7 +134,7 @@ def contenders(peer_path: Path | None) -> tuple[dict, list[str]]:
 
         def batch_chain_compiled(n=1000):
             # the demands held for 4 steps per call, as the survey's 50 Hz autopilot holds them
-            for j in range(n // 4):
+            for _j in range(n // 4):
                 c_state["x"] = batch_kernel.run_chain(plant_c, relays_c, c_state["x"], demands, c_state["k"], DT_S, 4)
                 c_state["k"] += 4
 
@@ -141,7 +147,7 @@ def contenders(peer_path: Path | None) -> tuple[dict, list[str]]:
 def measure(cands: dict, rounds: int) -> dict[str, list[float]]:
     """Rates per round, contenders interleaved within each round."""
     rates: dict[str, list[float]] = {k: [] for k in cands}
-    for name, (_, fn) in cands.items():  # warm-up (first-call costs out of the figures)
+    for _name, (_, fn) in cands.items():  # warm-up (first-call costs out of the figures)
         fn()
     for _ in range(rounds):
         for name, (work, fn) in cands.items():

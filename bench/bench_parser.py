@@ -31,11 +31,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
-
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
-from rov_hil.link.mavlink_io import Codec, FrameParser  # noqa: E402
 from rov_hil.link.fuzz_streams import ber_stream, rounds_stream  # noqa: E402
+from rov_hil.link.mavlink_io import Codec, FrameParser  # noqa: E402
 from rov_hil.telemetry import Attitude, CommandLong, Heartbeat  # noqa: E402
 
 CHUNK = 64

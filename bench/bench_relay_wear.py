@@ -125,13 +125,15 @@ def live(runs: int) -> list[dict]:
                       f"of {LIVE_SPEED:g}x, {r['wall_s']:.1f} s wall, load {r['load']:.1f}", flush=True)
     print("| script (live link, --speed 5) | error (mean / worst) | relay operations per minute (mean / worst) | bars |")
     print("|---|---|---|---|")
-    for name, (metric, unit, bar_e, bar_ops) in LIVE.items():
+    for name, (_metric, unit, bar_e, bar_ops) in LIVE.items():
         v = [r for r in rows if r["name"] == name]
         err = [r["error"] for r in v]
         ops = [r["ops_min"] for r in v]
         ok = max(err) <= bar_e and max(ops) <= bar_ops
-        print(f"| {name} ({len(v)} flights) | {np.mean(err):.3f} / {max(err):.3f} {unit} | {np.mean(ops):.0f} / "
-              f"{max(ops):.0f} | {bar_e:g} {unit}, {bar_ops:.0f}/min: {'pass' if ok else 'MISS'} |")
+        print(
+            f"| {name} ({len(v)} flights) | {np.mean(err):.3f} / {max(err):.3f} {unit} | {np.mean(ops):.0f} / "
+            f"{max(ops):.0f} | {bar_e:g} {unit}, {bar_ops:.0f}/min: {'pass' if ok else 'MISS'} |"
+        )
     return rows
 
 
@@ -140,10 +142,17 @@ def summarise(rows: list[dict]) -> dict:
     out: dict = {}
     for r in rows:
         out.setdefault((r["name"], r["label"], r["life_h"]), []).append(r)
-    return {k: {"error": float(np.mean([r["error"] for r in v])), "ops_min": float(np.mean([r["ops_min"] for r in v])),
-                "error_max": float(np.max([r["error"] for r in v])), "ops_max": float(np.max([r["ops_min"] for r in v])),
-                "changes_min": float(np.mean([r["changes_min"] for r in v])), "n": len(v)}
-            for k, v in out.items()}
+    return {
+        k: {
+            "error": float(np.mean([r["error"] for r in v])),
+            "ops_min": float(np.mean([r["ops_min"] for r in v])),
+            "error_max": float(np.max([r["error"] for r in v])),
+            "ops_max": float(np.max([r["ops_min"] for r in v])),
+            "changes_min": float(np.mean([r["changes_min"] for r in v])),
+            "n": len(v),
+        }
+        for k, v in out.items()
+    }
 
 
 def plot(summary: dict, path: str) -> None:
@@ -159,17 +168,35 @@ def plot(summary: dict, path: str) -> None:
         y = [v["error"] for _, v in pts]
         ax.plot(x, y, "o-", color="tab:blue", label="budget sweep (mean of seeds)")
         for i, (life, v) in enumerate(pts):  # labels alternate above and below: close points stay legible
-            ax.annotate(f"{life:g} h", (v["ops_min"], v["error"]), textcoords="offset points",
-                        xytext=(4, 6 if i % 2 == 0 else -12), fontsize=8)
+            ax.annotate(
+                f"{life:g} h",
+                (v["ops_min"], v["error"]),
+                textcoords="offset points",
+                xytext=(4, 6 if i % 2 == 0 else -12),
+                fontsize=8,
+            )
         d = next(v for k, v in summary.items() if k[0] == name and k[1] == DEFAULT)
         ax.plot([d["ops_min"]], [d["error"]], "*", ms=16, color="tab:red", label="default budget")
-        ax.errorbar([d["ops_min"]], [d["error"]], yerr=[[0], [d["error_max"] - d["error"]]],
-                    xerr=[[0], [d["ops_max"] - d["ops_min"]]], color="tab:red", capsize=3, lw=1)
+        ax.errorbar(
+            [d["ops_min"]],
+            [d["error"]],
+            yerr=[[0], [d["error_max"] - d["error"]]],
+            xerr=[[0], [d["ops_max"] - d["ops_min"]]],
+            color="tab:red",
+            capsize=3,
+            lw=1,
+        )
         b = next((v for k, v in summary.items() if k[0] == name and k[1] == BEFORE), None)
         if b is not None:
             ax.plot([b["ops_min"]], [b["error"]], "s", color="0.3", label="before the budget")
-            ax.annotate(f"before ({b['ops_min']:.0f}/min)", (b["ops_min"], b["error"]), textcoords="offset points",
-                        xytext=(-10, 8), fontsize=8, ha="right")
+            ax.annotate(
+                f"before ({b['ops_min']:.0f}/min)",
+                (b["ops_min"], b["error"]),
+                textcoords="offset points",
+                xytext=(-10, 8),
+                fontsize=8,
+                ha="right",
+            )
         bar_e, bar_ops = BARS[name]
         ax.axhline(bar_e, ls="--", color="tab:green", lw=1)
         ax.axvline(bar_ops, ls="--", color="tab:green", lw=1, label=f"bars: {bar_e:g} {unit}, {bar_ops:.0f}/min")
@@ -177,8 +204,13 @@ def plot(summary: dict, path: str) -> None:
         ax.set_yscale("log")
         ax.set_xlabel("relay operations per minute, all six relays (log)")
         ax.set_ylabel(f"{ERROR_METRIC[name]} [{unit}]")
-        ax.set_title({"survey": "Lawnmower survey (AUTO) in a 0.1 m/s cross current",
-                      "heading_hold": "Heading hold (STABILIZE) at half demand"}[name], fontsize=10)
+        ax.set_title(
+            {
+                "survey": "Lawnmower survey (AUTO) in a 0.1 m/s cross current",
+                "heading_hold": "Heading hold (STABILIZE) at half demand",
+            }[name],
+            fontsize=10,
+        )
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8, loc="upper right")
     fig.suptitle("Tracking against relay wear over the switching budget (target life of the relays)", fontsize=11)
@@ -192,18 +224,26 @@ def main() -> None:
     ap.add_argument("--plot", default=None)
     ap.add_argument("--seeds", default="5,1,2")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rows", default=None, metavar="JSON", help="save the flights' figures here (or read them, "
-                                                                  "with --replot)")
+    ap.add_argument(
+        "--rows", default=None, metavar="JSON", help="save the flights' figures here (or read them, with --replot)"
+    )
     ap.add_argument("--replot", action="store_true", help="plot from --rows without flying")
-    ap.add_argument("--live", type=int, default=0, metavar="N", help="also fly each closed-loop script N times over "
-                                                                     "the live link (one flight at a time)")
+    ap.add_argument(
+        "--live",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also fly each closed-loop script N times over the live link (one flight at a time)",
+    )
     ap.add_argument("--no-sweep", action="store_true", help="with --live: only the live flights")
     args = ap.parse_args()
     if args.live:
         from _results import machine
 
-        print(f"# live link: {machine()}, load average {os.getloadavg()[0]:.2f} at the start, "
-              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+        print(
+            f"# live link: {machine()}, load average {os.getloadavg()[0]:.2f} at the start, "
+            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+        )
         live(args.live)
         if args.no_sweep:
             return
@@ -220,22 +260,30 @@ def main() -> None:
                 json.dump(rows, f, indent=1)
     wall = time.perf_counter() - t0
     summary = summarise(rows)
-    print(f"# relay wear trade-off: seeds {seeds}, {len(rows)} flights in {wall:.0f} s on {args.workers} workers "
-          f"({platform.processor() or platform.machine()}, {platform.python_version()})")
-    print("| manoeuvre | budget (target life) | error (mean / worst) | relay operations per minute (mean / worst) "
-          "| thruster level changes per minute |")
+    print(
+        f"# relay wear trade-off: seeds {seeds}, {len(rows)} flights in {wall:.0f} s on {args.workers} workers "
+        f"({platform.processor() or platform.machine()}, {platform.python_version()})"
+    )
+    print(
+        "| manoeuvre | budget (target life) | error (mean / worst) | relay operations per minute (mean / worst) "
+        "| thruster level changes per minute |"
+    )
     print("|---|---|---|---|---|")
     for (name, label, life), v in sorted(summary.items(), key=lambda kv: (kv[0][0], kv[0][1] != BEFORE, kv[0][2])):
         unit = "m" if name == "survey" else "deg"
         tag = "before the budget" if label == BEFORE else f"{life:g} h" + (" (default)" if label == DEFAULT else "")
-        print(f"| {name} | {tag} | {v['error']:.3f} / {v['error_max']:.3f} {unit} | {v['ops_min']:.0f} / "
-              f"{v['ops_max']:.0f} | {v['changes_min']:.0f} |")
+        print(
+            f"| {name} | {tag} | {v['error']:.3f} / {v['error_max']:.3f} {unit} | {v['ops_min']:.0f} / "
+            f"{v['ops_max']:.0f} | {v['changes_min']:.0f} |"
+        )
     for r in rows:
         if r["seed"] == seeds[0] and r["label"] == DEFAULT:
             bar_e, bar_ops = BARS[r["name"]]
             ok = r["error"] <= bar_e and r["ops_min"] <= bar_ops
-            print(f"bar, seed {r['seed']}, {r['name']}: {r['error']:.3f} <= {bar_e:g} and {r['ops_min']:.0f} <= "
-                  f"{bar_ops:.0f}/min: {'pass' if ok else 'MISS'}")
+            print(
+                f"bar, seed {r['seed']}, {r['name']}: {r['error']:.3f} <= {bar_e:g} and {r['ops_min']:.0f} <= "
+                f"{bar_ops:.0f}/min: {'pass' if ok else 'MISS'}"
+            )
     if args.plot:
         plot(summary, args.plot)
         print(f"plot -> {args.plot}")

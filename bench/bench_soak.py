@@ -40,7 +40,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
+
 from rov_hil.firmware_sim.runner import rss_kb  # noqa: E402
+
 os.environ.setdefault("RERUN_ANALYTICS", "0")
 
 PATTERN = (  # (vehicle seconds, key); None: hands off (neutral MANUAL_CONTROL still flows)
@@ -63,13 +65,12 @@ def key_at(vehicle_s: float) -> str | None:
 
 async def soak(args, tmp: Path) -> dict:
     from rov_hil.cli.run import settle_heap
+    from rov_hil.console.app import build_app
+    from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.vehicle_link import VehicleLink
     from rov_hil.model import load_vehicle
-    from rov_hil.link.pty_pair import SimVehicle
-    from rov_hil.telemetry import Attitude, Heartbeat, StatusText
-
-    from rov_hil.console.app import build_app
     from rov_hil.recording import recorder_for_run
+    from rov_hil.telemetry import Attitude, Heartbeat, StatusText
 
     speed = args.speed
     vehicle = load_vehicle()
@@ -281,7 +282,9 @@ def report(res: dict, a: dict, args) -> str:
         f"{'' if args.no_recorder else ' and .rrd'} written; the pilot "
         f"armed and flew a one-minute pattern (forward, yaw, dive, climb, yaw back, hover) throughout. "
         f"{res['wall_s']:.0f} s wall, sampled every {args.sample_s:g} s; warm-up {a['warmup_wall_s']:.0f} s wall.",
-        "", "| figure | result | bar | verdict |", "|---|---|---|---|",
+        "",
+        "| figure | result | bar | verdict |",
+        "|---|---|---|---|",
         f"| ground station RSS after warm-up -> end | {mb(g['first']):.1f} -> {mb(g['last']):.1f} MB "
         f"({mb(g['growth']):+.1f} MB; spread {mb(g['spread']):.1f} MB; trend {a['gcs_slope_mb_per_wall_h']:+.1f} MB/h) | "
         f"<= 10 MB growth | {verdict(g['growth'] <= GROWTH_BAR_KB)} |",
@@ -306,7 +309,7 @@ def report(res: dict, a: dict, args) -> str:
         f"| console redraws | {a['redraw_hz']:.1f} Hz | >= 10 Hz | {verdict(a['redraw_hz'] >= 10)} |",
         f"| MANUAL_CONTROL per vehicle second | {a['controls_per_vehicle_s']:.1f} | | |",
         f"| failsafes during the flight (each followed by the pilot arming again) | {len(res['failsafe_texts'])} "
-        f"({', '.join(sorted(set(t.split(':')[0] for t in res['failsafe_texts']))) or 'none'}) | | |",
+        f"({', '.join(sorted({t.split(':')[0] for t in res['failsafe_texts']})) or 'none'}) | | |",
         f"| ground-station stalls: MANUAL_CONTROL gaps > 100 ms / > 150 ms wall (longest) | "
         f"{res['manual_gaps_over_100ms']} / {res['manual_gaps_over_150ms']} "
         f"({max(res['manual_gaps'] or [0]) * 1000:.0f} ms) | 150 ms wall = the 3 s pilot failsafe at {args.speed:g}x | |",
@@ -326,8 +329,11 @@ def main() -> int:
     ap.add_argument("--speed", type=float, default=20.0)
     ap.add_argument("--sample-s", type=float, default=2.0)
     ap.add_argument("--quick", action="store_true", help="2 minutes of vehicle time")
-    ap.add_argument("--no-recorder", action="store_true",
-                    help="the same without the Rerun recording (to tell its share of memory and stalls)")
+    ap.add_argument(
+        "--no-recorder",
+        action="store_true",
+        help="the same without the Rerun recording (to tell its share of memory and stalls)",
+    )
     ap.add_argument("--keep", type=Path, default=None, help="keep the .tlog/.rrd in this folder")
     ap.add_argument("--no-results", action="store_true", help="print only, do not append to bench/RESULTS.md")
     args = ap.parse_args()
@@ -339,7 +345,7 @@ def main() -> int:
         res = asyncio.run(soak(args, tmp))
         (tmp / "samples.json").write_text(json.dumps(res["samples"]))
     a = analyse(res, args)
-    print(json.dumps({k: v for k, v in a.items()}, indent=1))
+    print(json.dumps(dict(a.items()), indent=1))
     print("failsafe texts:", res["failsafe_texts"][:10])
     text = report(res, a, args)
     print(text)

@@ -32,7 +32,7 @@ class Progress:
         self.stream.write(f"\r{self.label} [{bar}] {frac * 100:5.1f}%  eta {eta:4.0f} s")
         self.stream.flush()
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -8,7 +8,6 @@ without loss; properties give SI values. Only rov_hil.link.mavlink_io turns thes
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 from rov_hil.core.servo import SERVO_NEUTRAL_US, SERVO_SPAN_US, level_to_servo_us, servo_us_to_level  # noqa: F401 (re-exported)
 
@@ -261,11 +260,11 @@ class OtherMessage:
     fields: dict = field(default_factory=dict)
 
 
-Record = Union[
-    Heartbeat, Attitude, ScaledImu, ScaledPressure2, LocalPositionNed, ServoOutputRaw, SysStatus,
-    VfrHud, StatusText, ManualControl, CommandLong, CommandAck, ParamValue, ParamSet,
-    ParamRequestList, ParamRequestRead, HilSensor, SetPositionTargetLocalNed, OtherMessage,
-]
+Record = (
+    Heartbeat | Attitude | ScaledImu | ScaledPressure2 | LocalPositionNed | ServoOutputRaw | SysStatus
+    | VfrHud | StatusText | ManualControl | CommandLong | CommandAck | ParamValue | ParamSet
+    | ParamRequestList | ParamRequestRead | HilSensor | SetPositionTargetLocalNed | OtherMessage
+)
 
 
 @dataclass(frozen=True)

@@ -37,26 +37,26 @@ class Script:
         self.rec = rec
         self.t = 0.0
 
-    def at(self, t_s: float) -> "Script":
+    def at(self, t_s: float) -> Script:
         self.t = t_s
         return self
 
-    def abs(self, name: str, value: int) -> "Script":
+    def abs(self, name: str, value: int) -> Script:
         self.rec.events.append((self.t, EV_ABS, A[name], value))
         return self
 
-    def key(self, name: str, value: int) -> "Script":
+    def key(self, name: str, value: int) -> Script:
         self.rec.events.append((self.t, EV_KEY, K[name], value))
         return self
 
-    def syn(self) -> "Script":
+    def syn(self) -> Script:
         self.rec.events.append((self.t, EV_SYN, SYN_REPORT, 0))
         return self
 
-    def unplug(self) -> "Script":
+    def unplug(self) -> Script:
         self.rec.events.append((self.t, "unplug"))
         return self
 
-    def replug(self) -> "Script":
+    def replug(self) -> Script:
         self.rec.events.append((self.t, "replug"))
         return self

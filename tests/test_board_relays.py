@@ -21,6 +21,9 @@ import time
 import pytest
 
 from rov_hil.link.pty_pair import collect
+from rov_hil.simboard import board_link, check_contacts, levels_from_pins
+from rov_hil.simboard.relays import enable_bit, reverse_bit
+from rov_hil.simboard.testing import require_toolchain
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -29,9 +32,6 @@ from rov_hil.telemetry import (
     StatusText,
     SysStatus,
 )
-from rov_hil.simboard import board_link, check_contacts, levels_from_pins
-from rov_hil.simboard.relays import enable_bit, reverse_bit
-from rov_hil.simboard.testing import require_toolchain
 
 ENABLE_MASK = enable_bit(0) | enable_bit(1) | enable_bit(2)
 GYRO_ACCEL, MAG, PRESSURE = 0x3, 0x4, 0x8
@@ -100,7 +100,7 @@ def test_servo_output_raw_reports_the_pins_at_every_change(flown):
         if i < 0:
             continue
         assert levels_from_pins(pins[i].pins) == s.levels, (s, pins[i], offset)
-        assert {v for v in s.servo_us[:3]} <= {1100, 1500, 1900}
+        assert set(s.servo_us[:3]) <= {1100, 1500, 1900}
     # Every ENABLE change was reported in its own tick, stamped with the pin write.
     stamps = sorted(s.time_usec + offset for s in change_reports)
     for ev in enable_changes:
@@ -211,8 +211,8 @@ def test_with_no_sensor_on_the_bus_the_board_boots_names_them_and_refuses_to_arm
 
 def test_with_no_sensor_on_the_bus_hil_sensor_lets_it_arm():
     require_toolchain()
-    from rov_hil.sim.hil_bridge import HilBridge
     from rov_hil.model import load_vehicle
+    from rov_hil.sim.hil_bridge import HilBridge
 
     with board_link(imu=False, baro=False, sensors="hil") as (board, link):
         bridge = HilBridge(link, load_vehicle())

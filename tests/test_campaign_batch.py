@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 from rov_hil.campaign.batch_flight import fly_programme_batch, fly_survey_batch
 from rov_hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
 from rov_hil.control.mission import lawnmower, survey_errors
-from rov_hil.sim.manoeuvres import with_current
 from rov_hil.model import Simulator, initial_state
 from rov_hil.model.batch_chain import RelayBankBatch
 from rov_hil.model.programmes import programme
 from rov_hil.model.relays import RelayBank
+from rov_hil.sim.manoeuvres import with_current
 
 
 @settings(max_examples=25, deadline=None)

@@ -32,9 +32,27 @@ def flights(tmp_path_factory) -> list[Path]:
     procs = []
     for i, (prog, secs) in enumerate((("mixed", 30), ("mixed", 24), ("steps", 30), ("mixed", 26))):
         path = d / f"pool_{i}.tlog"
-        procs.append(subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "sim", "--programme", prog, "--duration",
-                                       str(secs), "--seed", str(i + 1), "--out", str(path)], env=ENV,
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE))
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "rov_hil.cli.main",
+                    "sim",
+                    "--programme",
+                    prog,
+                    "--duration",
+                    str(secs),
+                    "--seed",
+                    str(i + 1),
+                    "--out",
+                    str(path),
+                ],
+                env=ENV,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+            )
+        )
         out.append(path)
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stderr.read()
@@ -60,7 +78,7 @@ def test_every_flight_diagnosed_into_its_folder_a_broken_one_recorded_and_resume
     for name in ("pool_0", "pool_1"):
         r = rows[name]
         assert r["ok"] and r["verdict"] and r["gap_before"] > 0 and r["duration_s"] > 20
-        assert r["date"] is not None and r["vehicle"] == "AMC ROV-IV" or r["vehicle"]
+        assert (r["date"] is not None and r["vehicle"] == "AMC ROV-IV") or r["vehicle"]
         js = json.loads((out / name / "report.json").read_text())  # the diagnosis's own folder, as hil diagnose
         assert js["effect"] == r["verdict"]
         assert (out / name / "vehicle.toml").exists() and (out / name / "report.md").exists()
@@ -97,22 +115,50 @@ def test_an_existing_cluster_and_a_worker_killed_mid_campaign(flights, tmp_path)
     client = None
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)]
+    procs = [
+        subprocess.Popen(
+            [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            env=ENV,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    ]
     try:
         for _ in range(2):
             # --no-nanny: a killed worker stays dead (a nanny would restart it)
-            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-nanny",
-                                           "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL,
-                                          stderr=subprocess.DEVNULL, start_new_session=True))
+            procs.append(
+                subprocess.Popen(
+                    [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+                    env=ENV,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
+            )
         client = Client(address, timeout=60)
         client.wait_for_workers(2, timeout=60)
         pids = client.run(os.getpid)  # worker address -> its process
         out = tmp_path / "camp"
-        run = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "campaign", "diagnose", *map(str, flights),
-                                "--out", str(out), "--scheduler", address, "--no-rrd"], env=ENV,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        run = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "rov_hil.cli.main",
+                "campaign",
+                "diagnose",
+                *map(str, flights),
+                "--out",
+                str(out),
+                "--scheduler",
+                address,
+                "--no-rrd",
+            ],
+            env=ENV,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         victim = None
         deadline = time.monotonic() + 120
         while victim is None and time.monotonic() < deadline and run.poll() is None:

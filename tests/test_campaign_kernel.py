@@ -10,12 +10,13 @@ import pytest
 from rov_hil.campaign.batch_flight import fly_survey_batch
 from rov_hil.control.autopilot import AutopilotParams
 from rov_hil.control.mission import lawnmower
-from rov_hil.model import initial_state
-from rov_hil.model import batch_kernel
+from rov_hil.model import batch_kernel, initial_state
 from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch
 from rov_hil.sim.manoeuvres import with_current
 
-pytestmark = pytest.mark.skipif(not batch_kernel.available(), reason="numba not installed (a dependency: pip install numba)")
+pytestmark = pytest.mark.skipif(
+    not batch_kernel.available(), reason="numba not installed (a dependency: pip install numba)"
+)
 
 
 def _fleet(vehicle):
@@ -68,13 +69,16 @@ def test_a_survey_on_the_compiled_kernel_gives_the_numpy_metrics(vehicle):
 
 
 def _with_extra(vehicle):
-    return dataclasses.replace(vehicle, effects=vehicle.effects.with_effect(
-        "extra_force", {"sway.sin_roll": -0.3, "yaw.u_abs_u": 0.4}))
+    return dataclasses.replace(
+        vehicle, effects=vehicle.effects.with_effect("extra_force", {"sway.sin_roll": -0.3, "yaw.u_abs_u": 0.4})
+    )
 
 
 def _tethered(vehicle):
-    return dataclasses.replace(vehicle, effects=vehicle.effects.with_effect(
-        "tether_drag", {"coefficient_N_s2_m3": 1.0, "anchor_north_m": -2.0}))
+    return dataclasses.replace(
+        vehicle,
+        effects=vehicle.effects.with_effect("tether_drag", {"coefficient_N_s2_m3": 1.0, "anchor_north_m": -2.0}),
+    )
 
 
 def test_what_the_kernel_cannot_run_is_said(vehicle):
@@ -111,8 +115,9 @@ def test_the_compiled_replay_plant_flies_every_extra_force_term_as_numpy(vehicle
     rng = np.random.default_rng(8)
     fleet = [vehicle]
     for _ in range(4):
-        table = {f"{DOFS[rng.integers(6)]}.{TERMS[j].name}": float(rng.normal(0.0, 0.05))
-                 for j in STATE_TERMS + INPUT_TERMS}
+        table = {
+            f"{DOFS[rng.integers(6)]}.{TERMS[j].name}": float(rng.normal(0.0, 0.05)) for j in STATE_TERMS + INPUT_TERMS
+        }
         fleet.append(dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("extra_force", table)))
     n = 2 * len(fleet)
     vehicles = [fleet[i % len(fleet)] for i in range(n)]
@@ -120,9 +125,11 @@ def test_the_compiled_replay_plant_flies_every_extra_force_term_as_numpy(vehicle
     x0 = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.1, 0.05, 0.3)))[:, None], (1, n))
     x0[7:13] += rng.normal(0.0, 0.05, (6, n))
     volts = rng.choice([-12.0, 0.0, 12.0], size=(steps, 3, n))
-    inputs = {"time_s": np.tile(0.02 * np.arange(steps)[:, None], (1, n)),
-              "supply_sag_V": rng.uniform(0.0, 1.0, (steps, n)),
-              **{f"relay_{t}": volts[:, k, :] / 12.0 for k, t in enumerate(("port", "starboard", "vertical"))}}
+    inputs = {
+        "time_s": np.tile(0.02 * np.arange(steps)[:, None], (1, n)),
+        "supply_sag_V": rng.uniform(0.0, 1.0, (steps, n)),
+        **{f"relay_{t}": volts[:, k, :] / 12.0 for k, t in enumerate(("port", "starboard", "vertical"))},
+    }
     a = simulate_batch(x0, volts, 0.02, vehicles, inputs=inputs, kernel="numpy")
     b = simulate_batch(x0, volts, 0.02, vehicles, inputs=inputs, kernel="compiled")
     assert np.allclose(a, b, rtol=0, atol=1e-10)

@@ -42,7 +42,7 @@ def _record(i: int, date: dt.datetime, gain: float) -> dict:
 
 
 def test_a_port_thruster_that_weakens_week_by_week_shows_as_a_falling_trend(tmp_path):
-    start = dt.datetime(2026, 9, 1, 10, tzinfo=dt.timezone.utc)
+    start = dt.datetime(2026, 9, 1, 10, tzinfo=dt.UTC)
     records = [_record(i, start + dt.timedelta(days=7 * i), 1.0 - 0.004 * 7 * i + 0.005 * (-1) ** i)
                for i in range(10)]
     records.append({"ok": False, "id": "week10", "flight": "/logs/week10.tlog", "error": "UserError: no ATTITUDE"})

@@ -102,8 +102,8 @@ samples = 2
 def valid_files(tmp_path_factory) -> dict[str, bytes]:
     """The bytes of one valid file of each kind a command reads."""
     from rov_hil.control.mission import dump_mission, lawnmower
-    from rov_hil.model.vehicle import default_vehicle_path
     from rov_hil.link.signing import KEY_BYTES
+    from rov_hil.model.vehicle import default_vehicle_path
 
     d = tmp_path_factory.mktemp("valid")
     with _quiet():
@@ -226,7 +226,7 @@ def run_in_process(argv: list[str]) -> tuple[int, str]:
                 code = exc.code if isinstance(exc.code, int) else 2
             except Hung:
                 raise
-            except BaseException as exc:  # noqa: BLE001 - a traceback is the defect under test
+            except BaseException as exc:
                 import traceback
 
                 traceback.print_exc(file=err)
@@ -291,7 +291,7 @@ def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
         key = _key(action)
         t = action.type
 
-        def with_value(*value: str) -> list[str]:
+        def with_value(*value: str, key=key, action=action) -> list[str]:
             inv = Invocation(base.words, dict(base.values), list(base.positionals))
             inv.values[key] = list(value)
             if isinstance(action.nargs, int) and action.nargs > 1 and len(value) == 1:
@@ -426,11 +426,15 @@ def test_numbers_outside_their_bounds_are_refused(words, key, data, tmp_path_fac
     low = t.above if t.above is not None else t.at_least
     choices = []
     if low is not None:
-        below = st.integers(max_value=int(low) - 1) if t.kind is int else st.floats(max_value=low, exclude_max=t.at_least is not None, allow_nan=False)
+        below = (st.integers(max_value=int(low) - 1) if t.kind is int
+                 else st.floats(max_value=low, exclude_max=t.at_least is not None, allow_nan=False))
         choices.append(below)
     if t.at_most is not None:
-        choices.append(st.integers(min_value=int(t.at_most) + 1) if t.kind is int
-                       else st.floats(min_value=t.at_most, exclude_min=True, allow_nan=False))
+        choices.append(
+            st.integers(min_value=int(t.at_most) + 1)
+            if t.kind is int
+            else st.floats(min_value=t.at_most, exclude_min=True, allow_nan=False)
+        )
     if not choices:
         return
     value = data.draw(st.one_of(*choices))
@@ -472,8 +476,14 @@ def test_representative_refusals_as_real_processes(tmp_path, valid_files):
     failures = []
     for argv, names in _subprocess_cases(tmp_path, valid_files):
         before = snapshot(tmp_path)
-        proc = subprocess.run([str(HIL), *argv], cwd=tmp_path, capture_output=True, text=True, timeout=TIMEOUT_S,
-                              env={**os.environ, "RERUN_ANALYTICS": "0"})
+        proc = subprocess.run(
+            [str(HIL), *argv],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+            env={**os.environ, "RERUN_ANALYTICS": "0"},
+        )
         try:
             assert_refused(argv, tmp_path, names, proc.returncode, proc.stderr, before)
         except AssertionError as exc:
@@ -498,5 +508,6 @@ def test_each_command_module_registers_the_command_of_its_own_name():
         parser = build_parser(module.rsplit(".", 1)[1])
         sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         assert list(sub.choices) == [module.rsplit(".", 1)[1]]
-    assert sorted(next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices) \
-        == sorted(m.rsplit(".", 1)[1] for m in COMMAND_MODULES)
+    assert sorted(
+        next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
+    ) == sorted(m.rsplit(".", 1)[1] for m in COMMAND_MODULES)

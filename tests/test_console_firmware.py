@@ -13,11 +13,6 @@ import time
 
 import pytest
 
-from rov_hil.link.vehicle_link import VehicleLink
-from rov_hil.model.vehicle import load_vehicle
-from rov_hil.link.pty_pair import SimVehicle
-from rov_hil.telemetry import ManualControl, ScaledPressure2, ServoOutputRaw, SysStatus
-
 from rov_hil.console.app import build_app
 from rov_hil.console.widgets import (
     AttitudeIndicator,
@@ -30,6 +25,10 @@ from rov_hil.console.widgets import (
     StatusPanel,
     ThrusterPanel,
 )
+from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.model.vehicle import load_vehicle
+from rov_hil.telemetry import ManualControl, ScaledPressure2, ServoOutputRaw, SysStatus
 
 SIZE = (120, 36)
 

@@ -2,6 +2,7 @@
 
 import math
 
+from rov_hil.console.state import VehicleState
 from rov_hil.link.records import LinkHealth
 from rov_hil.telemetry import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -20,8 +21,6 @@ from rov_hil.telemetry import (
     SysStatus,
     pressure_from_depth_hPa,
 )
-
-from rov_hil.console.state import VehicleState
 
 
 def hb(mode="MANUAL", armed=False, status=MAV_STATE_STANDBY):

@@ -11,8 +11,8 @@ import pytest
 from rov_hil.control.autopilot import Autopilot, NavState, PilotInput, mix
 from rov_hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
 from rov_hil.control.pid import Pid, PidGains
-from rov_hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre
 from rov_hil.model import load_vehicle
+from rov_hil.sim.manoeuvres import MANOEUVRES, fly_manoeuvre
 
 CROSS_CURRENT = 0.1  # m/s east, across the survey's north-south lanes
 
@@ -114,8 +114,26 @@ def test_every_manoeuvre_prints_named_metrics(tmp_path):
 
 def test_sim_manoeuvre_command_prints_metrics_and_plots(tmp_path):
     png, tlog = tmp_path / "survey.png", tmp_path / "survey.tlog"
-    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "sim", "--manoeuvre", "survey", "--current", "0", "0.1",
-                           "--plot", str(png), "--out", str(tlog)], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rov_hil.cli.main",
+            "sim",
+            "--manoeuvre",
+            "survey",
+            "--current",
+            "0",
+            "0.1",
+            "--plot",
+            str(png),
+            "--out",
+            str(tlog),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "cross-track RMSE: " in proc.stdout
     assert png.stat().st_size > 10_000 and tlog.stat().st_size > 100_000
@@ -140,7 +158,7 @@ def test_a_heading_correction_finer_than_a_pulse_rides_on_a_surge_edge_at_no_ope
     lag = [k for k, r in enumerate(rows) if r[1] != r[2]]
     assert lag and all(rows[k][1] > rows[k][2] for k in lag)  # port leads: a turn to starboard
     # Only at surge edges, so one 20 ms tick each: finer than any pulse could be.
-    assert all(rows[k][3] != rows[k - 1][3] for k in lag) and 0.02 < steer.params.min_pulse_s
+    assert all(rows[k][3] != rows[k - 1][3] for k in lag) and steer.params.min_pulse_s > 0.02
     # Each thruster switches exactly when the surge does: the correction adds no operation.
     assert _level_changes(port) == _level_changes(stbd) == _level_changes(surge) > 0
     # ... and while it is wanted, the surge's edge comes early (within its hysteresis).

@@ -11,8 +11,8 @@ import pytest
 from rov_hil.diagnose.data import prepare
 from rov_hil.diagnose.follows import follows, follows_words
 from rov_hil.diagnose.outside import EXPECTED_TERMS, OUTSIDE_EFFECTS, draw_outside, fly_outside
-from rov_hil.diagnose.segments import plan_segments
 from rov_hil.diagnose.regression import find_terms, sparse_terms
+from rov_hil.diagnose.segments import plan_segments
 from rov_hil.diagnose.terms import ResidualForces, residual_forces
 from rov_hil.link.flightlog import read_flight
 from rov_hil.model import load_vehicle

@@ -40,5 +40,5 @@ def test_a_tied_parameter_takes_its_partners_value():
 
 
 def test_the_damping_candidate_carries_both_terms_of_every_degree_of_freedom():
-    assert DAMPING_PARAMS == tuple(f"{d}_{k}" for d in ("surge", "sway", "heave", "roll", "pitch", "yaw")
-                                   for k in ("linear", "quadratic"))
+    assert tuple(f"{d}_{k}" for d in ("surge", "sway", "heave", "roll", "pitch", "yaw")
+                                   for k in ("linear", "quadratic")) == DAMPING_PARAMS

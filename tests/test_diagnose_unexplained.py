@@ -64,7 +64,16 @@ def test_the_found_term_flies_in_hil_sim_and_its_replay_follows_the_flight(diagn
     if not (tmp / "out" / "vehicle.toml").exists():
         write_report(d, tmp / "out", rrd=False)
     for name, vehicle in (("nominal", None), ("found", tmp / "out" / "vehicle.toml")):
-        args = [sys.executable, "-m", "rov_hil.cli.main", "sim", "--inputs", str(truth.path), "--out", str(tmp / f"{name}.tlog")]
+        args = [
+            sys.executable,
+            "-m",
+            "rov_hil.cli.main",
+            "sim",
+            "--inputs",
+            str(truth.path),
+            "--out",
+            str(tmp / f"{name}.tlog"),
+        ]
         if vehicle is not None:
             args += ["--vehicle", str(vehicle)]
         subprocess.run(args, check=True, capture_output=True, env=ENV, timeout=300)

@@ -112,8 +112,8 @@ def test_replaying_a_noise_free_flight_at_the_diagnosis_step_leaves_far_less_tha
     from rov_hil.link.flightlog import read_flight
     from rov_hil.model.programmes import programme
     from rov_hil.model.simulator import initial_state
-    from rov_hil.sim.simflight import fly_programme
     from rov_hil.sim.sensors import SensorNoise
+    from rov_hil.sim.simflight import fly_programme
 
     vehicle = load_vehicle()
     path = tmp_path / "clean.tlog"

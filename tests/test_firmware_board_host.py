@@ -47,7 +47,12 @@ def _build_lock():
 
 def _make(*target: str, timeout: float = 600) -> subprocess.CompletedProcess:
     with _build_lock():
-        return subprocess.run(["make", "--no-print-directory", "-C", str(FIRMWARE), *target], capture_output=True, text=True, timeout=timeout)
+        return subprocess.run(
+            ["make", "--no-print-directory", "-C", str(FIRMWARE), *target],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
 
 
 def test_the_image_builds_and_its_static_ram_fits_the_budget():
@@ -99,13 +104,20 @@ def test_the_firmware_relay_logic_is_the_models(mode):
     cycle = 1.2 if mode == "synchronous" else 0.2
     budget = load_vehicle().relay_budget
     assert (budget.enable_rated_ops, budget.reverse_rated_ops, budget.target_life_h, budget.priority) == (
-        100000.0, 100000.0, 10.0, "wear"), "the firmware's budget constants are the packaged vehicle's"
-    model = RelayBank(3, min_dwell_s=dwell, mode=mode, on_threshold=on, off_threshold=off, cycle_s=cycle,
-                      budget=budget)
-    share = float(re.search(r"RELAY_MIN_PULSE_OF_CYCLE = ([0-9.]+)f;", (FIRMWARE / "src" / "relays.h").read_text()).group(1))
+        100000.0,
+        100000.0,
+        10.0,
+        "wear",
+    ), "the firmware's budget constants are the packaged vehicle's"
+    model = RelayBank(3, min_dwell_s=dwell, mode=mode, on_threshold=on, off_threshold=off, cycle_s=cycle, budget=budget)
+    share = float(
+        re.search(r"RELAY_MIN_PULSE_OF_CYCLE = ([0-9.]+)f;", (FIRMWARE / "src" / "relays.h").read_text()).group(1)
+    )
     assert model.min_pulse_s == pytest.approx(max(dwell, share * cycle)), (
-        f"the model's synchronous minimum pulse is {model.min_pulse_s:g} s, the firmware's max(dwell, {share:g} x cycle): "
-        "update RELAY_MIN_PULSE_OF_CYCLE in firmware/src/relays.h")
+        f"the model's synchronous minimum pulse is {model.min_pulse_s:g} s, "
+        f"the firmware's max(dwell, {share:g} x cycle): "
+        "update RELAY_MIN_PULSE_OF_CYCLE in firmware/src/relays.h"
+    )
     code = {"proportional": 0, "threshold": 1, "synchronous": 2}[mode]
     vertical = mode == "synchronous"
     if vertical:
@@ -122,8 +134,10 @@ def test_the_firmware_relay_logic_is_the_models(mode):
             # Steps, sign changes and full levels, the cases the relay logic branches on. (Demands
             # such as 0.5 or 0.75 make the error integral land exactly on a hysteresis, where
             # float32 and float64 round to different sides: the same algorithm, a tick apart.)
-            demands = [rng.choice((-1.0, 0.0, 1.0, rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-0.2, 0.2)))
-                       for _ in range(3)]
+            demands = [
+                rng.choice((-1.0, 0.0, 1.0, rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-0.2, 0.2)))
+                for _ in range(3)
+            ]
         if k % 1500 == 1499:
             lines.append(f"{t_ms} off")
             expected.append(model.force(t_ms / 1000.0, (0, 0, 0)))
@@ -145,20 +159,32 @@ def test_the_image_boots_on_an_emulated_atmega2560_with_no_sensor_and_says_so():
     _require_toolchain("simavr")
     assert _make().returncode == 0
     try:
-        out = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(FIRMWARE / "build" / "rov.elf")],
-                             capture_output=True, timeout=4)
+        out = subprocess.run(
+            ["simavr", "-m", "atmega2560", "-f", "16000000", str(FIRMWARE / "build" / "rov.elf")],
+            capture_output=True,
+            timeout=4,
+        )
         text = out.stdout + out.stderr
     except subprocess.TimeoutExpired as exc:  # simavr runs until stopped
         text = (exc.stdout or b"") + (exc.stderr or b"")
-    for words in (b"ROV board 1.0 ready", b"IMU missing: no MPU-9250 at 0x68", b"Depth sensor missing: no MS5837 at 0x76"):
+    for words in (
+        b"ROV board 1.0 ready",
+        b"IMU missing: no MPU-9250 at 0x68",
+        b"Depth sensor missing: no MS5837 at 0x76",
+    ):
         assert words in text, f"{words!r} not in the emulated board's UART output"
 
 
 def _logic(lines: list[str]) -> list[tuple[float, ...]]:
     out = _make("logic-trace")
     assert out.returncode == 0, out.stderr
-    run = subprocess.run([str(FIRMWARE / "build" / "logic-trace")], input="\n".join(lines) + "\n",
-                         capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [str(FIRMWARE / "build" / "logic-trace")],
+        input="\n".join(lines) + "\n",
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, run.stderr
     return [tuple(float(v) for v in ln.split()) for ln in run.stdout.splitlines()]
 
@@ -181,8 +207,14 @@ def test_the_firmware_attitude_filter_is_firmware_sims():
         t = k * 0.02
         rates = (0.4 * math.sin(0.7 * t), 0.3 * math.cos(0.5 * t), 0.6 * math.sin(0.2 * t))
         roll, pitch, yaw = roll + 0.02 * rates[0], pitch + 0.02 * rates[1], yaw + 0.02 * rates[2]
-        cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                                  math.cos(yaw), math.sin(yaw))
+        cr, sr, cp, sp, cy, sy = (
+            math.cos(roll),
+            math.sin(roll),
+            math.cos(pitch),
+            math.sin(pitch),
+            math.cos(yaw),
+            math.sin(yaw),
+        )
         g = 9.80665
         acc = (g * sp + rng.gauss(0, 0.03), -g * sr * cp + rng.gauss(0, 0.03), -g * cr * cp + rng.gauss(0, 0.03))
         mn, me, md = EARTH_FIELD_NED_GAUSS
@@ -213,11 +245,26 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
     py = Autopilot(params)
     rng = random.Random(8)
     modes = {0: "STABILIZE", 2: "ALT_HOLD", 9: "SURFACE"}
-    gains = (params.depth_kp, params.depth_ki, params.depth_kd, params.depth_boundary_m, params.depth_deadzone,
-             params.heading_kp, params.heading_ki, params.heading_kd, params.heading_boundary_rad,
-             params.heading_deadzone, params.surface_depth_m, params.steer_timed, params.steer_band_rad,
-             params.steer_lead_s, params.steer_gap_s, params.steer_surge_cycle_s, params.steer_turn_rad,
-             params.pivot_turn_rad)
+    gains = (
+        params.depth_kp,
+        params.depth_ki,
+        params.depth_kd,
+        params.depth_boundary_m,
+        params.depth_deadzone,
+        params.heading_kp,
+        params.heading_ki,
+        params.heading_kd,
+        params.heading_boundary_rad,
+        params.heading_deadzone,
+        params.surface_depth_m,
+        params.steer_timed,
+        params.steer_band_rad,
+        params.steer_lead_s,
+        params.steer_gap_s,
+        params.steer_surge_cycle_s,
+        params.steer_turn_rad,
+        params.pivot_turn_rad,
+    )
     lines, expected = ["G " + " ".join(repr(float(v)) for v in gains)], []
     mode = 2
     depth, yaw = 1.0, 0.2
@@ -234,7 +281,9 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
         yaw = (yaw + 0.002 * math.cos(k / 70.0) + math.pi) % (2 * math.pi) - math.pi
         rate, yaw_rate = math.cos(k / 90.0), 0.4 * math.cos(k / 70.0)
         lines.append(f"C {mode} {t_ms} {depth!r} {rate!r} {yaw!r} {yaw_rate!r} {x} {z} {r}")
-        pilot = PilotInput(max(-1.0, min(1.0, x / 1000)), max(-1.0, min(1.0, r / 1000)), max(-1.0, min(1.0, (z - 500) / 500)))
+        pilot = PilotInput(
+            max(-1.0, min(1.0, x / 1000)), max(-1.0, min(1.0, r / 1000)), max(-1.0, min(1.0, (z - 500) / 500))
+        )
         expected.append(py.update(modes[mode], NavState(t_ms / 1000.0, depth, rate, yaw, yaw_rate), pilot))
     got = _logic(lines)
     assert len(got) == len(expected)
@@ -250,8 +299,15 @@ def test_the_firmware_refuses_switch_ons_its_relay_budget_cannot_pay_for_as_the_
     from rov_hil.model import load_vehicle
 
     assert _make("relay-trace").returncode == 0
-    model = RelayBank(3, min_dwell_s=0.05, mode="threshold", on_threshold=0.5, off_threshold=0.25, cycle_s=1.2,
-                      budget=load_vehicle().relay_budget)
+    model = RelayBank(
+        3,
+        min_dwell_s=0.05,
+        mode="threshold",
+        on_threshold=0.5,
+        off_threshold=0.25,
+        cycle_s=1.2,
+        budget=load_vehicle().relay_budget,
+    )
     lines, expected = ["1 0.05 0.5 0.25 1.2 1"], []
     for k in range(12000):
         t_ms = 5 * k
@@ -284,18 +340,43 @@ def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
     assert len(board) >= 40, "the table was not found in params.cpp"
     sim = {s.name: s for s in param_specs(load_vehicle(), 1.0, True)}
     # The board's own, and firmware_sim's that need a position source or a simulated plant.
-    board_only = {"AHRS_DECL_DEG", "BATT_DIV_RATIO", "BATT_VREF_V", "BATT_ARM_V", "COMPASS_OFS_X", "COMPASS_OFS_Y",
-                  "COMPASS_OFS_Z", "LOOP_MAX_US", "LOOP_IDLE_PCT", "STACK_FREE_B", "RESET_CAUSE"}
-    sim_only = {"SIM_SPEED", "POS_KP", "LOS_LOOKAHEAD_M", "LOS_INT_GAIN", "DRIFT_FILTER_S", "AUTO_STEER_TIMED",
-                "AUTO_FULL_THR"}
-    assert set(board) - set(sim) <= board_only, f"board parameters firmware_sim lacks: {set(board) - set(sim) - board_only}"
-    assert set(sim) - set(board) <= sim_only, f"firmware_sim parameters the board lacks: {set(sim) - set(board) - sim_only}"
+    board_only = {
+        "AHRS_DECL_DEG",
+        "BATT_DIV_RATIO",
+        "BATT_VREF_V",
+        "BATT_ARM_V",
+        "COMPASS_OFS_X",
+        "COMPASS_OFS_Y",
+        "COMPASS_OFS_Z",
+        "LOOP_MAX_US",
+        "LOOP_IDLE_PCT",
+        "STACK_FREE_B",
+        "RESET_CAUSE",
+    }
+    sim_only = {
+        "SIM_SPEED",
+        "POS_KP",
+        "LOS_LOOKAHEAD_M",
+        "LOS_INT_GAIN",
+        "DRIFT_FILTER_S",
+        "AUTO_STEER_TIMED",
+        "AUTO_FULL_THR",
+    }
+    assert set(board) - set(sim) <= board_only, (
+        f"board parameters firmware_sim lacks: {set(board) - set(sim) - board_only}"
+    )
+    assert set(sim) - set(board) <= sim_only, (
+        f"firmware_sim parameters the board lacks: {set(sim) - set(board) - sim_only}"
+    )
     for name in set(board) & set(sim):
         default, lo, hi, whole, read_only = board[name]
         spec = sim[name]
-        assert read_only == spec.read_only, f"{name}: read-only {read_only} on the board, {spec.read_only} in firmware_sim"
+        assert read_only == spec.read_only, (
+            f"{name}: read-only {read_only} on the board, {spec.read_only} in firmware_sim"
+        )
         if read_only:
             continue
         assert (default, lo, hi) == pytest.approx((spec.default, spec.lo, spec.hi), rel=1e-6), (
-            f"{name}: board {default:g} in {lo:g}..{hi:g}, firmware_sim {spec.default:g} in {spec.lo:g}..{spec.hi:g}")
+            f"{name}: board {default:g} in {lo:g}..{hi:g}, firmware_sim {spec.default:g} in {spec.lo:g}..{spec.hi:g}"
+        )
         assert whole == spec.integer, f"{name}: whole numbers only on one side"

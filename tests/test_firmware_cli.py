@@ -37,8 +37,13 @@ def test_the_firmware_speaks_on_a_device_path_and_stops_after_its_duration():
     (["--port", "fd:0", "--speed", "0"], "firmware_sim: --speed must be positive"),
 ])
 def test_bad_firmware_options_are_one_line_and_exit_2(args, message):
-    out = subprocess.run([sys.executable, "-m", "rov_hil.firmware_sim", *args], capture_output=True, text=True, timeout=30,
-                         stdin=subprocess.DEVNULL)
+    out = subprocess.run(
+        [sys.executable, "-m", "rov_hil.firmware_sim", *args],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        stdin=subprocess.DEVNULL,
+    )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(message), out.stderr

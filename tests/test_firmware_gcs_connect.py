@@ -153,6 +153,11 @@ def test_a_claimed_mission_capability_is_real_the_uploaded_mission_comes_back(li
     upload_mission(link, mission)
     down = mission_download(link)
     sent = mission_to_items(mission)
-    assert [(i.seq, i.command, i.frame, i.x, i.y) for i in down] == [(i.seq, i.command, i.frame, i.x, i.y) for i in sent]
+    def fields(items):
+        return [(i.seq, i.command, i.frame, i.x, i.y) for i in items]
+
+    assert fields(down) == fields(sent)
     # z and the params travel as float32
-    assert [v for i in down for v in (i.z, *i.params)] == pytest.approx([v for i in sent for v in (i.z, *i.params)], rel=1e-6)
+    assert [v for i in down for v in (i.z, *i.params)] == pytest.approx(
+        [v for i in sent for v in (i.z, *i.params)], rel=1e-6
+    )

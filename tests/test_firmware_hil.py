@@ -8,9 +8,9 @@ import time
 
 import pytest
 
-from rov_hil.sim.hil_bridge import HilBridge
-from rov_hil.model import load_vehicle
 from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.model import load_vehicle
+from rov_hil.sim.hil_bridge import HilBridge
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,

@@ -100,7 +100,7 @@ def test_uploaded_mission_is_flown_in_auto_with_waypoint_and_cross_track_reporte
 def test_a_mission_the_vehicle_cannot_fly_is_refused_with_a_reason(link):
     items = mission_to_items(Mission("fast", (Waypoint(0, 0, 1.0), Waypoint(5, 0, 1.0))))
     items[0] = dataclasses.replace(items[0], params=(0.0, 9.0, -1.0, 0.0))  # a 9 m/s speed item
-    with pytest.raises(UserError, match="refused by the vehicle.*speed 9 m/s out of range"):
+    with pytest.raises(UserError, match=r"refused by the vehicle.*speed 9 m/s out of range"):
         upload_items(link, items)
 
 
@@ -153,7 +153,8 @@ def test_the_onboard_laws_run_on_the_attitude_samples_whatever_tick_the_mode_cha
             board.telemetry()
 
     until(0.5 + late_ticks * board.dt_s)
-    for cmd, params in ((MAV_CMD_COMPONENT_ARM_DISARM, (1.0,)), (MAV_CMD_DO_SET_MODE, (1.0, float(MODES["STABILIZE"])))):
+    for cmd, params in ((MAV_CMD_COMPONENT_ARM_DISARM, (1.0,)),
+                        (MAV_CMD_DO_SET_MODE, (1.0, float(MODES["STABILIZE"])))):
         board.receive(gcs.encode(CommandLong(cmd, params + (0.0,) * (7 - len(params)), 1, 1)), board.t_s)
     until(1.5)
     assert board.armed and len(ran) >= 49

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 
 from rov_hil.firmware_sim.board import Board
 from rov_hil.link.mavlink_io import Codec
-from rov_hil.model import load_vehicle
 from rov_hil.link.pty_pair import collect, sim_link
+from rov_hil.model import load_vehicle
 from rov_hil.telemetry import (
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_RESULT_ACCEPTED,
@@ -84,8 +84,8 @@ def test_an_unsupported_command_is_answered_unsupported_with_a_statustext(link):
 def test_every_contract_mode_is_accepted_and_shown_in_the_heartbeat(target, link):
     for name, number in CONTRACT_MODES[target.kind]:
         assert link.set_mode(name).result == MAV_RESULT_ACCEPTED
-        collect(link, 1.2 / link.vehicle_speed, until=lambda f: isinstance(f.record, Heartbeat) and f.src_system == 1
-                and f.record.custom_mode == number)
+        collect(link, 1.2 / link.vehicle_speed, until=lambda f, number=number: isinstance(f.record, Heartbeat)
+                and f.src_system == 1 and f.record.custom_mode == number)
         assert link.latest(Heartbeat).custom_mode == number
 
 
@@ -131,13 +131,32 @@ def test_commands_addressed_to_another_system_are_ignored(link):
 _VEHICLE = load_vehicle()
 _floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
 _records = st.one_of(
-    st.builds(ManualControl, st.integers(-32768, 32767), st.integers(-32768, 32767), st.integers(-32768, 32767),
-              st.integers(-32768, 32767), st.integers(0, 65535), st.integers(0, 255)),
-    st.builds(CommandLong, st.sampled_from([400, 176, 11, 512, 0, 65535]), st.tuples(*[_floats] * 7),
-              st.integers(0, 2), st.integers(0, 2), st.integers(0, 255)),
+    st.builds(
+        ManualControl,
+        st.integers(-32768, 32767),
+        st.integers(-32768, 32767),
+        st.integers(-32768, 32767),
+        st.integers(-32768, 32767),
+        st.integers(0, 65535),
+        st.integers(0, 255),
+    ),
+    st.builds(
+        CommandLong,
+        st.sampled_from([400, 176, 11, 512, 0, 65535]),
+        st.tuples(*[_floats] * 7),
+        st.integers(0, 2),
+        st.integers(0, 2),
+        st.integers(0, 255),
+    ),
     st.builds(ParamSet, st.text("ABCDEFGHIJKLMNOPQRSTUVWXYZ_", max_size=16), _floats),
-    st.builds(HilSensor, st.integers(0, 2**63), st.tuples(_floats, _floats, _floats), st.tuples(_floats, _floats, _floats),
-              st.tuples(_floats, _floats, _floats), _floats),
+    st.builds(
+        HilSensor,
+        st.integers(0, 2**63),
+        st.tuples(_floats, _floats, _floats),
+        st.tuples(_floats, _floats, _floats),
+        st.tuples(_floats, _floats, _floats),
+        _floats,
+    ),
     st.builds(SetPositionTargetLocalNed, st.integers(0, 2**32 - 1), _floats, _floats, _floats, _floats),
 )
 

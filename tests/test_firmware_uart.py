@@ -12,8 +12,8 @@ import time
 import pytest
 
 from rov_hil.firmware_sim.uart import FdTransport, Uart, resample
-from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
 from rov_hil.link.pty_pair import PtyPair, collect, sim_link
+from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
 from rov_hil.telemetry import Attitude, Heartbeat, SysStatus
 
 SPEED = 5.0

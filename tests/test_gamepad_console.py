@@ -13,10 +13,8 @@ import asyncio
 import time
 
 import pytest
-
-from rov_hil.link.vehicle_link import VehicleLink
-from rov_hil.link.pty_pair import SimVehicle
-from rov_hil.telemetry import ManualControl
+from gamepad_streams import raw, xpad
+from test_console_firmware import SIZE, Spy, screen_text, until
 
 from rov_hil.console.app import build_app
 from rov_hil.console.gamepad.codes import ABS_CODES as A
@@ -29,9 +27,9 @@ from rov_hil.console.screens.confirm import ConfirmScreen
 from rov_hil.console.widgets import StatusPanel
 from rov_hil.console.widgets.gamepad_banner import GamepadBanner
 from rov_hil.console.widgets.sticks import StickPanel
-
-from gamepad_streams import raw, xpad
-from test_console_firmware import SIZE, Spy, screen_text, until
+from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.telemetry import ManualControl
 
 PAD = "/dev/input/by-id/usb-Microsoft_X-Box_360_pad-event-joystick"
 PERIOD_S = 0.05  # the console's MANUAL_CONTROL period (20 Hz)

@@ -112,9 +112,12 @@ def test_the_setup_tool_says_what_it_cannot_do(tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(tool, "evdev_available", lambda: False)
     assert tool.main(["list"]) == 2
-    assert capsys.readouterr().err.strip() == "gamepad: gamepad support needs python-evdev: pip install 'rov-hil[gamepad]' (or pip install evdev)"
+    assert (
+        capsys.readouterr().err.strip()
+        == "gamepad: gamepad support needs python-evdev: pip install 'rov-hil[gamepad]' (or pip install evdev)"
+    )
     monkeypatch.setattr(tool, "evdev_available", lambda: True)
-    monkeypatch.setattr(tool, "event_paths", lambda: [])
+    monkeypatch.setattr(tool, "event_paths", list)
     assert tool.main(["list"]) == 1 and "no input devices under /dev/input" in capsys.readouterr().out
     if importlib.util.find_spec("evdev") is not None:  # recording opens the device through evdev
         assert tool.main(["record", str(tmp_path / "event99"), str(tmp_path / "out.jsonl")]) == 2

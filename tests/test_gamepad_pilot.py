@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
+from gamepad_streams import raw, xpad
 
 from rov_hil.console.gamepad.codes import ABS_CODES as A
 from rov_hil.console.gamepad.codes import EV_ABS
@@ -12,8 +13,6 @@ from rov_hil.console.gamepad.mapping import load_mapping
 from rov_hil.console.gamepad.pilot import PadPilot
 from rov_hil.console.gamepad.replay import DeviceDirectory, PipeSource
 from rov_hil.console.gamepad.service import Gamepad
-
-from gamepad_streams import raw, xpad
 
 PAD = "/dev/input/event7"
 

@@ -1,6 +1,7 @@
 """Evdev events into the reader: frames, sticks through deadzone and expo, buttons, drift."""
 
 import pytest
+from gamepad_streams import Script, raw, xpad
 
 from rov_hil.console.gamepad.codes import ABS_CODES as A
 from rov_hil.console.gamepad.codes import EV_ABS, EV_KEY, EV_SYN, SYN_DROPPED, SYN_REPORT
@@ -8,8 +9,6 @@ from rov_hil.console.gamepad.codes import KEY_CODES as K
 from rov_hil.console.gamepad.mapping import load_mapping, shape
 from rov_hil.console.gamepad.reader import AxisRange, GamepadReader
 from rov_hil.console.gamepad.replay import PipeSource, Recording
-
-from gamepad_streams import Script, raw, xpad
 
 SYN = (EV_SYN, SYN_REPORT, 0)
 

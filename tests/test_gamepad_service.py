@@ -7,14 +7,13 @@ import threading
 import time
 
 import pytest
+from gamepad_streams import Script, raw, xpad, xpad_axes
 
 from rov_hil.console.gamepad.codes import ABS_CODES as A
 from rov_hil.console.gamepad.device import GamepadUnavailable, open_gamepad
 from rov_hil.console.gamepad.mapping import load_mapping
 from rov_hil.console.gamepad.replay import DeviceDirectory, PipeSource, play
 from rov_hil.console.gamepad.service import Gamepad
-
-from gamepad_streams import Script, raw, xpad, xpad_axes
 
 PAD = "/dev/input/event7"
 
@@ -87,7 +86,9 @@ def test_a_recorded_stream_drives_the_sticks_and_buttons():
 
 def test_buttons_come_out_once_each_in_order():
     rec = xpad()
-    Script(rec).at(0.02).key("BTN_START", 1).syn().at(0.04).key("BTN_START", 0).syn().at(0.06).abs("ABS_HAT0Y", -1).syn()
+    Script(rec).at(0.02).key("BTN_START", 1).syn().at(0.04).key("BTN_START", 0).syn().at(0.06).abs(
+        "ABS_HAT0Y", -1
+    ).syn()
     d = DeviceDirectory()
     with Gamepad(PAD, load_mapping(), lister=d.lister, opener=d.opener) as pad:
         play(rec, d, PAD).join(2.0)
@@ -103,8 +104,14 @@ def test_unplug_goes_neutral_at_once_and_a_replug_is_picked_up():
     Script(rec).at(0.05).abs("ABS_RY", raw(-1.0)).syn()
     d = DeviceDirectory()
     lost_at: list[float] = []
-    pad = Gamepad(PAD, load_mapping(), lister=d.lister, opener=d.opener, rescan_s=0.1,
-                  on_lost=lambda: lost_at.append(time.monotonic()))
+    pad = Gamepad(
+        PAD,
+        load_mapping(),
+        lister=d.lister,
+        opener=d.opener,
+        rescan_s=0.1,
+        on_lost=lambda: lost_at.append(time.monotonic()),
+    )
     with pad:
         play(rec, d, PAD).join(2.0)
         assert until(lambda: pad.demand().forward == 1.0)
@@ -155,8 +162,19 @@ def test_a_path_that_is_not_there_yet_is_waited_for():
 
 def test_a_recording_with_an_unplug_and_a_replug_plays_through_the_service():
     rec = xpad()
-    (Script(rec).at(0.05).abs("ABS_RY", raw(-1.0)).syn().at(0.25).unplug()
-     .at(0.30).replug().at(0.35).abs("ABS_RY", raw(-0.5)).syn())
+    (
+        Script(rec)
+        .at(0.05)
+        .abs("ABS_RY", raw(-1.0))
+        .syn()
+        .at(0.25)
+        .unplug()
+        .at(0.30)
+        .replug()
+        .at(0.35)
+        .abs("ABS_RY", raw(-0.5))
+        .syn()
+    )
     d = DeviceDirectory()
     seen: list[tuple[str, float]] = []
     with Gamepad(PAD, load_mapping(), lister=d.lister, opener=d.opener, rescan_s=0.05) as pad:

@@ -194,10 +194,13 @@ def _bench_rows(tmp_path, text):
 
 BAD_THRUST = {
     "missing column": ("voltage_V,thrust\n1,0\n", "missing column 'thrust_N'"),
-    "non-numeric cell": ("voltage_V,thrust_N\n4,0.75\n6,abc\n8,2.2\n10,3.0\n12,3.7\n", "line 3: column 'thrust_N' is not a number"),
+    "non-numeric cell": (
+        "voltage_V,thrust_N\n4,0.75\n6,abc\n8,2.2\n10,3.0\n12,3.7\n",
+        "line 3: column 'thrust_N' is not a number",
+    ),
     "too few points": ("voltage_V,thrust_N\n4,0.75\n8,2.24\n12,3.73\n", "need at least 4"),
     "all inside the deadband": (
-        "voltage_V,thrust_N\n" + "".join(f"{v / 10:.1f},0.0\n" for v in range(0, 20)),
+        "voltage_V,thrust_N\n" + "".join(f"{v / 10:.1f},0.0\n" for v in range(20)),
         "inside the deadband",
     ),
 }

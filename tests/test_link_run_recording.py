@@ -8,12 +8,11 @@ import subprocess
 import sys
 
 import pytest
+from test_recording_hil_run import run_in_terminal
+from test_recording_rrd import assert_poses_match
 
 from rov_hil.console import rrd_check
 from rov_hil.simboard.testing import require_toolchain
-
-from test_recording_hil_run import run_in_terminal
-from test_recording_rrd import assert_poses_match
 
 
 @pytest.mark.parametrize("source", ["--sim", "--sim-board"])

@@ -8,9 +8,9 @@ import pwd
 import pytest
 
 from rov_hil.errors import UserError
-from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.link.mavlink_io import SerialPort
 from rov_hil.link.pty_pair import PtyPair
+from rov_hil.link.vehicle_link import VehicleLink
 
 
 def test_no_such_port_is_one_line_naming_the_port():

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from rov_hil.link.vehicle_link import LinkTimeout
 from rov_hil.link.mavlink_io import signing_key_from_text
 from rov_hil.link.pty_pair import collect
+from rov_hil.link.vehicle_link import LinkTimeout
 from rov_hil.telemetry import Heartbeat
 
 PASSPHRASE = "amc-pool-2026"
@@ -25,7 +25,10 @@ def test_commands_without_the_right_signature_are_ignored(target, key):
 
 
 def test_signed_commands_are_obeyed(target):
-    with target.link(speed=5.0, signing_key=signing_key_from_text(PASSPHRASE), signing_key_text=PASSPHRASE) as (sim, link):
+    with target.link(speed=5.0, signing_key=signing_key_from_text(PASSPHRASE), signing_key_text=PASSPHRASE) as (
+        sim,
+        link,
+    ):
         assert link.arm().result == 0
         assert link.param_set("FS_GCS_TIMEOUT", 8.0).value == 8.0
         collect(link, 2.5 / sim.speed)  # a heartbeat or two, on the vehicle's clock

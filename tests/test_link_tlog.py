@@ -23,7 +23,9 @@ def mavlogdump() -> list[str]:
 
 
 def dump(path: Path) -> list[dict]:
-    out = subprocess.run(mavlogdump() + ["--format", "json", "--show-source", str(path)], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        mavlogdump() + ["--format", "json", "--show-source", str(path)], capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0, out.stderr
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 

@@ -86,5 +86,5 @@ def test_udp_targets_default_to_loopback_and_bad_ones_are_one_line():
     assert parse_udp_target("192.168.2.1:14550") == ("192.168.2.1", 14550)
     with pytest.raises(UserError, match="HOST:PORT"):
         parse_udp_target("qgc")
-    with pytest.raises(UserError, match="1..65535"):
+    with pytest.raises(UserError, match=r"1\.\.65535"):
         parse_udp_target("127.0.0.1:70000")

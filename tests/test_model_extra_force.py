@@ -90,8 +90,28 @@ def test_hil_sim_flies_a_vehicle_file_with_an_extra_force(tmp_path):
     path.write_text(vehicle_text({"heave.constant": 3.0}))
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
     for name, vehicle in (("plain", default_vehicle_path()), ("extra", path)):
-        subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "sim", "--vehicle", str(vehicle), "--programme", "straight",
-                        "--duration", "8", "--seed", "1", "--no-noise", "--out", str(tmp_path / f"{name}.tlog")],
-                       check=True, capture_output=True, env=env, timeout=120)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rov_hil.cli.main",
+                "sim",
+                "--vehicle",
+                str(vehicle),
+                "--programme",
+                "straight",
+                "--duration",
+                "8",
+                "--seed",
+                "1",
+                "--no-noise",
+                "--out",
+                str(tmp_path / f"{name}.tlog"),
+            ],
+            check=True,
+            capture_output=True,
+            env=env,
+            timeout=120,
+        )
     plain, extra = (read_flight(tmp_path / f"{n}.tlog").depth for n in ("plain", "extra"))
     assert extra.values[-1, 0] > plain.values[-1, 0] + 0.1  # 3 N down: it sinks

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rov_hil.link.mavlink_io import Codec, FrameParser
 from rov_hil.link.fuzz_streams import SUB_HEARTBEAT, ber_stream, rounds_stream
+from rov_hil.link.mavlink_io import Codec, FrameParser
 from rov_hil.telemetry import Attitude, Heartbeat, OtherMessage
+
 
 def test_intact_frames_after_garbage_corruption_and_truncation_are_all_read():
     parser = FrameParser()

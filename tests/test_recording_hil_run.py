@@ -12,9 +12,9 @@ import termios
 import time
 from pathlib import Path
 
-from rov_hil.console import rrd_check
-
 from test_recording_rrd import assert_poses_match
+
+from rov_hil.console import rrd_check
 
 
 def run_in_terminal(argv: list[str], timeout_s: float = 40.0) -> tuple[int, str]:

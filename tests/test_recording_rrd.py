@@ -16,14 +16,12 @@ import time
 import numpy as np
 import pytest
 
-from rov_hil.link.vehicle_link import VehicleLink
-from rov_hil.link.mavlink_io import read_tlog
-from rov_hil.model.vehicle import load_vehicle
-from rov_hil.link.pty_pair import SimVehicle
-from rov_hil.telemetry import VEHICLE_SYSTEM, Attitude, LocalPositionNed, ScaledPressure2, ServoOutputRaw
-
 from rov_hil.console import rrd_check
 from rov_hil.console.app import build_app
+from rov_hil.link.mavlink_io import read_tlog
+from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.link.vehicle_link import VehicleLink
+from rov_hil.model.vehicle import load_vehicle
 from rov_hil.recording import (
     VehicleClock,
     open_recorder,
@@ -32,6 +30,7 @@ from rov_hil.recording import (
     rerun_cli,
     rrd_path_for,
 )
+from rov_hil.telemetry import VEHICLE_SYSTEM, Attitude, LocalPositionNed, ScaledPressure2, ServoOutputRaw
 
 
 def expected_poses(tlog):

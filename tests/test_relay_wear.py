@@ -89,7 +89,10 @@ def test_a_tiny_demand_rounds_to_off_and_is_paid_back_later():
 
 
 def test_the_budget_chooses_the_cycle_and_a_longer_life_means_a_longer_cycle():
-    short, long_ = cycle_for_budget(RelayBudget(target_life_h=5), 0.05), cycle_for_budget(RelayBudget(target_life_h=40), 0.05)
+    short, long_ = (
+        cycle_for_budget(RelayBudget(target_life_h=5), 0.05),
+        cycle_for_budget(RelayBudget(target_life_h=40), 0.05),
+    )
     assert long_ == pytest.approx(8 * short)
     # a steady half demand stays within the budget's rate per relay
     budget = RelayBudget(target_life_h=10)
@@ -103,8 +106,9 @@ def test_the_budget_chooses_the_cycle_and_a_longer_life_means_a_longer_cycle():
 
 def test_with_priority_wear_the_bank_refuses_switch_ons_the_budget_cannot_pay_but_always_switches_off():
     budget = RelayBudget(enable_rated_ops=1000, target_life_h=1.0, priority="wear")  # 16.7 operations a minute
-    bank = RelayBank(1, mode="threshold", on_threshold=0.5, off_threshold=0.25, min_dwell_s=0.05,
-                     switch_delay_s=0.0, budget=budget)
+    bank = RelayBank(
+        1, mode="threshold", on_threshold=0.5, off_threshold=0.25, min_dwell_s=0.05, switch_delay_s=0.0, budget=budget
+    )
     t = 0.0
     while t < 120.0:  # a chattering demand: 5 Hz on/off
         d = 1.0 if int(t * 10) % 2 == 0 else 0.0
@@ -115,8 +119,13 @@ def test_with_priority_wear_the_bank_refuses_switch_ons_the_budget_cannot_pay_bu
     assert bank.refused_count > 0
     # the bucket's burst (60 s of the rate) plus the rate for 120 s, never more
     assert bank.operations["P_EN"] <= budget.allowed_per_min("P_EN") * 3 + 2
-    tracking = RelayBank(1, mode="threshold", min_dwell_s=0.05, switch_delay_s=0.0,
-                         budget=RelayBudget(enable_rated_ops=1000, target_life_h=1.0, priority="tracking"))
+    tracking = RelayBank(
+        1,
+        mode="threshold",
+        min_dwell_s=0.05,
+        switch_delay_s=0.0,
+        budget=RelayBudget(enable_rated_ops=1000, target_life_h=1.0, priority="tracking"),
+    )
     t = 0.0
     while t < 10.0:
         tracking.command(t, (1.0 if int(t * 10) % 2 == 0 else 0.0,))
@@ -126,7 +135,7 @@ def test_with_priority_wear_the_bank_refuses_switch_ons_the_budget_cannot_pay_bu
 
 def _vehicle_file(tmp_path, budget_text: str):
     text = default_vehicle_path().read_text()
-    text = text[:text.index("[relays.budget]")]  # the packaged budget, replaced by the test's
+    text = text[: text.index("[relays.budget]")]  # the packaged budget, replaced by the test's
     path = tmp_path / "v.toml"
     path.write_text(text + "\n[relays.budget]\n" + budget_text + "\n")
     return path
@@ -201,8 +210,12 @@ def test_a_broken_state_file_is_one_line_and_kept(tmp_path):
 
     state = tmp_path / "relay_ops.json"
     state.write_text("{not json")
-    proc = subprocess.run([sys.executable, "-m", "rov_hil.firmware_sim", "--port", "/dev/null", "--state", str(state)],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "rov_hil.firmware_sim", "--port", "/dev/null", "--state", str(state)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "not a relay state file" in proc.stderr
     assert state.read_text() == "{not json"
 
@@ -212,15 +225,15 @@ def test_the_console_shows_each_relays_count_and_rate_and_a_warning_a_pilot_cann
     import dataclasses
     import time
 
+    from rov_hil.console.app import build_app
+    from rov_hil.console.widgets import StatusPanel, ThrusterPanel, WearBanner
     from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.vehicle_link import VehicleLink
 
-    from rov_hil.console.app import build_app
-    from rov_hil.console.widgets import StatusPanel, ThrusterPanel, WearBanner
-
     # Relays rated for 300 operations that must last 10 h: any real switching is too much.
-    fragile = dataclasses.replace(load_vehicle(), relay_budget=RelayBudget(enable_rated_ops=300, reverse_rated_ops=300,
-                                                                            target_life_h=10))
+    fragile = dataclasses.replace(
+        load_vehicle(), relay_budget=RelayBudget(enable_rated_ops=300, reverse_rated_ops=300, target_life_h=10)
+    )
     with SimVehicle(speed=1.0, extra_args=("--state", str(tmp_path / "ops.json"))) as sim:
         link = VehicleLink.open(sim.path, sim.baud)
         try:
@@ -253,8 +266,9 @@ def test_the_console_shows_each_relays_count_and_rate_and_a_warning_a_pilot_cann
                     assert banner.has_class("-warn") and "RELAY WEAR" in banner.text
                     snap = app.screen.last_snapshot
                     assert any("RELAY WEAR" in line.text for line in snap.messages)  # logged once, in red
-                    text = "\n".join("".join(seg.text for seg in strip)
-                                     for strip in app.screen._compositor.render_strips())
+                    text = "\n".join(
+                        "".join(seg.text for seg in strip) for strip in app.screen._compositor.render_strips()
+                    )
                     assert "relay ops (lifetime)" in text and "RELAY WEAR" in text
 
             asyncio.run(scenario())
@@ -270,8 +284,12 @@ def test_replay_and_diagnose_report_the_relay_wear_of_a_recorded_flight(tmp_path
 
     tlog = tmp_path / "hold.tlog"
     r = fly_manoeuvre("heading_hold", load_vehicle(), seed=5, current_east_m_s=0.1, out=tlog)
-    replay = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "replay", str(tlog), "--out", str(tmp_path / "h.rrd")],
-                            capture_output=True, text=True, timeout=300)
+    replay = subprocess.run(
+        [sys.executable, "-m", "rov_hil.cli.main", "replay", str(tlog), "--out", str(tmp_path / "h.rrd")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert replay.returncode == 0, replay.stderr
     lines = replay.stdout.splitlines()
     total = next(line for line in lines if line.startswith("relay operations: "))
@@ -287,8 +305,12 @@ def test_replay_and_diagnose_report_the_relay_wear_of_a_recorded_flight(tmp_path
     short = tmp_path / "steps.tlog"
     fly(load_vehicle(), programme("steps").levels_at, 20.0, short, observer=lambda sim: seen.update(sim=sim))
     out = tmp_path / "diag"
-    diag = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "diagnose", str(short), "--out", str(out), "--no-rrd"],
-                          capture_output=True, text=True, timeout=600)
+    diag = subprocess.run(
+        [sys.executable, "-m", "rov_hil.cli.main", "diagnose", str(short), "--out", str(out), "--no-rrd"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert diag.returncode == 0, diag.stderr
     js = json.loads((out / "report.json").read_text())
     # The log's first SERVO_OUTPUT_RAW already shows the programme's first levels: the switch

@@ -20,7 +20,10 @@ def _run(bank, demands_fn, seconds):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(-1.5, 1.5) | st.just(float("nan")), min_size=1, max_size=40), st.sampled_from(["proportional", "threshold"]))
+@given(
+    st.lists(st.floats(-1.5, 1.5) | st.just(float("nan")), min_size=1, max_size=40),
+    st.sampled_from(["proportional", "threshold"]),
+)
 def test_quantiser_never_emits_a_fourth_level(demands, mode):
     bank = RelayBank(3, mode=mode)
     for i, d in enumerate(demands):

@@ -10,8 +10,8 @@ import re
 
 import pytest
 
-from rov_hil.firmware_sim.__main__ import main as firmware_main
 from rov_hil.cli.main import main
+from rov_hil.firmware_sim.__main__ import main as firmware_main
 from rov_hil.link.flightlog import read_flight
 from rov_hil.model import default_vehicle_path
 
@@ -53,16 +53,39 @@ def test_a_broken_vehicle_file_is_one_line_naming_key_and_file_on_both_ends(brok
         assert "broken.toml" in msg and "mass_kg" in msg and "finite" in msg
 
 
-@pytest.mark.parametrize("argv, prefix, text", [
-    (["-m", "rov_hil.cli.main", "run"], "hil run: ", "one of the arguments --port --sim"),
-    (["-m", "rov_hil.cli.main", "run", "--sim", "--baud", "fast"], "hil run: ", "argument --baud: 'fast' is not a whole number"),
-    (["-m", "rov_hil.cli.main", "run", "--sim", "--port", "/dev/ttyACM0"], "hil run: ", "not allowed with argument"),
-    (["-m", "rov_hil.firmware_sim"], "firmware_sim: ", "the following arguments are required: --port"),
-    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--start-attitude", "0,90"], "firmware_sim: ", "three finite numbers"),
-    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=nan"], "firmware_sim: ", "not finite"),
-    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=1e9"], "firmware_sim: ", "range"),
-    (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--speed", "inf"], "firmware_sim: ", "--speed must be positive"),
-])
+@pytest.mark.parametrize(
+    "argv, prefix, text",
+    [
+        (["-m", "rov_hil.cli.main", "run"], "hil run: ", "one of the arguments --port --sim"),
+        (
+            ["-m", "rov_hil.cli.main", "run", "--sim", "--baud", "fast"],
+            "hil run: ",
+            "argument --baud: 'fast' is not a whole number",
+        ),
+        (
+            ["-m", "rov_hil.cli.main", "run", "--sim", "--port", "/dev/ttyACM0"],
+            "hil run: ",
+            "not allowed with argument",
+        ),
+        (["-m", "rov_hil.firmware_sim"], "firmware_sim: ", "the following arguments are required: --port"),
+        (
+            ["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--start-attitude", "0,90"],
+            "firmware_sim: ",
+            "three finite numbers",
+        ),
+        (
+            ["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=nan"],
+            "firmware_sim: ",
+            "not finite",
+        ),
+        (["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--param", "FS_GCS_TIMEOUT=1e9"], "firmware_sim: ", "range"),
+        (
+            ["-m", "rov_hil.firmware_sim", "--port", "fd:0", "--speed", "inf"],
+            "firmware_sim: ",
+            "--speed must be positive",
+        ),
+    ],
+)
 def test_wrong_command_lines_are_one_line_and_exit_2(argv, prefix, text, one_line):
     assert text in one_line(argv, prefix)
 
@@ -81,8 +104,9 @@ def test_a_log_cut_mid_record_is_replayed_up_to_the_cut_and_the_cut_is_reported(
     capsys.readouterr()
     assert main(["replay", str(cut)]) == 0
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
-    assert len(err) == 1 and re.match(r"hil replay: .*cut\.tlog: truncated at byte \d+; replayed up to the damage",
-                                      err[0]), err
+    assert len(err) == 1 and re.match(
+        r"hil replay: .*cut\.tlog: truncated at byte \d+; replayed up to the damage", err[0]
+    ), err
     assert cut.with_suffix(".rrd").exists()
     whole = read_flight(flight)
     part = read_flight(cut)
@@ -95,8 +119,10 @@ def test_a_corrupted_log_is_read_around_the_damage_for_diagnose(flight, tmp_path
     half = len(data) // 2
     bad.write_bytes(data[:half] + b"\x00garbage\xfd\x09" + bytes(range(256)) + data[half:])
     f = read_flight(bad)
-    assert any(n.startswith("log damaged: 1 damaged record(s), first at byte") and "read up to the damage" in n
-               for n in f.problems()), f.problems()
+    assert any(
+        n.startswith("log damaged: 1 damaged record(s), first at byte") and "read up to the damage" in n
+        for n in f.problems()
+    ), f.problems()
     assert len(f.attitude) >= len(read_flight(flight).attitude) - 2  # at most the record hit is lost
 
 

@@ -17,9 +17,9 @@ import time
 import pytest
 
 from rov_hil.link.fuzz_streams import flip_bits
-from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.link.mavlink_io import Codec
 from rov_hil.link.pty_pair import PtyPair
+from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, ParamValue, SysStatus
 
 MEGABYTE = 1_000_000
@@ -136,6 +136,6 @@ def test_the_ground_station_fed_a_megabyte_of_bad_bytes_keeps_reading_the_intact
     kept = len(got & intact) / len(intact)
     print(f"{len(intact)} intact ATTITUDE, kept {kept:.4f}; {h.bad_bytes} bad bytes, {h.crc_errors} bad frames")
     assert kept >= 0.99
-    assert got <= {key for key in range(len(stream))}  # nothing invented (ids are frame numbers)
+    assert got <= set(range(len(stream)))  # nothing invented (ids are frame numbers)
     assert not any(isinstance(r, OtherMessage) for r in others), others[:3]
     assert h.connected and h.bad_bytes > 100_000 and h.crc_errors > 100

@@ -12,8 +12,8 @@ import pytest
 from rov_hil.firmware_sim.board import Board
 from rov_hil.firmware_sim.runner import Runner
 from rov_hil.firmware_sim.uart import FdTransport, Uart
-from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.link.pty_pair import PtyPair, collect, sim_link
+from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import Attitude, LocalPositionNed, StatusText
 
 

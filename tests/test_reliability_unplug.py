@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.link.mavlink_io import FrameParser, PortLost, TlogDamage, read_tlog
 from rov_hil.link.pty_pair import SimVehicle, UnpluggableLine, collect
+from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import Attitude, Heartbeat, ServoOutputRaw, StatusText
 
 SPEED = 4.0
@@ -70,7 +70,9 @@ def test_an_unplugged_device_is_seen_at_once_the_vehicle_fails_safe_and_the_link
         unheard = FrameParser().feed(bytes(line.unheard))
     texts = [f.record.text for f in unheard if isinstance(f.record, StatusText)]
     assert "GCS failsafe: no heartbeat for 5.0 s: disarmed" in texts, texts
-    off = next(f.record for f in unheard if isinstance(f.record, ServoOutputRaw) and f.record.servo_us[:2] == (1500, 1500))
+    off = next(
+        f.record for f in unheard if isinstance(f.record, ServoOutputRaw) and f.record.servo_us[:2] == (1500, 1500)
+    )
     elapsed = off.time_usec / 1e6 - last_vt
     assert 4.8 <= elapsed <= 5.6, elapsed
     damage = TlogDamage()
@@ -124,9 +126,25 @@ def test_hil_run_reconnects_by_itself_when_a_rebooted_board_returns_at_the_same_
     first.start()
     os.symlink(first.path, device)
     second = SimVehicle(seed=1)
-    proc = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "run", "--port", str(device), "--headless",
-                             "--duration", "6.5", "--tlog", str(tlog)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rov_hil.cli.main",
+            "run",
+            "--port",
+            str(device),
+            "--headless",
+            "--duration",
+            "6.5",
+            "--tlog",
+            str(tlog),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
     try:
         assert proc.stdout.readline().startswith("hil run: vehicle MANUAL disarmed")
         time.sleep(1.5)
@@ -150,8 +168,11 @@ def test_hil_run_reconnects_by_itself_when_a_rebooted_board_returns_at_the_same_
     after = [ln for ln in lines[back:] if ln.startswith("t ")]
     assert after and "LINK LOST" not in after[-1] and "DISCONNECTED" not in after[-1], after
     damage = TlogDamage()
-    beats = [e.frame.record for e in read_tlog(tlog, damage)
-             if isinstance(e.frame.record, Attitude) and e.frame.src_system == 1]
+    beats = [
+        e.frame.record
+        for e in read_tlog(tlog, damage)
+        if isinstance(e.frame.record, Attitude) and e.frame.src_system == 1
+    ]
     assert damage.clean
     resets = sum(1 for a, b in zip(beats, beats[1:]) if b.time_boot_ms < a.time_boot_ms)
     assert resets == 1  # the second board's clock starts again: both flights are in the log
@@ -163,17 +184,33 @@ def test_hil_run_reconnects_by_itself_when_a_rebooted_board_returns_at_the_same_
 
 def mavlogdump_count(path: Path) -> int:
     tool = shutil.which("mavlogdump.py") or str(Path(sys.executable).parent / "mavlogdump.py")
-    out = subprocess.run([sys.executable, tool, "--format", "json", str(path)], capture_output=True, text=True,
-                         timeout=60)
+    out = subprocess.run(
+        [sys.executable, tool, "--format", "json", str(path)], capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0, out.stderr
     return sum(1 for line in out.stdout.splitlines() if line.startswith("{") and json.loads(line))
 
 
 def test_after_kill_9_of_hil_run_the_tlog_is_readable_to_its_last_record(tmp_path):
     tlog = tmp_path / "killed.tlog"
-    proc = subprocess.Popen([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--headless", "--duration", "30",
-                             "--tlog", str(tlog)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            stdin=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rov_hil.cli.main",
+            "run",
+            "--sim",
+            "--headless",
+            "--duration",
+            "30",
+            "--tlog",
+            str(tlog),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
     try:
         assert proc.stdout.readline().startswith("hil run: vehicle")
         children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()

@@ -8,12 +8,11 @@ import time
 import pytest
 
 from rov_hil.cli.main import main
-from rov_hil.telemetry import Attitude
-
 from rov_hil.console import rrd_check
 from rov_hil.console.app import build_app
 from rov_hil.console.replay import ReplayLink
 from rov_hil.console.widgets import DepthGauge, LinkBanner, StatusPanel, ThrusterPanel
+from rov_hil.telemetry import Attitude
 
 
 @pytest.fixture(scope="module")

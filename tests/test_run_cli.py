@@ -232,9 +232,15 @@ def test_with_a_terminal_the_run_hands_the_open_link_to_the_console_hook(tmp_pat
     master, slave = os.openpty()
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(stub), os.environ.get("PYTHONPATH", "")]))
     try:
-        proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--tlog", str(tmp_path / "c.tlog")],
-                              stdin=slave, stdout=slave, stderr=subprocess.PIPE, env=env, timeout=60,
-                              cwd=tmp_path)
+        proc = subprocess.run(
+            [sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--tlog", str(tmp_path / "c.tlog")],
+            stdin=slave,
+            stdout=slave,
+            stderr=subprocess.PIPE,
+            env=env,
+            timeout=60,
+            cwd=tmp_path,
+        )
         os.close(slave)
         slave = -1
         out = b""

@@ -25,8 +25,8 @@ def test_straight_script_reports_the_steady_speed_over_the_link(link):
 
 
 def test_survey_script_flies_the_readme_survey_with_the_manoeuvre_metrics(link):
-    from rov_hil.sim.manoeuvres import fly_manoeuvre
     from rov_hil.model import load_vehicle
+    from rov_hil.sim.manoeuvres import fly_manoeuvre
 
     frames = []
     metrics = run_script(link, "survey", speed=SPEED, print_fn=lambda s: None, on_frames=frames.extend)
@@ -56,12 +56,32 @@ def test_hil_run_script_flies_headless_and_prints_metrics(tmp_path):
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--speed", "20", "--script", "turn",
-                           "--tlog", str(tmp_path / "turn.tlog")], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rov_hil.cli.main",
+            "run",
+            "--sim",
+            "--speed",
+            "20",
+            "--script",
+            "turn",
+            "--tlog",
+            str(tmp_path / "turn.tlog"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "steady yaw rate: " in proc.stdout
-    bad = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--script", "loop"],
-                         capture_output=True, text=True, timeout=60)
+    bad = subprocess.run(
+        [sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--script", "loop"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "unknown script 'loop'" in bad.stderr
 
 
@@ -77,11 +97,14 @@ def cross_current_link(tmp_path):
         yield link
 
 
-@pytest.mark.parametrize("name,error,bound,ops", [
-    ("survey", "cross-track RMSE", 0.15, 300),
-    ("heading_hold", "heading RMSE", 3.0, 180),
-    ("depth_hold", "depth RMSE", 0.05, 60),
-])
+@pytest.mark.parametrize(
+    "name,error,bound,ops",
+    [
+        ("survey", "cross-track RMSE", 0.15, 300),
+        ("heading_hold", "heading RMSE", 3.0, 180),
+        ("depth_hold", "depth RMSE", 0.05, 60),
+    ],
+)
 def test_the_bars_hold_over_the_live_link_in_a_cross_current(cross_current_link, name, error, bound, ops):
     metrics = {m.name: m.value for m in run_script(cross_current_link, name, speed=5.0, print_fn=lambda s: None)}
     # The bars themselves, as `hil sim --manoeuvre` holds them (tests/test_control_manoeuvres.py):

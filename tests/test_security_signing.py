@@ -19,10 +19,10 @@ import time
 import pytest
 
 from rov_hil.cli.run import status_line
-from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
 from rov_hil.link.mavlink_io import Codec, FrameParser, read_tlog
 from rov_hil.link.pty_pair import PtyPair, collect, sim_link
 from rov_hil.link.signing import generate_key_file
+from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
 from rov_hil.telemetry import (
     MAV_AUTOPILOT_INVALID,
     MAV_CMD_COMPONENT_ARM_DISARM,
@@ -144,8 +144,9 @@ def test_a_forged_high_timestamp_frame_does_not_lock_out_the_real_gcs(target):
     with target.link(speed=SPEED, signing_key=KEY, signing_key_text=KEY.hex()) as (sim, link):
         forger = signed_gcs(OTHER_KEY)
         forger.mav.signing.timestamp = 2**48 - 100
-        link.port.write(forger.encode(ARM) + forger.encode(CommandLong(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,) + (0.0,) * 6,
-                                                                         1, 1, 1)))
+        link.port.write(
+            forger.encode(ARM) + forger.encode(CommandLong(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,) + (0.0,) * 6, 1, 1, 1))
+        )
         collect(link, 1.0 / sim.speed)
         assert not link.latest(Heartbeat).armed
         assert link.arm().result == MAV_RESULT_ACCEPTED  # the real ground station still commands
@@ -237,14 +238,35 @@ def test_once_the_vehicle_is_heard_signing_the_ground_station_refuses_frames_for
 
 def test_hil_keygen_and_signing_key_file_sign_both_directions_of_a_run(tmp_path):
     key_file = tmp_path / "rov.key"
-    made = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "keygen", str(key_file)], capture_output=True, text=True,
-                          timeout=30)
+    made = subprocess.run(
+        [sys.executable, "-m", "rov_hil.cli.main", "keygen", str(key_file)], capture_output=True, text=True, timeout=30
+    )
     assert made.returncode == 0, made.stderr
     assert oct(key_file.stat().st_mode & 0o777) == "0o600"
     tlog = tmp_path / "signed.tlog"
-    out = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--headless", "--no-rrd", "--speed", "4",
-                          "--duration", "1.5", "--signing-key", str(key_file), "--tlog", str(tlog)],
-                         capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rov_hil.cli.main",
+            "run",
+            "--sim",
+            "--headless",
+            "--no-rrd",
+            "--speed",
+            "4",
+            "--duration",
+            "1.5",
+            "--signing-key",
+            str(key_file),
+            "--tlog",
+            str(tlog),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        stdin=subprocess.DEVNULL,
+    )
     assert out.returncode == 0, out.stderr
     assert "refused" not in out.stdout
     assert not tlog.with_suffix(".rrd").exists()  # --no-rrd
@@ -257,16 +279,25 @@ def test_hil_keygen_and_signing_key_file_sign_both_directions_of_a_run(tmp_path)
     assert len(verified) == len(entries) and all(f.signed for f in verified)
 
 
-@pytest.mark.parametrize("content, text", [(None, "no such signing key file"),
-                                           ("not hex\n", "holds 64 hex digits"),
-                                           ("abcd\n", "holds 64 hex digits")])
+@pytest.mark.parametrize(
+    "content, text",
+    [(None, "no such signing key file"), ("not hex\n", "holds 64 hex digits"), ("abcd\n", "holds 64 hex digits")],
+)
 def test_a_missing_or_broken_key_file_is_one_line_and_exit_2(tmp_path, content, text):
     key_file = tmp_path / "k.key"
     if content is not None:
         key_file.write_text(content)
-    for argv in (["-m", "rov_hil.cli.main", "run", "--sim", "--headless"], ["-m", "rov_hil.firmware_sim", "--port", "fd:0"]):
-        out = subprocess.run([sys.executable, *argv, "--signing-key", str(key_file)], capture_output=True, text=True,
-                             timeout=30, stdin=subprocess.DEVNULL)
+    for argv in (
+        ["-m", "rov_hil.cli.main", "run", "--sim", "--headless"],
+        ["-m", "rov_hil.firmware_sim", "--port", "fd:0"],
+    ):
+        out = subprocess.run(
+            [sys.executable, *argv, "--signing-key", str(key_file)],
+            capture_output=True,
+            text=True,
+            timeout=30,
+            stdin=subprocess.DEVNULL,
+        )
         lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
         assert out.returncode == 2 and len(lines) == 1 and text in lines[0], out.stderr
 

@@ -16,7 +16,9 @@ from rov_hil.model.programmes import programme
 
 
 def hil(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", *map(str, args)], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "rov_hil.cli.main", *map(str, args)], capture_output=True, text=True, timeout=300
+    )
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr)
     return proc
@@ -30,8 +32,12 @@ def mavlogdump():
 def test_sim_writes_a_tlog_with_the_rov_link_telemetry_plan(tmp_path):
     out = tmp_path / "straight.tlog"
     hil("sim", "--programme", "straight", "--duration", "10", "--out", out)
-    dump = subprocess.run([*mavlogdump(), "--types", "HEARTBEAT,ATTITUDE,SERVO_OUTPUT_RAW,SCALED_PRESSURE2", str(out)],
-                          capture_output=True, text=True, timeout=120)
+    dump = subprocess.run(
+        [*mavlogdump(), "--types", "HEARTBEAT,ATTITUDE,SERVO_OUTPUT_RAW,SCALED_PRESSURE2", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     lines = dump.stdout.splitlines()
     count = lambda name: sum(f" {name} " in line for line in lines)
     assert count("ATTITUDE") == pytest.approx(500, abs=2)  # 50 Hz

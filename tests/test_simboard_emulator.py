@@ -211,8 +211,13 @@ def test_python_m_simboard_prints_the_port_and_stops_after_its_duration():
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-m", "rov_hil.simboard", "--still", "--duration", "1.5"], capture_output=True,
-                         text=True, timeout=120, stdin=subprocess.DEVNULL)
+    out = subprocess.run(
+        [sys.executable, "-m", "rov_hil.simboard", "--still", "--duration", "1.5"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
+    )
     assert out.returncode == 0, out.stderr
     first = out.stdout.splitlines()[0]
     assert first.startswith("simboard: the board's USB serial port is /dev/pts/") and "115200 baud" in first

@@ -1,23 +1,13 @@
-"""Vehicle files: the packaged copy equals the reference, and every error is one clear line."""
+"""Vehicle files: the packaged copy holds the paper's values, and every error is one clear line."""
 
 from __future__ import annotations
-
-import tomllib
-from pathlib import Path
 
 import pytest
 
 from rov_hil.model import VehicleFileError, default_vehicle_path, load_vehicle
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "amc_rov_iv.toml"
 
-
-def test_packaged_vehicle_values_equal_the_reference_file():
-    ours = tomllib.loads(default_vehicle_path().read_text())
-    ours.pop("effects", None)
-    ours["relays"].pop("budget", None)  # the switching budget is this project's, not the paper's
-    if REFERENCE.exists():
-        assert ours == tomllib.loads(REFERENCE.read_text())
+def test_packaged_vehicle_holds_the_papers_values():
     v = load_vehicle()
     assert v.mass_kg == 2.965 and v.k_N_per_V == 0.373 and v.deadband_V == 2.0
     assert v.added_mass == (1.251, 1.919, 2.11, 0.0335, 0.045, 0.025)

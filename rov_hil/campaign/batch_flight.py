@@ -4,7 +4,8 @@ The survey is the onboard autopilot's AUTO mode (rov_hil.control.autopilot: line
 guidance on the course over ground with the measured crab angle, the PD heading and depth
 laws with their boundary layer and deadzone, differential mixing) written on (N,) arrays.
 It is the autopilot's PD steering path (`steer_timed = auto_steer_timed = 0`; the timed
-steering is not batched; `auto_full_thrust` is followed), and every vehicle flies behind its own relay bank (RelayBankBatch: RelayBank's
+steering is not batched; `auto_full_thrust` is followed), and every vehicle flies behind its
+own relay bank (RelayBankBatch: RelayBank's
 sigma-delta time-proportioning at its fixed cycle, without a switching budget) with its own
 thrust law and coefficients (BatchPlant). Navigation is the true state at the autopilot's
 50 Hz (ideal sensors); the depth rate is the filtered difference the board uses. A test
@@ -17,8 +18,8 @@ replayed log is, so contacts follow after the switch delay.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -93,9 +94,15 @@ class SurveyBatchResult:
     vehicle_steps: int
 
 
-def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotParams], mission: Mission,
-                     duration_s: float = 240.0, dt_s: float = 0.005,
-                     start_depth_m: float = 1.0, kernel: str = "numpy") -> SurveyBatchResult:
+def fly_survey_batch(
+    vehicles: Sequence[Vehicle],
+    params: Sequence[AutopilotParams],
+    mission: Mission,
+    duration_s: float = 240.0,
+    dt_s: float = 0.005,
+    start_depth_m: float = 1.0,
+    kernel: str = "numpy",
+) -> SurveyBatchResult:
     """Fly the lawnmower `mission` in AUTO with N vehicles / controller settings at once.
 
     Vehicles that finish leave the batch (their metrics are complete), so a batch costs
@@ -108,16 +115,16 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
     if any(getattr(p, "auto_steer_timed", 0.0) >= 0.5 for p in params):
         raise ValueError("the batch survey flies AUTO's PD steering (auto_steer_timed = 0), not the timed steering")
     plant = BatchPlant(list(vehicles))
-    relays = RelayBankBatch(plant.alloc.shape[1], n, min_dwell_s=plant.min_dwell_s,
-                            switch_delay_s=plant.switch_delay_s)
+    relays = RelayBankBatch(plant.alloc.shape[1], n, min_dwell_s=plant.min_dwell_s, switch_delay_s=plant.switch_delay_s)
     compiled = kernel == "compiled"
     if compiled:
         why = supported(plant.params)
         if why is not None:
             raise ValueError(f"kernel 'compiled': {why}")
     P = _params_arrays(params)
-    heading_pid = _PidBatch(P["heading_kp"], P["heading_ki"], P["heading_kd"], P["heading_boundary_rad"],
-                            P["heading_deadzone"])
+    heading_pid = _PidBatch(
+        P["heading_kp"], P["heading_ki"], P["heading_kd"], P["heading_boundary_rad"], P["heading_deadzone"]
+    )
     depth_pid = _PidBatch(P["depth_kp"], P["depth_ki"], P["depth_kd"], P["depth_boundary_m"], P["depth_deadzone"])
     wn = np.array([w.north_m for w in mission.waypoints])
     we = np.array([w.east_m for w in mission.waypoints])
@@ -127,11 +134,22 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
     nw = len(wn)
     x = np.tile(np.array(initial_state((0.0, 0.0, start_depth_m)))[:, None], (1, n))
     # per-column state of the vehicles still flying (columns follow `alive`)
-    S = {"alive": np.arange(n), "k": np.zeros(n, dtype=int), "drift": np.zeros(n), "depth_f": x[2].copy(),
-         "depth_rate": np.zeros(n), "xte_sq": np.zeros(n), "xte_max": np.zeros(n), "dep_sq": np.zeros(n),
-         "samples": np.zeros(n), "done_t": np.full(n, np.inf), "pos_kp": P["pos_kp"],
-         "drift_filter": P["drift_filter_s"], "lookahead": P["los_lookahead_m"],
-         "full_thrust": P.get("auto_full_thrust", np.zeros(n)) >= 0.5}
+    S = {
+        "alive": np.arange(n),
+        "k": np.zeros(n, dtype=int),
+        "drift": np.zeros(n),
+        "depth_f": x[2].copy(),
+        "depth_rate": np.zeros(n),
+        "xte_sq": np.zeros(n),
+        "xte_max": np.zeros(n),
+        "dep_sq": np.zeros(n),
+        "samples": np.zeros(n),
+        "done_t": np.full(n, np.inf),
+        "pos_kp": P["pos_kp"],
+        "drift_filter": P["drift_filter_s"],
+        "lookahead": P["los_lookahead_m"],
+        "full_thrust": P.get("auto_full_thrust", np.zeros(n)) >= 0.5,
+    }
     out = {key: np.zeros(n) for key in ("xte_sq", "xte_max", "dep_sq", "samples", "switches")}
     out["done_t"] = np.full(n, np.inf)
 
@@ -184,8 +202,9 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
             # guidance: LOS on the course over ground minus the filtered crab angle
             raw_drift = np.clip(_wrap(np.arctan2(ve, vn) - yaw), -0.6, 0.6)
             upd = on_leg & (np.hypot(vn, ve) > DRIFT_MIN_SPEED_M_S)
-            S["drift"] = np.where(upd, S["drift"] + (0.02 / S["drift_filter"]) * _wrap(raw_drift - S["drift"]),
-                                  S["drift"])
+            S["drift"] = np.where(
+                upd, S["drift"] + (0.02 / S["drift_filter"]) * _wrap(raw_drift - S["drift"]), S["drift"]
+            )
             heading_leg = alpha - np.arctan(cross / S["lookahead"]) - S["drift"]
             remaining = length - along
             speed_leg = np.minimum(1.0, wspeed[ka] / MAX_SURGE_M_S)
@@ -239,8 +258,16 @@ def fly_survey_batch(vehicles: Sequence[Vehicle], params: Sequence[AutopilotPara
     with np.errstate(invalid="ignore", divide="ignore"):
         rmse = np.where(m > 0, np.sqrt(out["xte_sq"] / np.maximum(m, 1)), np.nan)
         drmse = np.where(m > 0, np.sqrt(out["dep_sq"] / np.maximum(m, 1)), np.nan)
-    return SurveyBatchResult(rmse, np.where(m > 0, out["xte_max"], np.nan), drmse, survey_t, finished,
-                             out["switches"] / np.maximum(flown, 1e-9) * 60.0, flown, vehicle_steps)
+    return SurveyBatchResult(
+        rmse,
+        np.where(m > 0, out["xte_max"], np.nan),
+        drmse,
+        survey_t,
+        finished,
+        out["switches"] / np.maximum(flown, 1e-9) * 60.0,
+        flown,
+        vehicle_steps,
+    )
 
 
 @dataclass
@@ -256,13 +283,17 @@ class ProgrammeBatchResult:
     vehicle_steps: int
 
 
-def fly_programme_batch(vehicles: Sequence[Vehicle], programmes: Sequence[Programme], duration_s: float,
-                        dt_s: float = 0.005, start_depth_m: float = 1.0) -> ProgrammeBatchResult:
+def fly_programme_batch(
+    vehicles: Sequence[Vehicle],
+    programmes: Sequence[Programme],
+    duration_s: float,
+    dt_s: float = 0.005,
+    start_depth_m: float = 1.0,
+) -> ProgrammeBatchResult:
     """Fly open-loop relay programmes (one per vehicle, e.g. differently seeded prbs)."""
     n = len(vehicles)
     plant = BatchPlant(list(vehicles))
-    relays = RelayBankBatch(plant.alloc.shape[1], n, min_dwell_s=plant.min_dwell_s,
-                            switch_delay_s=plant.switch_delay_s)
+    relays = RelayBankBatch(plant.alloc.shape[1], n, min_dwell_s=plant.min_dwell_s, switch_delay_s=plant.switch_delay_s)
     x = np.tile(np.array(initial_state((0.0, 0.0, start_depth_m)))[:, None], (1, n))
     steps = int(round(duration_s / dt_s))
     # levels of each distinct programme at every step, then gathered per vehicle
@@ -288,8 +319,17 @@ def fly_programme_batch(vehicles: Sequence[Vehicle], programmes: Sequence[Progra
             last = x[:3].copy()
             np.maximum(max_depth, x[2], out=max_depth)
     sim = np.full(n, steps * dt_s)
-    return ProgrammeBatchResult(distance, distance / np.maximum(sim, 1e-9), max_depth,
-                                np.degrees(yaw_of(x)), x[2].copy(), x[0].copy(), x[1].copy(), sim, steps * n)
+    return ProgrammeBatchResult(
+        distance,
+        distance / np.maximum(sim, 1e-9),
+        max_depth,
+        np.degrees(yaw_of(x)),
+        x[2].copy(),
+        x[0].copy(),
+        x[1].copy(),
+        sim,
+        steps * n,
+    )
 
 
 __all__ = ["CONTROL_DT_S", "ProgrammeBatchResult", "SurveyBatchResult", "fly_programme_batch", "fly_survey_batch"]

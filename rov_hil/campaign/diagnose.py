@@ -39,7 +39,7 @@ def flight_date(path: str | Path) -> str | None:
     # 2000-01-01 .. 2100-01-01: anything else is not a tlog's wall clock
     if not 946_684_800e6 <= usec <= 4_102_444_800e6:
         return None
-    return dt.datetime.fromtimestamp(usec / 1e6, dt.timezone.utc).isoformat(timespec="seconds")
+    return dt.datetime.fromtimestamp(usec / 1e6, dt.UTC).isoformat(timespec="seconds")
 
 
 def jobs_for(flights: list[Path]) -> list[DiagnoseJob]:

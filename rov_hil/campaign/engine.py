@@ -17,8 +17,9 @@ import socket
 import sys
 import time
 import traceback
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from rov_hil.errors import UserError
 from rov_hil.progress import Progress
@@ -56,7 +57,7 @@ def run_guarded(fn: Callable, args: tuple) -> dict:
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
         value = fn(*args)
-    except Exception as exc:  # noqa: BLE001 - every failure is recorded with its task
+    except Exception as exc:
         last = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
         where = f" ({os.path.basename(last.filename)}:{last.lineno})" if last else ""
         return {"ok": False, "error": f"{type(exc).__name__}: {exc}{where}".replace("\n", " "),
@@ -90,7 +91,7 @@ class Engine:
         self.cluster = None
         self.client = None
 
-    def __enter__(self) -> "Engine":
+    def __enter__(self) -> Engine:
         try:
             from distributed import Client, LocalCluster
         except ImportError:  # pragma: no cover - a dependency of the project
@@ -150,7 +151,7 @@ class Engine:
                         r = fut.result()
                         out = Outcome(task, r["ok"], r.get("value"), r.get("error"), r["seconds"], r.get("cpu_s", 0.0),
                                       r["worker"], r["started"])
-                    except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker, a lost connection
+                    except Exception as exc:
                         out = Outcome(task, False, error=f"{type(exc).__name__}: {exc}".replace("\n", " "))
                     outcomes.append(out)
                     on_done(out)

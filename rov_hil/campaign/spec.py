@@ -310,7 +310,8 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
         raise SpecError(f"{src}: [sweep] duration_s must be in (0, 3600], got {duration:g}")
     dt_s = _number(src, "[sweep] dt_s", sw.get("dt_s", 0.005))
     if not 0.001 <= dt_s <= 0.01:
-        raise SpecError(f"{src}: [sweep] dt_s must be in [0.001, 0.01] (the relays' 10 ms delay needs it), got {dt_s:g}")
+        raise SpecError(f"{src}: [sweep] dt_s must be in [0.001, 0.01] (the relays' 10 ms delay needs it), "
+                        f"got {dt_s:g}")
     seed = _number(src, "[sweep] seed", sw.get("seed", 1), integer=True)
     per_task = _number(src, "[sweep] vehicles_per_task", sw.get("vehicles_per_task", 1000), integer=True)
     if not 1 <= per_task <= 100_000:
@@ -366,14 +367,17 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
         from rov_hil.model.batch_kernel import available
 
         if not available():
-            raise SpecError(f"{src}: [sweep] kernel = \"compiled\" needs numba, which is not installed: pip install numba")
+            raise SpecError(
+                f'{src}: [sweep] kernel = "compiled" needs numba, which is not installed: pip install numba'
+            )
         if not survey:
-            raise SpecError(f"{src}: [sweep] kernel = \"compiled\" runs the survey; programmes fly on numpy")
+            raise SpecError(f'{src}: [sweep] kernel = "compiled" runs the survey; programmes fly on numpy')
     name = sw.get("name", Path(src).stem)
     if not isinstance(name, str):
         raise SpecError(f"{src}: [sweep] name must be a string")
-    return SweepSpec(name, src, what, duration, draw, samples, seed, per_task, vehicle, dt_s, vary, mission, success,
-                     kernel)
+    return SweepSpec(
+        name, src, what, duration, draw, samples, seed, per_task, vehicle, dt_s, vary, mission, success, kernel
+    )
 
 
 def _programme_period(name: str) -> float:

@@ -48,10 +48,14 @@ class CampaignStore:
             except (OSError, ValueError):
                 raise UserError(f"{manifest}: damaged campaign manifest; choose another --out") from None
             if not resume:
-                raise UserError(f"{self.out} already holds a campaign: --resume to continue it, or choose another --out")
+                raise UserError(
+                    f"{self.out} already holds a campaign: --resume to continue it, or choose another --out"
+                )
             if have.get("kind") != kind or have.get("fingerprint") != self.fingerprint:
-                raise UserError(f"{self.out} holds a different campaign ({have.get('kind')}, other inputs): "
-                                "--resume continues only the same one")
+                raise UserError(
+                    f"{self.out} holds a different campaign ({have.get('kind')}, other inputs): "
+                    "--resume continues only the same one"
+                )
         elif resume and self.out.exists() and any(self.out.iterdir()):
             raise UserError(f"{self.out}: nothing to resume here (no {STATE_DIR}/manifest.json)")
         self.done_dir.mkdir(parents=True, exist_ok=True)
@@ -92,4 +96,4 @@ def _jsonable(v):
     return str(v)
 
 
-__all__ = ["CampaignStore", "STATE_DIR", "fingerprint", "write_atomic"]
+__all__ = ["STATE_DIR", "CampaignStore", "fingerprint", "write_atomic"]

@@ -151,9 +151,12 @@ def write_diagnose_summary(out: Path, records: list[dict]) -> dict:
         gb, ga = row.get("gap_before"), row.get("gap_after")
         gap = f"{gb:.2f} -> {ga:.2f}" if gb is not None and ga is not None else "-"
         dur = f"{row['duration_s']:.0f} s" if row.get("duration_s") is not None else "-"
-        verdict = row["verdict"] + (f" ({' or '.join(row['ambiguous_between'])})" if row.get("ambiguous_between") else "")
-        L.append(f"| [{r['id']}]({r['id']}/report.md) | {row.get('date') or '-'} | {dur} | {verdict} | "
-                 f"{' + '.join(row['effects']) or '-'} | {gap} | {r.get('seconds', 0):.1f} s |")
+        between = row.get("ambiguous_between")
+        verdict = row["verdict"] + (f" ({' or '.join(between)})" if between else "")
+        L.append(
+            f"| [{r['id']}]({r['id']}/report.md) | {row.get('date') or '-'} | {dur} | {verdict} | "
+            f"{' + '.join(row['effects']) or '-'} | {gap} | {r.get('seconds', 0):.1f} s |"
+        )
     if failed:
         L.append("\n## Failed\n")
         for r in failed:
@@ -181,8 +184,13 @@ def _plot_effects(ok: list[dict], path: Path) -> None:
     for i, r in enumerate(ok):
         effects = r["row"]["effects"] or [r["row"]["verdict"]]
         for order, e in enumerate(effects):
-            ax.scatter(i, names.index(e), s=60 if order == 0 else 30, color="tab:blue" if order == 0 else "tab:orange",
-                       marker="o" if order == 0 else "s")
+            ax.scatter(
+                i,
+                names.index(e),
+                s=60 if order == 0 else 30,
+                color="tab:blue" if order == 0 else "tab:orange",
+                marker="o" if order == 0 else "s",
+            )
     ax.set_yticks(range(len(names)), names)
     ax.set_xticks(range(len(ok)), [r["id"] for r in ok], rotation=70, fontsize=7)
     ax.set_xlabel("flight (by date)")
@@ -215,9 +223,14 @@ def _plot_parameter(key: str, pts: list[tuple[str | None, dict]], path: Path) ->
         trend = weighted_trend(days[good], y[good], sig if np.all(np.isfinite(sig)) else None)
     if trend:
         xx = np.linspace(x.min(), x.max(), 50)
-        ax.plot(xx, trend["intercept"] + trend["slope_per_day"] * xx, "-", color="tab:red",
-                label=f"trend {trend['slope_per_day']:+.3g}/day [{trend['slope_ci95'][0]:+.3g}, "
-                      f"{trend['slope_ci95'][1]:+.3g}]")
+        ax.plot(
+            xx,
+            trend["intercept"] + trend["slope_per_day"] * xx,
+            "-",
+            color="tab:red",
+            label=f"trend {trend['slope_per_day']:+.3g}/day [{trend['slope_ci95'][0]:+.3g}, "
+            f"{trend['slope_ci95'][1]:+.3g}]",
+        )
     ax.set_xlabel(xlabel)
     ax.set_ylabel(key)
     ax.set_title(f"{key} across flights")
@@ -245,10 +258,13 @@ def write_sweep_summary(out: Path, spec, table, records: list[dict]) -> dict:
     failed = [r for r in records if not r.get("ok")]
     L = [f"# Sweep `{spec.name}`: {n} simulations of `{spec.what}`\n"]
     vmin = float(np.nansum(cols["simulated_s"])) / 60.0 if n else 0.0
-    L.append(f"{len(records)} tasks, {len(failed)} failed; {vmin:,.1f} vehicle-minutes simulated. "
-             f"Draw: {spec.draw}; varied: {', '.join(f'`{v.name}`' for v in spec.vary) or 'nothing'}.\n")
-    L.append("Table: `results.parquet`, one row per simulated vehicle: the varied quantities, its seed, "
-             "and the metrics.\n")
+    L.append(
+        f"{len(records)} tasks, {len(failed)} failed; {vmin:,.1f} vehicle-minutes simulated. "
+        f"Draw: {spec.draw}; varied: {', '.join(f'`{v.name}`' for v in spec.vary) or 'nothing'}.\n"
+    )
+    L.append(
+        "Table: `results.parquet`, one row per simulated vehicle: the varied quantities, its seed, and the metrics.\n"
+    )
     metrics = [m for m in spec.metrics if m in cols]
     if n:
         L.append("| metric | median | 5% | 95% |\n|---|---|---|---|")
@@ -312,8 +328,10 @@ def write_sweep_summary(out: Path, spec, table, records: list[dict]) -> dict:
     secs = [r["seconds"] for r in records if r.get("ok") and r.get("seconds")]
     if secs:
         kernels = sorted({r.get("kernel") or "numpy" for r in records if r.get("ok")})
-        L.append(f"Task time: median {np.median(secs):.1f} s over {len(secs)} tasks of up to "
-                 f"{spec.vehicles_per_task} vehicles (batch kernel: {', '.join(kernels)}).\n")
+        L.append(
+            f"Task time: median {np.median(secs):.1f} s over {len(secs)} tasks of up to "
+            f"{spec.vehicles_per_task} vehicles (batch kernel: {', '.join(kernels)}).\n"
+        )
     write_atomic(out / "summary.md", "\n".join(L))
     return {"rows": n, "vehicle_minutes": vmin, "failed": len(failed)}
 

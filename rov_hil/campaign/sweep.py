@@ -88,8 +88,8 @@ def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
                 dataclasses.replace(w, acceptance_radius_m=ms["acceptance_radius_m"]) for w in mission.waypoints))
         kernel = spec.task_kernel(m)
         if kernel == "compiled":
-            from rov_hil.model.batch_kernel import supported
             from rov_hil.model.batch_chain import BatchPlant
+            from rov_hil.model.batch_kernel import supported
 
             if supported(BatchPlant(vehicles).params) is not None:
                 kernel = "numpy"  # e.g. an extra_force effect in the sweep: its terms are numpy code

@@ -64,17 +64,27 @@ def run_diagnose(args: argparse.Namespace) -> int:
 
     problems = [flight_log_problem(f) for f in args.flights]
     if all(problems):  # one broken flight is recorded and the others go on; none at all is a usage error
-        return _fail(UserError(problems[0] + ("" if len(problems) == 1 else f" (nor are the other {len(problems) - 1})")))
+        return _fail(
+            UserError(problems[0] + ("" if len(problems) == 1 else f" (nor are the other {len(problems) - 1})"))
+        )
     try:
-        res = run_diagnose_campaign([Path(f) for f in args.flights], Path(args.out),
-                                    vehicle=Path(args.vehicle) if args.vehicle else None, scheduler=args.scheduler,
-                                    workers=args.workers, resume=args.resume, rrd=not args.no_rrd,
-                                    segment_s=args.segment)
+        res = run_diagnose_campaign(
+            [Path(f) for f in args.flights],
+            Path(args.out),
+            vehicle=Path(args.vehicle) if args.vehicle else None,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            rrd=not args.no_rrd,
+            segment_s=args.segment,
+        )
     except (UserError, VehicleFileError, OSError, ValueError) as exc:
         return _fail(exc)
     verdicts = ", ".join(f"{k} x{v}" for k, v in sorted(res["verdicts"].items(), key=lambda kv: -kv[1])) or "none"
-    print(f"{res['flights']} flights: {res['diagnosed']} diagnosed, {res['failed']} failed "
-          f"({res['run']} run now, {res['wall_s']:.1f} s); effects: {verdicts} -> {args.out}/summary.md")
+    print(
+        f"{res['flights']} flights: {res['diagnosed']} diagnosed, {res['failed']} failed "
+        f"({res['run']} run now, {res['wall_s']:.1f} s); effects: {verdicts} -> {args.out}/summary.md"
+    )
     return 1 if res["failed"] else 0
 
 
@@ -88,14 +98,17 @@ def run_sweep(args: argparse.Namespace) -> int:
         if args.check:
             print(spec.describe())
             return 0
-        res = run_sweep_campaign(spec, Path(args.out), scheduler=args.scheduler, workers=args.workers,
-                                 resume=args.resume)
+        res = run_sweep_campaign(
+            spec, Path(args.out), scheduler=args.scheduler, workers=args.workers, resume=args.resume
+        )
     except (SpecError, UserError, VehicleFileError, OSError, ValueError) as exc:
         return _fail(exc)
     rate = res["vehicle_minutes"] / res["wall_s"] if res["wall_s"] > 0 else float("nan")
-    print(f"{spec.name}: {res['rows']} simulations in {res['tasks']} tasks ({res['failed']} failed), "
-          f"{res['vehicle_minutes']:,.0f} vehicle-minutes in {res['wall_s']:.1f} s ({rate:,.1f} per second) "
-          f"-> {args.out}/summary.md")
+    print(
+        f"{spec.name}: {res['rows']} simulations in {res['tasks']} tasks ({res['failed']} failed), "
+        f"{res['vehicle_minutes']:,.0f} vehicle-minutes in {res['wall_s']:.1f} s ({rate:,.1f} per second) "
+        f"-> {args.out}/summary.md"
+    )
     return 1 if res["failed"] else 0
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from rov_hil.cli.paths import InputFile, Number, OutputFile, free_name, require_flight_log
 from rov_hil.errors import UserError
@@ -62,17 +61,25 @@ def _run(args: argparse.Namespace) -> int:
         print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)
     wear = flight_wear(flight, vehicle.relay_budget) if len(flight.servo) >= 2 else None
     js = write_report(d, out, rrd=not args.no_rrd, workers=args.workers, wear=wear)
-    params = ", ".join(f"{k}={v['value']:.4g}" for k, v in js["parameters"].items() if v["revealed"] and not v.get("held_at_vehicle_value"))
+    params = ", ".join(
+        f"{k}={v['value']:.4g}"
+        for k, v in js["parameters"].items()
+        if v["revealed"] and not v.get("held_at_vehicle_value")
+    )
     verdict = d.decision.effect + (f" ({params})" if params else "")
     if d.decision.effect == "ambiguous":
         verdict += f": {' or '.join(d.decision.tied)}"
     for f in js["further_effects"]:
-        more = ", ".join(f"{k}={v['value']:.4g}" for k, v in f["parameters"].items()
-                         if v["revealed"] and not v.get("held_at_vehicle_value"))
+        more = ", ".join(
+            f"{k}={v['value']:.4g}"
+            for k, v in f["parameters"].items()
+            if v["revealed"] and not v.get("held_at_vehicle_value")
+        )
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
     if d.verdict == "unexplained":
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
-    print(f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
-          f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md")
+    print(
+        f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
+        f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md"
+    )
     return 0
-

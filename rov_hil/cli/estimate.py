@@ -82,7 +82,9 @@ def run_added_mass(args: argparse.Namespace) -> int:
         return 2
     out = sys.stderr if args.json == "-" else sys.stdout
     print(f"added mass of {vehicle.name} ({vehicle.source})", file=out)
-    print(f"  {'':<14} {'eq.13 envelope':>15} {'eq.13 components':>17} {'ellipsoid':>10} {'vehicle file':>13}", file=out)
+    print(
+        f"  {'':<14} {'eq.13 envelope':>15} {'eq.13 components':>17} {'ellipsoid':>10} {'vehicle file':>13}", file=out
+    )
     for i, axis in enumerate(TRANSLATIONAL_AXES):
         comp = est.components_kg.get(axis)
         comp_text = f"{comp:.4g}" if comp is not None else "-"

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from rov_hil.cli.paths import OutputFile, os_errors
 from rov_hil.errors import UserError
@@ -28,5 +27,8 @@ def run(args: argparse.Namespace) -> int:
     except UserError as exc:
         print(f"hil keygen: {exc}", file=sys.stderr)
         return 2
-    print(f"signing key {key_fingerprint(key)} -> {args.file} (keep it secret; use --signing-key {args.file} on both ends)")
+    print(
+        f"signing key {key_fingerprint(key)} -> {args.file} "
+        f"(keep it secret; use --signing-key {args.file} on both ends)"
+    )
     return 0

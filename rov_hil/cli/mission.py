@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rov_hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
 from rov_hil.cli.paths import InputFile, Number, OutputFile, os_errors
+from rov_hil.control.mission import MissionFileError, dump_mission, lawnmower, load_mission
 from rov_hil.errors import UserError
 from rov_hil.identify.datafiles import atomic_write
 

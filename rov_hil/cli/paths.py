@@ -213,7 +213,7 @@ def free_name(path: str | os.PathLike) -> Path:
 
 def check_outputs(args: argparse.Namespace) -> None:
     """check_output on every OutputPath of parsed arguments, against every input among them."""
-    values = [v for v in vars(args).values()]
+    values = list(vars(args).values())
     flat = []
     for v in values:
         flat.extend(v if isinstance(v, (list, tuple)) else [v])

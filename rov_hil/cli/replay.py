@@ -69,10 +69,9 @@ def _print_wear(tlog: Path, vehicle) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from rov_hil.console.replay import play_in_console, tlog_to_rrd
     from rov_hil.link.mavlink_io import TlogDamage
     from rov_hil.model import VehicleFileError, load_vehicle
-
-    from rov_hil.console.replay import play_in_console, tlog_to_rrd
 
     if args.speed is not None and not args.console:
         raise UserError("--speed applies to --console only (the .rrd holds the flight's own timing)")

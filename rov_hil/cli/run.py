@@ -210,11 +210,11 @@ def _check_gamepad(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from rov_hil.link.vehicle_link import VehicleLink
     from rov_hil.link.mavlink_io import parse_udp_target
-    from rov_hil.model import load_vehicle
     from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.signing import load_key_file
+    from rov_hil.link.vehicle_link import VehicleLink
+    from rov_hil.model import load_vehicle
 
     _check(args)
     vehicle = load_vehicle(args.vehicle)
@@ -327,7 +327,7 @@ def _recorder(args, tlog_path: Path, vehicle):
         from rov_hil.recording import recorder_for_run
 
         return recorder_for_run(args, tlog_path, vehicle=vehicle)
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         print(f"hil run: no 3D recording: {exc}", file=sys.stderr)
         return None
 

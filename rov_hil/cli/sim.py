@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from rov_hil.cli.paths import InputFile, Name, Number, OutputFile, os_errors, require_flight_log
 from rov_hil.errors import UserError
@@ -92,7 +91,9 @@ def _run(args: argparse.Namespace) -> int:
             print(f"hil sim: {args.inputs}: {note}", file=sys.stderr)
         with os_errors(args.out, "writing --out"):
             count = replay(vehicle, flight, args.out, seed=args.seed, noise=noise)
-        print(f"replayed {flight.duration_s:.1f} s of {args.inputs} through {vehicle.name}: {count} {what} -> {args.out}")
+        print(
+            f"replayed {flight.duration_s:.1f} s of {args.inputs} through {vehicle.name}: {count} {what} -> {args.out}"
+        )
         return 0
     prog = programme(args.programme or "mixed", seed=args.seed)
     duration = args.duration if args.duration is not None else prog.period_s
@@ -108,8 +109,15 @@ def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
     noise = SensorNoise.ideal() if args.no_noise else None
     current = args.current or (0.0, 0.0)
     with os_errors(args.out, "writing --out"):
-        result = fly_manoeuvre(args.manoeuvre, vehicle, out=args.out, seed=args.seed, noise=noise,
-                               current_north_m_s=current[0], current_east_m_s=current[1])
+        result = fly_manoeuvre(
+            args.manoeuvre,
+            vehicle,
+            out=args.out,
+            seed=args.seed,
+            noise=noise,
+            current_north_m_s=current[0],
+            current_east_m_s=current[1],
+        )
     print(f"{result.name}: {result.description}")
     for metric in result.metrics:
         print(metric.line())

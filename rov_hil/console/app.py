@@ -17,13 +17,12 @@ from textual import work
 from textual.app import App
 from textual.binding import Binding
 
-from rov_hil.link.records import Link
-from rov_hil.telemetry import MAV_SEVERITY_INFO
-
 from rov_hil.console.piloting import DEFAULT_GAIN, NEUTRAL, PilotInput
 from rov_hil.console.pump import CONTROL_HZ, LinkPump
 from rov_hil.console.screens.main import MainScreen
 from rov_hil.console.state import VehicleState
+from rov_hil.link.records import Link
+from rov_hil.telemetry import MAV_SEVERITY_INFO
 
 UI_HZ = 12.0  # redraw rate (the issue asks >= 10 Hz)
 
@@ -33,7 +32,7 @@ class ConsoleApp(App):
 
     CSS_PATH = "console.tcss"
     TITLE = "AMC ROV-IV"
-    BINDINGS = [Binding("ctrl+q", "quit", "quit", priority=True)]
+    BINDINGS = [Binding("ctrl+q", "quit", "quit", priority=True)]  # noqa: RUF012 (Textual reads it)
 
     def __init__(self, *, pump: LinkPump, state: VehicleState, pilot: PilotInput | None,
                  nominal_supply_V: float = 12.0, ui_hz: float = UI_HZ, read_only: bool = False,
@@ -101,7 +100,7 @@ class ConsoleApp(App):
 
 def build_app(link: Link, *, recorder=None, vehicle=None, pilot: PilotInput | None = None,
               read_only: bool = False, ui_hz: float = UI_HZ, control_hz: float = CONTROL_HZ,
-              heartbeat_hz: float | None | str = "auto", gain: float = DEFAULT_GAIN, state: VehicleState | None = None,
+              heartbeat_hz: float | str | None = "auto", gain: float = DEFAULT_GAIN, state: VehicleState | None = None,
               start_link: bool = True, gamepad=None, gamepad_note: str = "") -> ConsoleApp:
     """The console over `link`.
 

@@ -11,6 +11,8 @@ import queue
 import threading
 import time
 
+from rov_hil.console.piloting import PilotInput
+from rov_hil.console.state import VehicleState
 from rov_hil.core.wear import OPS_PARAMS
 from rov_hil.errors import UserError
 from rov_hil.link.records import Link
@@ -24,9 +26,6 @@ from rov_hil.telemetry import (
     ParamRequestRead,
     Record,
 )
-
-from rov_hil.console.piloting import PilotInput
-from rov_hil.console.state import VehicleState
 
 CONTROL_HZ = 20.0  # MANUAL_CONTROL rate (the issue asks >= 10 Hz)
 HEALTH_HZ = 5.0

@@ -13,11 +13,10 @@ import time
 from collections import deque
 from pathlib import Path
 
-from rov_hil.link.records import LinkHealth
 from rov_hil.link.mavlink_io import TlogDamage, read_tlog
-from rov_hil.telemetry import MAV_TYPE_GCS, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Frame, Heartbeat, Record
-
+from rov_hil.link.records import LinkHealth
 from rov_hil.recording import open_recorder, rrd_path_for
+from rov_hil.telemetry import MAV_TYPE_GCS, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Frame, Heartbeat, Record
 
 
 def tlog_to_rrd(tlog: str | Path, rrd: str | Path | None = None, *, vehicle=None, spawn: bool = False,

@@ -72,7 +72,7 @@ def entity_rows(rrd: str | Path, entity: str) -> list[Row]:
             if name == "log_time" or name == "log_tick":
                 times[name] = cell
             elif ":" not in name:  # an index of ours
-                times[name] = parse_duration_s(cell) if cell.startswith("P") or cell.startswith("-P") else cell
+                times[name] = parse_duration_s(cell) if cell.startswith(("P", "-P")) else cell
             else:
                 values[name] = _value(cell)
         rows.append(Row(times, values))

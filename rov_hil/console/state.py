@@ -200,7 +200,8 @@ class VehicleState:
                 s["depth_target_m"] = record.z_m
             elif isinstance(record, CommandLong):
                 if record.command == MAV_CMD_COMPONENT_ARM_DISARM:
-                    self._log(MAV_SEVERITY_NOTICE, "sent: " + ("ARM" if record.params[0] >= 0.5 else "DISARM"), "console")
+                    word = "ARM" if record.params[0] >= 0.5 else "DISARM"
+                    self._log(MAV_SEVERITY_NOTICE, f"sent: {word}", "console")
                 elif record.command == MAV_CMD_DO_SET_MODE:
                     name = {v: k for k, v in MODES.items()}.get(int(record.params[1]), str(int(record.params[1])))
                     self._log(MAV_SEVERITY_NOTICE, f"sent: mode {name}", "console")
@@ -216,8 +217,11 @@ class VehicleState:
             elif was_lost is not None and lost != was_lost:
                 if lost:
                     age = health.heartbeat_age_s
-                    why = "disconnected" if not health.connected else (
-                        "no vehicle heartbeat" if age is None else f"no heartbeat for {age:.1f} s")
+                    why = (
+                        "disconnected"
+                        if not health.connected
+                        else ("no vehicle heartbeat" if age is None else f"no heartbeat for {age:.1f} s")
+                    )
                     self._log(MAV_SEVERITY_CRITICAL, f"LINK LOST: {why}", "console")
                 else:
                     self._log(MAV_SEVERITY_NOTICE, "link regained", "console")
@@ -239,8 +243,13 @@ class VehicleState:
         s = self._s
         if isinstance(r, Attitude):
             self._t_vehicle = r.time_boot_ms / 1000.0
-            s.update(roll_rad=r.roll_rad, pitch_rad=r.pitch_rad, yaw_rad=r.yaw_rad, have_attitude=True,
-                     rates_rad_s=(r.rollspeed_rad_s, r.pitchspeed_rad_s, r.yawspeed_rad_s))
+            s.update(
+                roll_rad=r.roll_rad,
+                pitch_rad=r.pitch_rad,
+                yaw_rad=r.yaw_rad,
+                have_attitude=True,
+                rates_rad_s=(r.rollspeed_rad_s, r.pitchspeed_rad_s, r.yawspeed_rad_s),
+            )
             # ATTITUDE is finer and faster than VFR_HUD's whole degrees at 5 Hz.
             s["heading_deg"] = math.degrees(r.yaw_rad) % 360.0
         elif isinstance(r, ScaledPressure2):
@@ -277,7 +286,7 @@ class VehicleState:
             self._note_wear()
         elif isinstance(r, ParamValue):
             if r.param_id.startswith(OPS_PARAM_PREFIX):
-                self.wear.set_lifetime(r.param_id[len(OPS_PARAM_PREFIX):], r.value)
+                self.wear.set_lifetime(r.param_id[len(OPS_PARAM_PREFIX) :], r.value)
         elif isinstance(r, SysStatus):
             s["battery_V"] = r.voltage_V
             s["current_A"] = r.current_battery_cA / 100.0 if r.current_battery_cA >= 0 else None
@@ -312,15 +321,19 @@ class VehicleState:
         if w._t_last is None:
             return None
         counts = w.lifetime_counts()
-        return RelayWear(tuple(counts[n] for n in RELAY_NAMES), tuple(w.per_min(n) for n in RELAY_NAMES),
-                         w.lifetime is not None, w.warning(self.warn_life_h), self.warn_life_h)
+        return RelayWear(
+            tuple(counts[n] for n in RELAY_NAMES),
+            tuple(w.per_min(n) for n in RELAY_NAMES),
+            w.lifetime is not None,
+            w.warning(self.warn_life_h),
+            self.warn_life_h,
+        )
 
     def _heartbeat(self, r: Heartbeat) -> None:
         s = self._s
         prev = self._last_hb
         failsafe = r.system_status == MAV_STATE_CRITICAL
-        s.update(heard_vehicle=True, armed=r.armed, mode=r.mode_name, system_status=r.system_status,
-                 failsafe=failsafe)
+        s.update(heard_vehicle=True, armed=r.armed, mode=r.mode_name, system_status=r.system_status, failsafe=failsafe)
         if prev is not None:
             if failsafe and prev.system_status != MAV_STATE_CRITICAL:
                 self._log(MAV_SEVERITY_CRITICAL, "FAILSAFE: vehicle reports CRITICAL", "console")
@@ -390,4 +403,4 @@ class VehicleState:
             )
 
 
-__all__ = ["LogLine", "RelayWear", "Snapshot", "VehicleState", "THRUSTER_NAMES"]
+__all__ = ["THRUSTER_NAMES", "LogLine", "RelayWear", "Snapshot", "VehicleState"]

@@ -85,7 +85,7 @@ class AutopilotParams:
     pivot_turn_rad: float = 0.0  # PD steering: beyond this heading error pivot on one thruster (0: never)
 
     @classmethod
-    def for_budget(cls, budget, **overrides) -> "AutopilotParams":
+    def for_budget(cls, budget, **overrides) -> AutopilotParams:
         """Defaults sized from a switching budget (rov_hil.core.wear.RelayBudget).
 
         Each timed correction costs one ENABLE relay two operations and they alternate
@@ -235,7 +235,8 @@ class Autopilot:
             return self._auto(nav)
         return 0.0, 0.0, 0.0
 
-    def _main_pair(self, nav: NavState, surge: float, pilot_yaw: float = 0.0, timed: bool | None = None) -> tuple[float, float]:
+    def _main_pair(self, nav: NavState, surge: float, pilot_yaw: float = 0.0,
+                   timed: bool | None = None) -> tuple[float, float]:
         """Port and starboard demands that hold the heading target at a surge demand."""
         timed = self.params.steer_timed >= 0.5 if timed is None else timed
         if not timed or abs(pilot_yaw) > 0.05:
@@ -295,8 +296,9 @@ class Autopilot:
         error = self.depth_target_m - nav.depth_m
         return self._depth.update(nav.t_s, error, -nav.depth_rate_m_s)
 
-    def _drive_to_heading(self, nav: NavState, heading_rad: float, speed_demand: float,
-                          timed: bool | None = None) -> tuple[float, float]:
+    def _drive_to_heading(
+        self, nav: NavState, heading_rad: float, speed_demand: float, timed: bool | None = None
+    ) -> tuple[float, float]:
         self.heading_target_rad = heading_rad
         err = wrap(heading_rad - nav.yaw_rad)
         timed = self.params.steer_timed >= 0.5 if timed is None else timed

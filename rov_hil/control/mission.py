@@ -111,7 +111,9 @@ def survey_errors(track: np.ndarray, mission: Mission) -> tuple[np.ndarray, np.n
     """Cross-track and depth errors to the lane being flown, from the first waypoint reached;
     track rows are (t_s, north_m, east_m, depth_m, ...). Also [time the last lane ended]."""
     wps = mission.waypoints
-    first = np.nonzero(np.hypot(track[:, 1] - wps[0].north_m, track[:, 2] - wps[0].east_m) < wps[0].acceptance_radius_m)[0]
+    first = np.nonzero(
+        np.hypot(track[:, 1] - wps[0].north_m, track[:, 2] - wps[0].east_m) < wps[0].acceptance_radius_m
+    )[0]
     if len(first) == 0:
         return np.zeros(0), np.zeros(0), np.zeros(1)
     xte, depth_err = [], []

@@ -102,11 +102,14 @@ class TimedSteering:
         """The yaw-rate change whose coast ends on the target (the wanted rate capped)."""
         p = self.params
         e = heading_error_rad - yaw_rate_rad_s * p.lead_s
-        wanted = math.copysign(min(p.max_rate_rad_s, math.expm1(min(abs(e) / p.coast_a_rad, 20.0)) / p.coast_b_s_rad), e)
+        wanted = math.copysign(
+            min(p.max_rate_rad_s, math.expm1(min(abs(e) / p.coast_a_rad, 20.0)) / p.coast_b_s_rad), e
+        )
         return wanted - yaw_rate_rad_s
 
-    def update(self, t_s: float, surge_demand: float, heading_error_rad: float,
-               yaw_rate_rad_s: float) -> tuple[float, float]:
+    def update(
+        self, t_s: float, surge_demand: float, heading_error_rad: float, yaw_rate_rad_s: float
+    ) -> tuple[float, float]:
         """(port, starboard) in {-1, 0, 1}; heading_error = target - heading (positive: turn right)."""
         p = self.params
         dt = 0.0 if self._last_t is None else min(max(t_s - self._last_t, 0.0), 0.5)
@@ -114,8 +117,11 @@ class TimedSteering:
         predicted = heading_error_rad - self._still_to_turn(yaw_rate_rad_s)
         change = self._rate_change(heading_error_rad, yaw_rate_rad_s)
         # A correction finer than a minimum pulse is wanted: bring the surge's edge forward.
-        fine = (t_s >= self._pulse_end_s and abs(predicted) > p.band_rad
-                and abs(change) / p.yaw_accel_rad_s2 < p.min_pulse_s)
+        fine = (
+            t_s >= self._pulse_end_s
+            and abs(predicted) > p.band_rad
+            and abs(change) / p.yaw_accel_rad_s2 < p.min_pulse_s
+        )
         old_surge = self.surge_level
         self.surge_level = self._surge(dt, surge_demand, fine)
         if t_s >= self._pulse_end_s:

@@ -58,7 +58,7 @@ def quaternion_xyzw(roll_rad, pitch_rad, yaw_rad):
 
     Floats give a tuple; arrays of n angles give an (n, 4) array.
     """
-    if isinstance(roll_rad, float) or isinstance(roll_rad, int):
+    if isinstance(roll_rad, (float, int)):
         w, x, y, z = quaternion_from_euler(float(roll_rad), float(pitch_rad), float(yaw_rad))
         return (x, y, z, w)
     roll, pitch, yaw = (np.asarray(a, dtype=float) for a in (roll_rad, pitch_rad, yaw_rad))

@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 THRUSTER_LETTERS = ("P", "S", "V")  # port, starboard, vertical
 # The six physical relays in the order the counters travel (parameter names RLY_OPS_<name>).
@@ -215,9 +215,22 @@ def wear_from_levels(t_s: Sequence[float], levels: Iterable[Sequence[int]],
 
 
 __all__ = [
-    "DEFAULT_RATED_OPERATIONS", "DEFAULT_TARGET_LIFE_H", "OPS_PARAMS", "OPS_PARAM_PREFIX", "RELAY_NAMES",
-    "RelayBudget", "THRUSTER_LETTERS", "WARN_LIFE_H", "WearReport", "WearTracker", "count_ops", "format_life_h",
-    "projected_life_h", "relay_states", "transition_ops", "wear_from_levels",
+    "DEFAULT_RATED_OPERATIONS",
+    "DEFAULT_TARGET_LIFE_H",
+    "OPS_PARAMS",
+    "OPS_PARAM_PREFIX",
+    "RELAY_NAMES",
+    "THRUSTER_LETTERS",
+    "WARN_LIFE_H",
+    "RelayBudget",
+    "WearReport",
+    "WearTracker",
+    "count_ops",
+    "format_life_h",
+    "projected_life_h",
+    "relay_states",
+    "transition_ops",
+    "wear_from_levels",
 ]
 
 

@@ -11,8 +11,8 @@ puts it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -56,7 +56,7 @@ class Candidate:
     def variant(self, base: Vehicle, theta) -> Variant:
         return variant_of(self.vehicle(base, theta))
 
-    def tied(self, tie: np.ndarray) -> "Candidate":
+    def tied(self, tie: np.ndarray) -> Candidate:
         """The candidate with parameters i where tie[i] >= 0 following parameter tie[i]."""
         tie = np.asarray(tie, dtype=int)
         if not (tie >= 0).any():
@@ -123,54 +123,130 @@ def library(base: Vehicle, data: FlightData) -> tuple[list[Candidate], dict[str,
 
     cands.append(Candidate("buoyancy_offset", ("net_buoyancy_N",), (_base(base, "buoyancy_offset", "net_buoyancy_N"),),
                            (-10.0,), (10.0,), (0.05,), (0.3,), _direct(("net_buoyancy_N",))))
-    cands.append(Candidate("cb_offset", ("x_m", "y_m"), (_base(base, "cb_offset", "x_m"), _base(base, "cb_offset", "y_m")),
-                           (-0.1, -0.1), (0.1, 0.1), (0.001, 0.001), (0.005, 0.005), _direct(("x_m", "y_m"))))
+    cands.append(
+        Candidate(
+            "cb_offset",
+            ("x_m", "y_m"),
+            (_base(base, "cb_offset", "x_m"), _base(base, "cb_offset", "y_m")),
+            (-0.1, -0.1),
+            (0.1, 0.1),
+            (0.001, 0.001),
+            (0.005, 0.005),
+            _direct(("x_m", "y_m")),
+        )
+    )
 
-    reverse_ratio0 = base.effects.get("reverse_thrust_ratio", "ratio") if "reverse_thrust_ratio" in base.effects.values \
+    reverse_ratio0 = (
+        base.effects.get("reverse_thrust_ratio", "ratio")
+        if "reverse_thrust_ratio" in base.effects.values
         else base.reverse_ratio
+    )
     if rev_s.sum() >= 2.0:
-        cands.append(Candidate("reverse_thrust_ratio", ("ratio",), (reverse_ratio0,), (0.1,), (1.6,), (0.02,),
-                               (0.15,), _direct(("ratio",))))
+        cands.append(
+            Candidate(
+                "reverse_thrust_ratio",
+                ("ratio",),
+                (reverse_ratio0,),
+                (0.1,),
+                (1.6,),
+                (0.02,),
+                (0.15,),
+                _direct(("ratio",)),
+            )
+        )
     else:
-        unrevealed["reverse_thrust_ratio"] = (f"no thruster ran in reverse (reverse time {rev_s.sum():.1f} s): "
-                                              "reverse thrust asymmetry cannot show")
+        unrevealed["reverse_thrust_ratio"] = (
+            f"no thruster ran in reverse (reverse time {rev_s.sum():.1f} s): reverse thrust asymmetry cannot show"
+        )
 
     if transitions >= 4:
-        cands.append(Candidate("thruster_lag", ("time_constant_s",), (_base(base, "thruster_lag", "time_constant_s"),),
-                               (0.0,), (2.0,), (0.02,), (0.1,), _direct(("time_constant_s",))))
+        cands.append(
+            Candidate(
+                "thruster_lag",
+                ("time_constant_s",),
+                (_base(base, "thruster_lag", "time_constant_s"),),
+                (0.0,),
+                (2.0,),
+                (0.02,),
+                (0.1,),
+                _direct(("time_constant_s",)),
+            )
+        )
     else:
         unrevealed["thruster_lag"] = f"only {transitions} relay transitions: a thrust lag cannot show"
 
     gain_names = tuple(n for n in ("port", "starboard", "vertical") if n in base.thruster_names)
     used = [n for n in gain_names if on_s[base.thruster_names.index(n)] >= 2.0]
     if used:
-        cands.append(Candidate("thruster_gain", tuple(used), tuple(_base(base, "thruster_gain", n) for n in used),
-                               (0.2,) * len(used), (2.5,) * len(used), (0.01,) * len(used), (0.1,) * len(used),
-                               _direct(tuple(used)),
-                               note="" if len(used) == len(gain_names) else
-                               f"gain of {', '.join(sorted(set(gain_names) - set(used)))} not identifiable: never ran"))
+        cands.append(
+            Candidate(
+                "thruster_gain",
+                tuple(used),
+                tuple(_base(base, "thruster_gain", n) for n in used),
+                (0.2,) * len(used),
+                (2.5,) * len(used),
+                (0.01,) * len(used),
+                (0.1,) * len(used),
+                _direct(tuple(used)),
+                note=""
+                if len(used) == len(gain_names)
+                else f"gain of {', '.join(sorted(set(gain_names) - set(used)))} not identifiable: never ran",
+            )
+        )
     else:
         unrevealed["thruster_gain"] = "no thruster ran: thrust gains cannot show"
 
     # Each linear multiplier may be tied to its degree of freedom's quadratic one (the one the
     # vehicle's damping mostly rests on at the speeds it flies).
     damping_ties = tuple(i + 1 if name.endswith("_linear") else -1 for i, name in enumerate(DAMPING_PARAMS))
-    cands.append(Candidate("damping_scale", DAMPING_PARAMS, tuple(_base(base, "damping_scale", n) for n in DAMPING_PARAMS),
-                           (0.1,) * 12, (8.0,) * 12, (0.02,) * 12, (0.5,) * 12, _direct(DAMPING_PARAMS),
-                           ties=damping_ties))
+    cands.append(
+        Candidate(
+            "damping_scale",
+            DAMPING_PARAMS,
+            tuple(_base(base, "damping_scale", n) for n in DAMPING_PARAMS),
+            (0.1,) * 12,
+            (8.0,) * 12,
+            (0.02,) * 12,
+            (0.5,) * 12,
+            _direct(DAMPING_PARAMS),
+            ties=damping_ties,
+        )
+    )
     am_start = tuple(_base(base, "added_mass_scale", d) for d in DOF_NAMES)
-    cands.append(Candidate("added_mass_scale", DOF_NAMES, am_start, (0.1,) * 6, (8.0,) * 6, (0.02,) * 6, (0.5,) * 6,
-                           _direct(DOF_NAMES)))
+    cands.append(
+        Candidate(
+            "added_mass_scale", DOF_NAMES, am_start, (0.1,) * 6, (8.0,) * 6, (0.02,) * 6, (0.5,) * 6, _direct(DOF_NAMES)
+        )
+    )
 
     gnames = ("p_rad_s", "q_rad_s", "r_rad_s")
-    cands.append(Candidate("gyro_bias", gnames, tuple(_base(base, "gyro_bias", n) for n in gnames),
-                           (-0.3,) * 3, (0.3,) * 3, (0.001,) * 3, (0.003,) * 3, _direct(gnames)))
+    cands.append(
+        Candidate(
+            "gyro_bias",
+            gnames,
+            tuple(_base(base, "gyro_bias", n) for n in gnames),
+            (-0.3,) * 3,
+            (0.3,) * 3,
+            (0.001,) * 3,
+            (0.003,) * 3,
+            _direct(gnames),
+        )
+    )
 
     if data.has_position:
-        cands.append(Candidate("tether_drag", ("coefficient_N_s2_m3",),
-                               (_base(base, "tether_drag", "coefficient_N_s2_m3"),), (0.0,), (50.0,), (0.05,), (0.5,),
-                               lambda th: {"coefficient_N_s2_m3": float(th[0])},
-                               note="anchor held where the vehicle file puts it (default: tracker origin)"))
+        cands.append(
+            Candidate(
+                "tether_drag",
+                ("coefficient_N_s2_m3",),
+                (_base(base, "tether_drag", "coefficient_N_s2_m3"),),
+                (0.0,),
+                (50.0,),
+                (0.05,),
+                (0.5,),
+                lambda th: {"coefficient_N_s2_m3": float(th[0])},
+                note="anchor held where the vehicle file puts it (default: tracker origin)",
+            )
+        )
     else:
         unrevealed["tether_drag"] = "needs LOCAL_POSITION_NED: the drag grows with the distance from the anchor"
     for name in EFFECT_PARAMETERS:

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rov_hil.link.flightlog import Flight, Series
 from rov_hil.core.attitude import ned_to_body, quaternion_from_euler
+from rov_hil.link.flightlog import Flight, Series
 from rov_hil.model.vehicle import Vehicle
 
 # channel -> (degree of freedom it speaks for, unit, smallest credible noise figure).

@@ -12,9 +12,9 @@ import random
 from dataclasses import dataclass
 from pathlib import Path
 
-from rov_hil.model.vehicle import Vehicle, load_vehicle
 from rov_hil.model.programmes import programme
 from rov_hil.model.simulator import initial_state
+from rov_hil.model.vehicle import Vehicle, load_vehicle
 
 # Effects a harness flight carries (the whole library) and the "none" case.
 HARNESS_EFFECTS = ("current", "buoyancy_offset", "cb_offset", "reverse_thrust_ratio", "thruster_lag",

@@ -52,7 +52,7 @@ class JointCandidate(Candidate):
     def variant(self, base: Vehicle, theta) -> Variant:
         return variant_of(self.vehicle(base, theta))
 
-    def tied(self, tie: np.ndarray) -> "JointCandidate":
+    def tied(self, tie: np.ndarray) -> JointCandidate:
         tie = np.asarray(tie, dtype=int)
         if not (tie >= 0).any():
             return self

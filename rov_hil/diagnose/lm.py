@@ -1,4 +1,5 @@
-"""Levenberg-Marquardt on batch replays (the problems are in replays.py): effect parameters plus per-segment start corrections.
+"""Levenberg-Marquardt on batch replays (the problems are in replays.py): effect parameters
+plus per-segment start corrections.
 
 Multiple shooting estimates a small correction of each segment's start state (body velocity
 and yaw rate: the model's straight run is directionally unstable, so sensor noise on those
@@ -14,8 +15,8 @@ cheap: a batch step costs little more for a thousand columns than for ten.
 
 from __future__ import annotations
 
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass, field
-from typing import Generator, Sequence
 
 import numpy as np
 
@@ -39,8 +40,7 @@ class Normal:
     g_eta: np.ndarray
 
 
-def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int,
-                     row_scale: np.ndarray | None = None) -> Normal:
+def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int, row_scale: np.ndarray | None = None) -> Normal:
     """J^T J and J^T r with the per-segment structure (rows optionally rescaled)."""
     jt, je, r = ev.j_theta, ev.j_eta, ev.r
     # A replay on the edge of diverging has enormous derivatives: bound them so the normal
@@ -55,9 +55,15 @@ def normal_equations(ev: Evaluation, rows: Rows, nuis: Nuisance, S: int,
     if _segment_sums is not None:
         # The Jacobians come as transposes of (columns, samples) arrays (replays.py): the
         # compiled sums read those rows along the samples, with no copy.
-        B, D, g_eta = _segment_sums(np.ascontiguousarray(seg, dtype=np.int64), np.ascontiguousarray(jt.T, dtype=float),
-                                    np.ascontiguousarray(je.T, dtype=float), np.ascontiguousarray(r, dtype=float),
-                                    np.zeros((S, k, m)), np.zeros((S, m, m)), np.zeros((S, m)))
+        B, D, g_eta = _segment_sums(
+            np.ascontiguousarray(seg, dtype=np.int64),
+            np.ascontiguousarray(jt.T, dtype=float),
+            np.ascontiguousarray(je.T, dtype=float),
+            np.ascontiguousarray(r, dtype=float),
+            np.zeros((S, k, m)),
+            np.zeros((S, m, m)),
+            np.zeros((S, m)),
+        )
         return _with_prior(A, B, D, g_theta, g_eta, ev, nuis)
     B = np.empty((S, k, m))
     for a in range(k):
@@ -144,9 +150,16 @@ class Race:
         return cost > self.FACTOR * self.best
 
 
-def lm(problem: Problem, theta0: Sequence[float], *, eta0: np.ndarray | None = None,
-       active: np.ndarray | None = None, max_iter: int = 25, rtol: float = 1e-3,
-       race: Race | None = None) -> LMGenerator:
+def lm(
+    problem: Problem,
+    theta0: Sequence[float],
+    *,
+    eta0: np.ndarray | None = None,
+    active: np.ndarray | None = None,
+    max_iter: int = 25,
+    rtol: float = 1e-3,
+    race: Race | None = None,
+) -> LMGenerator:
     """Levenberg-Marquardt as a generator: yields Requests, receives Evaluations.
 
     Minimises the weighted residuals plus the corrections' prior over (theta, eta); frozen
@@ -240,8 +253,15 @@ def _merge(base: Evaluation, new: Evaluation, take: np.ndarray, rows: Rows) -> E
     return out
 
 
-def lm_segments(problem: Problem, eta0: np.ndarray | None = None, *, starts: Sequence[np.ndarray] = (),
-                max_iter: int = 10, rtol: float = 3e-3, race: Race | None = None) -> LMGenerator:
+def lm_segments(
+    problem: Problem,
+    eta0: np.ndarray | None = None,
+    *,
+    starts: Sequence[np.ndarray] = (),
+    max_iter: int = 10,
+    rtol: float = 3e-3,
+    race: Race | None = None,
+) -> LMGenerator:
     """LM over the start corrections only (a frozen model): segments are then independent, so
     each keeps its own damping and accepts its own steps, and may take the best of several
     starting points. One slow segment on the unstable branch no longer holds the others."""
@@ -298,5 +318,3 @@ def levenberg_marquardt(problem: Problem, theta0: Sequence[float], **kw) -> LMRe
     if isinstance(res, Exception):
         raise res
     return res
-
-

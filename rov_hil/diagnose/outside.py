@@ -58,7 +58,10 @@ def draw_outside(effect: str, rng: random.Random) -> dict[str, float]:
     if effect == "vertical_wash":
         return {"pitch_N_m": sign * rng.uniform(0.25, 0.6)}
     if effect == "compass_deviation":
-        return {"sin_deg": rng.choice((-1, 1)) * rng.uniform(3.0, 7.0), "cos_deg": rng.choice((-1, 1)) * rng.uniform(3.0, 7.0)}
+        return {
+            "sin_deg": rng.choice((-1, 1)) * rng.uniform(3.0, 7.0),
+            "cos_deg": rng.choice((-1, 1)) * rng.uniform(3.0, 7.0),
+        }
     raise ValueError(f"unknown outside effect '{effect}'")
 
 
@@ -103,8 +106,8 @@ class OutsideForce:
 
 def deviate_compass(path: Path, sin_deg: float, cos_deg: float) -> None:
     """Rewrite a .tlog's ATTITUDE headings with a hard-iron deviation of the compass."""
-    from rov_hil.link.mavlink_io import Codec, TlogWriter, read_tlog
     from rov_hil.core.attitude import wrap_pi
+    from rov_hil.link.mavlink_io import Codec, TlogWriter, read_tlog
     from rov_hil.telemetry import Attitude
 
     entries = list(read_tlog(path))
@@ -133,8 +136,15 @@ class OutsideFlight:
     expected_terms: frozenset[str]
 
 
-def fly_outside(effect: str, seed: int, out: str | Path, *, duration_s: float = 90.0,
-                base: Vehicle | None = None, programme_name: str = "mixed") -> OutsideFlight:
+def fly_outside(
+    effect: str,
+    seed: int,
+    out: str | Path,
+    *,
+    duration_s: float = 90.0,
+    base: Vehicle | None = None,
+    programme_name: str = "mixed",
+) -> OutsideFlight:
     """Fly the mixed relay programme with one outside effect of random magnitude."""
     from rov_hil.sim.simflight import fly_programme
 
@@ -149,8 +159,15 @@ def fly_outside(effect: str, seed: int, out: str | Path, *, duration_s: float = 
             sim.tau_disturbance = OutsideForce(sim, effect, params, rho_g)
 
     out = Path(out)
-    fly_programme(vehicle, programme(programme_name, seed=prog_seed), duration_s, out, seed=noise_seed,
-                  state0=initial_state((0.0, 0.0, START_DEPTH_M)), observer=install)
+    fly_programme(
+        vehicle,
+        programme(programme_name, seed=prog_seed),
+        duration_s,
+        out,
+        seed=noise_seed,
+        state0=initial_state((0.0, 0.0, START_DEPTH_M)),
+        observer=install,
+    )
     if effect == "compass_deviation":
         deviate_compass(out, params["sin_deg"], params["cos_deg"])
     return OutsideFlight(effect, params, out, duration_s, frozenset(EXPECTED_TERMS[effect]))

@@ -88,7 +88,7 @@ def plot_residuals(d: Diagnosis, path: Path) -> None:
     for row, name in zip(axes, chans):
         noise = d.data.channels[name].noise
         before_all, after_all, ts, rbs, ras = [], [], [], [], []
-        for t, seg, y, nom, aug, held in _tracks(d, name):
+        for t, _seg, y, nom, aug, held in _tracks(d, name):
             rb, ra = (nom - y) / noise, (aug - y) / noise
             ts.append(t)
             rbs.append(rb)
@@ -109,7 +109,9 @@ def plot_residuals(d: Diagnosis, path: Path) -> None:
             bins = np.linspace(-lim, lim, 41)
             row[1].hist(b, bins=bins, color="tab:red", alpha=0.6, label="nominal", histtype="stepfilled")
             row[1].hist(a, bins=bins, color="tab:blue", alpha=0.6, label="augmented", histtype="stepfilled")
-    axes[0, 0].set_title("residuals (model - measured) in units of sensor noise: red nominal, blue augmented", fontsize=9)
+    axes[0, 0].set_title(
+        "residuals (model - measured) in units of sensor noise: red nominal, blue augmented", fontsize=9
+    )
     axes[0, 1].set_title("held out", fontsize=9)
     axes[0, 1].legend(fontsize=7)
     axes[-1, 0].set_xlabel("vehicle time [s]")
@@ -124,8 +126,14 @@ def plot_gap_map(d: Diagnosis, path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
     mats = []
     for loc in (d.before, d.after):
-        mats.append(np.array([[np.nan if loc.dof_by_regime[dof][r] is None else loc.dof_by_regime[dof][r]
-                               for r in REGIMES] for dof in DOFS]))
+        mats.append(
+            np.array(
+                [
+                    [np.nan if loc.dof_by_regime[dof][r] is None else loc.dof_by_regime[dof][r] for r in REGIMES]
+                    for dof in DOFS
+                ]
+            )
+        )
     vmax = np.nanmax(mats[0]) if np.isfinite(mats[0]).any() else 1.0
     for ax, mat, title in zip(axes, mats, ("nominal model", "augmented model")):
         im = ax.imshow(mat, cmap="magma_r", vmin=0.0, vmax=max(vmax, 1.0), aspect="auto")
@@ -134,8 +142,15 @@ def plot_gap_map(d: Diagnosis, path: Path) -> None:
         for i in range(len(DOFS)):
             for j in range(len(REGIMES)):
                 if np.isfinite(mat[i, j]):
-                    ax.text(j, i, f"{mat[i, j]:.1f}", ha="center", va="center", fontsize=7,
-                            color="white" if mat[i, j] > 0.6 * vmax else "black")
+                    ax.text(
+                        j,
+                        i,
+                        f"{mat[i, j]:.1f}",
+                        ha="center",
+                        va="center",
+                        fontsize=7,
+                        color="white" if mat[i, j] > 0.6 * vmax else "black",
+                    )
         ax.set_title(f"gap by DOF and regime, {title} [x noise]", fontsize=9)
     fig.colorbar(im, ax=axes, shrink=0.8)
     fig.savefig(path, dpi=90, bbox_inches="tight")
@@ -173,14 +188,19 @@ def plot_candidates(d: Diagnosis, path: Path) -> None:
     rows = sorted(zip(d.scores, d.fits), key=lambda sf: sf[0].heldout_total)
     names = [s.effect for s, _ in rows]
     vals = [s.heldout_total for s, _ in rows]
-    colors = ["tab:green" if s.effect == d.decision.chosen else ("0.7" if s.status != "fitted" else "tab:gray")
-              for s, _ in rows]
+    colors = [
+        "tab:green" if s.effect == d.decision.chosen else ("0.7" if s.status != "fitted" else "tab:gray")
+        for s, _ in rows
+    ]
     fig, ax = plt.subplots(figsize=(9, 0.35 * len(rows) + 1.5))
     ax.barh(range(len(rows)), vals, color=colors)
     ax.axvline(d.gap_before.total, color="tab:red", ls="--", lw=1, label="nominal")
     ax.axvline(d.gap_before.total * (1 - MIN_IMPROVEMENT), color="tab:red", ls=":", lw=1, label="margin to name it")
-    ax.set_yticks(range(len(rows)), [f"{n} ({s.status})" if s.status != "fitted" else n for (s, _), n in zip(rows, names)],
-                  fontsize=8)
+    ax.set_yticks(
+        range(len(rows)),
+        [f"{n} ({s.status})" if s.status != "fitted" else n for (s, _), n in zip(rows, names)],
+        fontsize=8,
+    )
     ax.invert_yaxis()
     ax.set_xscale("log")
     ax.set_xlabel("held-out total gap [x noise]")
@@ -198,7 +218,7 @@ def _plot_job(i: int) -> str:
     fn, *args = _PLOT_JOBS[i]
     try:
         fn(*args)
-    except Exception as exc:  # noqa: BLE001 - said by the parent, with the plot's name
+    except Exception as exc:
         return f"{args[-1].name}: {type(exc).__name__}: {exc}"
     return ""
 
@@ -212,7 +232,7 @@ class Plotter:
         self.jobs, self.failed, self.pool, self.pending = jobs, "", None, None
         self.parallel = workers > 1 and not multiprocessing.current_process().daemon
 
-    def __enter__(self) -> "Plotter":
+    def __enter__(self) -> Plotter:
         if self.parallel:
             import matplotlib.pyplot  # noqa: F401 - imported once here, inherited by the forked workers
 

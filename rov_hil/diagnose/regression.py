@@ -36,7 +36,7 @@ class TermFit:
     path: list[tuple[float, tuple[str, ...], float]] = field(default_factory=list)  # threshold, support, held-out mse
     # The best support sharing no term with the chosen one (its own fit, no alternative of
     # its own): what the replay tries when the chosen terms leave the gap above the floor.
-    alternative: "TermFit | None" = None
+    alternative: TermFit | None = None
 
     @property
     def explained_rms(self) -> float:

@@ -9,8 +9,8 @@ than for ten. The solver is in lm.py, the intervals in intervals.py.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -109,7 +109,7 @@ class Evaluation:
         with np.errstate(over="ignore"):
             return float(self.r @ self.r + prior.sum())
 
-    def strip(self) -> "Evaluation":
+    def strip(self) -> Evaluation:
         """Without the Jacobians (to send across processes cheaply)."""
         return Evaluation(self.theta, self.eta, self.r, self.raw)
 

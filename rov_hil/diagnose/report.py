@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 from rov_hil.diagnose.augment import augmented_vehicle_text
+from rov_hil.diagnose.follows import follows_json, plot_follows
 from rov_hil.diagnose.gap import channels_made_worse, unit_of
 from rov_hil.diagnose.localise import DOFS, REGIMES
 from rov_hil.diagnose.plots import (
@@ -25,11 +26,9 @@ from rov_hil.diagnose.plots import (
     plot_tracks,
 )
 from rov_hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT
-from rov_hil.diagnose.follows import follows_json, plot_follows
 from rov_hil.diagnose.workflow import Diagnosis
 from rov_hil.model.effects import EXTRA_FORCE
 from rov_hil.model.force_terms import words as term_words
-
 
 
 def _num(v, nd=6):
@@ -209,52 +208,78 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     if ft.get("searched"):
         L.append("**Term search** (sparse regression of the residual forces over the catalogue of terms, the "
                  f"threshold chosen on the held-out segments): {ft['reason']}.\n")
-        for dof, p in ft["proposed"].items():
-            cis = "; ".join(f"{t} {v['value']:.4g} [{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}]" for t, v in p["terms"].items())
-            L.append(f"- proposed: {p['words']} (explains {100 * p['explained_heldout']:.0f}% of the held-out "
-                     f"residual force; 95% intervals: {cis})")
+        for p in ft["proposed"].values():
+            cis = "; ".join(f"{t} {v['value']:.4g} [{v['ci95'][0]:.4g}, {v['ci95'][1]:.4g}]"
+                            for t, v in p["terms"].items())
+            L.append(
+                f"- proposed: {p['words']} (explains {100 * p['explained_heldout']:.0f}% of the held-out "
+                f"residual force; 95% intervals: {cis})"
+            )
         L.append("")
         if ft.get("kept"):
-            L.append("Kept in `vehicle.toml` as `[effects.extra_force]`, fitted by replay: "
-                     + "; ".join(ft["words"]) + ".\n")
+            L.append(
+                "Kept in `vehicle.toml` as `[effects.extra_force]`, fitted by replay: " + "; ".join(ft["words"]) + ".\n"
+            )
     if d.set_log:
         L.append("Set of effects: " + "; ".join(d.set_log) + ".\n")
     if verdict == "ambiguous":
-        L.append(f"The candidates that explain the flight equally well: {', '.join(d.decision.tied)}. "
-                 f"`vehicle.toml` carries the best-scoring one, `{d.decision.chosen}`; a flight that exercises "
-                 "the difference between them (see below) would settle it.\n")
+        L.append(
+            f"The candidates that explain the flight equally well: {', '.join(d.decision.tied)}. "
+            f"`vehicle.toml` carries the best-scoring one, `{d.decision.chosen}`; a flight that exercises "
+            "the difference between them (see below) would settle it.\n"
+        )
     if d.chosen is not None:
         L += _parameter_table(d.chosen.effect, js["parameters"])
     for f in js["further_effects"]:
-        how = f["reason"] if f["reason"].startswith("swapped in") else \
-            f"against the model with the effects above added: {f['reason']}"
-        L.append(f"**Also: `{f['effect']}`** - {how} "
-                 f"(held-out gap {f['gap_before_total']:.2f} -> {f['gap_after_total']:.2f} x noise).\n")
+        how = (
+            f["reason"]
+            if f["reason"].startswith("swapped in")
+            else f"against the model with the effects above added: {f['reason']}"
+        )
+        L.append(
+            f"**Also: `{f['effect']}`** - {how} "
+            f"(held-out gap {f['gap_before_total']:.2f} -> {f['gap_after_total']:.2f} x noise).\n"
+        )
         L += _parameter_table(f["effect"], f["parameters"])
     if d.further_search and d.chosen is not None:
         L.append(f"Further effects: {d.further_search}.\n")
     if d.chosen is None:
-        L.append(f"Nothing was added: on the held-out segments the nominal model is off by "
-                 f"**{d.gap_before.total:.2f}** times the sensor noise (1.0 is the noise floor), and "
-                 "`vehicle.toml` is the input vehicle unchanged.\n")
+        L.append(
+            f"Nothing was added: on the held-out segments the nominal model is off by "
+            f"**{d.gap_before.total:.2f}** times the sensor noise (1.0 is the noise floor), and "
+            "`vehicle.toml` is the input vehicle unchanged.\n"
+        )
     else:
-        L.append(f"Held-out gap: **{d.gap_before.total:.2f} -> {d.gap_after.total:.2f}** times sensor noise "
-                 f"({100 * js['gap_reduction']:.0f}% smaller; 1.0 is the noise floor).\n")
+        L.append(
+            f"Held-out gap: **{d.gap_before.total:.2f} -> {d.gap_after.total:.2f}** times sensor noise "
+            f"({100 * js['gap_reduction']:.0f}% smaller; 1.0 is the noise floor).\n"
+        )
     L.append("| channel | unit | noise | nominal RMSE | augmented RMSE | change |\n|---|---|---|---|---|---|")
     for c in d.gap_before.rmse:
         ch = js["channel_change"].get(c)
-        L.append(f"| {c} | {unit_of(c)} | {d.data.channels[c].noise:.3g} | {d.gap_before.rmse[c]:.4g} | "
-                 f"{d.gap_after.rmse.get(c, float('nan')):.4g} | {'' if ch is None else f'{100 * ch:+.0f}%'} |")
+        L.append(
+            f"| {c} | {unit_of(c)} | {d.data.channels[c].noise:.3g} | {d.gap_before.rmse[c]:.4g} | "
+            f"{d.gap_after.rmse.get(c, float('nan')):.4g} | {'' if ch is None else f'{100 * ch:+.0f}%'} |"
+        )
     L.append("")
     if d.chosen is not None:
-        floor = [c for c, ch in js["channel_change"].items() if ch is not None and ch > 0.05
-                 and c not in js["channels_made_worse"]]
+        floor = [
+            c
+            for c, ch in js["channel_change"].items()
+            if ch is not None and ch > 0.05 and c not in js["channels_made_worse"]
+        ]
         if js["channels_made_worse"]:
             L.append(f"Made worse by more than 5%: {', '.join(js['channels_made_worse'])}.\n")
         else:
-            L.append("No channel made worse by more than 5%"
-                     + (f" ({', '.join(floor)} moved by more, but stayed within 5% of its sensor-noise floor)"
-                        if floor else "") + ".\n")
+            L.append(
+                "No channel made worse by more than 5%"
+                + (
+                    f" ({', '.join(floor)} moved by more, but stayed within 5% of its sensor-noise floor)"
+                    if floor
+                    else ""
+                )
+                + ".\n"
+            )
     if d.data.unavailable:
         L.append("Channels not compared: " + "; ".join(f"{c} ({why})" for c, why in d.data.unavailable.items()) + ".\n")
     if d.data.notes:
@@ -268,16 +293,27 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     for dof in DOFS:
         row = d.before.dof_by_regime[dof]
         L.append(f"| {dof} | " + " | ".join("-" if row[r] is None else f"{row[r]:.1f}" for r in REGIMES) + " |")
-    L.append("\nShare of the compared time in each regime: "
-             + ", ".join(f"{r} {100 * v:.0f}%" for r, v in d.before.regime_share.items()) + ".\n")
+    L.append(
+        "\nShare of the compared time in each regime: "
+        + ", ".join(f"{r} {100 * v:.0f}%" for r, v in d.before.regime_share.items())
+        + ".\n"
+    )
     if d.before.windows:
-        L.append("Worst windows: " + "; ".join(f"{w['t0_s']:.1f}-{w['t1_s']:.1f} s ({w['total']:.1f}x noise, "
-                                                f"mostly {w['channel']})" for w in d.before.windows) + ".\n")
+        L.append(
+            "Worst windows: "
+            + "; ".join(
+                f"{w['t0_s']:.1f}-{w['t1_s']:.1f} s ({w['total']:.1f}x noise, mostly {w['channel']})"
+                for w in d.before.windows
+            )
+            + ".\n"
+        )
     L.append("![gap map](gap_map.png)\n")
     if js["follows"]:
         L.append("## What the gap follows\n")
-        L.append("The residual generalised force of each degree of freedom (what the nominal model misses at the "
-                 "measured states, over 0.5 s windows) against every candidate quantity; r is the correlation.\n")
+        L.append(
+            "The residual generalised force of each degree of freedom (what the nominal model misses at the "
+            "measured states, over 0.5 s windows) against every candidate quantity; r is the correlation.\n"
+        )
         L.append("| DOF | residual RMS | follows (r) |\n|---|---|---|")
         for dof, row in js["follows"]["dofs"].items():
             unit = "N" if dof in ("surge", "sway", "heave") else "N m"
@@ -286,16 +322,22 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
         L.append("\n![what the gap follows](follows.png)\n")
 
     L.append("## Candidates\n")
-    L.append(f"Each effect of the library was fitted to the training segments (two in three) and scored on "
-             f"the held-out third. To be named, an effect must cut the held-out gap by at least "
-             f"{100 * MIN_IMPROVEMENT:.0f}% and lower the BIC by at least {MIN_BIC_EVIDENCE:.0f}; two that both "
-             f"qualify within {100 * AMBIGUITY:.0f}% of each other are `ambiguous`.\n")
-    L.append("| effect | status | held-out gap | change | dAIC | dBIC | fitted parameters |\n|---|---|---|---|---|---|---|")
+    L.append(
+        f"Each effect of the library was fitted to the training segments (two in three) and scored on "
+        f"the held-out third. To be named, an effect must cut the held-out gap by at least "
+        f"{100 * MIN_IMPROVEMENT:.0f}% and lower the BIC by at least {MIN_BIC_EVIDENCE:.0f}; two that both "
+        f"qualify within {100 * AMBIGUITY:.0f}% of each other are `ambiguous`.\n"
+    )
+    L.append(
+        "| effect | status | held-out gap | change | dAIC | dBIC | fitted parameters |\n|---|---|---|---|---|---|---|"
+    )
     for c in js["candidates"]:
         params = ", ".join(f"{k}={v:.4g}" for k, v in c["parameters"].items() if k not in c["not_revealed"])
-        L.append(f"| {c['effect']} | {c['status']} | {c['heldout_total']:.3f} | {-100 * c['improvement']:+.1f}% | "
-                 f"{c['delta_aic'] if c['delta_aic'] is not None else '-'} | "
-                 f"{c['delta_bic'] if c['delta_bic'] is not None else '-'} | {params} |")
+        L.append(
+            f"| {c['effect']} | {c['status']} | {c['heldout_total']:.3f} | {-100 * c['improvement']:+.1f}% | "
+            f"{c['delta_aic'] if c['delta_aic'] is not None else '-'} | "
+            f"{c['delta_bic'] if c['delta_bic'] is not None else '-'} | {params} |"
+        )
     L.append("\n![candidates](candidates.png)\n")
     if js["unidentifiable"]:
         L.append("### What this flight cannot reveal\n")
@@ -303,18 +345,25 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
             L.append(f"- `{name}`: {why}")
         L.append("")
     if js["parametrisation"]:
-        L.append("How some candidates are fitted: " + "; ".join(f"`{k}`: {v}" for k, v in js["parametrisation"].items())
-                 + ".\n")
+        L.append(
+            "How some candidates are fitted: "
+            + "; ".join(f"`{k}`: {v}" for k, v in js["parametrisation"].items())
+            + ".\n"
+        )
 
     L.append("## Measured vs nominal vs augmented\n")
-    L.append(f"The flight is cut into {len(d.plan.t0_s)} segments of {d.plan.length_s:g} s, each replayed from the "
-             f"measured state (multiple shooting: the start velocities and yaw rate are estimated with each fit, "
-             f"within their measurement noise); {int(d.plan.held_out.sum())} of them (shaded) are held out and "
-             "never used for fitting.\n")
+    L.append(
+        f"The flight is cut into {len(d.plan.t0_s)} segments of {d.plan.length_s:g} s, each replayed from the "
+        f"measured state (multiple shooting: the start velocities and yaw rate are estimated with each fit, "
+        f"within their measurement noise); {int(d.plan.held_out.sum())} of them (shaded) are held out and "
+        "never used for fitting.\n"
+    )
     L.append("![tracks](tracks.png)\n")
     L.append("![residuals](residuals.png)\n")
-    L.append("Files: `vehicle.toml` (the vehicle with the effects added: `hil sim --vehicle DIR/vehicle.toml`), "
-             "`report.json`, `diagnosis.rrd` (the three tracks; open with `rerun diagnosis.rrd`).\n")
+    L.append(
+        "Files: `vehicle.toml` (the vehicle with the effects added: `hil sim --vehicle DIR/vehicle.toml`), "
+        "`report.json`, `diagnosis.rrd` (the three tracks; open with `rerun diagnosis.rrd`).\n"
+    )
     L.append(f"Diagnosed in {d.timings_s.get('total_s', 0):.1f} s.\n")
     return "\n".join(L)
 
@@ -330,32 +379,52 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers
     out.mkdir(parents=True, exist_ok=True)
     stamp = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     if d.chosen is not None:
-        ci = ", ".join(f"{p}={v:.4g}" for p, v in zip(d.chosen.params, d.chosen.theta)
-                       if d.chosen.revealed.get(p) and not d.chosen.snapped.get(p))
+        ci = ", ".join(
+            f"{p}={v:.4g}"
+            for p, v in zip(d.chosen.params, d.chosen.theta)
+            if d.chosen.revealed.get(p) and not d.chosen.snapped.get(p)
+        )
         if d.chosen.effect == EXTRA_FORCE:
             ci = "; ".join(term_words(dict(zip(d.chosen.params, map(float, d.chosen.theta)))))
-        header = (f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {d.decision.effect} ({ci});\n"
-                  f"held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x sensor noise"
-                  + (f" with {' and '.join(d.effects)}" if d.further else ""))
+        header = (
+            f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {d.decision.effect} ({ci});\n"
+            f"held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x sensor noise"
+            + (f" with {' and '.join(d.effects)}" if d.further else "")
+        )
     else:
         header = f"`hil diagnose` on {stamp} from {Path(d.source).name}: no effect found; vehicle unchanged"
-    revealed = ({p: ok and not d.chosen.snapped.get(p, False) for p, ok in d.chosen.revealed.items()}
-                if d.chosen is not None else None)
+    revealed = (
+        {p: ok and not d.chosen.snapped.get(p, False) for p, ok in d.chosen.revealed.items()}
+        if d.chosen is not None
+        else None
+    )
     more = []
     for f in d.further:
-        vals = ", ".join(f"{p}={v:.4g}" for p, v in zip(f.fit.params, f.fit.theta)
-                         if f.fit.revealed.get(p) and not f.fit.snapped.get(p))
-        more.append((f.fit.effect,
-                     f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {f.fit.effect} ({vals}),\n"
-                     f"found after {', '.join(d.effects[:d.effects.index(f.fit.effect)])}; held-out gap "
-                     f"{f.gap_before.total:.2f} -> {f.gap_after.total:.2f} x sensor noise",
-                     {p: ok and not f.fit.snapped.get(p, False) for p, ok in f.fit.revealed.items()}))
+        vals = ", ".join(
+            f"{p}={v:.4g}"
+            for p, v in zip(f.fit.params, f.fit.theta)
+            if f.fit.revealed.get(p) and not f.fit.snapped.get(p)
+        )
+        more.append(
+            (
+                f.fit.effect,
+                f"added by `hil diagnose` on {stamp} from {Path(d.source).name}: {f.fit.effect} ({vals}),\n"
+                f"found after {', '.join(d.effects[: d.effects.index(f.fit.effect)])}; held-out gap "
+                f"{f.gap_before.total:.2f} -> {f.gap_after.total:.2f} x sensor noise",
+                {p: ok and not f.fit.snapped.get(p, False) for p, ok in f.fit.revealed.items()},
+            )
+        )
     (out / "vehicle.toml").write_text(
-        augmented_vehicle_text(d.vehicle, d.augmented, d.decision.chosen, header, revealed, more), encoding="utf-8")
+        augmented_vehicle_text(d.vehicle, d.augmented, d.decision.chosen, header, revealed, more), encoding="utf-8"
+    )
     js = report_json(d, out)
-    jobs = [(plot_residuals, d, out / "residuals.png"), (plot_tracks, d, out / "tracks.png"),
-            (plot_gap_by_channel, d, out / "gap_by_channel.png"), (plot_gap_map, d, out / "gap_map.png"),
-            (plot_candidates, d, out / "candidates.png")]
+    jobs = [
+        (plot_residuals, d, out / "residuals.png"),
+        (plot_tracks, d, out / "tracks.png"),
+        (plot_gap_by_channel, d, out / "gap_by_channel.png"),
+        (plot_gap_map, d, out / "gap_map.png"),
+        (plot_candidates, d, out / "candidates.png"),
+    ]
     if d.forces is not None:
         jobs.insert(1, (plot_follows, d.forces, out / "follows.png"))
     with Plotter(jobs, workers) as plotting:

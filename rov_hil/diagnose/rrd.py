@@ -14,6 +14,7 @@ import numpy as np
 from rov_hil.diagnose.workflow import Diagnosis
 from rov_hil.recording.diagnosis import DiagnosisTracks, write_diagnosis_rrd
 
+
 def _series(d: Diagnosis, name: str):
     """(t, values) of the measured channel and of both model tracks (NaN between segments)."""
     ch = d.data.channels[name]

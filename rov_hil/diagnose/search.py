@@ -17,7 +17,8 @@ the earlier ones added). Two things keep it honest:
   beats the set's held-out gap by the naming margin (and the set is pruned again).
 
 When the set so found leaves a gap above the noise floor (by the naming margin), the term
-search (rov_hil.diagnose.terms, rov_hil.diagnose.regression) proposes the missing force as a few catalogue terms; they are
+search (rov_hil.diagnose.terms, rov_hil.diagnose.regression) proposes the missing force as a
+few catalogue terms; they are
 fitted as an `[effects.extra_force]` candidate against the model with the set added, by
 the same replay and the same naming rules as a library effect, and, if they qualify, join
 the set (jointly refitted and pruned again).
@@ -25,8 +26,8 @@ the set (jointly refitted and pruned again).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -75,7 +76,7 @@ class SetFit:
     def thetas(self) -> list[np.ndarray]:
         out, o = [], 0
         for p in self.parts:
-            out.append(np.array(self.fit.theta[o:o + p.k]))
+            out.append(np.array(self.fit.theta[o : o + p.k]))
             o += p.k
         return out
 
@@ -87,16 +88,21 @@ def single(cand: Candidate, fit: CandidateFit, sc: Score) -> SetFit:
     return SetFit((cand,), cand, fit, sc)
 
 
-def fit_sets(ctx: Context, ntr: Replay, nte: Replay, sets: list[list[tuple[Candidate, np.ndarray]]],
-             fit_many: FitMany, data: FlightData) -> list[SetFit]:
+def fit_sets(
+    ctx: Context,
+    ntr: Replay,
+    nte: Replay,
+    sets: list[list[tuple[Candidate, np.ndarray]]],
+    fit_many: FitMany,
+    data: FlightData,
+) -> list[SetFit]:
     """Fit each set of (candidate, starting values) jointly against the nominal model."""
     if not sets:
         return []
     cands = [joint([c for c, _ in s]) for s in sets]
     initial = [np.concatenate([np.asarray(th, dtype=float) for _, th in s]) for s in sets]
     fits = fit_many(ctx, cands, ntr, nte, initial)
-    return [SetFit(tuple(c for c, _ in s), cand, f, score(f, ntr, nte, data))
-            for s, cand, f in zip(sets, cands, fits)]
+    return [SetFit(tuple(c for c, _ in s), cand, f, score(f, ntr, nte, data)) for s, cand, f in zip(sets, cands, fits)]
 
 
 @dataclass
@@ -106,8 +112,15 @@ class Pruning:
     swapped: dict[str, str] = field(default_factory=dict)  # effect swapped in -> why, in words
 
 
-def prune(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, cache: dict[tuple[str, ...], SetFit],
-          fit_many: FitMany, data: FlightData) -> Pruning:
+def prune(
+    ctx: Context,
+    ntr: Replay,
+    nte: Replay,
+    current: SetFit,
+    cache: dict[tuple[str, ...], SetFit],
+    fit_many: FitMany,
+    data: FlightData,
+) -> Pruning:
     """Drop, one at a time, effects whose removal does not worsen the held-out gap by the
     naming margin (found terms first, then the cheapest); refit the rest each time."""
     log: list[str] = []
@@ -132,14 +145,24 @@ def prune(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, cache: dict[t
             break
         droppable.sort(key=lambda ea: (ea[0] != EXTRA_FORCE, ea[1].gap))
         effect, alt = droppable[0]
-        log.append(f"dropped {effect}: without it the held-out gap is {alt.gap:.2f} x noise, "
-                   f"within {100 * MIN_IMPROVEMENT:.0f}% of {current.gap:.2f} with it")
+        log.append(
+            f"dropped {effect}: without it the held-out gap is {alt.gap:.2f} x noise, "
+            f"within {100 * MIN_IMPROVEMENT:.0f}% of {current.gap:.2f} with it"
+        )
         current = alt
     return Pruning(current, log)
 
 
-def swap(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, pool: list[tuple[Candidate, np.ndarray]],
-         cache: dict[tuple[str, ...], SetFit], fit_many: FitMany, data: FlightData) -> Pruning:
+def swap(
+    ctx: Context,
+    ntr: Replay,
+    nte: Replay,
+    current: SetFit,
+    pool: list[tuple[Candidate, np.ndarray]],
+    cache: dict[tuple[str, ...], SetFit],
+    fit_many: FitMany,
+    data: FlightData,
+) -> Pruning:
     """Each library effect of the set replaced in turn by each effect of `pool` (candidate,
     where its own fit ended) not in it, the new set refitted together; the best is taken if
     it beats the set's held-out gap by the naming margin.
@@ -173,14 +196,19 @@ def swap(ctx: Context, ntr: Replay, nte: Replay, current: SetFit, pool: list[tup
     if not fits:
         return Pruning(current, log)
     best = min(fits, key=lambda f: f.gap)
-    log.append(f"swaps tried: {len(keys)} sets; best {' + '.join(best.effects)} at {best.gap:.2f} x noise "
-               f"against {current.gap:.2f} with {' + '.join(current.effects)}")
+    log.append(
+        f"swaps tried: {len(keys)} sets; best {' + '.join(best.effects)} at {best.gap:.2f} x noise "
+        f"against {current.gap:.2f} with {' + '.join(current.effects)}"
+    )
     if best.gap < (1.0 - MIN_IMPROVEMENT) * current.gap:
         log.append(f"swapped to {' + '.join(best.effects)}: held-out gap {current.gap:.2f} -> {best.gap:.2f} x noise")
         out = [e for e in current.effects if e not in best.effects]
-        why = {e: f"swapped in for {' + '.join(out)}: held-out gap {current.gap:.2f} -> {best.gap:.2f} x noise "
-                  f"with {' + '.join(best.effects)} refitted together"
-               for e in best.effects if e not in current.effects}
+        why = {
+            e: f"swapped in for {' + '.join(out)}: held-out gap {current.gap:.2f} -> {best.gap:.2f} x noise "
+            f"with {' + '.join(best.effects)} refitted together"
+            for e in best.effects
+            if e not in current.effects
+        }
         return Pruning(best, log, why)
     return Pruning(current, log)
 
@@ -204,9 +232,17 @@ class TermSearch:
         return self.score is not None and self.score.qualifies
 
 
-def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehicle, fit_many: FitMany,
-                ctx: Context | None = None, reps: tuple[Replay, Replay] | None = None,
-                forces: ResidualForces | None = None, to_beat: float | None = None) -> TermSearch:
+def term_search(
+    data: FlightData,
+    plan: SegmentPlan,
+    base: Vehicle,
+    model: Vehicle,
+    fit_many: FitMany,
+    ctx: Context | None = None,
+    reps: tuple[Replay, Replay] | None = None,
+    forces: ResidualForces | None = None,
+    to_beat: float | None = None,
+) -> TermSearch:
     """Propose terms for the residual forces of `model` (the vehicle with the effects found
     so far, or the nominal one) and fit them as an [effects.extra_force] candidate against it.
     `to_beat`: the held-out gap the terms must go under to replace what the library found
@@ -214,11 +250,16 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
     bias = variant_of(model).gyro_bias_rad_s
     rf = forces if forces is not None else residual_forces(data, model, plan, gyro_bias_rad_s=bias)
     fits = find_terms(rf)
-    proposed = [f for f in fits.values() if f.terms and f.explained >= MIN_TERM_SHARE
-                and f.explained_rms >= MIN_TERM_OVER_NOISE * rf.floor.get(f.dof, 0.0)]
+    proposed = [
+        f
+        for f in fits.values()
+        if f.terms
+        and f.explained >= MIN_TERM_SHARE
+        and f.explained_rms >= MIN_TERM_OVER_NOISE * rf.floor.get(f.dof, 0.0)
+    ]
     out = TermSearch(rf, fits, proposed)
     if not proposed:
-        out.reason = (f"no catalogue term explains {100 * MIN_TERM_SHARE:.0f}% of any DOF's held-out residual force")
+        out.reason = f"no catalogue term explains {100 * MIN_TERM_SHARE:.0f}% of any DOF's held-out residual force"
         return out
     ctx = ctx or make_context(data, model, plan)
     if reps is None:
@@ -242,21 +283,35 @@ def term_search(data: FlightData, plan: SegmentPlan, base: Vehicle, model: Vehic
     if s.status != "fitted":
         out.reason = f"the proposed terms could not be fitted ({out.fit.failed})"
     elif not s.qualifies:
-        out.reason = (f"the proposed terms change the held-out gap by {-100 * s.improvement:+.0f}% "
-                      f"(dBIC {s.delta_bic:+.0f}): not by the {100 * MIN_IMPROVEMENT:.0f}% needed")
+        out.reason = (
+            f"the proposed terms change the held-out gap by {-100 * s.improvement:+.0f}% "
+            f"(dBIC {s.delta_bic:+.0f}): not by the {100 * MIN_IMPROVEMENT:.0f}% needed"
+        )
     else:
         against = "the nominal model" if model is base else "the model with the effects found before"
-        out.reason = (f"the found terms cut the held-out gap by {100 * s.improvement:.0f}% (dBIC {s.delta_bic:+.0f}) "
-                      f"against {against}")
+        out.reason = (
+            f"the found terms cut the held-out gap by {100 * s.improvement:.0f}% (dBIC {s.delta_bic:+.0f}) "
+            f"against {against}"
+        )
         if out.alternative:
             out.reason += f" ({out.alternative})"
         if out.dropped:
-            out.reason += (f" (proposed but not needed by the replay, dropped: {', '.join(out.dropped)})")
+            out.reason += f" (proposed but not needed by the replay, dropped: {', '.join(out.dropped)})"
     return out
 
 
-def _alternatives(ctx: Context, data: FlightData, base: Vehicle, proposed: list[TermFit], cand: Candidate,
-                  fit: CandidateFit, sc: Score, ntr: Replay, nte: Replay, fit_many: FitMany):
+def _alternatives(
+    ctx: Context,
+    data: FlightData,
+    base: Vehicle,
+    proposed: list[TermFit],
+    cand: Candidate,
+    fit: CandidateFit,
+    sc: Score,
+    ntr: Replay,
+    nte: Replay,
+    fit_many: FitMany,
+):
     """When the proposed terms leave the gap above the floor: each DOF's terms replaced in
     turn by that DOF's best support sharing none of them, all fitted by replay in one go; the
     lowest held-out gap wins (the regression scores the force on windows at the measured
@@ -265,7 +320,7 @@ def _alternatives(ctx: Context, data: FlightData, base: Vehicle, proposed: list[
     trials = []
     for i, f in enumerate(proposed):
         if f.alternative is not None:
-            trials.append((f, extra_force_candidate(base, proposed[:i] + [f.alternative] + proposed[i + 1:])))
+            trials.append((f, extra_force_candidate(base, proposed[:i] + [f.alternative] + proposed[i + 1 :])))
     if not trials:
         return cand, fit, sc, ""
     fits = fit_many(ctx, [c for _, c in trials], ntr, nte, None)
@@ -273,13 +328,26 @@ def _alternatives(ctx: Context, data: FlightData, base: Vehicle, proposed: list[
     for (f, c), af in zip(trials, fits):
         asc = score(af, ntr, nte, data)
         if asc.qualifies and asc.heldout_total < best[2].heldout_total:
-            best = (c, af, asc, f"{f.dof}: {', '.join(f.alternative.terms)} in place of {', '.join(f.terms)}, "
-                                f"held-out gap {asc.heldout_total:.2f} against {sc.heldout_total:.2f}")
+            best = (
+                c,
+                af,
+                asc,
+                f"{f.dof}: {', '.join(f.alternative.terms)} in place of {', '.join(f.terms)}, "
+                f"held-out gap {asc.heldout_total:.2f} against {sc.heldout_total:.2f}",
+            )
     return best
 
 
-def _prune_terms(ctx: Context, data: FlightData, cand: Candidate, fit: CandidateFit, sc: Score, ntr: Replay,
-                 nte: Replay, fit_many: FitMany):
+def _prune_terms(
+    ctx: Context,
+    data: FlightData,
+    cand: Candidate,
+    fit: CandidateFit,
+    sc: Score,
+    ntr: Replay,
+    nte: Replay,
+    fit_many: FitMany,
+):
     """Drop the fitted terms whose removal does not worsen the held-out gap by the naming
     margin (each set to zero in turn, the others held: one lockstep replay for all), then
     refit what is left. The regression of the residual forces proposes what correlates; the
@@ -294,7 +362,7 @@ def _prune_terms(ctx: Context, data: FlightData, cand: Candidate, fit: Candidate
         models.append((cand, th))
     reps = replay_frozen(ctx, "test", models, starts=(nte.eta,))
     keep = []
-    for j, rep in enumerate(reps):
+    for rep in reps:
         without = total_of(rep.stats, data) if not isinstance(rep, Exception) else float("inf")
         keep.append(without * (1.0 - MIN_IMPROVEMENT) >= sc.heldout_total)
     if all(keep) or not any(keep):

@@ -8,8 +8,8 @@ drift from smearing the picture: a segment's error is the model's error over tha
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -110,7 +110,7 @@ class SegmentSet:
     def n(self) -> int:
         return len(self.index)
 
-    def truncated(self, horizon_s: float) -> "SegmentSet":
+    def truncated(self, horizon_s: float) -> SegmentSet:
         """The same segments compared only over their first horizon_s (a shorter replay)."""
         plan = self.plan
         total = plan.warmup_steps + min(int(round(horizon_s / plan.dt_s)), plan.steps)
@@ -341,10 +341,21 @@ def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict
     out = {"time_s": mid - data.t_start_s, "supply_sag_V": vehicle.supply_V - supply}
     for k, name in enumerate(("port", "starboard", "vertical")):
         v = sset.volts[:, k, :]
-        out[f"relay_{name}"] = np.where(np.abs(v) > 0, np.sign(v) * np.clip((np.abs(v) - vehicle.deadband_V) / span, 0, 1), 0.0)
+        above_deadband = np.clip((np.abs(v) - vehicle.deadband_V) / span, 0, 1)
+        out[f"relay_{name}"] = np.where(np.abs(v) > 0, np.sign(v) * above_deadband, 0.0)
     sset.cache[key] = out
     return out
 
 
-__all__ = ["CHANNELS", "RATE_CHANNELS", "SegmentPlan", "SegmentSet", "Variant", "plan_segments",
-           "segment_set", "simulate", "voltage_grid", "measured_states"]
+__all__ = [
+    "CHANNELS",
+    "RATE_CHANNELS",
+    "SegmentPlan",
+    "SegmentSet",
+    "Variant",
+    "measured_states",
+    "plan_segments",
+    "segment_set",
+    "simulate",
+    "voltage_grid",
+]

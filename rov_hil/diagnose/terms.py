@@ -25,8 +25,17 @@ from rov_hil.diagnose.data import FlightData
 from rov_hil.diagnose.segments import SegmentPlan, voltage_grid
 from rov_hil.diagnose.smoothing import savgol_coefficients, savgol_smooth
 from rov_hil.model.dynamics import plant_params, rates
-from rov_hil.model.force_terms import DOFS, INPUT_TERMS, N_TERMS, STATE_TERMS, TERMS, THRUSTER_TERMS, \
-    input_force, input_term_values, state_term_values
+from rov_hil.model.force_terms import (
+    DOFS,
+    INPUT_TERMS,
+    N_TERMS,
+    STATE_TERMS,
+    TERMS,
+    THRUSTER_TERMS,
+    input_force,
+    input_term_values,
+    state_term_values,
+)
 from rov_hil.model.thrusters import allocation_matrix, thrust_law
 from rov_hil.model.vehicle import Vehicle
 
@@ -90,7 +99,9 @@ def _thrust(data: FlightData, vehicle: Vehicle, t0: float, steps: int, dt: float
     mid = t0 + dt * (np.arange(-pre, steps) + 0.5)
     supply = np.interp(mid, data.supply_t_s, data.supply_V)[:, None]
     span = np.maximum(supply - vehicle.deadband_V, 1e-9)
-    level = np.where(np.abs(volts) > 0, np.sign(volts) * np.clip((np.abs(volts) - vehicle.deadband_V) / span, 0, 1), 0.0)
+    level = np.where(
+        np.abs(volts) > 0, np.sign(volts) * np.clip((np.abs(volts) - vehicle.deadband_V) / span, 0, 1), 0.0
+    )
     if tc <= 0:
         return target[pre:], level[pre:]
     decay = np.exp(-dt / tc)
@@ -103,9 +114,14 @@ def _thrust(data: FlightData, vehicle: Vehicle, t0: float, steps: int, dt: float
     return mean[pre:], level[pre:]
 
 
-def residual_forces(data: FlightData, vehicle: Vehicle, plan: SegmentPlan,
-                    gyro_bias_rad_s=(0.0, 0.0, 0.0), window_s: float = WINDOW_S,
-                    step_s: float = WINDOW_STEP_S) -> ResidualForces:
+def residual_forces(
+    data: FlightData,
+    vehicle: Vehicle,
+    plan: SegmentPlan,
+    gyro_bias_rad_s=(0.0, 0.0, 0.0),
+    window_s: float = WINDOW_S,
+    step_s: float = WINDOW_STEP_S,
+) -> ResidualForces:
     """The residual forces of `vehicle` (its effects included) over windows inside the plan's
     segments, and every catalogue term averaged over the same windows."""
     ch = data.channels
@@ -192,11 +208,21 @@ def residual_forces(data: FlightData, vehicle: Vehicle, plan: SegmentPlan,
             usable[TERMS.index(next(t for t in TERMS if t.name == f"on_{name}"))] = False
     # The supply reading's own noise (after the reader's minute-long running mean) is not a
     # sag: a term of it would only fit chance.
-    usable[TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] &= spread[
-        TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] > 0.02
+    usable[TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] &= (
+        spread[TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] > 0.02
+    )
     usable[TERMS.index(next(t for t in TERMS if t.name == "constant"))] = True
-    return ResidualForces(dofs, edges[starts] + 0.5 * window_s, segs, plan.held_out[segs], force, theta, usable,
-                          {d: float(v) for d, v in inertia.items()}, floor)
+    return ResidualForces(
+        dofs,
+        edges[starts] + 0.5 * window_s,
+        segs,
+        plan.held_out[segs],
+        force,
+        theta,
+        usable,
+        {d: float(v) for d, v in inertia.items()},
+        floor,
+    )
 
 
-__all__ = ["ResidualForces", "residual_forces", "THRUSTER_TERMS"]
+__all__ = ["THRUSTER_TERMS", "ResidualForces", "residual_forces"]

@@ -12,17 +12,17 @@ import numpy as np
 from rov_hil.diagnose.candidates import Candidate, library
 from rov_hil.diagnose.data import FlightData, prepare
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, fit_candidates, make_context, replay_frozen
-from rov_hil.diagnose.gap import Gap, gap_of
-from rov_hil.diagnose.localise import Localisation, localise
-from rov_hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
 from rov_hil.diagnose.follows import follows_words
+from rov_hil.diagnose.gap import Gap, gap_of
 from rov_hil.diagnose.joint import split_fit
+from rov_hil.diagnose.localise import Localisation, localise
 from rov_hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, swap, term_search
+from rov_hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
 from rov_hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Decision, Score, decide, lowers_the_cost, score
 from rov_hil.diagnose.terms import ResidualForces, residual_forces
-from rov_hil.model.effects import EXTRA_FORCE
 from rov_hil.errors import UserError
 from rov_hil.link.flightlog import Flight, read_flight
+from rov_hil.model.effects import EXTRA_FORCE
 from rov_hil.model.vehicle import Vehicle
 from rov_hil.progress import Progress
 
@@ -108,13 +108,13 @@ def _chunk_worker(i: int) -> tuple[int, list[CandidateFit] | str]:
     try:
         return i, fit_candidates(ctx, [cands[j] for j in chunks[i]], ntr, nte,
                                  initial=None if initial is None else [initial[j] for j in chunks[i]])
-    except Exception as exc:  # noqa: BLE001 - reported per candidate, the others still count
+    except Exception as exc:
         return i, f"{type(exc).__name__}: {exc}"
 
 
 def _failed(c: Candidate, why: str) -> CandidateFit:
     return CandidateFit(c.effect, c.params, np.array(c.start), np.full((c.k, 2), np.nan),
-                        {p: False for p in c.params}, None, None, failed=why)
+                        dict.fromkeys(c.params, False), None, None, failed=why)
 
 
 def _chunks(cands: list[Candidate], m: int, n: int) -> list[list[int]]:
@@ -266,7 +266,8 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                 log += sw.log
                 if sw.swapped:
                     swapped_in.update(sw.swapped)
-                    search = f"{search}; then {'; '.join(sw.swapped.values())}" if search else next(iter(sw.swapped.values()))
+                    swaps = "; ".join(sw.swapped.values())
+                    search = f"{search}; then {swaps}" if search else next(iter(sw.swapped.values()))
                     pr = prune(ctx, ntr, nte, sw.final, cache, fit_many, data)
                     current, log = pr.final, log + pr.log
                 timings["swap_s"] = time.perf_counter() - t5
@@ -290,13 +291,17 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                         # Beside terms that leave the gap within the margin of the noise floor,
                         # no library effect can worsen it by the margin when dropped: the
                         # pruning would drop each, so the set is not refitted to find that out.
-                        log.append(f"the found terms alone leave {alone.gap:.2f} x noise, within "
-                                   f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor: "
-                                   f"{' + '.join(current.effects)} not kept beside them")
+                        log.append(
+                            f"the found terms alone leave {alone.gap:.2f} x noise, within "
+                            f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor: "
+                            f"{' + '.join(current.effects)} not kept beside them"
+                        )
                         current = alone
                     else:
-                        log.append(f"the found terms alone leave {alone.gap:.2f} x noise against "
-                                   f"{left:.2f} with {' + '.join(current.effects)}")
+                        log.append(
+                            f"the found terms alone leave {alone.gap:.2f} x noise against "
+                            f"{left:.2f} with {' + '.join(current.effects)}"
+                        )
                         parts = list(zip(current.parts, current.thetas())) + [(terms.candidate, terms.fit.theta)]
                         (joint_fit,) = fit_sets(ctx, ntr, nte, [parts], fit_many, data)
                         if joint_fit.ok and joint_fit.gap < alone.gap:
@@ -306,8 +311,10 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
                         else:
                             current = alone
                 elif terms.qualifies:
-                    log.append(f"the found terms leave {terms.score.heldout_total:.2f} x noise: not better than "
-                               f"{left:.2f} with {' + '.join(current.effects)} by the margin; the library's set stays")
+                    log.append(
+                        f"the found terms leave {terms.score.heldout_total:.2f} x noise: not better than "
+                        f"{left:.2f} with {' + '.join(current.effects)} by the margin; the library's set stays"
+                    )
                 timings["terms_s"] = time.perf_counter() - t4
             bar.update(90)
 
@@ -319,12 +326,26 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
             chosen = part_fit[0]
             for part, pf in zip(current.parts[1:], part_fit[1:]):
                 st = steps.get(part.effect)
-                reason = (swapped_in[part.effect] if part.effect in swapped_in else
-                          st.decision.reason if st is not None else
-                          terms.reason if part.effect == EXTRA_FORCE and terms else "")
-                further.append(FurtherEffect(Decision(part.effect, part.effect, [], reason), pf, part,
-                                             st.scores if st else [], st.fits if st else [],
-                                             st.gap_before if st else gap_before, gap_of(after_test.stats, data)))
+                reason = (
+                    swapped_in[part.effect]
+                    if part.effect in swapped_in
+                    else st.decision.reason
+                    if st is not None
+                    else terms.reason
+                    if part.effect == EXTRA_FORCE and terms
+                    else ""
+                )
+                further.append(
+                    FurtherEffect(
+                        Decision(part.effect, part.effect, [], reason),
+                        pf,
+                        part,
+                        st.scores if st else [],
+                        st.fits if st else [],
+                        st.gap_before if st else gap_before,
+                        gap_of(after_test.stats, data),
+                    )
+                )
         else:
             augmented, after_train, after_test, chosen = vehicle, ntr, nte, None
         gap_after = gap_of(after_test.stats, data)
@@ -337,8 +358,11 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
         else:
             verdict = "unexplained"
         if chosen is not None and chosen.effect != decision.chosen:
-            why = (terms.reason if chosen.effect == EXTRA_FORCE and terms is not None else
-                   f"{chosen.effect} kept after refitting the set together and pruning")
+            why = (
+                terms.reason
+                if chosen.effect == EXTRA_FORCE and terms is not None
+                else f"{chosen.effect} kept after refitting the set together and pruning"
+            )
             decision = Decision(chosen.effect, chosen.effect, [], why)
         elif chosen is None and verdict == "unexplained":
             why = decision.reason + (f"; {terms.reason}" if terms is not None else "")
@@ -350,9 +374,37 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, options: Options = Optio
         headline = _headline(before, forces)
         bar.update(95)
     timings["total_s"] = time.perf_counter() - t0
-    return Diagnosis(str(flight_path), vehicle, augmented, data, plan, ctx, ntr, nte, cands, fits, scores,
-                     decision, chosen, gap_before, gap_after, before, after, unrevealed, timings,
-                     further, after_train, after_test, search, verdict, headline, forces, terms, log, current)
+    return Diagnosis(
+        str(flight_path),
+        vehicle,
+        augmented,
+        data,
+        plan,
+        ctx,
+        ntr,
+        nte,
+        cands,
+        fits,
+        scores,
+        decision,
+        chosen,
+        gap_before,
+        gap_after,
+        before,
+        after,
+        unrevealed,
+        timings,
+        further,
+        after_train,
+        after_test,
+        search,
+        verdict,
+        headline,
+        forces,
+        terms,
+        log,
+        current,
+    )
 
 
 def _headline(loc: Localisation, forces: ResidualForces) -> str:
@@ -365,13 +417,16 @@ def _headline(loc: Localisation, forces: ResidualForces) -> str:
     return f"{dof}: {gap:.0f}x noise, {follows}" if gap >= 10 else f"{dof}: {gap:.1f}x noise, {follows}"
 
 
-def _further_effect(data: FlightData, plan: SegmentPlan, model: Vehicle, found: list[str],
-                    options: Options, promising: set[str]) -> FurtherEffect | str:
+def _further_effect(
+    data: FlightData, plan: SegmentPlan, model: Vehicle, found: list[str], options: Options, promising: set[str]
+) -> FurtherEffect | str:
     """One more round of the library against `model` (the vehicle with the effects found so
     far), over the `promising` effects: the named effect, or why none was added."""
     if not promising - set(found):
-        return ("no further effect sought: no other effect lowered the nominal model's cost "
-                "by more than its parameters' worth")
+        return (
+            "no further effect sought: no other effect lowered the nominal model's cost "
+            "by more than its parameters' worth"
+        )
     ctx = make_context(data, model, plan)
     ntr = replay_frozen(ctx, "train", [(None, None)])[0]
     nte = replay_frozen(ctx, "test", [(None, None)])[0]

@@ -70,13 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     import math
 
     from rov_hil.errors import UserError
-    from rov_hil.model import VehicleFileError, initial_state, load_vehicle
-    from rov_hil.link.signing import load_key_file
-    from rov_hil.sim.sensors import SensorNoise
-
     from rov_hil.firmware_sim.board import START_DEPTH_M, Board
     from rov_hil.firmware_sim.runner import Runner, die_with_parent, install_signal_handlers, write_stats
     from rov_hil.firmware_sim.uart import FdTransport, PortTransport, Uart
+    from rov_hil.link.signing import load_key_file
+    from rov_hil.model import VehicleFileError, initial_state, load_vehicle
+    from rov_hil.sim.sensors import SensorNoise
 
     def fail(msg: str) -> int:
         print(f"firmware_sim: {msg}", file=sys.stderr)

@@ -12,6 +12,7 @@ import math
 from rov_hil.control.autopilot import PARAMETERS, Autopilot, AutopilotParams, PilotInput
 from rov_hil.control.mission import Mission
 from rov_hil.control.navigation import Navigator
+from rov_hil.firmware_sim.params import ParamSpec
 from rov_hil.link.mission_protocol import mission_from_items
 from rov_hil.telemetry import (
     MAV_MISSION_ACCEPTED,
@@ -34,8 +35,6 @@ from rov_hil.telemetry import (
     StatusText,
 )
 
-from rov_hil.firmware_sim.params import ParamSpec
-
 MAX_MISSION_ITEMS = 200
 CONTROL_PERIOD_S = 0.02  # the autopilot's control rate: 50 Hz, once per ATTITUDE sample
 STALE_CONTROL_S = 2.5 * CONTROL_PERIOD_S  # without samples the laws still run this often
@@ -47,7 +46,9 @@ _IGNORE_YAW = 0x400
 
 def pilot_input(pilot: ManualControl) -> PilotInput:
     """MANUAL_CONTROL as stick demands (z above 500 = up)."""
-    clamp = lambda v: max(-1.0, min(1.0, v))
+    def clamp(v: float) -> float:
+        return max(-1.0, min(1.0, v))
+
     return PilotInput(clamp(pilot.x / 1000.0), clamp(pilot.r / 1000.0), clamp((pilot.z - 500) / 500.0))
 
 
@@ -150,8 +151,8 @@ class OnboardAutopilot:
             replies, mission, error = self.missions.item(rec)
             if mission is not None:
                 self.autopilot.set_mission(mission)
-                replies.append(self.board_text(MAV_SEVERITY_INFO,
-                                               f"Mission: {len(mission.waypoints)} waypoints, {mission.length_m:.0f} m"))
+                words = f"Mission: {len(mission.waypoints)} waypoints, {mission.length_m:.0f} m"
+                replies.append(self.board_text(MAV_SEVERITY_INFO, words))
             elif error is not None:
                 # The reason first, so the ground station has it when the NACK arrives.
                 replies.insert(0, self.board_text(MAV_SEVERITY_WARNING, f"Mission refused: {error}"))
@@ -181,8 +182,17 @@ class OnboardAutopilot:
         if target is not None and nav.north_m is not None:
             dn, de = target[0] - nav.north_m, target[1] - nav.east_m
             bearing = round(math.degrees(math.atan2(de, dn))) % 360
-            heading = round(math.degrees(ap.heading_target_rad if ap.heading_target_rad is not None else nav.yaw_rad)) % 360
+            heading = (
+                round(math.degrees(ap.heading_target_rad if ap.heading_target_rad is not None else nav.yaw_rad)) % 360
+            )
             depth_err = (ap.depth_target_m - nav.depth_m) if ap.depth_target_m is not None else 0.0
-            out.append(NavControllerOutput(heading, bearing, min(65535, round(math.hypot(dn, de))),
-                                           ap.guidance.cross_track_m if mode == MODES["AUTO"] else 0.0, depth_err))
+            out.append(
+                NavControllerOutput(
+                    heading,
+                    bearing,
+                    min(65535, round(math.hypot(dn, de))),
+                    ap.guidance.cross_track_m if mode == MODES["AUTO"] else 0.0,
+                    depth_err,
+                )
+            )
         return out

@@ -22,13 +22,32 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Callable
 
+from rov_hil.core.wear import OPS_PARAM_PREFIX
+from rov_hil.firmware_sim.ahrs import ComplementaryAhrs
+from rov_hil.firmware_sim.autopilot import OnboardAutopilot
+from rov_hil.firmware_sim.board_params import NOISE_FIELDS, param_specs
+from rov_hil.firmware_sim.failsafe import Failsafes
+from rov_hil.firmware_sim.gcs import ConnectionAnswers, sensor_bits
+from rov_hil.firmware_sim.params import ParamTable
+from rov_hil.firmware_sim.pilot import NEUTRAL_PILOT, Controller, clamp, manual_controller, neutral_controller
+from rov_hil.firmware_sim.relay_ops import RelayOpsStore
 from rov_hil.link.mavlink_io import Codec, FrameParser
 from rov_hil.link.mission_protocol import mission_to_items
 from rov_hil.model import RelayBank, Simulator, Vehicle, initial_state, plant_params, thrust_law
 from rov_hil.model.simulator import vertical_relays
+from rov_hil.sim.sensors import (
+    G0_M_S2,
+    SensorNoise,
+    SensorSuite,
+    TelemetryPlan,
+    VehicleStatus,
+    heartbeat,
+    servo_output,
+    vehicle_records,
+)
 from rov_hil.telemetry import (
     GCS_COMPONENT,
     GCS_SYSTEM,
@@ -75,27 +94,6 @@ from rov_hil.telemetry import (
     VfrHud,
     depth_from_pressure_m,
 )
-from rov_hil.sim.sensors import (
-    G0_M_S2,
-    SensorNoise,
-    SensorSuite,
-    TelemetryPlan,
-    VehicleStatus,
-    heartbeat,
-    servo_output,
-    vehicle_records,
-)
-
-from rov_hil.core.wear import OPS_PARAM_PREFIX
-
-from rov_hil.firmware_sim.ahrs import ComplementaryAhrs
-from rov_hil.firmware_sim.autopilot import OnboardAutopilot
-from rov_hil.firmware_sim.failsafe import Failsafes
-from rov_hil.firmware_sim.gcs import ConnectionAnswers, sensor_bits
-from rov_hil.firmware_sim.board_params import NOISE_FIELDS, param_specs
-from rov_hil.firmware_sim.params import ParamTable
-from rov_hil.firmware_sim.relay_ops import RelayOpsStore
-from rov_hil.firmware_sim.pilot import NEUTRAL_PILOT, Controller, clamp, manual_controller, neutral_controller  # noqa: F401
 
 START_DEPTH_M = 1.0  # the plant starts at rest 1 m down, as `hil sim` does
 AMPS_PER_THRUSTER = 4.0  # estimate of a running bilge-pump thruster's current
@@ -543,7 +541,8 @@ class Board:
                 out.append(ScaledImu(t_ms, *(_i16(v / G0_M_S2 * 1000.0) for v in acc),
                                      *(_i16(v * 1000.0) for v in gyro), *(_i16(v * 1000.0) for v in mag)))
             elif name == "SCALED_PRESSURE2":
-                out.append(ScaledPressure2(t_ms, sample.abs_pressure_hPa, 0.0, int(round(sample.temperature_degC * 100))))
+                temperature_cdegC = int(round(sample.temperature_degC * 100))
+                out.append(ScaledPressure2(t_ms, sample.abs_pressure_hPa, 0.0, temperature_cdegC))
             elif name == "VFR_HUD":
                 heading = round(math.degrees(self.ahrs.yaw)) % 360
                 out.append(VfrHud(heading, -depth_from_pressure_m(sample.abs_pressure_hPa)))

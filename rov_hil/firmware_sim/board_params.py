@@ -4,12 +4,11 @@ sensor noise (names, defaults, ranges and meanings; ParamTable enforces them).""
 from __future__ import annotations
 
 from rov_hil.core.wear import OPS_PARAMS
+from rov_hil.firmware_sim.autopilot import autopilot_param_specs
+from rov_hil.firmware_sim.params import ParamSpec
 from rov_hil.model import Vehicle
 from rov_hil.model.relays import cycle_for_budget
 from rov_hil.sim.sensors import SensorNoise
-
-from rov_hil.firmware_sim.autopilot import autopilot_param_specs
-from rov_hil.firmware_sim.params import ParamSpec
 
 
 def param_specs(vehicle: Vehicle, speed: float, hil_sensors: bool) -> list[ParamSpec]:

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Callable, Iterable
 
 MAX_NAME_LEN = 16  # PARAM_VALUE.param_id is char[16]
 

@@ -3,7 +3,8 @@ vehicle, and the controller signature every flight mode implements."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from rov_hil.telemetry import ManualControl
 
@@ -29,11 +30,11 @@ def manual_demands(pilot: ManualControl) -> tuple[float, float, float]:
     return clamp(x + r), clamp(x - r), clamp(-(z - 500) / 500.0)
 
 
-def manual_controller(board: "Board", t_s: float) -> tuple[float, float, float]:
+def manual_controller(board: Board, t_s: float) -> tuple[float, float, float]:
     return manual_demands(board.pilot)
 
 
-def neutral_controller(board: "Board", t_s: float) -> tuple[float, float, float]:
+def neutral_controller(board: Board, t_s: float) -> tuple[float, float, float]:
     return (0.0, 0.0, 0.0)
 
 

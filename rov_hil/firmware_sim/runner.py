@@ -25,10 +25,9 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 
-from rov_hil.telemetry import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_WARNING, ServoOutputRaw, StatusText
-
 from rov_hil.firmware_sim.board import Board
 from rov_hil.firmware_sim.uart import LineClosed, Uart
+from rov_hil.telemetry import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_WARNING, ServoOutputRaw, StatusText
 
 MAX_CATCHUP_STEPS = 40  # steps per loop pass before input is looked at again
 PTY_BUFFER_BYTES = 20_480  # what a Linux pty holds from the firmware before writes fail
@@ -197,14 +196,13 @@ class Runner:
             board.step()
             self._flush_urgent(t)
             self._send_telemetry()
-        except Exception as exc:  # noqa: BLE001 - the firmware process must not die of it
+        except Exception as exc:
             self._model_fault(exc, t)
         self._announce(board.t_s)
 
     def _model_fault(self, exc: Exception, t: float) -> None:
-        from rov_hil.model import initial_state
-
         from rov_hil.firmware_sim.board import START_DEPTH_M
+        from rov_hil.model import initial_state
 
         board = self.board
         self.stats.model_faults += 1
@@ -217,7 +215,7 @@ class Runner:
                 board.sim.reset(initial_state((0.0, 0.0, START_DEPTH_M)), nxt)
             else:
                 board._t_s = nxt
-        except Exception as again:  # noqa: BLE001
+        except Exception as again:
             self._last_fault = f"reset failed: {again}"
         print(f"firmware_sim: model fault at t={t:.3f} s, plant reset: {self._last_fault}", file=sys.stderr)
 

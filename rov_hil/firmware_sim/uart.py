@@ -278,7 +278,7 @@ class Uart:
                 else:
                     try:
                         frame = self.encode(item)
-                    except Exception as exc:  # noqa: BLE001 - e.g. a value too large for its field
+                    except Exception as exc:
                         self.stats.encode_errors += 1
                         self.last_encode_error = f"{type(item).__name__} not encodable ({exc})"
                         continue

@@ -12,8 +12,8 @@ from rov_hil.identify.stats import Estimate
 from rov_hil.identify.thrust import ThrustFit, fit_thrust, fit_thrust_by_thruster
 
 __all__ = [
-    "AddedMassEstimate",
     "DRAG_AXES",
+    "AddedMassEstimate",
     "DragAxisFit",
     "Estimate",
     "ThrustFit",

@@ -47,7 +47,9 @@ def lamb_coefficients(a: float, b: float, c: float) -> tuple[float, float, float
     """Lamb's alpha0, beta0, gamma0 of an ellipsoid with semi-axes a, b, c (they sum to 2)."""
 
     def integral(s: float) -> float:
-        f = lambda lam: 1.0 / ((s * s + lam) * math.sqrt((a * a + lam) * (b * b + lam) * (c * c + lam)))
+        def f(lam: float) -> float:
+            return 1.0 / ((s * s + lam) * math.sqrt((a * a + lam) * (b * b + lam) * (c * c + lam)))
+
         return a * b * c * quad(f, 0.0, math.inf)[0]
 
     return integral(a), integral(b), integral(c)
@@ -84,7 +86,9 @@ def components_added_mass_kg(components: list[Component], rho_kg_m3: float) -> d
     out: dict[str, float] = {}
     for comp in components:
         if comp.axis not in TRANSLATIONAL_AXES:
-            raise UserError(f"component {comp.name!r}: axis must be one of {', '.join(TRANSLATIONAL_AXES)}, got {comp.axis!r}")
+            raise UserError(
+                f"component {comp.name!r}: axis must be one of {', '.join(TRANSLATIONAL_AXES)}, got {comp.axis!r}"
+            )
         if comp.a_m <= 0 or comp.b_m <= 0 or comp.count < 1:
             raise UserError(f"component {comp.name!r}: dimensions must be positive and count at least 1")
         out[comp.axis] = out.get(comp.axis, 0.0) + comp.count * eq13_added_mass_kg(comp.a_m, comp.b_m, rho_kg_m3)

@@ -194,7 +194,8 @@ def fit_drag_axis(speed, force, axis: str, where: str = "tank data") -> DragAxis
     )
 
 
-def fit_drag(axes: list[str], speed, force, lines: list[int] | None = None, where: str = "tank data") -> dict[str, DragAxisFit]:
+def fit_drag(axes: list[str], speed, force, lines: list[int] | None = None,
+             where: str = "tank data") -> dict[str, DragAxisFit]:
     """Fit every axis present, in the order axes first appear; errors name line and axis."""
     lines = list(lines) if lines is not None else list(range(2, len(axes) + 2))
     axes = normalise_axes(list(axes), lines, where)

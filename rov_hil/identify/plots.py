@@ -70,7 +70,9 @@ def drag_figure(
             style = SOURCE_STYLE[source]
             top.scatter(speed, force, s=18, zorder=3, **style)
             bottom.scatter(speed, drag_coefficient(vehicle, axis, speed, force), s=18, zorder=3, **style)
-        top.plot(grid, fit.force(grid), color="k", label=f"fit: {fit.linear.value:.3g} s + {fit.quadratic.value:.3g} s|s|")
+        top.plot(
+            grid, fit.force(grid), color="k", label=f"fit: {fit.linear.value:.3g} s + {fit.quadratic.value:.3g} s|s|"
+        )
         # Cd of the fit only over the measured speeds: its linear term sends it to infinity at
         # zero speed, which would flatten the data on the plot.
         slowest = float(np.min(np.abs(all_speeds[all_speeds != 0]))) if np.any(all_speeds != 0) else hi

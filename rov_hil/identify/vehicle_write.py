@@ -32,7 +32,9 @@ def _rounded(value: float) -> float:
     return float(f"{value:.{SIGNIFICANT_DIGITS}g}")
 
 
-def updated_vehicle_text(text: str, updates: dict[tuple[str, ...], float], comment: str, source: str = "vehicle file") -> str:
+def updated_vehicle_text(
+    text: str, updates: dict[tuple[str, ...], float], comment: str, source: str = "vehicle file"
+) -> str:
     """The vehicle file text with each (table..., key) set to its value and trailing comment.
 
     Keeps every other byte (comments, alignment) as it was; raises UserError if a key is

@@ -48,7 +48,7 @@ class Series:
         return self.values[:, self.names.index(name)]
 
     @classmethod
-    def empty(cls, names: tuple[str, ...]) -> "Series":
+    def empty(cls, names: tuple[str, ...]) -> Series:
         return cls(np.zeros(0), np.zeros((0, len(names))), names)
 
 
@@ -131,11 +131,21 @@ def read_flight(path: str | Path, *, system: int = VEHICLE_SYSTEM) -> Flight:
             continue
         if isinstance(rec, Attitude):
             t = last_t = clock(rec.time_boot_ms / 1000.0)
-            att.append((t, rec.roll_rad, rec.pitch_rad, rec.yaw_rad, rec.rollspeed_rad_s, rec.pitchspeed_rad_s, rec.yawspeed_rad_s))
+            att.append((t, rec.roll_rad, rec.pitch_rad, rec.yaw_rad,
+                        rec.rollspeed_rad_s, rec.pitchspeed_rad_s, rec.yawspeed_rad_s))
         elif isinstance(rec, ScaledImu):
             t = last_t = clock(rec.time_boot_ms / 1000.0)
-            imu.append((t, rec.xacc_mG * G0_M_S2 / 1000, rec.yacc_mG * G0_M_S2 / 1000, rec.zacc_mG * G0_M_S2 / 1000,
-                        rec.xgyro_mrad_s / 1000, rec.ygyro_mrad_s / 1000, rec.zgyro_mrad_s / 1000))
+            imu.append(
+                (
+                    t,
+                    rec.xacc_mG * G0_M_S2 / 1000,
+                    rec.yacc_mG * G0_M_S2 / 1000,
+                    rec.zacc_mG * G0_M_S2 / 1000,
+                    rec.xgyro_mrad_s / 1000,
+                    rec.ygyro_mrad_s / 1000,
+                    rec.zgyro_mrad_s / 1000,
+                )
+            )
         elif isinstance(rec, ScaledPressure2):
             t = last_t = clock(rec.time_boot_ms / 1000.0)
             dep.append((t, rec.depth_m))
@@ -208,7 +218,7 @@ def supply_at(flight: Flight, t_s: np.ndarray, default_V: float) -> np.ndarray:
     return out
 
 
-__all__ = ["Flight", "Series", "levels_at", "read_flight", "supply_at", "G_DEPTH_M_S2"]
+__all__ = ["G_DEPTH_M_S2", "Flight", "Series", "levels_at", "read_flight", "supply_at"]
 
 
 def _interp(series: Series, t_s: float) -> np.ndarray:
@@ -233,9 +243,15 @@ def measured_state_at(flight: Flight, t_s: float) -> list[float]:
         z = float(_interp(flight.depth, t_s)[0])  # the pressure sensor is the better depth
     qw, qx, qy, qz = quaternion_from_euler(roll, pitch, yaw)
     # Body velocity = R^T v_ned.
-    r00 = 1 - 2 * (qy * qy + qz * qz); r01 = 2 * (qx * qy - qw * qz); r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz); r11 = 1 - 2 * (qx * qx + qz * qz); r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy); r21 = 2 * (qy * qz + qw * qx); r22 = 1 - 2 * (qx * qx + qy * qy)
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
     u = r00 * vn + r10 * ve + r20 * vd
     v = r01 * vn + r11 * ve + r21 * vd
     w = r02 * vn + r12 * ve + r22 * vd

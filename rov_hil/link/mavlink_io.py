@@ -26,9 +26,10 @@ import select
 import socket
 import struct
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterator
+from typing import BinaryIO
 
 import serial
 from pymavlink.dialects.v20 import common as mavlink2
@@ -560,7 +561,7 @@ class TlogWriter:
             os.fsync(self._file.fileno())
             self._file.close()
 
-    def __enter__(self) -> "TlogWriter":
+    def __enter__(self) -> TlogWriter:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -786,7 +787,7 @@ class SerialPort:
         except Exception:
             pass
 
-    def __enter__(self) -> "SerialPort":
+    def __enter__(self) -> SerialPort:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -83,7 +83,7 @@ class PtyPair:
             os.close(self._slave)
             self._slave = -1
 
-    def __enter__(self) -> "PtyPair":
+    def __enter__(self) -> PtyPair:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -230,7 +230,7 @@ class SimVehicle(ChildProcess):
             self.pty.close()
         return code
 
-    def __enter__(self) -> "SimVehicle":
+    def __enter__(self) -> SimVehicle:
         self.start()
         return self
 
@@ -337,7 +337,7 @@ class UnpluggableLine:
         self.unplug()
         self._far.close()
 
-    def __enter__(self) -> "UnpluggableLine":
+    def __enter__(self) -> UnpluggableLine:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -373,8 +373,8 @@ def sim_link(*, connect_timeout_s: float = 10.0, tlog=None, udp_out=None, heartb
     signing_key_text gives the firmware its key (hex or passphrase; a SimVehicle option
     signing_key, bytes or a key file, does the same).
     """
-    from rov_hil.link.vehicle_link import VehicleLink
     from rov_hil.link.mavlink_io import signing_key_from_text
+    from rov_hil.link.vehicle_link import VehicleLink
 
     if signing_key_text is not None:
         sim_options["signing_key"] = signing_key_from_text(signing_key_text)

@@ -67,7 +67,7 @@ class VehicleRequests:
         for attempt in range(retries + 1):
             sent_at = [0.0]
 
-            def _send(attempt=attempt):
+            def _send(attempt=attempt, sent_at=sent_at):
                 sent_at[0] = time.monotonic()
                 self.send(CommandLong(command, p[:7], self.target_system, self.target_component, attempt))
 

@@ -33,13 +33,13 @@ import select
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from rov_hil.errors import UserError
+from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost, SerialPort, TlogWriter, UdpForward, message_name
 from rov_hil.link.records import LinkHealth
 from rov_hil.link.requests import LinkTimeout, VehicleRequests  # noqa: F401 (LinkTimeout re-exported)
-from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost, SerialPort, TlogWriter, UdpForward, message_name
 from rov_hil.telemetry import (
     GCS_COMPONENT,
     GCS_SYSTEM,
@@ -136,7 +136,7 @@ class VehicleLink(VehicleRequests):
             self._next_heartbeat = min(self._next_heartbeat, time.monotonic() + value)
 
     @classmethod
-    def open(cls, device: str, baud: int = 115200, *, reconnect: bool = True, **kw) -> "VehicleLink":
+    def open(cls, device: str, baud: int = 115200, *, reconnect: bool = True, **kw) -> VehicleLink:
         """Open a serial device (real board or pty slave); UserError with one line on failure.
         reconnect: when the device goes away, open the same path again once it is back."""
         reopen = (lambda: SerialPort(device, baud)) if reconnect else None
@@ -282,7 +282,7 @@ class VehicleLink(VehicleRequests):
             if self.udp is not None:
                 self.udp.close()
 
-    def __enter__(self) -> "VehicleLink":
+    def __enter__(self) -> VehicleLink:
         return self
 
     def __exit__(self, *exc) -> None:

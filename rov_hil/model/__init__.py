@@ -4,9 +4,9 @@ the vehicle file. Pure physics: imports only rov_hil.core, knows nothing of MAVL
 Main names: rates, rk4_step, Simulator, simulate_batch, RelayBank, load_vehicle, Effects.
 """
 
-from rov_hil.model.dynamics import PlantParams, energy_J, plant_params, rates, state_derivative, stack_params
-from rov_hil.model.effects import EFFECT_BOUNDS, EFFECT_PARAMETERS, Effects
 from rov_hil.core.attitude import euler_from_quaternion, quaternion_from_euler, wrap_pi
+from rov_hil.model.dynamics import PlantParams, energy_J, plant_params, rates, stack_params, state_derivative
+from rov_hil.model.effects import EFFECT_BOUNDS, EFFECT_PARAMETERS, Effects
 from rov_hil.model.integrate import rk4_step, rk4_step_batch, simulate_reference
 from rov_hil.model.relays import RelayBank
 from rov_hil.model.simulator import DEFAULT_DT_S, SimSnapshot, Simulator, initial_state, simulate_batch

@@ -71,11 +71,47 @@ def state_terms(x):
     r20 = 2.0 * (qx * qz - qw * qy)
     c2 = 1.0 - r20 * r20
     cp = math.sqrt(c2 if c2 > 1e-12 else 1e-12)
-    return (1.0, d, u, v, w, p, q, r,
-            u * abs(u), v * abs(v), w * abs(w), p * abs(p), q * abs(q), r * abs(r),
-            u * u, v * v, w * w, p * p, q * q, r * r,
-            u * v, u * w, u * p, u * q, u * r, v * w, v * p, v * q, v * r, w * p, w * q, w * r, p * q, p * r, q * r,
-            2.0 * (qy * qz + qw * qx) / cp, -r20, 2.0 * (qx * qy + qw * qz) / cp, (1.0 - 2.0 * (qy * qy + qz * qz)) / cp)
+    return (
+        1.0,
+        d,
+        u,
+        v,
+        w,
+        p,
+        q,
+        r,
+        u * abs(u),
+        v * abs(v),
+        w * abs(w),
+        p * abs(p),
+        q * abs(q),
+        r * abs(r),
+        u * u,
+        v * v,
+        w * w,
+        p * p,
+        q * q,
+        r * r,
+        u * v,
+        u * w,
+        u * p,
+        u * q,
+        u * r,
+        v * w,
+        v * p,
+        v * q,
+        v * r,
+        w * p,
+        w * q,
+        w * r,
+        p * q,
+        p * r,
+        q * r,
+        2.0 * (qy * qz + qw * qx) / cp,
+        -r20,
+        2.0 * (qx * qy + qw * qz) / cp,
+        (1.0 - 2.0 * (qy * qy + qz * qz)) / cp,
+    )
 
 
 @numba.njit(inline="always")
@@ -110,12 +146,35 @@ _globals = dict(dynamics.rates.__globals__)
 _globals["rotation_elements"] = rotation_elements
 _globals["_extra_state_force"] = extra_state_force
 rates = numba.njit(inline="always")(
-    types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__))
+    types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__)
+)
 
 _NS = len(_SCALARS)
 _IX = {name: i for i, name in enumerate(_SCALARS)}
-_I = tuple(_IX[n] for n in ("m1", "m2", "m3", "j4", "j5", "j6", "a1", "a2", "a3", "w_minus_b_N", "hx", "hy",
-                            "hz", "current_n", "current_e", "current_d", "tether_c", "anchor_n", "anchor_e"))
+_I = tuple(
+    _IX[n]
+    for n in (
+        "m1",
+        "m2",
+        "m3",
+        "j4",
+        "j5",
+        "j6",
+        "a1",
+        "a2",
+        "a3",
+        "w_minus_b_N",
+        "hx",
+        "hy",
+        "hz",
+        "current_n",
+        "current_e",
+        "current_d",
+        "tether_c",
+        "anchor_n",
+        "anchor_e",
+    )
+)
 _DUMMY = np.zeros((6, force_terms.N_TERMS))  # the extra_force coefficients of a vehicle without one
 _NO_EXTRA = np.zeros((1, 6, force_terms.N_TERMS))
 assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
@@ -154,9 +213,36 @@ def _cached(fn):
 
 
 @_cached
-def run_chain(x, PT, has_current, has_tether, k, dead, ratio, gains, supply, decay, mean_gain, alloc, thrust,
-              level, last_switch, error, last_update, pend_t, pend_level, contact, switches,
-              demands, step0, dt, steps, min_dwell, delay, h):
+def run_chain(
+    x,
+    PT,
+    has_current,
+    has_tether,
+    k,
+    dead,
+    ratio,
+    gains,
+    supply,
+    decay,
+    mean_gain,
+    alloc,
+    thrust,
+    level,
+    last_switch,
+    error,
+    last_update,
+    pend_t,
+    pend_level,
+    contact,
+    switches,
+    demands,
+    step0,
+    dt,
+    steps,
+    min_dwell,
+    delay,
+    h,
+):
     """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
     `steps` steps at held demands; every state array is updated in place.
 
@@ -206,8 +292,9 @@ def run_chain(x, PT, has_current, has_tether, k, dead, ratio, gains, supply, dec
                 if pend_t[c, j] <= t + 1e-12:
                     contact[c, j] = pend_level[c, j]
                     pend_t[c, j] = np.inf
-                step_N[c, j] = thrust_step(c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay,
-                                           mean_gain, thrust)
+                step_N[c, j] = thrust_step(
+                    c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay, mean_gain, thrust
+                )
         for r_ in range(6):
             for j in range(n):
                 acc_r = 0.0
@@ -225,22 +312,55 @@ def params_column(PT, CO, j, has_current, has_tether, has_extra):
     """Vehicle j's ScalarParams from column j of the pack (PT = batch_kernel.pack(...)) and
     its extra_force coefficients CO[j] (CO[0] for all without one), for the loops that run
     across vehicles."""
-    I, ns = _I, _NS
-    return ScalarParams(PT[I[0], j], PT[I[1], j], PT[I[2], j], PT[I[3], j], PT[I[4], j], PT[I[5], j], PT[I[6], j],
-                        PT[I[7], j], PT[I[8], j],
-                        (PT[ns, j], PT[ns + 1, j], PT[ns + 2, j], PT[ns + 3, j], PT[ns + 4, j], PT[ns + 5, j]),
-                        (PT[ns + 6, j], PT[ns + 7, j], PT[ns + 8, j], PT[ns + 9, j], PT[ns + 10, j], PT[ns + 11, j]),
-                        PT[I[9], j], PT[I[10], j], PT[I[11], j], PT[I[12], j], PT[I[13], j], PT[I[14], j],
-                        PT[I[15], j], PT[I[16], j], PT[I[17], j], PT[I[18], j], CO[j if has_extra else 0],
-                        has_current, has_tether, has_extra)
+    I, ns = _I, _NS  # noqa: E741 (I: the field index, as in the kernels)
+    return ScalarParams(
+        PT[I[0], j],
+        PT[I[1], j],
+        PT[I[2], j],
+        PT[I[3], j],
+        PT[I[4], j],
+        PT[I[5], j],
+        PT[I[6], j],
+        PT[I[7], j],
+        PT[I[8], j],
+        (PT[ns, j], PT[ns + 1, j], PT[ns + 2, j], PT[ns + 3, j], PT[ns + 4, j], PT[ns + 5, j]),
+        (PT[ns + 6, j], PT[ns + 7, j], PT[ns + 8, j], PT[ns + 9, j], PT[ns + 10, j], PT[ns + 11, j]),
+        PT[I[9], j],
+        PT[I[10], j],
+        PT[I[11], j],
+        PT[I[12], j],
+        PT[I[13], j],
+        PT[I[14], j],
+        PT[I[15], j],
+        PT[I[16], j],
+        PT[I[17], j],
+        PT[I[18], j],
+        CO[j if has_extra else 0],
+        has_current,
+        has_tether,
+        has_extra,
+    )
 
 
 @numba.njit(inline="always")
 def rk4_column(X, j, tau, p, dt):
     """One RK4 step of vehicle j, column j of the state X (13, N), in place: rk4_step_batch's
     arithmetic in its order, on tuples so the loop across vehicles around it vectorises."""
-    xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j],
-          X[10, j], X[11, j], X[12, j])
+    xs = (
+        X[0, j],
+        X[1, j],
+        X[2, j],
+        X[3, j],
+        X[4, j],
+        X[5, j],
+        X[6, j],
+        X[7, j],
+        X[8, j],
+        X[9, j],
+        X[10, j],
+        X[11, j],
+        X[12, j],
+    )
     k1 = rates(xs, tau, p)
     k2 = rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
     k3 = rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
@@ -256,14 +376,45 @@ def rk4_column(X, j, tau, p, dt):
 @numba.njit(inline="always")
 def _axpy13(x, h, k):
     """x + h k on 13-tuples (a tuple, not an array: the loop over vehicles stays in registers)."""
-    return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4],
-            x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7], x[8] + h * k[8], x[9] + h * k[9],
-            x[10] + h * k[10], x[11] + h * k[11], x[12] + h * k[12])
+    return (
+        x[0] + h * k[0],
+        x[1] + h * k[1],
+        x[2] + h * k[2],
+        x[3] + h * k[3],
+        x[4] + h * k[4],
+        x[5] + h * k[5],
+        x[6] + h * k[6],
+        x[7] + h * k[7],
+        x[8] + h * k[8],
+        x[9] + h * k[9],
+        x[10] + h * k[10],
+        x[11] + h * k[11],
+        x[12] + h * k[12],
+    )
 
 
 @_cached
-def run_plant(x0, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, gains, decay, mean_gain, alloc,
-              thrust, volts, tau_in, has_input, dt, out):
+def run_plant(
+    x0,
+    PT,
+    CO,
+    has_current,
+    has_tether,
+    has_extra,
+    k,
+    dead,
+    ratio,
+    gains,
+    decay,
+    mean_gain,
+    alloc,
+    thrust,
+    volts,
+    tau_in,
+    has_input,
+    dt,
+    out,
+):
     """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
     out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
     updated in place. PT is the pack (fields, N), CO the extra_force coefficients
@@ -319,4 +470,3 @@ def sample_states(traj, rows, S, seg, step, frac, K, out):
                 j = rows[r]
                 out[r, k, m] = traj[i0, j, col] * (1.0 - f) + traj[i1, j, col] * f
     return out
-

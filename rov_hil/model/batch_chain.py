@@ -9,8 +9,8 @@ rate function, and steps the batch by one RK4 step from contact levels.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import fields
-from typing import Sequence
 
 import numpy as np
 

@@ -119,9 +119,22 @@ def run_chain(plant, relays, x: np.ndarray, demands: np.ndarray, step0: int, dt_
     cache = getattr(plant, "_kernel_pack", None)
     if cache is None or cache[0] != key:
         f = lambda a: np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)  # noqa: E731
-        cache = (key, (pack(plant.params, n), bool(plant.params.has_current), bool(plant.params.has_tether), f(plant.k[0]), f(plant.dead[0]),
-                       f(plant.ratio[0]), np.ascontiguousarray(plant.gains, dtype=float), f(plant.supply_V[0]),
-                       f(decay[0]), f(mean_gain[0]), np.ascontiguousarray(plant.alloc, dtype=float)))
+        cache = (
+            key,
+            (
+                pack(plant.params, n),
+                bool(plant.params.has_current),
+                bool(plant.params.has_tether),
+                f(plant.k[0]),
+                f(plant.dead[0]),
+                f(plant.ratio[0]),
+                np.ascontiguousarray(plant.gains, dtype=float),
+                f(plant.supply_V[0]),
+                f(decay[0]),
+                f(mean_gain[0]),
+                np.ascontiguousarray(plant.alloc, dtype=float),
+            ),
+        )
         plant._kernel_pack = cache
     for name in ("level", "last_switch_s", "error_s", "last_update_s", "pending_t_s", "pending_level", "contact"):
         arr = getattr(relays, name)
@@ -130,11 +143,26 @@ def run_chain(plant, relays, x: np.ndarray, demands: np.ndarray, step0: int, dt_
     relays.switches = np.ascontiguousarray(relays.switches, dtype=np.int64)
     plant.thrust_N = np.ascontiguousarray(plant.thrust_N, dtype=float)
     x = np.array(x, dtype=float, order="C")  # a copy: the kernel steps it in place
-    return kernel()(x, *cache[1], plant.thrust_N,
-                    relays.level, relays.last_switch_s, relays.error_s, relays.last_update_s, relays.pending_t_s,
-                    relays.pending_level, relays.contact, relays.switches,
-                    np.ascontiguousarray(demands, dtype=float), int(step0), float(dt_s), int(steps),
-                    relays.min_dwell_s, relays.switch_delay_s, relays.h)
+    return kernel()(
+        x,
+        *cache[1],
+        plant.thrust_N,
+        relays.level,
+        relays.last_switch_s,
+        relays.error_s,
+        relays.last_update_s,
+        relays.pending_t_s,
+        relays.pending_level,
+        relays.contact,
+        relays.switches,
+        np.ascontiguousarray(demands, dtype=float),
+        int(step0),
+        float(dt_s),
+        int(steps),
+        relays.min_dwell_s,
+        relays.switch_delay_s,
+        relays.h,
+    )
 
 
 __all__ = ["available", "kernel", "pack", "plant_kernel", "run_chain", "run_plant", "sampler", "supported"]

@@ -12,14 +12,13 @@ or log segments side by side). Attitude is a unit quaternion: no trigonometry, n
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Sequence
 
 import numpy as np
 
 from rov_hil.model.force_terms import STATE_TERMS, state_term_values
 from rov_hil.model.vehicle import Vehicle
-
 
 STATE_SIZE = 13
 # The state's entries by name, as python-control names them: x[IDX["u"]] reads as physics.

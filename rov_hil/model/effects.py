@@ -8,8 +8,8 @@ back as the same table. Every parameter has a neutral value at which the effect 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 from rov_hil.model import force_terms
 
@@ -24,7 +24,7 @@ EFFECT_PARAMETERS: dict[str, dict[str, float]] = {
     "thruster_lag": {"time_constant_s": 0.0},
     "thruster_gain": {"port": 1.0, "starboard": 1.0, "vertical": 1.0},
     "damping_scale": {f"{d}_{kind}": 1.0 for d in _DOFS for kind in ("linear", "quadratic")},
-    "added_mass_scale": {d: 1.0 for d in _DOFS},
+    "added_mass_scale": dict.fromkeys(_DOFS, 1.0),
     "gyro_bias": {"p_rad_s": 0.0, "q_rad_s": 0.0, "r_rad_s": 0.0},
     # Drag of the deployed tether: a horizontal force against the vehicle's motion through
     # the water, F = -c * L * |v_h| v_h, with L the straight-line tether length from the
@@ -35,15 +35,15 @@ EFFECT_PARAMETERS: dict[str, dict[str, float]] = {
 
 # Plausible ranges, used to refuse nonsense in vehicle files and to bound fits.
 EFFECT_BOUNDS: dict[str, dict[str, tuple[float, float]]] = {
-    "current": {k: (-2.0, 2.0) for k in EFFECT_PARAMETERS["current"]},
+    "current": dict.fromkeys(EFFECT_PARAMETERS["current"], (-2.0, 2.0)),
     "buoyancy_offset": {"net_buoyancy_N": (-20.0, 20.0)},
     "cb_offset": {"x_m": (-0.2, 0.2), "y_m": (-0.2, 0.2)},
     "reverse_thrust_ratio": {"ratio": (0.05, 2.0)},
     "thruster_lag": {"time_constant_s": (0.0, 5.0)},
-    "thruster_gain": {k: (0.0, 3.0) for k in EFFECT_PARAMETERS["thruster_gain"]},
-    "damping_scale": {k: (0.0, 20.0) for k in EFFECT_PARAMETERS["damping_scale"]},
-    "added_mass_scale": {k: (0.0, 20.0) for k in EFFECT_PARAMETERS["added_mass_scale"]},
-    "gyro_bias": {k: (-1.0, 1.0) for k in EFFECT_PARAMETERS["gyro_bias"]},
+    "thruster_gain": dict.fromkeys(EFFECT_PARAMETERS["thruster_gain"], (0.0, 3.0)),
+    "damping_scale": dict.fromkeys(EFFECT_PARAMETERS["damping_scale"], (0.0, 20.0)),
+    "added_mass_scale": dict.fromkeys(EFFECT_PARAMETERS["added_mass_scale"], (0.0, 20.0)),
+    "gyro_bias": dict.fromkeys(EFFECT_PARAMETERS["gyro_bias"], (-1.0, 1.0)),
     "tether_drag": {
         "coefficient_N_s2_m3": (0.0, 100.0),
         "anchor_north_m": (-1000.0, 1000.0),
@@ -85,7 +85,7 @@ class Effects:
         """(6, number of terms) coefficients of [effects.extra_force] (zeros without one)."""
         return force_terms.coefficient_matrix(dict(self.values.get(EXTRA_FORCE, {})))
 
-    def with_effect(self, effect: str, parameters: Mapping[str, float]) -> "Effects":
+    def with_effect(self, effect: str, parameters: Mapping[str, float]) -> Effects:
         """A copy with one effect's parameters set (merged over any it had)."""
         check_effect(effect, parameters)
         merged = {k: dict(v) for k, v in self.values.items()}

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from rov_hil.model.dynamics import PlantParams, normalise_quaternion, rates
 
 
-def rk4_step(x: Sequence[float], tau: Sequence[float], dt_s: float, p: PlantParams, tau_disturbance=None) -> list[float]:
+def rk4_step(
+    x: Sequence[float], tau: Sequence[float], dt_s: float, p: PlantParams, tau_disturbance=None
+) -> list[float]:
     """One RK4 step of a single vehicle on Python floats; quaternion renormalised."""
     h2 = 0.5 * dt_s
     k1 = rates(x, tau, p, tau_disturbance)
@@ -63,7 +65,7 @@ def simulate_reference(
         tau = np.asarray(tau_of_t(0.5 * (a + b)), dtype=float)
         sel = None if t_eval is None else t_eval[(t_eval >= a) & ((t_eval < b) | (b == t_end_s) & (t_eval <= b))]
         sol = solve_ivp(
-            lambda t, y: np.array(rates(tuple(y), tuple(tau), p)),
+            lambda t, y, tau=tau: np.array(rates(tuple(y), tuple(tau), p)),
             (a, b),
             state,
             method="DOP853",

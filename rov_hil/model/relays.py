@@ -23,8 +23,9 @@ Nothing here can produce a fourth level.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Literal
 
 from rov_hil.core.wear import RELAY_NAMES, THRUSTER_LETTERS, RelayBudget, WearReport, transition_ops
 
@@ -110,7 +111,9 @@ class RelayBank:
         # Time-proportioning cycle at a demand of 0.5. Without a budget the shortest pulse (at
         # demands near 0 or 1) equals the minimum dwell; with one, the budget sets it.
         if cycle_s is None:
-            cycle_s = cycle_for_budget(budget, min_dwell_s, mode) if budget is not None else 4.0 * max(min_dwell_s, 1e-3)
+            cycle_s = (
+                cycle_for_budget(budget, min_dwell_s, mode) if budget is not None else 4.0 * max(min_dwell_s, 1e-3)
+            )
         self.cycle_s = cycle_s
         if not self.cycle_s > 0:
             raise ValueError("relay cycle must be positive")

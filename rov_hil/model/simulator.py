@@ -7,14 +7,14 @@ The chain per step is the physical one: relay levels -> contacts (after the swit
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Sequence
 
 import numpy as np
 
+from rov_hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from rov_hil.model import batch_kernel
 from rov_hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
-from rov_hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from rov_hil.model.force_terms import INPUT_TERMS, TERMS, input_force, input_term_values
 from rov_hil.model.integrate import rk4_step, rk4_step_batch
 from rov_hil.model.relays import RelayBank, RelayMode, to_us

@@ -105,8 +105,8 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "M_qdot_kg_m2": "float",
         "N_rdot_kg_m2": "float",
     },
-    "damping.linear": {k: "float" for k in ("Xu", "Yv", "Zw", "Kp", "Mq", "Nr")},
-    "damping.quadratic": {k: "float" for k in ("Xuu", "Yvv", "Zww", "Kpp", "Mqq", "Nrr")},
+    "damping.linear": dict.fromkeys(("Xu", "Yv", "Zw", "Kp", "Mq", "Nr"), "float"),
+    "damping.quadratic": dict.fromkeys(("Xuu", "Yvv", "Zww", "Kpp", "Mqq", "Nrr"), "float"),
     "thrusters": {
         "supply_V": "float",
         "k_N_per_V": "float",
@@ -359,8 +359,8 @@ def _check_units(units: Any, fail) -> tuple[Thruster, ...]:
 
 
 __all__ = [
-    "DOF_NAMES",
     "BUDGET_PRIORITIES",
+    "DOF_NAMES",
     "EFFECT_PARAMETERS",
     "RelayBudget",
     "Thruster",

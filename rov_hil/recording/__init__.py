@@ -31,6 +31,8 @@ on the link thread was a stall the pilot failsafe could see. A live viewer lags 
 The recorder reads the vehicle FILE for static geometry only; it never runs the model.
 """
 
+from rov_hil.core.attitude import quaternion_xyzw
+from rov_hil.core.vehicle_clock import VehicleClock
 from rov_hil.recording.files import (
     add_recording_arguments,
     open_recorder,
@@ -41,9 +43,18 @@ from rov_hil.recording.files import (
 from rov_hil.recording.recorder import Recorder
 from rov_hil.recording.rerun_cli import disable_analytics, rerun_cli
 from rov_hil.recording.scene import TIMELINE, default_blueprint
-from rov_hil.core.vehicle_clock import VehicleClock
-from rov_hil.core.attitude import quaternion_xyzw
 
-__all__ = ["Recorder", "VehicleClock", "open_stream", "open_recorder", "recorder_for_run",
-           "add_recording_arguments", "rrd_path_for", "disable_analytics", "rerun_cli", "quaternion_xyzw",
-           "default_blueprint", "TIMELINE"]
+__all__ = [
+    "TIMELINE",
+    "Recorder",
+    "VehicleClock",
+    "add_recording_arguments",
+    "default_blueprint",
+    "disable_analytics",
+    "open_recorder",
+    "open_stream",
+    "quaternion_xyzw",
+    "recorder_for_run",
+    "rerun_cli",
+    "rrd_path_for",
+]

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import rerun as rr
-import rerun.sinks  # noqa: F401  (rr.sinks.spawn)
+import rerun.sinks
 
 from rov_hil.recording.recorder import Recorder
 from rov_hil.recording.rerun_cli import disable_analytics, rerun_cli

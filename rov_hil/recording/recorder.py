@@ -10,6 +10,9 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from rov_hil.core.attitude import quaternion_xyzw
+from rov_hil.core.servo import servo_us_to_level_array
+from rov_hil.core.thrust import thrust_N
 from rov_hil.core.vehicle_clock import VehicleClock
 from rov_hil.recording.scene import (
     ARROW_M_PER_N,
@@ -23,9 +26,6 @@ from rov_hil.recording.scene import (
     TIMELINE,
     TRAJECTORY,
 )
-from rov_hil.core.attitude import quaternion_xyzw
-from rov_hil.core.servo import servo_us_to_level_array
-from rov_hil.core.thrust import thrust_N
 from rov_hil.telemetry import (
     GCS_COMPONENT,
     GCS_SYSTEM,
@@ -48,7 +48,7 @@ from rov_hil.telemetry import (
 class Rows:
     """One buffer of timestamped rows for one kind of data, emptied at every flush."""
 
-    __slots__ = ("t", "rows")
+    __slots__ = ("rows", "t")
 
     def __init__(self) -> None:
         self.t: list[float] = []
@@ -382,7 +382,7 @@ class Recorder:
         if self.path is not None:
             self.rec.disconnect()  # close the file sink: the .rrd is complete on disk
 
-    def __enter__(self) -> "Recorder":
+    def __enter__(self) -> Recorder:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -23,8 +23,8 @@ import time
 from rov_hil.errors import UserError
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.model import SimSnapshot, Simulator, Vehicle, initial_state
-from rov_hil.telemetry import HilSensor, ServoOutputRaw
 from rov_hil.sim.sensors import SensorNoise, SensorSuite
+from rov_hil.telemetry import HilSensor, ServoOutputRaw
 
 START_DEPTH_M = 1.0
 MAX_CATCHUP_S = 0.25  # after a stall longer than this, the model skips ahead rather than racing

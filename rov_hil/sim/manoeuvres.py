@@ -11,21 +11,21 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from rov_hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
-from rov_hil.core.wear import RELAY_NAMES, WearReport, format_life_h
 from rov_hil.control.mission import lawnmower, survey_errors
 from rov_hil.control.navigation import Navigator
+from rov_hil.core.wear import RELAY_NAMES, WearReport, format_life_h
 from rov_hil.model import Simulator, Vehicle, initial_state
 from rov_hil.model.programmes import programme
+from rov_hil.sim.sensors import SensorNoise
 from rov_hil.sim.simflight import fly
 from rov_hil.telemetry import Record
-from rov_hil.sim.sensors import SensorNoise
 
 
 @dataclass
@@ -38,7 +38,13 @@ class Metric:
     def line(self) -> str:
         if self.unit == "h":  # a projected life
             return f"{self.name}: {format_life_h(self.value)}" + (f" ({self.note})" if self.note else "")
-        fmt = f"{self.value:.0f}" if self.unit in ("per minute",) else f"{self.value:.3g}" if abs(self.value) < 100 else f"{self.value:.1f}"
+        fmt = (
+            f"{self.value:.0f}"
+            if self.unit in ("per minute",)
+            else f"{self.value:.3g}"
+            if abs(self.value) < 100
+            else f"{self.value:.1f}"
+        )
         return f"{self.name}: {fmt} {self.unit}".rstrip()
 
 
@@ -60,7 +66,9 @@ class ManoeuvreResult:
 class OnboardController:
     """The autopilot fed by the vehicle's own messages, as the firmware runs it."""
 
-    def __init__(self, autopilot: Autopilot, mode: str, pilot: PilotInput | Callable[[float], PilotInput] = PilotInput()):
+    def __init__(
+        self, autopilot: Autopilot, mode: str, pilot: PilotInput | Callable[[float], PilotInput] = PilotInput()  # noqa: B008 (frozen)
+    ):
         self.autopilot = autopilot
         self.mode = mode
         self.pilot = pilot
@@ -87,8 +95,10 @@ class _Recorder:
 
     def wear(self, t0_s: float, t1_s: float) -> WearReport:
         """Relay operations between two times of the flight (the measured stretch)."""
+
         def at(t: float):
             return next(((o, c) for tt, o, c in self._ops if tt >= t - 1e-9), self._ops[-1][1:])
+
         (o0, c0), (o1, c1) = at(t0_s), at(t1_s)
         budget = self.sim.relays.budget or self.sim.vehicle.relay_budget
         self._last_wear = WearReport({r: o1[r] - o0[r] for r in RELAY_NAMES}, t1_s - t0_s, c1 - c0, budget)
@@ -136,8 +146,10 @@ def _params(given: AutopilotParams | None, vehicle: Vehicle) -> AutopilotParams:
 def wear_metrics(w: WearReport) -> list[Metric]:
     """Relay wear as metrics: operations per minute of all six relays and of each, the old
     level-change figure, and the shortest projected relay life at that rate."""
-    out = [Metric("relay switches", w.per_min(), "per minute"),
-           Metric("thruster level changes", w.level_changes_per_min, "per minute")]
+    out = [
+        Metric("relay switches", w.per_min(), "per minute"),
+        Metric("thruster level changes", w.level_changes_per_min, "per minute"),
+    ]
     out += [Metric(f"relay {r}", w.per_min(r), "per minute") for r in RELAY_NAMES]
     out.append(Metric("shortest relay life", w.min_life_h, "h", f"{w.worst_relay}, at this rate"))
     return out
@@ -170,8 +182,9 @@ def fly_manoeuvre(
         raise ValueError(f"unknown manoeuvre '{name}'; choose one of: {', '.join(MANOEUVRES)}")
     v = with_current(vehicle, current_north_m_s, current_east_m_s)
     rec = _Recorder()
-    common = dict(seed=seed, noise=noise, observer=rec, label=f"flying {name}", relay_cycle_s=relay_cycle_s,
-                  relay_mode=relay_mode)
+    common = dict(
+        seed=seed, noise=noise, observer=rec, label=f"flying {name}", relay_cycle_s=relay_cycle_s, relay_mode=relay_mode
+    )
     start = initial_state((0.0, 0.0, 1.0))
     metrics: list[Metric] = []
     planned = None
@@ -189,12 +202,18 @@ def fly_manoeuvre(
         if name == "straight":
             steady = tr[(tr[:, 0] > 15) & (tr[:, 0] < 20)]
             speed = np.hypot(np.diff(steady[:, 1]), np.diff(steady[:, 2])).sum() / (steady[-1, 0] - steady[0, 0])
-            metrics += [Metric("steady speed", speed, "m/s"), Metric("run distance", float(np.hypot(tr[-1, 1], tr[-1, 2])), "m")]
+            metrics += [
+                Metric("steady speed", speed, "m/s"),
+                Metric("run distance", float(np.hypot(tr[-1, 1], tr[-1, 2])), "m"),
+            ]
         elif name == "turn":
             steady = tr[(tr[:, 0] > 10) & (tr[:, 0] < 20)]
             rate = np.diff(np.unwrap(steady[:, 4])).sum() / (steady[-1, 0] - steady[0, 0])
             diameter = np.ptp(steady[:, 1])
-            metrics += [Metric("steady yaw rate", math.degrees(rate), "deg/s"), Metric("turning diameter", diameter, "m")]
+            metrics += [
+                Metric("steady yaw rate", math.degrees(rate), "deg/s"),
+                Metric("turning diameter", diameter, "m"),
+            ]
         elif name == "dive":
             d = tr[:, 3]
             rate = (d[tr[:, 0] <= 8][-1] - d[tr[:, 0] >= 4][0]) / 4.0
@@ -211,7 +230,9 @@ def fly_manoeuvre(
         rate = np.diff(np.unwrap(steady[:, 4])).sum() / (steady[-1, 0] - steady[0, 0])
         metrics += [Metric("turning diameter", diameter, "m"), Metric("steady yaw rate", math.degrees(rate), "deg/s")]
         if vertical:
-            metrics.append(Metric("descent rate", (steady[-1, 3] - steady[0, 3]) / (steady[-1, 0] - steady[0, 0]), "m/s"))
+            metrics.append(
+                Metric("descent rate", (steady[-1, 3] - steady[0, 3]) / (steady[-1, 0] - steady[0, 0]), "m/s")
+            )
         metrics += wear_metrics(rec.wear(0.0, 60.0))
     elif name == "zigzag":
         state = {"dir": 1}
@@ -278,15 +299,16 @@ def fly_manoeuvre(
         if not ap.guidance.finished:
             notes.append("the survey did not finish within 240 s")
         metrics += [
-            Metric("cross-track RMSE", float(np.sqrt(np.mean(xte ** 2))) if len(xte) else float("nan"), "m"),
+            Metric("cross-track RMSE", float(np.sqrt(np.mean(xte**2))) if len(xte) else float("nan"), "m"),
             Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else float("nan"), "m"),
-            Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else float("nan"), "m"),
+            Metric("depth RMSE", float(np.sqrt(np.mean(depth_err**2))) if len(depth_err) else float("nan"), "m"),
             Metric("survey time", done_t, "s"),
             # Counted until the last lane ends: the station keeping after it is not the survey.
             *wear_metrics(rec.wear(0.0, min(done_t, 240.0))),
         ]
-    return ManoeuvreResult(name, MANOEUVRES[name], metrics, rec.track, planned, rec.sim.relays.switch_count, notes,
-                           rec._last_wear)
+    return ManoeuvreResult(
+        name, MANOEUVRES[name], metrics, rec.track, planned, rec.sim.relays.switch_count, notes, rec._last_wear
+    )
 
 
 def wrap_array(a: np.ndarray) -> np.ndarray:
@@ -316,4 +338,12 @@ def plot_survey(result: ManoeuvreResult, path: str | Path) -> None:
     plt.close(fig)
 
 
-__all__ = ["MANOEUVRES", "ManoeuvreResult", "Metric", "OnboardController", "fly_manoeuvre", "plot_survey", "with_current"]
+__all__ = [
+    "MANOEUVRES",
+    "ManoeuvreResult",
+    "Metric",
+    "OnboardController",
+    "fly_manoeuvre",
+    "plot_survey",
+    "with_current",
+]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -16,8 +16,8 @@ from rov_hil.control.mission import survey_errors
 from rov_hil.core.servo import servo_us_to_level
 from rov_hil.core.wear import RelayBudget, WearReport, wear_from_levels
 from rov_hil.errors import UserError
-from rov_hil.sim.manoeuvres import Metric, survey_mission, wear_metrics
 from rov_hil.link.mission_protocol import upload_mission
+from rov_hil.sim.manoeuvres import Metric, survey_mission, wear_metrics
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,
@@ -162,7 +162,9 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
         elif name == "dive":
             _fly(link, rec, 6.0, speed, manual=(0, 0, 0, 0))
             d = np.array(rec.depth)
-            metrics.append(Metric("descent rate", float((d[-1, 1] - d[len(d) // 2, 1]) / (d[-1, 0] - d[len(d) // 2, 0])), "m/s"))
+            half = len(d) // 2
+            rate_m_s = float((d[-1, 1] - d[half, 1]) / (d[-1, 0] - d[half, 0]))
+            metrics.append(Metric("descent rate", rate_m_s, "m/s"))
             _fly(link, rec, 3.0, speed, manual=(0, 0, 500, 0))
             _fly(link, rec, 6.0, speed, manual=(0, 0, 1000, 0))
             metrics.append(Metric("maximum depth", float(np.max(np.array(rec.depth)[:, 1])), "m"))
@@ -189,10 +191,12 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             outside = np.nonzero(np.abs(err) > 0.05)[0]
             settle = float(d[outside[-1], 0] - t0) if len(outside) else 0.0
             steady = err[d[:, 0] > t0 + 20]
-            metrics += [Metric("settling time", settle, "s"),
-                        Metric("steady depth error", float(np.mean(np.abs(steady))), "m"),
-                        Metric("depth RMSE", float(np.sqrt(np.mean(steady ** 2))), "m"),
-                        *wear_metrics(rec.wear(t0, d[-1, 0]))]
+            metrics += [
+                Metric("settling time", settle, "s"),
+                Metric("steady depth error", float(np.mean(np.abs(steady))), "m"),
+                Metric("depth RMSE", float(np.sqrt(np.mean(steady**2))), "m"),
+                *wear_metrics(rec.wear(t0, d[-1, 0])),
+            ]
         elif name == "heading_hold":
             _fly(link, rec, 1.0, speed)
             target = rec.yaw[-1][1]
@@ -201,9 +205,11 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             _fly(link, rec, 30.0, speed, manual=(500, 0, 500, 0))
             y = np.array(rec.yaw)
             err = np.degrees((y[y[:, 0] > t0 + 10, 1] - target + np.pi) % (2 * np.pi) - np.pi)
-            metrics += [Metric("steady heading error", float(np.mean(np.abs(err))), "deg"),
-                        Metric("heading RMSE", float(np.sqrt(np.mean(err ** 2))), "deg"),
-                        *wear_metrics(rec.wear(t0, y[-1, 0]))]
+            metrics += [
+                Metric("steady heading error", float(np.mean(np.abs(err))), "deg"),
+                Metric("heading RMSE", float(np.sqrt(np.mean(err**2))), "deg"),
+                *wear_metrics(rec.wear(t0, y[-1, 0])),
+            ]
         else:  # survey: the mission and the metrics of `hil sim --manoeuvre survey` (README's table)
             _require(link.set_mode("AUTO"), "AUTO")
             _fly(link, rec, 0.2, speed)
@@ -212,22 +218,27 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
 
             def arrived() -> bool:  # at the last waypoint, having passed the others
                 _, n, e, _ = rec.pos[-1]
-                return (rec.mission_seq >= len(mission.waypoints) - 1
-                        and math.hypot(n - last.north_m, e - last.east_m) <= last.acceptance_radius_m)
+                return (
+                    rec.mission_seq >= len(mission.waypoints) - 1
+                    and math.hypot(n - last.north_m, e - last.east_m) <= last.acceptance_radius_m
+                )
 
             _fly(link, rec, SURVEY_LIMIT_S, speed, until=arrived)
             done = arrived()
             flown_s = rec.pos[-1][0] - t0
             p = np.array(rec.pos)
             p = p[p[:, 0] >= t0]
-            xte, depth_err, _ = survey_errors(np.column_stack([p[:, 0], p[:, 1], p[:, 2], p[:, 3], np.zeros(len(p))]),
-                                               mission)
+            xte, depth_err, _ = survey_errors(
+                np.column_stack([p[:, 0], p[:, 1], p[:, 2], p[:, 3], np.zeros(len(p))]), mission
+            )
             nan = float("nan")
-            metrics += [Metric("cross-track RMSE", float(np.sqrt(np.mean(xte ** 2))) if len(xte) else nan, "m"),
-                        Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else nan, "m"),
-                        Metric("depth RMSE", float(np.sqrt(np.mean(depth_err ** 2))) if len(depth_err) else nan, "m"),
-                        Metric("survey time", flown_s if done else float("inf"), "s"),
-                        *wear_metrics(rec.wear(t0, t0 + flown_s))]
+            metrics += [
+                Metric("cross-track RMSE", float(np.sqrt(np.mean(xte**2))) if len(xte) else nan, "m"),
+                Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else nan, "m"),
+                Metric("depth RMSE", float(np.sqrt(np.mean(depth_err**2))) if len(depth_err) else nan, "m"),
+                Metric("survey time", flown_s if done else float("inf"), "s"),
+                *wear_metrics(rec.wear(t0, t0 + flown_s)),
+            ]
             if not done:
                 print_fn(f"note: the survey did not finish within {SURVEY_LIMIT_S:.0f} s")
     finally:

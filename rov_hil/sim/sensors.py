@@ -62,7 +62,7 @@ class SensorNoise:
     voltage_V: float = 0.02
 
     @classmethod
-    def ideal(cls) -> "SensorNoise":
+    def ideal(cls) -> SensorNoise:
         return cls(0, 0, 0, 0, 0, 0, 0, 0)
 
 
@@ -87,7 +87,11 @@ class SensorSuite:
         self.noise = noise or SensorNoise()
         self._rng = random.Random(seed)
         fx = vehicle.effects
-        self.gyro_bias_rad_s = (fx.get("gyro_bias", "p_rad_s"), fx.get("gyro_bias", "q_rad_s"), fx.get("gyro_bias", "r_rad_s"))
+        self.gyro_bias_rad_s = (
+            fx.get("gyro_bias", "p_rad_s"),
+            fx.get("gyro_bias", "q_rad_s"),
+            fx.get("gyro_bias", "r_rad_s"),
+        )
 
     def _n(self, sigma: float) -> float:
         return self._rng.gauss(0.0, sigma) if sigma > 0 else 0.0
@@ -161,7 +165,7 @@ class TelemetryPlan:
         self.rates_hz = dict(rates_hz or TELEMETRY_RATES_HZ)
         if not has_position:
             self.rates_hz.pop("LOCAL_POSITION_NED", None)
-        self._next_s = {name: 0.0 for name in self.rates_hz}
+        self._next_s = dict.fromkeys(self.rates_hz, 0.0)
 
     def due(self, t_s: float) -> list[str]:
         """Names of the messages due at t_s (each advances to its next slot)."""
@@ -182,9 +186,7 @@ class TelemetryPlan:
         return bytes_per_s * 10.0 / baud
 
 
-def vehicle_records(
-    names: list[str], snap: SimSnapshot, status: VehicleStatus, sensors: SensorSuite
-) -> list[Record]:
+def vehicle_records(names: list[str], snap: SimSnapshot, status: VehicleStatus, sensors: SensorSuite) -> list[Record]:
     """Build the due messages from one snapshot, in ROV-LINK.md's units."""
     t_ms = int(round(snap.t_s * 1000.0))
     t_us = int(round(snap.t_s * 1e6))
@@ -203,8 +205,15 @@ def vehicle_records(
         elif name == "SERVO_OUTPUT_RAW":
             out.append(servo_output(snap.relay_levels, t_us))
         elif name == "SYS_STATUS":
-            out.append(SysStatus(sensors.supply_mV(status.supply_V), round(status.current_A * 100),
-                                 status.errors_comm, status.drop_rate_comm, *status.sensors))
+            out.append(
+                SysStatus(
+                    sensors.supply_mV(status.supply_V),
+                    round(status.current_A * 100),
+                    status.errors_comm,
+                    status.drop_rate_comm,
+                    *status.sensors,
+                )
+            )
         elif name == "VFR_HUD":
             heading = round(math.degrees(snap.euler_rad[2])) % 360
             speed = math.hypot(snap.velocity_ned_m_s[0], snap.velocity_ned_m_s[1])

@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import csv
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from rov_hil.link.flightlog import Flight, measured_state_at
 from rov_hil.link.mavlink_io import Codec, TlogWriter
 from rov_hil.model import Simulator, Vehicle, initial_state
 from rov_hil.model.programmes import Programme
 from rov_hil.progress import Progress
-from rov_hil.telemetry import MAV_STATE_ACTIVE, MODES, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Record
 from rov_hil.sim.sensors import SensorNoise, SensorSuite, TelemetryPlan, VehicleStatus, servo_output, vehicle_records
+from rov_hil.telemetry import MAV_STATE_ACTIVE, MODES, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Record
 
 LevelsSource = Callable[[float], tuple[int, int, int]]
 
@@ -182,8 +182,9 @@ def replay(vehicle: Vehicle, flight: Flight, out, *, seed: int | None = 0, noise
     Starts from the flight's first measured state, on the flight's own vehicle clock, so the
     output lines up sample for sample with the recording.
     """
-    from rov_hil.link.flightlog import supply_at
     import numpy as np
+
+    from rov_hil.link.flightlog import supply_at
 
     if len(flight.attitude) == 0 or len(flight.servo) == 0:
         missing = "ATTITUDE" if len(flight.attitude) == 0 else "SERVO_OUTPUT_RAW"
@@ -205,8 +206,9 @@ def replay_schedule(flight: Flight, t0_s: float, switch_delay_s: float):
     """The relays of a recorded flight for a replay from t0_s: where the contacts and the
     commanded levels are at t0_s (a command in the last switch delay is still on its way),
     and every later change with its own stamp."""
-    from rov_hil.link.flightlog import levels_at
     import numpy as np
+
+    from rov_hil.link.flightlog import levels_at
 
     t, lv = flight.servo.t_s, flight.servo.values.astype(int)
     changed = np.concatenate([[True], np.any(lv[1:] != lv[:-1], axis=1)])

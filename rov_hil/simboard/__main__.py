@@ -28,7 +28,6 @@ def main(argv: list[str] | None = None) -> int:
     p.error = one_line_error  # type: ignore[method-assign]
     args = p.parse_args(argv)
     from rov_hil.errors import UserError
-
     from rov_hil.simboard.board import SimBoard
     from rov_hil.simboard.relays import THRUSTERS, levels_from_pins, lights_on
 

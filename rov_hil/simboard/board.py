@@ -36,7 +36,6 @@ from pathlib import Path
 
 from rov_hil.errors import UserError
 from rov_hil.link.pty_pair import ChildProcess, PtyPair
-
 from rov_hil.simboard.build import ensure_built
 from rov_hil.simboard.eeprom import write_image
 from rov_hil.simboard.relays import PinEvent, levels_from_pins
@@ -162,7 +161,7 @@ class SimBoard(ChildProcess):
         if self.sensors == "model":
             self._start_model(vehicle)
         elif self.sensors == "hil":
-            self.send("sensors 0 0 -9.80665 0 0 0 0.18 0.05 -0.55 %.2f 20" % DESK_PRESSURE_HPA)
+            self.send(f"sensors 0 0 -9.80665 0 0 0 0.18 0.05 -0.55 {DESK_PRESSURE_HPA:.2f} 20")
         return self.path
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
@@ -181,7 +180,7 @@ class SimBoard(ChildProcess):
             self.pty.close()
         return code
 
-    def __enter__(self) -> "SimBoard":
+    def __enter__(self) -> SimBoard:
         self.start()
         return self
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from rov_hil.errors import UserError
 
+
 def find_root() -> Path:
     """The checkout that holds firmware/ and simboard/src: the folder above rov_hil/ in a source
     tree or an editable install, else $ROV_HIL_ROOT, else the current directory."""
@@ -56,7 +57,9 @@ def _make(directory: Path, what: str) -> None:
     try:
         out = subprocess.run(["make", "-C", str(directory)], capture_output=True, text=True, timeout=600)
     except FileNotFoundError:
-        raise UserError(f"cannot build {what}: make is not installed (apt-get install make {DEBIAN_PACKAGES})") from None
+        raise UserError(
+            f"cannot build {what}: make is not installed (apt-get install make {DEBIAN_PACKAGES})"
+        ) from None
     except subprocess.TimeoutExpired:
         raise UserError(f"building {what} took more than 10 minutes") from None
     if out.returncode != 0:
@@ -75,12 +78,14 @@ def ensure_built(*, firmware: bool = True, again: bool = False) -> Images:
     if not again and (firmware in _BUILT or (not firmware and True in _BUILT)):
         return Images(FIRMWARE_ELF, SIMBOARD_BIN)
     if not (SIMBOARD_DIR / "src" / "simboard.c").exists():
-        raise UserError("the emulated board builds from the repository's sources: run from the checkout "
-                        "or set ROV_HIL_ROOT to it")
+        raise UserError(
+            "the emulated board builds from the repository's sources: run from the checkout or set ROV_HIL_ROOT to it"
+        )
     missing = missing_tools()
     if missing:
-        raise UserError(f"cannot build the emulated board: missing {', '.join(missing)} "
-                        f"(apt-get install {DEBIAN_PACKAGES})")
+        raise UserError(
+            f"cannot build the emulated board: missing {', '.join(missing)} (apt-get install {DEBIAN_PACKAGES})"
+        )
     lock_path = SIMBOARD_DIR / ".build.lock"
     fd = os.open(lock_path, os.O_CREAT | os.O_RDWR, 0o644)
     try:

@@ -74,12 +74,19 @@ class Target:
         return _board_link(**options)
 
 
-def _board_link(*, params: dict[str, float] | None = None, signing_key_text: str | None = None,
-                hil_sensors: bool = False, no_noise: bool = False, baud: int | None = None, seed: int = 0, **link_options):
+def _board_link(
+    *,
+    params: dict[str, float] | None = None,
+    signing_key_text: str | None = None,
+    hil_sensors: bool = False,
+    no_noise: bool = False,
+    baud: int | None = None,
+    seed: int = 0,
+    **link_options,
+):
     import contextlib
 
     from rov_hil.link.mavlink_io import signing_key_from_text
-
     from rov_hil.simboard.board import board_link
 
     if baud not in (None, 115200):
@@ -88,8 +95,14 @@ def _board_link(*, params: dict[str, float] | None = None, signing_key_text: str
     @contextlib.contextmanager
     def _cm():
         key = signing_key_from_text(signing_key_text) if signing_key_text is not None else None
-        with board_link(speed=BOARD_SPEED, board_key=key, sensors="hil" if hil_sensors else "model",
-                        no_noise=no_noise, seed=seed, **link_options) as (board, link):
+        with board_link(
+            speed=BOARD_SPEED,
+            board_key=key,
+            sensors="hil" if hil_sensors else "model",
+            no_noise=no_noise,
+            seed=seed,
+            **link_options,
+        ) as (board, link):
             for name, value in (params or {}).items():
                 echo = link.param_set(name, float(value))
                 assert echo.value == float(value), f"board refused boot parameter {name}={value}"

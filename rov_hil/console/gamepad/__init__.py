@@ -11,5 +11,16 @@ from rov_hil.console.gamepad.mapping import Mapping, MappingError, load_mapping
 from rov_hil.console.gamepad.reader import NEUTRAL_STICKS, GamepadReader, StickDemand
 from rov_hil.console.gamepad.service import Gamepad, GamepadStatus
 
-__all__ = ["EVDEV_HINT", "Gamepad", "GamepadReader", "GamepadStatus", "GamepadUnavailable", "Mapping",
-           "MappingError", "NEUTRAL_STICKS", "StickDemand", "evdev_available", "load_mapping"]
+__all__ = [
+           "EVDEV_HINT",
+           "NEUTRAL_STICKS",
+           "Gamepad",
+           "GamepadReader",
+           "GamepadStatus",
+           "GamepadUnavailable",
+           "Mapping",
+           "MappingError",
+           "StickDemand",
+           "evdev_available",
+           "load_mapping",
+]

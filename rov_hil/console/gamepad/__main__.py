@@ -19,8 +19,8 @@ from rov_hil.console.gamepad.device import (
     GamepadUnavailable,
     check_device,
     describe,
-    event_paths,
     evdev_available,
+    event_paths,
 )
 from rov_hil.console.gamepad.mapping import MappingError, default_mapping_text, load_mapping
 

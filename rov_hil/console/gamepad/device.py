@@ -18,8 +18,9 @@ import glob
 import importlib.util
 import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 from rov_hil.console.gamepad.codes import EV_ABS, EV_KEY, GAME_BUTTONS, INPUT_PROP_ACCELEROMETER, abs_name
 from rov_hil.console.gamepad.mapping import Mapping
@@ -116,7 +117,7 @@ def check_device(src: Source, mapping: Mapping) -> Candidate:
         return Candidate(src.path, src.name, False, f"no {', '.join(lacking)}")
     if src.is_accelerometer():
         return Candidate(src.path, src.name, False, "a motion sensor, not sticks")
-    if not any(k in GAME_BUTTONS for k in src.keys()):
+    if not any(k in GAME_BUTTONS for k in src):
         return Candidate(src.path, src.name, False, "no gamepad buttons")
     return Candidate(src.path, src.name, True, "")
 
@@ -166,10 +167,13 @@ def open_gamepad(spec: str, mapping: Mapping, *, lister: Lister = event_paths, o
     try:
         src = opener(spec)
     except FileNotFoundError:
-        raise GamepadUnavailable(f"{spec}: no such device (plugged in? `ls /dev/input/by-id/` lists the pads)") from None
+        raise GamepadUnavailable(
+            f"{spec}: no such device (plugged in? `ls /dev/input/by-id/` lists the pads)"
+        ) from None
     except PermissionError:
-        raise GamepadUnavailable(f"{spec}: permission denied (join the 'input' group: "
-                                 "sudo usermod -aG input $USER, then log in again)") from None
+        raise GamepadUnavailable(
+            f"{spec}: permission denied (join the 'input' group: sudo usermod -aG input $USER, then log in again)"
+        ) from None
     except OSError as exc:
         raise GamepadUnavailable(f"{spec}: cannot open it: {exc.strerror or exc}") from None
     cand = check_device(src, mapping)

@@ -15,9 +15,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from rov_hil.telemetry import MODES
-
 from rov_hil.console.gamepad.codes import ABS_CODES, EV_ABS, EV_KEY, KEY_CODES
+from rov_hil.telemetry import MODES
 
 AXIS_NAMES = ("forward", "lateral", "vertical", "yaw")
 SIMPLE_ACTIONS = ("arm", "disarm", "arm_toggle", "all_stop", "gain_up", "gain_down")

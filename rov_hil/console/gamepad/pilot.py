@@ -16,11 +16,10 @@ import threading
 import time
 from dataclasses import dataclass
 
-from rov_hil.telemetry import ManualControl
-
 from rov_hil.console.gamepad.reader import NEUTRAL_STICKS, StickDemand
 from rov_hil.console.gamepad.service import Gamepad
 from rov_hil.console.piloting import DEFAULT_GAIN, FIRST_HOLD_S, REPEAT_HOLD_S, PilotInput, _clip
+from rov_hil.telemetry import ManualControl
 
 
 @dataclass(frozen=True)

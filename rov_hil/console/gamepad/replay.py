@@ -44,7 +44,7 @@ class Recording:
                 f.write(json.dumps(list(ev)) + "\n")
 
     @classmethod
-    def load(cls, path: str | Path) -> "Recording":
+    def load(cls, path: str | Path) -> Recording:
         lines = Path(path).read_text(encoding="utf-8").splitlines()
         if not lines:
             raise ValueError(f"{path}: empty recording")
@@ -72,7 +72,7 @@ class PipeSource:
         self.opened = threading.Event()  # a reader has opened it: events written from now on reach it
 
     @classmethod
-    def from_recording(cls, rec: Recording, path: str = "replay") -> "PipeSource":
+    def from_recording(cls, rec: Recording, path: str = "replay") -> PipeSource:
         return cls(rec.name, rec.axes, rec.keys, path)
 
     # -- the device's side ------------------------------------------------------------------

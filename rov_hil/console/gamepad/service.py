@@ -16,14 +16,13 @@ from __future__ import annotations
 import select
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
-
-from rov_hil.telemetry import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_INFO, MAV_SEVERITY_NOTICE, MAV_SEVERITY_WARNING
 
 from rov_hil.console.gamepad.device import GamepadUnavailable, Lister, Opener, Source, event_paths, open_gamepad
 from rov_hil.console.gamepad.mapping import Mapping
 from rov_hil.console.gamepad.reader import NEUTRAL_STICKS, GamepadReader, StickDemand
+from rov_hil.telemetry import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_INFO, MAV_SEVERITY_NOTICE, MAV_SEVERITY_WARNING
 
 RESCAN_S = 0.5
 SELECT_S = 0.05
@@ -77,7 +76,7 @@ class Gamepad:
 
     # -- lifecycle --------------------------------------------------------------------------
 
-    def start(self) -> "Gamepad":
+    def start(self) -> Gamepad:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="gamepad", daemon=True)
             self._thread.start()
@@ -92,7 +91,7 @@ class Gamepad:
                 self._src.close()
                 self._src = None
 
-    def __enter__(self) -> "Gamepad":
+    def __enter__(self) -> Gamepad:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -185,18 +184,29 @@ class Gamepad:
             self._connections += 1
             again = self._status.state == "lost"
             self._publish(detail="")
-            self._events.append((MAV_SEVERITY_NOTICE, f"gamepad {'back' if again else 'connected'}: {src.name} ({src.path})"))
+            word = "back" if again else "connected"
+            self._events.append((MAV_SEVERITY_NOTICE, f"gamepad {word}: {src.name} ({src.path})"))
             if reader.off_centre is not None:
-                self._events.append((MAV_SEVERITY_WARNING, f"gamepad: a stick is not centred: {reader.off_centre}; "
-                                                           "sticks ignored and arming refused until it centres"))
+                self._events.append(
+                    (
+                        MAV_SEVERITY_WARNING,
+                        f"gamepad: a stick is not centred: {reader.off_centre}; "
+                        "sticks ignored and arming refused until it centres",
+                    )
+                )
         self._last_reason = ""
 
     def _not_found(self, reason: str) -> None:
         with self._lock:
             if self._status.state == "lost":
-                self._status = GamepadStatus("lost", self._status.name, self._status.path,
-                                             self._status.detail, lost_at_s=self._status.lost_at_s,
-                                             connections=self._connections)
+                self._status = GamepadStatus(
+                    "lost",
+                    self._status.name,
+                    self._status.path,
+                    self._status.detail,
+                    lost_at_s=self._status.lost_at_s,
+                    connections=self._connections,
+                )
             else:
                 self._status = GamepadStatus("searching", detail=reason, connections=self._connections)
             if reason != self._last_reason:  # once per new reason, while searching or lost
@@ -208,8 +218,14 @@ class Gamepad:
             src, self._src, self._reader = self._src, None, None
             name, path = (src.name, src.path) if src is not None else (None, None)
             why = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
-            self._status = GamepadStatus("lost", name, path, f"{why}: unplugged or its battery is flat",
-                                         lost_at_s=self._clock(), connections=self._connections)
+            self._status = GamepadStatus(
+                "lost",
+                name,
+                path,
+                f"{why}: unplugged or its battery is flat",
+                lost_at_s=self._clock(),
+                connections=self._connections,
+            )
             self._events.append((MAV_SEVERITY_CRITICAL, f"GAMEPAD LOST: {name}: neutral sent"))
             self.lost_count += 1
         if src is not None:
@@ -223,7 +239,13 @@ class Gamepad:
         if r is None or src is None:
             return
         self._status = GamepadStatus(
-            "connected", src.name, src.path, self._status.detail if detail is None else detail,
-            off_centre=r.off_centre, centre_required=r.centre_required, sticks=r.sticks(),
+            "connected",
+            src.name,
+            src.path,
+            self._status.detail if detail is None else detail,
+            off_centre=r.off_centre,
+            centre_required=r.centre_required,
+            sticks=r.sticks(),
             raw=tuple(r.normalised(n) for n in ("forward", "lateral", "vertical", "yaw")),  # type: ignore[arg-type]
-            connections=self._connections)
+            connections=self._connections,
+        )

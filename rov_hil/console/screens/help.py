@@ -14,7 +14,7 @@ from rov_hil.console.screens.keys import HOLD_NOTE, help_rows
 
 
 class HelpScreen(ModalScreen[None]):
-    BINDINGS = [Binding("escape,question_mark,f1,q", "dismiss_help", "close help")]
+    BINDINGS = [Binding("escape,question_mark,f1,q", "dismiss_help", "close help")]  # noqa: RUF012
 
     def __init__(self, extra: list | None = None) -> None:
         """extra: more (section, [KeyHelp]) rows after the keys (the gamepad's mapping)."""

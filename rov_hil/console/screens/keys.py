@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rov_hil.telemetry import MODES
-
 from rov_hil.console.piloting import AXIS_KEYS, FIRST_HOLD_S, REPEAT_HOLD_S
+from rov_hil.telemetry import MODES
 
 
 @dataclass(frozen=True)

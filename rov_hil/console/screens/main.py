@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from textual import events
 from textual.app import ComposeResult
@@ -10,16 +10,6 @@ from textual.binding import Binding
 from textual.containers import Grid, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer
-
-from rov_hil.telemetry import (
-    MAV_CMD_COMPONENT_ARM_DISARM,
-    MAV_CMD_DO_SET_MODE,
-    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-    MAV_SEVERITY_WARNING,
-    MODES,
-    CommandLong,
-    Record,
-)
 
 from rov_hil.console.piloting import PilotInput
 from rov_hil.console.screens.confirm import ConfirmScreen
@@ -38,9 +28,18 @@ from rov_hil.console.widgets import (
     StatusPanel,
     StickPanel,
     ThrusterPanel,
-    WearBanner,
     TrackPlot,
     VelocityPanel,
+    WearBanner,
+)
+from rov_hil.telemetry import (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_SEVERITY_WARNING,
+    MODES,
+    CommandLong,
+    Record,
 )
 
 
@@ -50,7 +49,9 @@ def arm_command(arm: bool) -> CommandLong:
 
 def mode_command(name: str) -> CommandLong:
     """ArduSub's DO_SET_MODE: param1 = custom-mode flag, param2 = the custom mode number."""
-    return CommandLong(MAV_CMD_DO_SET_MODE, (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(MODES[name]), 0, 0, 0, 0, 0))
+    return CommandLong(
+        MAV_CMD_DO_SET_MODE, (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(MODES[name]), 0, 0, 0, 0, 0)
+    )
 
 
 class MainScreen(Screen):
@@ -62,9 +63,16 @@ class MainScreen(Screen):
         Binding("question_mark,f1", "help", "help"),
     ] + [Binding(k, f"mode('{m}')", m, show=False) for k, m in MODE_KEYS.items()]
 
-    def __init__(self, *, pilot: PilotInput | None, submit: Callable[[Record], None],
-                 nominal_supply_V: float = 12.0, read_only: bool = False, gamepad=None,
-                 gamepad_note: str = "") -> None:
+    def __init__(
+        self,
+        *,
+        pilot: PilotInput | None,
+        submit: Callable[[Record], None],
+        nominal_supply_V: float = 12.0,
+        read_only: bool = False,
+        gamepad=None,
+        gamepad_note: str = "",
+    ) -> None:
         super().__init__()
         self.pilot = pilot
         self.gamepad = gamepad  # rov_hil.console.gamepad.Gamepad or None
@@ -96,15 +104,38 @@ class MainScreen(Screen):
         yield Footer()
 
     def on_mount(self) -> None:
-        titles = {"status": "vehicle", "battery": "supply", "link-health": "link", "attitude": "attitude",
-                  "heading": "heading", "depth": "depth", "velocities": "velocities", "thrusters": "thrusters",
-                  "track": "track (top-down)", "messages": "messages", "sticks": "pilot input"}
+        titles = {
+            "status": "vehicle",
+            "battery": "supply",
+            "link-health": "link",
+            "attitude": "attitude",
+            "heading": "heading",
+            "depth": "depth",
+            "velocities": "velocities",
+            "thrusters": "thrusters",
+            "track": "track (top-down)",
+            "messages": "messages",
+            "sticks": "pilot input",
+        }
         for wid, title in titles.items():
             self.query_one(f"#{wid}").border_title = title
         self.query_one(StatusPanel).read_only = self.read_only
-        self._panels = [self.query_one(t) for t in (LinkBanner, StatusPanel, BatteryPanel, LinkHealthPanel,
-                                                    AttitudeIndicator, HeadingTape, DepthGauge, VelocityPanel,
-                                                    TrackPlot, MessageLog, WearBanner)]
+        self._panels = [
+            self.query_one(t)
+            for t in (
+                LinkBanner,
+                StatusPanel,
+                BatteryPanel,
+                LinkHealthPanel,
+                AttitudeIndicator,
+                HeadingTape,
+                DepthGauge,
+                VelocityPanel,
+                TrackPlot,
+                MessageLog,
+                WearBanner,
+            )
+        ]
         self._thrusters = self.query_one(ThrusterPanel)
         self._sticks = self.query_one(StickPanel)
         self._sticks.border_subtitle = "keys · stick · sent"
@@ -210,14 +241,16 @@ class MainScreen(Screen):
             self.notify(why, severity="error", timeout=4)
             return
         question = "ARM the thrusters?" if arm else "DISARM the thrusters?"
-        detail = ("The relays will switch on the pilot's demand." if arm
-                  else "All thrusters stop; the vehicle drifts.")
+        detail = "The relays will switch on the pilot's demand." if arm else "All thrusters stop; the vehicle drifts."
 
         if self.gamepad is not None:
             from rov_hil.console.gamepad.mapping import pad_label
 
-            button = " / ".join(pad_label(c) for c in self.gamepad.mapping.controls_for("arm" if arm else "disarm")
-                                + self.gamepad.mapping.controls_for("arm_toggle"))
+            button = " / ".join(
+                pad_label(c)
+                for c in self.gamepad.mapping.controls_for("arm" if arm else "disarm")
+                + self.gamepad.mapping.controls_for("arm_toggle")
+            )
             if button:
                 detail += f"\nOn the gamepad: {button} again confirms."
 

@@ -6,9 +6,8 @@ from rich.text import Text
 from textual.reactive import reactive
 from textual.widget import Widget
 
-from rov_hil.link.records import LinkHealth
-
 from rov_hil.console.state import Snapshot
+from rov_hil.link.records import LinkHealth
 
 RATE_NAMES = (("ATTITUDE", "att"), ("SERVO_OUTPUT_RAW", "servo"), ("SCALED_PRESSURE2", "depth"),
               ("LOCAL_POSITION_NED", "pos"), ("HEARTBEAT", "hb"))
@@ -35,7 +34,9 @@ class LinkHealthPanel(Widget):
         if self.health is None:
             out.append("no link figures yet", style="dim")
             return out
-        (connected, age, lost, total, rates, received, nlost, loss_pct, bad, crc, sig, rtt, rx, tx, signed) = self.health
+        (connected, age, lost, total, rates, received, nlost, loss_pct, bad, crc, sig, rtt, rx, tx, signed) = (
+            self.health
+        )
         out.append("connected " if connected else "DISCONNECTED ", style="green" if connected else "bold red")
         out.append("signed " if signed else "unsigned ", style="bold green" if signed else "dim")
         age_txt = "never" if age is None else f"{age:.1f} s"
@@ -43,6 +44,8 @@ class LinkHealthPanel(Widget):
         out.append(f"rx {total} msg/s  " + " ".join(f"{short} {r}" for (_, short), r in zip(RATE_NAMES, rates)) + "\n")
         out.append(f"loss {loss_pct:.1f}% ({nlost} of {received + nlost})", style="yellow" if loss_pct > 1 else "")
         out.append(f"  bad bytes {bad}  crc {crc}  sig {sig}\n", style="yellow" if (bad or crc or sig) else "dim")
-        out.append(("cmd rtt —" if rtt is None else f"cmd rtt {rtt} ms") + f"   rx {rx // 1024} KiB  tx {tx // 1024} KiB",
-                   style="dim")
+        out.append(
+            ("cmd rtt —" if rtt is None else f"cmd rtt {rtt} ms") + f"   rx {rx // 1024} KiB  tx {tx // 1024} KiB",
+            style="dim",
+        )
         return out

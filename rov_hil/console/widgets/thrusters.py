@@ -7,11 +7,9 @@ from rich.text import Text
 from textual.reactive import reactive
 from textual.widget import Widget
 
-from rov_hil.telemetry import ManualControl
-
-from rov_hil.core.wear import RELAY_NAMES
-
 from rov_hil.console.state import THRUSTER_NAMES, RelayWear, Snapshot
+from rov_hil.core.wear import RELAY_NAMES
+from rov_hil.telemetry import ManualControl
 
 # what +1 means for each thruster (ROV-LINK.md: port/starboard push forward, vertical pushes down)
 POSITIVE = {"port": "FWD", "starboard": "FWD", "vertical": "DOWN"}
@@ -64,7 +62,7 @@ class ThrusterPanel(Widget):
         w = self.wear
         if w is not None:
             out.append("\nrelay ops " + ("(lifetime)" if w.lifetime else "(this flight)") + "  /min\n", style="dim")
-            for i, name in enumerate(THRUSTER_NAMES):
+            for name in THRUSTER_NAMES:
                 en, rev = RELAY_NAMES.index(f"{name[0].upper()}_EN"), RELAY_NAMES.index(f"{name[0].upper()}_REV")
                 out.append(f"{SHORT[name]:<5}EN {w.counts[en]:>7d} {w.per_min[en]:>4.0f}  "
                            f"REV {w.counts[rev]:>7d} {w.per_min[rev]:>4.0f}\n")
