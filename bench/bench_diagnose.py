@@ -11,7 +11,7 @@ with no effect; the diagnosis gets only the .tlog. Flights run in parallel over 
     python bench/bench_diagnose.py --flights 0 --outside 10 --no-speed # effects outside the library
     python bench/bench_diagnose.py --flights 0 --limits 2 --no-speed   # detection-limit curves (plot)
 
-Bars (issue 13): on flights with an effect outside the library, `unexplained` or a correct
+Bars: on flights with an effect outside the library, `unexplained` or a correct
 found term, never a confident wrong library name (>= 9/10); on two-effect flights exactly
 their two effects, each parameter within 10 % (>= 9/10); the one-effect bars unchanged; the
 whole workflow (term search included) on a 6-minute flight <= 20 s with two flights

@@ -1,6 +1,6 @@
 """The relay pins of the emulated board, running the compiled firmware image: what PORTA
 drives, read from the emulator at every register write, against what the firmware reports
-and what issue 12's contact safety demands.
+and what the contacts' safety contract demands.
 
 - SERVO_OUTPUT_RAW agrees with the pins at every change (it reports the pins, stamped with
   the firmware's micros() of the pin write);

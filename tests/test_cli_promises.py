@@ -1,4 +1,4 @@
-"""What the README promises of the commands, checked as a user would run them (issue 17):
+"""What the README promises of the commands, checked as a user would run them:
 an editable vehicle file, the packaged one never edited, record counts that are true, a
 script run with its .rrd and the survey of the README, a signed link that says so, the
 status line's round trip filled in, and one set of words for relay switching."""

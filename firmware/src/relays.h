@@ -100,7 +100,7 @@ static const uint32_t RELAY_DEAD_US = 20000, RELAY_SETTLE_US = 10000;
 // Levels -> pins. REVERSE changes only after its ENABLE has been low RELAY_DEAD_US; ENABLE
 // rises only once REVERSE has held RELAY_SETTLE_US (microsecond clock: a dead time
 // measured in whole milliseconds could be 19.x ms); at most one pin of a thruster changes
-// per step. Counts every pin change (contact operations, issue 14).
+// per step. Counts every pin change (contact operations).
 class Contacts {
 public:
     bool en[N_THRUSTERS], rev[N_THRUSTERS];

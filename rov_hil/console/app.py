@@ -24,7 +24,7 @@ from rov_hil.console.state import VehicleState
 from rov_hil.link.records import Link
 from rov_hil.telemetry import MAV_SEVERITY_INFO
 
-UI_HZ = 12.0  # redraw rate (the issue asks >= 10 Hz)
+UI_HZ = 12.0  # redraw rate (>= 10 Hz reads as live to a pilot)
 
 
 class ConsoleApp(App):

@@ -27,7 +27,7 @@ from rov_hil.telemetry import (
     Record,
 )
 
-CONTROL_HZ = 20.0  # MANUAL_CONTROL rate (the issue asks >= 10 Hz)
+CONTROL_HZ = 20.0  # MANUAL_CONTROL rate (ArduSub expects >= 10 Hz of pilot input)
 HEALTH_HZ = 5.0
 WEAR_READ_S = 30.0  # wall seconds between reads of the vehicle's lifetime relay counts (RLY_OPS_*)
 

@@ -76,7 +76,7 @@ class RelayWear:
 
     counts: tuple[int, ...]  # in RELAY_NAMES order
     per_min: tuple[float, ...]
-    lifetime: bool  # counts are the vehicle's RLY_OPS_* (True) or seen this session (False)
+    lifetime: bool  # counts are the vehicle's RLY_OPS_* (True) or seen since the console started (False)
     warning: str | None = None
     warn_h: float = 0.0
 

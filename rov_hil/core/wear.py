@@ -246,7 +246,7 @@ class WearTracker:
     def __init__(self, window_s: float = 60.0, budget: RelayBudget | None = None) -> None:
         self.window_s = window_s
         self.budget = budget or RelayBudget()
-        self.ops = dict.fromkeys(RELAY_NAMES, 0)  # this session, from the levels seen
+        self.ops = dict.fromkeys(RELAY_NAMES, 0)  # since the tracker started, from the levels seen
         self.lifetime: dict[str, int] | None = None  # the vehicle's counters, when read
         self._events: deque[tuple[float, str, int]] = deque()  # (t, relay, ops) within the window
         self._in_window = dict.fromkeys(RELAY_NAMES, 0)
@@ -287,7 +287,7 @@ class WearTracker:
             self._ops_at_read[relay] = self.ops[relay]
 
     def lifetime_counts(self) -> dict[str, int]:
-        """Lifetime counts now: the last read plus what was seen since (this session's counts
+        """Lifetime counts now: the last read plus what was seen since (the tracker's counts
         when the vehicle's were never read)."""
         if self.lifetime is None:
             return dict(self.ops)

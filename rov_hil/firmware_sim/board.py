@@ -9,7 +9,7 @@ due telemetry (telemetry()), and the parameter stream (next_param()).
 Per-mode control: `controllers` maps an ArduSub custom mode to a function
 (board, t_s) -> (port, starboard, vertical) demands in [-1, 1]. MANUAL maps the pilot's
 MANUAL_CONTROL; every other mode of ROV-LINK.md is accepted and holds neutral until a
-controller is registered for it (register_controller), e.g. ALT_HOLD by a later issue.
+controller is registered for it (register_controller).
 
 Two plants: the normal board runs the 6-DOF model (rov_hil.model.Simulator) and emulates its
 sensors with rov_hil.sim.sensors (the same code as `hil sim`). With hil_sensors=True the

@@ -4,7 +4,7 @@ Bits (firmware/INTERFACE.md): PA0 port ENABLE, PA1 port REVERSE, PA2 starboard E
 PA3 starboard REVERSE, PA4 vertical ENABLE, PA5 vertical REVERSE, PA6 lights. A thruster
 is off with ENABLE low, forward with ENABLE high and REVERSE low, reverse with both high.
 
-check_contacts() is the safety contract of issue 12 over a recorded pin trace: REVERSE
+check_contacts() is the contacts' safety contract over a recorded pin trace: REVERSE
 never changes while its ENABLE is high, and a REVERSE change happens only after ENABLE has
 been low for the dead time (>= 20 ms).
 """
