@@ -350,7 +350,7 @@ def main() -> int:
     text = report(res, a, args)
     print(text)
     if not args.no_results:
-        append_results(text)
+        append_results(text, key="bench_soak_no_recorder" if args.no_recorder else "bench_soak")
     return 0
 
 
