@@ -157,3 +157,21 @@ def test_no_project_file_cites_the_seed_folder():
         if ("shared" + "/") in path.read_text(encoding="utf-8", errors="replace"):
             bad.append(path.relative_to(ROOT).as_posix())
     assert not bad, f"files citing the seed folder: {bad}"
+
+
+def test_the_wheel_installs_one_top_level_package(tmp_path):
+    """pip puts exactly one package of ours into site-packages: rov_hil, with its data files."""
+    import subprocess
+    import sys
+    import zipfile
+
+    out = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", str(ROOT), "-w", str(tmp_path)],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    (wheel,) = tmp_path.glob("rov_hil-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
+    assert tops == {"rov_hil"}
+    for data in ("rov_hil/vehicles/amc_rov_iv.toml", "rov_hil/console/console.tcss",
+                 "rov_hil/console/gamepad/default.toml"):
+        assert data in names
