@@ -117,7 +117,7 @@ def check_device(src: Source, mapping: Mapping) -> Candidate:
         return Candidate(src.path, src.name, False, f"no {', '.join(lacking)}")
     if src.is_accelerometer():
         return Candidate(src.path, src.name, False, "a motion sensor, not sticks")
-    if not any(k in GAME_BUTTONS for k in src):
+    if not any(k in GAME_BUTTONS for k in src.keys()):  # noqa: SIM118 (a Source method, not a dict)
         return Candidate(src.path, src.name, False, "no gamepad buttons")
     return Candidate(src.path, src.name, True, "")
 
