@@ -1,13 +1,18 @@
-// The firmware's application: boot, the task table, and what the board does with each
-// message (the contract of firmware/INTERFACE.md). Built for the AVR (main_avr.cpp) and for
-// the host tests, which drive app_loop_once() on a simulated clock.
+// The firmware's application: the task table, boot, and the loop (the contract of
+// firmware/INTERFACE.md). Built for the AVR (main_avr.cpp) and for the host tests, which
+// drive app_loop_once() on a simulated clock.
 #pragma once
 #include <stdint.h>
+
+#include "scheduler.h"
 
 void app_setup();
 void app_loop_once();
 
-// Read-only views for the host tests (and the loop-figure STATUSTEXT).
+const Scheduler &app_scheduler();
+uint8_t app_reset_cause();  // MCUSR as read at reset
+
+// Read-only views for the host tests.
 struct AppView {
     bool armed;
     uint8_t mode;

@@ -2,6 +2,7 @@
 // host HAL, spoken to over MAVLink by a ground station built from the same generated
 // library (its own translation unit, so its own parser and signing state). Each
 // application test runs in a forked child, so every one boots a fresh firmware.
+#define MAV_OWN_CHANNEL_STATUS  // the ground station's sequence and signing, not the firmware's
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -19,7 +20,9 @@
 #include "host.h"
 #include "mav.h"
 #include "params.h"
+#include "pgm.h"
 #include "relays.h"
+#include "scheduler.h"
 #include "sensors.h"
 #include "util.h"
 
@@ -580,6 +583,48 @@ TEST(parameters_survive_a_power_cycle_and_a_bad_crc_loads_defaults) {
     CHECK(param_get(P_HDG_KP) == 4.0f);
 }
 
+static bool quick_task(uint32_t) { return true; }
+static bool slow_task(uint32_t) {
+    host::advance_us(1500);  // a run of 1.5 ms against a 1 ms budget
+    return true;
+}
+static bool idle_task(uint32_t) { return false; }
+
+TEST(the_scheduler_runs_a_named_table_at_its_rates_and_reports_overruns_by_name) {
+    host::reset_all();
+    static const TaskDef defs[] PROGMEM = {
+        TASK(quick_task, 0, 100, "fast"),
+        TASK(slow_task, 10, 1000, "slow"),
+        TASK(idle_task, 200, 100, "idle"),
+    };
+    TaskState state[3];
+    Scheduler s;
+    s.init(defs, state, 3, 0, 1000000);
+    for (int i = 0; i < 10000; i++) {  // 1 s of passes, 100 us apart (the slow task adds its own time)
+        host::advance_us(100);
+        s.run_once();
+    }
+    char name[TASK_NAME_LEN];
+    s.name(1, name);
+    CHECK(std::string(name) == "slow");
+    CHECK(s.budget_us(1) == 1000);
+    CHECK(s.task(0).runs >= 9000);
+    CHECK(s.task(1).runs >= 10 && s.task(1).runs <= 11);
+    CHECK(s.task(2).runs == 0);  // never did work: never counted as a run
+    CHECK(s.task(1).overruns == s.task(1).runs && s.task(0).overruns == 0);
+    char text[51];
+    s.format_max(text, sizeof(text), 0, 3);
+    CHECK(std::string(text) == "Tmax us fast 0 slow 1500 idle 0");
+    s.format_overruns(text, sizeof(text));
+    char want[51];
+    snprintf(want, sizeof(want), "Over budget slow %u", (unsigned)s.task(1).overruns);
+    CHECK(std::string(text) == want);
+    s.format_overruns(text, sizeof(text));
+    CHECK(text[0] == 0);  // reported once
+    s.clear_max();
+    CHECK(s.task(1).max_us == 0);
+}
+
 // =============================================================================================
 // The whole firmware on the host HAL
 // =============================================================================================
@@ -1078,6 +1123,10 @@ APP_TEST(the_loop_figures_are_reported) {
     boot(true);
     run_ms(31000);
     CHECK(gcs->said_prefix("Loop max "));
+    // Each task by its name in the table, in table order (no time passes inside a task here).
+    CHECK(gcs->said("Tmax us rx 0 ctl 0 imu 0 mag 0 baro 0"));
+    CHECK(gcs->said("Tmax us adc 0 tel 0 out 0 ee 0 hk 0"));
+    CHECK(!gcs->said_prefix("Over budget"));
     CHECK(param_value("LOOP_IDLE_PCT") >= 0.0f);
 }
 
