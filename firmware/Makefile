@@ -3,7 +3,8 @@
 #   make -C firmware host-test            the logic built with g++ and tested on this machine
 #   make -C firmware flash PORT=/dev/ttyACM0
 # The MAVLink C headers are generated at build time by pymavlink's mavgen from the
-# common.xml that the installed pymavlink carries (never committed, never hand-written).
+# common.xml that the installed pymavlink carries, and the parameter table from
+# rov_hil/core/parameters.toml (both never committed, never hand-written).
 
 BUILD    ?= build
 PYTHON   ?= $(firstword $(wildcard ../.venv/bin/python) python3)
@@ -26,16 +27,24 @@ SRC_TEST  = tests/test_main.cpp tests/hal_host.cpp tests/fake_bus.cpp
 
 MAVDIR   = $(BUILD)/mavlink
 MAVSTAMP = $(MAVDIR)/.generated
-HEADERS  = $(wildcard src/*.h)
+GENDIR   = $(BUILD)/gen
+PARAMS_H = $(GENDIR)/params_table.h
+HEADERS  = $(wildcard src/*.h) $(PARAMS_H)
+# What the generated parameter table is made from: the table, the packaged vehicle, and the
+# Python that derives defaults and budget constants from them.
+PARAM_SOURCES = $(wildcard ../rov_hil/core/parameters.toml ../rov_hil/core/parameters.py ../rov_hil/core/wear.py \
+                  ../rov_hil/vehicles/amc_rov_iv.toml ../rov_hil/firmware_sim/params_codegen.py \
+                  ../rov_hil/firmware_sim/board_params.py ../rov_hil/control/autopilot.py ../rov_hil/model/relays.py \
+                  ../rov_hil/model/vehicle.py ../rov_hil/sim/sensors.py)
 
-COMMON_FLAGS = -Wall -Wextra -Wno-unused-parameter -I src -I $(MAVDIR) -I $(MAVDIR)/common
+COMMON_FLAGS = -Wall -Wextra -Wno-unused-parameter -I src -I $(GENDIR) -I $(MAVDIR) -I $(MAVDIR)/common
 AVR_FLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu++11 -fno-exceptions -fno-rtti \
             -fno-threadsafe-statics -ffunction-sections -fdata-sections $(COMMON_FLAGS)
 # avr-libc's float printf so that "%g" in STATUSTEXT reads as firmware_sim's f"{v:g}".
 AVR_LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections -Wl,-u,vfprintf -lprintf_flt -lm
 HOST_FLAGS = -O1 -g -std=gnu++11 -fno-exceptions $(COMMON_FLAGS) -DHOST_TEST
 
-.PHONY: all host-test relay-trace logic-trace cycles flash clean size mavlink
+.PHONY: all host-test relay-trace logic-trace cycles flash clean size mavlink params
 
 all: $(BUILD)/rov.hex size
 
@@ -49,6 +58,14 @@ $(MAVSTAMP):
 	 test -f "$$TPL" || { echo "firmware: pymavlink has no C templates ($$TPL)"; exit 1; } ; \
 	 $(PYTHON) -m pymavlink.tools.mavgen --lang=C --wire-protocol=2.0 --output $(MAVDIR) "$$XML" >$(MAVDIR)/mavgen.log 2>&1 || { cat $(MAVDIR)/mavgen.log; exit 1; }
 	@touch $@
+
+# The board's parameter table and relay constants, from rov_hil/core/parameters.toml and the
+# packaged vehicle file (never committed, never hand-written).
+params: $(PARAMS_H)
+
+$(PARAMS_H): $(PARAM_SOURCES)
+	@mkdir -p $(GENDIR)
+	PYTHONPATH=$(abspath ..)$${PYTHONPATH:+:$$PYTHONPATH} $(PYTHON) -m rov_hil.firmware_sim.params_codegen cpp $@
 
 AVR_OBJS = $(patsubst src/%.cpp,$(BUILD)/avr/%.o,$(SRC_AVR))
 
@@ -88,9 +105,9 @@ host-test: $(BUILD)/host-tests
 # with rov_hil/model/relays.py).
 relay-trace: $(BUILD)/relay-trace
 
-$(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util.h
+$(BUILD)/relay-trace: tests/relay_trace.cpp src/relays.cpp src/relays.h src/util.h $(PARAMS_H)
 	@mkdir -p $(BUILD)
-	$(HOSTCXX) -O1 -std=gnu++11 -I src tests/relay_trace.cpp src/relays.cpp -lm -o $@
+	$(HOSTCXX) -O1 -std=gnu++11 -I src -I $(GENDIR) tests/relay_trace.cpp src/relays.cpp -lm -o $@
 
 # The attitude filter and the mode laws as a filter (compared with rov_hil/firmware_sim/ahrs.py and
 # rov_hil/control/autopilot.py by the same test file).

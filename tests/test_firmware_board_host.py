@@ -320,13 +320,15 @@ def test_the_firmware_refuses_switch_ons_its_relay_budget_cannot_pay_for_as_the_
     assert got == [tuple(e) for e in expected]
 
 
-def _firmware_table() -> dict[str, tuple[float, float, float, bool, bool]]:
-    """The firmware's parameter table as firmware/src/params.cpp writes it:
-    name -> (default, lo, hi, whole numbers only, read-only)."""
-    text = (FIRMWARE / "src" / "params.cpp").read_text()
-    rows = re.findall(r'\{"([A-Z0-9_]+)", ([-0-9.e+f]+), ([-0-9.e+f]+), ([-0-9.e+f]+), ([A-Z_0-9| ]+)\}', text)
+def _firmware_table() -> dict[str, tuple[float, float, float, bool, bool, int]]:
+    """The firmware's parameter table as the build generates it (build/gen/params_table.h):
+    name -> (default, lo, hi, whole numbers only, read-only, MAV_PARAM_TYPE)."""
+    made = _make("params")
+    assert made.returncode == 0, made.stdout + made.stderr
+    text = (FIRMWARE / "build" / "gen" / "params_table.h").read_text()
+    rows = re.findall(r'\{"([A-Z0-9_]+)", ([-0-9.e+f]+), ([-0-9.e+f]+), ([-0-9.e+f]+), (\d+), ([A-Z_0-9| ]+)\}', text)
     num = lambda v: float(v.rstrip("f"))
-    return {n: (num(d), num(lo), num(hi), "PF_INT" in f, "PF_RO" in f) for n, d, lo, hi, f in rows}
+    return {n: (num(d), num(lo), num(hi), "PF_INT" in f, "PF_RO" in f, int(t)) for n, d, lo, hi, t, f in rows}
 
 
 def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
@@ -369,8 +371,9 @@ def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
         f"firmware_sim parameters the board lacks: {set(sim) - set(board) - sim_only}"
     )
     for name in set(board) & set(sim):
-        default, lo, hi, whole, read_only = board[name]
+        default, lo, hi, whole, read_only, mav_type = board[name]
         spec = sim[name]
+        assert mav_type == spec.mav_type, f"{name}: MAV_PARAM_TYPE {mav_type} on the board, {spec.mav_type} on the sim"
         assert read_only == spec.read_only, (
             f"{name}: read-only {read_only} on the board, {spec.read_only} in firmware_sim"
         )

@@ -21,14 +21,12 @@ void relay_config() {
     c.on_thr = g_param[P_RELAY_ON_THR];
     c.off_thr = g_param[P_RELAY_OFF_THR];
     c.cycle_s = g_param[P_RELAY_CYCLE_S];
-    // 100 000 rated operations per relay over a 10 h target life (rov_hil.core.wear.RelayBudget
-    // of rov_hil/vehicles/amc_rov_iv.toml): 166.7 operations a minute, a 60 s bucket.
-    const float per_s = 100000.0f / (10.0f * 3600.0f);
-    c.budget.enabled = true;
-    c.budget.wear_priority = true;
-    c.budget.en_per_s = per_s;
-    c.budget.rev_per_s = per_s;
-    c.budget.bucket_s = 60.0f;
+    // The packaged vehicle's switching budget (generated into params_table.h).
+    c.budget.enabled = RELAY_BUDGET_ENABLED;
+    c.budget.wear_priority = RELAY_BUDGET_WEAR_PRIORITY;
+    c.budget.en_per_s = RELAY_BUDGET_EN_PER_S;
+    c.budget.rev_per_s = RELAY_BUDGET_REV_PER_S;
+    c.budget.bucket_s = RELAY_BUDGET_BUCKET_S;
 }
 
 // Levels to pins through the contact sequencer, and the report of any ENABLE change.
@@ -91,9 +89,8 @@ void flight_pins_off() {
 void flight_setup() {
     relay_config();
     flight.bank.reset();  // after its settings: the budget's buckets start full
-    // The vertical thruster keeps a short sigma-delta (rov_hil.model.simulator.vertical_relays:
-    // 4 x the packaged vehicle's 50 ms dwell); the main pair shares the synchronous cycle.
-    flight.bank.set_channel(2, RELAY_PROPORTIONAL, 0.2f);
+    // The vertical thruster keeps its own short sigma-delta; the main pair shares the cycle.
+    flight.bank.set_channel(RELAY_VERTICAL_CHANNEL, RELAY_PROPORTIONAL, RELAY_VERTICAL_CYCLE_S);
     flight.autopilot.reset();
     flight.fs.reset();
 }

@@ -11,59 +11,11 @@ enum { PF_INT = 1, PF_RO = 2 };
 struct ParamDef {
     char name[PARAM_NAME_LEN + 1];
     float def, lo, hi;
+    uint8_t type;  // MAV_PARAM_TYPE
     uint8_t flags;
 };
 
-static const ParamDef PARAMS[P_COUNT] PROGMEM = {
-    {"FS_GCS_ENABLE", 1, 0, 1, PF_INT},
-    {"FS_GCS_TIMEOUT", 5.0f, 0.5f, 120.0f, 0},
-    {"FS_PILOT_INPUT", 1, 0, 1, PF_INT},
-    {"FS_PILOT_TIMEOUT", 3.0f, 0.1f, 60.0f, 0},
-    {"RELAY_MODE", 0, 0, 1, PF_INT},
-    {"RELAY_DWELL_S", 0.05f, 0.0f, 5.0f, 0},
-    {"RELAY_ON_THR", 0.5f, 0.01f, 1.0f, 0},
-    {"RELAY_OFF_THR", 0.25f, 0.0f, 1.0f, 0},
-    // cycle_for_budget(the packaged vehicle's budget, 50 ms dwell): 2 / (0.6 x 166.7 / 60) s.
-    {"RELAY_CYCLE_S", 1.2f, 0.01f, 10.0f, 0},
-    {"DEPTH_KP", 4.0f, 0.0f, 50.0f, 0},
-    {"DEPTH_KI", 0.0f, 0.0f, 10.0f, 0},
-    {"DEPTH_KD", 3.0f, 0.0f, 50.0f, 0},
-    {"DEPTH_BAND_M", 0.02f, 0.0f, 1.0f, 0},
-    {"DEPTH_DEADZONE", 0.08f, 0.0f, 0.5f, 0},
-    {"HDG_KP", 4.0f, 0.0f, 50.0f, 0},
-    {"HDG_KI", 0.0f, 0.0f, 10.0f, 0},
-    {"HDG_KD", 0.3f, 0.0f, 50.0f, 0},  // rov_hil/control: the rate term small (AUTO legs: one pulse a cycle, not two)
-    {"HDG_BAND_RAD", 0.015f, 0.0f, 0.5f, 0},
-    {"HDG_DEADZONE", 0.04f, 0.0f, 0.5f, 0},
-    {"SURFACE_DEPTH_M", 0.1f, 0.0f, 2.0f, 0},
-    // rov_hil/control's switching-budget steering (AutopilotParams' defaults, for_budget of a 10 h life).
-    {"STEER_TIMED", 1.0f, 0.0f, 1.0f, 0},
-    {"STEER_BAND_RAD", 0.035f, 0.0f, 0.5f, 0},
-    {"STEER_LEAD_S", 0.2f, 0.0f, 5.0f, 0},
-    {"STEER_GAP_S", 0.576f, 0.0f, 30.0f, 0},
-    {"STEER_SURGE_CYC", 10.8f, 0.2f, 120.0f, 0},
-    {"STEER_TURN_RAD", 0.25f, 0.05f, 3.2f, 0},
-    {"PIVOT_TURN_RAD", 0.0f, 0.0f, 3.2f, 0},
-    {"AHRS_TAU_S", 0.5f, 0.01f, 60.0f, 0},
-    // atan2(0.05, 0.18): the declination of the model's earth field (hil.vehicle_report).
-    {"AHRS_DECL_DEG", 15.524111f, -180.0f, 180.0f, 0},
-    {"BATT_DIV_RATIO", 4.0f, 1.0f, 30.0f, 0},
-    {"BATT_VREF_V", 5.0f, 1.0f, 5.5f, 0},
-    {"BATT_ARM_V", 0.0f, 0.0f, 60.0f, 0},
-    {"COMPASS_OFS_X", 0.0f, -2000.0f, 2000.0f, 0},
-    {"COMPASS_OFS_Y", 0.0f, -2000.0f, 2000.0f, 0},
-    {"COMPASS_OFS_Z", 0.0f, -2000.0f, 2000.0f, 0},
-    {"RLY_OPS_P_EN", 0, 0, 0, PF_RO},
-    {"RLY_OPS_P_REV", 0, 0, 0, PF_RO},
-    {"RLY_OPS_S_EN", 0, 0, 0, PF_RO},
-    {"RLY_OPS_S_REV", 0, 0, 0, PF_RO},
-    {"RLY_OPS_V_EN", 0, 0, 0, PF_RO},
-    {"RLY_OPS_V_REV", 0, 0, 0, PF_RO},
-    {"LOOP_MAX_US", 0, 0, 0, PF_RO},
-    {"LOOP_IDLE_PCT", 0, 0, 0, PF_RO},
-    {"STACK_FREE_B", 0, 0, 0, PF_RO},
-    {"RESET_CAUSE", 0, 0, 0, PF_RO},
-};
+static const ParamDef PARAMS[P_COUNT] PROGMEM = {PARAM_TABLE_ROWS};
 
 // The EEPROM image is the live store: values are read from it directly.
 struct __attribute__((packed)) ParamImage {
@@ -117,6 +69,8 @@ uint8_t params_load() {
     }
     return ok ? 0 : 1;
 }
+
+uint8_t param_type(uint8_t id) { return pgm_u8(&PARAMS[id].type); }
 
 float param_get(uint8_t id) {
     if (id < P_N_STORED) return g_param[id];

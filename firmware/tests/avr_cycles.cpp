@@ -11,6 +11,7 @@
 #include "ahrs.h"
 #include "control.h"
 #include "mav.h"
+#include "params_table.h"
 #include "relays.h"
 #include "sensors.h"
 
@@ -78,7 +79,8 @@ int main() {
     MEASURE("relay_bank_proportional", 50, b.command(i * 5u, d));
     b.cfg.mode = RELAY_SYNCHRONOUS;
     b.cfg.cycle_s = 1.2f;
-    b.cfg.budget = RelayBudget{true, true, 100000.0f / 36000.0f, 100000.0f / 36000.0f, 60.0f};
+    b.cfg.budget = RelayBudget{RELAY_BUDGET_ENABLED, RELAY_BUDGET_WEAR_PRIORITY, RELAY_BUDGET_EN_PER_S,
+                               RELAY_BUDGET_REV_PER_S, RELAY_BUDGET_BUCKET_S};
     b.reset();
     MEASURE("relay_bank_command", 50, b.command(i * 5u, d));
 

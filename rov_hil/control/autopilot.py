@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from rov_hil.control.mission import Mission
 from rov_hil.control.pid import Pid, PidGains
 from rov_hil.control.steering import SteeringParams, TimedSteering
+from rov_hil.core.parameters import autopilot_parameters
 
 MAX_SURGE_M_S = 0.78  # steady speed at full relay thrust (MODEL.md)
 
@@ -119,33 +120,8 @@ class AutopilotParams:
         return False
 
 
-# field -> (MAVLink parameter id, lowest, highest accepted value)
-PARAMETERS: dict[str, tuple[str, float, float]] = {
-    "depth_kp": ("DEPTH_KP", 0.0, 50.0),
-    "depth_ki": ("DEPTH_KI", 0.0, 10.0),
-    "depth_kd": ("DEPTH_KD", 0.0, 50.0),
-    "depth_boundary_m": ("DEPTH_BAND_M", 0.0, 1.0),
-    "depth_deadzone": ("DEPTH_DEADZONE", 0.0, 0.5),
-    "heading_kp": ("HDG_KP", 0.0, 50.0),
-    "heading_ki": ("HDG_KI", 0.0, 10.0),
-    "heading_kd": ("HDG_KD", 0.0, 50.0),
-    "heading_boundary_rad": ("HDG_BAND_RAD", 0.0, 0.5),
-    "heading_deadzone": ("HDG_DEADZONE", 0.0, 0.5),
-    "pos_kp": ("POS_KP", 0.0, 10.0),
-    "los_lookahead_m": ("LOS_LOOKAHEAD_M", 0.2, 20.0),
-    "los_integral_gain": ("LOS_INT_GAIN", 0.0, 5.0),
-    "drift_filter_s": ("DRIFT_FILTER_S", 0.05, 30.0),
-    "surface_depth_m": ("SURFACE_DEPTH_M", 0.0, 2.0),
-    "steer_timed": ("STEER_TIMED", 0.0, 1.0),
-    "auto_steer_timed": ("AUTO_STEER_TIMED", 0.0, 1.0),
-    "auto_full_thrust": ("AUTO_FULL_THR", 0.0, 1.0),
-    "steer_band_rad": ("STEER_BAND_RAD", 0.0, 0.5),
-    "steer_lead_s": ("STEER_LEAD_S", 0.0, 5.0),
-    "steer_gap_s": ("STEER_GAP_S", 0.0, 30.0),
-    "steer_surge_cycle_s": ("STEER_SURGE_CYC", 0.2, 120.0),
-    "steer_turn_rad": ("STEER_TURN_RAD", 0.05, 3.2),
-    "pivot_turn_rad": ("PIVOT_TURN_RAD", 0.0, 3.2),
-}
+# field -> (MAVLink parameter id, lowest, highest accepted value), from the vehicle's parameter table
+PARAMETERS: dict[str, tuple[str, float, float]] = autopilot_parameters()
 
 
 @dataclass

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import math
 
-from rov_hil.control.autopilot import PARAMETERS, Autopilot, AutopilotParams, PilotInput
+from rov_hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
 from rov_hil.control.mission import Mission
 from rov_hil.control.navigation import Navigator
-from rov_hil.firmware_sim.params import ParamSpec
 from rov_hil.link.mission_protocol import mission_from_items
 from rov_hil.telemetry import (
     MAV_MISSION_ACCEPTED,
@@ -50,13 +49,6 @@ def pilot_input(pilot: ManualControl) -> PilotInput:
         return max(-1.0, min(1.0, v))
 
     return PilotInput(clamp(pilot.x / 1000.0), clamp(pilot.r / 1000.0), clamp((pilot.z - 500) / 500.0))
-
-
-def autopilot_param_specs(budget=None) -> list[ParamSpec]:
-    """The autopilot's gains and limits as parameters of the parameter protocol."""
-    defaults = AutopilotParams.for_budget(budget) if budget is not None else AutopilotParams()
-    return [ParamSpec(pid, getattr(defaults, name), lo, hi, f"autopilot {name.replace('_', ' ')}")
-            for name, (pid, lo, hi) in PARAMETERS.items()]
 
 
 class MissionReceiver:

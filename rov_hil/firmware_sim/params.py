@@ -1,8 +1,8 @@
 """The board's parameter table: names, defaults, ranges, and the checks a PARAM_SET must pass.
 
-Every parameter travels as MAV_PARAM_TYPE_REAL32 (as ArduSub's float parameters do); those
-marked integer refuse fractional values. A refused set leaves the old value, which the board
-echoes in its PARAM_VALUE reply together with a STATUSTEXT saying why.
+Each parameter has a MAVLink type (rov_hil/core/parameters.toml): REAL32, or an integer type
+whose parameters refuse fractional values. A refused set leaves the old value, which the
+board echoes in its PARAM_VALUE reply together with a STATUSTEXT saying why.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 MAX_NAME_LEN = 16  # PARAM_VALUE.param_id is char[16]
+MAV_PARAM_TYPE_REAL32 = 9
 
 
 @dataclass(frozen=True)
@@ -24,6 +25,8 @@ class ParamSpec:
     doc: str
     integer: bool = False
     read_only: bool = False  # the board sets it (a counter); a PARAM_SET is refused
+    mav_type: int = MAV_PARAM_TYPE_REAL32  # the MAV_PARAM_TYPE it travels as
+    unit: str = ""
 
     def check(self, value: float) -> str | None:
         """Why value is refused, or None when it is acceptable."""
