@@ -175,9 +175,9 @@ async def soak(args, tmp: Path) -> dict:
     sim.stop()
     fw_final = fw_stats()
     # What the log says about the flight: arming, failsafes, the vehicle's own loss view.
-    from rov_hil.link.mavlink_io import TlogDamage, read_tlog
+    from rov_hil.link.tlog import TlogReading, read_tlog
 
-    damage = TlogDamage()
+    damage = TlogReading()
     texts, disarm_events, att = [], 0, 0
     last_armed = None
     last_manual, manual_gaps = None, []

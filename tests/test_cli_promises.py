@@ -58,7 +58,7 @@ def test_sim_reports_the_rows_of_a_csv_and_the_records_of_a_tlog(tmp_path, capsy
     assert f": {rows} rows -> " in capsys.readouterr().out
     tlog = tmp_path / "turn.tlog"
     assert main(["sim", "--programme", "turn", "--duration", "3", "--out", str(tlog)]) == 0
-    from rov_hil.link.mavlink_io import read_tlog
+    from rov_hil.link.tlog import read_tlog
 
     assert f": {sum(1 for _ in read_tlog(tlog))} records -> " in capsys.readouterr().out
 

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from rov_hil.link.flightlog import read_flight
-from rov_hil.link.mavlink_io import Codec, TlogWriter
+from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.tlog import TlogWriter
 from rov_hil.telemetry import Attitude, ScaledPressure2, ServoOutputRaw
 
 

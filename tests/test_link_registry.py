@@ -34,9 +34,9 @@ def _strategy(cls):
             fields[f.name] = _TEXT
         elif origin is tuple:
             args = typing.get_args(hint)
-            if len(args) == 2 and args[1] is Ellipsis:  # servo_us: the 8 servos SERVO_OUTPUT_RAW decodes
+            if len(args) == 2 and args[1] is Ellipsis:  # servo_us: the 16 servos SERVO_OUTPUT_RAW carries
                 elem = _INT if args[0] is int else _FLOAT
-                fields[f.name] = st.tuples(*([elem] * 8))
+                fields[f.name] = st.tuples(*([elem] * 16))
             else:
                 fields[f.name] = st.tuples(*[_INT if a is int else _FLOAT for a in args])
         else:

@@ -12,8 +12,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from rov_hil.link.mavlink_io import TlogDamage, read_tlog
 from rov_hil.link.pty_pair import collect
+from rov_hil.link.tlog import TlogReading, read_tlog
 
 
 def mavlogdump() -> list[str]:
@@ -49,7 +49,7 @@ def test_the_tlog_holds_both_directions_and_pymavlinks_mavlogdump_reads_it(tmp_p
     manual = [r["data"] for r in records if r["meta"]["type"] == "MANUAL_CONTROL"]
     assert manual[0]["x"] == 800 and manual[0]["z"] == 500
     # Our reader agrees with pymavlink's, record for record, and finds no damage.
-    damage = TlogDamage()
+    damage = TlogReading()
     ours = list(read_tlog(path, damage))
     assert damage.clean and len(ours) == len(records)
     stamps = [e.t_wall_usec for e in ours]

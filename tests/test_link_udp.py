@@ -12,7 +12,7 @@ import textwrap
 import pytest
 
 from rov_hil.errors import UserError
-from rov_hil.link.mavlink_io import parse_udp_target
+from rov_hil.link.network import parse_udp_target
 from rov_hil.link.pty_pair import collect, sim_link
 from rov_hil.telemetry import ParamValue
 

@@ -18,8 +18,8 @@ import pytest
 
 from rov_hil.console import rrd_check
 from rov_hil.console.app import build_app
-from rov_hil.link.mavlink_io import read_tlog
 from rov_hil.link.pty_pair import SimVehicle
+from rov_hil.link.tlog import read_tlog
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.model.vehicle import load_vehicle
 from rov_hil.recording import (

@@ -120,7 +120,7 @@ def test_a_corrupted_log_is_read_around_the_damage_for_diagnose(flight, tmp_path
     bad.write_bytes(data[:half] + b"\x00garbage\xfd\x09" + bytes(range(256)) + data[half:])
     f = read_flight(bad)
     assert any(
-        n.startswith("log damaged: 1 damaged record(s), first at byte") and "read up to the damage" in n
+        n.startswith("log damaged: ") and "in 1 place(s), first at byte" in n and "read around the damage" in n
         for n in f.problems()
     ), f.problems()
     assert len(f.attitude) >= len(read_flight(flight).attitude) - 2  # at most the record hit is lost

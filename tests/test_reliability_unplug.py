@@ -18,8 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from rov_hil.link.mavlink_io import FrameParser, PortLost, TlogDamage, read_tlog
+from rov_hil.link.mavlink_io import FrameParser, PortLost
 from rov_hil.link.pty_pair import SimVehicle, UnpluggableLine, collect
+from rov_hil.link.tlog import TlogReading, read_tlog
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import Attitude, Heartbeat, ServoOutputRaw, StatusText
 
@@ -75,7 +76,7 @@ def test_an_unplugged_device_is_seen_at_once_the_vehicle_fails_safe_and_the_link
     )
     elapsed = off.time_usec / 1e6 - last_vt
     assert 4.8 <= elapsed <= 5.6, elapsed
-    damage = TlogDamage()
+    damage = TlogReading()
     entries = list(read_tlog(tlog, damage))
     assert damage.clean
     assert entries[-1].t_wall_usec - entries[0].t_wall_usec > 1.5e6 + 0.5e6  # both sides of the outage
@@ -167,7 +168,7 @@ def test_hil_run_reconnects_by_itself_when_a_rebooted_board_returns_at_the_same_
     assert any("DISCONNECTED" in ln for ln in lines[lost:back])
     after = [ln for ln in lines[back:] if ln.startswith("t ")]
     assert after and "LINK LOST" not in after[-1] and "DISCONNECTED" not in after[-1], after
-    damage = TlogDamage()
+    damage = TlogReading()
     beats = [
         e.frame.record
         for e in read_tlog(tlog, damage)
@@ -223,7 +224,7 @@ def test_after_kill_9_of_hil_run_the_tlog_is_readable_to_its_last_record(tmp_pat
     finally:
         proc.kill()
     assert proc.returncode == -9
-    damage = TlogDamage()
+    damage = TlogReading()
     entries = list(read_tlog(tlog, damage))
     assert damage.clean, damage.summary()  # not even a torn last record
     assert len(entries) > 300

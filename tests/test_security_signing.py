@@ -19,9 +19,10 @@ import time
 import pytest
 
 from rov_hil.cli.run import status_line
-from rov_hil.link.mavlink_io import Codec, FrameParser, read_tlog
+from rov_hil.link.mavlink_io import Codec, FrameParser
 from rov_hil.link.pty_pair import PtyPair, collect, sim_link
 from rov_hil.link.signing import generate_key_file
+from rov_hil.link.tlog import read_tlog
 from rov_hil.link.vehicle_link import LinkTimeout, VehicleLink
 from rov_hil.telemetry import (
     MAV_AUTOPILOT_INVALID,

@@ -121,10 +121,10 @@ def check_input(path: str | os.PathLike, *, kind: str = "file", allow_empty: boo
 def flight_log_problem(path: str | os.PathLike) -> str | None:
     """Why a file is not a flight log (no MAVLink record at all), or None. A log torn or
     damaged after its first record is still one: its reader replays up to the damage."""
-    from rov_hil.link.mavlink_io import TlogDamage, read_tlog
+    from rov_hil.link.tlog import read_tlog
 
     p = Path(path)
-    if next(read_tlog(p, TlogDamage()), None) is None:
+    if next(read_tlog(p), None) is None:
         return f"{p}: not a flight log (no MAVLink record in its {p.stat().st_size} bytes)"
     return None
 

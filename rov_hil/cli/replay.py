@@ -2,7 +2,9 @@
 
 Writes the Rerun recording of any .tlog (beside it by default), the same entities a live
 run records; --console also plays the flight through the pilot console (read-only), and
---rerun-spawn opens the Rerun viewer on it.
+--rerun-spawn opens the Rerun viewer on it. It says what it read, who sent it and which
+sender it took for the vehicle (--system N picks another); a log of a vehicle without
+relays (an ArduSub ROV on ESCs) is recorded with its pulse widths and no relay figures.
 """
 
 from __future__ import annotations
@@ -30,6 +32,9 @@ def register(sub) -> None:
     p.add_argument("--rerun-spawn", action="store_true", help="open the Rerun viewer on the recording")
     p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="FILE",
                    help="vehicle file for the box and thrusters (default AMC ROV-IV)")
+    p.add_argument("--system", type=Number(int, at_least=1, at_most=255), default=None, metavar="N",
+                   help="the vehicle's MAVLink system id, where the log holds several (default: the autopilot "
+                        "with the most ATTITUDE)")
     p.set_defaults(func=run)
 
 
@@ -56,13 +61,16 @@ def _output(args: argparse.Namespace) -> Path:
     return check_output(out, inputs=[args.tlog], force=args.force)
 
 
-def _print_wear(tlog: Path, vehicle) -> None:
-    """Relay wear of the recorded flight: each physical relay's operations, rate and projected life."""
-    from rov_hil.link.flightlog import flight_wear, read_flight
+def _print_wear(tlog: Path, flight, vehicle) -> None:
+    """Relay wear of the recorded flight: each physical relay's operations, rate and projected
+    life (none for a vehicle without relays)."""
+    from rov_hil.link.flightlog import flight_wear
 
-    flight = read_flight(tlog)
     if len(flight.servo) < 2:
         print(f"hil replay: {tlog}: no SERVO_OUTPUT_RAW: relay wear unknown", file=sys.stderr)
+        return
+    if not flight.relay_outputs:
+        print(f"{tlog}: no relays on this vehicle: no relay wear")
         return
     for line in flight_wear(flight, vehicle.relay_budget).lines():
         print(line)
@@ -70,8 +78,9 @@ def _print_wear(tlog: Path, vehicle) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from rov_hil.console.replay import play_in_console, tlog_to_rrd
-    from rov_hil.link.mavlink_io import TlogDamage
+    from rov_hil.link.flightlog import read_flight
     from rov_hil.model import VehicleFileError, load_vehicle
+    from rov_hil.recording import OtherVehicle
 
     if args.speed is not None and not args.console:
         raise UserError("--speed applies to --console only (the .rrd holds the flight's own timing)")
@@ -82,18 +91,31 @@ def _run(args: argparse.Namespace) -> int:
         vehicle = load_vehicle(args.vehicle)
     except VehicleFileError as exc:
         raise UserError(str(exc)) from None
+    flight = read_flight(args.tlog, system=args.system)
+    v = flight.vehicle
+    if args.console and v is not None and flight.outputs.samples and not flight.relay_outputs:
+        raise UserError(f"{args.tlog}: --console shows a relay vehicle's thrusters, and this log is of {v.name} "
+                        "without relays: its .rrd shows its outputs")
     out = _output(args)
-    damage = TlogDamage()
+    for line in flight.describe():
+        print(f"{args.tlog}: {line}")
+    source = v.key if v is not None else None
+    other = None
+    if v is not None and flight.outputs.samples and not flight.relay_outputs:
+        other = OtherVehicle(v.name.split(" ", 1)[1], flight.outputs.channels)
     try:
-        out, frames, poses = tlog_to_rrd(args.tlog, out, vehicle=vehicle, spawn=args.rerun_spawn, damage=damage)
+        out, frames, poses = tlog_to_rrd(args.tlog, out, vehicle=vehicle, spawn=args.rerun_spawn, source=source,
+                                         other=other)
     except RuntimeError as exc:  # Rerun's own file sink
         raise UserError(f"{out}: cannot write the recording ({exc})") from None
-    if not damage.clean:
-        print(f"hil replay: {args.tlog}: {damage.summary()}; replayed up to the damage", file=sys.stderr)
+    reading = flight.reading
+    if not reading.clean:
+        how = "around" if reading.damaged_places else "up to"
+        print(f"hil replay: {args.tlog}: {reading.summary()}; replayed {how} the damage", file=sys.stderr)
     if poses == 0:
         print(f"hil replay: {args.tlog}: no ATTITUDE messages: the recording has no vehicle pose", file=sys.stderr)
     print(f"{args.tlog}: {frames} messages, {poses} poses -> {out}")
-    _print_wear(args.tlog, vehicle)
+    _print_wear(args.tlog, flight, vehicle)
     if args.console:
-        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle)
+        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle, source=source or (1, 1))
     return 0

@@ -210,7 +210,7 @@ def _check_gamepad(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from rov_hil.link.mavlink_io import parse_udp_target
+    from rov_hil.link.network import parse_udp_target
     from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.signing import load_key_file
     from rov_hil.link.vehicle_link import VehicleLink

@@ -13,21 +13,24 @@ import time
 from collections import deque
 from pathlib import Path
 
-from rov_hil.link.mavlink_io import TlogDamage, read_tlog
 from rov_hil.link.records import LinkHealth
-from rov_hil.recording import open_recorder, rrd_path_for
+from rov_hil.link.tlog import TlogReading, read_tlog
+from rov_hil.recording import OtherVehicle, open_recorder, rrd_path_for
 from rov_hil.telemetry import MAV_TYPE_GCS, VEHICLE_COMPONENT, VEHICLE_SYSTEM, Frame, Heartbeat, Record
 
 
 def tlog_to_rrd(tlog: str | Path, rrd: str | Path | None = None, *, vehicle=None, spawn: bool = False,
-                damage: TlogDamage | None = None) -> tuple[Path | None, int, int]:
-    """Write the .rrd of a recorded flight; returns (rrd path, frames read, pose rows)."""
+                reading: TlogReading | None = None, source: tuple[int, int] | None = None,
+                other: OtherVehicle | None = None) -> tuple[Path | None, int, int]:
+    """Write the .rrd of a recorded flight; returns (rrd path, frames read, pose rows).
+    source: the vehicle's (system, component) when not 1/1; other: a vehicle that is not
+    ROV-LINK.md's relay vehicle (rov_hil.recording.OtherVehicle)."""
     rrd_path = Path(rrd) if rrd is not None else rrd_path_for(tlog)
-    recorder = open_recorder(rrd_path, spawn=spawn, vehicle=vehicle)
+    recorder = open_recorder(rrd_path, spawn=spawn, vehicle=vehicle, source=source, other=other)
     frames = 0
     batch: list[Frame] = []
     try:
-        for entry in read_tlog(tlog, damage):
+        for entry in read_tlog(tlog, reading):
             batch.append(entry.frame)
             frames += 1
             if len(batch) >= 512:
@@ -43,13 +46,14 @@ def tlog_to_rrd(tlog: str | Path, rrd: str | Path | None = None, *, vehicle=None
 class ReplayLink:
     """A .tlog as a read-only Link, paced by its records' wall-clock stamps."""
 
-    def __init__(self, tlog: str | Path, *, speed: float = 1.0, clock=time.monotonic, loop: bool = False) -> None:
+    def __init__(self, tlog: str | Path, *, speed: float = 1.0, clock=time.monotonic, loop: bool = False,
+                 source: tuple[int, int] = (VEHICLE_SYSTEM, VEHICLE_COMPONENT)) -> None:
         if speed <= 0:
             raise ValueError("speed must be positive")
         self.path = Path(tlog)
-        self.damage = TlogDamage()
-        self._entries = [e for e in read_tlog(self.path, self.damage)
-                         if e.frame.src_system == VEHICLE_SYSTEM and e.frame.src_component == VEHICLE_COMPONENT]
+        self.reading = TlogReading()
+        self._entries = [e for e in read_tlog(self.path, self.reading)
+                         if (e.frame.src_system, e.frame.src_component) == source]
         self.speed = speed
         self.loop = loop
         self._clock = clock
@@ -127,7 +131,7 @@ class ReplayLink:
         total = self._received + self._lost
         return LinkHealth(connected=not self._closed, heartbeat_age_s=age, rates_hz=rates, received=self._received,
                           lost=self._lost, loss_pct=100.0 * self._lost / total if total else 0.0,
-                          bad_bytes=self.damage.bad_records, rx_bytes=self._rx_bytes,
+                          bad_bytes=self.reading.damaged_bytes, rx_bytes=self._rx_bytes,
                           ended=self.finished and not self.loop)
 
     def close(self) -> None:
@@ -141,11 +145,12 @@ _WIRE_NAMES = {
 }
 
 
-def play_in_console(tlog: str | Path, *, speed: float = 1.0, vehicle=None) -> int:
-    """Play a recorded flight through the console (read-only)."""
+def play_in_console(tlog: str | Path, *, speed: float = 1.0, vehicle=None,
+                    source: tuple[int, int] = (VEHICLE_SYSTEM, VEHICLE_COMPONENT)) -> int:
+    """Play a recorded flight of the vehicle at `source` through the console (read-only)."""
     from rov_hil.console.app import build_app
 
-    link = ReplayLink(tlog, speed=speed)
+    link = ReplayLink(tlog, speed=speed, source=source)
     app = build_app(link, vehicle=vehicle, read_only=True)
     try:
         app.run()

@@ -107,7 +107,8 @@ class OutsideForce:
 def deviate_compass(path: Path, sin_deg: float, cos_deg: float) -> None:
     """Rewrite a .tlog's ATTITUDE headings with a hard-iron deviation of the compass."""
     from rov_hil.core.attitude import wrap_pi
-    from rov_hil.link.mavlink_io import Codec, TlogWriter, read_tlog
+    from rov_hil.link.mavlink_io import Codec
+    from rov_hil.link.tlog import TlogWriter, read_tlog
     from rov_hil.telemetry import Attitude
 
     entries = list(read_tlog(path))

@@ -3,6 +3,8 @@
 Analysis uses the vehicle clock in the messages (time_boot_ms, time_usec), never the
 record timestamps. Clock resets, gaps, damaged records and missing channels (no external
 positioning, say) are found and reported here, so every consumer meets them the same way.
+A log may hold several senders: the vehicle is picked among them (rov_hil.link.log_sources),
+and what was read, who sent it and what the vehicle is are said in describe().
 """
 
 from __future__ import annotations
@@ -12,16 +14,16 @@ from pathlib import Path
 
 import numpy as np
 
-from rov_hil.link.mavlink_io import TlogDamage, read_tlog
+from rov_hil.link.log_sources import Outputs, Sender, VehiclePick, outputs_of, pick_vehicle
+from rov_hil.link.tlog import TlogReading, read_tlog
 from rov_hil.telemetry import (
     G_DEPTH_M_S2,
-    VEHICLE_COMPONENT,
-    VEHICLE_SYSTEM,
     Attitude,
     CommandLong,
     Heartbeat,
     LocalPositionNed,
     ManualControl,
+    ParamValue,
     ScaledImu,
     ScaledPressure2,
     ServoOutputRaw,
@@ -31,6 +33,7 @@ from rov_hil.telemetry import (
 
 G0_M_S2 = 9.80665
 USEC32_WRAP_S = 2**32 / 1e6  # a uint32 microsecond counter wraps after 4294.97 s
+SERVO_CHANNELS = 16
 
 
 @dataclass
@@ -66,19 +69,30 @@ class Flight:
     armed: Series  # armed (0/1), custom_mode
     status_texts: list[tuple[float, int, str]] = field(default_factory=list)
     gcs_commands: int = 0
-    damage: TlogDamage = field(default_factory=TlogDamage)
+    reading: TlogReading = field(default_factory=TlogReading)
     clock_resets_s: list[float] = field(default_factory=list)
     gaps: list[tuple[float, float]] = field(default_factory=list)  # (start, end) on the vehicle clock
+    pick: VehiclePick = field(default_factory=lambda: VehiclePick(None))
+    outputs: Outputs = field(default_factory=lambda: Outputs(0, 0.0))
 
     @property
     def duration_s(self) -> float:
         return float(self.attitude.t_s[-1] - self.attitude.t_s[0]) if len(self.attitude) else 0.0
 
+    @property
+    def vehicle(self) -> Sender | None:
+        return self.pick.vehicle
+
+    @property
+    def relay_outputs(self) -> bool:
+        """Whether the vehicle's outputs are ROV-LINK.md's relays (False without any)."""
+        return self.outputs.relays
+
     def problems(self) -> list[str]:
         """Plain-language notes on what is missing or damaged (empty when all is well)."""
         notes = []
-        if not self.damage.clean:
-            notes.append(f"log damaged: {self.damage.summary()}; read up to the damage")
+        if not self.reading.clean:
+            notes.append(f"log damaged: {self.reading.summary()}; read around the damage")
         if self.position is None:
             notes.append("no LOCAL_POSITION_NED: horizontal position and velocity not measured")
         if len(self.attitude) == 0:
@@ -92,6 +106,23 @@ class Flight:
         for a, b in self.gaps:
             notes.append(f"telemetry gap from {a:.1f} s to {b:.1f} s")
         return notes
+
+    def describe(self) -> list[str]:
+        """What was read, who sent it, and which sender is the vehicle: one line each."""
+        lines = [f"read {self.reading.read_line()}"]
+        lines += self.reading.skipped_lines()
+        if self.pick.senders:
+            lines.append(f"senders: {self.pick.senders_line()}")
+        v = self.vehicle
+        if v is None:
+            lines.append(f"no vehicle found ({self.pick.reason})")
+            return lines
+        line = (f"the vehicle: {v.system}/{v.component}, {v.name} ({self.pick.reason}); "
+                f"outputs: {self.outputs.describe()}")
+        if self.pick.others:
+            line += f"; other vehicles: system {', '.join(map(str, self.pick.others))} (choose with --system N)"
+        lines.append(line)
+        return lines
 
 
 class _Clock:
@@ -114,81 +145,111 @@ class _Clock:
         return t
 
 
-def read_flight(path: str | Path, *, system: int = VEHICLE_SYSTEM) -> Flight:
-    """Read a .tlog into a Flight; damage and gaps are reported in the Flight, not raised."""
-    damage = TlogDamage()
-    clock = _Clock()
-    att, imu, dep, pos, srv, sup, arm = ([] for _ in range(7))
-    texts: list[tuple[float, int, str]] = []
-    gcs = 0
-    last_t = 0.0
-    for entry in read_tlog(path, damage):
-        f = entry.frame
-        rec = f.record
-        if f.src_system != system or f.src_component != VEHICLE_COMPONENT:
-            if isinstance(rec, (ManualControl, CommandLong)):
-                gcs += 1
-            continue
+class _Rows:
+    """One sender's rows, on its own clock, until the vehicle is picked."""
+
+    def __init__(self) -> None:
+        self.clock = _Clock()
+        self.last_t = 0.0
+        self.att: list = []
+        self.imu: list = []
+        self.dep: list = []
+        self.pos: list = []
+        self.srv: list = []
+        self.sup: list = []
+        self.arm: list = []
+        self.texts: list[tuple[float, int, str]] = []
+        self.commands = 0  # MANUAL_CONTROL and COMMAND_LONG: what a ground station sends
+        self.servo_functions: dict[int, int] = {}  # ArduPilot's SERVOn_FUNCTION, where logged
+
+    def add(self, rec) -> None:
+        clock = self.clock
         if isinstance(rec, Attitude):
-            t = last_t = clock(rec.time_boot_ms / 1000.0)
-            att.append((t, rec.roll_rad, rec.pitch_rad, rec.yaw_rad,
-                        rec.rollspeed_rad_s, rec.pitchspeed_rad_s, rec.yawspeed_rad_s))
+            t = self.last_t = clock(rec.time_boot_ms / 1000.0)
+            self.att.append((t, rec.roll_rad, rec.pitch_rad, rec.yaw_rad,
+                             rec.rollspeed_rad_s, rec.pitchspeed_rad_s, rec.yawspeed_rad_s))
         elif isinstance(rec, ScaledImu):
-            t = last_t = clock(rec.time_boot_ms / 1000.0)
-            imu.append(
-                (
-                    t,
-                    rec.xacc_mG * G0_M_S2 / 1000,
-                    rec.yacc_mG * G0_M_S2 / 1000,
-                    rec.zacc_mG * G0_M_S2 / 1000,
-                    rec.xgyro_mrad_s / 1000,
-                    rec.ygyro_mrad_s / 1000,
-                    rec.zgyro_mrad_s / 1000,
-                )
-            )
+            t = self.last_t = clock(rec.time_boot_ms / 1000.0)
+            k = G0_M_S2 / 1000
+            self.imu.append((t, rec.xacc_mG * k, rec.yacc_mG * k, rec.zacc_mG * k,
+                             rec.xgyro_mrad_s / 1000, rec.ygyro_mrad_s / 1000, rec.zgyro_mrad_s / 1000))
         elif isinstance(rec, ScaledPressure2):
-            t = last_t = clock(rec.time_boot_ms / 1000.0)
-            dep.append((t, rec.depth_m))
+            t = self.last_t = clock(rec.time_boot_ms / 1000.0)
+            self.dep.append((t, rec.depth_m))
         elif isinstance(rec, LocalPositionNed):
-            t = last_t = clock(rec.time_boot_ms / 1000.0)
-            pos.append((t, rec.x_m, rec.y_m, rec.z_m, rec.vx_m_s, rec.vy_m_s, rec.vz_m_s))
+            t = self.last_t = clock(rec.time_boot_ms / 1000.0)
+            self.pos.append((t, rec.x_m, rec.y_m, rec.z_m, rec.vx_m_s, rec.vy_m_s, rec.vz_m_s))
         elif isinstance(rec, ServoOutputRaw):
             # SERVO_OUTPUT_RAW.time_usec is a uint32 on the wire: it wraps every 71.6 min.
             # Unwrap it against the millisecond clock of the other messages.
             raw_s = rec.time_usec / 1e6
             if clock.last_raw_s is not None:
                 raw_s += round((clock.last_raw_s - raw_s) / USEC32_WRAP_S) * USEC32_WRAP_S
-            t = last_t = clock(raw_s)
-            srv.append((t, *rec.levels))
+            t = self.last_t = clock(raw_s)
+            widths = tuple(rec.servo_us[:SERVO_CHANNELS]) + (0,) * (SERVO_CHANNELS - len(rec.servo_us))
+            self.srv.append((t, *rec.levels, *widths))
         elif isinstance(rec, SysStatus):
-            sup.append((last_t, rec.voltage_V))
+            self.sup.append((self.last_t, rec.voltage_V))
         elif isinstance(rec, Heartbeat):
-            arm.append((last_t, float(rec.armed), float(rec.custom_mode)))
+            self.arm.append((self.last_t, float(rec.armed), float(rec.custom_mode)))
         elif isinstance(rec, StatusText):
-            texts.append((last_t, rec.severity, rec.text))
+            self.texts.append((self.last_t, rec.severity, rec.text))
+        elif isinstance(rec, (ManualControl, CommandLong)):
+            self.commands += 1
+        elif isinstance(rec, ParamValue):
+            name = rec.param_id
+            if name.startswith("SERVO") and name.endswith("_FUNCTION") and name[5:-9].isdigit():
+                self.servo_functions[int(name[5:-9])] = int(rec.value)
 
-    def series(rows, names) -> Series:
-        if not rows:
-            return Series.empty(names)
-        a = np.array(rows, dtype=float)
-        order = np.argsort(a[:, 0], kind="stable")
-        a = a[order]
-        return Series(a[:, 0], a[:, 1:], names)
 
-    attitude = series(att, ("roll", "pitch", "yaw", "p", "q", "r"))
+def _series(rows, names) -> Series:
+    if not rows:
+        return Series.empty(names)
+    a = np.array(rows, dtype=float)
+    a = a[np.argsort(a[:, 0], kind="stable")]
+    return Series(a[:, 0], a[:, 1:], names)
+
+
+def read_flight(path: str | Path, *, system: int | None = None) -> Flight:
+    """Read a .tlog into a Flight of its vehicle (the autopilot of `system`, or the one
+    rov_hil.link.log_sources picks); damage and gaps are reported in the Flight, not raised.
+    A `system` the log does not hold is a one-line UserError."""
+    reading = TlogReading()
+    senders: dict[tuple[int, int], Sender] = {}
+    rows: dict[tuple[int, int], _Rows] = {}
+    for entry in read_tlog(path, reading):
+        f = entry.frame
+        key = (f.src_system, f.src_component)
+        sender = senders.get(key)
+        if sender is None:
+            sender = senders[key] = Sender(*key)
+            rows[key] = _Rows()
+        sender.messages += 1
+        rec = f.record
+        if isinstance(rec, Attitude):
+            sender.attitudes += 1
+        elif isinstance(rec, Heartbeat) and sender.heartbeat is None:
+            sender.heartbeat = rec
+        rows[key].add(rec)
+    pick = pick_vehicle(senders, system, str(path))
+    mine = rows[pick.vehicle.key] if pick.vehicle is not None else _Rows()
+    srv = _series(mine.srv, ("port", "starboard", "vertical") + tuple(f"servo{i}" for i in range(1, 17)))
+    attitude = _series(mine.att, ("roll", "pitch", "yaw", "p", "q", "r"))
     flight = Flight(
         source=str(path),
         attitude=attitude,
-        imu=series(imu, ("ax", "ay", "az", "gx", "gy", "gz")),
-        depth=series(dep, ("depth_m",)),
-        position=series(pos, ("x", "y", "z", "vx", "vy", "vz")) if pos else None,
-        servo=series(srv, ("port", "starboard", "vertical")),
-        supply=series(sup, ("voltage_V",)),
-        armed=series(arm, ("armed", "custom_mode")),
-        status_texts=texts,
-        gcs_commands=gcs,
-        damage=damage,
-        clock_resets_s=clock.resets,
+        imu=_series(mine.imu, ("ax", "ay", "az", "gx", "gy", "gz")),
+        depth=_series(mine.dep, ("depth_m",)),
+        position=_series(mine.pos, ("x", "y", "z", "vx", "vy", "vz")) if mine.pos else None,
+        servo=Series(srv.t_s, srv.values[:, :3], srv.names[:3]),
+        supply=_series(mine.sup, ("voltage_V",)),
+        armed=_series(mine.arm, ("armed", "custom_mode")),
+        status_texts=mine.texts,
+        gcs_commands=sum(r.commands for key, r in rows.items() if pick.vehicle is None or key != pick.vehicle.key),
+        reading=reading,
+        clock_resets_s=mine.clock.resets,
+        pick=pick,
+        outputs=outputs_of(srv.t_s, srv.values[:, 3:].astype(int), mine.servo_functions),
     )
     if len(attitude) > 2:
         dt = np.diff(attitude.t_s)

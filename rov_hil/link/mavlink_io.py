@@ -1,9 +1,12 @@
-"""The one module that touches pymavlink and pyserial: encoding, robust framing, .tlog
-files, the serial port, the UDP forward and the signing hooks.
+"""The one module that touches pymavlink and pyserial: encoding, robust framing, the serial
+port and the signing hooks.
 
-Everything else in the project speaks rov_hil.telemetry records. Framing is our own, not
-pymavlink's parse_char: after a false start it rescans from the next byte, it never hands
-on a frame whose CRC it could not check (unknown message ids), and it counts what it drops.
+Everything else in the project speaks rov_hil.telemetry records. Messages are those of the
+ardupilotmega dialect: a superset of common (which is all the vehicle sends, ROV-LINK.md),
+and what ArduSub, QGroundControl and MAVProxy speak, so frames from their logs and links
+decode too. Framing is our own, not pymavlink's parse_char: after a false start it rescans
+from the next byte, it never hands on a frame whose CRC it could not check (unknown message
+ids), and it counts what it drops.
 
 SerialPort is the one way the project opens a serial device (a real /dev/ttyACM0 or the
 slave end of a pty to the emulated firmware): pyserial, exclusive, non-blocking, and every
@@ -11,8 +14,9 @@ failure a user can meet turned into a one-line UserError.
 
 Why one long file: the guide asks for exactly one place that wraps pymavlink and pyserial,
 so that a change of either library is a change here and nowhere else. Its parts are in
-this order: the record REGISTRY and Codec, signing, framing (FrameParser), .tlog files, the
-serial port, the UDP forward.
+this order: the record REGISTRY and Codec, signing, framing (FrameParser), the serial port.
+What needs neither library lives beside it: .tlog files in rov_hil.link.tlog, UDP and TCP
+in rov_hil.link.network.
 """
 
 from __future__ import annotations
@@ -20,19 +24,15 @@ from __future__ import annotations
 import errno
 import hashlib
 import hmac
-import ipaddress
 import os
 import select
-import socket
-import struct
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import BinaryIO
+from typing import NamedTuple
 
 import serial
-from pymavlink.dialects.v20 import common as mavlink2
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from rov_hil.errors import UserError
 from rov_hil.telemetry import (
@@ -246,7 +246,7 @@ REGISTRY: tuple[RecordSpec, ...] = (
                lambda g: LocalPositionNed(g.time_boot_ms, g.x, g.y, g.z, g.vx, g.vy, g.vz)),
     RecordSpec(ServoOutputRaw, "SERVO_OUTPUT_RAW",
                lambda m, r: m.servo_output_raw_encode(r.time_usec & 0xFFFFFFFF, 0, *_servos16(r.servo_us)),
-               lambda g: ServoOutputRaw(g.time_usec, tuple(getattr(g, f"servo{i}_raw") for i in range(1, 9)))),
+               lambda g: ServoOutputRaw(g.time_usec, tuple(getattr(g, f"servo{i}_raw") for i in range(1, 17)))),
     RecordSpec(SysStatus, "SYS_STATUS",
                lambda m, r: m.sys_status_encode(r.sensors_present, r.sensors_enabled, r.sensors_health, 0,
                                                 r.voltage_battery_mV, r.current_battery_cA, -1,
@@ -353,6 +353,34 @@ def message_name(record: Record) -> str:
     return spec.name if spec is not None else type(record).__name__.upper()
 
 
+class FrameHeader(NamedTuple):
+    """Who sent a frame and what it is, from its header alone (no CRC check)."""
+
+    msgid: int
+    seq: int
+    src_system: int
+    src_component: int
+
+
+def frame_header(raw: bytes) -> FrameHeader:
+    """The header fields of a complete MAVLink 1 or 2 frame."""
+    if raw[0] == MAGIC_V2:
+        return FrameHeader(raw[7] | (raw[8] << 8) | (raw[9] << 16), raw[4], raw[5], raw[6])
+    return FrameHeader(raw[5], raw[2], raw[3], raw[4])
+
+
+def message_name_of(msgid: int) -> str | None:
+    """The dialect's name of a message id (None when the dialect does not know it)."""
+    cls = mavlink2.mavlink_map.get(msgid)
+    return cls.msgname if cls is not None else None
+
+
+def enum_name(enum: str, value: int) -> str | None:
+    """The dialect's name of an enum value, e.g. ("MAV_TYPE", 12) -> "MAV_TYPE_SUBMARINE"."""
+    entry = mavlink2.enums.get(enum, {}).get(value)
+    return entry.name if entry is not None else None
+
+
 def frame_length(buf: bytes | bytearray | memoryview, start: int = 0) -> int | None:
     """Total length of the frame starting at buf[start] (from its header), None if unknown yet."""
     avail = len(buf) - start
@@ -385,7 +413,7 @@ class ParserStats:
     rejects_by_kind: dict[str, int] = field(default_factory=dict)  # "unsigned COMMAND_LONG" -> count
 
 
-REFUSED = object()  # FrameParser._decode: CRC-valid, but refused by signing
+REFUSED = object()  # FrameParser.decode_frame: CRC-valid, but refused by signing
 
 
 class FrameParser:
@@ -429,7 +457,7 @@ class FrameParser:
                 self.stats.bad_bytes += later - pos
                 pos = later
                 continue
-            frame = self._decode(bytes(buf[pos : pos + length]))
+            frame = self.decode_frame(bytes(buf[pos : pos + length]))
             if frame is REFUSED:  # a well-formed frame that signing refused: skip it whole
                 pos += length
                 continue
@@ -456,16 +484,15 @@ class FrameParser:
                 return None
             start = min(starts)
             length = frame_length(buf, start)
-            if length is not None and start + length <= n and self._valid(bytes(buf[start : start + length])):
+            if length is not None and start + length <= n and self.is_valid(bytes(buf[start : start + length])):
                 return start
             pos = start + 1
         return None
 
-    def _valid(self, raw: bytes) -> bool:
+    def is_valid(self, raw: bytes) -> bool:
         """CRC check only (a speculative look during resynchronisation): changes no state,
         in particular no signing stream timestamp."""
-        msgid = (raw[7] | (raw[8] << 8) | (raw[9] << 16)) if raw[0] == MAGIC_V2 else raw[5]
-        if msgid not in mavlink2.mavlink_map:
+        if frame_header(raw).msgid not in mavlink2.mavlink_map:
             return False
         try:
             self.codec.decoder.decode(bytearray(raw))
@@ -473,9 +500,11 @@ class FrameParser:
             return False
         return True
 
-    def _decode(self, raw: bytes) -> Frame | None:
-        msgid = (raw[7] | (raw[8] << 8) | (raw[9] << 16)) if raw[0] == MAGIC_V2 else raw[5]
-        if msgid not in mavlink2.mavlink_map:
+    def decode_frame(self, raw: bytes) -> Frame | None:
+        """The Frame of one complete frame's bytes; None (counted in stats) when its message
+        id is unknown or its CRC fails; REFUSED when signing refuses it."""
+        head = frame_header(raw)
+        if head.msgid not in mavlink2.mavlink_map:
             self.stats.unknown_ids += 1
             return None
         try:
@@ -483,12 +512,8 @@ class FrameParser:
         except Exception:  # bad CRC, bad length, or a malformed payload pymavlink cannot unpack
             self.stats.crc_errors += 1
             return None
-        if raw[0] == MAGIC_V2:
-            seq, sysid, compid = raw[4], raw[5], raw[6]
-            signed = bool(raw[2] & _SIGNED_FLAG)
-        else:
-            seq, sysid, compid = raw[2], raw[3], raw[4]
-            signed = False
+        msgid, seq, sysid, compid = head
+        signed = raw[0] == MAGIC_V2 and bool(raw[2] & _SIGNED_FLAG)
         signing = self.codec.signing
         if signing is not None:
             verdict = signing.verify(raw)
@@ -515,143 +540,6 @@ class FrameParser:
         st.last_reject = f"{verdict} {name} from {sysid}/{compid}"
         kind = f"{verdict} {name}"
         st.rejects_by_kind[kind] = st.rejects_by_kind.get(kind, 0) + 1
-
-
-# --- .tlog files -------------------------------------------------------------------------
-
-
-class TlogWriter:
-    """Two-way .tlog: 8-byte big-endian wall-clock microseconds + one raw frame, per record.
-
-    Each record goes to the OS at once (unbuffered file), so a crash or kill -9 loses at most
-    the record being written; the reader stops cleanly at a torn last record. write_many()
-    hands a batch (the frames of one read) to the OS in one system call: one call per frame
-    would make a busy reader give up Python's GIL, and wait to get it back, once per frame.
-    """
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: BinaryIO = open(self.path, "ab", buffering=0)
-        self.records = 0
-
-    def write(self, raw: bytes, t_usec: int | None = None) -> None:
-        """Append one frame stamped with wall-clock time (now unless given)."""
-        if t_usec is None:
-            t_usec = time.time_ns() // 1000
-        self._file.write(struct.pack(">Q", t_usec) + raw)
-        self.records += 1
-
-    def write_many(self, raws, t_usec: int | None = None) -> None:
-        """Append frames that arrived together, all stamped t_usec (now unless given)."""
-        if not raws:
-            return
-        if t_usec is None:
-            t_usec = time.time_ns() // 1000
-        stamp = struct.pack(">Q", t_usec)
-        data = b"".join(stamp + raw for raw in raws)
-        view = memoryview(data)
-        while view:  # an unbuffered file may take less than all (a full disk raises)
-            n = self._file.write(view)
-            view = view[n:]
-        self.records += len(raws)
-
-    def close(self) -> None:
-        if not self._file.closed:
-            os.fsync(self._file.fileno())
-            self._file.close()
-
-    def __enter__(self) -> TlogWriter:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-@dataclass(frozen=True)
-class TlogEntry:
-    t_wall_usec: int
-    frame: Frame
-
-
-@dataclass
-class TlogDamage:
-    """Where and how a .tlog was damaged, for the reader's one-line report."""
-
-    bad_records: int = 0
-    first_bad_offset: int | None = None
-    truncated_at: int | None = None
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def clean(self) -> bool:
-        return self.bad_records == 0 and self.truncated_at is None
-
-    def summary(self) -> str:
-        if self.clean:
-            return "log intact"
-        parts = []
-        if self.bad_records:
-            parts.append(f"{self.bad_records} damaged record(s), first at byte {self.first_bad_offset}")
-        if self.truncated_at is not None:
-            parts.append(f"truncated at byte {self.truncated_at}")
-        return "; ".join(parts)
-
-
-def read_tlog(path: str | Path, damage: TlogDamage | None = None) -> Iterator[TlogEntry]:
-    """Yield every valid record of a .tlog; damaged stretches are skipped and noted in `damage`."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such flight log") from None
-    damage = damage if damage is not None else TlogDamage()
-    parser_codec = Codec(0, 0)
-    stats = ParserStats()
-    parser = FrameParser(parser_codec)
-    parser.stats = stats
-    pos, n = 0, len(data)
-    while pos + 8 <= n:
-        start = pos + 8
-        magic = data[start] if start < n else None
-        length = None
-        if magic in (MAGIC_V1, MAGIC_V2):
-            length = frame_length(data, start)
-        if length is not None and start + length <= n:
-            frame = parser._decode(data[start : start + length])
-            if frame is not None:
-                (t_usec,) = struct.unpack(">Q", data[pos:start])
-                yield TlogEntry(t_usec, frame)
-                pos = start + length
-                continue
-        if length is not None and start + length > n and magic is not None:
-            damage.truncated_at = pos
-            return
-        # Damaged record: resynchronise on the next position that holds a valid record.
-        damage.bad_records += 1
-        if damage.first_bad_offset is None:
-            damage.first_bad_offset = pos
-        pos = _resync(data, pos + 1, parser)
-        if pos is None:
-            damage.truncated_at = damage.truncated_at or n
-            return
-    if pos < n:
-        damage.truncated_at = pos
-
-
-def _resync(data: bytes, pos: int, parser: FrameParser) -> int | None:
-    """Offset of the next plausible record (timestamp + valid frame) at or after pos."""
-    n = len(data)
-    while pos + 8 < n:
-        nxt = [i for i in (data.find(bytes([MAGIC_V2]), pos + 8), data.find(bytes([MAGIC_V1]), pos + 8)) if i >= 0]
-        if not nxt:
-            return None
-        start = min(nxt)
-        length = frame_length(data, start)
-        if length is not None and start + length <= n and parser._decode(data[start : start + length]) is not None:
-            return start - 8
-        pos = start - 8 + 1
-    return None
 
 
 def signing_key_from_text(text: str) -> bytes:
@@ -792,98 +680,6 @@ class SerialPort:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-# --- UDP forward ----------------------------------------------------------------------------
-
-
-def parse_udp_target(text: str) -> tuple[str, int]:
-    """HOST:PORT, :PORT or PORT (loopback when the host is left out) -> (host, port)."""
-    t = text.strip()
-    host, sep, port_s = t.rpartition(":")
-    if not sep:
-        host, port_s = "", t
-    host = host.strip("[]") or "127.0.0.1"
-    try:
-        port = int(port_s)
-    except ValueError:
-        raise UserError(f"--udp-out wants HOST:PORT (e.g. 127.0.0.1:14550), got {text!r}") from None
-    if not 0 < port < 65536:
-        raise UserError(f"--udp-out port must be 1..65535, got {port}")
-    return host, port
-
-
-class UdpForward:
-    """A UDP peer for QGroundControl or MAVProxy, as MAVProxy's --out: what the vehicle sends
-    goes out as one datagram per frame; datagrams that come back (the other ground station's
-    commands) are handed to the caller to pass on to the vehicle.
-
-    What comes back can drive the vehicle, so the socket is exposed as little as it can be:
-    it is connected to the target (the kernel then delivers datagrams from that address and
-    port only), and bound to loopback when the target is on this machine. A target on the
-    network is what tells it otherwise: the socket then sits on the one interface that
-    routes there, and `warning` says so (callers print it).
-    """
-
-    def __init__(self, host: str, port: int) -> None:
-        try:
-            infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
-        except socket.gaierror as exc:
-            raise UserError(f"--udp-out: cannot resolve host {host!r}: {exc.strerror}") from None
-        self.address = infos[0][4]
-        self.loopback = ipaddress.ip_address(self.address[0]).is_loopback
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            if self.loopback:
-                self._sock.bind(("127.0.0.1", 0))
-            self._sock.connect(self.address)
-        except OSError as exc:
-            self._sock.close()
-            raise UserError(f"--udp-out: cannot reach {self.address[0]}:{port}: {exc.strerror or exc}") from None
-        self._sock.setblocking(False)
-        self.local_address = self._sock.getsockname()
-        self.sent = 0
-        self.received = 0
-        self.send_errors = 0
-
-    @property
-    def warning(self) -> str | None:
-        """One line for the user when the forward is reachable from the network, else None."""
-        if self.loopback:
-            return None
-        host, port = self.address
-        return (f"warning: --udp-out {host}:{port} is not on this machine: UDP port {self.local_address[1]} on "
-                f"{self.local_address[0]} takes commands for the vehicle from {host}:{port}; "
-                "set --signing-key so that no one else can command it")
-
-    def fileno(self) -> int:
-        return self._sock.fileno()
-
-    def send(self, raw: bytes) -> None:
-        try:
-            self._sock.send(raw)
-            self.sent += 1
-        except OSError:  # nobody listening yet, network down: forwarding is best effort
-            self.send_errors += 1
-
-    def receive(self) -> list[bytes]:
-        """Datagrams waiting on the socket (never blocks)."""
-        out = []
-        while True:
-            try:
-                data = self._sock.recv(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                # ECONNREFUSED from an earlier send to a closed port: not fatal.
-                self.send_errors += 1
-                break
-            self.received += 1
-            out.append(data)
-        return out
-
-    def close(self) -> None:
-        self._sock.close()
 
 
 def mavlink_version() -> str:

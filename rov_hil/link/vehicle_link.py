@@ -1,8 +1,8 @@
 """VehicleLink: the ground station's end of the ROV link (rov_hil.link.records.Link).
 
-One object owns the serial port (rov_hil.link.mavlink_io.SerialPort, the same for a real board and
-for the emulated firmware's pty), the two-way .tlog, the optional UDP forward to
-QGroundControl/MAVProxy, and the link-health figures. Consumers see typed records
+One object owns the port (rov_hil.link.mavlink_io.SerialPort, the same for a real board and
+for the emulated firmware's pty; or a network port of rov_hil.link.network), the two-way
+.tlog, the optional UDP forward to QGroundControl/MAVProxy, and the link-health figures. Consumers see typed records
 (rov_hil.telemetry) and a small send API; nothing here exposes a pymavlink object.
 
     link = VehicleLink.open("/dev/ttyACM0", 115200, tlog="logs/flight.tlog")
@@ -37,9 +37,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from rov_hil.errors import UserError
-from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost, SerialPort, TlogWriter, UdpForward, message_name
+from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost, SerialPort, message_name
+from rov_hil.link.network import Endpoint, UdpForward, open_endpoint
 from rov_hil.link.records import LinkHealth
 from rov_hil.link.requests import LinkTimeout, VehicleRequests  # noqa: F401 (LinkTimeout re-exported)
+from rov_hil.link.tlog import TlogWriter
 from rov_hil.telemetry import (
     GCS_COMPONENT,
     GCS_SYSTEM,
@@ -141,6 +143,14 @@ class VehicleLink(VehicleRequests):
         reconnect: when the device goes away, open the same path again once it is back."""
         reopen = (lambda: SerialPort(device, baud)) if reconnect else None
         return cls(SerialPort(device, baud), reopen=reopen, **kw)
+
+    @classmethod
+    def connect(cls, endpoint: Endpoint, *, reconnect: bool = True, **kw) -> VehicleLink:
+        """Open a network link (rov_hil.link.network: udpin, udpout, tcp); UserError with one
+        line on failure. reconnect: a TCP connection that drops is opened again once the
+        server is back (UDP has nothing to lose)."""
+        reopen = (lambda: open_endpoint(endpoint)) if reconnect and endpoint.kind == "tcp" else None
+        return cls(open_endpoint(endpoint), reopen=reopen, **kw)
 
     @property
     def path(self) -> str:

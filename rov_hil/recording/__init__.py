@@ -22,6 +22,9 @@ rr.RecordingStream:
 - world/trajectory/NNNN: the track, in 30 s segments (each segment re-sent while it grows
   with a live viewer, sent once when it closes to a file);
 - plots/...: depth, heading, roll/pitch, relay states, supply, the pilot's demand; log: text.
+  For another vehicle's log (OtherVehicle: an ArduSub ROV, say) plots/outputs holds its
+  SERVO_OUTPUT_RAW pulse widths instead, and no relay, thrust arrow or hull of the vehicle
+  file is drawn.
 
 Frames are queued, then folded in and sent as columns (send_columns) every 2 s (five
 times a second with a live viewer): much cheaper than one log call per message. With
@@ -40,12 +43,13 @@ from rov_hil.recording.files import (
     recorder_for_run,
     rrd_path_for,
 )
-from rov_hil.recording.recorder import Recorder
+from rov_hil.recording.recorder import OtherVehicle, Recorder
 from rov_hil.recording.rerun_cli import disable_analytics, rerun_cli
 from rov_hil.recording.scene import TIMELINE, default_blueprint
 
 __all__ = [
     "TIMELINE",
+    "OtherVehicle",
     "Recorder",
     "VehicleClock",
     "add_recording_arguments",

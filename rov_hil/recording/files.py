@@ -10,13 +10,14 @@ from pathlib import Path
 import rerun as rr
 import rerun.sinks
 
-from rov_hil.recording.recorder import Recorder
+from rov_hil.recording.recorder import OtherVehicle, Recorder
 from rov_hil.recording.rerun_cli import disable_analytics, rerun_cli
 from rov_hil.recording.scene import APPLICATION_ID, FLUSH_EVERY_S, LIVE_FLUSH_EVERY_S, default_blueprint
+from rov_hil.telemetry import VEHICLE_COMPONENT, VEHICLE_SYSTEM
 
 
 def open_stream(rrd_path: str | Path | None = None, *, spawn: bool = False,
-                recording_name: str | None = None) -> rr.RecordingStream:
+                recording_name: str | None = None, outputs: bool = False) -> rr.RecordingStream:
     """A RecordingStream saving to rrd_path and/or streaming to a spawned viewer."""
     disable_analytics()
     # Our rows arrive already batched (send_columns): the batcher need not wake often.
@@ -24,7 +25,7 @@ def open_stream(rrd_path: str | Path | None = None, *, spawn: bool = False,
     rec = rr.RecordingStream(APPLICATION_ID, batcher_config=rr.ChunkBatcherConfig(flush_tick=tick))
     if recording_name:
         rec.send_recording_name(recording_name)
-    bp = default_blueprint()
+    bp = default_blueprint(outputs=outputs)
     sinks = []
     if spawn:
         # the viewer bundled beside this Python (the venv's bin need not be on PATH)
@@ -55,8 +56,10 @@ def _default_vehicle():
 
 
 def open_recorder(rrd_path: str | Path | None, *, spawn: bool = False, vehicle=None,
-                  vehicle_path: str | Path | None = None) -> Recorder | None:
-    """The recorder a run uses: None when neither a file nor a viewer is wanted."""
+                  vehicle_path: str | Path | None = None, source: tuple[int, int] | None = None,
+                  other: OtherVehicle | None = None) -> Recorder | None:
+    """The recorder a run uses: None when neither a file nor a viewer is wanted. source: the
+    vehicle's (system, component), when not ROV-LINK.md's 1/1; other: see OtherVehicle."""
     if rrd_path is None and not spawn:
         return None
     if vehicle is None and vehicle_path is not None:
@@ -64,7 +67,9 @@ def open_recorder(rrd_path: str | Path | None, *, spawn: bool = False, vehicle=N
 
         vehicle = load_vehicle(vehicle_path)
     name = Path(rrd_path).stem if rrd_path is not None else None
-    recorder = Recorder(open_stream(rrd_path, spawn=spawn, recording_name=name), vehicle=vehicle,
+    system, component = source if source is not None else (VEHICLE_SYSTEM, VEHICLE_COMPONENT)
+    recorder = Recorder(open_stream(rrd_path, spawn=spawn, recording_name=name, outputs=other is not None),
+                        vehicle=vehicle, vehicle_system=system, vehicle_component=component, other=other,
                         flush_every_s=LIVE_FLUSH_EVERY_S if spawn else FLUSH_EVERY_S, threaded=True)
     recorder.path = Path(rrd_path) if rrd_path is not None else None
     return recorder

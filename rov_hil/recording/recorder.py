@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,9 @@ from rov_hil.recording.scene import (
     ARROW_M_PER_N,
     FLUSH_EVERY_S,
     HULL,
+    OUTPUTS,
     POSE,
+    RELAYS,
     SEGMENT_S,
     SERIES,
     THRUSTER_COLOURS,
@@ -70,6 +73,19 @@ def _default_vehicle():
     return load_vehicle(None)
 
 
+@dataclass(frozen=True)
+class OtherVehicle:
+    """A log's vehicle that is not ROV-LINK.md's relay vehicle (an ArduSub ROV, say): what to
+    call it, and the SERVO_OUTPUT_RAW channels it drives, recorded as pulse widths. Nothing
+    of the vehicle file is drawn for it (no hull of that shape, no relays, no thrust arrows)."""
+
+    label: str
+    channels: tuple[int, ...]
+
+
+OTHER_HULL_HALF_M = (0.25, 0.2, 0.12)  # a marker box for a vehicle whose shape the log does not give
+
+
 class Recorder:
     """Logs telemetry on `rec`. Call on_frames for what the link received, note_sent for
     what the ground station sent, close() at the end.
@@ -80,10 +96,13 @@ class Recorder:
     """
 
     def __init__(self, rec: rr.RecordingStream, *, vehicle=None, vehicle_system: int = VEHICLE_SYSTEM,
+                 vehicle_component: int = VEHICLE_COMPONENT, other: OtherVehicle | None = None,
                  flush_every_s: float = FLUSH_EVERY_S, threaded: bool = False) -> None:
         self.rec = rec
         self.vehicle = vehicle if vehicle is not None else _default_vehicle()
         self.vehicle_system = vehicle_system
+        self.vehicle_component = vehicle_component
+        self.other = other
         self.flush_every_s = flush_every_s
         # re-log the growing track segment at every flush (a live viewer), else when it closes
         self.live_segments = flush_every_s < FLUSH_EVERY_S
@@ -156,11 +175,18 @@ class Recorder:
         rec, v = self.rec, self.vehicle
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)  # x north, y east, z down
         rec.log(POSE, rr.ViewCoordinates.FRD, static=True)  # body: x forward, y starboard, z down
-        rec.log(HULL, rr.Boxes3D(half_sizes=[[v.length_m / 2, v.overall_width_m / 2, v.height_with_floats_m / 2]],
-                                 colors=[(255, 200, 0)], fill_mode="MajorWireframe", labels=[v.name]),
-                static=True)
+        if self.other is None:
+            half, label = [v.length_m / 2, v.overall_width_m / 2, v.height_with_floats_m / 2], v.name
+        else:
+            half, label = list(OTHER_HULL_HALF_M), f"{self.other.label} (its shape is not in the log)"
+        rec.log(HULL, rr.Boxes3D(half_sizes=[half], colors=[(255, 200, 0)], fill_mode="MajorWireframe",
+                                 labels=[label]), static=True)
         for entity, (labels, colours) in SERIES.items():
+            if entity == RELAYS and self.other is not None:
+                continue
             rec.log(entity, rr.SeriesLines(names=labels, colors=colours), static=True)
+        if self.other is not None:
+            rec.log(OUTPUTS, rr.SeriesLines(names=[f"servo{c} [us]" for c in self.other.channels]), static=True)
 
     # -- input ----------------------------------------------------------------------------
 
@@ -195,7 +221,7 @@ class Recorder:
         with self._pending_lock:
             pending, self._pending = self._pending, []
         self.last_fold_frames = len(pending)
-        vs, vc = self.vehicle_system, VEHICLE_COMPONENT
+        vs, vc = self.vehicle_system, self.vehicle_component
         dispatch = self._dispatch
         for f in pending:
             if f.src_system == vs and f.src_component == vc:
@@ -239,6 +265,9 @@ class Recorder:
 
     def _on_servo(self, r: ServoOutputRaw) -> None:
         t = self.clock.usec32(r.time_usec)
+        if self.other is not None:
+            self._rows["out"].add(t, [r.servo_us[c - 1] if c <= len(r.servo_us) else 0 for c in self.other.channels])
+            return
         us = r.servo_us[:3]
         self._rows["srv"].add(t, us)  # pulse widths; relay levels are taken at flush, vectorised
         if us != self._servo_us:
@@ -320,8 +349,8 @@ class Recorder:
     def _senders(self):
         """kind -> function sending that kind's rows (times, rows) as columns."""
         return {"att": self._send_poses, "dep": self._send_depth, "srv": self._send_relays,
-                "sup": self._send_supply, "pil": self._send_pilot, "arw": self._send_arrows,
-                "txt": self._send_text}
+                "out": self._send_outputs, "sup": self._send_supply, "pil": self._send_pilot,
+                "arw": self._send_arrows, "txt": self._send_text}
 
     def flush(self) -> None:
         """Send the buffered rows as columns."""
@@ -343,7 +372,10 @@ class Recorder:
         self._send("plots/depth", t, rr.Scalars.columns(scalars=np.asarray(rows)))
 
     def _send_relays(self, t: list[float], rows: list) -> None:
-        self._send("plots/relays", t, rr.Scalars.columns(scalars=servo_us_to_level_array(rows)))
+        self._send(RELAYS, t, rr.Scalars.columns(scalars=servo_us_to_level_array(rows)))
+
+    def _send_outputs(self, t: list[float], rows: list) -> None:
+        self._send(OUTPUTS, t, rr.Scalars.columns(scalars=np.asarray(rows, dtype=np.float64)))
 
     def _send_supply(self, t: list[float], rows: list) -> None:
         self._send("plots/supply", t, rr.Scalars.columns(scalars=np.asarray(rows)))

@@ -20,12 +20,14 @@ POSE = "world/vehicle"
 HULL = "world/vehicle/hull"
 THRUSTERS = "world/vehicle/thrusters"
 TRAJECTORY = "world/trajectory"
+RELAYS = "plots/relays"
+OUTPUTS = "plots/outputs"  # another vehicle's SERVO_OUTPUT_RAW pulse widths, in place of relays
 SERIES = {
     # entity -> (series names, colours); one row per message, one scalar per series
     "plots/depth": (["depth [m]"], [(30, 144, 255)]),
     "plots/heading": (["heading [deg]"], [(255, 165, 0)]),
     "plots/attitude": (["roll [deg]", "pitch [deg]"], [(220, 20, 60), (50, 205, 50)]),
-    "plots/relays": (["port", "starboard", "vertical"], [(220, 20, 60), (50, 205, 50), (30, 144, 255)]),
+    RELAYS: (["port", "starboard", "vertical"], [(220, 20, 60), (50, 205, 50), (30, 144, 255)]),
     "plots/supply": (["supply [V]"], [(200, 200, 0)]),
     "plots/pilot": (["forward", "up", "yaw"], [(220, 20, 60), (30, 144, 255), (255, 165, 0)]),
 }
@@ -33,8 +35,9 @@ THRUSTER_COLOURS = [(220, 20, 60), (50, 205, 50), (30, 144, 255)]
 
 
 
-def default_blueprint() -> rrb.Blueprint:
-    """3D view of the vehicle in NED on the left; time series and the log on the right."""
+def default_blueprint(*, outputs: bool = False) -> rrb.Blueprint:
+    """3D view of the vehicle in NED on the left; time series and the log on the right
+    (outputs: another vehicle's pulse widths in place of the relays)."""
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(name="vehicle (NED)", origin="world"),
@@ -42,7 +45,8 @@ def default_blueprint() -> rrb.Blueprint:
                 rrb.TimeSeriesView(name="depth", origin="plots/depth"),
                 rrb.TimeSeriesView(name="heading", origin="plots/heading"),
                 rrb.TimeSeriesView(name="roll and pitch", origin="plots/attitude"),
-                rrb.TimeSeriesView(name="relays", origin="plots/relays"),
+                rrb.TimeSeriesView(name="outputs [us]", origin=OUTPUTS) if outputs
+                else rrb.TimeSeriesView(name="relays", origin=RELAYS),
                 rrb.TimeSeriesView(name="pilot demand", origin="plots/pilot"),
                 rrb.TextLogView(name="messages", origin="log"),
             ),

@@ -12,7 +12,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from rov_hil.link.flightlog import Flight, measured_state_at
-from rov_hil.link.mavlink_io import Codec, TlogWriter
+from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.tlog import TlogWriter
 from rov_hil.model import Simulator, Vehicle, initial_state
 from rov_hil.model.programmes import Programme
 from rov_hil.progress import Progress
