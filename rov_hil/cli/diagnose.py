@@ -29,6 +29,9 @@ def register(sub) -> None:
     p.add_argument("--segment", type=Number(float, above=0.5, unit="s"), default=None, metavar="S",
                    help="segment length in seconds (default 3)")
     p.add_argument("--no-rrd", action="store_true", help="skip the Rerun recording")
+    p.add_argument("--system", type=Number(int, at_least=1, at_most=255), default=None, metavar="N",
+                   help="the vehicle's MAVLink system id, where the log holds several (default: the autopilot "
+                        "with the most ATTITUDE)")
     p.set_defaults(func=run)
 
 
@@ -55,7 +58,9 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError("--segment must be longer than 0.5 s")
     from rov_hil.link.flightlog import flight_wear, read_flight
 
-    flight = read_flight(args.flight)  # once: the diagnosis and the wear both read it
+    flight = read_flight(args.flight, system=args.system)  # once: the diagnosis and the wear both read it
+    if flight.pick.others:
+        print(f"hil diagnose: {args.flight}: {flight.describe()[-1]}", file=sys.stderr)
     d = diagnose(args.flight, vehicle, opts, flight=flight)
     for note in d.data.notes:
         print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)

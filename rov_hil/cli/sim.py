@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from rov_hil.link.flightlog import read_flight
+    from rov_hil.link.flightlog import read_flight, relay_mismatch
     from rov_hil.sim.simflight import fly_programme, replay
 
     if args.list_manoeuvres:
@@ -87,6 +87,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.inputs is not None:
         require_flight_log(args.inputs)
         flight = read_flight(args.inputs)  # every problem with the log is found before --out is made
+        why = relay_mismatch(flight, len(vehicle.thrusters))
+        if why is not None:
+            raise UserError(f"--inputs {args.inputs}: {why}: its outputs cannot be flown as {vehicle.name}'s relays")
         for note in flight.problems():
             print(f"hil sim: {args.inputs}: {note}", file=sys.stderr)
         with os_errors(args.out, "writing --out"):

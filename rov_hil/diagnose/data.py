@@ -7,12 +7,14 @@ the report can say which channels were unavailable instead of failing.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from rov_hil.core.attitude import ned_to_body, quaternion_from_euler
-from rov_hil.link.flightlog import Flight, Series
+from rov_hil.errors import UserError
+from rov_hil.link.flightlog import Flight, Series, relay_mismatch
 from rov_hil.model.vehicle import Vehicle
 
 # channel -> (degree of freedom it speaks for, unit, smallest credible noise figure).
@@ -32,6 +34,18 @@ CHANNELS: dict[str, tuple[str, str, float]] = {
     "r_rad_s": ("yaw", "rad/s", 5e-4),
 }
 ANGLE_CHANNELS = ("roll_rad", "pitch_rad", "yaw_rad")
+# The longest pause [s] of each stream that a segment may span: a longer one cuts the valid spans.
+MAX_PAUSE_S = {"ATTITUDE": 0.25, "SERVO_OUTPUT_RAW": 0.5, "SCALED_PRESSURE2": 0.6, "LOCAL_POSITION_NED": 0.6}
+
+
+@dataclass(frozen=True)
+class Stream:
+    """How one message stream of the flight bounds the valid spans: its pauses."""
+
+    name: str
+    samples: int
+    median_step_s: float
+    holes: list[tuple[float, float]]  # its pauses longer than MAX_PAUSE_S[name]
 
 
 @dataclass(frozen=True)
@@ -61,6 +75,8 @@ class FlightData:
     supply_V: np.ndarray  # smoothed thruster supply at supply_t_s
     valid_s: list[tuple[float, float]]  # spans with every needed stream present
     notes: list[str] = field(default_factory=list)
+    span_s: tuple[float, float] | None = None  # where every needed stream reports, before its pauses
+    streams: list[Stream] = field(default_factory=list)  # what cut span_s into valid_s
     has_position: bool = True
     flight: Flight | None = None
 
@@ -120,8 +136,27 @@ def body_velocity(vel_ned: np.ndarray, euler: np.ndarray) -> np.ndarray:
     return np.stack([u, v, w], axis=1)
 
 
+def check_vehicle(flight: Flight, vehicle: Vehicle) -> None:
+    """A one-line UserError when the log's vehicle is not one the vehicle file can describe
+    (an ArduSub ROV on ESCs, say), with what a diagnosis would need."""
+    why = relay_mismatch(flight, len(vehicle.thrusters))
+    if why is None:
+        return
+    out = flight.outputs
+    if out.relays:
+        raise UserError(f"{flight.source}: cannot diagnose with {vehicle.name}'s vehicle file: {why}; "
+                        "a diagnosis needs the vehicle file of the vehicle that flew")
+    thrusters = f"its {len(out.thrusters)} thrusters" if out.thrusters else "its thrusters"
+    raise UserError(f"{flight.source}: cannot diagnose with {vehicle.name}'s vehicle file: {why}; a diagnosis "
+                    f"would need a vehicle file for it ({thrusters} and their ESC thrust curves: the model knows "
+                    f"relay-switched thrusters only) and its outputs logged at every change (here SERVO_OUTPUT_RAW "
+                    f"comes at {out.rate_hz:.1f} Hz)")
+
+
 def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
-    """Turn a Flight into channels, relay history and valid spans; never raises on thin data."""
+    """Turn a Flight into channels, relay history and valid spans; never raises on thin data
+    (a UserError when the log is of another kind of vehicle: check_vehicle)."""
+    check_vehicle(flight, vehicle)
     notes = list(flight.problems())
     unavailable: dict[str, str] = {}
     att = _dedupe(flight.attitude)
@@ -164,17 +199,24 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
 
     # Valid spans: where attitude, relay states and depth all keep arriving.
     spans: list[tuple[float, float]] = []
+    span_s = None
+    streams: list[Stream] = []
     if len(att) >= 8 and len(srv) >= 1:
         start = max(float(att.t_s[0]), float(srv.t_s[0]))
         end = float(att.t_s[-1])
         if len(dep) >= 8:
             start, end = max(start, float(dep.t_s[0])), min(end, float(dep.t_s[-1]))
         spans = [(start, end)] if end > start else []
-        holes = _gaps(att.t_s, 0.25) + _gaps(srv.t_s, 0.5) + list(flight.gaps)
+        span_s = spans[0] if spans else None
+        timed = [("ATTITUDE", att.t_s), ("SERVO_OUTPUT_RAW", srv.t_s)]
         if len(dep) >= 8:
-            holes += _gaps(dep.t_s, 0.6)
+            timed.append(("SCALED_PRESSURE2", dep.t_s))
         if has_position:
-            holes += _gaps(pos.t_s, 0.6)
+            timed.append(("LOCAL_POSITION_NED", pos.t_s))
+        for name, t in timed:
+            step = float(np.median(np.diff(t))) if len(t) > 1 else float("inf")
+            streams.append(Stream(name, len(t), step, _gaps(t, MAX_PAUSE_S[name])))
+        holes = [h for stream in streams for h in stream.holes] + list(flight.gaps)
         holes += [(t - 1.0, t) for t in flight.clock_resets_s]
         spans = _subtract(spans, holes)
 
@@ -210,7 +252,32 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
         notes=notes,
         has_position=has_position,
         flight=flight,
+        span_s=span_s,
+        streams=streams,
     )
+
+
+def why_short(data: FlightData, segments_in: Callable[[list[tuple[float, float]]], int], needed: int) -> str:
+    """Which stream cut the usable flight short, in words: too slow, or its pauses (a missing
+    one is refused before: rov_hil.diagnose.workflow). segments_in(spans) counts the segments
+    the diagnosis fits into spans."""
+    if data.span_s is None:
+        return "ATTITUDE, SERVO_OUTPUT_RAW and SCALED_PRESSURE2 never report at the same time"
+    a, b = data.span_s
+    if segments_in([data.span_s]) < needed:
+        bounding = [st.name for st in data.streams if st.name != "LOCAL_POSITION_NED"]
+        return f"the flight is {b - a:.1f} s long where {', '.join(bounding)} all report"
+    # The stream whose pauses alone leave the fewest segments is the one that cut it short.
+    worst = min(data.streams, key=lambda st: segments_in(_subtract([data.span_s], st.holes)))
+    if segments_in(_subtract([data.span_s], worst.holes)) >= needed:
+        cutters = [st.name for st in data.streams if st.holes]
+        return f"pauses of {' and '.join(cutters) or 'the telemetry'} together leave too little between them"
+    pause = MAX_PAUSE_S[worst.name]
+    if worst.median_step_s > pause:
+        return (f"{worst.name} comes at {1 / worst.median_step_s:.1f} Hz, too slow: a segment needs one at "
+                f"least every {pause:g} s")
+    lost = sum(e - s for s, e in worst.holes)
+    return f"{worst.name} pauses longer than {pause:g} s {len(worst.holes)} time(s), {lost:.1f} s in all"
 
 
 def _running_mean(t: np.ndarray, y: np.ndarray, half_window_s: float) -> np.ndarray:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rov_hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_rows, smoothed_at
+from rov_hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_rows, smoothed_at, why_short
 from rov_hil.errors import UserError
 from rov_hil.model.effects import Effects
 from rov_hil.model.simulator import input_term_names, simulate_batch
@@ -60,6 +60,16 @@ class SegmentPlan:
         return np.nonzero(self.held_out)[0]
 
 
+def _segment_starts(spans: list[tuple[float, float]], length_s: float, warmup_s: float) -> list[float]:
+    starts = []
+    for a, b in spans:
+        t = a + warmup_s + 0.2  # margin so the smoothing window of the start state is inside
+        while t + length_s <= b - 0.05:
+            starts.append(t)
+            t += length_s
+    return starts
+
+
 def plan_segments(data: FlightData, *, length_s: float = DEFAULT_SEGMENT_S, dt_s: float = DEFAULT_DT_S,
                   hold_out_every: int = 3, warmup_s: float | None = None) -> SegmentPlan:
     """Tile the valid spans with segments; every hold_out_every-th one is held out."""
@@ -67,15 +77,12 @@ def plan_segments(data: FlightData, *, length_s: float = DEFAULT_SEGMENT_S, dt_s
         # Without external positioning the start velocities are unmeasured, but the per-segment
         # start corrections estimate them (tested as good as a model warm-up, at half the cost).
         warmup_s = 0.0
-    starts = []
-    for a, b in data.valid_s:
-        t = a + warmup_s + 0.2  # margin so the smoothing window of the start state is inside
-        while t + length_s <= b - 0.05:
-            starts.append(t)
-            t += length_s
+    starts = _segment_starts(data.valid_s, length_s, warmup_s)
     if len(starts) < 3:
+        why = why_short(data, lambda spans: len(_segment_starts(spans, length_s, warmup_s)), 3)
         raise UserError(f"{data.source}: too little usable flight for a diagnosis "
-                        f"({sum(b - a for a, b in data.valid_s):.1f} s valid; need 3 segments of {length_s:g} s)")
+                        f"({sum(b - a for a, b in data.valid_s):.1f} s valid; need 3 segments of {length_s:g} s): "
+                        f"{why}")
     idx = np.arange(len(starts))
     held = (idx % hold_out_every) == (hold_out_every - 1)
     return SegmentPlan(np.array(starts), length_s, warmup_s, dt_s, held)

@@ -259,6 +259,20 @@ def read_flight(path: str | Path, *, system: int | None = None) -> Flight:
     return flight
 
 
+def relay_mismatch(flight: Flight, thrusters: int) -> str | None:
+    """Why the log's vehicle cannot be a relay vehicle with `thrusters` relay-switched
+    thrusters (a vehicle file's), in words; None when it can be (or says nothing either way:
+    no SERVO_OUTPUT_RAW)."""
+    out, v = flight.outputs, flight.vehicle
+    if not out.samples or v is None:
+        return None
+    if not out.relays:
+        return f"the log is of {v.name} with {out.drive()}, not relays"
+    if len(out.channels) > thrusters:
+        return f"the log drives {len(out.channels)} relay outputs and the vehicle file has {thrusters} thrusters"
+    return None
+
+
 def levels_at(flight: Flight, t_s: np.ndarray) -> np.ndarray:
     """Relay levels (n, 3) in force at each time: zero-order hold of SERVO_OUTPUT_RAW."""
     if len(flight.servo) == 0:
@@ -279,7 +293,7 @@ def supply_at(flight: Flight, t_s: np.ndarray, default_V: float) -> np.ndarray:
     return out
 
 
-__all__ = ["G_DEPTH_M_S2", "Flight", "Series", "levels_at", "read_flight", "supply_at"]
+__all__ = ["G_DEPTH_M_S2", "Flight", "Series", "levels_at", "read_flight", "relay_mismatch", "supply_at"]
 
 
 def _interp(series: Series, t_s: float) -> np.ndarray:

@@ -153,6 +153,16 @@ class Outputs:
         """Whether these are ROV-LINK.md's relay outputs: servo1-3 at the three widths only."""
         return self.samples > 0 and self.relay_widths_only and set(self.channels) <= set(RELAY_CHANNELS)
 
+    def drive(self) -> str:
+        """What drives the vehicle, in a few words: 'relays on servo1-3', '8 thrusters on
+        ESCs (servo1-8 at 1300-1723 us)'."""
+        if self.relays:
+            return f"relays on {_channel_list(list(self.channels))}"
+        if self.thrusters:
+            return (f"{len(self.thrusters)} thrusters on ESCs ({_channel_list(list(self.thrusters))} at "
+                    f"{self.low_us}-{self.high_us} us)")
+        return f"outputs on {_channel_list(list(self.channels))}" if self.channels else "no outputs"
+
     def describe(self) -> str:
         if not self.samples:
             return "no SERVO_OUTPUT_RAW"
