@@ -1,36 +1,49 @@
 """Connect MAVProxy to the emulated firmware and say what it complained about.
 
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py [--seconds 20]
+    python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --forward
 
 MAVProxy is not a test dependency (with its OpenCV and VTK it is over a gigabyte), so this
 check is run by hand where it is installed (`python -m venv /tmp/mp && /tmp/mp/bin/pip install
 MAVProxy`). It starts the emulated firmware on a pty pair, runs MAVProxy headless on the other
 end for a while, and fails (exit 1) if MAVProxy reported a fence breach, a refused command,
 or did not get every parameter.
+
+--forward: MAVProxy also serves the vehicle on TCP (--out tcpin:) and UDP (--out udpin:), as
+it does for a field ROV's tether, and `hil run --connect` flies a script through each
+(tcp:HOST:PORT, then udpout:HOST:PORT); it fails if either run fails or the relays never
+switched. tests/test_link_network.py runs this when MAVPROXY names mavproxy.py.
 """
 
 from __future__ import annotations
 
 import argparse
 import re
+import socket
 import subprocess
 import sys
 import tempfile
+import time
+from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("mavproxy", help="path of mavproxy.py")
     p.add_argument("--seconds", type=float, default=20.0, help="how long MAVProxy stays connected")
+    p.add_argument("--forward", action="store_true",
+                   help="fly hil run --connect through MAVProxy's TCP and UDP outputs instead")
     args = p.parse_args(argv)
 
     from rov_hil.link.pty_pair import SimVehicle
 
     with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
+        command = [args.mavproxy, f"--master={sim.path}", "--baudrate", str(sim.baud), "--non-interactive",
+                   "--daemon"]
+        if args.forward:
+            return forward(command, Path(cwd))
         try:
-            proc = subprocess.run([args.mavproxy, f"--master={sim.path}", "--baudrate", str(sim.baud),
-                                   "--non-interactive", "--daemon"], cwd=cwd, capture_output=True, text=True,
-                                  timeout=args.seconds)
+            proc = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=args.seconds)
             out = proc.stdout + proc.stderr
         except subprocess.TimeoutExpired as exc:  # the normal end: MAVProxy runs until stopped
             out = (exc.stdout or b"").decode(errors="replace") + (exc.stderr or b"").decode(errors="replace")
@@ -45,6 +58,62 @@ def main(argv: list[str] | None = None) -> int:
     print(out.strip())
     print("---")
     print("; ".join(problems) if problems else f"OK: {got.group(0)}, no fence breach, nothing refused")
+    return 1 if problems else 0
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _serving(port: int, timeout_s: float) -> bool:
+    """Whether a TCP server takes connections on port within timeout_s (MAVProxy starts slowly)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+            return True
+        except OSError:
+            time.sleep(0.2)
+    return False
+
+
+def forward(command: list[str], cwd: Path) -> int:
+    """MAVProxy serving TCP and UDP; hil run --connect flies a script through each."""
+    from rov_hil.link.flightlog import read_flight
+
+    tcp, udp = _free_port(socket.SOCK_STREAM), _free_port(socket.SOCK_DGRAM)
+    proxy = subprocess.Popen(command + [f"--out=tcpin:127.0.0.1:{tcp}", f"--out=udpin:127.0.0.1:{udp}"], cwd=cwd,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True)
+    problems, done = [], []
+    try:
+        if not _serving(tcp, 30.0):
+            problems.append(f"MAVProxy never served TCP {tcp}")
+        for url, script in ((f"tcp:127.0.0.1:{tcp}", "turn"), (f"udpout:127.0.0.1:{udp}", "dive")):
+            tlog = cwd / f"{script}.tlog"
+            run = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "run", "--connect", url, "--script",
+                                  script, "--tlog", str(tlog), "--no-rrd", "--connect-timeout", "15"],
+                                 capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+            print(run.stdout.strip())
+            if run.returncode != 0:
+                problems.append(f"hil run --connect {url} failed: {run.stderr.strip()}")
+                continue
+            flight = read_flight(tlog)
+            if not (flight.servo.values != 0).any():
+                problems.append(f"hil run --connect {url}: the relays never switched")
+                continue
+            done.append(f"{script} flown over {url}")
+    finally:
+        proxy.terminate()
+        try:
+            out, _ = proxy.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proxy.kill()
+            out, _ = proxy.communicate()
+    print(out.strip())
+    print("---")
+    print("; ".join(problems) if problems else f"OK: {', '.join(done)} through MAVProxy")
     return 1 if problems else 0
 
 

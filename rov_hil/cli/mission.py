@@ -18,7 +18,10 @@ def register(sub) -> None:
     msub = p.add_subparsers(dest="mission_command", metavar="ACTION", required=True)
     up = msub.add_parser("upload", help="upload a mission file to the vehicle by the MAVLink mission protocol")
     up.add_argument("file", type=InputFile("mission", (".toml",)), metavar="MISSION.toml")
-    up.add_argument("--port", required=True, metavar="DEVICE", help="serial device of the board")
+    where = up.add_mutually_exclusive_group(required=True)
+    where.add_argument("--port", metavar="DEVICE", help="serial device of the board")
+    where.add_argument("--connect", metavar="URL",
+                       help="a network link: udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT (as hil run)")
     up.add_argument("--baud", type=Number(int, above=0), default=115200)
     up.add_argument("--signing-key", type=InputFile("signing key"), default=None, metavar="FILE",
                     help="key file of `hil keygen` (signed link)")
@@ -73,13 +76,20 @@ def _lawnmower(args: argparse.Namespace) -> int:
 
 def _upload(args: argparse.Namespace) -> int:
     from rov_hil.link.mission_protocol import upload_mission
+    from rov_hil.link.network import parse_endpoint
     from rov_hil.link.signing import load_key_file
     from rov_hil.link.vehicle_link import VehicleLink
 
     try:
         mission = load_mission(args.file)
         key = load_key_file(args.signing_key) if args.signing_key else None
-        with VehicleLink.open(args.port, args.baud, signing_key=key) as link:
+        if args.connect and args.baud != 115200:
+            raise UserError("--baud applies to a serial --port; a network link (--connect) has none")
+        if args.connect:
+            link = VehicleLink.connect(parse_endpoint(args.connect), signing_key=key, reconnect=False)
+        else:
+            link = VehicleLink.open(args.port, args.baud, signing_key=key)
+        with link:
             link.wait_heartbeat(args.connect_timeout)
             count = upload_mission(link, mission)
     except (MissionFileError, UserError) as exc:

@@ -1,6 +1,7 @@
 """`hil run`: fly the vehicle over its MAVLink link, the real board or the emulated firmware.
 
     hil run --port /dev/ttyACM0 [--baud 115200]     the real board
+    hil run --connect udpin:0.0.0.0:14550            over the network (udpin, udpout, tcp: ROV-LINK.md)
     hil run --sim                                    emulated firmware on a pty pair
     hil run --sim-board                              the compiled firmware on the emulated board (simavr)
     hil run --port /dev/ttyACM0 --hil                real board, simulated water
@@ -52,6 +53,9 @@ def register(sub) -> None:
                     "and show the pilot console or, headless, a status line a second.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--port", metavar="DEVICE", help="serial device of the board, e.g. /dev/ttyACM0")
+    src.add_argument("--connect", metavar="URL",
+                     help="a network link: udpin:HOST:PORT (listen), udpout:HOST:PORT (send to a router or "
+                          "MAVProxy) or tcp:HOST:PORT (e.g. MAVProxy's tcpin, mavlink-router's 5760)")
     src.add_argument("--sim", action="store_true",
                      help="start the emulated firmware on a pty pair and fly it through the same serial code")
     src.add_argument("--sim-board", action="store_true",
@@ -140,6 +144,8 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError("--speed must be positive")
     if args.speed != 1.0 and not (args.sim or args.sim_board):
         raise UserError("--speed only applies to --sim and --sim-board: a real board runs in real time")
+    if args.connect and args.baud != 115200:
+        raise UserError("--baud applies to a serial --port; a network link (--connect) has none")
     if args.eeprom is not None and not args.sim_board:
         raise UserError("--eeprom only applies to --sim-board (a real board keeps its own EEPROM)")
     if not args.connect_timeout > 0:
@@ -210,7 +216,7 @@ def _check_gamepad(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from rov_hil.link.network import parse_udp_target
+    from rov_hil.link.network import parse_endpoint, parse_udp_target
     from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.signing import load_key_file
     from rov_hil.link.vehicle_link import VehicleLink
@@ -219,6 +225,7 @@ def _run(args: argparse.Namespace) -> int:
     _check(args)
     vehicle = load_vehicle(args.vehicle)
     udp = parse_udp_target(args.udp_out) if args.udp_out else None
+    endpoint = parse_endpoint(args.connect) if args.connect else None
     key = load_key_file(args.signing_key) if args.signing_key else None
     tlog_path = _outputs(args)
 
@@ -237,10 +244,15 @@ def _run(args: argparse.Namespace) -> int:
             sim = SimBoard(baud=args.baud, speed=args.speed, vehicle=args.vehicle, seed=args.seed,
                            sensors="hil" if args.hil else "model", signing_key=key, eeprom=args.eeprom)
             path = sim.start()
+        elif endpoint is not None:
+            path = endpoint.url
         else:
             path = args.port
-        link = VehicleLink.open(path, args.baud, tlog=tlog_path, udp_out=udp, heartbeat_period_s=1.0 / args.speed,
-                                signing_key=key)
+        options = dict(tlog=tlog_path, udp_out=udp, heartbeat_period_s=1.0 / args.speed, signing_key=key)
+        if endpoint is not None:
+            link = VehicleLink.connect(endpoint, **options)
+        else:
+            link = VehicleLink.open(path, args.baud, **options)
         warning = link.udp.warning if link.udp is not None else None
         if warning:
             print(f"hil run: {warning}", file=sys.stderr, flush=True)
@@ -251,7 +263,9 @@ def _run(args: argparse.Namespace) -> int:
                 raise RunFailure(f"the {_what(sim)} exited: {sim.last_error() or 'no message'}") from None
             raise
         where = f"{_what(sim)} on {path}" if sim else path
-        print(f"hil run: vehicle {hb.mode_name} {'ARMED' if hb.armed else 'disarmed'} on {where} at {args.baud} baud; "
+        if endpoint is None:
+            where += f" at {args.baud} baud"
+        print(f"hil run: vehicle {hb.mode_name} {'ARMED' if hb.armed else 'disarmed'} on {where}; "
               f"tlog {tlog_path}" + (f"; forwarding to udp {udp[0]}:{udp[1]}" if udp else ""), flush=True)
         bridge = None
         consumer_link = link

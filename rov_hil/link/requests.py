@@ -50,14 +50,20 @@ class VehicleRequests:
             return frame.record  # type: ignore[return-value]
         st = self.parser.stats
         rx = getattr(self.port, "rx_bytes", 0)
+        network = getattr(self.port, "silence_hint", None)  # a network port (rov_hil.link.network)
         if rx and (st.frames == 0 or st.bad_bytes > rx // 2):
             what = "no valid MAVLink frame" if st.frames == 0 else f"{100 * st.bad_bytes // rx} % unreadable"
+            if network is not None:
+                raise LinkTimeout(f"only unreadable data on {self.path} ({rx} bytes, {what} in {timeout_s:g} s): "
+                                  "is it MAVLink that comes there?")
             raise LinkTimeout(
                 f"only unreadable data on {self.path} at {self.baud} baud ({rx} bytes, {what} "
                 f"in {timeout_s:g} s): wrong --baud? (ROV-LINK.md's default is 115200)")
         if st.frames:
             raise LinkTimeout(f"MAVLink on {self.path} but no vehicle heartbeat within {timeout_s:g} s "
                               f"({st.frames} frames from something else): wrong board?")
+        if network is not None:
+            raise LinkTimeout(f"no heartbeat from a vehicle on {self.path} within {timeout_s:g} s: {network()}")
         raise LinkTimeout(f"no heartbeat from a vehicle on {self.path} within {timeout_s:g} s, nothing received "
                           "(wrong board, firmware not running, or wrong --baud?)")
 
