@@ -254,7 +254,8 @@ class SetPositionTargetLocalNed:
 
 @dataclass(frozen=True)
 class OtherMessage:
-    """A valid message of the common dialect that the link has no typed record for."""
+    """A valid message of the ardupilotmega dialect (common and ArduPilot's own) that the
+    link has no typed record for."""
 
     name: str
     fields: dict = field(default_factory=dict)

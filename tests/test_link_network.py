@@ -23,7 +23,7 @@ from rov_hil.console.widgets import DepthGauge, StatusPanel
 from rov_hil.errors import UserError
 from rov_hil.link.flightlog import read_flight
 from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost
-from rov_hil.link.network import TcpPort, parse_endpoint
+from rov_hil.link.network import TcpPort, UdpInPort, parse_endpoint
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import (
     MAV_AUTOPILOT_GENERIC,
@@ -284,3 +284,48 @@ def test_hil_run_connect_flies_through_a_real_mavproxy_over_tcp_and_udp():
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
     last = out.stdout.strip().splitlines()[-1]
     assert last.startswith("OK: turn flown over tcp:127.0.0.1:") and "dive flown over udpout:127.0.0.1:" in last
+
+
+def test_udpin_talks_to_the_first_sender_and_lets_another_take_over_only_once_it_is_silent():
+    port = UdpInPort(parse_endpoint(f"udpin:127.0.0.1:{free_port()}"))
+    port.PEER_HOLD_S = 0.3
+    address = ("127.0.0.1", int(port.path.rsplit(":", 1)[1]))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as first, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as second:
+        first.bind(("127.0.0.1", 0))
+        second.bind(("127.0.0.2", 0))  # another address on this host, as another machine would be
+        for s in (first, second):
+            s.settimeout(1.0)
+        try:
+            assert port.read() == b""
+            port.write(b"lost")  # nobody heard yet: nothing to send to
+            assert port.unsent == 1
+            first.sendto(b"vehicle", address)
+            time.sleep(0.05)
+            second.sendto(b"stranger", address)
+            time.sleep(0.05)
+            assert port.read() == b"vehicle" and port.ignored == 1
+            port.write(b"command")
+            assert first.recv(100) == b"command"
+            time.sleep(0.4)  # the first has gone quiet: the next sender is the peer now
+            second.sendto(b"router", address)
+            time.sleep(0.05)
+            assert port.read() == b"router"
+            port.write(b"command")
+            assert second.recv(100) == b"command"
+        finally:
+            port.close()
+
+
+def test_udpin_on_every_interface_warns_that_the_network_can_reach_it():
+    port = UdpInPort(parse_endpoint(f"udpin:0.0.0.0:{free_port()}"))
+    try:
+        assert port.warning.startswith(f"warning: udpin:0.0.0.0:{port.path.rsplit(':', 1)[1]} takes the vehicle")
+        assert "--signing-key" in port.warning
+    finally:
+        port.close()
+    local = UdpInPort(parse_endpoint(f"udpin:127.0.0.1:{free_port()}"))
+    try:
+        assert local.warning is None
+    finally:
+        local.close()

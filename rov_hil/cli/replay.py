@@ -69,7 +69,7 @@ def _print_wear(tlog: Path, flight, vehicle) -> None:
     if len(flight.servo) < 2:
         print(f"hil replay: {tlog}: no SERVO_OUTPUT_RAW: relay wear unknown", file=sys.stderr)
         return
-    if not flight.relay_outputs:
+    if flight.other_outputs:
         print(f"{tlog}: no relays on this vehicle: no relay wear")
         return
     for line in flight_wear(flight, vehicle.relay_budget).lines():
@@ -93,16 +93,15 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     flight = read_flight(args.tlog, system=args.system)
     v = flight.vehicle
-    if args.console and v is not None and flight.outputs.samples and not flight.relay_outputs:
+    source = v.key if v is not None else None
+    # another kind of vehicle (ESC thrusters, say): recorded with its pulse widths, never as relays
+    other = OtherVehicle(v.kind, flight.outputs.channels) if v is not None and flight.other_outputs else None
+    if args.console and other is not None:
         raise UserError(f"{args.tlog}: --console shows a relay vehicle's thrusters, and this log is of {v.name} "
                         "without relays: its .rrd shows its outputs")
     out = _output(args)
     for line in flight.describe():
         print(f"{args.tlog}: {line}")
-    source = v.key if v is not None else None
-    other = None
-    if v is not None and flight.outputs.samples and not flight.relay_outputs:
-        other = OtherVehicle(v.name.split(" ", 1)[1], flight.outputs.channels)
     try:
         out, frames, poses = tlog_to_rrd(args.tlog, out, vehicle=vehicle, spawn=args.rerun_spawn, source=source,
                                          other=other)
@@ -117,5 +116,5 @@ def _run(args: argparse.Namespace) -> int:
     print(f"{args.tlog}: {frames} messages, {poses} poses -> {out}")
     _print_wear(args.tlog, flight, vehicle)
     if args.console:
-        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle, source=source or (1, 1))
+        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle, source=source)
     return 0

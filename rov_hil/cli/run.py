@@ -253,9 +253,9 @@ def _run(args: argparse.Namespace) -> int:
             link = VehicleLink.connect(endpoint, **options)
         else:
             link = VehicleLink.open(path, args.baud, **options)
-        warning = link.udp.warning if link.udp is not None else None
-        if warning:
-            print(f"hil run: {warning}", file=sys.stderr, flush=True)
+        for warning in (getattr(link.port, "warning", None), link.udp.warning if link.udp is not None else None):
+            if warning:
+                print(f"hil run: {warning}", file=sys.stderr, flush=True)
         try:
             hb = link.wait_heartbeat(args.connect_timeout)
         except UserError:

@@ -47,9 +47,10 @@ class ReplayLink:
     """A .tlog as a read-only Link, paced by its records' wall-clock stamps."""
 
     def __init__(self, tlog: str | Path, *, speed: float = 1.0, clock=time.monotonic, loop: bool = False,
-                 source: tuple[int, int] = (VEHICLE_SYSTEM, VEHICLE_COMPONENT)) -> None:
+                 source: tuple[int, int] | None = None) -> None:
         if speed <= 0:
             raise ValueError("speed must be positive")
+        source = source or (VEHICLE_SYSTEM, VEHICLE_COMPONENT)  # the vehicle's (system, component)
         self.path = Path(tlog)
         self.reading = TlogReading()
         self._entries = [e for e in read_tlog(self.path, self.reading)
@@ -146,7 +147,7 @@ _WIRE_NAMES = {
 
 
 def play_in_console(tlog: str | Path, *, speed: float = 1.0, vehicle=None,
-                    source: tuple[int, int] = (VEHICLE_SYSTEM, VEHICLE_COMPONENT)) -> int:
+                    source: tuple[int, int] | None = None) -> int:
     """Play a recorded flight of the vehicle at `source` through the console (read-only)."""
     from rov_hil.console.app import build_app
 

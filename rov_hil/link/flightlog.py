@@ -88,6 +88,12 @@ class Flight:
         """Whether the vehicle's outputs are ROV-LINK.md's relays (False without any)."""
         return self.outputs.relays
 
+    @property
+    def other_outputs(self) -> bool:
+        """Whether the vehicle's outputs are known and are not ROV-LINK.md's relays (an ArduSub
+        ROV's ESCs, say)."""
+        return bool(self.outputs.samples) and not self.outputs.relays
+
     def problems(self) -> list[str]:
         """Plain-language notes on what is missing or damaged (empty when all is well)."""
         notes = []
@@ -266,7 +272,7 @@ def relay_mismatch(flight: Flight, thrusters: int) -> str | None:
     out, v = flight.outputs, flight.vehicle
     if not out.samples or v is None:
         return None
-    if not out.relays:
+    if flight.other_outputs:
         return f"the log is of {v.name} with {out.drive()}, not relays"
     if len(out.channels) > thrusters:
         return f"the log drives {len(out.channels)} relay outputs and the vehicle file has {thrusters} thrusters"

@@ -71,13 +71,17 @@ class Sender:
         return f"{kind}, {_words('MAV_AUTOPILOT', hb.autopilot, _AUTOPILOT_WORDS)}" if self.is_autopilot else kind
 
     @property
-    def name(self) -> str:
-        """What the vehicle is called in a sentence: 'an ArduSub submarine', 'a submarine'."""
+    def kind(self) -> str:
+        """What kind of vehicle it is: 'ArduSub submarine', 'submarine', 'vehicle'."""
         hb = self.heartbeat
         if hb is not None and hb.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA and hb.type == MAV_TYPE_SUBMARINE:
-            return "an ArduSub submarine"
-        what = _words("MAV_TYPE", hb.type, _TYPE_WORDS) if hb is not None else "vehicle"
-        return f"{'an' if what[0] in 'aeiou' else 'a'} {what}"
+            return "ArduSub submarine"
+        return _words("MAV_TYPE", hb.type, _TYPE_WORDS) if hb is not None else "vehicle"
+
+    @property
+    def name(self) -> str:
+        """The vehicle in a sentence: 'an ArduSub submarine', 'a submarine'."""
+        return f"{'an' if self.kind[0] in 'AEIOUaeiou' else 'a'} {self.kind}"
 
 
 @dataclass

@@ -4,8 +4,8 @@ Ethernet tether, often through mavlink-router or MAVProxy), and the UDP forward 
 
 `hil run --connect URL` takes the words of MAVProxy and mavlink-router:
 
-    udpin:HOST:PORT    listen on HOST:PORT; answer whoever sent the last datagram
-                       (the vehicle, or a router that sends to this machine)
+    udpin:HOST:PORT    listen on HOST:PORT and talk to the first sender heard (the
+                       vehicle, or a router that sends to this machine)
     udpout:HOST:PORT   send to HOST:PORT (a router's or MAVProxy's UDP server) and hear
                        what comes back from there
     tcp:HOST:PORT      connect to a TCP server (MAVProxy's tcpin, mavlink-router's 5760)
@@ -92,33 +92,51 @@ class _SocketPort:
         self.tx_bytes = 0
         self.send_errors = 0
 
-    @property
-    def is_open(self) -> bool:
-        return self._sock.fileno() >= 0
-
     def fileno(self) -> int:
         return self._sock.fileno()
-
-    def wait_readable(self, timeout_s: float) -> bool:
-        try:
-            ready, _, _ = select.select([self._sock], [], [], max(timeout_s, 0.0))
-        except (OSError, ValueError):
-            return False
-        return bool(ready)
 
     def close(self) -> None:
         self._sock.close()
 
-    def __enter__(self):
-        return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+class _UdpPort(_SocketPort):
+    """What the UDP ports share: reading every datagram waiting, never blocking."""
+
+    def __init__(self, ep: Endpoint, sock: socket.socket) -> None:
+        sock.setblocking(False)
+        super().__init__(ep, sock)
+        self.refused = 0  # ICMP port unreachable: nothing listens where we sent
+
+    def _receive(self) -> bytes:
+        raise NotImplementedError
+
+    def read(self, max_bytes: int = 65536) -> bytes:
+        chunks, size = [], 0
+        while size < max_bytes:
+            try:
+                data = self._receive()
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:  # from an earlier send: not the link's end
+                self.refused += 1
+                break
+            except OSError:
+                self.send_errors += 1
+                break
+            chunks.append(data)
+            size += len(data)
+        self.rx_bytes += size
+        return b"".join(chunks)
 
 
-class UdpInPort(_SocketPort):
-    """udpin: a UDP socket bound to HOST:PORT. What arrives is read whoever sent it; what is
-    written goes to the sender of the last datagram (nothing is sent before one arrives)."""
+class UdpInPort(_UdpPort):
+    """udpin: a UDP socket bound to HOST:PORT, talking to one peer: the first sender heard.
+    What is written goes to it (nothing is sent before anyone is heard). Datagrams from
+    anyone else are dropped while the peer keeps sending; one silent for PEER_HOLD_S is
+    replaced by the next sender (the vehicle came back on another address, or a router
+    restarted). So a second sender on the port cannot take the link over, nor be mixed in."""
+
+    PEER_HOLD_S = 2.0
 
     def __init__(self, ep: Endpoint) -> None:
         address = _address(ep)
@@ -128,25 +146,30 @@ class UdpInPort(_SocketPort):
         except OSError as exc:
             sock.close()
             raise _bind_error(ep, exc) from None
-        sock.setblocking(False)
         super().__init__(ep, sock)
+        self.loopback = ipaddress.ip_address(address[0]).is_loopback
         self.peer: tuple[str, int] | None = None
+        self._peer_heard_at = 0.0
         self.unsent = 0  # frames written before anyone was heard
+        self.ignored = 0  # datagrams from others while the peer was live
 
-    def read(self, max_bytes: int = 65536) -> bytes:
-        chunks = []
-        while sum(map(len, chunks)) < max_bytes:
-            try:
-                data, self.peer = self._sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:  # an ICMP error from an earlier send: not the link's end
-                self.send_errors += 1
-                break
-            chunks.append(data)
-        out = b"".join(chunks)
-        self.rx_bytes += len(out)
-        return out
+    @property
+    def warning(self) -> str | None:
+        """One line for the user when the port can be reached from the network, else None."""
+        if self.loopback:
+            return None
+        return (f"warning: {self.path} takes the vehicle from the first machine that sends there; "
+                "set --signing-key so that no one else can pose as it")
+
+    def _receive(self) -> bytes:
+        while True:
+            data, sender = self._sock.recvfrom(65535)
+            now = time.monotonic()
+            if sender != self.peer and self.peer is not None and now - self._peer_heard_at < self.PEER_HOLD_S:
+                self.ignored += 1
+                continue
+            self.peer, self._peer_heard_at = sender, now
+            return data
 
     def write(self, data: bytes) -> None:
         if self.peer is None:
@@ -163,7 +186,7 @@ class UdpInPort(_SocketPort):
                 "sending to this machine and port?")
 
 
-class UdpOutPort(_SocketPort):
+class UdpOutPort(_UdpPort):
     """udpout: a UDP socket connected to HOST:PORT: writes go there, and only datagrams from
     there are read (the kernel drops the rest)."""
 
@@ -175,26 +198,10 @@ class UdpOutPort(_SocketPort):
         except OSError as exc:
             sock.close()
             raise UserError(f"{ep.url}: cannot reach {address[0]}:{ep.port}: {exc.strerror or exc}") from None
-        sock.setblocking(False)
         super().__init__(ep, sock)
-        self.refused = 0  # ICMP port unreachable: nothing listens at HOST:PORT
 
-    def read(self, max_bytes: int = 65536) -> bytes:
-        chunks = []
-        while sum(map(len, chunks)) < max_bytes:
-            try:
-                chunks.append(self._sock.recv(65535))
-            except (BlockingIOError, InterruptedError):
-                break
-            except ConnectionRefusedError:
-                self.refused += 1
-                break
-            except OSError:
-                self.send_errors += 1
-                break
-        out = b"".join(chunks)
-        self.rx_bytes += len(out)
-        return out
+    def _receive(self) -> bytes:
+        return self._sock.recv(65535)
 
     def write(self, data: bytes) -> None:
         try:

@@ -242,11 +242,11 @@ def read_tlog(path: str | Path, reading: TlogReading | None = None) -> Iterator[
 
 
 def _whole(data: bytes, end: int, t_usec: int) -> bool:
-    """Whether a frame ending at `end` is followed by the end of the log or by the start of
-    another record (a magic byte behind a stamp near this one's)."""
-    if end == len(data):
-        return True
-    if end + 9 > len(data) or data[end + 8] not in _MAGICS:
+    """Whether a frame ending at `end` is followed by the end of the log (or a cut last record)
+    or by the start of another record (a magic byte behind a stamp near this one's)."""
+    if len(data) - end < _HEAD:
+        return True  # the end of the log, or a cut last record behind it
+    if data[end + 8] not in _MAGICS:
         return False
     return abs(_stamp(data, end) - t_usec) <= MAX_STAMP_JUMP_USEC
 
