@@ -123,8 +123,9 @@ class Flight:
         if v is None:
             lines.append(f"no vehicle found ({self.pick.reason})")
             return lines
-        line = (f"the vehicle: {v.system}/{v.component}, {v.name} ({self.pick.reason}); "
-                f"outputs: {self.outputs.describe()}")
+        # A vehicle on ROV-LINK.md's relays is this project's kind, whatever autopilot it names.
+        who = f"a {v.type_words} on relays" if self.relay_outputs else v.name
+        line = f"the vehicle: {v.system}/{v.component}, {who} ({self.pick.reason}); outputs: {self.outputs.describe()}"
         if self.pick.others:
             line += f"; other vehicles: system {', '.join(map(str, self.pick.others))} (choose with --system N)"
         lines.append(line)

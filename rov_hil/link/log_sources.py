@@ -71,12 +71,18 @@ class Sender:
         return f"{kind}, {_words('MAV_AUTOPILOT', hb.autopilot, _AUTOPILOT_WORDS)}" if self.is_autopilot else kind
 
     @property
+    def type_words(self) -> str:
+        """Its MAV_TYPE in words: 'submarine', 'ground station', 'vehicle' without a heartbeat."""
+        return _words("MAV_TYPE", self.heartbeat.type, _TYPE_WORDS) if self.heartbeat is not None else "vehicle"
+
+    @property
     def kind(self) -> str:
-        """What kind of vehicle it is: 'ArduSub submarine', 'submarine', 'vehicle'."""
+        """What kind of vehicle its HEARTBEAT says it is: 'ArduSub submarine' (ArduPilot's
+        submarine), else its type: 'submarine'."""
         hb = self.heartbeat
         if hb is not None and hb.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA and hb.type == MAV_TYPE_SUBMARINE:
             return "ArduSub submarine"
-        return _words("MAV_TYPE", hb.type, _TYPE_WORDS) if hb is not None else "vehicle"
+        return self.type_words
 
     @property
     def name(self) -> str:
