@@ -59,9 +59,9 @@ def _run(args: argparse.Namespace) -> int:
     from rov_hil.link.flightlog import flight_wear, read_flight
 
     flight = read_flight(args.flight, system=args.system)  # once: the diagnosis and the wear both read it
-    if flight.pick.others:
-        print(f"hil diagnose: {args.flight}: {flight.describe()[-1]}", file=sys.stderr)
     d = diagnose(args.flight, vehicle, opts, flight=flight)
+    if flight.pick.others:  # the log holds several vehicles: say which one was diagnosed
+        print(f"hil diagnose: {args.flight}: {flight.describe()[-1]}", file=sys.stderr)
     for note in d.data.notes:
         print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)
     wear = flight_wear(flight, vehicle.relay_budget) if len(flight.servo) >= 2 else None
