@@ -53,15 +53,15 @@ def register(sub) -> None:
                     "and show the pilot console or, headless, a status line a second.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--port", metavar="DEVICE", help="serial device of the board, e.g. /dev/ttyACM0")
-    src.add_argument("--connect", metavar="URL",
-                     help="a network link: udpin:HOST:PORT (listen), udpout:HOST:PORT (send to a router or "
-                          "MAVProxy) or tcp:HOST:PORT (e.g. MAVProxy's tcpin, mavlink-router's 5760)")
     src.add_argument("--sim", action="store_true",
                      help="start the emulated firmware on a pty pair and fly it through the same serial code")
     src.add_argument("--sim-board", action="store_true",
                      help="run the compiled firmware (firmware/build/rov.elf) on the emulated Arduino Mega (simavr), "
                           "its sensors fed from the model (or, with --hil, by HIL_SENSOR), and fly it through the "
                           "same serial code")
+    src.add_argument("--connect", metavar="URL",
+                     help="a network link: udpin:HOST:PORT (listen), udpout:HOST:PORT (send to a router or "
+                          "MAVProxy) or tcp:HOST:PORT (e.g. MAVProxy's tcpin, mavlink-router's 5760)")
     p.add_argument("--baud", type=Number(int, above=0), default=115200, help="baud rate (default 115200)")
     p.add_argument("--headless", action="store_true", help="status lines instead of the console")
     p.add_argument("--duration", type=Number(float, above=0, unit="s"), default=None, metavar="S",
