@@ -43,7 +43,6 @@ class Stream:
     """How one message stream of the flight bounds the valid spans: its pauses."""
 
     name: str
-    samples: int
     median_step_s: float
     holes: list[tuple[float, float]]  # its pauses longer than MAX_PAUSE_S[name]
 
@@ -215,7 +214,7 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
             timed.append(("LOCAL_POSITION_NED", pos.t_s))
         for name, t in timed:
             step = float(np.median(np.diff(t))) if len(t) > 1 else float("inf")
-            streams.append(Stream(name, len(t), step, _gaps(t, MAX_PAUSE_S[name])))
+            streams.append(Stream(name, step, _gaps(t, MAX_PAUSE_S[name])))
         holes = [h for stream in streams for h in stream.holes] + list(flight.gaps)
         holes += [(t - 1.0, t) for t in flight.clock_resets_s]
         spans = _subtract(spans, holes)

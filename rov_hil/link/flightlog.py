@@ -9,12 +9,13 @@ and what was read, who sent it and what the vehicle is are said in describe().
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rov_hil.link.log_sources import Outputs, Sender, VehiclePick, outputs_of, pick_vehicle
+from rov_hil.link.log_sources import NO_OUTPUT_US, Outputs, Sender, VehiclePick, outputs_of, pick_vehicle
 from rov_hil.link.tlog import TlogReading, read_tlog
 from rov_hil.telemetry import (
     G_DEPTH_M_S2,
@@ -167,6 +168,7 @@ class _Rows:
         self.arm: list = []
         self.texts: list[tuple[float, int, str]] = []
         self.commands = 0  # MANUAL_CONTROL and COMMAND_LONG: what a ground station sends
+        self.widths = [Counter() for _ in range(SERVO_CHANNELS)]  # per channel: pulse width -> times seen
         self.servo_functions: dict[int, int] = {}  # ArduPilot's SERVOn_FUNCTION, where logged
 
     def add(self, rec) -> None:
@@ -193,8 +195,10 @@ class _Rows:
             if clock.last_raw_s is not None:
                 raw_s += round((clock.last_raw_s - raw_s) / USEC32_WRAP_S) * USEC32_WRAP_S
             t = self.last_t = clock(raw_s)
-            widths = tuple(rec.servo_us[:SERVO_CHANNELS]) + (0,) * (SERVO_CHANNELS - len(rec.servo_us))
-            self.srv.append((t, *rec.levels, *widths))
+            self.srv.append((t, *rec.levels))
+            for counts, width in zip(self.widths, rec.servo_us):
+                if width not in NO_OUTPUT_US:
+                    counts[width] += 1
         elif isinstance(rec, SysStatus):
             self.sup.append((self.last_t, rec.voltage_V))
         elif isinstance(rec, Heartbeat):
@@ -240,7 +244,7 @@ def read_flight(path: str | Path, *, system: int | None = None) -> Flight:
         rows[key].add(rec)
     pick = pick_vehicle(senders, system, str(path))
     mine = rows[pick.vehicle.key] if pick.vehicle is not None else _Rows()
-    srv = _series(mine.srv, ("port", "starboard", "vertical") + tuple(f"servo{i}" for i in range(1, 17)))
+    servo = _series(mine.srv, ("port", "starboard", "vertical"))
     attitude = _series(mine.att, ("roll", "pitch", "yaw", "p", "q", "r"))
     flight = Flight(
         source=str(path),
@@ -248,7 +252,7 @@ def read_flight(path: str | Path, *, system: int | None = None) -> Flight:
         imu=_series(mine.imu, ("ax", "ay", "az", "gx", "gy", "gz")),
         depth=_series(mine.dep, ("depth_m",)),
         position=_series(mine.pos, ("x", "y", "z", "vx", "vy", "vz")) if mine.pos else None,
-        servo=Series(srv.t_s, srv.values[:, :3], srv.names[:3]),
+        servo=servo,
         supply=_series(mine.sup, ("voltage_V",)),
         armed=_series(mine.arm, ("armed", "custom_mode")),
         status_texts=mine.texts,
@@ -256,7 +260,7 @@ def read_flight(path: str | Path, *, system: int | None = None) -> Flight:
         reading=reading,
         clock_resets_s=mine.clock.resets,
         pick=pick,
-        outputs=outputs_of(srv.t_s, srv.values[:, 3:].astype(int), mine.servo_functions),
+        outputs=outputs_of(servo.t_s, mine.widths, mine.servo_functions),
     )
     if len(attitude) > 2:
         dt = np.diff(attitude.t_s)

@@ -15,6 +15,7 @@ Heavy), beside lights and camera tilt that hold one width.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,7 +27,7 @@ from rov_hil.telemetry import MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS, Heartbeat
 
 RELAY_WIDTHS_US = frozenset(level_to_servo_us(level) for level in (-1, 0, 1))
 RELAY_CHANNELS = (1, 2, 3)  # servo1 port, servo2 starboard, servo3 vertical (ROV-LINK.md)
-NO_OUTPUT_US = (0, 65535)  # what a channel with nothing on it reports
+NO_OUTPUT_US = frozenset((0, 65535))  # what a channel with nothing on it reports
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_TYPE_SUBMARINE = 12
 
@@ -197,33 +198,26 @@ class Outputs:
 MOTOR_FUNCTIONS = frozenset(range(33, 41)) | frozenset(range(82, 86))
 
 
-def outputs_of(t_s: np.ndarray, widths_us: np.ndarray, functions: dict[int, int] | None = None) -> Outputs:
-    """Outputs from SERVO_OUTPUT_RAW samples: times (n,) and widths (n, 16). functions: the
-    vehicle's SERVOn_FUNCTION parameters where the log holds them (ArduPilot's motors are
-    33-40 and 82-85); without them, the moving channels that rest at the 1500 us neutral
-    are taken for thrusters (reversible ESCs rest there; lights rest at 1100)."""
+def outputs_of(t_s: np.ndarray, widths: list[Counter], functions: dict[int, int] | None = None) -> Outputs:
+    """Outputs from SERVO_OUTPUT_RAW: the sample times (n,) and, per channel (servo1 first),
+    how often each pulse width came. functions: the vehicle's SERVOn_FUNCTION parameters
+    where the log holds them (ArduPilot's motors are 33-40 and 82-85); without them, the
+    moving channels that rest at the 1500 us neutral (their commonest width) are taken for
+    thrusters: reversible ESCs rest there, lights rest at 1100."""
     n = len(t_s)
     if n == 0:
         return Outputs(0, 0.0)
     rate = (n - 1) / float(t_s[-1] - t_s[0]) if n > 1 and t_s[-1] > t_s[0] else 0.0
-    moving, held, live = [], [], {}
-    for c in range(1, widths_us.shape[1] + 1):
-        col = widths_us[:, c - 1]
-        col = col[~np.isin(col, NO_OUTPUT_US)]
-        if len(col) == 0:
-            continue
-        live[c] = col
-        if np.all(col == col[0]):
-            held.append((c, int(col[0])))
-        else:
-            moving.append(c)
-    relay_only = bool(live) and all(np.isin(v, list(RELAY_WIDTHS_US)).all() for v in live.values())
+    live = {c: counts for c, counts in enumerate(widths, start=1) if counts}
+    held = tuple((c, next(iter(counts))) for c, counts in live.items() if len(counts) == 1)
+    moving = tuple(c for c, counts in live.items() if len(counts) > 1)
+    relay_only = bool(live) and all(set(counts) <= RELAY_WIDTHS_US for counts in live.values())
     if functions:
         thrusters, by = [c for c in live if functions.get(c) in MOTOR_FUNCTIONS], "SERVOn_FUNCTION"
     else:
         neutral = level_to_servo_us(0)
-        thrusters = [c for c in moving if np.median(live[c]) == neutral]
+        thrusters = [c for c in moving if live[c].most_common(1)[0][0] == neutral]
         by = f"their {neutral} us neutral"
-    widths = np.concatenate([live[c] for c in thrusters]) if thrusters else np.zeros(1, dtype=int)
-    return Outputs(n, rate, tuple(moving), tuple(held), tuple(thrusters), by,
-                   int(widths.min()), int(widths.max()), relay_only)
+    seen = [w for c in thrusters for w in live[c]]
+    return Outputs(n, rate, moving, held, tuple(thrusters), by, min(seen, default=0), max(seen, default=0),
+                   relay_only)
