@@ -79,7 +79,7 @@ class Engine:
     """`with Engine(scheduler=None, workers=None) as eng: eng.run(fn, tasks, on_done)`."""
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None, *,
-                 stream=None, connect_timeout_s: float = 20.0) -> None:
+                 stream=None, connect_timeout_s: float = 20.0, command: str = "hil campaign") -> None:
         if workers is not None and workers < 1:
             raise UserError("--workers must be at least 1")
         if scheduler is not None and workers is not None:
@@ -88,6 +88,7 @@ class Engine:
         self.workers = workers or os.cpu_count() or 1
         self.stream = stream or sys.stderr
         self.connect_timeout_s = connect_timeout_s
+        self.command = command  # who the engine's lines speak for
         self.cluster = None
         self.client = None
 
@@ -95,7 +96,7 @@ class Engine:
         try:
             from distributed import Client, LocalCluster
         except ImportError:  # pragma: no cover - a dependency of the project
-            raise UserError("hil campaign needs dask.distributed: pip install 'dask[distributed]'") from None
+            raise UserError(f"{self.command} needs dask.distributed: pip install 'dask[distributed]'") from None
         # Dask's own INFO logging would bury the progress bar; its warnings still show.
         for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker"):
             logging.getLogger(name).setLevel(logging.ERROR)
@@ -115,8 +116,8 @@ class Engine:
             n = len(self.client.scheduler_info().get("workers", {}))
             where = f"scheduler {address}: {n} worker{'s' if n != 1 else ''}"
             if n == 0:
-                print("hil campaign: the scheduler has no workers yet; tasks wait until one joins", file=self.stream)
-        print(f"hil campaign: {where}; {dashboard_note(self.client.dashboard_link)}", file=self.stream)
+                print(f"{self.command}: the scheduler has no workers yet; tasks wait until one joins", file=self.stream)
+        print(f"{self.command}: {where}; {dashboard_note(self.client.dashboard_link)}", file=self.stream)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -130,8 +131,9 @@ class Engine:
         return len(self.client.scheduler_info().get("workers", {})) if self.client else 0
 
     def run(self, fn: Callable, tasks: Iterable[Task], on_done: Callable[[Outcome], None], *,
-            label: str = "campaign", key_prefix: str = "hil") -> list[Outcome]:
-        """Submit every task, hand each outcome to on_done as soon as it arrives."""
+            label: str = "campaign", key_prefix: str = "hil", progress: bool = True) -> list[Outcome]:
+        """Submit every task, hand each outcome to on_done as soon as it arrives (progress=False:
+        the caller draws its own bar, e.g. one over many runs)."""
         from distributed import as_completed
 
         tasks = list(tasks)
@@ -144,7 +146,9 @@ class Engine:
             futures[f.key] = (f, t)
         outcomes: list[Outcome] = []
         try:
-            with Progress(label, len(tasks)) as bar:
+            bar = Progress(label, len(tasks))
+            bar.enabled = bar.enabled and progress
+            with bar:
                 for fut in as_completed([f for f, _ in futures.values()]):
                     task = futures[fut.key][1]
                     try:

@@ -176,8 +176,11 @@ def fly_manoeuvre(
     autopilot_params: AutopilotParams | None = None,
     relay_cycle_s: float | None = None,
     relay_mode: str = "synchronous",
+    stop_when_done: bool = False,
 ) -> ManoeuvreResult:
-    """Fly a named manoeuvre and measure it; ValueError lists the names when unknown."""
+    """Fly a named manoeuvre and measure it; ValueError lists the names when unknown.
+    stop_when_done: a survey ends 2 s after its last lane (the metrics stop there anyway;
+    what follows is station keeping), not at 240 s."""
     if name not in MANOEUVRES:
         raise ValueError(f"unknown manoeuvre '{name}'; choose one of: {', '.join(MANOEUVRES)}")
     v = with_current(vehicle, current_north_m_s, current_east_m_s)
@@ -292,7 +295,14 @@ def fly_manoeuvre(
         ap = Autopilot(_params(autopilot_params, v))
         ap.set_mission(mission)
         ctrl = OnboardController(ap, "AUTO")
-        fly(v, None, 240.0, out, controller=ctrl, mode="AUTO", state0=start, **common)
+        finished_at: list[float] = []
+
+        def done(t: float) -> bool:
+            if ap.guidance.finished and not finished_at:
+                finished_at.append(t)
+            return stop_when_done and bool(finished_at) and t >= finished_at[0] + 2.0
+
+        fly(v, None, 240.0, out, controller=ctrl, mode="AUTO", state0=start, stop=done, **common)
         tr = rec.track
         xte, depth_err, legs_t = survey_errors(tr, mission)
         done_t = float(legs_t[-1]) if ap.guidance.finished else float("inf")

@@ -90,6 +90,7 @@ def fly(
     relay_mode: str = "synchronous",
     level_changes: Sequence[tuple[float, tuple[int, ...]]] | None = None,
     relays_at_start: tuple[Sequence[int], Sequence[int], Sequence[float | None]] | None = None,
+    stop: Callable[[float], bool] | None = None,
 ) -> int:
     """Fly for duration_s and write `out` (None: nothing written); return what was written:
     records of a .tlog, rows of a .csv (without `out`: the records the vehicle would report).
@@ -101,6 +102,7 @@ def fly(
     at exactly its time (the contacts follow the switch delay later, inside a step if that
     is where it falls, and SERVO_OUTPUT_RAW carries the same stamp); `relays_at_start`
     (contacts, levels, commanded_s) starts between a command and its contacts.
+    `stop(t)`, asked at every 50 Hz tick, ends the flight early when it returns True.
     """
     sim = Simulator(vehicle, state=state0 if state0 is not None else initial_state((0.0, 0.0, 1.0)),
                     relay_cycle_s=relay_cycle_s, relay_mode=relay_mode)
@@ -155,6 +157,8 @@ def fly(
                 last_levels = levels
                 if observer is not None and tick:
                     observer(sim)
+                if stop is not None and tick and stop(t):
+                    break
                 while next_change < len(changes) and changes[next_change][0] < t + sim.dt_s:
                     at, wanted = changes[next_change]
                     next_change += 1

@@ -1,0 +1,100 @@
+"""The flights a candidate is judged on, and the evaluator that hands them to the engine.
+
+Each task is a named manoeuvre of `hil sim` (rov_hil.sim.manoeuvres), flown through the
+onboard autopilot on the vehicle's own noisy sensors, measured on the true track: the
+tracking figure the issue's bars use, and the relay operations over the measured stretch.
+
+The evaluator is the one seam between the search and the simulator. `ScalarEvaluator` flies
+one vehicle per engine task through the scalar Simulator (about 1 s of CPU per flight:
+bench/RESULTS.md, `hil tune`); a batch evaluator would hand the engine one task per draw
+with every candidate of a generation as one batch of vehicles, and return the same records.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+
+from rov_hil.campaign.engine import Task
+from rov_hil.model import Vehicle
+from rov_hil.tune.draws import Draw
+from rov_hil.tune.space import flight_settings
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    manoeuvre: str
+    metric: str  # the tracking figure (a metric of the manoeuvre)
+    unit: str
+    words: str
+
+
+TASKS: dict[str, TaskSpec] = {
+    "survey": TaskSpec("survey", "cross-track RMSE", "m", "lawnmower survey (AUTO), cross-track RMSE"),
+    "heading_hold": TaskSpec("heading_hold", "heading RMSE", "deg",
+                             "heading hold (STABILIZE at half demand), heading RMSE after 20 s"),
+    "depth_hold": TaskSpec("depth_hold", "depth RMSE", "m", "depth hold (ALT_HOLD) 1 m to 2 m, depth RMSE after 30 s"),
+}
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """One flight's figures: tracking in the task's unit, relay operations per minute (all six
+    relays), the budget's use (the busiest relay's rate over its allowed rate: above 1 the
+    relays wear out before the vehicle file's target life), and whether the task ended."""
+
+    tracking: float
+    ops_per_min: float
+    budget_use: float
+    busiest_relay: str
+    finished: bool
+    cpu_s: float = 0.0
+
+    def as_json(self) -> dict:
+        return asdict(self)
+
+
+def fly_task(task: str, vehicle: Vehicle, values: Mapping[str, float], draw: Draw) -> FlightResult:
+    """Fly one task with the parameter values in one draw's conditions."""
+    import math
+    import time
+
+    from rov_hil.sim.manoeuvres import fly_manoeuvre
+
+    cpu0 = time.process_time()
+    spec = TASKS[task]
+    params, cycle = flight_settings(values, vehicle)
+    r = fly_manoeuvre(spec.manoeuvre, draw.vehicle(vehicle), seed=draw.seed, current_north_m_s=draw.current_north_m_s,
+                      current_east_m_s=draw.current_east_m_s, autopilot_params=params, relay_cycle_s=cycle,
+                      stop_when_done=True)
+    wear = r.wear
+    budget = wear.budget
+    use = max(wear.per_min(n) / budget.allowed_per_min(n) for n in wear.ops)
+    busiest = max(wear.ops, key=lambda n: wear.per_min(n) / budget.allowed_per_min(n))
+    finished = not r.notes  # a survey that did not end within 240 s says so
+    tracking = r.metric(spec.metric)
+    return FlightResult(tracking if math.isfinite(tracking) else math.inf, wear.per_min(), use, busiest,
+                        finished, time.process_time() - cpu0)
+
+
+def _fly_job(task: str, vehicle: Vehicle, values: dict[str, float], draw: Draw) -> dict:
+    """The engine's unit of work (a top-level function: Dask pickles it by name)."""
+    return fly_task(task, vehicle, values, draw).as_json()
+
+
+class ScalarEvaluator:
+    """One flight per engine task, on the scalar Simulator."""
+
+    name = "scalar Simulator, one flight per task"
+
+    def jobs(self, task: str, vehicle: Vehicle,
+             pairs: Sequence[tuple[str, str, dict[str, float], Draw]]) -> tuple[object, list[Task]]:
+        """The engine's function and tasks for (candidate key, draw tag, values, draw) pairs."""
+        return _fly_job, [Task(f"{key}|{tag}", (task, vehicle, values, draw), f"{task} {key} {tag}")
+                          for key, tag, values, draw in pairs]
+
+    @staticmethod
+    def results(outcome) -> list[tuple[str, str, FlightResult]]:
+        """(candidate key, draw tag, result) from one engine outcome."""
+        key, _, tag = outcome.task.id.rpartition("|")
+        return [(key, tag, FlightResult(**outcome.value))]
