@@ -32,6 +32,7 @@ COMMAND_MODULES = (
     "rov_hil.cli.vehicle",
     "rov_hil.cli.diagnose",
     "rov_hil.cli.campaign",
+    "rov_hil.cli.tune",
 )
 
 

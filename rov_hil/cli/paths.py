@@ -4,6 +4,7 @@ A command declares each file argument with a type from here, so that argparse ch
 the CLI contract test (tests/test_cli_contract.py) knows what it is:
 
     p.add_argument("--vehicle", type=InputFile("vehicle"))
+    p.add_argument("--diagnosis", type=InputFolder("diagnosis folder", "report.json"))
     p.add_argument("--out", type=OutputFile("flight log", (".tlog", ".csv")))
     p.add_argument("--duration", type=Number(float, above=0))
 
@@ -247,6 +248,34 @@ class InputFile:
 
     def __repr__(self) -> str:
         return f"InputFile({self.kind!r})"
+
+
+class InputFolder(InputFile):
+    """argparse type of an input folder that holds a named file (a diagnosis folder and its
+    report.json): the folder exists, is a folder, and the file in it is readable and not empty."""
+
+    def __init__(self, kind: str, holds: str) -> None:
+        super().__init__(kind)
+        self.holds = holds
+
+    def __call__(self, text: str) -> InputPath:
+        p = Path(text)
+        if text == "":
+            raise argparse.ArgumentTypeError(f"an empty name is not a {self.kind}")
+        if not p.exists():
+            raise argparse.ArgumentTypeError(f"{p}: no such {self.kind}")
+        if not p.is_dir():
+            raise argparse.ArgumentTypeError(f"{p}: is a file, not a {self.kind} (a folder holding {self.holds})")
+        try:
+            check_input(p / self.holds, kind=f"{self.kind}'s {self.holds}")
+        except UserError as exc:
+            raise argparse.ArgumentTypeError(f"{p}: not a {self.kind} ({exc})") from None
+        out = InputPath(p)
+        out.kind = self.kind
+        return out
+
+    def __repr__(self) -> str:
+        return f"InputFolder({self.kind!r}, {self.holds!r})"
 
 
 class OutputFile:

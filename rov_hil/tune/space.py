@@ -116,18 +116,20 @@ def defaults(vehicle: Vehicle, names: Sequence[str] | None = None) -> dict[str, 
     return {n: float(float32(t[n].default)) for n in (names if names is not None else flyable())}
 
 
-def check_values(values: Mapping[str, float], vehicle: Vehicle, *, source: str) -> None:
-    """A one-line UserError for a name a simulated flight cannot apply or a value outside
-    the table's bounds (what the vehicle would refuse)."""
+def check_values(values: Mapping[str, float], vehicle: Vehicle, *, source: str, over_link: bool = False) -> None:
+    """A one-line UserError for a name that cannot be applied (a simulated flight applies
+    the autopilot's parameters and the relay cycle; over a link, any of the table's) or a
+    value outside the table's bounds (what the vehicle would refuse)."""
     t = table(vehicle)
+    allowed = tuple(t) if over_link else flyable()
     for name, value in values.items():
-        if name not in flyable():
+        if name not in allowed:
             import difflib
 
-            close = difflib.get_close_matches(name, flyable(), n=1)
+            close = difflib.get_close_matches(name, allowed, n=1)
             hint = f" (did you mean {close[0]}?)" if close else ""
-            raise UserError(f"{source}: {name} is not an autopilot parameter a flight can apply{hint}; "
-                            f"the file may set {', '.join(flyable())}")
+            what = "a parameter of this vehicle" if over_link else "an autopilot parameter a simulated flight applies"
+            raise UserError(f"{source}: {name} is not {what}{hint}")
         reason = t[name].check(value)
         if reason is not None:
             raise UserError(f"{source}: {reason}")

@@ -1,0 +1,160 @@
+"""`hil tune`: search the onboard autopilot's parameters on the vehicle's model, write them
+as a parameter file MAVProxy loads, report, and (with --upload) set them on the vehicle.
+
+    hil tune VEHICLE.toml --task survey|heading_hold|depth_hold|all --out tuned.params
+        [--diagnosis DIR] [--current-max 0.15] [--draws 4] [--generations 6] [--start FILE]
+        [--scheduler ADDRESS | --workers N] [--resume] [--upload --port DEVICE]
+
+The library does the work (rov_hil.tune.workflow); this module turns the arguments into one
+frozen config, refuses options that do not apply, and prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from rov_hil.cli.paths import InputFile, InputFolder, Name, Number, OutputFile, check_output, os_errors
+from rov_hil.errors import UserError
+
+TASK_CHOICES = ("survey", "heading_hold", "depth_hold", "all")  # rov_hil.tune.space.TASK_CHOICES
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """Everything `hil tune` was asked, checked; the search's part goes to run_tune as keywords."""
+
+    vehicle_file: Path
+    task: str
+    out: Path
+    diagnosis: Path | None
+    start: Path | None
+    current_max_m_s: float
+    draws: int
+    check_draws: int
+    generations: int
+    population: int | None
+    seed: int
+    tolerance: float
+    scheduler: str | None
+    workers: int | None
+    resume: bool
+    qgc: Path | None
+    upload: bool
+    port: str | None
+    baud: int
+    connect_timeout_s: float
+
+    @classmethod
+    def from_args(cls, a: argparse.Namespace) -> TuneConfig:
+        if a.port is not None and not a.upload:
+            raise UserError("--port says where to --upload; without --upload nothing is sent")
+        if a.upload and a.port is None:
+            raise UserError("--upload needs the vehicle's serial device: --port DEVICE")
+        if a.scheduler is not None and a.workers is not None:
+            raise UserError("--workers sizes the local cluster; an existing cluster (--scheduler) has its own")
+        return cls(a.vehicle, a.task, a.out, a.diagnosis, a.start, a.current_max, a.draws, a.check_draws,
+                   a.generations, a.population, a.seed, a.tolerance, a.scheduler, a.workers, a.resume, a.qgc,
+                   a.upload, a.port, a.baud, a.connect_timeout)
+
+    def search_keywords(self) -> dict:
+        kw = asdict(self)
+        for k in ("upload", "port", "baud", "connect_timeout_s"):
+            kw.pop(k)
+        return kw
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "tune", help="search the onboard autopilot's parameters on the vehicle's model; write a parameter file",
+        description="Tune the onboard autopilot (heading PD, depth PID, LOS look-ahead, steering and relay cycles, "
+                    "timed-steering gaps) for the tasks, on the vehicle file's model, under its relay budget, robust "
+                    "over currents, sensor noise and a diagnosis's uncertainty. Writes a parameter file MAVProxy's "
+                    "`param load` reads and a report beside it (docs/TUNE.md).")
+    p.add_argument("vehicle", type=InputFile("vehicle"), metavar="VEHICLE.toml",
+                   help="the vehicle file (e.g. the vehicle.toml `hil diagnose` wrote)")
+    p.add_argument("--task", required=True, type=Name("task", TASK_CHOICES), metavar="TASK",
+                   help="survey, heading_hold, depth_hold or all")
+    p.add_argument("--out", required=True, type=OutputFile("parameter file", (".params", ".parm"), option="--out"),
+                   metavar="FILE.params", help="the tuned parameters (the report goes beside it)")
+    p.add_argument("--diagnosis", type=InputFolder("diagnosis folder", "report.json"), default=None, metavar="DIR",
+                   help="a `hil diagnose` folder: its effects' parameters are drawn within their 95%% intervals")
+    p.add_argument("--start", type=InputFile("parameter file"), default=None, metavar="FILE",
+                   help="start from these parameters (default: the vehicle's defaults)")
+    p.add_argument("--current-max", type=Number(float, at_least=0, at_most=2.0, unit="m/s"), default=0.15,
+                   metavar="M_S", help="currents up to this speed, any direction (default 0.15 m/s)")
+    p.add_argument("--draws", type=Number(int, at_least=1, at_most=200), default=4, metavar="N",
+                   help="conditions (current, noise seed, diagnosis draw) every candidate flies (default 4)")
+    p.add_argument("--check-draws", type=Number(int, at_least=1, at_most=200), default=5, metavar="N",
+                   help="fresh conditions for the before/after check (default 5)")
+    p.add_argument("--generations", type=Number(int, at_least=1, at_most=1000), default=6, metavar="N",
+                   help="CMA-ES generations per task (default 6)")
+    p.add_argument("--population", type=Number(int, at_least=2, at_most=1000), default=None, metavar="N",
+                   help="candidates per generation (default CMA-ES's: 8 or 9 for these tasks)")
+    p.add_argument("--tolerance", type=Number(float, at_least=0, at_most=1.0), default=0.05, metavar="SHARE",
+                   help="the chosen point: the fewest relay operations within this share of the best tracking "
+                        "(default 0.05)")
+    p.add_argument("--seed", type=Number(int, at_least=0), default=0, help="seed of the draws and of CMA-ES")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing Dask scheduler (host:port) to fly on; default a local cluster")
+    p.add_argument("--workers", type=Number(int, at_least=1), default=None, metavar="N",
+                   help="local cluster: worker processes (default one per core)")
+    p.add_argument("--resume", action="store_true",
+                   help="go on from the journal a stopped tune with the same --out left (FILE.tune-journal.jsonl)")
+    p.add_argument("--qgc", type=OutputFile("parameter file", (".params", ".txt"), option="--qgc"), default=None,
+                   metavar="FILE", help="also write the parameters in QGroundControl's format")
+    p.add_argument("--force", action="store_true", help="replace an existing --out, its report and journal")
+    p.add_argument("--upload", action="store_true",
+                   help="then set the parameters on the vehicle (PARAM_SET), read each back, say which were refused")
+    p.add_argument("--port", default=None, metavar="DEVICE", help="with --upload: the vehicle's serial device")
+    p.add_argument("--baud", type=Number(int, above=0), default=115200, help="with --upload: baud rate")
+    p.add_argument("--connect-timeout", type=Number(float, above=0, unit="s"), default=5.0, metavar="S",
+                   help="with --upload: seconds to wait for the vehicle's heartbeat (default 5)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rov_hil.model import VehicleFileError
+
+    try:
+        return _run(TuneConfig.from_args(args), force=args.force)
+    except (UserError, VehicleFileError) as exc:
+        print(f"hil tune: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(cfg: TuneConfig, *, force: bool) -> int:
+    from rov_hil.model import load_vehicle
+    from rov_hil.tune.flights import TASKS
+    from rov_hil.tune.report import report_paths
+    from rov_hil.tune.upload import summary
+    from rov_hil.tune.workflow import journal_path, outputs, run_tune, upload_file
+
+    inputs = [cfg.vehicle_file, cfg.start]
+    for path in outputs(cfg.out):
+        if cfg.resume and path == journal_path(cfg.out):
+            continue
+        check_output(path, option="beside --out", inputs=inputs, force=force or cfg.resume)
+    with os_errors(cfg.out, "writing the tune's files"):
+        result, values = run_tune(**cfg.search_keywords())
+    for t in result.tasks:
+        unit = TASKS[t.task].unit
+        print(f"{t.task}: {TASKS[t.task].metric} {t.before.tracking_mean:.3g} -> {t.after.tracking_mean:.3g} {unit} "
+              f"(worst {t.before.tracking_worst:.3g} -> {t.after.tracking_worst:.3g}), relay operations "
+              f"{t.before.ops_mean:.0f} -> {t.after.ops_mean:.0f} per minute, budget use "
+              f"{t.before.budget_use_worst:.2f} -> {t.after.budget_use_worst:.2f} "
+              f"({cfg.check_draws} fresh draws)")
+    print(f"{len(values)} parameters -> {cfg.out}; report -> {report_paths(cfg.out)['md']} "
+          f"({result.flights_flown} flights flown, {result.flights_reused} from the journal, {result.wall_s:.0f} s)")
+    if not cfg.upload:
+        return 0
+    lines = upload_file(values, load_vehicle(cfg.vehicle_file), port=cfg.port, baud=cfg.baud,
+                        connect_timeout_s=cfg.connect_timeout_s)
+    for line in lines:
+        print(f"upload: {line.line()}")
+    print(f"upload: {summary(lines)}")
+    # A name the vehicle lacks is said and skipped (a board without positioning has no LOS
+    # parameters); a value it refused is a failure.
+    return 0 if all(x.ok or x.absent for x in lines) else 2
