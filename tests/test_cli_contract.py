@@ -119,6 +119,7 @@ def valid_files(tmp_path_factory) -> dict[str, bytes]:
         "components CSV": COMPONENTS_CSV.encode(),
         "campaign spec": CAMPAIGN_SPEC.encode(),
         "gamepad mapping": gamepad_mapping(),
+        "parameter file": b"# hil tune\nHDG_KP 5.5\nRELAY_CYCLE_S 1.5\n",
     }
 
 

@@ -1,12 +1,18 @@
 """Connect MAVProxy to the emulated firmware and say what it complained about.
 
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py [--seconds 20]
+    python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --param-load tuned.params
 
 MAVProxy is not a test dependency (with its OpenCV and VTK it is over a gigabyte), so this
 check is run by hand where it is installed (`python -m venv /tmp/mp && /tmp/mp/bin/pip install
 MAVProxy`). It starts the emulated firmware on a pty pair, runs MAVProxy headless on the other
 end for a while, and fails (exit 1) if MAVProxy reported a fence breach, a refused command,
 or did not get every parameter.
+
+With --param-load FILE it drives MAVProxy's own console (on a pseudo-terminal, as a user
+types): once the parameters are in, `param load FILE`, then `param show` of each name; it
+fails unless MAVProxy loaded every line, refused none, and shows the values the file holds
+(what `hil tune` writes must load as it is).
 """
 
 from __future__ import annotations
@@ -22,7 +28,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("mavproxy", help="path of mavproxy.py")
     p.add_argument("--seconds", type=float, default=20.0, help="how long MAVProxy stays connected")
+    p.add_argument("--param-load", default=None, metavar="FILE",
+                   help="load this parameter file with MAVProxy's `param load` and check every value")
     args = p.parse_args(argv)
+    if args.param_load is not None:
+        return param_load(args.mavproxy, args.param_load, timeout_s=max(args.seconds, 40.0))
 
     from rov_hil.link.pty_pair import SimVehicle
 
@@ -45,6 +55,69 @@ def main(argv: list[str] | None = None) -> int:
     print(out.strip())
     print("---")
     print("; ".join(problems) if problems else f"OK: {got.group(0)}, no fence breach, nothing refused")
+    return 1 if problems else 0
+
+
+def param_load(mavproxy: str, path: str, *, timeout_s: float = 40.0) -> int:
+    """`param load PATH` typed into MAVProxy's console, connected to the emulated firmware."""
+    import os
+    import select
+    import time
+
+    from rov_hil.firmware_sim.params import float32
+    from rov_hil.tune.paramfile import format_value, read_params
+
+    wanted = read_params(path)
+    path = os.path.abspath(path)
+    from rov_hil.link.pty_pair import SimVehicle
+
+    with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
+        master, slave = os.openpty()
+        proc = subprocess.Popen([mavproxy, f"--master={sim.path}", "--baudrate", str(sim.baud)], stdin=slave,
+                                stdout=slave, stderr=slave, cwd=cwd, start_new_session=True)
+        os.close(slave)
+        seen = bytearray()
+
+        def read_until(pattern: str, seconds: float) -> bool:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if re.search(pattern.encode(), seen):
+                    return True
+                ready, _, _ = select.select([master], [], [], 0.1)
+                if ready:
+                    try:
+                        seen.extend(os.read(master, 65536))
+                    except OSError:
+                        return False
+            return bool(re.search(pattern.encode(), seen))
+
+        try:
+            got_params = read_until(r"Received \d+ parameters", timeout_s)
+            os.write(master, f"param load {path}\r".encode())
+            loaded = read_until(r"Loaded \d+ parameters from", 10.0)
+            for name in wanted:
+                os.write(master, f"param show {name}\r".encode())
+                read_until(rf"\n{name}\s+\S+", 5.0)
+        finally:
+            proc.kill()
+            proc.wait(10)
+            os.close(master)
+    out = seen.decode(errors="replace").replace("\r", "")
+    problems = []
+    if not got_params:
+        problems.append("MAVProxy did not receive the parameters")
+    if not loaded:
+        problems.append("MAVProxy did not say it loaded the file")
+    problems += [f"MAVProxy: {m.group(0).strip()}" for m in re.finditer(r"(?m)^.*(Invalid line|Unknown parameter).*$",
+                                                                       out)]
+    for name, value in wanted.items():
+        shown = re.findall(rf"(?m)^(?:\S*> )?{name}\s+(\S+)\s*$", out)
+        if not shown or float32(float(shown[-1])) != float32(value):
+            problems.append(f"{name}: MAVProxy shows {shown[-1] if shown else 'nothing'}, the file says "
+                            f"{format_value(value)}")
+    print(out.strip())
+    print("---")
+    print("; ".join(problems) if problems else f"OK: MAVProxy loaded all {len(wanted)} parameters of {path}")
     return 1 if problems else 0
 
 

@@ -82,6 +82,9 @@ def register(sub) -> None:
                         "across runs")
     p.add_argument("--script", default=None, metavar="NAME", type=Name("script", SCRIPTS),
                    help=f"fly a named manoeuvre headless and print its metrics: {', '.join(SCRIPTS)}")
+    p.add_argument("--params", type=InputFile("parameter file"), default=None, metavar="FILE",
+                   help="set these parameters on the vehicle (PARAM_SET, each read back) before flying: a "
+                        "`hil tune` file, MAVProxy's NAME VALUE lines; names the vehicle lacks are said and skipped")
     p.add_argument("--connect-timeout", type=Number(float, above=0, unit="s"), default=5.0, metavar="S",
                    help="seconds to wait for the vehicle's first heartbeat (default 5)")
     p.add_argument("--signing-key", type=InputFile("signing key"), default=None, metavar="FILE",
@@ -218,6 +221,10 @@ def _run(args: argparse.Namespace) -> int:
 
     _check(args)
     vehicle = load_vehicle(args.vehicle)
+    if args.params is not None:
+        from rov_hil.tune.workflow import link_params, upload_before_flight
+
+        params = link_params(args.params, vehicle)  # checked before anything connects
     udp = parse_udp_target(args.udp_out) if args.udp_out else None
     key = load_key_file(args.signing_key) if args.signing_key else None
     tlog_path = _outputs(args)
@@ -253,6 +260,8 @@ def _run(args: argparse.Namespace) -> int:
         where = f"{_what(sim)} on {path}" if sim else path
         print(f"hil run: vehicle {hb.mode_name} {'ARMED' if hb.armed else 'disarmed'} on {where} at {args.baud} baud; "
               f"tlog {tlog_path}" + (f"; forwarding to udp {udp[0]}:{udp[1]}" if udp else ""), flush=True)
+        if args.params is not None:
+            upload_before_flight(link, params, vehicle, say=lambda text: print(f"hil run: {text}", flush=True))
         bridge = None
         consumer_link = link
         if args.hil:

@@ -36,6 +36,9 @@ def register(sub) -> None:
     p.add_argument("--out", type=OutputFile("flight log", (".tlog", ".csv"), option="--out"), default=None,
                    metavar="FLIGHT.tlog", help=".tlog (or .csv for the true state)")
     p.add_argument("--force", action="store_true", help="replace an existing --out / --plot file")
+    p.add_argument("--params", type=InputFile("parameter file"), default=None, metavar="FILE",
+                   help="with --manoeuvre: fly the autopilot with these parameters (a `hil tune` file, "
+                        "MAVProxy's NAME VALUE lines)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the pseudo-random programme")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors")
     p.set_defaults(func=run)
@@ -51,7 +54,8 @@ def _refuse_options_of_other_modes(args: argparse.Namespace) -> None:
         if args.plot is not None and args.manoeuvre != "survey":
             raise UserError(f"--plot draws the planned track of --manoeuvre survey, not of {args.manoeuvre}")
         return
-    for given, name in ((args.plot is not None, "--plot"), (args.current is not None, "--current")):
+    for given, name in ((args.plot is not None, "--plot"), (args.current is not None, "--current"),
+                        (args.params is not None, "--params")):
         if given:
             raise UserError(f"{name} applies to --manoeuvre only (see hil sim --list-manoeuvres)")
     if args.inputs is not None and args.programme is not None:
@@ -108,6 +112,14 @@ def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
 
     noise = SensorNoise.ideal() if args.no_noise else None
     current = args.current or (0.0, 0.0)
+    autopilot, cycle = None, None
+    if args.params is not None:
+        from rov_hil.tune.paramfile import read_params
+        from rov_hil.tune.space import check_values, flight_settings
+
+        values = read_params(args.params)
+        check_values(values, vehicle, source=str(args.params))
+        autopilot, cycle = flight_settings(values, vehicle)
     with os_errors(args.out, "writing --out"):
         result = fly_manoeuvre(
             args.manoeuvre,
@@ -117,6 +129,8 @@ def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
             noise=noise,
             current_north_m_s=current[0],
             current_east_m_s=current[1],
+            autopilot_params=autopilot,
+            relay_cycle_s=cycle,
         )
     print(f"{result.name}: {result.description}")
     for metric in result.metrics:

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from rov_hil.errors import UserError
 from rov_hil.model import Vehicle, load_vehicle
 from rov_hil.tune.draws import read_diagnosis
 from rov_hil.tune.journal import Journal
@@ -105,3 +106,25 @@ def upload_file(values: Mapping[str, float], vehicle: Vehicle, *, port: str, bau
         return upload(link, values, table(vehicle))
     finally:
         link.close()
+
+
+def link_params(path: str | Path, vehicle: Vehicle) -> dict[str, float]:
+    """`hil run --params`: the file, checked against the vehicle's table (names and bounds)."""
+    values = read_params(path)
+    check_values(values, vehicle, source=str(path), over_link=True)
+    return values
+
+
+def upload_before_flight(link, values: Mapping[str, float], vehicle: Vehicle, *, say=print) -> None:
+    """`hil run --params` onto the connected vehicle. A name it lacks is said and skipped; a
+    value it refuses stops the run with a UserError (it would fly another tune than asked)."""
+    from rov_hil.tune.upload import summary, upload
+
+    lines = upload(link, values, table(vehicle))
+    for line in lines:
+        if not line.ok:
+            say(f"--params {line.line()}")
+    say(f"--params: {summary(lines)}")
+    refused = [x for x in lines if not (x.ok or x.absent)]
+    if refused:
+        raise UserError(f"--params: the vehicle refused {', '.join(x.name for x in refused)} ({refused[0].reason})")
