@@ -12,6 +12,7 @@ frozen config, refuses options that do not apply, and prints.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -118,11 +119,20 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from rov_hil.model import VehicleFileError
 
+    # A tune stopped by SIGTERM (a job's time limit, a `kill`) stops as at Ctrl-C: the flights
+    # so far stay in the journal for --resume, and the cluster is shut down.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         return _run(TuneConfig.from_args(args), force=args.force)
     except (UserError, VehicleFileError) as exc:
         print(f"hil tune: {exc}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _run(cfg: TuneConfig, *, force: bool) -> int:
