@@ -35,6 +35,8 @@ ROOMS: dict[str, set[str]] = {
     "rov_hil.recording": RECORDS | {"rov_hil.link", "rov_hil.model.vehicle"},
     "rov_hil.diagnose": LIBRARY - {"rov_hil.control"} | {"rov_hil.recording"},
     "rov_hil.campaign": LIBRARY | {"rov_hil.diagnose"},
+    # the tuner: flights on the campaign engine, parameters from the vehicle's own table
+    "rov_hil.tune": LIBRARY | {"rov_hil.campaign", "rov_hil.firmware_sim.board_params", "rov_hil.firmware_sim.params"},
     # the console and the emulators
     "rov_hil.firmware_sim": RECORDS | {"rov_hil.model", "rov_hil.control", "rov_hil.link", "rov_hil.sim"},
     "rov_hil.simboard": LIBRARY - {"rov_hil.control"},

@@ -51,7 +51,10 @@ def test_a_small_tune_improves_a_bad_start(tuned):
     assert task.after.feasible
     assert read_params(out) == pytest.approx(values)
     assert set(values) == {d.name for d in task.dimensions}  # what it searched (the start's names among them)
-    assert result.flights_flown + result.flights_reused <= (1 + 2 * 4) * 1 + 2 * len(task.dimensions) + 2
+    # asked: the start and 2 x 4 candidates, each parameter up and down and the chosen point
+    # again, before and after on the check draw (the chosen point's flight comes from the journal)
+    asked = (1 + 2 * 4) + (2 * len(task.dimensions) + 1) + 2
+    assert result.flights_flown + result.flights_reused <= asked and result.flights_reused >= 1
 
 
 def test_the_report_says_before_after_old_new_and_sensitivity(tuned):

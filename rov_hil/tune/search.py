@@ -161,7 +161,7 @@ def total_flights(settings: TuneSettings) -> int:
     for task in settings.tasks:
         n = len(TASK_DIMENSIONS[task])
         total += (1 + settings.generations * _population(settings, n)) * settings.draws
-        total += 2 * n * min(SENSITIVITY_DRAWS, settings.draws)
+        total += (2 * n + 1) * min(SENSITIVITY_DRAWS, settings.draws)  # and the chosen point again
         total += 2 * settings.check_draws
     return total
 
