@@ -80,6 +80,10 @@ def _run(args: argparse.Namespace) -> int:
         for name, text in MANOEUVRES.items():
             print(f"{name:15s} {text}")
         return 0
+    if args.params is not None:
+        from rov_hil.tune.paramfile import read_params
+
+        args.params_values = read_params(args.params)  # a file that is no parameter file says so first
     _refuse_options_of_other_modes(args)
     vehicle = load_vehicle(args.vehicle)
     if args.manoeuvre is not None:
@@ -114,12 +118,10 @@ def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
     current = args.current or (0.0, 0.0)
     autopilot, cycle = None, None
     if args.params is not None:
-        from rov_hil.tune.paramfile import read_params
         from rov_hil.tune.space import check_values, flight_settings
 
-        values = read_params(args.params)
-        check_values(values, vehicle, source=str(args.params))
-        autopilot, cycle = flight_settings(values, vehicle)
+        check_values(args.params_values, vehicle, source=str(args.params))
+        autopilot, cycle = flight_settings(args.params_values, vehicle)
     with os_errors(args.out, "writing --out"):
         result = fly_manoeuvre(
             args.manoeuvre,
