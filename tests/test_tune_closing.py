@@ -58,7 +58,8 @@ def test_hil_run_sets_the_file_on_the_emulated_firmware_and_flies_a_script(tmp_p
     path = tmp_path / "tuned.params"
     write_params(path, {**TUNED, "LOS_LOOKAHEAD_M": 2.0})
     proc = subprocess.run([str(HIL), "run", "--sim", "--speed", "5", "--params", str(path), "--script",
-                           "heading_hold", "--headless", "--no-rrd", "--connect-timeout", "30", "--tlog", str(tmp_path / "f.tlog")],
+                           "heading_hold", "--headless", "--no-rrd", "--connect-timeout", "30",
+                           "--tlog", str(tmp_path / "f.tlog")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "hil run: --params: all 4 parameters held by the vehicle" in proc.stdout

@@ -23,6 +23,9 @@ from rov_hil.tune.paramfile import read_params, write_params
 from rov_hil.tune.workflow import journal_path, run_tune
 
 HIL = Path(sys.executable).with_name("hil")
+# About 20 flights of a second each: well inside the default timeout on an idle machine, not
+# on one shared by several test runs.
+pytestmark = pytest.mark.timeout(1200)
 # Corrections at most every 4 s and only beyond 7 deg: the heading wanders (about 5 deg RMS).
 BAD_START = {"STEER_GAP_S": 4.0, "STEER_BAND_RAD": 0.12}
 SMALL = dict(task="heading_hold", draws=1, check_draws=1, generations=2, population=4, current_max_m_s=0.1)
@@ -81,7 +84,7 @@ def test_a_stopped_tune_resumes_to_the_same_result(tuned, bad_start, tmp_path):
     out, first, values = tuned
     again = tmp_path / "again.params"
     lines = journal_path(out).read_text().splitlines(keepends=True)
-    kept = 7
+    kept = 15
     journal_path(again).write_text("".join(lines[:1 + kept]) + lines[1 + kept][:20])  # a line cut mid-write
     result, values_again = run_tune(vehicle_file=default_vehicle_path(), start=bad_start, out=again, workers=1,
                                     resume=True, **SMALL)

@@ -39,6 +39,7 @@ class TuneConfig:
     population: int | None
     seed: int
     tolerance: float
+    budget_share: float
     scheduler: str | None
     workers: int | None
     resume: bool
@@ -57,8 +58,8 @@ class TuneConfig:
         if a.scheduler is not None and a.workers is not None:
             raise UserError("--workers sizes the local cluster; an existing cluster (--scheduler) has its own")
         return cls(a.vehicle, a.task, a.out, a.diagnosis, a.start, a.current_max, a.draws, a.check_draws,
-                   a.generations, a.population, a.seed, a.tolerance, a.scheduler, a.workers, a.resume, a.qgc,
-                   a.upload, a.port, a.baud, a.connect_timeout)
+                   a.generations, a.population, a.seed, a.tolerance, a.budget_share, a.scheduler, a.workers,
+                   a.resume, a.qgc, a.upload, a.port, a.baud, a.connect_timeout)
 
     def search_keywords(self) -> dict:
         kw = asdict(self)
@@ -97,6 +98,9 @@ def register(sub) -> None:
     p.add_argument("--tolerance", type=Number(float, at_least=0, at_most=1.0), default=0.05, metavar="SHARE",
                    help="the chosen point: the fewest relay operations within this share of the best tracking "
                         "(default 0.05)")
+    p.add_argument("--budget-share", type=Number(float, above=0, at_most=1.0), default=0.6, metavar="SHARE",
+                   help="the constraint: in every draw the busiest relay within this share of the rate its budget "
+                        "allows (default 0.6, what the relay bank plans its own modulation for)")
     p.add_argument("--seed", type=Number(int, at_least=0), default=0, help="seed of the draws and of CMA-ES")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="an existing Dask scheduler (host:port) to fly on; default a local cluster")

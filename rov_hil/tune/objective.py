@@ -1,9 +1,11 @@
 """The objective: tracking error over the draws, with the relay budget as a constraint.
 
 A candidate's score is the mean of its tracking figure over the draws (every candidate flies
-the same draws); it is feasible when, in every draw, the busiest relay stays within the
-rate that lets it last the vehicle file's target life ([relays.budget]) and the task ends
-(a survey that does not finish within 240 s tracks nothing). The optimiser ranks by the
+the same draws); it is feasible when, in every draw, the busiest relay stays within a share
+of the rate that lets it last the vehicle file's target life ([relays.budget]) and the task
+ends (a survey that does not finish within 240 s tracks nothing). The share is the one the
+relay bank sizes its own modulation for (rov_hil.model.relays.MODULATION_SHARE, 0.6): a task
+flown alone may not spend the margin the budget keeps for turns, mode changes and the pilot. The optimiser ranks by the
 feasibility rule (Deb, 2000): feasible candidates by their tracking, all of them before
 any infeasible one, infeasible ones by how far they break the constraint. CMA-ES only
 uses the ranking, so one number carries the rule.
@@ -19,6 +21,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
+from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.tune.flights import FlightResult
 
 INFEASIBLE = 1e6  # above every tracking figure in every unit
@@ -26,6 +29,7 @@ INFEASIBLE = 1e6  # above every tracking figure in every unit
 
 @dataclass(frozen=True)
 class Score:
+    budget_share: float  # the share of the budget a feasible candidate may use
     tracking_mean: float
     tracking_worst: float
     ops_mean: float
@@ -36,11 +40,11 @@ class Score:
 
     @property
     def feasible(self) -> bool:
-        return self.budget_use_worst <= 1.0 and self.unfinished == 0
+        return self.budget_use_worst <= self.budget_share and self.unfinished == 0
 
     @property
     def violation(self) -> float:
-        return max(0.0, self.budget_use_worst - 1.0) + self.unfinished
+        return max(0.0, self.budget_use_worst - self.budget_share) + self.unfinished
 
     @property
     def fitness(self) -> float:
@@ -53,11 +57,11 @@ class Score:
         return {**asdict(self), "feasible": self.feasible}
 
 
-def score(results: Sequence[FlightResult]) -> Score:
+def score(results: Sequence[FlightResult], budget_share: float = MODULATION_SHARE) -> Score:
     track = [r.tracking for r in results]
     ops = [r.ops_per_min for r in results]
     mean = sum(track) / len(track) if all(math.isfinite(t) for t in track) else math.inf
-    return Score(mean, max(track), sum(ops) / len(ops), max(ops), max(r.budget_use for r in results),
+    return Score(budget_share, mean, max(track), sum(ops) / len(ops), max(ops), max(r.budget_use for r in results),
                  sum(not r.finished for r in results), len(results))
 
 

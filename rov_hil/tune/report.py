@@ -36,8 +36,8 @@ def _score(s: Score | None) -> dict | None:
     return {k: (_num(v) if isinstance(v, float) else v) for k, v in s.as_json().items()}
 
 
-def as_json(result: TuneResult, *, vehicle_name: str, vehicle_file: str, params_file: str,
-            diagnosis: str | None) -> dict:
+def as_json(result: TuneResult, values: dict[str, float], *, vehicle_name: str, vehicle_file: str,
+            params_file: str, diagnosis: str | None) -> dict:
     tasks = []
     for t in result.tasks:
         tasks.append({
@@ -61,17 +61,16 @@ def as_json(result: TuneResult, *, vehicle_name: str, vehicle_file: str, params_
     return {
         "vehicle": vehicle_name, "vehicle_file": vehicle_file, "params_file": params_file, "diagnosis": diagnosis,
         "written": datetime.now().isoformat(timespec="seconds"),
-        "objective": "mean tracking error over the draws; every draw within the relay budget (the busiest relay's "
-                     "rate at most its allowed rate) and the task ended; chosen: the fewest relay operations within "
-                     f"{s.tolerance:.0%} of the best tracking",
+        "objective": "mean tracking error over the draws; in every draw the busiest relay at most "
+                     f"{s.budget_share:.0%} of its allowed rate (the vehicle file's relay budget) and the task ended; "
+                     f"chosen: the fewest relay operations within {s.tolerance:.0%} of the best tracking",
         "settings": {"tasks": list(s.tasks), "draws": s.draws, "check_draws": s.check_draws,
                      "current_max_m_s": s.current_max_m_s, "generations": s.generations, "population": s.population,
-                     "seed": s.seed, "sigma0": s.sigma0, "tolerance": s.tolerance},
+                     "seed": s.seed, "sigma0": s.sigma0, "tolerance": s.tolerance, "budget_share": s.budget_share},
         "search_draws": [d.words() for d in result.search_draws],
         "check_draws": [d.words() for d in result.check_draws],
         "tasks": tasks,
-        "parameters": {k: format_value(v) for k, v in result.final.items() if result.start.get(k) != v
-                       or any(k in {d.name for d in t.dimensions} for t in result.tasks)},
+        "parameters": {k: format_value(v) for k, v in values.items()},  # what the file says
         "timing": {"wall_s": _num(result.wall_s), "flights_flown": result.flights_flown,
                    "flights_from_journal": result.flights_reused, "cpu_s_in_flights": _num(result.cpu_s),
                    "cpu_s_per_flight": _num(result.cpu_s / result.flights_flown) if result.flights_flown else None,
@@ -83,10 +82,10 @@ def _sens(s: dict) -> dict:
     return {k: (_num(v) if isinstance(v, float) else v) for k, v in s.items() if k != "parameter"}
 
 
-def write_report(result: TuneResult, params_path: str | Path, *, vehicle_name: str, vehicle_file: str,
-                 diagnosis: str | None = None) -> dict:
+def write_report(result: TuneResult, values: dict[str, float], params_path: str | Path, *, vehicle_name: str,
+                 vehicle_file: str, diagnosis: str | None = None) -> dict:
     paths = report_paths(params_path)
-    js = as_json(result, vehicle_name=vehicle_name, vehicle_file=vehicle_file, params_file=str(params_path),
+    js = as_json(result, values, vehicle_name=vehicle_name, vehicle_file=vehicle_file, params_file=str(params_path),
                  diagnosis=diagnosis)
     plot_tradeoff(result, paths["png"])
     paths["json"].write_text(json.dumps(js, indent=1) + "\n", encoding="utf-8")
@@ -117,7 +116,8 @@ def markdown(js: dict, png_name: str) -> str:
                    f"{_fmt(b['tracking_worst'], u)} | {_fmt(a['tracking_worst'], u)} | {b['ops_mean']:.0f} | "
                    f"{a['ops_mean']:.0f} | {b['budget_use_worst']:.2f} | {a['budget_use_worst']:.2f} |")
     out += ["", "Budget use: the busiest relay's operations per minute over the rate that lasts the vehicle "
-            "file's target life (at most 1 is within the budget).", "",
+            f"file's target life (1: it lasts exactly that long; a task may use {js['settings']['budget_share']:g}).",
+            "",
             "## Tracking against wear", "", f"![trade-off]({png_name})", "",
             "Every candidate the search flew (mean over the search draws), the feasible ones' front, the start "
             "and the chosen point.", "", "## Parameters", "",

@@ -26,7 +26,9 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from rov_hil.errors import UserError
 from rov_hil.model import Vehicle
+from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.progress import Progress
 from rov_hil.tune.draws import Draw, Uncertain, robust_draws
 from rov_hil.tune.flights import TASKS, FlightResult, ScalarEvaluator
@@ -51,6 +53,7 @@ class TuneSettings:
     seed: int = 0
     sigma0: float = 0.2  # the first step, as a share of each parameter's range
     tolerance: float = 0.05  # tracking within this share of the best: the fewest relay operations wins
+    budget_share: float = MODULATION_SHARE  # of the busiest relay's allowed rate (rov_hil.tune.objective)
 
     def journal_settings(self, vehicle: Vehicle, start: Mapping[str, float], uncertain: Sequence[Uncertain]) -> dict:
         return {"tasks": list(self.tasks), "draws": self.draws, "check_draws": self.check_draws,
@@ -133,8 +136,8 @@ class _Runner:
             fn, jobs = self.evaluator.jobs(task, self.vehicle, [(k, t, v, d) for (k, t), (v, d) in todo.items()])
 
             def done(outcome) -> None:
-                if not outcome.ok:
-                    raise RuntimeError(f"a {task} flight failed: {outcome.error}")
+                if not outcome.ok:  # a simulator bug, not a bad candidate: say so, keep the journal
+                    raise UserError(f"a {task} flight failed ({outcome.task.label}): {outcome.error}")
                 for key, tag, result in self.evaluator.results(outcome):
                     out[(key, tag)] = result
                     self.journal.put(f"{key}|{tag}", result)
@@ -192,18 +195,16 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
             unit = TASKS[task].unit
 
             def flown(cands: list[Candidate], task=task, out=out, unit=unit) -> None:
+                best = out.best_by_generation[-1] if out.best_by_generation else math.inf
+                status["text"] = (f"{task} generation {cands[0].generation}/{settings.generations}, best so far "
+                                  + (f"{best:.3g} {unit}" if math.isfinite(best) else "-"))
                 res = runner.fly(task, [(c.key, c.values) for c in cands], s_tags)
                 for c in cands:
-                    c.score = score([res[(c.key, tag)] for tag, _ in s_tags])
+                    c.score = score([res[(c.key, tag)] for tag, _ in s_tags], settings.budget_share)
                 out.candidates += cands
                 feasible = [c.score.tracking_mean for c in out.candidates if c.score.feasible]
-                best = min(feasible) if feasible else math.inf
-                out.best_by_generation.append(best)
-                status["text"] = (f"{task} generation {cands[0].generation}/{settings.generations}, best so far "
-                                  + (f"{best:.3g} {unit}" if feasible else "none within the relay budget"))
-                bar.label = runner.label()
+                out.best_by_generation.append(min(feasible) if feasible else math.inf)
 
-            status["text"] = f"{task}: the start"
             first = dict(values)
             flown([Candidate(values_key(task, first), first, 0)])
             es = cma.CMAEvolutionStrategy([d.position(values[d.name]) for d in dims], settings.sigma0,
@@ -224,19 +225,20 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
         status["text"] = "sensitivities and the check on fresh draws"
         bar.label = runner.label()
         for out in outcomes:
-            _sensitivity(out, runner, s_tags[:SENSITIVITY_DRAWS])
+            _sensitivity(out, runner, s_tags[:SENSITIVITY_DRAWS], settings.budget_share)
             before = dict(values)
             before.update(out.start)
             res = runner.fly(out.task, [(values_key(out.task, before), before), (values_key(out.task, values), values)],
                              c_tags)
             out.before_flights = [res[(values_key(out.task, before), t)] for t, _ in c_tags]
             out.after_flights = [res[(values_key(out.task, values), t)] for t, _ in c_tags]
-            out.before, out.after = score(out.before_flights), score(out.after_flights)
+            out.before = score(out.before_flights, settings.budget_share)
+            out.after = score(out.after_flights, settings.budget_share)
     return TuneResult(settings, dict(start), values, outcomes, search, check, runner.flown, journal.reused,
                       runner.cpu_s, time.monotonic() - t0, evaluator.name, getattr(engine, "n_workers", 0))
 
 
-def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Draw]]) -> None:
+def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Draw]], share: float) -> None:
     """Each parameter one step up and one down from the chosen point (a tenth more and less,
     or a tenth of the range for a linear parameter at zero), on the first search draws."""
     centre = out.chosen.values
@@ -252,11 +254,11 @@ def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Dr
             trial[d.name] = s
             cands.append((d.name, s, values_key(out.task, trial), trial))
     res = runner.fly(out.task, [(k, t) for _, _, k, t in cands] + [(out.chosen.key, centre)], tags)
-    base = score([res[(out.chosen.key, t)] for t, _ in tags])
+    base = score([res[(out.chosen.key, t)] for t, _ in tags], share)
     for i in range(0, len(cands), 2):
         (name, up, k_up, _), (_, down, k_down, _) = cands[i], cands[i + 1]
-        s_up = score([res[(k_up, t)] for t, _ in tags])
-        s_down = score([res[(k_down, t)] for t, _ in tags])
+        s_up = score([res[(k_up, t)] for t, _ in tags], share)
+        s_down = score([res[(k_down, t)] for t, _ in tags], share)
         out.sensitivity.append({
             "parameter": name, "value": centre[name], "up": up, "down": down,
             "tracking": base.tracking_mean, "tracking_up": s_up.tracking_mean, "tracking_down": s_down.tracking_mean,

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from rov_hil.errors import UserError
 from rov_hil.model import Vehicle, load_vehicle
+from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.tune.draws import read_diagnosis
 from rov_hil.tune.journal import Journal
 from rov_hil.tune.paramfile import read_params, write_params, write_qgc
@@ -55,6 +56,7 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> None:
 def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis: str | Path | None = None,
              start: str | Path | None = None, current_max_m_s: float = 0.15, draws: int = 4, check_draws: int = 5,
              generations: int = 6, population: int | None = None, seed: int = 0, tolerance: float = 0.05,
+             budget_share: float = MODULATION_SHARE,
              scheduler: str | None = None, workers: int | None = None, resume: bool = False,
              qgc: str | Path | None = None, print_fn=print, stream=None) -> tuple[TuneResult, dict[str, float]]:
     """Tune, write the parameter file (and its QGC copy), the report; return the result and
@@ -66,7 +68,7 @@ def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis:
     values, given = start_values(vehicle, start)
     settings = TuneSettings(tasks=tasks_of(task), draws=draws, check_draws=check_draws,
                             current_max_m_s=current_max_m_s, generations=generations, population=population,
-                            seed=seed, tolerance=tolerance)
+                            seed=seed, tolerance=tolerance, budget_share=budget_share)
     jsettings = settings.journal_settings(vehicle, values, uncertain)
     jpath = journal_path(out)
     journal = Journal.resume(jpath, jsettings) if resume else Journal.create(jpath, jsettings)
@@ -89,7 +91,7 @@ def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis:
     _atomic(out, lambda p: write_params(p, file_values, header))
     if qgc is not None:
         _atomic(Path(qgc), lambda p: write_qgc(p, file_values, header=header))
-    write_report(result, out, vehicle_name=vehicle.name, vehicle_file=str(vehicle_file),
+    write_report(result, file_values, out, vehicle_name=vehicle.name, vehicle_file=str(vehicle_file),
                  diagnosis=str(diagnosis) if diagnosis is not None else None)
     return result, file_values
 
