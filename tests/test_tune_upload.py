@@ -62,6 +62,7 @@ def test_an_upload_sets_reads_back_and_says_why_not(target):
     assert all("\n" not in x.line() for x in lines.values())
 
 
+@pytest.mark.timeout(1200)  # a tiny tune first: 14 flights, a minute alone, longer on a shared machine
 def test_hil_tune_upload_sets_a_tuned_file_on_the_emulated_firmware(tmp_path):
     """The command end to end: a tiny tune, then --upload --port to firmware_sim on its pty."""
     from rov_hil.link.pty_pair import SimVehicle
