@@ -80,14 +80,15 @@ def _run(args: argparse.Namespace) -> int:
         for name, text in MANOEUVRES.items():
             print(f"{name:15s} {text}")
         return 0
+    params = None
     if args.params is not None:
         from rov_hil.tune.paramfile import read_params
 
-        args.params_values = read_params(args.params)  # a file that is no parameter file says so first
+        params = read_params(args.params)  # a file that is no parameter file says so first
     _refuse_options_of_other_modes(args)
     vehicle = load_vehicle(args.vehicle)
     if args.manoeuvre is not None:
-        return _manoeuvre(args, vehicle)
+        return _manoeuvre(args, vehicle, params)
     if args.out is None:
         raise UserError("--out FLIGHT.tlog is required (or .csv)")
     noise = SensorNoise.ideal() if args.no_noise else None
@@ -111,17 +112,17 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
+def _manoeuvre(args: argparse.Namespace, vehicle, params: dict[str, float] | None) -> int:
     from rov_hil.sim.manoeuvres import fly_manoeuvre, plot_survey
 
     noise = SensorNoise.ideal() if args.no_noise else None
     current = args.current or (0.0, 0.0)
     autopilot, cycle = None, None
-    if args.params is not None:
+    if params is not None:
         from rov_hil.tune.space import check_values, flight_settings
 
-        check_values(args.params_values, vehicle, source=str(args.params))
-        autopilot, cycle = flight_settings(args.params_values, vehicle)
+        check_values(params, vehicle, source=str(args.params))
+        autopilot, cycle = flight_settings(params, vehicle)
     with os_errors(args.out, "writing --out"):
         result = fly_manoeuvre(
             args.manoeuvre,

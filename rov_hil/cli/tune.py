@@ -20,8 +20,6 @@ from pathlib import Path
 from rov_hil.cli.paths import InputFile, InputFolder, Name, Number, OutputFile, check_output, os_errors
 from rov_hil.errors import UserError
 
-TASK_CHOICES = ("survey", "heading_hold", "depth_hold", "all")  # rov_hil.tune.space.TASK_CHOICES
-
 
 @dataclass(frozen=True)
 class TuneConfig:
@@ -69,6 +67,8 @@ class TuneConfig:
 
 
 def register(sub) -> None:
+    from rov_hil.tune.space import TASK_CHOICES
+
     p = sub.add_parser(
         "tune", help="search the onboard autopilot's parameters on the vehicle's model; write a parameter file",
         description="Tune the onboard autopilot (heading PD, depth PID, LOS look-ahead, steering and relay cycles, "
