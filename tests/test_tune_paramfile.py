@@ -138,3 +138,18 @@ def test_a_real_mavproxy_loads_a_tuned_file_into_the_emulated_firmware(tmp_path)
                            str(path)], capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "OK: MAVProxy loaded all 4 parameters" in proc.stdout
+
+
+def test_the_choice_keeps_wear_low_near_the_best_and_never_tracks_worse_when_none_is_feasible():
+    from rov_hil.tune.objective import Score, choose
+
+    def s(track, ops, use):
+        return Score(0.6, track, track, ops, ops, use, 0, 1)
+
+    # feasible: the fewest operations within 5 % of the best tracking, not the best itself
+    assert choose([("start", s(0.20, 300, 0.9)), ("best", s(0.100, 280, 0.55)), ("near", s(0.104, 150, 0.3)),
+                   ("far", s(0.2, 50, 0.1))], 0.05) == "near"
+    # none feasible: the least violation among those no worse than the start
+    assert choose([("start", s(9.0, 344, 1.5)), ("worse", s(23.0, 192, 0.8)), ("better", s(7.0, 250, 1.1))],
+                  0.05) == "better"
+    assert choose([("start", s(9.0, 344, 1.5)), ("worse", s(23.0, 192, 0.8))], 0.05) == "start"

@@ -154,6 +154,10 @@ def _run(cfg: TuneConfig, *, force: bool) -> int:
     with os_errors(cfg.out, "writing the tune's files"):
         result, values = run_tune(**cfg.search_keywords())
     for t in result.tasks:
+        if not t.chosen.score.feasible:
+            print(f"hil tune: {t.task}: no candidate kept the busiest relay within {cfg.budget_share:g} of its "
+                  f"budget in every draw; kept the one nearest to it that tracks no worse than the start "
+                  f"(more --generations, or a larger --budget-share)", file=sys.stderr)
         unit = TASKS[t.task].unit
         print(f"{t.task}: {TASKS[t.task].metric} {t.before.tracking_mean:.3g} -> {t.after.tracking_mean:.3g} {unit} "
               f"(worst {t.before.tracking_worst:.3g} -> {t.after.tracking_worst:.3g}), relay operations "

@@ -66,11 +66,13 @@ def score(results: Sequence[FlightResult], budget_share: float = MODULATION_SHAR
 
 
 def choose(scored: Sequence[tuple[str, Score]], tolerance: float) -> str:
-    """The key of the chosen candidate (see the module's docstring); with none feasible, the
-    one that breaks the constraint least."""
+    """The key of the chosen candidate (see the module's docstring). With none feasible, the
+    one that breaks the constraint least among those that track no worse than the start
+    (the first): a tune that cannot meet the budget moves towards it without flying worse."""
     feasible = [(k, s) for k, s in scored if s.feasible]
     if not feasible:
-        return min(scored, key=lambda ks: ks[1].violation)[0]
+        start = scored[0][1].tracking_mean
+        return min(((k, s) for k, s in scored if s.tracking_mean <= start), key=lambda ks: ks[1].violation)[0]
     best = min(s.tracking_mean for _, s in feasible)
     near = [(k, s) for k, s in feasible if s.tracking_mean <= best * (1.0 + tolerance)]
     return min(near, key=lambda ks: (ks[1].ops_mean, ks[1].tracking_mean))[0]

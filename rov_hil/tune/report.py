@@ -136,6 +136,9 @@ def markdown(js: dict, png_name: str) -> str:
             "a tenth higher (+10 %) or lower (-10 %) than chosen (a linear parameter at zero: a tenth of its range "
             "up), on the first two search draws.", "", "## The search", ""]
     for t in js["tasks"]:
+        if not t["chosen"]["search_score"]["feasible"]:
+            out.append(f"- {t['task']}: **no candidate stayed within the budget share in every draw**; the one "
+                       "nearest to it that tracks no worse than the start was kept.")
         best = ", ".join(_fmt(b) for b in t["best_by_generation"])
         out.append(f"- {t['task']}: {len(t['candidates'])} candidates; best feasible tracking by generation "
                    f"(start first): {best} {t['unit']}; chosen from generation {t['chosen']['generation']}.")
