@@ -2,6 +2,7 @@
 
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py [--seconds 20]
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --forward
+    python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --param-load tuned.params
 
 MAVProxy is not a test dependency (with its OpenCV and VTK it is over a gigabyte), so this
 check is run by hand where it is installed (`python -m venv /tmp/mp && /tmp/mp/bin/pip install
@@ -13,6 +14,11 @@ or did not get every parameter.
 it does for a field ROV's tether, and `hil run --connect` flies a script through each
 (tcp:HOST:PORT, then udpout:HOST:PORT); it fails if either run fails or the relays never
 switched. tests/test_link_network.py runs this when MAVPROXY names mavproxy.py.
+
+With --param-load FILE it drives MAVProxy's own console (on a pseudo-terminal, as a user
+types): once the parameters are in, `param load FILE`, then `param show` of each name; it
+fails unless MAVProxy loaded every line, refused none, and shows the values the file holds
+(what `hil tune` writes must load as it is).
 """
 
 from __future__ import annotations
@@ -33,7 +39,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=20.0, help="how long MAVProxy stays connected")
     p.add_argument("--forward", action="store_true",
                    help="fly hil run --connect through MAVProxy's TCP and UDP outputs instead")
+    p.add_argument("--param-load", default=None, metavar="FILE",
+                   help="load this parameter file with MAVProxy's `param load` and check every value")
     args = p.parse_args(argv)
+    if args.param_load is not None:
+        return param_load(args.mavproxy, args.param_load, timeout_s=max(args.seconds, 40.0))
 
     from rov_hil.link.pty_pair import SimVehicle
 
@@ -114,6 +124,66 @@ def forward(command: list[str], cwd: Path) -> int:
     print(out.strip())
     print("---")
     print("; ".join(problems) if problems else f"OK: {', '.join(done)} through MAVProxy")
+def param_load(mavproxy: str, path: str, *, timeout_s: float = 40.0) -> int:
+    """`param load PATH` typed into MAVProxy's console, connected to the emulated firmware."""
+    import os
+    import select
+    import time
+
+    from rov_hil.firmware_sim.params import float32
+    from rov_hil.tune.paramfile import format_value, read_params
+
+    wanted = read_params(path)
+    path = os.path.abspath(path)
+    from rov_hil.link.pty_pair import SimVehicle
+
+    with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
+        master, slave = os.openpty()
+        proc = subprocess.Popen([mavproxy, f"--master={sim.path}", "--baudrate", str(sim.baud)], stdin=slave,
+                                stdout=slave, stderr=slave, cwd=cwd, start_new_session=True)
+        os.close(slave)
+        seen = bytearray()
+
+        def read_until(pattern: str, seconds: float) -> bool:
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                if re.search(pattern.encode(), seen):
+                    return True
+                ready, _, _ = select.select([master], [], [], 0.1)
+                if ready:
+                    try:
+                        seen.extend(os.read(master, 65536))
+                    except OSError:
+                        return False
+            return bool(re.search(pattern.encode(), seen))
+
+        try:
+            got_params = read_until(r"Received \d+ parameters", timeout_s)
+            os.write(master, f"param load {path}\r".encode())
+            loaded = read_until(r"Loaded \d+ parameters from", 10.0)
+            for name in wanted:
+                os.write(master, f"param show {name}\r".encode())
+                read_until(rf"\n{name}\s+\S+", 5.0)
+        finally:
+            proc.kill()
+            proc.wait(10)
+            os.close(master)
+    out = seen.decode(errors="replace").replace("\r", "")
+    problems = []
+    if not got_params:
+        problems.append("MAVProxy did not receive the parameters")
+    if not loaded:
+        problems.append("MAVProxy did not say it loaded the file")
+    problems += [f"MAVProxy: {m.group(0).strip()}" for m in re.finditer(r"(?m)^.*(Invalid line|Unknown parameter).*$",
+                                                                       out)]
+    for name, value in wanted.items():
+        shown = re.findall(rf"(?m)^(?:\S*> )?{name}\s+(\S+)\s*$", out)
+        if not shown or float32(float(shown[-1])) != float32(value):
+            problems.append(f"{name}: MAVProxy shows {shown[-1] if shown else 'nothing'}, the file says "
+                            f"{format_value(value)}")
+    print(out.strip())
+    print("---")
+    print("; ".join(problems) if problems else f"OK: MAVProxy loaded all {len(wanted)} parameters of {path}")
     return 1 if problems else 0
 
 

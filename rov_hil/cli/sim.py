@@ -36,6 +36,9 @@ def register(sub) -> None:
     p.add_argument("--out", type=OutputFile("flight log", (".tlog", ".csv"), option="--out"), default=None,
                    metavar="FLIGHT.tlog", help=".tlog (or .csv for the true state)")
     p.add_argument("--force", action="store_true", help="replace an existing --out / --plot file")
+    p.add_argument("--params", type=InputFile("parameter file"), default=None, metavar="FILE",
+                   help="with --manoeuvre: fly the autopilot with these parameters (a `hil tune` file, "
+                        "MAVProxy's NAME VALUE lines)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the pseudo-random programme")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors")
     p.set_defaults(func=run)
@@ -51,7 +54,8 @@ def _refuse_options_of_other_modes(args: argparse.Namespace) -> None:
         if args.plot is not None and args.manoeuvre != "survey":
             raise UserError(f"--plot draws the planned track of --manoeuvre survey, not of {args.manoeuvre}")
         return
-    for given, name in ((args.plot is not None, "--plot"), (args.current is not None, "--current")):
+    for given, name in ((args.plot is not None, "--plot"), (args.current is not None, "--current"),
+                        (args.params is not None, "--params")):
         if given:
             raise UserError(f"{name} applies to --manoeuvre only (see hil sim --list-manoeuvres)")
     if args.inputs is not None and args.programme is not None:
@@ -76,10 +80,15 @@ def _run(args: argparse.Namespace) -> int:
         for name, text in MANOEUVRES.items():
             print(f"{name:15s} {text}")
         return 0
+    params = None
+    if args.params is not None:
+        from rov_hil.tune.paramfile import read_params
+
+        params = read_params(args.params)  # a file that is no parameter file says so first
     _refuse_options_of_other_modes(args)
     vehicle = load_vehicle(args.vehicle)
     if args.manoeuvre is not None:
-        return _manoeuvre(args, vehicle)
+        return _manoeuvre(args, vehicle, params)
     if args.out is None:
         raise UserError("--out FLIGHT.tlog is required (or .csv)")
     noise = SensorNoise.ideal() if args.no_noise else None
@@ -106,11 +115,17 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
+def _manoeuvre(args: argparse.Namespace, vehicle, params: dict[str, float] | None) -> int:
     from rov_hil.sim.manoeuvres import fly_manoeuvre, plot_survey
 
     noise = SensorNoise.ideal() if args.no_noise else None
     current = args.current or (0.0, 0.0)
+    autopilot, cycle = None, None
+    if params is not None:
+        from rov_hil.tune.space import check_values, flight_settings
+
+        check_values(params, vehicle, source=str(args.params))
+        autopilot, cycle = flight_settings(params, vehicle)
     with os_errors(args.out, "writing --out"):
         result = fly_manoeuvre(
             args.manoeuvre,
@@ -120,6 +135,8 @@ def _manoeuvre(args: argparse.Namespace, vehicle) -> int:
             noise=noise,
             current_north_m_s=current[0],
             current_east_m_s=current[1],
+            autopilot_params=autopilot,
+            relay_cycle_s=cycle,
         )
     print(f"{result.name}: {result.description}")
     for metric in result.metrics:
