@@ -124,6 +124,9 @@ def forward(command: list[str], cwd: Path) -> int:
     print(out.strip())
     print("---")
     print("; ".join(problems) if problems else f"OK: {', '.join(done)} through MAVProxy")
+    return 1 if problems else 0
+
+
 def param_load(mavproxy: str, path: str, *, timeout_s: float = 40.0) -> int:
     """`param load PATH` typed into MAVProxy's console, connected to the emulated firmware."""
     import os
