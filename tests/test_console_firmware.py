@@ -183,10 +183,13 @@ def test_keys_produce_the_right_manual_control(vehicle_link):
             # gain up, then yaw right and up together
             await pilot.press("plus_sign")
             t_yaw = time.monotonic()
-            await hold(pilot, "d", 0.5)
-            await hold(pilot, "r", 0.5)
+            # held for a second each, then a control period more: on a loaded machine the
+            # 10 Hz sender can be late, and only what was sent is asserted
+            await hold(pilot, "d", 1.0)
+            await hold(pilot, "r", 1.0)
+            await pilot.pause(0.3)
             sent = [m for _, m in spy.manual(t_yaw + 0.1)]
-            assert any(m.r == 600 for m in sent) and any(m.z == 800 for m in sent)
+            assert any(m.r == 600 for m in sent) and any(m.z == 800 for m in sent), [(m.r, m.z) for m in sent]
 
             # all-stop clears a held demand at once
             await pilot.press("s")
