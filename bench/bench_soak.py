@@ -64,7 +64,7 @@ def key_at(vehicle_s: float) -> str | None:
 
 
 async def soak(args, tmp: Path) -> dict:
-    from rov_hil.cli.run import settle_heap
+    from rov_hil.cli.headless import settle_heap
     from rov_hil.console.app import build_app
     from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.vehicle_link import VehicleLink
@@ -83,8 +83,7 @@ async def soak(args, tmp: Path) -> dict:
     link = VehicleLink.open(sim.path, sim.baud, tlog=tlog, heartbeat_period_s=1.0)
     link.wait_heartbeat(10.0)
     settle_heap()  # as `hil run` does before it starts the console
-    rec = None if args.no_recorder else recorder_for_run(
-        argparse.Namespace(no_rrd=False, rerun_spawn=False, vehicle=None), tlog, vehicle=vehicle)
+    rec = None if args.no_recorder else recorder_for_run(tlog, vehicle=vehicle)
     # MANUAL_CONTROL at 5 per vehicle second: the pilot-input failsafe (3 vehicle s) sees a
     # steady stream at any --speed, as it does at 20 Hz in real time.
     app = build_app(link, recorder=rec, vehicle=vehicle, control_hz=5.0 * speed)

@@ -8,6 +8,8 @@ the file and the arrow that is wrong. docs/ARCHITECTURE.md draws the same rules.
 from __future__ import annotations
 
 import ast
+import re
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -15,7 +17,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 PURE = {"rov_hil.core"}
-RECORDS = PURE | {"rov_hil.telemetry", "rov_hil.errors"}
+# The one-line errors and the atomic writer: every room may raise the one and write through the other.
+BASE = {"rov_hil.errors", "rov_hil.files"}
+RECORDS = PURE | BASE | {"rov_hil.telemetry"}
 LIBRARY = RECORDS | {"rov_hil.progress", "rov_hil.model", "rov_hil.control", "rov_hil.link", "rov_hil.sim"}
 
 # room -> the rooms it may import (its own room is always allowed). Three layers: the CLI on
@@ -25,8 +29,9 @@ ROOMS: dict[str, set[str]] = {
     "rov_hil.core": set(),  # pure maths: nothing of the project
     "rov_hil.telemetry": PURE,  # the typed records every room speaks
     "rov_hil.errors": set(),
+    "rov_hil.files": {"rov_hil.errors"},
     "rov_hil.progress": set(),
-    "rov_hil.model": PURE,  # physics knows nothing of links, UIs or records
+    "rov_hil.model": PURE | BASE,  # physics knows nothing of links, UIs or records
     "rov_hil.control": RECORDS,  # onboard control works on measurements (records), not the model
     "rov_hil.identify": RECORDS | {"rov_hil.model"},
     "rov_hil.link": RECORDS | {"rov_hil.control.mission"},  # the wire; missions travel on it
@@ -136,6 +141,70 @@ def test_exactly_one_module_wraps_pymavlink_and_pyserial():
     users = {path.relative_to(ROOT).as_posix() for path in SOURCES
              if any(m.split(".")[0] in ("pymavlink", "serial") for m in _imports(path))}
     assert users == {"rov_hil/link/mavlink_io.py"}
+
+
+# Below the CLI nothing sees argparse: the CLI builds one frozen config per command and passes
+# keywords down. A program of its own (a package's __main__.py, or a module run as `python -m`,
+# with its `if __name__ == "__main__":`) is a command line on top of its room: its main() may
+# parse its arguments, and nothing else in it may.
+_ARGS_BUS = re.compile(r"\bargparse\b|\bNamespace\b|getattr\(\s*args\b|(?<![\w.])args\.")
+
+
+def _code_lines(path: Path) -> list[str]:
+    """The file's lines with strings and comments blanked (a docstring may name argparse)."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    with path.open("rb") as fh:
+        for tok in tokenize.tokenize(fh.readline):
+            if tok.type in (tokenize.STRING, tokenize.COMMENT):
+                (r0, c0), (r1, c1) = tok.start, tok.end
+                for r in range(r0, r1 + 1):
+                    line = lines[r - 1]
+                    lo, hi = (c0 if r == r0 else 0), (c1 if r == r1 else len(line))
+                    lines[r - 1] = line[:lo] + " " * (hi - lo) + line[hi:]
+    return lines
+
+
+def _program_lines(path: Path) -> set[int]:
+    """The lines where a program parses its own command line: its main() and its imports."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    guarded = path.name == "__main__.py" or any(
+        isinstance(n, ast.If) and "__main__" in ast.unparse(n.test) for n in tree.body)
+    if not guarded:
+        return set()
+    out = {n.lineno for n in tree.body if isinstance(n, (ast.Import, ast.ImportFrom))}
+    for n in tree.body:
+        if isinstance(n, ast.FunctionDef) and n.name in ("main", "build_parser"):
+            out |= set(range(n.lineno, n.end_lineno + 1))
+    return out
+
+
+def argparse_below_the_cli(path: Path) -> list[str]:
+    """'FILE:LINE: code' of each place the module sees argparse or a Namespace outside its own main()."""
+    allowed = _program_lines(path)
+    return [f"{path.name}:{n}: {line.strip()}" for n, line in enumerate(_code_lines(path), 1)
+            if _ARGS_BUS.search(line) and n not in allowed]
+
+
+def test_nothing_below_the_cli_sees_argparse_or_a_namespace():
+    wrong = [f"{p.parent.relative_to(ROOT)}/{w}" for p in SOURCES if _room_of(_module_name(p)) != "rov_hil.cli"
+             for w in argparse_below_the_cli(p)]
+    assert not wrong, "argparse or its Namespace below the CLI:\n" + "\n".join(wrong)
+
+
+def test_the_namespace_check_catches_what_it_is_for(tmp_path):
+    for line in ("import argparse", "def f(args: argparse.Namespace):", "x = getattr(args, 'no_rrd', False)",
+                 "if args.headless:"):
+        assert _ARGS_BUS.search(line), line
+    for line in ("fn(*args)", "t.args", "fn, *args = job", "return args[-1]"):
+        assert not _ARGS_BUS.search(line), line
+    library = tmp_path / "library.py"
+    library.write_text('"""No argparse here: a docstring may say so."""\n\n\ndef run(args):\n'
+                       '    return args.speed  # a Namespace passed down\n\n\ndef main():\n'
+                       '    import argparse\n    return argparse.ArgumentParser().parse_args()\n')
+    assert [w.split(": ", 1)[0] for w in argparse_below_the_cli(library)] == ["library.py:5", "library.py:9",
+                                                                             "library.py:10"]
+    library.write_text(library.read_text() + '\n\nif __name__ == "__main__":\n    main()\n')
+    assert [w.split(": ", 1)[0] for w in argparse_below_the_cli(library)] == ["library.py:5"]
 
 
 def test_a_wrong_arrow_is_caught():

@@ -1,65 +1,83 @@
 """The CLI keeps its word on bad input, every sub-command of it.
 
 Every leaf command is discovered from hil's argparse parser, so a new one is covered without
-editing this file. Its file arguments are declared with rov_hil.cli.paths (InputFile,
-OutputFile, Number); from those declarations each command gets a matrix of bad inputs:
-a missing file, a directory, an empty file, a text file, binary garbage, a truncated .tlog,
-an unwritable output, an output whose folder is a file or does not exist, an output that is
-the input, an output that exists (without --force), an output inside the installed package,
-numbers outside their bounds, unknown names. For each: exit status 2, one line on stderr
-that names what was wrong, no traceback, no file left behind, no input changed.
+editing this file. Its arguments are declared with rov_hil.cli.options (InputFile,
+OutputFile, Number, Name) and its rules with rov_hil.cli.command.Rule; from those
+declarations each command gets a matrix of bad inputs:
 
-The matrix runs in-process through hil.cli.main (the same code path as the `hil` script,
-argparse included); a representative subset runs as real subprocesses of the `hil` script.
+- inputs: a missing file, a directory, an empty file, a text file, binary garbage, a
+  truncated .tlog;
+- outputs: a folder that is a file or does not exist, an unwritable folder, a path inside
+  the installed package, an existing file (without --force), a FIFO and a character device
+  (with and without --force), each of the command's inputs (with --force);
+- folder outputs: a folder already holding each of the command's files (without --force or
+  --resume), one of those files a FIFO (with --force), an input lying in the folder under
+  one of those names (with --force);
+- numbers outside their bounds, 1e308, infinities, NaN and 30-digit integers; unknown names;
+- every option given where its rule says it does not apply.
+
+For each: exit status 2, one line on stderr naming what was wrong, no traceback, nothing
+created, changed or left behind, no input changed. The matrix runs in-process through
+rov_hil.cli.main (the same code path as the `hil` script, argparse included); Hypothesis
+draws garbage and numbers; a representative subset runs as real subprocesses of `hil`.
+Values inside files (vehicle files, sweep specs, mappings, missions, CSVs):
+tests/test_cli_values.py.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import hashlib
-import io
+import math
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from cli_harness import (
+    FREE_TEXT,
+    LEAF_IDS,
+    LEAVES,
+    PARSER,
+    Invocation,
+    action_for,
+    assert_refused,
+    base_invocation,
+    declared,
+    given_value,
+    hold,
+    keep_rules,
+    key_of,
+    make_valid_files,
+    non_regular_files,
+    options,
+    package_file,
+    refused_in,
+    run_in_process,
+    set_option,
+    snapshot,
+    suffix_of,
+    unset_option,
+    unwritable_folder,
+    valid_value,
+    words_per_value,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rov_hil.cli.main import build_parser, main
-from rov_hil.cli.paths import InputFile, Name, Number, OutputFile
+from rov_hil.cli.main import build_parser
+from rov_hil.cli.options import InputFile, Name, Number, OutputFile
 
 HIL = Path(sys.executable).with_name("hil")
-TIMEOUT_S = 60  # a refused command returns at once; one that starts working instead is a failure
+TIMEOUT_S = 60
 
 
-# --- the parser, walked ------------------------------------------------------------------
-
-
-def leaf_commands(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
-    """(words, parser) of every command that does something: `("mission", "show")`, ..."""
-    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    if not subs:
-        yield path, parser
-        return
-    for action in subs:
-        for name, sub in action.choices.items():
-            yield from leaf_commands(sub, path + (name,))
-
-
-PARSER = build_parser()
-LEAVES = dict(leaf_commands(PARSER))
-LEAF_IDS = [" ".join(words) for words in LEAVES]
+# --- the declarations ----------------------------------------------------------------------
 
 
 def _file_like(action: argparse.Action) -> bool:
-    """An argument that names a file but is not declared through rov_hil.cli.paths."""
+    """An argument that names a file but is not declared through rov_hil.cli.options."""
     if isinstance(action.type, (InputFile, OutputFile)):
         return False
     if action.type is Path:
@@ -73,235 +91,96 @@ FILE_DESTS = {"out", "tlog", "json", "plot", "vehicle", "inputs", "signing_key",
 
 
 def test_every_file_and_number_argument_is_declared():
-    """The contract can only test what it can see: file arguments go through rov_hil.cli.paths."""
+    """The contract can only test what it can see: file arguments go through rov_hil.cli.options,
+    every number has a lower and an upper bound, every free-text option an example."""
     undeclared = [f"hil {' '.join(words)} {a.option_strings or a.dest}"
-                  for words, p in LEAVES.items() for a in p._actions if _file_like(a)]
-    assert not undeclared, f"file arguments not declared with rov_hil.cli.paths: {undeclared}"
-    untyped_numbers = [f"hil {' '.join(words)} {a.option_strings}" for words, p in LEAVES.items()
-                       for a in p._actions if a.type in (int, float) and a.nargs is None
-                       and a.dest not in ("seed", "heading")]
-    assert not untyped_numbers, f"numbers without declared bounds (rov_hil.cli.paths.Number): {untyped_numbers}"
+                  for words, p in LEAVES.items() for a in options(p) if _file_like(a)]
+    assert not undeclared, f"file arguments not declared with rov_hil.cli.options: {undeclared}"
+    untyped = [f"hil {' '.join(words)} {key_of(a)}" for words, p in LEAVES.items() for a in options(p)
+               if a.type in (int, float)]
+    assert not untyped, f"numbers without declared bounds (rov_hil.cli.options.Number): {untyped}"
+    unbounded = [f"hil {' '.join(words)} {key_of(a)}" for words, p in LEAVES.items() for a in options(p)
+                 if isinstance(a.type, Number) and (a.type.at_most is None or (a.type.above, a.type.at_least)
+                                                    == (None, None))]
+    assert not unbounded, f"numbers without both bounds: {unbounded}"
+    free = [f"hil {' '.join(words)} {key_of(a)}" for words, p in LEAVES.items() for a in options(p)
+            if a.type is None and a.nargs != 0 and not a.choices and a.dest not in FREE_TEXT]
+    assert not free, f"free-text options without an example in tests/cli_harness.FREE_TEXT: {free}"
 
 
-# --- valid files of each kind --------------------------------------------------------------
+def test_every_command_is_declared_with_a_frozen_config_and_its_rules():
+    import dataclasses
 
-BENCH_CSV = "voltage_V,thrust_N\n" + "".join(f"{v},{0.373 * max(v - 2, 0):.4f}\n" for v in range(3, 13))
-TANK_CSV = "axis,speed,force\n" + "".join(f"surge,{s / 10:.2f},{5 * s / 10 + 30 * (s / 10) ** 2:.4f}\n"
-                                           for s in range(1, 11))
-COMPONENTS_CSV = "component,axis,a_m,b_m\nframe,surge,0.3,0.2\nframe,sway,0.4,0.2\nframe,heave,0.4,0.3\n"
-CAMPAIGN_SPEC = """[sweep]
-manoeuvre = "survey"
-samples = 2
-
-[vary]
-"current.east_m_s" = { min = -0.1, max = 0.1 }
-"""
+    for words, p in LEAVES.items():
+        d = declared(p)
+        assert d is not None, f"hil {' '.join(words)} is not declared (rov_hil.cli.command.declare)"
+        assert dataclasses.is_dataclass(d.config) and d.config.__dataclass_params__.frozen, d.config
+        assert {f.name for f in dataclasses.fields(d.config)} == {a.dest for a in options(p)}
 
 
 @pytest.fixture(scope="module")
 def valid_files(tmp_path_factory) -> dict[str, bytes]:
-    """The bytes of one valid file of each kind a command reads."""
-    from rov_hil.control.mission import dump_mission, lawnmower
-    from rov_hil.link.signing import KEY_BYTES
-    from rov_hil.model.vehicle import default_vehicle_path
-
-    d = tmp_path_factory.mktemp("valid")
-    with _quiet():
-        assert main(["sim", "--programme", "turn", "--duration", "2", "--no-noise", "--out", str(d / "f.tlog")]) == 0
-    return {
-        "flight log": (d / "f.tlog").read_bytes(),
-        "vehicle": default_vehicle_path().read_bytes(),
-        "mission": dump_mission(lawnmower(lanes=2, lane_length_m=4.0, lane_spacing_m=2.0, depth_m=1.0,
-                                          speed_m_s=0.4)).encode(),
-        "signing key": os.urandom(KEY_BYTES).hex().encode() + b"\n",
-        "bench CSV": BENCH_CSV.encode(),
-        "tank CSV": TANK_CSV.encode(),
-        "components CSV": COMPONENTS_CSV.encode(),
-        "campaign spec": CAMPAIGN_SPEC.encode(),
-        "gamepad mapping": gamepad_mapping(),
-        "parameter file": b"# hil tune\nHDG_KP 5.5\nRELAY_CYCLE_S 1.5\n",
-    }
-
-
-def gamepad_mapping() -> bytes:
-    from importlib import resources
-
-    return (resources.files("rov_hil.console.gamepad") / "default.toml").read_bytes()
-
-
-# --- building an invocation --------------------------------------------------------------
-
-
-@dataclass
-class Invocation:
-    words: tuple[str, ...]
-    values: dict[str, list[str]]  # option string (or positional dest) -> its words
-    positionals: list[str]  # dests, in order
-
-    def argv(self) -> list[str]:
-        out = list(self.words)
-        for dest in self.positionals:
-            out += self.values[dest]
-        for key, words in self.values.items():
-            if key not in self.positionals:
-                out += [key, *words]
-        return out
-
-
-def _key(action: argparse.Action) -> str:
-    return action.option_strings[0] if action.option_strings else action.dest
-
-
-def _suffix(action: argparse.Action) -> str:
-    suffixes = getattr(action.type, "suffixes", ()) or ()
-    return suffixes[0] if suffixes else ".dat"
-
-
-def _valid_value(action: argparse.Action, root: Path, files: dict[str, bytes], n: int) -> list[str]:
-    t = action.type
-    if isinstance(t, InputFile):
-        if t.kind not in files:
-            pytest.fail(f"no valid {t.kind!r} file in this test: add one to valid_files()")
-        p = root / f"input-{n}{_suffix(action)}"
-        p.write_bytes(files[t.kind])
-        return [str(p)]
-    if isinstance(t, OutputFile):
-        return [str(root / (f"output-{n}" + ("" if t.makes_folder else _suffix(action))))]
-    if action.choices:
-        return [str(next(iter(action.choices)))]
-    if isinstance(t, Name):
-        return [t.names[0]]
-    if isinstance(t, Number):
-        low = t.at_least if t.at_least is not None else (t.above + 1 if t.above is not None else 1)
-        return [str(t.kind(low))]
-    return ["/dev/hil-contract-no-such-port"]  # the one free-text argument a command requires: a port
-
-
-def base_invocation(words, parser, root: Path, files) -> Invocation:
-    """The command with every required argument given a valid value."""
-    values: dict[str, list[str]] = {}
-    positionals = []
-    for group in parser._mutually_exclusive_groups:
-        if group.required:
-            flag = next((a for a in group._group_actions if a.nargs == 0), group._group_actions[0])
-            values[_key(flag)] = [] if flag.nargs == 0 else _valid_value(flag, root, files, len(values))
-    for action in parser._actions:
-        if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
-            continue
-        if not action.option_strings:
-            positionals.append(action.dest)
-            values[action.dest] = _valid_value(action, root, files, len(values))
-        elif action.required or (action.dest == "out" and isinstance(action.type, OutputFile)):
-            # The main output (--out) too when optional: most commands need one to do anything.
-            values[_key(action)] = _valid_value(action, root, files, len(values))
-    return Invocation(tuple(words), values, positionals)
-
-
-# --- running and judging -----------------------------------------------------------------
-
-
-class Hung(Exception):
-    pass
-
-
-@contextlib.contextmanager
-def _quiet():
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        yield
-
-
-def run_in_process(argv: list[str]) -> tuple[int, str]:
-    """hil.cli.main(argv) as the `hil` script runs it: (exit status, stderr)."""
-    err = io.StringIO()
-
-    def alarm(signum, frame):
-        raise Hung(f"hil {' '.join(argv)} did not refuse within {TIMEOUT_S} s")
-
-    previous = signal.signal(signal.SIGALRM, alarm)
-    signal.alarm(TIMEOUT_S)
-    try:
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-            try:
-                code = main(argv)
-            except SystemExit as exc:  # argparse
-                code = exc.code if isinstance(exc.code, int) else 2
-            except Hung:
-                raise
-            except BaseException as exc:
-                import traceback
-
-                traceback.print_exc(file=err)
-                code = f"raised {type(exc).__name__}"
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
-    return code, err.getvalue()
-
-
-def snapshot(root: Path) -> dict[str, str]:
-    """Every file and folder under root with a digest of its bytes."""
-    out = {}
-    for dirpath, dirnames, filenames in os.walk(root):
-        for name in dirnames:
-            out[os.path.relpath(os.path.join(dirpath, name), root) + "/"] = "dir"
-        for name in filenames:
-            p = os.path.join(dirpath, name)
-            out[os.path.relpath(p, root)] = hashlib.sha256(Path(p).read_bytes()).hexdigest()
-    return out
-
-
-def assert_refused(argv: list[str], root: Path, names: list[str], code, stderr: str, before: dict) -> None:
-    cmd = "hil " + " ".join(argv)
-    assert "Traceback" not in stderr, f"{cmd}: traceback\n{stderr}"
-    assert code == 2, f"{cmd}: exit {code!r}, want 2; stderr: {stderr!r}"
-    lines = [line for line in stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, f"{cmd}: want one line on stderr, got {lines!r}"
-    assert any(n in lines[0] for n in names), f"{cmd}: {lines[0]!r} names none of {names}"
-    after = snapshot(root)
-    assert after == before, f"{cmd}: files changed: " + ", ".join(
-        sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k)))
-
-
-def unwritable_folder() -> Path | None:
-    """A folder nobody can create a file in, root included (sysfs and procfs refuse)."""
-    for candidate in ("/sys", "/proc"):
-        try:
-            fd, probe = tempfile.mkstemp(dir=candidate)
-        except OSError:
-            return Path(candidate)
-        os.close(fd)
-        os.unlink(probe)
-    return None
-
-
-def package_file(suffix: str) -> Path:
-    from rov_hil.model.vehicle import default_vehicle_path
-
-    packaged = default_vehicle_path()
-    return packaged if suffix == ".toml" else packaged.parent / f"hil-contract{suffix}"
+    return make_valid_files(tmp_path_factory.mktemp("valid"))
 
 
 # --- the matrix ----------------------------------------------------------------------------
+
+HUGE_INT = 10**30
+EXTREME_FLOATS = ("1e308", "-1e308", "1e400", "inf", "-inf", "nan")
+
+
+def _outside(t: Number) -> list[str]:
+    """Values outside a Number's bounds: just outside each, zero and -1 where those are out,
+    and the extremes (1e308, infinities, NaN, a 30-digit integer) everywhere."""
+    out = []
+    for v in (0, -1):
+        try:
+            t(str(v))
+        except argparse.ArgumentTypeError:
+            out.append(str(v))
+    if t.at_most is not None:
+        out.append(str(t.kind(t.at_most) + (1 if t.kind is int else 0.5)))
+    out += [str(HUGE_INT), str(-HUGE_INT), *EXTREME_FLOATS]
+    return out
+
+
+def _force(parser, inv: Invocation, root: Path, files) -> Invocation:
+    """The invocation with --force (and what --force's rules need), where the command has one."""
+    if any(a.dest == "force" for a in options(parser)):
+        inv.values["--force"] = []
+        keep_rules(inv, parser, "force", root, files)
+    return inv
+
+
+def _holds_patterns(parser, inv: Invocation, t: OutputFile) -> tuple[str, ...]:
+    if not callable(t.holds):
+        return tuple(t.holds)
+    ns = PARSER.parse_args(inv.argv())
+    return tuple(t.holds(ns.declared.config_from(ns)))
+
+
+def _concrete(pattern: str) -> str:
+    return pattern.rstrip("/").replace("*", "x")
 
 
 def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
     """(label, argv, words the error line may name) for one command."""
     base = base_invocation(words, parser, root, files)
-    inputs = [a for a in parser._actions if isinstance(a.type, InputFile)]
-    for action in parser._actions:
-        key = _key(action)
+    inputs = [a for a in options(parser) if isinstance(a.type, InputFile)]
+    (root / "a-folder").mkdir(exist_ok=True)
+    (root / "a-file").write_text("a file, not a folder\n")
+    for action in options(parser):
+        key = key_of(action)
         t = action.type
 
-        def with_value(*value: str, key=key, action=action) -> list[str]:
-            inv = Invocation(base.words, dict(base.values), list(base.positionals))
-            inv.values[key] = list(value)
-            if isinstance(action.nargs, int) and action.nargs > 1 and len(value) == 1:
-                inv.values[key] = [value[0]] + _valid_value(action, root, files, 99)[1:]
-            return inv.argv()
+        def with_value(*value: str, key=key, action=action, inv=None) -> Invocation:
+            inv = keep_rules((inv or base).copy(), parser, action.dest, root, files)
+            extra = valid_value(action, root, files, 99)[len(value):] if words_per_value(action) > 1 else []
+            inv.values[key] = [*value, *extra]
+            return inv
 
         if isinstance(t, InputFile):
-            suffix = _suffix(action)
-            (root / "a-folder").mkdir(exist_ok=True)
+            suffix = suffix_of(action)
             cases = {
                 "missing file": root / f"no-such{suffix}",
                 "directory": root / "a-folder",
@@ -313,20 +192,15 @@ def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
             cases["text file"].write_text(f"this is not a {t.kind}\n\x00\n")
             cases["truncated .tlog"].write_bytes(files["flight log"][:21])
             for label, p in cases.items():
-                yield f"{key} {label}", with_value(str(p)), [p.name, key]
-        elif isinstance(t, OutputFile):
-            suffix = "" if t.makes_folder else _suffix(action)
-            (root / "a-file").write_text("a file, not a folder\n")
+                yield f"{key} {label}", with_value(str(p)).argv(), [p.name, key]
+        elif isinstance(t, OutputFile) and not t.makes_folder:
+            suffix = suffix_of(action)
             exists = root / f"exists{suffix}"
-            if t.makes_folder:
-                exists.mkdir(exist_ok=True)
-                (exists / "keep.txt").write_text("keep me\n")
-            else:
-                exists.write_text("an earlier output: keep me\n")
+            exists.write_text("an earlier output: keep me\n")
             cases = {
                 "output parent is a file": root / "a-file" / f"out{suffix}",
                 "output folder missing": root / "no-such-folder" / f"out{suffix}",
-                "output inside the package": package_file(suffix or ".dat"),
+                "output inside the package": package_file(suffix),
             }
             if not t.replaces:
                 cases["output exists"] = exists
@@ -334,29 +208,65 @@ def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
             if locked is not None:
                 cases["unwritable output"] = locked / f"hil-contract{suffix}"
             for label, p in cases.items():
-                yield f"{key} {label}", with_value(str(p)), [str(p), p.name]
+                yield f"{key} {label}", with_value(str(p)).argv(), [str(p), p.name]
+            for kind, p in non_regular_files(root, suffix).items():
+                yield f"{key} is {kind}", with_value(str(p)).argv(), [p.name]
+                yield f"{key} is {kind}, --force", _force(parser, with_value(str(p)), root, files).argv(), [p.name]
             for inp in inputs:
-                same = base.values.get(_key(inp), [None])[0]
-                if same and (not t.suffixes or Path(same).suffix in t.suffixes) and not t.makes_folder:
-                    yield f"{key} is the input {_key(inp)}", with_value(same), [Path(same).name]
-        elif isinstance(t, Number) and action.option_strings:
+                same = base.values.get(key_of(inp), [None])[0]
+                if same is None:
+                    same = valid_value(inp, root, files, 50)[0]
+                if not t.suffixes or Path(same).suffix in t.suffixes:
+                    inv = with_value(same)
+                    inv.values[key_of(inp)] = [same]
+                    yield (f"{key} is the input {key_of(inp)}, --force", _force(parser, inv, root, files).argv(),
+                           [Path(same).name])
+        elif isinstance(t, OutputFile):  # a folder the command writes its files in
+            yield from _folder_cases(parser, root, files, action, with_value, inputs)
+            for label, p in {"output parent is a file": root / "a-file" / "out",
+                             "output folder missing": root / "no-such-folder" / "out",
+                             "output is a file": root / "a-file",
+                             "output inside the package": package_file(".dat").parent / "hil-contract"}.items():
+                yield f"{key} {label}", with_value(str(p)).argv(), [str(p), p.name]
+        elif isinstance(t, Number):
             for bad in _outside(t):
-                yield f"{key} {bad}", with_value(bad), [key]
-        elif (isinstance(t, Name) or action.choices) and not isinstance(action, argparse._SubParsersAction):
-            yield f"{key} unknown name", with_value("no-such-name"), ["no-such-name"]
+                yield f"{key} {bad}", with_value(bad).argv(), [key if action.option_strings else action.dest]
+        elif isinstance(t, Name) or action.choices:
+            yield f"{key} unknown name", with_value("no-such-name").argv(), ["no-such-name"]
 
 
-def _outside(t: Number) -> list[str]:
-    """Values just outside a Number's bounds, and zero and -1 where those are outside."""
-    out = []
-    for v in (0, -1):
-        try:
-            t(str(v))
-        except argparse.ArgumentTypeError:
-            out.append(str(v))
-    if t.at_most is not None:
-        out.append(str(t.kind(t.at_most) + (1 if t.kind is int else 0.5)))
-    return out or [str(t.kind(-1))]
+def _folder_cases(parser, root: Path, files, action, with_value, inputs):
+    key = key_of(action)
+    patterns = _holds_patterns(parser, with_value(str(root / "probe")), action.type)
+    assert patterns, f"{key}: a folder output declares the files it writes (OutputFile(holds=...))"
+    for i, pattern in enumerate(patterns):
+        name = _concrete(pattern)
+        folder = root / f"holds-{i}"
+        folder.mkdir(exist_ok=True)
+        if pattern.endswith("/"):
+            (folder / name).mkdir(exist_ok=True)
+            (folder / name / "report.md").write_text("an earlier result: keep me\n")
+        else:
+            (folder / name).write_text("an earlier result: keep me\n")
+        yield f"{key} already holds {pattern}", with_value(str(folder)).argv(), [folder.name]
+        if pattern.endswith("/"):
+            continue
+        fifo_folder = root / f"fifo-{i}"
+        fifo_folder.mkdir(exist_ok=True)
+        if not (fifo_folder / name).exists():
+            os.mkfifo(fifo_folder / name)
+        yield (f"{key} holds {pattern} as a FIFO, --force",
+               _force(parser, with_value(str(fifo_folder)), root, files).argv(), [name])
+        if "*" in pattern:
+            continue
+        for inp in inputs:
+            inside = root / f"inputs-{i}-{inp.dest}"
+            inside.mkdir(exist_ok=True)
+            (inside / name).write_bytes(files[inp.type.kind])
+            inv = with_value(str(inside))
+            inv.values[key_of(inp)] = [str(inside / name)]
+            yield (f"{key} holds the input {key_of(inp)} as {name}, --force", _force(parser, inv, root, files).argv(),
+                   [name])
 
 
 @pytest.fixture()
@@ -382,6 +292,51 @@ def test_every_command_refuses_bad_input_in_one_line(words, workdir, valid_files
     assert not failures, "\n".join(failures)
 
 
+def rule_cases(words, parser, root: Path, files):
+    """(label, argv, the option's flag, what the refusal says) for each rule of one command:
+    the option given where the rule says it does not apply."""
+    d = declared(parser)
+    base = base_invocation(words, parser, root, files)
+    for n, rule in enumerate(d.rules):
+        flag = d.flags[rule.option]
+        option = action_for(parser, rule.option)
+        says = rule.says.split("{")[0]
+        if rule.only_with:
+            inv = base.copy()
+            for c in rule.only_with:
+                dest, is_value, value = c.partition("=")
+                if is_value:
+                    other = action_for(parser, dest)
+                    hold(inv, parser, f"{dest}={given_value(other, parser, root, files, 60 + n, unlike=value)[0]}",
+                         root, files)
+                else:
+                    unset_option(inv, parser, dest, root, files)
+            set_option(inv, parser, rule.option, given_value(option, parser, root, files, 70 + n))
+            yield f"{flag} without {' or '.join(rule.only_with)}", inv.argv(), flag, says
+        for c in rule.not_with:
+            inv = base.copy()
+            hold(inv, parser, c, root, files)
+            set_option(inv, parser, rule.option, given_value(option, parser, root, files, 80 + n))
+            yield f"{flag} with {c}", inv.argv(), flag, says
+
+
+@pytest.mark.parametrize("words", list(LEAVES), ids=LEAF_IDS)
+def test_each_option_where_its_rule_says_it_does_not_apply_is_refused(words, workdir, valid_files):
+    """One declared rule per command (rov_hil.cli.command.Rule) says where each option applies;
+    given anywhere else, the option is refused in one line, before anything is made."""
+    parser = LEAVES[words]
+    failures = []
+    for label, argv, flag, says in rule_cases(words, parser, workdir, valid_files):
+        before = snapshot(workdir)
+        code, err = run_in_process(argv)
+        try:
+            assert_refused(argv, workdir, [flag], code, err, before)
+            assert says in err, f"hil {' '.join(argv)}: {err.strip()!r} is not the rule's refusal {says!r}"
+        except AssertionError as exc:
+            failures.append(f"[{label}] {exc}")
+    assert not failures, "\n".join(failures)
+
+
 def test_unknown_command_is_one_line():
     code, err = run_in_process(["no-such-command"])
     assert code == 2 and len(err.strip().splitlines()) == 1 and "no-such-command" in err
@@ -389,7 +344,8 @@ def test_unknown_command_is_one_line():
 
 # --- drawn inputs --------------------------------------------------------------------------
 
-INPUT_ACTIONS = [(words, _key(a)) for words, p in LEAVES.items() for a in p._actions if isinstance(a.type, InputFile)]
+INPUT_ACTIONS = [(words, key_of(a)) for words, p in LEAVES.items() for a in options(p)
+                 if isinstance(a.type, InputFile)]
 
 
 @pytest.mark.parametrize("words,key", INPUT_ACTIONS, ids=[f"{' '.join(w)} {k}" for w, k in INPUT_ACTIONS])
@@ -402,52 +358,46 @@ def test_garbage_in_any_input_file_is_refused(words, key, garbage, tmp_path_fact
     os.chdir(root)
     try:
         parser = LEAVES[words]
-        base = base_invocation(words, parser, root, valid_files)
-        bad = root / f"garbage{_suffix(next(a for a in parser._actions if _key(a) == key))}"
+        action = next(a for a in options(parser) if key_of(a) == key)
+        base = keep_rules(base_invocation(words, parser, root, valid_files), parser, action.dest, root, valid_files)
+        bad = root / f"garbage{suffix_of(action)}"
         bad.write_bytes(garbage)
         base.values[key] = [str(bad)]
-        before = snapshot(root)
-        code, err = run_in_process(base.argv())
-        assert_refused(base.argv(), root, [bad.name], code, err, before)
+        refused_in(root, base.argv(), [bad.name])
     finally:
         os.chdir(old)
 
 
-NUMBER_ACTIONS = [(words, _key(a)) for words, p in LEAVES.items() for a in p._actions
-                  if isinstance(a.type, Number) and a.option_strings]
+NUMBER_ACTIONS = [(words, key_of(a)) for words, p in LEAVES.items() for a in options(p) if isinstance(a.type, Number)]
+
+
+def _beyond(t: Number):
+    """Hypothesis: numbers outside the bounds, reaching to 1e308 and 30-digit integers."""
+    low = t.above if t.above is not None else t.at_least
+    if t.kind is int:
+        return st.one_of(st.integers(max_value=int(low) - 1), st.integers(min_value=int(t.at_most) + 1),
+                         st.integers(min_value=10**18, max_value=10**40), st.integers(min_value=-10**40,
+                                                                                       max_value=-10**18))
+    return st.one_of(st.floats(max_value=low, exclude_max=t.at_least is not None, allow_nan=False),
+                     st.floats(min_value=t.at_most, exclude_min=True), st.sampled_from([1e308, -1e308]))
 
 
 @pytest.mark.parametrize("words,key", NUMBER_ACTIONS, ids=[f"{' '.join(w)} {k}" for w, k in NUMBER_ACTIONS])
-@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_numbers_outside_their_bounds_are_refused(words, key, data, tmp_path_factory, valid_files):
     parser = LEAVES[words]
-    action = next(a for a in parser._actions if _key(a) == key)
+    action = next(a for a in options(parser) if key_of(a) == key)
     t: Number = action.type
-    low = t.above if t.above is not None else t.at_least
-    choices = []
-    if low is not None:
-        below = (st.integers(max_value=int(low) - 1) if t.kind is int
-                 else st.floats(max_value=low, exclude_max=t.at_least is not None, allow_nan=False))
-        choices.append(below)
-    if t.at_most is not None:
-        choices.append(
-            st.integers(min_value=int(t.at_most) + 1)
-            if t.kind is int
-            else st.floats(min_value=t.at_most, exclude_min=True, allow_nan=False)
-        )
-    if not choices:
-        return
-    value = data.draw(st.one_of(*choices))
+    value = data.draw(_beyond(t))
     root = tmp_path_factory.mktemp("numbers")
     old = os.getcwd()
     os.chdir(root)
     try:
-        base = base_invocation(words, parser, root, valid_files)
-        base.values[key] = [repr(value) if isinstance(value, float) else str(value)]
-        before = snapshot(root)
-        code, err = run_in_process(base.argv())
-        assert_refused(base.argv(), root, [key], code, err, before)
+        base = keep_rules(base_invocation(words, parser, root, valid_files), parser, action.dest, root, valid_files)
+        text = repr(value) if isinstance(value, float) and math.isfinite(value) else str(value)
+        base.values[key] = [text] + valid_value(action, root, valid_files, 99)[1:]
+        refused_in(root, base.argv(), [key])
     finally:
         os.chdir(old)
 
@@ -460,13 +410,19 @@ def _subprocess_cases(root: Path, files: dict[str, bytes]):
     (root / "garbage.toml").write_bytes(bytes(range(256)) * 4)
     (root / "a-file").write_text("x\n")
     (root / "vehicle.toml").write_bytes(files["vehicle"])
+    (root / "bench.csv").write_bytes(files["bench CSV"])
+    os.mkfifo(root / "fifo.json")
     locked = unwritable_folder()
     yield ["replay", "text.tlog"], ["text.tlog"]
     yield ["mission", "show", "garbage.toml"], ["garbage.toml"]
     yield ["keygen", "a-file/rov.key"], ["a-file"]
     yield ["sim", "--programme", "turn", "--out", "no-such-folder/f.tlog"], ["no-such-folder"]
+    yield ["sim", "--programme", "turn", "--duration", "1e308", "--out", "f.tlog"], ["--duration"]
     yield ["run", "--sim", "--headless", "--duration", "1", "--vehicle", "garbage.toml"], ["garbage.toml"]
+    yield ["run", "--sim", "--headless", "--speed", "1e308"], ["--speed"]
     yield ["identify", "thrust", "text.tlog"], ["text.tlog"]
+    yield ["identify", "thrust", "bench.csv", "--json", "fifo.json", "--force"], ["fifo.json"]
+    yield ["diagnose", "text.tlog", "--vehicle", "vehicle.toml", "--out", ".", "--force"], ["vehicle.toml"]
     yield ["no-such-command"], ["no-such-command"]
     if locked is not None:
         yield ["sim", "--programme", "turn", "--out", f"{locked}/f.tlog"], [f"{locked}/f.tlog"]
@@ -512,3 +468,12 @@ def test_each_command_module_registers_the_command_of_its_own_name():
     assert sorted(
         next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
     ) == sorted(m.rsplit(".", 1)[1] for m in COMMAND_MODULES)
+
+
+def test_the_reference_in_docs_cli_md_is_the_parser_s():
+    """docs/CLI.md's option lists are generated from the parser (python -m rov_hil.cli.reference)."""
+    from rov_hil.cli import reference
+
+    text = reference.DOC.read_text(encoding="utf-8")
+    assert reference.MARKER in text
+    assert reference.rendered(text) == text, "docs/CLI.md is stale: run python -m rov_hil.cli.reference"

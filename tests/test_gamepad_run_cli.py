@@ -23,7 +23,7 @@ def test_a_gamepad_needs_the_console():
 def test_a_broken_mapping_file_is_one_line_before_anything_connects(tmp_path):
     bad = tmp_path / "pad.toml"
     bad.write_text('[axes.forward]\nsource = "ABS_RY"\nexpo = 2\n')
-    out = hil("--port", "/dev/nonexistent-port", "--headless", "--gamepad-map", str(bad))
+    out = hil("--port", "/dev/nonexistent-port", "--gamepad-map", str(bad))  # not --headless: it has no gamepad
     assert out.returncode == 2
     assert out.stderr.strip() == f"hil run: gamepad mapping {bad}: axes.forward.expo: 2 out of range (0 .. 1)"
 

@@ -216,7 +216,7 @@ def test_bad_bench_data_is_one_line_and_writes_nothing(tmp_path, vehicle_copy, c
         ["identify", "thrust", bench, "--vehicle", vehicle_copy, "--write", "--json", out_json, "--plot", png], capsys
     )
     assert code == 2
-    assert err.count("\n") == 1 and err.startswith("hil: ") and expected in err
+    assert err.count("\n") == 1 and err.startswith("hil identify: ") and expected in err
     assert vehicle_copy.read_bytes() == before
     assert not out_json.exists() and not png.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["BENCH.csv", "rov.toml"]  # no temp files left
@@ -274,4 +274,4 @@ def test_an_invalid_vehicle_file_is_one_line(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[vehicle]\nname = 3\n")
     code, _, err = run(["identify", "thrust", write_bench(tmp_path / "B.csv"), "--vehicle", bad], capsys)
-    assert code == 2 and err.startswith("hil: ") and err.count("\n") == 1
+    assert code == 2 and err.startswith("hil identify: ") and err.count("\n") == 1

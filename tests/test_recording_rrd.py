@@ -159,14 +159,11 @@ def test_the_vehicle_clock_survives_reboots_and_the_servo_time_wrap():
 
 
 def test_runs_record_beside_the_tlog_unless_told_not_to(tmp_path):
-    import argparse
-
-    args = argparse.Namespace(rerun_spawn=False, no_rrd=False)
-    r = recorder_for_run(args, tmp_path / "logs" / "run1.tlog")
+    r = recorder_for_run(tmp_path / "logs" / "run1.tlog")
     assert r.path == tmp_path / "logs" / "run1.rrd"
     r.close()
     assert (tmp_path / "logs" / "run1.rrd").exists()
-    assert recorder_for_run(argparse.Namespace(rerun_spawn=False, no_rrd=True), tmp_path / "x.tlog") is None
+    assert recorder_for_run(tmp_path / "x.tlog", rrd=False) is None
 
 
 def test_analytics_are_off():

@@ -207,37 +207,35 @@ def test_bad_options_are_one_line_and_exit_2(args, text):
 
 
 def test_with_a_terminal_the_run_hands_the_open_link_to_the_console_hook(tmp_path):
-    """rov_hil.console.app.run_console(link, args) gets a connected Link; its return is the exit code."""
-    # The real console is replaced by a stand-in module registered as rov_hil.console.app
-    # before `hil run` imports it (a sitecustomize on PYTHONPATH runs at interpreter start):
-    # the run's lookup of the console entry point finds the stand-in, nothing else changes.
-    stub = tmp_path / "stub"
-    stub.mkdir()
-    (stub / "sitecustomize.py").write_text(textwrap.dedent("""
+    """rov_hil.console.app.run_console gets the open, connected link and the run's configuration
+    (as keywords); its return is the exit code."""
+    # `hil run` looks the entry point up on rov_hil.console.app when it hands over; the process
+    # under test puts a stand-in there, then runs `hil run` as the script does, on a real pty.
+    driver = textwrap.dedent("""
         import sys
-        import types
 
-        def run_console(link, args):
+        from rov_hil.cli.main import main
+        from rov_hil.console import app
+
+        def run_console(link, *, vehicle, recorder, gamepad, duration_s):
             frames = []
             for _ in range(50):
                 frames += link.poll(0.02)
             h = link.health()
-            print("CONSOLE", type(link).__name__, h.connected, len(frames) > 10, args.vehicle_obj.name, flush=True)
+            print("CONSOLE", type(link).__name__, h.connected, len(frames) > 10, vehicle.name,
+                  recorder is not None and recorder.path.name, gamepad is not None, duration_s, flush=True)
             return 7
 
-        stand_in = types.ModuleType("rov_hil.console.app")
-        stand_in.run_console = run_console
-        sys.modules["rov_hil.console.app"] = stand_in
-    """))
+        app.run_console = run_console
+        sys.exit(main(sys.argv[1:]))
+    """)
     master, slave = os.openpty()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(stub), os.environ.get("PYTHONPATH", "")]))
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "rov_hil.cli.main", "run", "--sim", "--tlog", str(tmp_path / "c.tlog")],
+            [sys.executable, "-c", driver, "run", "--sim", "--duration", "30", "--tlog", str(tmp_path / "c.tlog")],
             stdin=slave,
             stdout=slave,
             stderr=subprocess.PIPE,
-            env=env,
             timeout=60,
             cwd=tmp_path,
         )
@@ -257,4 +255,4 @@ def test_with_a_terminal_the_run_hands_the_open_link_to_the_console_hook(tmp_pat
             os.close(slave)
         os.close(master)
     assert proc.returncode == 7, proc.stderr
-    assert b"CONSOLE VehicleLink True True AMC ROV-IV" in out
+    assert b"CONSOLE VehicleLink True True AMC ROV-IV c.rrd True 30.0" in out

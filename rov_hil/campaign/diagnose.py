@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rov_hil.campaign.engine import Engine, Outcome, Task
-from rov_hil.campaign.store import CampaignStore
+from rov_hil.campaign.store import STATE_DIR, CampaignStore
+from rov_hil.campaign.summary import DIAGNOSE_SUMMARY_FILES
 from rov_hil.errors import UserError
 
 
@@ -114,9 +115,15 @@ def row_from_report(js: dict, *, flight: str, vehicle: str, out_dir: str, durati
     }
 
 
+def campaign_files(flights: list[Path]) -> tuple[str, ...]:
+    """What a diagnose campaign over these flights writes in its folder (glob patterns): each
+    flight's report folder, the summary and the campaign's records."""
+    return (*(f"{j.name}/" for j in jobs_for(flights)), *DIAGNOSE_SUMMARY_FILES, f"{STATE_DIR}/")
+
+
 def run_diagnose_campaign(flights: list[Path], out: Path, *, vehicle: Path | None = None,
                           scheduler: str | None = None, workers: int | None = None, resume: bool = False,
-                          rrd: bool = True, segment_s: float | None = None, stream=None) -> dict:
+                          force: bool = False, rrd: bool = True, segment_s: float | None = None, stream=None) -> dict:
     """Diagnose every flight (skipping those already done with --resume); write the summary."""
     import sys
 
@@ -132,10 +139,9 @@ def run_diagnose_campaign(flights: list[Path], out: Path, *, vehicle: Path | Non
     if segment_s is not None and segment_s <= 0.5:
         raise UserError("--segment must be longer than 0.5 s")
     jobs = jobs_for(flights)
-    out.mkdir(parents=True, exist_ok=True)
     inputs = {"flights": sorted(str(j.flight.resolve()) for j in jobs),
               "vehicle": str(vehicle.resolve()) if vehicle else None, "segment_s": segment_s}
-    store = CampaignStore(out, "diagnose", inputs, resume=resume)
+    store = CampaignStore(out, "diagnose", inputs, resume=resume, force=force)
     done = store.succeeded()
     tasks = [Task(j.name, (str(j.flight.resolve()), str(vehicle.resolve()) if vehicle else None,
                            str((out / j.name).resolve()), rrd, segment_s), label=str(j.flight))
@@ -156,13 +162,19 @@ def run_diagnose_campaign(flights: list[Path], out: Path, *, vehicle: Path | Non
         store.write(o.task.id, rec)
 
     outcomes: list[Outcome] = []
+    n_workers = 0
     if tasks:
+        # The cluster first: one that does not answer leaves no folder behind.
         with Engine(scheduler, workers, stream=stream) as eng:
-            n_workers = eng.n_workers
-            outcomes = eng.run(diagnose_flight, tasks, record, label=f"diagnosing {len(tasks)} flights",
-                               key_prefix=f"diagnose-{store.fingerprint}")
-    else:
-        n_workers = 0
+            store.open()
+            ok = False
+            try:
+                n_workers = eng.n_workers
+                outcomes = eng.run(diagnose_flight, tasks, record, label=f"diagnosing {len(tasks)} flights",
+                                   key_prefix=f"diagnose-{store.fingerprint}")
+                ok = True
+            finally:
+                store.close(ok=ok)
     wall = time.perf_counter() - t0
     records = store.records()
     summary = write_diagnose_summary(out, [records[j.name] for j in jobs if j.name in records])
@@ -171,4 +183,5 @@ def run_diagnose_campaign(flights: list[Path], out: Path, *, vehicle: Path | Non
             "workers": n_workers, **summary}
 
 
-__all__ = ["DiagnoseJob", "diagnose_flight", "flight_date", "jobs_for", "row_from_report", "run_diagnose_campaign"]
+__all__ = ["DiagnoseJob", "campaign_files", "diagnose_flight", "flight_date", "jobs_for", "row_from_report",
+           "run_diagnose_campaign"]

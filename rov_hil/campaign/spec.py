@@ -18,12 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from rov_hil.control.autopilot import PARAMETERS as CONTROLLER_PARAMETERS
+from rov_hil.control.mission import LAWNMOWER_BOUNDS
+from rov_hil.core.numbers import finite_float, shown
+from rov_hil.errors import UserError
 from rov_hil.model.effects import EFFECT_BOUNDS, EFFECT_PARAMETERS
 from rov_hil.model.programmes import PROGRAMME_NAMES
-from rov_hil.model.vehicle import DOF_NAMES
+from rov_hil.model.vehicle import DOF_NAMES, VehicleFileError, load_vehicle
 
 
-class SpecError(ValueError):
+class SpecError(UserError, ValueError):
     """A sweep spec that cannot run; the message is one line naming the file and the key."""
 
 
@@ -36,9 +39,13 @@ KERNELS = ("auto", "numpy", "compiled")
 # it the few seconds of compiling per worker cost more than they save.
 AUTO_COMPILE_VEHICLE_STEPS = 2e7
 VARY_KEYS = {"min", "max", "steps", "values"}
-MISSION_KEYS = {"lanes": (1, 50), "lane_length_m": (0.5, 500.0), "lane_spacing_m": (0.1, 100.0),
-                "depth_m": (0.0, 100.0), "speed_m_s": (0.05, 2.0), "heading_deg": (-360.0, 360.0),
-                "acceptance_radius_m": (0.05, 10.0)}
+MISSION_KEYS = LAWNMOWER_BOUNDS
+# [sweep]'s numbers and their ranges (lo, hi), the whole-number ones in INTEGER_KEYS.
+SWEEP_NUMBERS = {"duration_s": (0.01, 3600.0), "dt_s": (0.001, 0.01), "seed": (0, 2**32 - 1),
+                 "vehicles_per_task": (1, 100_000), "samples": (1, 10_000_000), "repeats": (1, 10_000_000)}
+INTEGER_KEYS = {"seed", "vehicles_per_task", "samples", "repeats", "steps", "lanes"}
+MAX_STEPS = 100_000  # of one varied quantity's grid (or its list of values)
+MAX_SAMPLES = SWEEP_NUMBERS["samples"][1]
 MISSION_DEFAULTS = {"lanes": 4, "lane_length_m": 10.0, "lane_spacing_m": 2.0, "depth_m": 1.5, "speed_m_s": 0.45,
                     "heading_deg": 0.0, "acceptance_radius_m": 0.5}
 SUCCESS_KEYS = {"max_cross_track_m": (0.0, 100.0), "max_time_s": (0.0, 1e6), "max_depth_rmse_m": (0.0, 100.0)}
@@ -59,6 +66,11 @@ class Quantity:
     hi: float | None = None
     steps: int | None = None
     values: tuple[float, ...] | None = None
+
+    @property
+    def size(self) -> int:
+        """Points of its grid (or its values); 0 for a uniform range."""
+        return len(self.values) if self.values is not None else (self.steps or 0)
 
     def grid(self) -> np.ndarray:
         if self.values is not None:
@@ -163,12 +175,21 @@ def _unknown(src: str, table: str, keys, known) -> None:
                             f"known: {', '.join(sorted(known))}")
 
 
-def _number(src: str, where: str, v, *, integer: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise SpecError(f"{src}: {where} must be a finite number, got {v!r}")
+def _number(src: str, where: str, v, *, integer: bool = False, bounds: tuple[float, float] | None = None) -> float:
+    number = finite_float(v)
+    if number is None:
+        raise SpecError(f"{src}: {where} must be a finite number, got {shown(v)}")
     if integer and int(v) != v:
-        raise SpecError(f"{src}: {where} must be a whole number, got {v!r}")
-    return int(v) if integer else float(v)
+        raise SpecError(f"{src}: {where} must be a whole number, got {shown(v)}")
+    if bounds is not None and not bounds[0] <= v <= bounds[1]:
+        lo, hi = (f"{b:,}" if isinstance(b, int) else f"{b:g}" for b in bounds)
+        raise SpecError(f"{src}: {where} must be in [{lo}, {hi}], got {shown(v)}")
+    return int(v) if integer else number
+
+
+def _sweep_number(src: str, sw: dict, key: str, default, *, bounded: bool = True):
+    return _number(src, f"[sweep] {key}", sw.get(key, default), integer=key in INTEGER_KEYS,
+                   bounds=SWEEP_NUMBERS[key] if bounded else None)
 
 
 def quantity_bounds(name: str, survey: bool) -> tuple[float, float]:
@@ -238,25 +259,25 @@ def _quantity(src: str, name: str, table, draw: str, survey: bool) -> Quantity:
         if set(table) - {"values"}:
             raise SpecError(f"{src}: {where}: give either values or min/max(/steps), not both")
         vals = table["values"]
-        if not isinstance(vals, list) or not vals:
-            raise SpecError(f"{src}: {where}: values must be a non-empty list of numbers")
+        if not isinstance(vals, list) or not 1 <= len(vals) <= MAX_STEPS:
+            raise SpecError(f"{src}: {where}: values must be a list of 1 to {MAX_STEPS} numbers")
         vals = tuple(_number(src, f"{where} values", v) for v in vals)
         for v in vals:
             if not lo_ok <= v <= hi_ok:
-                raise SpecError(f"{src}: {where}: value {v:g} outside [{lo_ok:g}, {hi_ok:g}]")
+                raise SpecError(f"{src}: {where} values: {v:g} is outside what the model accepts "
+                                f"[{lo_ok:g}, {hi_ok:g}]")
         return Quantity(name, values=vals)
     if "min" not in table or "max" not in table:
         raise SpecError(f"{src}: {where}: needs min and max (or values)")
     lo, hi = _number(src, f"{where} min", table["min"]), _number(src, f"{where} max", table["max"])
+    for key, v in (("min", lo), ("max", hi)):
+        if not lo_ok <= v <= hi_ok:
+            raise SpecError(f"{src}: {where} {key} {v:g} is outside what the model accepts [{lo_ok:g}, {hi_ok:g}]")
     if not lo < hi:
         raise SpecError(f"{src}: {where}: min ({lo:g}) must be below max ({hi:g})")
-    if lo < lo_ok or hi > hi_ok:
-        raise SpecError(f"{src}: {where}: range [{lo:g}, {hi:g}] outside what the model accepts [{lo_ok:g}, {hi_ok:g}]")
     steps = None
     if "steps" in table:
-        steps = _number(src, f"{where} steps", table["steps"], integer=True)
-        if steps < 2:
-            raise SpecError(f"{src}: {where}: steps must be at least 2")
+        steps = _number(src, f"{where} steps", table["steps"], integer=True, bounds=(2, MAX_STEPS))
     elif draw == "grid":
         raise SpecError(f"{src}: {where}: a grid needs steps (or values)")
     return Quantity(name, lo, hi, steps)
@@ -276,7 +297,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise SpecError(f"{src}: not a sweep spec (not UTF-8 text)") from None
     except OSError as exc:
         raise SpecError(f"{src}: cannot read the sweep spec ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer too long to read
         raise SpecError(f"{src}: not valid TOML ({exc})") from None
     return parse_spec(data, src, base=path.parent)
 
@@ -305,17 +326,10 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
     if draw not in ("grid", "random"):
         raise SpecError(f"{src}: [sweep] draw must be \"grid\" or \"random\", got {draw!r}")
     default_duration = 240.0 if survey else _programme_period(sw["programme"])
-    duration = _number(src, "[sweep] duration_s", sw.get("duration_s", default_duration))
-    if not 0 < duration <= 3600:
-        raise SpecError(f"{src}: [sweep] duration_s must be in (0, 3600], got {duration:g}")
-    dt_s = _number(src, "[sweep] dt_s", sw.get("dt_s", 0.005))
-    if not 0.001 <= dt_s <= 0.01:
-        raise SpecError(f"{src}: [sweep] dt_s must be in [0.001, 0.01] (the relays' 10 ms delay needs it), "
-                        f"got {dt_s:g}")
-    seed = _number(src, "[sweep] seed", sw.get("seed", 1), integer=True)
-    per_task = _number(src, "[sweep] vehicles_per_task", sw.get("vehicles_per_task", 1000), integer=True)
-    if not 1 <= per_task <= 100_000:
-        raise SpecError(f"{src}: [sweep] vehicles_per_task must be in [1, 100000], got {per_task}")
+    duration = _sweep_number(src, sw, "duration_s", default_duration)
+    dt_s = _sweep_number(src, sw, "dt_s", 0.005)  # the relays' 10 ms delay needs at least two steps
+    seed = _sweep_number(src, sw, "seed", 1)
+    per_task = _sweep_number(src, sw, "vehicles_per_task", 1000)
     vary_t = data.get("vary", {})
     if not isinstance(vary_t, dict):
         raise SpecError(f"{src}: [vary] must be a table")
@@ -323,17 +337,16 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
     if draw == "grid":
         if "samples" in sw:
             raise SpecError(f"{src}: [sweep] samples is for random draws; a grid takes repeats")
-        repeats = _number(src, "[sweep] repeats", sw.get("repeats", 1), integer=True)
-        if repeats < 1:
-            raise SpecError(f"{src}: [sweep] repeats must be at least 1")
-        size = math.prod(len(q.grid()) for q in vary)
-        samples = size * repeats
+        repeats = _sweep_number(src, sw, "repeats", 1)
+        samples = math.prod(q.size for q in vary) * repeats
     else:
         if "repeats" in sw:
             raise SpecError(f"{src}: [sweep] repeats is for a grid; random draws take samples")
-        samples = _number(src, "[sweep] samples", sw.get("samples", 1000), integer=True)
-    if not 1 <= samples <= 10_000_000:
-        raise SpecError(f"{src}: the sweep has {samples} simulations; between 1 and 10,000,000 please")
+        samples = _sweep_number(src, sw, "samples", 1000, bounded=False)
+    if not 1 <= samples <= MAX_SAMPLES:
+        key = "[vary] grid times [sweep] repeats" if draw == "grid" else "[sweep] samples"
+        raise SpecError(f"{src}: {key}: the sweep has {shown(samples)} simulations; between 1 and {MAX_SAMPLES:,} "
+                        "please")
     vehicle = sw.get("vehicle")
     if vehicle is not None:
         if not isinstance(vehicle, str):
@@ -343,6 +356,10 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
             vp = base / vp
         if not vp.exists():
             raise SpecError(f"{src}: [sweep] vehicle '{vehicle}': no such vehicle file")
+        try:
+            load_vehicle(vp)  # the file every task flies: refused here, not once per task
+        except VehicleFileError as exc:
+            raise SpecError(f"{src}: [sweep] vehicle '{vehicle}': {exc}") from None
         vehicle = str(vp.resolve())
     mission, success = {}, {}
     for table, keys, target in (("mission", MISSION_KEYS, mission), ("success", SUCCESS_KEYS, success)):
@@ -353,11 +370,7 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
             raise SpecError(f"{src}: [{table}] must be a table")
         _unknown(src, table, t, keys)
         for k, v in t.items():
-            lo, hi = keys[k]
-            num = _number(src, f"[{table}] {k}", v, integer=(k == "lanes"))
-            if not lo <= num <= hi:
-                raise SpecError(f"{src}: [{table}] {k} must be in [{lo:g}, {hi:g}], got {num:g}")
-            target[k] = num
+            target[k] = _number(src, f"[{table}] {k}", v, integer=k in INTEGER_KEYS, bounds=keys[k])
     if survey:
         mission = {**MISSION_DEFAULTS, **mission}
     kernel = sw.get("kernel", "auto")

@@ -16,9 +16,25 @@ from pathlib import Path
 
 import numpy as np
 
-from rov_hil.campaign.store import write_atomic
+from rov_hil.files import StagedFile, write_atomic
 
 DAY_S = 86400.0
+
+
+# What each summary writes in the campaign folder (glob patterns), besides the tables.
+DIAGNOSE_SUMMARY_FILES = ("summary.parquet", "summary.md", "effects.png", "trend_*.png")
+SWEEP_SUMMARY_FILES = ("summary.md", "sweep_*.png", "success_vs_current.png")
+
+
+def _save(fig, path: Path, *, dpi: int) -> None:
+    """A figure as a PNG, whole or not at all; the figure is closed either way."""
+    import matplotlib.pyplot as plt
+
+    try:
+        with StagedFile(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
+    finally:
+        plt.close(fig)
 
 
 # -- tables --------------------------------------------------------------------------------------
@@ -35,9 +51,8 @@ def write_parquet(rows: list[dict], path: Path) -> None:
             columns.setdefault(k, None)
     data = {k: [r.get(k) for r in rows] for k in columns}
     table = pa.table(data) if rows else pa.table({"flight": pa.array([], pa.string())})
-    tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(path)
+    with StagedFile(path) as tmp:
+        pq.write_table(table, tmp)
 
 
 def diagnose_table_rows(records: list[dict]) -> list[dict]:
@@ -197,8 +212,7 @@ def _plot_effects(ok: list[dict], path: Path) -> None:
     ax.set_title("Effects named per flight (circle: first, square: further)")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path, dpi=100)
 
 
 def _plot_parameter(key: str, pts: list[tuple[str | None, dict]], path: Path) -> dict | None:
@@ -237,8 +251,7 @@ def _plot_parameter(key: str, pts: list[tuple[str | None, dict]], path: Path) ->
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _save(fig, path, dpi=100)
     return trend
 
 
@@ -295,8 +308,7 @@ def write_sweep_summary(out: Path, spec, table, records: list[dict]) -> dict:
             ax.grid(True, alpha=0.3)
         fig.suptitle(f"metrics against {var.name}")
         fig.tight_layout()
-        fig.savefig(out / fname, dpi=90)
-        plt.close(fig)
+        _save(fig, out / fname, dpi=90)
         L.append(f"![metrics against {var.name}]({fname})\n")
     current = [v.name for v in spec.vary if v.name.startswith("current.")]
     if n and "success" in cols and current:
@@ -317,8 +329,7 @@ def write_sweep_summary(out: Path, spec, table, records: list[dict]) -> dict:
         ax.legend(fontsize=8)
         ax.set_title(f"mission success ({spec.success_text})")
         fig.tight_layout()
-        fig.savefig(out / "success_vs_current.png", dpi=100)
-        plt.close(fig)
+        _save(fig, out / "success_vs_current.png", dpi=100)
         L.append("![success rate against current](success_vs_current.png)\n")
     if failed:
         L.append("## Failed tasks\n")
@@ -355,4 +366,5 @@ def _binned(x: np.ndarray, y: np.ndarray, bins: int = 12, stat=np.median) -> tup
     return np.array(xs), np.array(ys)
 
 
-__all__ = ["weighted_trend", "write_diagnose_summary", "write_parquet", "write_sweep_summary"]
+__all__ = ["DIAGNOSE_SUMMARY_FILES", "SWEEP_SUMMARY_FILES", "weighted_trend", "write_diagnose_summary", "write_parquet",
+           "write_sweep_summary"]

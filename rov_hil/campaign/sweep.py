@@ -12,13 +12,21 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from rov_hil.campaign.engine import Engine, Outcome, Task
 from rov_hil.campaign.spec import SweepSpec
-from rov_hil.campaign.store import CampaignStore
+from rov_hil.campaign.store import STATE_DIR, CampaignStore
+from rov_hil.campaign.summary import SWEEP_SUMMARY_FILES
+from rov_hil.files import StagedFile
+
+PARTS_DIR = "parts"
+# What a sweep writes in its folder (`hil campaign sweep --out DIR` replaces none without --force
+# or --resume).
+SWEEP_FILES = ("results.parquet", f"{PARTS_DIR}/", f"{STATE_DIR}/", *SWEEP_SUMMARY_FILES)
 
 
 def build_sample(base, names: list[str], values):
@@ -126,25 +134,51 @@ def task_list(spec: SweepSpec, table: np.ndarray) -> list[Task]:
             for i in range(0, len(table), per)]
 
 
+@dataclass(frozen=True)
+class SweepPlan:
+    """What a sweep into `out` would run (plan_sweep): every task, and those still to do."""
+
+    spec: SweepSpec
+    out: Path
+    store: CampaignStore
+    tasks: tuple[Task, ...]
+    todo: tuple[Task, ...]
+    resume: bool
+
+    def describe(self) -> str:
+        """What `hil campaign sweep --check` prints: the spec, and what a resume would skip."""
+        text = self.spec.describe()
+        if self.resume:
+            text += f"\nresuming in {self.out}: {len(self.tasks) - len(self.todo)} of {len(self.tasks)} tasks done"
+        elif self.store.replacing:
+            text += f"\nstarting anew in {self.out}: the campaign there is replaced"
+        return text
+
+
+def plan_sweep(spec: SweepSpec, out: Path, *, resume: bool = False, force: bool = False) -> SweepPlan:
+    """Everything the sweep checks before it runs (the campaign in `out`, what is done there),
+    creating nothing: `--check` and the real run both start here."""
+    table = spec.samples_table()
+    store = CampaignStore(out, "sweep", spec.as_dict() | {"source": None}, resume=resume, force=force)
+    tasks = task_list(spec, table)
+    done = store.succeeded()
+    parts = out / PARTS_DIR
+    todo = [t for t in tasks if t.id not in done or not (parts / f"{t.id}.parquet").exists()]
+    return SweepPlan(spec, out, store, tuple(tasks), tuple(todo), resume)
+
+
 def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
-                       resume: bool = False, stream=None) -> dict:
+                       resume: bool = False, force: bool = False, stream=None) -> dict:
     """Run (or resume) a sweep into out; returns the figures the command prints."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from rov_hil.campaign.summary import write_sweep_summary
-    from rov_hil.model import load_vehicle
 
     stream = stream or sys.stderr
-    load_vehicle(spec.vehicle)  # a bad vehicle file is one line now, not one per task
-    table = spec.samples_table()
-    out.mkdir(parents=True, exist_ok=True)
-    parts = out / "parts"
-    parts.mkdir(exist_ok=True)
-    store = CampaignStore(out, "sweep", spec.as_dict() | {"source": None}, resume=resume)
-    tasks = task_list(spec, table)
-    done = store.succeeded()
-    todo = [t for t in tasks if t.id not in done or not (parts / f"{t.id}.parquet").exists()]
+    plan = plan_sweep(spec, out, resume=resume, force=force)
+    store, tasks, todo = plan.store, plan.tasks, plan.todo
+    parts = out / PARTS_DIR
     if resume:
         print(f"hil campaign: resuming: {len(tasks) - len(todo)} of {len(tasks)} tasks already done", file=stream)
 
@@ -153,8 +187,8 @@ def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = No
                "worker": o.worker, "started_unix_s": o.started_unix_s, "finished_unix_s": time.time()}
         if o.ok:
             cols = o.value["columns"]
-            pq.write_table(pa.table(cols), parts / f".{o.task.id}.tmp")
-            (parts / f".{o.task.id}.tmp").replace(parts / f"{o.task.id}.parquet")
+            with StagedFile(parts / f"{o.task.id}.parquet") as tmp:
+                pq.write_table(pa.table(cols), tmp)
             rec.update(rows=int(len(cols["index"])), vehicle_steps=o.value["vehicle_steps"], sim_s=o.value["sim_s"],
                        kernel=o.value.get("kernel"),
                        simulated_s=float(np.sum(cols["simulated_s"])))
@@ -165,17 +199,23 @@ def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = No
 
     t0 = time.perf_counter()
     if todo:
+        # The cluster first: one that does not answer leaves no folder behind.
         with Engine(scheduler, workers, stream=stream) as eng:
-            eng.run(sweep_task, todo, record, label=f"sweeping {len(table)} simulations",
-                    key_prefix=f"sweep-{store.fingerprint}")
+            store.open(PARTS_DIR)
+            ok = False
+            try:
+                eng.run(sweep_task, todo, record, label=f"sweeping {len(plan.spec.samples_table())} simulations",
+                        key_prefix=f"sweep-{store.fingerprint}")
+                ok = True
+            finally:
+                store.close(ok=ok)
     wall = time.perf_counter() - t0
     records = store.records()
     files = [parts / f"{t.id}.parquet" for t in tasks if records.get(t.id, {}).get("ok")]
     tables = [pq.read_table(f) for f in files if f.exists()]
     results = pa.concat_tables(tables).sort_by("index") if tables else pa.table({"index": pa.array([], pa.int64())})
-    tmp = out / ".results.parquet.tmp"
-    pq.write_table(results, tmp)
-    tmp.replace(out / "results.parquet")
+    with StagedFile(out / "results.parquet") as tmp:
+        pq.write_table(results, tmp)
     if "simulated_s" not in results.column_names:
         results = results.append_column("simulated_s", pa.array(np.zeros(results.num_rows)))
     fig = write_sweep_summary(out, spec, results, [records[t.id] for t in tasks if t.id in records])
@@ -186,4 +226,4 @@ def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = No
             "vehicle_steps": sum(r.get("vehicle_steps", 0) for r in run_now)}
 
 
-__all__ = ["build_sample", "run_sweep_campaign", "sweep_task", "task_list"]
+__all__ = ["SWEEP_FILES", "SweepPlan", "build_sample", "plan_sweep", "run_sweep_campaign", "sweep_task", "task_list"]

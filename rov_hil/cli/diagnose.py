@@ -2,12 +2,34 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 
-from rov_hil.cli.paths import InputFile, Number, OutputFile, free_name, require_flight_log
-from rov_hil.errors import UserError
-from rov_hil.model import VehicleFileError, load_vehicle
+from rov_hil.cli.command import Rule, declare
+from rov_hil.cli.options import InputFile, Number, OutputFile
+from rov_hil.cli.paths import free_name, require_flight_log
+from rov_hil.diagnose.report import REPORT_FILES
+from rov_hil.model import load_vehicle
+
+WORKERS_MAX = 256
+SEGMENT_MAX_S = 600.0
+
+
+RULES = (Rule("force", "--force replaces the report in an existing --out: give one (the default folder is always "
+                       "a new name)", only_with=("out",)),)
+
+
+@dataclass(frozen=True)
+class DiagnoseConfig:
+    flight: Path
+    vehicle: Path | None = None
+    out: Path | None = None
+    force: bool = False
+    workers: int = 2
+    segment_s: float | None = None
+    no_rrd: bool = False
+    system: int | None = None
 
 
 def register(sub) -> None:
@@ -20,52 +42,40 @@ def register(sub) -> None:
                    help="the flight log (.tlog)")
     p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="VEHICLE.toml",
                    help="vehicle file of the nominal model (default AMC ROV-IV)")
-    p.add_argument("--out", type=OutputFile("diagnosis folder", is_dir=True, option="--out"), default=None,
-                   metavar="DIR", help="output directory (default: FLIGHT-diagnosis next to the log, or the next "
-                                       "free name when an earlier diagnosis is there)")
-    p.add_argument("--force", action="store_true", help="write into an existing --out folder")
-    p.add_argument("--workers", type=Number(int, at_least=1), default=2, metavar="N",
+    p.add_argument("--out", type=OutputFile("diagnosis folder", is_dir=True, holds=REPORT_FILES, option="--out"),
+                   default=None, metavar="DIR",
+                   help="output directory (default: FLIGHT-diagnosis next to the log, or the next free name when "
+                        "an earlier diagnosis is there)")
+    p.add_argument("--force", action="store_true", help="replace the report files of an earlier diagnosis in --out")
+    p.add_argument("--workers", type=Number(int, at_least=1, at_most=WORKERS_MAX), default=2, metavar="N",
                    help="processes for the fits (default 2)")
-    p.add_argument("--segment", type=Number(float, above=0.5, unit="s"), default=None, metavar="S",
-                   help="segment length in seconds (default 3)")
+    p.add_argument("--segment", dest="segment_s", type=Number(float, above=0.5, at_most=SEGMENT_MAX_S, unit="s"),
+                   default=None, metavar="S", help="segment length in seconds (default 3)")
     p.add_argument("--no-rrd", action="store_true", help="skip the Rerun recording")
     p.add_argument("--system", type=Number(int, at_least=1, at_most=255), default=None, metavar="N",
                    help="the vehicle's MAVLink system id, where the log holds several (default: the autopilot "
                         "with the most ATTITUDE)")
-    p.set_defaults(func=run)
+    declare(p, DiagnoseConfig, run, RULES)
 
 
-def run(args: argparse.Namespace) -> int:
-    try:
-        return _run(args)
-    except (UserError, VehicleFileError, ValueError, FileNotFoundError, OSError) as exc:
-        print(f"hil diagnose: {exc}", file=sys.stderr)
-        return 2
-
-
-def _run(args: argparse.Namespace) -> int:
+def run(config: DiagnoseConfig) -> int:
     from rov_hil.diagnose.report import write_report
     from rov_hil.diagnose.workflow import Options, diagnose
-
-    require_flight_log(args.flight)
-    if args.workers < 1:
-        raise UserError("--workers must be at least 1")
-    vehicle = load_vehicle(args.vehicle)
-    out = args.out if args.out is not None else free_name(args.flight.with_name(args.flight.stem + "-diagnosis"))
-    opts = Options(workers=args.workers) if args.segment is None else Options(workers=args.workers,
-                                                                              segment_s=args.segment)
-    if opts.segment_s <= 0.5:
-        raise UserError("--segment must be longer than 0.5 s")
     from rov_hil.link.flightlog import flight_wear, read_flight
 
-    flight = read_flight(args.flight, system=args.system)  # once: the diagnosis and the wear both read it
-    d = diagnose(args.flight, vehicle, opts, flight=flight)
+    require_flight_log(config.flight)
+    vehicle = load_vehicle(config.vehicle)
+    out = config.out or free_name(config.flight.with_name(config.flight.stem + "-diagnosis"))
+    opts = Options(workers=config.workers) if config.segment_s is None else Options(workers=config.workers,
+                                                                                    segment_s=config.segment_s)
+    flight = read_flight(config.flight, system=config.system)  # once: the diagnosis and the wear both read it
+    d = diagnose(config.flight, vehicle, opts, flight=flight)
     if flight.pick.others:  # the log holds several vehicles: say which one was diagnosed
-        print(f"hil diagnose: {args.flight}: {flight.describe()[-1]}", file=sys.stderr)
+        print(f"hil diagnose: {config.flight}: {flight.describe()[-1]}", file=sys.stderr)
     for note in d.data.notes:
-        print(f"hil diagnose: {args.flight}: {note}", file=sys.stderr)
+        print(f"hil diagnose: {config.flight}: {note}", file=sys.stderr)
     wear = flight_wear(flight, vehicle.relay_budget) if len(flight.servo) >= 2 else None
-    js = write_report(d, out, rrd=not args.no_rrd, workers=args.workers, wear=wear)
+    js = write_report(d, out, rrd=not config.no_rrd, workers=config.workers, wear=wear)
     params = ", ".join(
         f"{k}={v['value']:.4g}"
         for k, v in js["parameters"].items()
@@ -84,7 +94,7 @@ def _run(args: argparse.Namespace) -> int:
     if d.verdict == "unexplained":
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
     print(
-        f"{args.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
+        f"{config.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
         f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md"
     )
     return 0

@@ -2,20 +2,37 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 
-from rov_hil.cli.paths import InputFile, OutputFile, os_errors
+from rov_hil.cli.command import Rule, declare
+from rov_hil.cli.options import InputFile, OutputFile
+from rov_hil.cli.paths import os_errors
 from rov_hil.errors import UserError
+from rov_hil.files import write_atomic
 from rov_hil.identify.added_mass import (
     ADDED_MASS_KEYS,
+    COMPONENT_COLUMNS,
+    MAX_COMPONENT_COUNT,
     TRANSLATIONAL_AXES,
     Component,
     estimate_added_mass,
 )
-from rov_hil.identify.datafiles import atomic_write, check_output_path, read_table
-from rov_hil.model.vehicle import VehicleFileError, load_vehicle
+from rov_hil.identify.datafiles import read_table
+from rov_hil.model.vehicle import load_vehicle
+
+
+@dataclass(frozen=True)
+class AddedMassConfig:
+    vehicle: Path | None = None
+    components: Path | None = None
+    json: Path | str | None = None  # '-': standard output
+    force: bool = False
+
+
+RULES = (Rule("force", "--force replaces an existing --json: give one", only_with=("json",)),)
 
 
 def register(subparsers) -> None:
@@ -44,11 +61,11 @@ def register(subparsers) -> None:
     added.add_argument("--json", type=OutputFile("JSON", option="--json", stdout=True), metavar="OUT",
                        help="write the estimates as JSON ('-' for stdout)")
     added.add_argument("--force", action="store_true", help="replace an existing --json file")
-    added.set_defaults(func=run_added_mass)
+    declare(added, AddedMassConfig, run_added_mass, RULES)
 
 
 def _read_components(path: str) -> list[Component]:
-    table = read_table(path, numeric=("a_m", "b_m"), text=("component", "axis"), optional_text=("count",))
+    table = read_table(path, numeric=COMPONENT_COLUMNS, text=("component", "axis"), optional_text=("count",))
     out = []
     for i, line in enumerate(table.lines):
         count_cell = table.columns["count"][i] if "count" in table.columns else "1"
@@ -60,27 +77,18 @@ def _read_components(path: str) -> list[Component]:
         if axis not in TRANSLATIONAL_AXES:
             raise UserError(f"{path} line {line}: axis must be one of {', '.join(TRANSLATIONAL_AXES)}, got {axis!r}")
         a, b = table.columns["a_m"][i], table.columns["b_m"][i]
-        if a <= 0 or b <= 0 or count < 1:
-            raise UserError(f"{path} line {line}: dimensions must be positive and count at least 1")
+        if a <= 0 or b <= 0 or not 1 <= count <= MAX_COMPONENT_COUNT:
+            raise UserError(f"{path} line {line}: dimensions must be positive and count in [1, {MAX_COMPONENT_COUNT}]")
         out.append(Component(table.columns["component"][i], axis, a, b, count))
     return out
 
 
-def run_added_mass(args: argparse.Namespace) -> int:
+def run_added_mass(config: AddedMassConfig) -> int:
     """Print the geometric estimates beside the file's values; optional JSON."""
-    try:
-        if args.json and args.json != "-":
-            check_output_path(args.json)
-        try:
-            vehicle = load_vehicle(args.vehicle)
-        except VehicleFileError as exc:
-            raise UserError(str(exc)) from None
-        components = _read_components(args.components) if args.components else None
-        est = estimate_added_mass(vehicle, components)
-    except UserError as exc:
-        print(f"hil: {exc}", file=sys.stderr)
-        return 2
-    out = sys.stderr if args.json == "-" else sys.stdout
+    vehicle = load_vehicle(config.vehicle)
+    components = _read_components(config.components) if config.components else None
+    est = estimate_added_mass(vehicle, components)
+    out = sys.stderr if config.json == "-" else sys.stdout
     print(f"added mass of {vehicle.name} ({vehicle.source})", file=out)
     print(
         f"  {'':<14} {'eq.13 envelope':>15} {'eq.13 components':>17} {'ellipsoid':>10} {'vehicle file':>13}", file=out
@@ -106,16 +114,12 @@ def run_added_mass(args: argparse.Namespace) -> int:
         "  envelope's proportions and the displaced volume.",
         file=out,
     )
-    if args.json:
+    if config.json:
         text = json.dumps(est.as_json(), indent=2) + "\n"
-        if args.json == "-":
+        if config.json == "-":
             sys.stdout.write(text)
         else:
-            try:
-                with os_errors(args.json, "writing --json"):
-                    atomic_write(args.json, text.encode())
-            except UserError as exc:
-                print(f"hil: {exc}", file=sys.stderr)
-                return 2
-            print(f"wrote {args.json}", file=out)
+            with os_errors(config.json, "writing --json"):
+                write_atomic(config.json, text)
+            print(f"wrote {config.json}", file=out)
     return 0

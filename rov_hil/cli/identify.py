@@ -2,7 +2,7 @@
 
 Thin layer over rov_hil.identify: read the CSV, fit, report beside the vehicle file's values,
 and only when everything succeeded write the JSON, the plot and (with --write) the vehicle
-file, each through a temporary file and a rename.
+file, each whole or not at all (rov_hil.files.write_atomic).
 """
 
 from __future__ import annotations
@@ -10,15 +10,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from rov_hil.cli.paths import InputFile, OutputFile, check_output, os_errors
+from rov_hil.cli.command import Rule, declare
+from rov_hil.cli.options import InputFile, OutputFile
+from rov_hil.cli.paths import check_output, os_errors
 from rov_hil.errors import UserError
-from rov_hil.identify.datafiles import Table, atomic_write, check_output_path, read_table
+from rov_hil.files import write_atomic
+from rov_hil.identify.datafiles import Table, read_table
 from rov_hil.identify.drag import (
     DRAG_AXES,
+    TANK_COLUMNS,
     axis_units,
     check_speed_signs,
     fit_drag,
@@ -26,11 +31,33 @@ from rov_hil.identify.drag import (
     quadratic_drag_coefficient,
 )
 from rov_hil.identify.plots import drag_figure, png_bytes, thrust_figure
-from rov_hil.identify.thrust import ThrustFit, fit_thrust, fit_thrust_by_thruster
+from rov_hil.identify.thrust import BENCH_COLUMNS, ThrustFit, fit_thrust, fit_thrust_by_thruster
 from rov_hil.identify.vehicle_write import provenance, updated_vehicle_text
-from rov_hil.model.vehicle import Vehicle, VehicleFileError, load_vehicle
+from rov_hil.model.vehicle import Vehicle, load_vehicle
 
 SOURCE_NAMES = {"experiment": "experiment", "exp": "experiment", "measured": "experiment", "cfd": "cfd"}
+
+
+@dataclass(frozen=True)
+class ThrustConfig:
+    data: Path
+    vehicle: Path | None = None
+    write: bool = False
+    json: Path | str | None = None  # '-': standard output
+    plot: Path | None = None
+    force: bool = False
+
+
+@dataclass(frozen=True)
+class DragConfig(ThrustConfig):
+    source: str | None = None
+
+
+RULES = (
+    Rule("write", "--write needs --vehicle FILE (the packaged vehicle file is never edited; make your own with "
+                  "hil vehicle init NAME.toml)", only_with=("vehicle",)),
+    Rule("force", "--force replaces an existing --json or --plot: give one", only_with=("json", "plot")),
+)
 
 
 def register(subparsers) -> None:
@@ -51,7 +78,7 @@ def register(subparsers) -> None:
     thrust.add_argument("data", type=InputFile("bench CSV", (".csv",)), metavar="BENCH.csv",
                         help="columns voltage_V,thrust_N[,thruster]")
     _common_options(thrust)
-    thrust.set_defaults(func=run_thrust)
+    declare(thrust, ThrustConfig, run_thrust, RULES)
 
     drag = sub.add_parser(
         "drag",
@@ -67,7 +94,7 @@ def register(subparsers) -> None:
         choices=("experiment", "cfd", "all"),
         help="which rows to fit (default: experiment rows, or CFD rows when there are none)",
     )
-    drag.set_defaults(func=run_drag)
+    declare(drag, DragConfig, run_drag, RULES)
 
 
 def _common_options(parser: argparse.ArgumentParser) -> None:
@@ -82,54 +109,34 @@ def _common_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="replace an existing --json / --plot file")
 
 
-def _guarded(body):
-    def run(args: argparse.Namespace) -> int:
-        try:
-            return body(args)
-        except UserError as exc:
-            print(f"hil: {exc}", file=sys.stderr)
-            return 2
-
-    return run
+def _prepare(config: ThrustConfig) -> Vehicle:
+    """Check the vehicle file --write edits in place (its job; the packaged one is never
+    edited) before any work, and load the vehicle. rov_hil.cli.main has checked --json/--plot."""
+    if config.write:
+        check_output(config.vehicle, option="--write", replaces=True, inputs=[config.data])
+    return load_vehicle(config.vehicle)
 
 
-def _prepare(args: argparse.Namespace) -> Vehicle:
-    """Check options and output paths before any work, and load the vehicle."""
-    if args.write and not args.vehicle:
-        raise UserError("--write needs --vehicle FILE (the packaged vehicle file is never edited; "
-                        "make your own with hil vehicle init NAME.toml)")
-    if args.write:  # editing the vehicle file in place is --write's job; the packaged one is never edited
-        check_output(args.vehicle, option="--write", replaces=True, inputs=[args.data])
-    if args.json and args.json != "-":
-        check_output_path(args.json)
-    if args.plot:
-        check_output_path(args.plot)
-    try:
-        return load_vehicle(args.vehicle)
-    except VehicleFileError as exc:
-        raise UserError(str(exc)) from None
-
-
-def _finish(args: argparse.Namespace, payload: dict, figure, vehicle_text: str | None) -> None:
+def _finish(config: ThrustConfig, payload: dict, figure, vehicle_text: str | None) -> None:
     """Write every output, all prepared beforehand so that an error leaves no file behind."""
     text = json.dumps(payload, indent=2) + "\n"
-    png = png_bytes(figure) if args.plot else None
-    if args.json == "-":
+    png = png_bytes(figure) if config.plot else None
+    if config.json == "-":
         sys.stdout.write(text)
-    elif args.json:
-        with os_errors(args.json, "writing --json"):
-            atomic_write(args.json, text.encode())
+    elif config.json:
+        with os_errors(config.json, "writing --json"):
+            write_atomic(config.json, text)
     if png is not None:
-        with os_errors(args.plot, "writing --plot"):
-            atomic_write(args.plot, png)
+        with os_errors(config.plot, "writing --plot"):
+            write_atomic(config.plot, png)
     if vehicle_text is not None:
-        with os_errors(args.vehicle, "writing the vehicle file"):
-            atomic_write(args.vehicle, vehicle_text.encode())
+        with os_errors(config.vehicle, "writing the vehicle file"):
+            write_atomic(config.vehicle, vehicle_text)
 
 
-def _out(args: argparse.Namespace):
+def _out(config: ThrustConfig):
     # With --json - the JSON owns stdout; the human report goes to stderr so it can be piped.
-    return sys.stderr if args.json == "-" else sys.stdout
+    return sys.stderr if config.json == "-" else sys.stdout
 
 
 def _row(name: str, est, file_value: float | None, digits: int = 5) -> str:
@@ -151,15 +158,14 @@ def _thrust_report(fit: ThrustFit, vehicle: Vehicle, label: str, out) -> None:
         print(_row("reverse_ratio", fit.reverse_ratio, vehicle.reverse_ratio), file=out)
 
 
-@_guarded
-def run_thrust(args: argparse.Namespace) -> int:
+def run_thrust(config: ThrustConfig) -> int:
     """Fit the thrust law to a bench CSV; report, plot, write JSON and vehicle file as asked."""
-    vehicle = _prepare(args)
-    table = read_table(args.data, numeric=("voltage_V", "thrust_N"), optional_text=("thruster",))
-    where = str(args.data)
+    vehicle = _prepare(config)
+    table = read_table(config.data, numeric=BENCH_COLUMNS, optional_text=("thruster",))
+    where = str(config.data)
     volts = np.array(table.columns["voltage_V"])
     thrust = np.array(table.columns["thrust_N"])
-    out = _out(args)
+    out = _out(config)
     if "thruster" in table.columns:
         names = table.columns["thruster"]
         fits = fit_thrust_by_thruster(volts, thrust, names, where=where)
@@ -175,17 +181,17 @@ def run_thrust(args: argparse.Namespace) -> int:
 
     vehicle_text = None
     updates: dict = {}
-    if args.write:
+    if config.write:
         # The vehicle file holds one law for all thrusters: with a thruster column, the law
         # written is the fit of all rows together (each thruster's own is in the report/JSON).
         written = fits[""] if "" in fits else fit_thrust(volts, thrust, where=where)
         if "" not in fits:
             _thrust_report(written, vehicle, f"thrust fit of {where}, all thrusters together (written)", out)
         updates = {("thrusters", key): value for key, value in written.vehicle_values().items()}
-        vehicle_text = _vehicle_update(args.vehicle, updates, provenance("measured", args.data))
-    figure = thrust_figure(data, fits, f"Thrust against supply voltage: {Path(where).name}") if args.plot else None
-    _finish(args, payload, figure, vehicle_text)
-    _report_written(args, out, "[thrusters] " + ", ".join(k for (_, k) in updates))
+        vehicle_text = _vehicle_update(config.vehicle, updates, provenance("measured", config.data))
+    figure = thrust_figure(data, fits, f"Thrust against supply voltage: {Path(where).name}") if config.plot else None
+    _finish(config, payload, figure, vehicle_text)
+    _report_written(config, out, "[thrusters] " + ", ".join(k for (_, k) in updates))
     return 0
 
 
@@ -197,13 +203,13 @@ def _vehicle_update(path: str, updates: dict, comment: str) -> str:
     return updated_vehicle_text(text, updates, comment, source=str(path))
 
 
-def _report_written(args: argparse.Namespace, out, keys: str) -> None:
-    if args.json and args.json != "-":
-        print(f"wrote {args.json}", file=out)
-    if args.plot:
-        print(f"wrote {args.plot}", file=out)
-    if args.write:
-        print(f"wrote {args.vehicle}: {keys}", file=out)
+def _report_written(config: ThrustConfig, out, keys: str) -> None:
+    if config.json and config.json != "-":
+        print(f"wrote {config.json}", file=out)
+    if config.plot:
+        print(f"wrote {config.plot}", file=out)
+    if config.write:
+        print(f"wrote {config.vehicle}: {keys}", file=out)
 
 
 def _sources(table: Table, where: str) -> list[str]:
@@ -218,12 +224,11 @@ def _sources(table: Table, where: str) -> list[str]:
     return out
 
 
-@_guarded
-def run_drag(args: argparse.Namespace) -> int:
+def run_drag(config: DragConfig) -> int:
     """Fit damping per axis to a tank CSV; report with drag coefficients, plot, write as asked."""
-    vehicle = _prepare(args)
-    table = read_table(args.data, numeric=("speed", "force"), text=("axis",), optional_text=("source",))
-    where = str(args.data)
+    vehicle = _prepare(config)
+    table = read_table(config.data, numeric=TANK_COLUMNS, text=("axis",), optional_text=("source",))
+    where = str(config.data)
     if len(table) == 0:
         raise UserError(f"{where}: no data rows")
     axes = np.array(normalise_axes(table.columns["axis"], table.lines, where), dtype=object)
@@ -233,13 +238,13 @@ def run_drag(args: argparse.Namespace) -> int:
     lines = np.array(table.lines)
     check_speed_signs(list(axes), speed, list(lines), where)
 
-    chosen = args.source or ("experiment" if np.any(sources == "experiment") else "cfd")
+    chosen = config.source or ("experiment" if np.any(sources == "experiment") else "cfd")
     use = np.ones(len(table), bool) if chosen == "all" else sources == chosen
     if not np.any(use):
         other = "cfd" if chosen == "experiment" else "experiment"
         raise UserError(f"{where}: no {chosen} rows to fit (try --source {other} or --source all)")
     fits = fit_drag(list(axes[use]), speed[use], force[use], list(lines[use]), where=where)
-    out = _out(args)
+    out = _out(config)
     label = {"experiment": "experiment", "cfd": "CFD", "all": "experiment and CFD"}[chosen]
     print(f"drag fit of {where} ({label} rows): F = lin*s + quad*s|s| per axis", file=out)
     print(f"  {'':<15} {'fitted':<11} {'95% interval':<24} vehicle file", file=out)
@@ -264,15 +269,15 @@ def run_drag(args: argparse.Namespace) -> int:
 
     vehicle_text = None
     updates: dict = {}
-    if args.write:
+    if config.write:
         kind = {"experiment": "measured", "cfd": "CFD", "all": "measured and CFD"}[chosen]
         for axis, fit in fits.items():
             lin_key, quad_key = DRAG_AXES[axis]
             updates[("damping", "linear", lin_key)] = fit.linear.value
             updates[("damping", "quadratic", quad_key)] = fit.quadratic.value
-        vehicle_text = _vehicle_update(args.vehicle, updates, provenance(kind, args.data))
+        vehicle_text = _vehicle_update(config.vehicle, updates, provenance(kind, config.data))
     figure = None
-    if args.plot:
+    if config.plot:
         data = {}
         for axis in fits:
             per_source = {}
@@ -283,6 +288,6 @@ def run_drag(args: argparse.Namespace) -> int:
             data[axis] = per_source
         figure = drag_figure(vehicle, data, fits, f"Drag against flow speed: {Path(where).name}")
     payload = {axis: fit.as_json() for axis, fit in fits.items()}
-    _finish(args, payload, figure, vehicle_text)
-    _report_written(args, out, ", ".join(k[-1] for k in updates))
+    _finish(config, payload, figure, vehicle_text)
+    _report_written(config, out, ", ".join(k[-1] for k in updates))
     return 0

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
-import argparse
-import sys
+from dataclasses import dataclass
+from pathlib import Path
 
-from rov_hil.cli.paths import OutputFile, os_errors
-from rov_hil.errors import UserError
+from rov_hil.cli.command import declare
+from rov_hil.cli.options import OutputFile
+from rov_hil.cli.paths import os_errors
 from rov_hil.link.signing import generate_key_file, key_fingerprint
+
+
+@dataclass(frozen=True)
+class KeygenConfig:
+    file: Path
+    force: bool = False
 
 
 def register(sub) -> None:
@@ -17,18 +24,15 @@ def register(sub) -> None:
     p.add_argument("file", type=OutputFile("signing key"), metavar="FILE",
                    help="key file to create (64 hex digits, mode 0600)")
     p.add_argument("--force", action="store_true", help="replace an existing key file")
-    p.set_defaults(func=run)
+    declare(p, KeygenConfig, run)
 
 
-def run(args: argparse.Namespace) -> int:
-    try:
-        with os_errors(args.file, "writing the key"):
-            key = generate_key_file(args.file, overwrite=args.force)
-    except UserError as exc:
-        print(f"hil keygen: {exc}", file=sys.stderr)
-        return 2
+def run(config: KeygenConfig) -> int:
+    # rov_hil.cli.main has checked the path: a new file, or --force onto a regular file.
+    with os_errors(config.file, "writing the key"):
+        key = generate_key_file(config.file)
     print(
-        f"signing key {key_fingerprint(key)} -> {args.file} "
-        f"(keep it secret; use --signing-key {args.file} on both ends)"
+        f"signing key {key_fingerprint(key)} -> {config.file} "
+        f"(keep it secret; use --signing-key {config.file} on both ends)"
     )
     return 0

@@ -1,8 +1,12 @@
 """The `hil` command: one sub-command per module under rov_hil.cli.
 
-Every error is one line `hil COMMAND: ...` and exit status 2: argparse's own (one line, see
-rov_hil.cli.paths.one_line_errors), the output paths checked before any work starts
-(rov_hil.cli.paths.check_outputs), and an OS error no command foresaw (the path and the reason).
+Each module registers its command and declares it (rov_hil.cli.command.declare): a frozen
+config, the rules of which options apply together, the function that runs it. main parses,
+builds the config, checks the rules and every output (rov_hil.cli.paths.check_outputs)
+before any work starts, and runs the command. Every error is one line `hil COMMAND: ...`:
+argparse's own (rov_hil.cli.options.one_line_errors), a UserError from anywhere below
+(exit status 2), a RunFailure during the run (exit status 1), and an OS error no command
+foresaw (the path and the reason, exit status 2).
 """
 
 from __future__ import annotations
@@ -18,9 +22,11 @@ import sys
 # user's own setting stands.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from rov_hil.cli.paths import UserError, check_outputs, one_line_errors, os_error_text
+from rov_hil.cli.options import one_line_errors
+from rov_hil.cli.paths import check_outputs, os_error_text
+from rov_hil.errors import RunFailure, UserError
 
-# Each module exposes register(subparsers) and sets args.func(args) -> exit code.
+# Each module exposes register(subparsers) and declares its command(s).
 COMMAND_MODULES = (
     "rov_hil.cli.sim",
     "rov_hil.cli.replay",
@@ -57,22 +63,27 @@ def main(argv: list[str] | None = None) -> int:
     # Each module registers the command of its own name (tests/test_cli_contract.py holds that).
     parser = build_parser(given[0] if given and f"rov_hil.cli.{given[0]}" in COMMAND_MODULES else None)
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(given)
     except SystemExit as exc:  # --help (0) or a one-line usage error (2): a return code like any other
         return exc.code if isinstance(exc.code, int) else 2
-    if not getattr(args, "func", None):
+    declared = getattr(args, "declared", None)
+    if declared is None:
         parser.print_help()
         return 2
     prog = f"hil {args.command}"
     try:
-        check_outputs(args)
+        config = declared.config_from(args)
+        declared.check(config)
+        check_outputs(config)
+        return int(declared.run(config) or 0)
     except UserError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    try:
-        return int(args.func(args) or 0)
+    except RunFailure as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print("hil: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:  # the last net: one line naming the path, never a traceback
         print(f"{prog}: {os_error_text(None, exc)}", file=sys.stderr)

@@ -1,41 +1,42 @@
-"""File arguments of every command, checked one way before any work starts.
+"""The file rules every command keeps, checked one way before any work starts.
 
-A command declares each file argument with a type from here, so that argparse checks it and
-the CLI contract test (tests/test_cli_contract.py) knows what it is:
+Inputs (check_input, run by the InputFile argument type): the file exists, is a file, can be
+read and is not empty. What is inside is the reader's business (the .tlog reader says "not a
+flight log"); this says only what the file system says.
 
-    p.add_argument("--vehicle", type=InputFile("vehicle"))
-    p.add_argument("--diagnosis", type=InputFolder("diagnosis folder", "report.json"))
-    p.add_argument("--out", type=OutputFile("flight log", (".tlog", ".csv")))
-    p.add_argument("--duration", type=Number(float, above=0))
+Outputs (check_output, run by rov_hil.cli.main on every OutputPath of a command's config,
+and by a command for the names it makes itself), the one rule for every output:
 
-Inputs: the file exists, is a file, can be read and is not empty. What is inside is the
-reader's business (the .tlog reader says "not a flight log"); this says only what the file
-system says.
+- the folder it goes in exists and is a folder (a mistyped /nonexistent/dir/ is never
+  created), a file can be made there (probed by making one: as root, permission bits say
+  nothing; a read-only mount does), and it is not inside the installed package;
+- it never replaces one of the command's inputs, --force or not; a folder output never
+  holds an input under a name the command writes there;
+- it never replaces anything but a regular file: a device, FIFO, socket or directory is
+  refused, --force or not (rov_hil.files refuses the same when it writes);
+- an existing file is replaced only where that is the command's documented job
+  (OutputFile(replaces=True)) or with --force; a folder that already holds the command's
+  files (OutputFile(holds=...)) is written into only with --force, or --resume where the
+  command has it; a default name that exists moves to the next free one (free_name) and
+  the command says so.
 
-Outputs (check_output, run by hil.cli.main on every OutputPath after parsing, and by a
-command for the names it makes itself): the folder exists and is a folder (a mistyped
-/nonexistent/dir/ is never created), a file can be made there (probed by creating one and
-removing it: as root, permission bits say nothing, a read-only mount does), the path is not
-a directory, not one of the command's inputs and not inside the installed package (with an
-editable install that is the source tree). An existing output is replaced only where that is
-the command's documented job (OutputFile(replaces=True)) or with --force; a default name that
-exists moves to the next free one (free_name) and the command says so.
-
+The writes themselves are atomic (rov_hil.files): a failed or refused run leaves nothing.
 Every OS error becomes one line naming the path and the reason (os_error_text).
 """
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import errno
+import fnmatch
 import importlib.util
-import math
 import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from rov_hil.errors import UserError
+from rov_hil.files import what_is
 
 # The packages whose files a command must never write (rov_hil/vehicles/amc_rov_iv.toml above all).
 PACKAGES = ("rov_hil",)
@@ -44,18 +45,22 @@ _PathBase = type(Path())
 
 
 class InputPath(_PathBase):
-    """A path argparse checked as an input file (InputFile); `kind` says what it should hold."""
+    """A path checked as an input file (rov_hil.cli.options.InputFile); `kind` says what it holds."""
 
     kind = "file"
 
 
 class OutputPath(_PathBase):
-    """A path argparse accepted as an output (OutputFile); hil.cli.main runs check_output on it."""
+    """A path accepted as an output (rov_hil.cli.options.OutputFile); main runs check_output on it.
+
+    holds: for a folder output, the names (glob patterns; a trailing '/' for a folder) the
+    command writes in it, or a function of the command's config giving them."""
 
     kind = "file"
     option = ""
     replaces = False
     makes_folder = False  # not `is_dir`: that would shadow Path.is_dir()
+    holds: tuple[str, ...] | object = ()
 
 
 def os_error_text(path: str | os.PathLike | None, exc: OSError) -> str:
@@ -149,14 +154,53 @@ def _probe_folder(folder: Path, label: str) -> None:
     os.unlink(probe)
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        return False
+    return a.resolve() == b.resolve()
+
+
+def _inputs_inside(folder: Path, inputs, holds) -> str | None:
+    """The first input that lies in folder under a name the command writes there."""
+    root = folder.resolve()
+    for other in inputs:
+        resolved = Path(other).resolve()
+        if root not in resolved.parents:
+            continue
+        first = resolved.relative_to(root).parts[0]
+        if any(fnmatch.fnmatchcase(first, pattern.rstrip("/")) for pattern in holds):
+            return str(other)
+    return None
+
+
+def _held(folder: Path, holds) -> list[Path]:
+    """What of the command's own files folder holds already; refuses any that is not what the
+    command would write (a regular file, or a folder for a 'name/' pattern)."""
+    found = []
+    for pattern in holds:
+        for p in sorted(folder.glob(pattern.rstrip("/"))):
+            kind = what_is(p)
+            if pattern.endswith("/") and p.is_dir() and not p.is_symlink():
+                kind = None
+            if kind is not None:
+                raise UserError(f"{p}: is {kind}, not a regular file; an output only ever replaces a regular file")
+            found.append(p)
+    return found
+
+
 def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force: bool = False,
-                 replaces: bool = False, is_dir: bool = False, suffixes: tuple[str, ...] = (),
-                 kind: str = "file") -> Path:
+                 resume: bool | None = None, replaces: bool = False, is_dir: bool = False,
+                 holds=(), suffixes: tuple[str, ...] = (), kind: str = "file") -> Path:
     """Refuse, in one line, an output that cannot or must not be written; return it as a Path.
 
     option names the argument in the message ('--out'); inputs are the command's input paths;
-    replaces: overwriting an existing file is the command's documented job; force: --force given;
-    is_dir: the output is a folder the command creates (its parent is checked).
+    force: --force given; resume: --resume given (None: the command has no --resume);
+    replaces: overwriting an existing file is the command's documented job; is_dir: the output
+    is a folder the command writes its files in (holds: their names, see OutputPath); kind:
+    what the output is ('diagnosis folder'), for the messages.
     """
     p = Path(path)
     label = f"{option} {p}" if option else str(p)
@@ -174,27 +218,36 @@ def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force:
         raise UserError(f"{label}: inside the installed package {package}; write a copy elsewhere "
                         "(hil vehicle init NAME.toml makes an editable vehicle file)")
     for other in inputs:
-        if other is None:
-            continue
-        try:
-            same = Path(other).exists() and p.exists() and os.path.samefile(p, other)
-        except OSError:
-            same = False
-        if same or (not p.exists() and Path(other).resolve() == p.resolve()):
-            raise UserError(f"{label}: is the input {other}; the output must be another file")
-    if p.exists() or p.is_symlink():
-        if p.is_dir() and not is_dir:
-            raise UserError(f"{label}: is a directory")
-        if is_dir and not p.is_dir():
-            raise UserError(f"{label}: is a file, not a folder")
-        if not (replaces or force):
-            raise UserError(f"{label}: already exists; choose another name, or --force to replace it")
-        target = p if p.is_dir() else parent
-        if not p.is_dir() and not os.access(p, os.W_OK):
-            raise UserError(f"{label}: cannot replace it (permission denied)")
-        _probe_folder(target, label)
-    else:
+        if other is not None and _same_file(p, Path(other)):
+            raise UserError(f"{label}: is the input {other}; an output never replaces an input, --force or not")
+    if is_dir:
+        inside = _inputs_inside(p, [i for i in inputs if i is not None], holds)
+        if inside is not None:
+            raise UserError(f"{label}: would replace the input {inside} (a file the command writes there); "
+                            "an output never replaces an input, --force or not")
+    if not (p.exists() or p.is_symlink()):
         _probe_folder(parent, label)
+        return p
+    kind = what_is(p)
+    if is_dir:
+        if not p.is_dir():
+            raise UserError(f"{label}: is {kind or 'a file'}, not a folder")
+        found = _held(p, holds)
+        if found and not (force or resume):
+            names = ", ".join(f.name for f in found[:3]) + (", ..." if len(found) > 3 else "")
+            again = ("--resume to continue it, --force to start it anew" if resume is not None
+                     else "--force to replace it")
+            raise UserError(f"{label}: already holds an earlier {kind.removesuffix(' folder')} ({names}); {again}, "
+                            "or choose another folder")
+        _probe_folder(p, label)
+        return p
+    if kind is not None:
+        raise UserError(f"{label}: is {kind}, not a regular file; an output only ever replaces a regular file")
+    if not (replaces or force):
+        raise UserError(f"{label}: already exists; choose another name, or --force to replace it")
+    _probe_folder(parent, label)
+    if not os.access(p, os.W_OK):
+        raise UserError(f"{label}: cannot replace it (permission denied)")
     return p
 
 
@@ -212,179 +265,19 @@ def free_name(path: str | os.PathLike) -> Path:
         n += 1
 
 
-def check_outputs(args: argparse.Namespace) -> None:
-    """check_output on every OutputPath of parsed arguments, against every input among them."""
-    values = list(vars(args).values())
-    flat = []
+def _flat(values):
     for v in values:
-        flat.extend(v if isinstance(v, (list, tuple)) else [v])
-    inputs = [v for v in flat if isinstance(v, InputPath)]
-    force = bool(getattr(args, "force", False))
-    for v in flat:
+        yield from (v if isinstance(v, (list, tuple)) else [v])
+
+
+def check_outputs(config) -> None:
+    """check_output on every OutputPath of a command's config, against every input in it."""
+    values = list(_flat(getattr(config, f.name) for f in dataclasses.fields(config)))
+    inputs = [v for v in values if isinstance(v, InputPath)]
+    force = bool(getattr(config, "force", False))
+    resume = getattr(config, "resume", None)
+    for v in values:
         if isinstance(v, OutputPath):
-            check_output(v, option=v.option, inputs=inputs, force=force, replaces=v.replaces, is_dir=v.makes_folder,
-                         kind=v.kind)
-
-
-# --- argparse types ----------------------------------------------------------------------
-
-
-class InputFile:
-    """argparse type of an input file: check_input at parse time; the value is an InputPath."""
-
-    def __init__(self, kind: str, suffixes: tuple[str, ...] = ()) -> None:
-        self.kind = kind
-        self.suffixes = suffixes
-        self.__name__ = kind  # argparse names the type in its messages
-
-    def __call__(self, text: str) -> InputPath:
-        try:
-            p = check_input(text, kind=self.kind)
-        except UserError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-        out = InputPath(p)
-        out.kind = self.kind
-        return out
-
-    def __repr__(self) -> str:
-        return f"InputFile({self.kind!r})"
-
-
-class InputFolder(InputFile):
-    """argparse type of an input folder that holds a named file (a diagnosis folder and its
-    report.json): the folder exists, is a folder, and the file in it is readable and not empty."""
-
-    def __init__(self, kind: str, holds: str) -> None:
-        super().__init__(kind)
-        self.holds = holds
-
-    def __call__(self, text: str) -> InputPath:
-        p = Path(text)
-        if text == "":
-            raise argparse.ArgumentTypeError(f"an empty name is not a {self.kind}")
-        if not p.exists():
-            raise argparse.ArgumentTypeError(f"{p}: no such {self.kind}")
-        if not p.is_dir():
-            raise argparse.ArgumentTypeError(f"{p}: is a file, not a {self.kind} (a folder holding {self.holds})")
-        try:
-            check_input(p / self.holds, kind=f"{self.kind}'s {self.holds}")
-        except UserError as exc:
-            raise argparse.ArgumentTypeError(f"{p}: not a {self.kind} ({exc})") from None
-        out = InputPath(p)
-        out.kind = self.kind
-        return out
-
-    def __repr__(self) -> str:
-        return f"InputFolder({self.kind!r}, {self.holds!r})"
-
-
-class OutputFile:
-    """argparse type of an output: the suffix at parse time, the rest in check_outputs.
-
-    replaces: overwriting an existing file is the command's job (a vehicle file --write edits).
-    is_dir: the output is a folder the command makes. stdout: '-' writes to standard output.
-    """
-
-    def __init__(self, kind: str, suffixes: tuple[str, ...] = (), *, replaces: bool = False,
-                 is_dir: bool = False, option: str = "", stdout: bool = False) -> None:
-        self.kind = kind
-        self.suffixes = suffixes
-        self.replaces = replaces
-        self.makes_folder = is_dir
-        self.option = option
-        self.stdout = stdout  # '-' means standard output
-        self.__name__ = kind
-
-    def __call__(self, text: str) -> OutputPath | str:
-        if text == "":
-            raise argparse.ArgumentTypeError("an empty name")
-        if self.stdout and text == "-":
-            return text
-        out = OutputPath(text)
-        if self.suffixes and out.suffix.lower() not in self.suffixes:
-            raise argparse.ArgumentTypeError(f"{text}: must end in {' or '.join(self.suffixes)}")
-        out.kind, out.replaces, out.makes_folder, out.option = self.kind, self.replaces, self.makes_folder, self.option
-        return out
-
-    def __repr__(self) -> str:
-        return f"OutputFile({self.kind!r})"
-
-
-class Number:
-    """argparse type of a bounded number: Number(float, above=0), Number(int, at_least=1), ...
-
-    Non-finite values are refused too. The bounds are attributes, so the contract test can
-    draw values outside them."""
-
-    def __init__(self, kind=float, *, above: float | None = None, at_least: float | None = None,
-                 at_most: float | None = None, unit: str = "") -> None:
-        self.kind = kind
-        self.above, self.at_least, self.at_most = above, at_least, at_most
-        self.unit = unit
-        self.__name__ = "whole number" if kind is int else "number"
-
-    def rule(self) -> str:
-        u = f" {self.unit}" if self.unit else ""
-        parts = []
-        if self.above is not None:
-            parts.append(f"more than {self.above:g}{u}")
-        if self.at_least is not None:
-            parts.append(f"at least {self.at_least:g}{u}")
-        if self.at_most is not None:
-            parts.append(f"at most {self.at_most:g}{u}")
-        return " and ".join(parts) if parts else "a number"
-
-    def __call__(self, text: str):
-        try:
-            value = self.kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a {self.__name__}") from None
-        if isinstance(value, float) and not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-        ok = ((self.above is None or value > self.above) and (self.at_least is None or value >= self.at_least)
-              and (self.at_most is None or value <= self.at_most))
-        if not ok:
-            raise argparse.ArgumentTypeError(f"must be {self.rule()}, got {text}")
-        return value
-
-    def __repr__(self) -> str:
-        return f"Number({self.kind.__name__}, {self.rule()})"
-
-
-class Name:
-    """argparse type of a name from a fixed set (a programme, a manoeuvre, a script):
-    'unknown programme 'loop'; choose one of: ...' with a did-you-mean when one is close."""
-
-    def __init__(self, what: str, names) -> None:
-        self.what = what
-        self.names = tuple(names)
-        self.__name__ = what
-
-    def __call__(self, text: str) -> str:
-        if text in self.names:
-            return text
-        import difflib
-
-        close = difflib.get_close_matches(text, self.names, n=1)
-        hint = f" (did you mean '{close[0]}'?)" if close else ""
-        raise argparse.ArgumentTypeError(f"unknown {self.what} '{text}'{hint}; choose one of: {', '.join(self.names)}")
-
-    def __repr__(self) -> str:
-        return f"Name({self.what!r})"
-
-
-def one_line_errors(parser: argparse.ArgumentParser) -> None:
-    """argparse's usage + error as one line, `PROG: message (see PROG --help)`, exit 2, for
-    the parser and every sub-parser under it."""
-
-    def install(p: argparse.ArgumentParser) -> None:
-        def error(message: str, _p=p):
-            _p.exit(2, f"{_p.prog}: {message} (see {_p.prog} --help)\n")
-
-        p.error = error  # type: ignore[method-assign]
-        for action in p._actions:
-            if isinstance(action, argparse._SubParsersAction):
-                for sub in action.choices.values():
-                    install(sub)
-
-    install(parser)
+            holds = v.holds(config) if callable(v.holds) else v.holds
+            check_output(v, option=v.option, inputs=inputs, force=force, resume=resume, replaces=v.replaces,
+                         is_dir=v.makes_folder, holds=holds, kind=v.kind)

@@ -9,12 +9,31 @@ relays (an ArduSub ROV on ESCs) is recorded with its pulse widths and no relay f
 
 from __future__ import annotations
 
-import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
-from rov_hil.cli.paths import InputFile, Number, OutputFile, check_output, free_name, require_flight_log
+from rov_hil.cli.command import Rule, declare
+from rov_hil.cli.options import SPEED_MAX, InputFile, Number, OutputFile
+from rov_hil.cli.paths import check_output, free_name, require_flight_log
 from rov_hil.errors import UserError
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    tlog: Path
+    out: Path | None = None
+    force: bool = False
+    console: bool = False
+    speed: float | None = None
+    rerun_spawn: bool = False
+    vehicle: Path | None = None
+    system: int | None = None
+
+
+RULES = (
+    Rule("speed", "--speed applies to --console only (the .rrd holds the flight's own timing)", only_with=("console",)),
+)
 
 
 def register(sub) -> None:
@@ -27,7 +46,7 @@ def register(sub) -> None:
                    help="where to write (default: beside the .tlog)")
     p.add_argument("--force", action="store_true", help="replace an existing .rrd")
     p.add_argument("--console", action="store_true", help="also play the flight through the console (read-only)")
-    p.add_argument("--speed", type=Number(float, above=0), default=None, metavar="X",
+    p.add_argument("--speed", type=Number(float, above=0, at_most=SPEED_MAX), default=None, metavar="X",
                    help="with --console: playback speed (default 1)")
     p.add_argument("--rerun-spawn", action="store_true", help="open the Rerun viewer on the recording")
     p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="FILE",
@@ -35,30 +54,22 @@ def register(sub) -> None:
     p.add_argument("--system", type=Number(int, at_least=1, at_most=255), default=None, metavar="N",
                    help="the vehicle's MAVLink system id, where the log holds several (default: the autopilot "
                         "with the most ATTITUDE)")
-    p.set_defaults(func=run)
+    declare(p, ReplayConfig, run, RULES)
 
 
-def run(args: argparse.Namespace) -> int:
-    try:
-        return _run(args)
-    except (UserError, ValueError, FileNotFoundError, OSError) as exc:
-        print(f"hil replay: {exc}", file=sys.stderr)
-        return 2
-
-
-def _output(args: argparse.Namespace) -> Path:
+def _output(config: ReplayConfig) -> Path:
     """The .rrd to write: --out (checked by rov_hil.cli.main), else beside the .tlog, at the next free
     name when a recording is already there (unless --force)."""
     from rov_hil.recording import rrd_path_for
 
-    if args.out is not None:
-        return args.out
-    out = rrd_path_for(args.tlog)
-    if out.exists() and not args.force:
+    if config.out is not None:
+        return config.out
+    out = rrd_path_for(config.tlog)
+    if out.exists() and not config.force:
         free = free_name(out)
         print(f"hil replay: {out} exists (kept): writing {free}", file=sys.stderr)
         out = free
-    return check_output(out, inputs=[args.tlog], force=args.force)
+    return check_output(out, inputs=[config.tlog, config.vehicle], force=config.force)
 
 
 def _print_wear(tlog: Path, flight, vehicle) -> None:
@@ -76,45 +87,40 @@ def _print_wear(tlog: Path, flight, vehicle) -> None:
         print(line)
 
 
-def _run(args: argparse.Namespace) -> int:
+def run(config: ReplayConfig) -> int:
     from rov_hil.console.replay import play_in_console, tlog_to_rrd
     from rov_hil.link.flightlog import read_flight
-    from rov_hil.model import VehicleFileError, load_vehicle
+    from rov_hil.model import load_vehicle
     from rov_hil.recording import OtherVehicle
 
-    if args.speed is not None and not args.console:
-        raise UserError("--speed applies to --console only (the .rrd holds the flight's own timing)")
-    if args.console and not sys.stdout.isatty():
+    if config.console and not sys.stdout.isatty():
         raise UserError("--console needs a terminal")
-    require_flight_log(args.tlog)
-    try:
-        vehicle = load_vehicle(args.vehicle)
-    except VehicleFileError as exc:
-        raise UserError(str(exc)) from None
-    flight = read_flight(args.tlog, system=args.system)
+    require_flight_log(config.tlog)
+    vehicle = load_vehicle(config.vehicle)
+    flight = read_flight(config.tlog, system=config.system)
     v = flight.vehicle
     source = v.key if v is not None else None
     # another kind of vehicle (ESC thrusters, say): recorded with its pulse widths, never as relays
     other = OtherVehicle(v.kind, flight.outputs.channels) if v is not None and flight.other_outputs else None
-    if args.console and other is not None:
-        raise UserError(f"{args.tlog}: --console shows a relay vehicle's thrusters, and this log is of {v.name} "
+    if config.console and other is not None:
+        raise UserError(f"{config.tlog}: --console shows a relay vehicle's thrusters, and this log is of {v.name} "
                         "without relays: its .rrd shows its outputs")
-    out = _output(args)
+    out = _output(config)
     for line in flight.describe():
-        print(f"{args.tlog}: {line}")
+        print(f"{config.tlog}: {line}")
     try:
-        out, frames, poses = tlog_to_rrd(args.tlog, out, vehicle=vehicle, spawn=args.rerun_spawn, source=source,
+        out, frames, poses = tlog_to_rrd(config.tlog, out, vehicle=vehicle, spawn=config.rerun_spawn, source=source,
                                          other=other)
     except RuntimeError as exc:  # Rerun's own file sink
         raise UserError(f"{out}: cannot write the recording ({exc})") from None
     reading = flight.reading
     if not reading.clean:
         how = "around" if reading.damaged_places else "up to"
-        print(f"hil replay: {args.tlog}: {reading.summary()}; replayed {how} the damage", file=sys.stderr)
+        print(f"hil replay: {config.tlog}: {reading.summary()}; replayed {how} the damage", file=sys.stderr)
     if poses == 0:
-        print(f"hil replay: {args.tlog}: no ATTITUDE messages: the recording has no vehicle pose", file=sys.stderr)
-    print(f"{args.tlog}: {frames} messages, {poses} poses -> {out}")
-    _print_wear(args.tlog, flight, vehicle)
-    if args.console:
-        return play_in_console(args.tlog, speed=args.speed or 1.0, vehicle=vehicle, source=source)
+        print(f"hil replay: {config.tlog}: no ATTITUDE messages: the recording has no vehicle pose", file=sys.stderr)
+    print(f"{config.tlog}: {frames} messages, {poses} poses -> {out}")
+    _print_wear(config.tlog, flight, vehicle)
+    if config.console:
+        return play_in_console(config.tlog, speed=config.speed or 1.0, vehicle=vehicle, source=source)
     return 0

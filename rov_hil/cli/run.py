@@ -8,12 +8,11 @@
     --headless --duration S, --tlog PATH, --udp-out HOST:PORT
 
 With a terminal and without --headless the pilot console (rov_hil.console.app.run_console)
-takes over, if it is installed; otherwise, and with --headless, one status line a second:
-armed, mode, depth, heading, relays, link health. Every run writes a two-way .tlog
-(default logs/YYYYmmdd-HHMMSS.tlog).
-
-Headless runs also write the 3D recording (.rrd) beside the .tlog, as the console does
-(--no-rrd: none).
+takes over; otherwise, and with --headless, one status line a second (rov_hil.cli.headless).
+Every run writes a two-way .tlog (default logs/YYYYmmdd-HHMMSS.tlog) and the 3D recording
+(.rrd) beside it (--no-rrd: none). The .tlog begins when the vehicle answers: a run refused
+before that (no such port, no heartbeat) leaves no file, and an existing --tlog replaced
+with --force stays whole until then.
 
 Unplugging: when the port goes away mid-run (USB cable, board reset) the run says so at
 once, keeps the .tlog (every record is on disk as it is written) and opens the same path
@@ -26,24 +25,69 @@ port busy, no heartbeat, only unreadable data, wrong options); a failure during 
 
 from __future__ import annotations
 
-import argparse
-import gc
-import importlib
-import importlib.util
-import math
 import signal
 import sys
-import time
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
-from rov_hil.cli.paths import InputFile, Name, Number, OutputFile, check_output, free_name
-from rov_hil.errors import UserError
+from rov_hil.cli.command import Rule, declare
+from rov_hil.cli.headless import emulator_name, fly_headless, fly_script, settle_heap
+from rov_hil.cli.options import BAUD_RATES, SPEED_MAX, WEEK_S, InputFile, Name, Number, OutputFile, seed_option
+from rov_hil.cli.paths import check_output, free_name
+from rov_hil.errors import RunFailure, UserError
 from rov_hil.sim.scripts import SCRIPTS
 
 DEFAULT_LOGS = Path("logs")
-RTT_PING_S = 2.0  # headless: a REQUEST_MESSAGE this often measures the command round trip
-MAV_CMD_REQUEST_MESSAGE, MSG_SYS_STATUS = 512, 1
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    port: str | None = None
+    sim: bool = False
+    sim_board: bool = False
+    connect: str | None = None
+    baud: int = 115200
+    headless: bool = False
+    duration_s: float | None = None
+    tlog: Path | None = None
+    force: bool = False
+    udp_out: str | None = None
+    hil: bool = False
+    vehicle: Path | None = None
+    seed: int | None = None
+    speed: float = 1.0
+    eeprom: Path | None = None
+    script: str | None = None
+    params: Path | None = None
+    connect_timeout_s: float = 5.0
+    signing_key: Path | None = None
+    rerun_spawn: bool = False
+    no_rrd: bool = False
+    gamepad: str | None = None
+    gamepad_map: Path | None = None
+
+
+_NOT_WITHOUT_CONSOLE = ("headless", "script")
+RULES = (
+    Rule("speed", "--speed only applies to --sim and --sim-board: a real board runs in real time",
+         only_with=("sim", "sim_board")),
+    Rule("baud", "--baud applies to a serial --port; a network link (--connect) has none", not_with=("connect",)),
+    Rule("eeprom", "--eeprom only applies to --sim-board (a real board keeps its own EEPROM)",
+         only_with=("sim_board",)),
+    Rule("seed", "--seed applies to the simulated sensor noise (--sim, --sim-board, --hil); "
+                 "a real board has real noise", only_with=("sim", "sim_board", "hil")),
+    Rule("duration_s", "--duration does not apply to --script (the {script} script has its own length)",
+         not_with=("script",)),
+    Rule("hil", "--script flies the vehicle's own sensors; not with --hil", not_with=("script",)),
+    Rule("gamepad", "--gamepad flies from the console: not with --headless or --script", not_with=_NOT_WITHOUT_CONSOLE,
+         inert=("none",)),
+    Rule("gamepad_map", "--gamepad-map maps the console's gamepad: not with --headless or --script",
+         not_with=_NOT_WITHOUT_CONSOLE),
+    Rule("gamepad_map", "--gamepad-map maps a gamepad: not with --gamepad none", not_with=("gamepad=none",)),
+    Rule("force", "--force replaces an existing --tlog: give one (the default log is always a new name)",
+         only_with=("tlog",)),
+)
 
 
 def register(sub) -> None:
@@ -62,10 +106,12 @@ def register(sub) -> None:
     src.add_argument("--connect", metavar="URL",
                      help="a network link: udpin:HOST:PORT (listen), udpout:HOST:PORT (send to a router or "
                           "MAVProxy) or tcp:HOST:PORT (e.g. MAVProxy's tcpin, mavlink-router's 5760)")
-    p.add_argument("--baud", type=Number(int, above=0), default=115200, help="baud rate (default 115200)")
+    p.add_argument("--baud", type=Number(int, at_least=BAUD_RATES[0], at_most=BAUD_RATES[1]), default=115200,
+                   help="baud rate (default 115200)")
     p.add_argument("--headless", action="store_true", help="status lines instead of the console")
-    p.add_argument("--duration", type=Number(float, above=0, unit="s"), default=None, metavar="S",
-                   help="stop after S seconds (not with --script: a script has its own length)")
+    p.add_argument("--duration", dest="duration_s", type=Number(float, above=0, at_most=WEEK_S, unit="s"),
+                   default=None, metavar="S", help="stop after S seconds (not with --script: a script has its own "
+                                                   "length)")
     p.add_argument("--tlog", type=OutputFile("flight log", (".tlog",), option="--tlog"), default=None, metavar="PATH",
                    help="flight log (default: logs/YYYYmmdd-HHMMSS.tlog, the next free name)")
     p.add_argument("--force", action="store_true", help="replace an existing --tlog (and the .rrd beside it)")
@@ -76,8 +122,8 @@ def register(sub) -> None:
                         "drive the simulated thrusters from its relays")
     p.add_argument("--vehicle", type=InputFile("vehicle"), default=None, metavar="FILE",
                    help="vehicle file (default AMC ROV-IV)")
-    p.add_argument("--seed", type=int, default=None, help="seed of the simulated sensor noise (with --sim or --hil)")
-    p.add_argument("--speed", type=Number(float, above=0), default=1.0, metavar="X",
+    p.add_argument("--seed", default=None, **seed_option("seed of the simulated sensor noise (with --sim or --hil)"))
+    p.add_argument("--speed", type=Number(float, above=0, at_most=SPEED_MAX), default=1.0, metavar="X",
                    help="with --sim (or --sim-board, as far as simavr keeps up): run the emulated vehicle X times "
                         "faster than real time")
     p.add_argument("--eeprom", type=OutputFile("EEPROM image", replaces=True, option="--eeprom"), default=None,
@@ -89,384 +135,191 @@ def register(sub) -> None:
     p.add_argument("--params", type=InputFile("parameter file"), default=None, metavar="FILE",
                    help="set these parameters on the vehicle (PARAM_SET, each read back) before flying: a "
                         "`hil tune` file, MAVProxy's NAME VALUE lines; names the vehicle lacks are said and skipped")
-    p.add_argument("--connect-timeout", type=Number(float, above=0, unit="s"), default=5.0, metavar="S",
-                   help="seconds to wait for the vehicle's first heartbeat (default 5)")
+    p.add_argument("--connect-timeout", dest="connect_timeout_s", type=Number(float, above=0, at_most=600, unit="s"),
+                   default=5.0, metavar="S", help="seconds to wait for the vehicle's first heartbeat (default 5)")
     p.add_argument("--signing-key", type=InputFile("signing key"), default=None, metavar="FILE",
                    help="MAVLink 2 signing key file (make one with `hil keygen FILE`); the board needs the same "
                         "key; with --sim the emulated firmware gets it too")
-    if importlib.util.find_spec("rov_hil.console") is not None:
-        # The console's recording options (rov_hil.recording reads them from args).
-        p.add_argument("--rerun-spawn", action="store_true", help="console: stream the flight to a live Rerun viewer")
-        p.add_argument("--no-rrd", action="store_true", help="do not write a .rrd beside the .tlog")
-        p.add_argument("--gamepad", default=None, metavar="auto|PATH|none",
-                       help="console: fly with a gamepad beside the keyboard (Linux evdev): auto = the first "
-                            "device with two sticks (the default when python-evdev is installed), a device path, "
-                            "or none")
-        p.add_argument("--gamepad-map", type=InputFile("gamepad mapping", (".toml",)), default=None, metavar="FILE",
-                       help="console: the gamepad mapping, a TOML file (default: the packaged ArduSub-style one; "
-                            "print it with `python -m rov_hil.console.gamepad mapping`)")
-    p.set_defaults(func=run)
-
-    def one_line_error(message: str):  # argparse's usage + error, as one line like every other error
-        p.exit(2, f"hil run: {message} (see hil run --help)\n")
-
-    p.error = one_line_error  # type: ignore[method-assign]
+    p.add_argument("--rerun-spawn", action="store_true",
+                   help="stream the flight to a live Rerun viewer (with --no-rrd: the viewer only)")
+    p.add_argument("--no-rrd", action="store_true", help="do not write a .rrd beside the .tlog")
+    p.add_argument("--gamepad", default=None, metavar="auto|PATH|none",
+                   help="console: fly with a gamepad beside the keyboard (Linux evdev): auto = the first "
+                        "device with two sticks (the default when python-evdev is installed), a device path, "
+                        "or none")
+    p.add_argument("--gamepad-map", type=InputFile("gamepad mapping", (".toml",)), default=None, metavar="FILE",
+                   help="console: the gamepad mapping, a TOML file (default: the packaged ArduSub-style one; "
+                        "print it with `python -m rov_hil.console.gamepad mapping`)")
+    declare(p, RunConfig, run, RULES)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(config: RunConfig) -> int:
     from rov_hil.link.mavlink_io import PortLost
-    from rov_hil.model import VehicleFileError
 
     try:
-        return _run(args)
-    except RunFailure as exc:
-        print(f"hil run: {exc}", file=sys.stderr)
-        return 1
-    except PortLost as exc:
-        print(f"hil run: {exc}", file=sys.stderr)
-        return 1
-    except (UserError, VehicleFileError) as exc:
-        print(f"hil run: {exc}", file=sys.stderr)
-        return 2
-
-
-class RunFailure(Exception):
-    """Something broke during the run (exit code 1)."""
+        return _run(config)
+    except PortLost as exc:  # the port went away for good during the run
+        raise RunFailure(str(exc)) from None
 
 
 def default_tlog_path(folder: Path = DEFAULT_LOGS) -> Path:
     return folder / f"{datetime.now().strftime('%Y%m%d-%H%M%S')}.tlog"
 
 
-def _check(args: argparse.Namespace) -> None:
-    if args.baud <= 0:
-        raise UserError(f"--baud must be positive, got {args.baud}")
-    if args.duration is not None and not args.duration > 0:
-        raise UserError("--duration must be positive")
-    if not (args.speed > 0 and math.isfinite(args.speed)):
-        raise UserError("--speed must be positive")
-    if args.speed != 1.0 and not (args.sim or args.sim_board):
-        raise UserError("--speed only applies to --sim and --sim-board: a real board runs in real time")
-    if args.connect and args.baud != 115200:
-        raise UserError("--baud applies to a serial --port; a network link (--connect) has none")
-    if args.eeprom is not None and not args.sim_board:
-        raise UserError("--eeprom only applies to --sim-board (a real board keeps its own EEPROM)")
-    if not args.connect_timeout > 0:
-        raise UserError("--connect-timeout must be positive")
-    if args.script:
-        from rov_hil.sim.scripts import SCRIPTS
-
-        if args.script not in SCRIPTS:
-            raise UserError(f"unknown script '{args.script}'; choose one of: {', '.join(SCRIPTS)}")
-    _check_mode_options(args)
-    _check_gamepad(args)
-
-
-def _check_mode_options(args: argparse.Namespace) -> None:
-    """Options that do not apply to the chosen mode are refused, never silently ignored."""
-    if args.seed is not None and not (args.sim or getattr(args, "sim_board", False) or args.hil):
-        raise UserError("--seed applies to the simulated sensor noise (--sim, --sim-board, --hil); "
-                        "a real board has real noise")
-    args.seed = 0 if args.seed is None else args.seed
-    if args.script:
-        if args.duration is not None:
-            raise UserError(f"--duration does not apply to --script (the {args.script} script has its own length)")
-        if args.hil:
-            raise UserError("--script flies the vehicle's own sensors; not with --hil")
-
-
-def _outputs(args: argparse.Namespace) -> Path:
-    """The run's .tlog (and the .rrd beside it, unless --no-rrd), checked before anything connects.
-    The default goes to logs/ (made if missing: that folder is the documented default) at the
-    next free name; an explicit --tlog was checked by rov_hil.cli.main, and --force replaces it."""
-    rrd = not getattr(args, "no_rrd", True)
-    if args.tlog is None:
-        DEFAULT_LOGS.mkdir(exist_ok=True)
+def _tlog_path(config: RunConfig) -> Path:
+    """The run's .tlog (and the .rrd beside it, unless --no-rrd), checked before anything
+    connects. The default goes to logs/ (made when the log begins: that folder is the
+    documented default) at the next free name; an explicit --tlog was checked by
+    rov_hil.cli.main, and --force replaces it."""
+    rrd = not config.no_rrd
+    inputs = (config.vehicle, config.signing_key, config.gamepad_map, config.params)
+    if config.tlog is None:
         tlog = free_name(default_tlog_path())
         while rrd and tlog.with_suffix(".rrd").exists():
             tlog = free_name(tlog.with_name(tlog.stem + "-2.tlog"))
-        return check_output(tlog)
-    tlog = Path(args.tlog)
+        if DEFAULT_LOGS.is_dir():
+            return check_output(tlog)
+        check_output(DEFAULT_LOGS, is_dir=True)
+        return tlog
     if rrd:
-        check_output(tlog.with_suffix(".rrd"), option="the .rrd beside --tlog", force=args.force)
-    if args.force and tlog.exists():
-        tlog.unlink()  # a .tlog is appended to (a reconnect continues it): --force starts it anew
-    return tlog
+        check_output(config.tlog.with_suffix(".rrd"), option="the .rrd beside --tlog", force=config.force,
+                     inputs=inputs)
+    return config.tlog
 
 
-def _check_gamepad(args: argparse.Namespace) -> None:
+def _gamepad(config: RunConfig, console: bool):
     """--gamepad / --gamepad-map, before anything connects: a mapping file that does not load, a
-    device that cannot fly, an explicit --gamepad without python-evdev are one-line errors. The
-    choice (and its one-line note) is kept in args.gamepad_choice for the console."""
-    spec = getattr(args, "gamepad", None)
-    map_path = getattr(args, "gamepad_map", None)
-    if spec is None and map_path is None and not hasattr(args, "gamepad"):
-        return  # no console installed: no gamepad options
-    console = not (args.headless or args.script) and sys.stdin.isatty() and sys.stdout.isatty()
-    if spec not in (None, "none") and (args.headless or args.script):
-        raise UserError("--gamepad flies from the console: not with --headless or --script")
-    from rov_hil.console.gamepad import GamepadUnavailable, MappingError
+    device that cannot fly, an explicit --gamepad without python-evdev are one-line errors.
+    The console's choice (rov_hil.console.gamepad.options.GamepadChoice), or None."""
     from rov_hil.console.gamepad.mapping import load_mapping
     from rov_hil.console.gamepad.options import choose_gamepad
 
-    try:
-        if console:
-            args.gamepad_choice = choose_gamepad(spec, map_path)
-        elif map_path is not None:
-            load_mapping(map_path)  # checked even where no console will use it
-    except (MappingError, GamepadUnavailable) as exc:
-        raise UserError(str(exc)) from None
+    if console:
+        return choose_gamepad(config.gamepad, config.gamepad_map)
+    if config.gamepad_map is not None:
+        load_mapping(config.gamepad_map)  # checked even where no console will use it (no terminal)
+    return None
 
 
-def _run(args: argparse.Namespace) -> int:
+def _wants_console(config: RunConfig) -> bool:
+    return not (config.headless or config.script) and sys.stdin.isatty() and sys.stdout.isatty()
+
+
+def _run(config: RunConfig) -> int:
     from rov_hil.link.network import parse_endpoint, parse_udp_target
     from rov_hil.link.pty_pair import SimVehicle
     from rov_hil.link.signing import load_key_file
+    from rov_hil.link.tlog import TlogWriter
     from rov_hil.link.vehicle_link import VehicleLink
     from rov_hil.model import load_vehicle
 
-    _check(args)
-    vehicle = load_vehicle(args.vehicle)
-    if args.params is not None:
-        from rov_hil.tune.workflow import link_params, upload_before_flight
+    vehicle = load_vehicle(config.vehicle)
+    params = None
+    if config.params is not None:
+        from rov_hil.tune.workflow import link_params
 
-        params = link_params(args.params, vehicle)  # checked before anything connects
-    udp = parse_udp_target(args.udp_out) if args.udp_out else None
-    endpoint = parse_endpoint(args.connect) if args.connect else None
-    key = load_key_file(args.signing_key) if args.signing_key else None
-    tlog_path = _outputs(args)
+        params = link_params(config.params, vehicle)  # checked before anything connects
+    udp = parse_udp_target(config.udp_out) if config.udp_out else None
+    endpoint = parse_endpoint(config.connect) if config.connect else None
+    key = load_key_file(config.signing_key) if config.signing_key else None
+    console = _wants_console(config)
+    gamepad = _gamepad(config, console)
+    tlog_path = _tlog_path(config)
+    tlog = TlogWriter(tlog_path, held=True, replace=config.force)
+    seed = config.seed or 0
 
     sim = None
     link = None
     previous = signal.signal(signal.SIGTERM, _sigterm)
     try:
-        if args.sim:
-            sim = SimVehicle(baud=args.baud, speed=args.speed, vehicle=args.vehicle, seed=args.seed,
-                             hil_sensors=args.hil, signing_key=args.signing_key)
+        if config.sim:
+            sim = SimVehicle(baud=config.baud, speed=config.speed, vehicle=config.vehicle, seed=seed,
+                             hil_sensors=config.hil, signing_key=config.signing_key)
             path = sim.start()
-        elif args.sim_board:
+        elif config.sim_board:
             from rov_hil.simboard import SimBoard
 
             # The board boots with the key in its EEPROM, as after a SETUP_SIGNING.
-            sim = SimBoard(baud=args.baud, speed=args.speed, vehicle=args.vehicle, seed=args.seed,
-                           sensors="hil" if args.hil else "model", signing_key=key, eeprom=args.eeprom)
+            sim = SimBoard(baud=config.baud, speed=config.speed, vehicle=config.vehicle, seed=seed,
+                           sensors="hil" if config.hil else "model", signing_key=key, eeprom=config.eeprom)
             path = sim.start()
         elif endpoint is not None:
             path = endpoint.url
         else:
-            path = args.port
-        options = dict(tlog=tlog_path, udp_out=udp, heartbeat_period_s=1.0 / args.speed, signing_key=key)
+            path = config.port
+        options = dict(tlog=tlog, udp_out=udp, heartbeat_period_s=1.0 / config.speed, signing_key=key)
         if endpoint is not None:
             link = VehicleLink.connect(endpoint, **options)
         else:
-            link = VehicleLink.open(path, args.baud, **options)
+            link = VehicleLink.open(path, config.baud, **options)
         for warning in (getattr(link.port, "warning", None), link.udp.warning if link.udp is not None else None):
             if warning:
                 print(f"hil run: {warning}", file=sys.stderr, flush=True)
         try:
-            hb = link.wait_heartbeat(args.connect_timeout)
+            hb = link.wait_heartbeat(config.connect_timeout_s)
         except UserError:
             if sim is not None and not sim.alive:
-                raise RunFailure(f"the {_what(sim)} exited: {sim.last_error() or 'no message'}") from None
+                raise RunFailure(f"the {emulator_name(sim)} exited: {sim.last_error() or 'no message'}") from None
             raise
-        where = f"{_what(sim)} on {path}" if sim else path
+        tlog.begin()
+        where = f"{emulator_name(sim)} on {path}" if sim else path
         if endpoint is None:
-            where += f" at {args.baud} baud"
+            where += f" at {config.baud} baud"
         print(f"hil run: vehicle {hb.mode_name} {'ARMED' if hb.armed else 'disarmed'} on {where}; "
               f"tlog {tlog_path}" + (f"; forwarding to udp {udp[0]}:{udp[1]}" if udp else ""), flush=True)
-        if args.params is not None:
-            upload_before_flight(link, params, vehicle, say=lambda text: print(f"hil run: {text}", flush=True))
-        bridge = None
-        consumer_link = link
-        if args.hil:
-            from rov_hil.sim.hil_bridge import BridgedLink, HilBridge
+        if params is not None:
+            from rov_hil.tune.workflow import upload_before_flight
 
-            bridge = HilBridge(link, vehicle, seed=args.seed, speed=args.speed)
-            consumer_link = BridgedLink(link, bridge)
-        if args.script:
-            return _script(link, args, tlog_path, vehicle)
-        console = None if args.headless else _console()
-        if console is not None:
-            args.vehicle_obj = vehicle
-            args.tlog = tlog_path  # the console records its .rrd beside it, also through a BridgedLink
-            if importlib.util.find_spec("rov_hil.recording") is not None:
-                importlib.import_module("rov_hil.recording")  # Rerun's objects, before settling
-            settle_heap()
-            return int(console(consumer_link, args) or 0)
-        rec = _recorder(args, tlog_path, vehicle)
-        settle_heap()
-        return _headless(link, bridge, sim, args, rec)
+            upload_before_flight(link, params, vehicle, say=lambda text: print(f"hil run: {text}", flush=True))
+        return _fly(config, link, sim, vehicle, tlog_path, console, gamepad)
     except KeyboardInterrupt:
         return 0
     finally:
         signal.signal(signal.SIGTERM, previous)
         if link is not None:
-            records = link.tlog.records if link.tlog is not None else 0
             link.close()
-            print(f"hil run: {records} records in {tlog_path}", flush=True)
+        tlog.close()
+        if tlog.begun:
+            print(f"hil run: {tlog.records} records in {tlog_path}", flush=True)
         if sim is not None:
             sim.stop()
 
 
-def _what(sim) -> str:
-    """What the run started: 'emulated firmware' (firmware_sim) or 'emulated board' (simboard)."""
-    return getattr(sim, "description", "emulated firmware")
+def _fly(config: RunConfig, link, sim, vehicle, tlog_path: Path, console: bool, gamepad) -> int:
+    """The connected run: a script, the console or status lines, recording the .rrd throughout."""
+    from rov_hil.recording import recorder_for_run
+
+    bridge = None
+    consumer_link = link
+    if config.hil:
+        from rov_hil.sim.hil_bridge import BridgedLink, HilBridge
+
+        bridge = HilBridge(link, vehicle, seed=config.seed or 0, speed=config.speed)
+        consumer_link = BridgedLink(link, bridge)
+    try:  # a recording that cannot start must not keep the pilot off the vehicle
+        rec = recorder_for_run(tlog_path, rrd=not config.no_rrd, spawn=config.rerun_spawn, vehicle=vehicle)
+    except Exception as exc:
+        print(f"hil run: no 3D recording: {exc}", file=sys.stderr)
+        rec = None
+    try:
+        if config.script:
+            fly_script(link, config.script, speed=config.speed, recorder=rec)
+            return 0
+        if console:
+            from rov_hil.console import app
+
+            settle_heap()
+            # Looked up here, on the module: the one entry point a run hands the link to.
+            return int(app.run_console(consumer_link, vehicle=vehicle, recorder=rec, gamepad=gamepad,
+                                       duration_s=config.duration_s) or 0)
+        settle_heap()
+        return fly_headless(link, bridge, sim, duration_s=config.duration_s, recorder=rec)
+    finally:
+        if rec is not None:
+            rec.close()
+            if rec.path is not None:
+                print(f"3D recording: {rec.path}", flush=True)
 
 
 def _sigterm(signum, frame):
     raise KeyboardInterrupt
-
-
-def settle_heap() -> None:
-    """Keep the start-up's objects (modules of Textual, Rerun, numpy, pymavlink's tables) out
-    of the garbage collector's full passes: those never become garbage, and walking them
-    made every full pass stop all threads, the link loop too, for 120-160 ms (measured in
-    bench/bench_soak.py at 20x, where that is 3 vehicle seconds: the pilot-input failsafe);
-    with them frozen a full pass takes 10-35 ms."""
-    gc.collect()
-    gc.freeze()
-
-
-def _console():
-    """rov_hil.console.app.run_console when a terminal is attached and the console exists."""
-    if not (sys.stdout.isatty() and sys.stdin.isatty()):
-        return None
-    try:
-        mod = importlib.import_module("rov_hil.console.app")
-    except ModuleNotFoundError as exc:
-        if exc.name in ("rov_hil.console", "rov_hil.console.app"):
-            print("hil run: no console installed (rov_hil.console.app): status lines instead", file=sys.stderr)
-            return None
-        raise
-    return getattr(mod, "run_console", None)
-
-
-def _recorder(args, tlog_path: Path, vehicle):
-    """The headless run's .rrd beside the .tlog, as the console records it (None: --no-rrd,
-    or no groundstation installed). A recording that cannot start must not stop the run."""
-    if getattr(args, "no_rrd", True) or importlib.util.find_spec("rov_hil.console") is None:
-        return None
-    try:
-        from rov_hil.recording import recorder_for_run
-
-        return recorder_for_run(args, tlog_path, vehicle=vehicle)
-    except Exception as exc:
-        print(f"hil run: no 3D recording: {exc}", file=sys.stderr)
-        return None
-
-
-def _script(link, args, tlog_path: Path, vehicle) -> int:
-    """A named manoeuvre over the live link: metrics from telemetry, the .rrd as every run writes it."""
-    from rov_hil.sim.scripts import run_script
-
-    rec = _recorder(args, tlog_path, vehicle)
-    try:
-        run_script(link, args.script, speed=args.speed, on_frames=rec.on_frames if rec is not None else None)
-    finally:
-        if rec is not None:
-            rec.close()
-            if getattr(rec, "path", None):
-                print(f"3D recording: {rec.path}", flush=True)
-    return 0
-
-
-def _headless(link, bridge, sim, args, rec=None) -> int:
-    try:
-        return _headless_loop(link, bridge, sim, args, rec)
-    finally:
-        if rec is not None:
-            rec.close()
-            if getattr(rec, "path", None):
-                print(f"3D recording: {rec.path}", flush=True)
-
-
-def _headless_loop(link, bridge, sim, args, rec) -> int:
-    from rov_hil.link.mavlink_io import PortLost
-    from rov_hil.telemetry import CommandLong, StatusText
-
-    start = time.monotonic()
-    end = start + args.duration if args.duration else math.inf
-    next_status = start + 1.0
-    next_ping = start
-    while True:
-        now = time.monotonic()
-        if now >= end:
-            break
-        if now >= next_ping:
-            # A request the firmware answers with an ACK and one SYS_STATUS: the status
-            # line's command round trip (rtt) is measured, not left blank.
-            next_ping = now + RTT_PING_S
-            try:
-                link.send(CommandLong(MAV_CMD_REQUEST_MESSAGE, (float(MSG_SYS_STATUS),) + (0.0,) * 6,
-                                      link.target_system, link.target_component))
-            except PortLost:
-                pass  # the poll below notices and says so; the link reopens by itself
-        try:
-            frames = link.poll(min(0.02, max(0.0, end - now)))
-        except PortLost:
-            frames = []
-            if sim is not None:
-                _wait_for_exit(sim, 1.0)  # a vanished pty usually means the firmware died
-        for note in link.take_notices():
-            print(f"hil run: {note}", flush=True)
-        if bridge is not None:
-            bridge.update(frames)
-        if rec is not None and frames:
-            rec.on_frames(frames)
-        for f in frames:
-            if isinstance(f.record, StatusText) and f.src_system == link.target_system:
-                print(f"vehicle: {f.record.text}", flush=True)
-        if sim is not None and not sim.alive:
-            raise RunFailure(f"the {_what(sim)} exited: {sim.last_error() or 'no message'}")
-        if now >= next_status:
-            next_status += 1.0
-            print(status_line(link, bridge, now - start), flush=True)
-    return 0
-
-
-def _wait_for_exit(sim, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while sim.alive and time.monotonic() < deadline:
-        time.sleep(0.02)
-
-
-def status_line(link, bridge, t_s: float) -> str:
-    """armed, mode, depth, heading, relays, link health: one line."""
-    from rov_hil.telemetry import Attitude, Heartbeat, ScaledPressure2, ServoOutputRaw, VfrHud
-
-    hb = link.latest(Heartbeat)
-    sp = link.latest(ScaledPressure2)
-    att = link.latest(Attitude)
-    hud = link.latest(VfrHud)
-    srv = link.latest(ServoOutputRaw)
-    h = link.health()
-    state = ("ARMED" if hb.armed else "disarmed") + f" {hb.mode_name}" if hb else "no heartbeat"
-    if hb is not None and hb.system_status == 5:
-        state += " FAILSAFE"
-    depth = f"{sp.depth_m:5.2f} m" if sp else "  -  "
-    if att is not None:
-        heading = f"{round(math.degrees(att.yaw_rad)) % 360:3d} deg"
-    elif hud is not None:
-        heading = f"{hud.heading_deg:3d} deg"
-    else:
-        heading = " - "
-    relays = " ".join(f"{lv:+d}" if lv else " 0" for lv in srv.levels) if srv else "-"
-    total = sum(h.rates_hz.values())
-    hb_age = "never" if h.heartbeat_age_s is None else f"{h.heartbeat_age_s:.1f} s"
-    rtt = "-" if h.command_rtt_s is None else f"{h.command_rtt_s * 1000:.0f} ms"
-    line = (f"t {t_s:6.1f} s | {state} | depth {depth} | heading {heading} | relays {relays} | "
-            f"link: hb {hb_age}, {total:.0f} msg/s, loss {h.loss_pct:.1f} %, bad {h.bad_bytes + h.crc_errors}, "
-            f"rtt {rtt}")
-    if h.signed:
-        line += ", signed"
-    if h.signature_rejects:
-        line += f", refused {h.signature_rejects} (signing)"
-    if not h.connected:
-        line += " | DISCONNECTED, reconnecting"
-    elif h.link_lost:
-        line += " | LINK LOST"
-    if bridge is not None:
-        s = bridge.snapshot()
-        n, e, d = s.position_ned_m
-        line += f" | hil model N {n:.2f} E {e:.2f} D {d:.2f} m, {bridge.sensor_messages} HIL_SENSOR"
-    return line

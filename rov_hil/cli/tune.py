@@ -5,65 +5,66 @@ as a parameter file MAVProxy loads, report, and (with --upload) set them on the 
         [--diagnosis DIR] [--current-max 0.15] [--draws 4] [--generations 6] [--start FILE]
         [--scheduler ADDRESS | --workers N] [--resume] [--upload --port DEVICE]
 
-The library does the work (rov_hil.tune.workflow); this module turns the arguments into one
-frozen config, refuses options that do not apply, and prints.
+The library does the work (rov_hil.tune.workflow); this module declares the command (its
+config, where each option applies) and prints.
 """
 
 from __future__ import annotations
 
-import argparse
 import signal
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from rov_hil.cli.paths import InputFile, InputFolder, Name, Number, OutputFile, check_output, os_errors
-from rov_hil.errors import UserError
+from rov_hil.cli.command import Rule, declare
+from rov_hil.cli.diagnose import WORKERS_MAX
+from rov_hil.cli.options import BAUD_RATES, SEED_MAX, InputFile, InputFolder, Name, Number, OutputFile
+from rov_hil.cli.paths import check_output, os_errors
 
 
 @dataclass(frozen=True)
 class TuneConfig:
-    """Everything `hil tune` was asked, checked; the search's part goes to run_tune as keywords."""
+    """Everything `hil tune` was asked; the search's part goes to run_tune as keywords."""
 
     vehicle_file: Path
     task: str
     out: Path
-    diagnosis: Path | None
-    start: Path | None
-    current_max_m_s: float
-    draws: int
-    check_draws: int
-    generations: int
-    population: int | None
-    seed: int
-    tolerance: float
-    budget_share: float
-    scheduler: str | None
-    workers: int | None
-    resume: bool
-    qgc: Path | None
-    upload: bool
-    port: str | None
-    baud: int
-    connect_timeout_s: float
-
-    @classmethod
-    def from_args(cls, a: argparse.Namespace) -> TuneConfig:
-        if a.port is not None and not a.upload:
-            raise UserError("--port says where to --upload; without --upload nothing is sent")
-        if a.upload and a.port is None:
-            raise UserError("--upload needs the vehicle's serial device: --port DEVICE")
-        if a.scheduler is not None and a.workers is not None:
-            raise UserError("--workers sizes the local cluster; an existing cluster (--scheduler) has its own")
-        return cls(a.vehicle, a.task, a.out, a.diagnosis, a.start, a.current_max, a.draws, a.check_draws,
-                   a.generations, a.population, a.seed, a.tolerance, a.budget_share, a.scheduler, a.workers,
-                   a.resume, a.qgc, a.upload, a.port, a.baud, a.connect_timeout)
+    diagnosis: Path | None = None
+    start: Path | None = None
+    current_max_m_s: float = 0.15
+    draws: int = 4
+    check_draws: int = 5
+    generations: int = 6
+    population: int | None = None
+    tolerance: float = 0.05
+    budget_share: float = 0.6
+    seed: int = 0
+    scheduler: str | None = None
+    workers: int | None = None
+    resume: bool = False
+    qgc: Path | None = None
+    force: bool = False
+    upload: bool = False
+    port: str | None = None
+    baud: int = 115200
+    connect_timeout_s: float = 5.0
 
     def search_keywords(self) -> dict:
         kw = asdict(self)
-        for k in ("upload", "port", "baud", "connect_timeout_s"):
+        for k in ("force", "upload", "port", "baud", "connect_timeout_s"):
             kw.pop(k)
         return kw
+
+
+_UPLOAD_ONLY = "applies to --upload only (nothing is sent without it)"
+RULES = (
+    Rule("port", "--port says where to --upload; without --upload nothing is sent", only_with=("upload",)),
+    Rule("upload", "--upload needs the vehicle's serial device: --port DEVICE", only_with=("port",)),
+    Rule("baud", f"--baud {_UPLOAD_ONLY}", only_with=("upload",)),
+    Rule("connect_timeout_s", f"--connect-timeout {_UPLOAD_ONLY}", only_with=("upload",)),
+    Rule("workers", "--workers sizes the local cluster; an existing cluster (--scheduler) has its own",
+         not_with=("scheduler",)),
+)
 
 
 def register(sub) -> None:
@@ -75,7 +76,7 @@ def register(sub) -> None:
                     "timed-steering gaps) for the tasks, on the vehicle file's model, under its relay budget, robust "
                     "over currents, sensor noise and a diagnosis's uncertainty. Writes a parameter file MAVProxy's "
                     "`param load` reads and a report beside it (docs/TUNE.md).")
-    p.add_argument("vehicle", type=InputFile("vehicle"), metavar="VEHICLE.toml",
+    p.add_argument("vehicle_file", type=InputFile("vehicle"), metavar="VEHICLE.toml",
                    help="the vehicle file (e.g. the vehicle.toml `hil diagnose` wrote)")
     p.add_argument("--task", required=True, type=Name("task", TASK_CHOICES), metavar="TASK",
                    help="survey, heading_hold, depth_hold or all")
@@ -85,7 +86,8 @@ def register(sub) -> None:
                    help="a `hil diagnose` folder: its effects' parameters are drawn within their 95%% intervals")
     p.add_argument("--start", type=InputFile("parameter file"), default=None, metavar="FILE",
                    help="start from these parameters (default: the vehicle's defaults)")
-    p.add_argument("--current-max", type=Number(float, at_least=0, at_most=2.0, unit="m/s"), default=0.15,
+    p.add_argument("--current-max", dest="current_max_m_s", type=Number(float, at_least=0, at_most=2.0, unit="m/s"),
+                   default=0.15,
                    metavar="M_S", help="currents up to this speed, any direction (default 0.15 m/s)")
     p.add_argument("--draws", type=Number(int, at_least=1, at_most=200), default=4, metavar="N",
                    help="conditions (current, noise seed, diagnosis draw) every candidate flies (default 4)")
@@ -101,10 +103,11 @@ def register(sub) -> None:
     p.add_argument("--budget-share", type=Number(float, above=0, at_most=1.0), default=0.6, metavar="SHARE",
                    help="the constraint: in every draw the busiest relay within this share of the rate its budget "
                         "allows (default 0.6, what the relay bank plans its own modulation for)")
-    p.add_argument("--seed", type=Number(int, at_least=0), default=0, help="seed of the draws and of CMA-ES")
+    p.add_argument("--seed", type=Number(int, at_least=0, at_most=SEED_MAX), default=0,
+                   help="seed of the draws and of CMA-ES")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="an existing Dask scheduler (host:port) to fly on; default a local cluster")
-    p.add_argument("--workers", type=Number(int, at_least=1), default=None, metavar="N",
+    p.add_argument("--workers", type=Number(int, at_least=1, at_most=WORKERS_MAX), default=None, metavar="N",
                    help="local cluster: worker processes (default one per core)")
     p.add_argument("--resume", action="store_true",
                    help="go on from the journal a stopped tune with the same --out left (FILE.tune-journal.jsonl)")
@@ -114,23 +117,20 @@ def register(sub) -> None:
     p.add_argument("--upload", action="store_true",
                    help="then set the parameters on the vehicle (PARAM_SET), read each back, say which were refused")
     p.add_argument("--port", default=None, metavar="DEVICE", help="with --upload: the vehicle's serial device")
-    p.add_argument("--baud", type=Number(int, above=0), default=115200, help="with --upload: baud rate")
-    p.add_argument("--connect-timeout", type=Number(float, above=0, unit="s"), default=5.0, metavar="S",
+    p.add_argument("--baud", type=Number(int, at_least=BAUD_RATES[0], at_most=BAUD_RATES[1]), default=115200,
+                   help="with --upload: baud rate")
+    p.add_argument("--connect-timeout", dest="connect_timeout_s", type=Number(float, above=0, at_most=600, unit="s"),
+                   default=5.0, metavar="S",
                    help="with --upload: seconds to wait for the vehicle's heartbeat (default 5)")
-    p.set_defaults(func=run)
+    declare(p, TuneConfig, run, RULES)
 
 
-def run(args: argparse.Namespace) -> int:
-    from rov_hil.model import VehicleFileError
-
+def run(config: TuneConfig) -> int:
     # A tune stopped by SIGTERM (a job's time limit, a `kill`) stops as at Ctrl-C: the flights
     # so far stay in the journal for --resume, and the cluster is shut down.
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        return _run(TuneConfig.from_args(args), force=args.force)
-    except (UserError, VehicleFileError) as exc:
-        print(f"hil tune: {exc}", file=sys.stderr)
-        return 2
+        return _run(config)
     finally:
         signal.signal(signal.SIGTERM, previous)
 
@@ -139,7 +139,7 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def _run(cfg: TuneConfig, *, force: bool) -> int:
+def _run(cfg: TuneConfig) -> int:
     from rov_hil.model import load_vehicle
     from rov_hil.tune.flights import TASKS
     from rov_hil.tune.report import report_paths
@@ -150,7 +150,7 @@ def _run(cfg: TuneConfig, *, force: bool) -> int:
     for path in outputs(cfg.out):
         if cfg.resume and path == journal_path(cfg.out):
             continue
-        check_output(path, option="beside --out", inputs=inputs, force=force or cfg.resume)
+        check_output(path, option="beside --out", inputs=inputs, force=cfg.force or cfg.resume)
     with os_errors(cfg.out, "writing the tune's files"):
         result, values = run_tune(**cfg.search_keywords())
     for t in result.tasks:

@@ -7,12 +7,26 @@ vehicle of your own starts as a copy of it, every comment and provenance note in
 
 from __future__ import annotations
 
-import argparse
 import os
-import sys
+from dataclasses import dataclass
+from pathlib import Path
 
-from rov_hil.cli.paths import InputFile, OutputFile, os_errors
-from rov_hil.errors import UserError
+from rov_hil.cli.command import declare
+from rov_hil.cli.options import InputFile, OutputFile
+from rov_hil.cli.paths import os_errors
+from rov_hil.files import write_atomic
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    file: Path
+    name: str | None = None
+    force: bool = False
+
+
+@dataclass(frozen=True)
+class ShowConfig:
+    file: Path
 
 
 def register(sub) -> None:
@@ -27,15 +41,10 @@ def register(sub) -> None:
                       help="the vehicle file to create")
     init.add_argument("--name", default=None, help="the vehicle's name in the file (default: NAME without .toml)")
     init.add_argument("--force", action="store_true", help="replace an existing file")
-    init.set_defaults(func=_init)
+    declare(init, InitConfig, _init)
     show = vsub.add_parser("show", help="check a vehicle file and print its main values")
     show.add_argument("file", type=InputFile("vehicle"), metavar="VEHICLE.toml")
-    show.set_defaults(func=_show)
-
-
-def _fail(exc: Exception) -> int:
-    print(f"hil vehicle: {exc}", file=sys.stderr)
-    return 2
+    declare(show, ShowConfig, _show)
 
 
 def reference_text(name: str | None = None) -> str:
@@ -61,28 +70,19 @@ def reference_text(name: str | None = None) -> str:
     return text
 
 
-def _init(args: argparse.Namespace) -> int:
-    from rov_hil.identify.datafiles import atomic_write
-
-    try:
-        name = args.name if args.name is not None else args.file.stem
-        text = reference_text(name)
-        with os_errors(args.file, "writing the vehicle file"):
-            atomic_write(args.file, text.encode("utf-8"))
-    except UserError as exc:
-        return _fail(exc)
-    print(f"vehicle file {args.file}: a copy of AMC ROV-IV to edit; use it with --vehicle {args.file}")
+def _init(config: InitConfig) -> int:
+    text = reference_text(config.name if config.name is not None else config.file.stem)
+    with os_errors(config.file, "writing the vehicle file"):
+        write_atomic(config.file, text)
+    print(f"vehicle file {config.file}: a copy of AMC ROV-IV to edit; use it with --vehicle {config.file}")
     return 0
 
 
-def _show(args: argparse.Namespace) -> int:
-    from rov_hil.model import VehicleFileError, load_vehicle
+def _show(config: ShowConfig) -> int:
+    from rov_hil.model import load_vehicle
 
-    try:
-        v = load_vehicle(args.file)
-    except VehicleFileError as exc:
-        return _fail(exc)
-    print(f"{v.name} ({os.fspath(args.file)}): mass {v.mass_kg:g} kg, buoyancy {v.buoyancy_N:g} N, "
+    v = load_vehicle(config.file)
+    print(f"{v.name} ({os.fspath(config.file)}): mass {v.mass_kg:g} kg, buoyancy {v.buoyancy_N:g} N, "
           f"{len(v.thrusters)} thrusters, k {v.k_N_per_V:g} N/V, deadband {v.deadband_V:g} V, supply {v.supply_V:g} V")
     for name, values in v.effects.values.items():
         print(f"  effect {name}: " + ", ".join(f"{k}={x:g}" for k, x in values.items()))

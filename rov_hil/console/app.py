@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from pathlib import Path
 
 from textual import work
 from textual.app import App
@@ -134,53 +133,21 @@ def build_app(link: Link, *, recorder=None, vehicle=None, pilot: PilotInput | No
                       read_only=read_only, start_link=start_link, gamepad=gamepad, gamepad_note=gamepad_note)
 
 
-def _tlog_path(link, args) -> Path | None:
-    """The run's .tlog: the link's own log (VehicleLink.tlog.path, also through a wrapping
-    link such as the HIL bridge's), else args.tlog."""
-    seen = 0
-    while link is not None and seen < 4:
-        path = getattr(getattr(link, "tlog", None), "path", None)
-        if path:
-            return Path(path)
-        link = next((getattr(link, n) for n in ("link", "_link", "inner") if getattr(link, n, None) is not None), None)
-        seen += 1
-    value = getattr(args, "tlog", None)
-    return Path(value) if value else None
+def run_console(link: Link, *, vehicle=None, recorder=None, gamepad=None, duration_s: float | None = None) -> int:
+    """`hil run` with a terminal: the console over an open, connected link until the pilot
+    quits (or duration_s passes). recorder: the run's rov_hil.recording.Recorder, fed from the
+    link loop; gamepad: the run's rov_hil.console.gamepad.options.GamepadChoice (None: no
+    gamepad). The caller owns the link and the recorder and closes them. Returns the exit code."""
+    from rov_hil.console.gamepad.options import gamepad_service
 
-
-def _gamepad_for(args):
-    """(Gamepad or None, one line) from --gamepad / --gamepad-map (checked already by `hil run`)."""
-    from rov_hil.console.gamepad.options import choose_gamepad, gamepad_service
-
-    choice = getattr(args, "gamepad_choice", None) or choose_gamepad(getattr(args, "gamepad", None),
-                                                                     getattr(args, "gamepad_map", None))
-    print(f"hil run: {choice.note}", file=sys.stderr, flush=True)
-    return gamepad_service(choice), choice.note
-
-
-def run_console(link: Link, args) -> int:
-    """`hil run` with a terminal: the console over an open link, recording a .rrd beside the
-    .tlog unless args.no_rrd (args.rerun_spawn streams to a live viewer). The caller owns the
-    link and closes it. Returns the exit code."""
-    from rov_hil.recording import recorder_for_run
-
-    recorder = getattr(args, "recorder", None)
-    vehicle = getattr(args, "vehicle_obj", None)
-    own_recorder = False
-    if recorder is None:
-        try:
-            recorder = recorder_for_run(args, _tlog_path(link, args), vehicle=vehicle)
-            own_recorder = recorder is not None
-        except Exception as exc:  # a broken recording must not keep the pilot off the vehicle
-            print(f"hil run: no 3D recording: {exc}", file=sys.stderr)
-            recorder = None
-    read_only = bool(getattr(args, "read_only", False))
-    gamepad, note = (None, "") if read_only else _gamepad_for(args)
-    app = build_app(link, recorder=recorder, vehicle=vehicle or (recorder.vehicle if recorder else None),
-                    read_only=read_only, gamepad=gamepad, gamepad_note=note)
-    duration = getattr(args, "duration", None)
-    if duration:
-        app.exit_after_s = float(duration)
+    note = ""
+    pad = None
+    if gamepad is not None:
+        print(f"hil run: {gamepad.note}", file=sys.stderr, flush=True)
+        pad, note = gamepad_service(gamepad), gamepad.note
+    app = build_app(link, recorder=recorder, vehicle=vehicle, gamepad=pad, gamepad_note=note)
+    if duration_s:
+        app.exit_after_s = float(duration_s)
     try:
         app.run()
     finally:
@@ -188,8 +155,4 @@ def run_console(link: Link, args) -> int:
         deadline = time.monotonic() + 2.0
         while app.workers and any(not w.is_finished for w in app.workers) and time.monotonic() < deadline:
             time.sleep(0.02)
-        if own_recorder:
-            recorder.close()
-    if own_recorder and getattr(recorder, "path", None):
-        print(f"3D recording: {recorder.path}")
     return int(app.return_code or 0)

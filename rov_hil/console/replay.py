@@ -13,6 +13,7 @@ import time
 from collections import deque
 from pathlib import Path
 
+from rov_hil.files import StagedFile
 from rov_hil.link.records import LinkHealth
 from rov_hil.link.tlog import TlogReading, read_tlog
 from rov_hil.recording import OtherVehicle, open_recorder, rrd_path_for
@@ -24,21 +25,23 @@ def tlog_to_rrd(tlog: str | Path, rrd: str | Path | None = None, *, vehicle=None
                 other: OtherVehicle | None = None) -> tuple[Path | None, int, int]:
     """Write the .rrd of a recorded flight; returns (rrd path, frames read, pose rows).
     source: the vehicle's (system, component) when not 1/1; other: a vehicle that is not
-    ROV-LINK.md's relay vehicle (rov_hil.recording.OtherVehicle)."""
+    ROV-LINK.md's relay vehicle (rov_hil.recording.OtherVehicle). The recording appears whole
+    when it is done, or not at all (rov_hil.files.StagedFile)."""
     rrd_path = Path(rrd) if rrd is not None else rrd_path_for(tlog)
-    recorder = open_recorder(rrd_path, spawn=spawn, vehicle=vehicle, source=source, other=other)
     frames = 0
     batch: list[Frame] = []
-    try:
-        for entry in read_tlog(tlog, reading):
-            batch.append(entry.frame)
-            frames += 1
-            if len(batch) >= 512:
-                recorder.on_frames(batch)
-                batch = []
-        recorder.on_frames(batch)
-    finally:
-        recorder.close()
+    with StagedFile(rrd_path) as tmp:
+        recorder = open_recorder(tmp, spawn=spawn, vehicle=vehicle, name=rrd_path.stem, source=source, other=other)
+        try:
+            for entry in read_tlog(tlog, reading):
+                batch.append(entry.frame)
+                frames += 1
+                if len(batch) >= 512:
+                    recorder.on_frames(batch)
+                    batch = []
+            recorder.on_frames(batch)
+        finally:
+            recorder.close()
     return rrd_path, frames, recorder.pose_rows
 
 

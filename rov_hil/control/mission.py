@@ -9,9 +9,23 @@ from pathlib import Path
 
 import numpy as np
 
+from rov_hil.core.numbers import finite_float, shown
+from rov_hil.errors import UserError
 
-class MissionFileError(ValueError):
+
+class MissionFileError(UserError, ValueError):
     """A mission file that cannot be flown; the message is one line."""
+
+
+# What a waypoint may be (a local NED frame around the launch point; the depth sensor's and
+# the vehicle's speed range), and the most waypoints the vehicle stores.
+WAYPOINT_BOUNDS = {"north_m": (-10_000.0, 10_000.0), "east_m": (-10_000.0, 10_000.0), "depth_m": (0.0, 100.0),
+                   "speed_m_s": (0.05, 2.0), "acceptance_radius_m": (0.05, 10.0)}
+MAX_WAYPOINTS = 200
+# A lawnmower survey's parameters (hil mission lawnmower, a sweep spec's [mission]).
+LAWNMOWER_BOUNDS = {"lanes": (1, 50), "lane_length_m": (0.5, 500.0), "lane_spacing_m": (0.1, 100.0),
+                    "depth_m": WAYPOINT_BOUNDS["depth_m"], "speed_m_s": WAYPOINT_BOUNDS["speed_m_s"],
+                    "heading_deg": (-360.0, 360.0), "acceptance_radius_m": WAYPOINT_BOUNDS["acceptance_radius_m"]}
 
 
 @dataclass(frozen=True)
@@ -63,39 +77,67 @@ def load_mission(path: str | Path) -> Mission:
         raise MissionFileError(f"{path}: not a mission file (not UTF-8 text)") from None
     except OSError as exc:
         raise MissionFileError(f"{path}: cannot read the mission file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer too long to read
         raise MissionFileError(f"{path}: not valid TOML ({exc})") from None
     meta = data.get("mission", {})
+    if not isinstance(meta, dict):
+        raise MissionFileError(f"{path}: [mission] must be a table")
     wps = data.get("waypoint")
     if not isinstance(wps, list) or len(wps) < 2:
         raise MissionFileError(f"{path}: a mission needs at least two [[waypoint]] tables")
-    defaults = {"speed_m_s": float(meta.get("speed_m_s", 0.5)),
-                "acceptance_radius_m": float(meta.get("acceptance_radius_m", 0.5))}
+    defaults = {key: _number(path, f"{key} in [mission]", meta.get(key, 0.5), key)
+                for key in ("speed_m_s", "acceptance_radius_m")}
     out = []
+    known = set(WAYPOINT_BOUNDS)
     for i, wp in enumerate(wps, 1):
-        known = {"north_m", "east_m", "depth_m", "speed_m_s", "acceptance_radius_m"}
+        if not isinstance(wp, dict):
+            raise MissionFileError(f"{path}: waypoint {i} must be a table")
         for key in wp:
             if key not in known:
                 raise MissionFileError(f"{path}: unknown key '{key}' in waypoint {i}")
         values = {}
-        for key in known:
+        for key in WAYPOINT_BOUNDS:
             if key not in wp:
                 if key in defaults:
                     values[key] = defaults[key]
                     continue
                 raise MissionFileError(f"{path}: missing key '{key}' in waypoint {i}")
-            v = wp[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise MissionFileError(f"{path}: key '{key}' in waypoint {i} must be a finite number")
-            values[key] = float(v)
-        if values["depth_m"] < 0:
-            raise MissionFileError(f"{path}: depth_m in waypoint {i} must not be negative")
-        if not 0 < values["speed_m_s"] <= 2.0:
-            raise MissionFileError(f"{path}: speed_m_s in waypoint {i} must be in (0, 2]")
-        if values["acceptance_radius_m"] <= 0:
-            raise MissionFileError(f"{path}: acceptance_radius_m in waypoint {i} must be positive")
+            values[key] = _number(path, f"{key} in waypoint {i}", wp[key], key)
         out.append(Waypoint(**values))
-    return Mission(str(meta.get("name", path.stem)), tuple(out))
+    mission = Mission(str(meta.get("name", path.stem)), tuple(out))
+    check_mission(mission, str(path))
+    return mission
+
+
+def _number(path, where: str, v, key: str) -> float:
+    number = finite_float(v)
+    if number is None:
+        raise MissionFileError(f"{path}: {where} must be a finite number, got {shown(v)}")
+    problem = _out_of_range(key, number)
+    if problem:
+        raise MissionFileError(f"{path}: {where} {problem}, got {shown(v)}")
+    return number
+
+
+def _out_of_range(key: str, v: float) -> str | None:
+    lo, hi = WAYPOINT_BOUNDS[key]
+    if lo == 0 and v < 0:
+        return "must not be negative"
+    return None if lo <= v <= hi else f"must be within [{lo:g}, {hi:g}]"
+
+
+def check_mission(mission: Mission, source: str = "the mission") -> None:
+    """MissionFileError (one line) unless every waypoint is within WAYPOINT_BOUNDS and there are
+    between 2 and MAX_WAYPOINTS of them: what load_mission accepts, for a mission made here."""
+    n = len(mission.waypoints)
+    if not 2 <= n <= MAX_WAYPOINTS:
+        raise MissionFileError(f"{source}: {n} waypoints; a mission has 2 to {MAX_WAYPOINTS} (what the vehicle stores)")
+    for i, wp in enumerate(mission.waypoints, 1):
+        for key in WAYPOINT_BOUNDS:
+            v = getattr(wp, key)
+            problem = "must be a finite number" if not math.isfinite(v) else _out_of_range(key, v)
+            if problem:
+                raise MissionFileError(f"{source}: {key} in waypoint {i} {problem}, got {v:g}")
 
 
 def dump_mission(mission: Mission) -> str:

@@ -27,8 +27,13 @@ from rov_hil.diagnose.plots import (
 )
 from rov_hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT
 from rov_hil.diagnose.workflow import Diagnosis
+from rov_hil.files import staged_folder
 from rov_hil.model.effects import EXTRA_FORCE
 from rov_hil.model.force_terms import words as term_words
+
+# Every file write_report makes in its folder (what `hil diagnose --out DIR` will not replace
+# without --force).
+REPORT_FILES = ("report.md", "report.json", "vehicle.toml", "diagnosis.rrd", *PLOTS)
 
 
 def _num(v, nd=6):
@@ -371,12 +376,18 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
 def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers: int = 1, wear=None) -> dict:
     """Write report.json, report.md, the plots, vehicle.toml and the .rrd into out_dir
     (the plots on `workers` processes). `wear`: the flight's relay wear (core.wear's report,
-    from link.flightlog.flight_wear), added to both reports when given."""
+    from link.flightlog.flight_wear), added to both reports when given.
+
+    The files are written into a folder beside out_dir and moved into it when all are done
+    (rov_hil.files.staged_folder): a report that fails halfway leaves out_dir as it was."""
+    with staged_folder(out_dir) as staged:
+        return _write_report(d, staged, rrd=rrd, workers=workers, wear=wear)
+
+
+def _write_report(d: Diagnosis, out: Path, *, rrd: bool, workers: int, wear) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     stamp = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     if d.chosen is not None:
         ci = ", ".join(
@@ -443,4 +454,4 @@ def write_report(d: Diagnosis, out_dir: str | Path, *, rrd: bool = True, workers
     return js
 
 
-__all__ = ["PLOTS", "report_json", "write_report"]
+__all__ = ["PLOTS", "REPORT_FILES", "report_json", "write_report"]

@@ -26,6 +26,10 @@ from rov_hil.errors import UserError
 from rov_hil.model.vehicle import Vehicle
 
 TRANSLATIONAL_AXES = ("surge", "sway", "heave")
+# A components table's numeric columns and their range (a part of a small ROV, in metres),
+# and the most parts of one kind it may count.
+COMPONENT_COLUMNS = {"a_m": (0.0, 100.0), "b_m": (0.0, 100.0)}
+MAX_COMPONENT_COUNT = 1000
 ADDED_MASS_KEYS = ("X_udot_kg", "Y_vdot_kg", "Z_wdot_kg", "K_pdot_kg_m2", "M_qdot_kg_m2", "N_rdot_kg_m2")
 
 

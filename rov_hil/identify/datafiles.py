@@ -1,12 +1,11 @@
-"""Reading the bench and tank CSV files, and writing output files only once all is well."""
+"""Reading the bench and tank CSV files: every cell a finite number in its column's range, or
+a one-line error naming the file, the line and the column."""
 
 from __future__ import annotations
 
 import csv
 import difflib
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,11 +26,12 @@ class Table:
 
 def read_table(
     path: str | Path,
-    numeric: tuple[str, ...],
+    numeric: dict[str, tuple[float, float]],
     text: tuple[str, ...] = (),
     optional_text: tuple[str, ...] = (),
 ) -> Table:
-    """Read a CSV with a header row: `numeric` columns as finite floats, others as strings.
+    """Read a CSV with a header row: `numeric` columns (name -> the range a value must lie in)
+    as finite floats, others as strings.
 
     Blank lines and lines starting with '#' are skipped, so a bench log can carry notes.
     Every error is one line naming the file (and line, for a bad cell).
@@ -49,15 +49,15 @@ def read_table(
         if line.strip() and not line.lstrip().startswith("#")
     ]
     if not numbered:
-        raise UserError(f"{path}: empty file, expected a header row with {', '.join(numeric + text)}")
+        raise UserError(f"{path}: empty file, expected a header row with {', '.join((*numeric, *text))}")
     rows = list(csv.reader([line for _, line in numbered]))
     header = [h.strip() for h in rows[0]]
-    for name in numeric + text:
+    for name in (*numeric, *text):
         if name not in header:
             close = difflib.get_close_matches(name, header, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise UserError(f"{path}: missing column '{name}' (columns are: {', '.join(header)}{hint})")
-    wanted = [c for c in numeric + text + optional_text if c in header]
+    wanted = [c for c in (*numeric, *text, *optional_text) if c in header]
     index = {name: header.index(name) for name in wanted}
     columns: dict[str, list] = {name: [] for name in wanted}
     lines: list[int] = []
@@ -73,43 +73,12 @@ def read_table(
                     raise UserError(f"{path} line {lineno}: column '{name}' is not a number: {cell!r}") from None
                 if not math.isfinite(value):
                     raise UserError(f"{path} line {lineno}: column '{name}' is not a finite number: {cell!r}")
+                lo, hi = numeric[name]
+                if not lo <= value <= hi:
+                    raise UserError(f"{path} line {lineno}: column '{name}' must be within [{lo:g}, {hi:g}], "
+                                    f"got {value:g}")
                 columns[name].append(value)
             else:
                 columns[name].append(cell)
         lines.append(lineno)
     return Table(path, columns, lines)
-
-
-def check_output_path(path: str | Path) -> Path:
-    """Refuse an output path whose directory does not exist, before any work is written."""
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise UserError(f"{path}: directory {parent} does not exist")
-    return path
-
-
-def atomic_write(path: str | Path, data: bytes) -> None:
-    """Write via a temporary file in the same directory and rename, so a reader never sees half a file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if path.exists():
-            # Keep the permissions of the file being replaced (a vehicle file shared in a lab).
-            os.chmod(tmp, path.stat().st_mode & 0o7777)
-        else:
-            # mkstemp makes 0600 files; a new plot or JSON file gets the usual umask instead.
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise

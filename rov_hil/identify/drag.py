@@ -28,6 +28,9 @@ DRAG_AXES: dict[str, tuple[str, str]] = {
     "yaw": ("Nr", "Nrr"),
 }
 ROTATIONAL = ("roll", "pitch", "yaw")
+# A tank test's columns and the range a reading can have: speed in m/s (rad/s for the
+# rotational axes), force in N (N*m); beyond these, a unit or a column mistake.
+TANK_COLUMNS = {"speed": (-20.0, 20.0), "force": (-1e5, 1e5)}
 # A negative speed is taken as a deliberate two-way test only with at least this many of them;
 # fewer among positive speeds is a sign slip in a table of channel speeds (magnitudes).
 MIN_REVERSE_POINTS = 3

@@ -22,6 +22,9 @@ from rov_hil.identify.stats import Estimate, estimates_from_jacobian
 # A fitted thrust below this many residual standard deviations is indistinguishable from the
 # load cell's noise: the data then say nothing about k (all points inside the deadband).
 _SIGNAL_TO_NOISE_MIN = 5.0
+# A thrust bench's columns and the range a reading can have (a bilge-pump thruster on a
+# 12-48 V supply gives a few newtons; anything beyond these is a unit or a column mistake).
+BENCH_COLUMNS = {"voltage_V": (-100.0, 100.0), "thrust_N": (-1000.0, 1000.0)}
 _GRID_POINTS = 400
 
 

@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-import os
 import secrets
 from pathlib import Path
 
 from rov_hil.errors import UserError
+from rov_hil.files import write_atomic
 
 KEY_BYTES = 32
 
 
-def generate_key_file(path: str | Path, *, overwrite: bool = False) -> bytes:
-    """Write a new random 32-byte key as 64 hex digits on one line, readable by the owner only."""
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise UserError(f"{path} already exists; refusing to replace a key (use --force)")
+def generate_key_file(path: str | Path) -> bytes:
+    """Write a new random 32-byte key as 64 hex digits on one line, readable by the owner only.
+
+    Whether an existing key may be replaced is the caller's to decide (`hil keygen --force`);
+    only a regular file is ever replaced, whole (rov_hil.files.write_atomic)."""
     key = secrets.token_bytes(KEY_BYTES)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)  # the folder is the caller's to check
-    with os.fdopen(fd, "w") as f:
-        f.write(key.hex() + "\n")
-    os.chmod(path, 0o600)
+    write_atomic(path, key.hex() + "\n", mode=0o600)
     return key
 
 

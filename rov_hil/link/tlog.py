@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import os
 import struct
+import tempfile
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -54,19 +55,66 @@ class TlogWriter:
     the record being written; the reader stops cleanly at a torn last record. write_many()
     hands a batch (the frames of one read) to the OS in one system call: one call per frame
     would make a busy reader give up Python's GIL, and wait to get it back, once per frame.
+
+    The file is made by the first record, never empty. held=True keeps the records in memory
+    until begin() (a run begins its log when the vehicle answers: one refused before that
+    leaves no file; the held records are the seconds of the connection, and past HELD_MAX_BYTES
+    the log begins by itself: that much traffic is a flight worth keeping). replace=True: the
+    first write replaces an existing file whole, by a rename, instead of appending to it.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    HELD_MAX_BYTES = 16 * 1024 * 1024
+
+    def __init__(self, path: str | Path, *, held: bool = False, replace: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: BinaryIO = open(self.path, "ab", buffering=0)
         self.records = 0
+        self._replace = replace
+        self._held: list[bytes] | None = [] if held else None
+        self._held_bytes = 0
+        self._file: BinaryIO | None = None
+
+    @property
+    def begun(self) -> bool:
+        """Whether records go to the file (held ones are dropped at close())."""
+        return self._held is None
+
+    def begin(self) -> None:
+        """Write what was held, and every record from now on as it comes."""
+        if self._held is None:
+            return
+        held, self._held = b"".join(self._held), None
+        if held:
+            self._put(held)
+
+    def _open(self, first: bytes) -> BinaryIO:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if not (self._replace and self.path.exists()):
+            f = open(self.path, "ab", buffering=0)
+            _write_all(f, first)
+            return f
+        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.stem}.", suffix=".partial.tlog")
+        f = os.fdopen(fd, "ab", buffering=0)
+        _write_all(f, first)
+        os.chmod(tmp, self.path.stat().st_mode & 0o7777)
+        os.replace(tmp, self.path)  # the open file is the log now, under its name
+        return f
+
+    def _put(self, data: bytes) -> None:
+        if self._held is not None:
+            self._held.append(data)
+            self._held_bytes += len(data)
+            if self._held_bytes > self.HELD_MAX_BYTES:
+                self.begin()
+        elif self._file is None:
+            self._file = self._open(data)
+        else:
+            _write_all(self._file, data)
 
     def write(self, raw: bytes, t_usec: int | None = None) -> None:
         """Append one frame stamped with wall-clock time (now unless given)."""
         if t_usec is None:
             t_usec = time.time_ns() // 1000
-        self._file.write(struct.pack(">Q", t_usec) + raw)
+        self._put(struct.pack(">Q", t_usec) + raw)
         self.records += 1
 
     def write_many(self, raws, t_usec: int | None = None) -> None:
@@ -76,23 +124,28 @@ class TlogWriter:
         if t_usec is None:
             t_usec = time.time_ns() // 1000
         stamp = struct.pack(">Q", t_usec)
-        data = b"".join(stamp + raw for raw in raws)
-        view = memoryview(data)
-        while view:  # an unbuffered file may take less than all (a full disk raises)
-            n = self._file.write(view)
-            view = view[n:]
+        self._put(b"".join(stamp + raw for raw in raws))
         self.records += len(raws)
 
     def close(self) -> None:
-        if not self._file.closed:
+        if self._file is not None and not self._file.closed:
             os.fsync(self._file.fileno())
             self._file.close()
+        if self._held is not None:
+            self._held = []  # never begun: the records were the connection's, and go
 
     def __enter__(self) -> TlogWriter:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _write_all(f: BinaryIO, data: bytes) -> None:
+    view = memoryview(data)
+    while view:  # an unbuffered file may take less than all (a full disk raises)
+        n = f.write(view)
+        view = view[n:]
 
 
 @dataclass(frozen=True)

@@ -7,10 +7,10 @@ back as the same table. Every parameter has a neutral value at which the effect 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from rov_hil.core.numbers import finite_float, shown
 from rov_hil.model import force_terms
 
 _DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -101,8 +101,10 @@ def check_effect(effect: str, parameters: Mapping[str, object]) -> None:
             where = f"term '{key.partition('.')[2]}' in [effects.extra_force.{key.partition('.')[0]}]"
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"{where} must be a number")
-            if not math.isfinite(value) or abs(value) > force_terms.COEFFICIENT_BOUND:
-                raise ValueError(f"{where} must be finite and within +-{force_terms.COEFFICIENT_BOUND:g}, got {value}")
+            number = finite_float(value)
+            if number is None or abs(number) > force_terms.COEFFICIENT_BOUND:
+                raise ValueError(f"{where} must be finite and within +-{force_terms.COEFFICIENT_BOUND:g}, "
+                                 f"got {shown(value)}")
         return
     if effect not in EFFECT_PARAMETERS:
         import difflib
@@ -120,11 +122,12 @@ def check_effect(effect: str, parameters: Mapping[str, object]) -> None:
             raise ValueError(f"unknown key '{key}' in [effects.{effect}]{hint}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"key '{key}' in [effects.{effect}] must be a number")
-        if not math.isfinite(value):
-            raise ValueError(f"key '{key}' in [effects.{effect}] must be finite, got {value}")
+        number = finite_float(value)
+        if number is None:
+            raise ValueError(f"key '{key}' in [effects.{effect}] must be finite, got {shown(value)}")
         lo, hi = EFFECT_BOUNDS[effect][key]
-        if not lo <= value <= hi:
-            raise ValueError(f"key '{key}' in [effects.{effect}] must be in [{lo}, {hi}], got {value}")
+        if not lo <= number <= hi:
+            raise ValueError(f"key '{key}' in [effects.{effect}] must be in [{lo}, {hi}], got {shown(value)}")
 
 
 def effects_from_tables(tables: Mapping[str, object]) -> Effects:

@@ -18,11 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from rov_hil.core.numbers import finite_float, shown
 from rov_hil.core.wear import RelayBudget
+from rov_hil.errors import UserError
 from rov_hil.model.effects import EFFECT_PARAMETERS, Effects, effects_from_tables
 
 
-class VehicleFileError(ValueError):
+class VehicleFileError(UserError, ValueError):
     """A vehicle file that cannot be used; the message is one line naming key and file."""
 
 
@@ -77,46 +79,64 @@ class Vehicle:
         return tuple(t.name for t in self.thrusters)
 
 
-# Schema: section -> key -> expected kind. "float" accepts ints too; "vec3" is 3 numbers.
-_SCHEMA: dict[str, dict[str, str]] = {
+@dataclass(frozen=True)
+class Range:
+    """Where a vehicle-file number must lie: a physical range for a small to large ROV, so that
+    a typo (1e308 kg, a negative inertia) is one line here, not a NaN twenty steps into a flight."""
+
+    lo: float
+    hi: float
+    lo_open: bool = False  # lo itself is outside (a mass must be positive, not zero)
+
+    def problem(self, v: float) -> str | None:
+        if v <= self.lo if self.lo_open else v < self.lo:
+            if self.lo == 0:
+                return "must be positive" if self.lo_open else "must not be negative"
+            return f"must be {'above' if self.lo_open else 'at least'} {self.lo:g}"
+        if v > self.hi:
+            return f"must be at most {self.hi:g}"
+        return None
+
+
+POSITIVE_SIZE_M = Range(0.0, 50.0, lo_open=True)
+OFFSET_M = Range(-50.0, 50.0)
+INERTIA_KG_M2 = Range(0.0, 1e5, lo_open=True)
+COEFFICIENT = Range(0.0, 1e6)  # added mass and damping, kg (kg m^2) and N/(m/s) (N m/(rad/s)) to their squares
+
+# Schema: section -> key -> expected kind: a Range (a number in it), ("vec3", Range), or a word.
+_SCHEMA: dict[str, dict[str, object]] = {
     "vehicle": {
         "name": "str",
-        "length_m": "float",
-        "frame_width_m": "float",
-        "overall_width_m": "float",
-        "height_with_floats_m": "float",
+        "length_m": POSITIVE_SIZE_M,
+        "frame_width_m": POSITIVE_SIZE_M,
+        "overall_width_m": POSITIVE_SIZE_M,
+        "height_with_floats_m": POSITIVE_SIZE_M,
     },
-    "environment": {"rho_kg_m3": "float", "g_m_s2": "float"},
+    "environment": {"rho_kg_m3": Range(0.0, 2000.0, lo_open=True), "g_m_s2": Range(0.0, 30.0, lo_open=True)},
     "rigid_body": {
-        "mass_kg": "float",
-        "Ix_kg_m2": "float",
-        "Iy_kg_m2": "float",
-        "Iz_kg_m2": "float",
-        "displaced_volume_m3": "float",
-        "buoyancy_N": "float",
-        "cg_m": "vec3",
-        "cb_m": "vec3",
+        "mass_kg": Range(0.0, 1e5, lo_open=True),
+        "Ix_kg_m2": INERTIA_KG_M2,
+        "Iy_kg_m2": INERTIA_KG_M2,
+        "Iz_kg_m2": INERTIA_KG_M2,
+        "displaced_volume_m3": Range(0.0, 100.0, lo_open=True),
+        "buoyancy_N": Range(0.0, 1e6, lo_open=True),
+        "cg_m": ("vec3", OFFSET_M),
+        "cb_m": ("vec3", OFFSET_M),
     },
-    "added_mass": {
-        "X_udot_kg": "float",
-        "Y_vdot_kg": "float",
-        "Z_wdot_kg": "float",
-        "K_pdot_kg_m2": "float",
-        "M_qdot_kg_m2": "float",
-        "N_rdot_kg_m2": "float",
-    },
-    "damping.linear": dict.fromkeys(("Xu", "Yv", "Zw", "Kp", "Mq", "Nr"), "float"),
-    "damping.quadratic": dict.fromkeys(("Xuu", "Yvv", "Zww", "Kpp", "Mqq", "Nrr"), "float"),
+    "added_mass": dict.fromkeys(
+        ("X_udot_kg", "Y_vdot_kg", "Z_wdot_kg", "K_pdot_kg_m2", "M_qdot_kg_m2", "N_rdot_kg_m2"), COEFFICIENT),
+    "damping.linear": dict.fromkeys(("Xu", "Yv", "Zw", "Kp", "Mq", "Nr"), COEFFICIENT),
+    "damping.quadratic": dict.fromkeys(("Xuu", "Yvv", "Zww", "Kpp", "Mqq", "Nrr"), COEFFICIENT),
     "thrusters": {
-        "supply_V": "float",
-        "k_N_per_V": "float",
-        "deadband_V": "float",
-        "reverse_ratio": "float",
+        "supply_V": Range(0.0, 1000.0, lo_open=True),
+        "k_N_per_V": Range(0.0, 1000.0, lo_open=True),
+        "deadband_V": Range(0.0, 1000.0),
+        "reverse_ratio": Range(0.0, 2.0, lo_open=True),
         "unit": "units",
     },
-    "relays": {"levels": "levels", "switch_delay_s": "float", "min_dwell_s": "float"},
+    "relays": {"levels": "levels", "switch_delay_s": Range(0.0, 10.0), "min_dwell_s": Range(0.0, 60.0)},
 }
-_UNIT_SCHEMA = {"name": "str", "position_m": "vec3", "direction": "vec3"}
+_UNIT_SCHEMA = {"name": "str", "position_m": ("vec3", OFFSET_M), "direction": ("vec3", Range(-1.0, 1.0))}
 _OPTIONAL_SECTIONS = {"effects"}
 
 
@@ -138,7 +158,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         raise VehicleFileError(f"{path}: not a vehicle file (not UTF-8 text)") from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer too long to read
         raise VehicleFileError(f"{path}: not valid TOML ({exc})") from None
     return vehicle_from_dict(data, source=str(path))
 
@@ -148,21 +168,25 @@ def _suggest(key: str, known: list[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
-def _check_value(value: Any, kind: str, where: str) -> Any:
+def _check_value(value: Any, kind: object, where: str) -> Any:
     if kind == "str":
         if not isinstance(value, str):
             raise VehicleFileError(f"{where} must be a string, got {type(value).__name__}")
         return value
-    if kind == "float":
+    if isinstance(kind, Range):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise VehicleFileError(f"{where} must be a number, got {type(value).__name__}")
-        if not math.isfinite(value):
-            raise VehicleFileError(f"{where} must be finite, got {value}")
-        return float(value)
-    if kind == "vec3":
+        number = finite_float(value)
+        if number is None:
+            raise VehicleFileError(f"{where} must be finite, got {shown(value)}")
+        problem = kind.problem(number)
+        if problem is not None:
+            raise VehicleFileError(f"{where} {problem}, got {shown(value)}")
+        return number
+    if isinstance(kind, tuple) and kind[0] == "vec3":
         if not isinstance(value, list) or len(value) != 3:
             raise VehicleFileError(f"{where} must be a list of 3 numbers")
-        return tuple(_check_value(v, "float", where) for v in value)
+        return tuple(_check_value(v, kind[1], where) for v in value)
     if kind == "levels":
         if not isinstance(value, list) or not value or not all(
             isinstance(v, int) and not isinstance(v, bool) and v in (-1, 0, 1) for v in value
@@ -221,17 +245,7 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
             raise fail(f"unknown key '{key}' in [damping]{_suggest(key, ['linear', 'quadratic'])}")
 
     rb = values["rigid_body"]
-    for key in ("mass_kg", "Ix_kg_m2", "Iy_kg_m2", "Iz_kg_m2", "displaced_volume_m3", "buoyancy_N"):
-        if rb[key] <= 0:
-            raise fail(f"key '{key}' in [rigid_body] must be positive, got {rb[key]}")
     env = values["environment"]
-    for key in ("rho_kg_m3", "g_m_s2"):
-        if env[key] <= 0:
-            raise fail(f"key '{key}' in [environment] must be positive, got {env[key]}")
-    for section in ("added_mass", "damping.linear", "damping.quadratic"):
-        for key, value in values[section].items():
-            if value < 0:
-                raise fail(f"key '{key}' in [{section}] must not be negative, got {value}")
     inertia = np.diag([rb["Ix_kg_m2"], rb["Iy_kg_m2"], rb["Iz_kg_m2"]])
     mass_matrix = np.diag(
         [rb["mass_kg"]] * 3 + [rb["Ix_kg_m2"], rb["Iy_kg_m2"], rb["Iz_kg_m2"]]
@@ -247,17 +261,9 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
                 " so the inertia tensor is not physical"
             )
     th = values["thrusters"]
-    for key in ("supply_V", "k_N_per_V"):
-        if th[key] <= 0:
-            raise fail(f"key '{key}' in [thrusters] must be positive, got {th[key]}")
-    if th["deadband_V"] < 0 or th["deadband_V"] >= th["supply_V"]:
+    if th["deadband_V"] >= th["supply_V"]:
         raise fail(f"key 'deadband_V' in [thrusters] must be in [0, supply_V), got {th['deadband_V']}")
-    if not 0 < th["reverse_ratio"] <= 2:
-        raise fail(f"key 'reverse_ratio' in [thrusters] must be in (0, 2], got {th['reverse_ratio']}")
     rel = values["relays"]
-    for key in ("switch_delay_s", "min_dwell_s"):
-        if rel[key] < 0:
-            raise fail(f"key '{key}' in [relays] must not be negative, got {rel[key]}")
 
     budget = _relay_budget(data["relays"].get("budget"), fail)
 
@@ -302,8 +308,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
 
 
 # [relays.budget]: every key optional (the defaults are RelayBudget's).
-_BUDGET_KEYS = {"enable_rated_ops": "float", "reverse_rated_ops": "float", "target_life_h": "float",
-                "priority": "str"}
+_BUDGET_KEYS = {"enable_rated_ops": Range(0.0, 1e12, lo_open=True), "reverse_rated_ops": Range(0.0, 1e12, lo_open=True),
+                "target_life_h": Range(0.0, 1e6, lo_open=True), "priority": "str"}
 BUDGET_PRIORITIES = ("wear", "tracking")
 
 
@@ -321,9 +327,6 @@ def _relay_budget(table: Any, fail) -> RelayBudget:
             got[key] = _check_value(value, _BUDGET_KEYS[key], f"key '{key}' in [relays.budget]")
         except VehicleFileError as exc:
             raise fail(str(exc)) from None
-    for key in ("enable_rated_ops", "reverse_rated_ops", "target_life_h"):
-        if key in got and got[key] <= 0:
-            raise fail(f"key '{key}' in [relays.budget] must be positive, got {got[key]:g}")
     if "priority" in got and got["priority"] not in BUDGET_PRIORITIES:
         raise fail(f"key 'priority' in [relays.budget] must be 'wear' or 'tracking', got {got['priority']!r}")
     return RelayBudget(**got)

@@ -37,7 +37,6 @@ The recorder reads the vehicle FILE for static geometry only; it never runs the 
 from rov_hil.core.attitude import quaternion_xyzw
 from rov_hil.core.vehicle_clock import VehicleClock
 from rov_hil.recording.files import (
-    add_recording_arguments,
     open_recorder,
     open_stream,
     recorder_for_run,
@@ -52,7 +51,6 @@ __all__ = [
     "OtherVehicle",
     "Recorder",
     "VehicleClock",
-    "add_recording_arguments",
     "default_blueprint",
     "disable_analytics",
     "open_recorder",

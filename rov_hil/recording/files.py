@@ -1,5 +1,5 @@
 """Where a recording goes: the RecordingStream and its sinks (a .rrd file, a live viewer),
-and the recorder a run opens from its command-line options.
+and the recorder a run opens beside its .tlog.
 """
 
 from __future__ import annotations
@@ -48,25 +48,16 @@ def rrd_path_for(tlog_path: str | Path) -> Path:
     return Path(tlog_path).with_suffix(".rrd")
 
 
-
-def _default_vehicle():
-    from rov_hil.model.vehicle import load_vehicle  # static geometry only: the model is never run
-
-    return load_vehicle(None)
-
-
 def open_recorder(rrd_path: str | Path | None, *, spawn: bool = False, vehicle=None,
-                  vehicle_path: str | Path | None = None, source: tuple[int, int] | None = None,
+                  name: str | None = None, source: tuple[int, int] | None = None,
                   other: OtherVehicle | None = None) -> Recorder | None:
-    """The recorder a run uses: None when neither a file nor a viewer is wanted. source: the
-    vehicle's (system, component), when not ROV-LINK.md's 1/1; other: see OtherVehicle."""
+    """The recorder a run uses: None when neither a file nor a viewer is wanted. name: the
+    recording's (default: the file's stem); source: the vehicle's (system, component), when not
+    ROV-LINK.md's 1/1; other: see OtherVehicle."""
     if rrd_path is None and not spawn:
         return None
-    if vehicle is None and vehicle_path is not None:
-        from rov_hil.model.vehicle import load_vehicle
-
-        vehicle = load_vehicle(vehicle_path)
-    name = Path(rrd_path).stem if rrd_path is not None else None
+    if name is None and rrd_path is not None:
+        name = Path(rrd_path).stem
     system, component = source if source is not None else (VEHICLE_SYSTEM, VEHICLE_COMPONENT)
     recorder = Recorder(open_stream(rrd_path, spawn=spawn, recording_name=name, outputs=other is not None),
                         vehicle=vehicle, vehicle_system=system, vehicle_component=component, other=other,
@@ -75,16 +66,7 @@ def open_recorder(rrd_path: str | Path | None, *, spawn: bool = False, vehicle=N
     return recorder
 
 
-def add_recording_arguments(parser) -> None:
-    """The recording options of a command that flies (`hil run`)."""
-    parser.add_argument("--rerun-spawn", action="store_true",
-                        help="open the Rerun viewer and stream the flight to it live")
-    parser.add_argument("--no-rrd", action="store_true", help="do not write a .rrd beside the .tlog")
-
-
-def recorder_for_run(args, tlog_path: str | Path | None, *, vehicle=None) -> Recorder | None:
-    """A run's recorder from its arguments: the .rrd beside the .tlog unless --no-rrd."""
-    rrd = None if getattr(args, "no_rrd", False) or tlog_path is None else rrd_path_for(tlog_path)
-    return open_recorder(rrd, spawn=getattr(args, "rerun_spawn", False), vehicle=vehicle,
-                         vehicle_path=getattr(args, "vehicle", None) if vehicle is None else None)
-
+def recorder_for_run(tlog_path: str | Path, *, rrd: bool = True, spawn: bool = False, vehicle=None) -> Recorder | None:
+    """A run's recorder: the .rrd beside its .tlog (rrd=False: none), and/or a live viewer
+    (spawn); None when neither is wanted."""
+    return open_recorder(rrd_path_for(tlog_path) if rrd else None, spawn=spawn, vehicle=vehicle)

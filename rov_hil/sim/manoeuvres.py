@@ -21,6 +21,7 @@ from rov_hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
 from rov_hil.control.mission import lawnmower, survey_errors
 from rov_hil.control.navigation import Navigator
 from rov_hil.core.wear import RELAY_NAMES, WearReport, format_life_h
+from rov_hil.files import StagedFile
 from rov_hil.model import Simulator, Vehicle, initial_state
 from rov_hil.model.programmes import programme
 from rov_hil.sim.sensors import SensorNoise
@@ -344,7 +345,8 @@ def plot_survey(result: ManoeuvreResult, path: str | Path) -> None:
     ax.legend()
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with StagedFile(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 

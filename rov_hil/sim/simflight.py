@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from rov_hil.files import StagedFile
 from rov_hil.link.flightlog import Flight, measured_state_at
 from rov_hil.link.mavlink_io import Codec
 from rov_hil.link.tlog import TlogWriter
@@ -24,25 +25,26 @@ LevelsSource = Callable[[float], tuple[int, int, int]]
 
 
 class FlightSink:
-    """Where a simulated flight goes: a .tlog of vehicle messages or a CSV of true state."""
+    """Where a simulated flight goes: a .tlog of vehicle messages or a CSV of true state.
+
+    Written under a temporary name beside `path` and renamed onto it by close() (commit):
+    a flight that fails leaves nothing, and a file it replaces stays whole until then."""
 
     def __init__(self, path: str | Path, t0_wall_s: float | None = None) -> None:
         self.path = Path(path)
         self.is_csv = self.path.suffix.lower() == ".csv"
         self.t0_wall_usec = int((t0_wall_s if t0_wall_s is not None else time.time()) * 1e6)
         self.records = 0
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._staged = StagedFile(self.path)
         if self.is_csv:
-            self._file = open(self.path, "w", newline="")
+            self._file = open(self._staged.tmp, "w", newline="")
             self._csv = csv.writer(self._file)
             self._csv.writerow(["t_s", "north_m", "east_m", "down_m", "roll_rad", "pitch_rad", "yaw_rad",
                                 "u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s",
                                 "port", "starboard", "vertical", "thrust_port_N", "thrust_starboard_N",
                                 "thrust_vertical_N"])
         else:
-            if self.path.exists():
-                self.path.unlink()  # a simulated flight replaces, never appends to, an old file
-            self._tlog = TlogWriter(self.path)
+            self._tlog = TlogWriter(self._staged.tmp)
             self._codec = Codec(VEHICLE_SYSTEM, VEHICLE_COMPONENT)
 
     def messages(self, t_s: float, records: list[Record]) -> None:
@@ -61,11 +63,16 @@ class FlightSink:
                             *(f"{c:.5f}" for c in s.nu), *s.relay_levels, *(f"{c:.4f}" for c in s.thrust_N)])
         self.records += 1
 
-    def close(self) -> None:
+    def close(self, *, commit: bool = True) -> None:
+        """Close the file; commit: put it in place (else it is removed: the flight failed)."""
         if self.is_csv:
             self._file.close()
         else:
             self._tlog.close()
+        if commit:
+            self._staged.commit()
+        else:
+            self._staged.discard()
 
 
 Controller = Callable[[float, list[Record]], tuple[float, float, float]]
@@ -122,6 +129,7 @@ def fly(
     last_levels = sim.relays.levels
     records_out = 0
     custom_mode = MODES.get(mode, MODES["MANUAL"])
+    flown = False
     try:
         with Progress(label, steps) as bar:
             for i in range(steps + 1):
@@ -170,9 +178,10 @@ def fly(
                     sim.step()
                 if i % 200 == 0:
                     bar.update(i)
+        flown = True
     finally:
         if sink is not None:
-            sink.close()
+            sink.close(commit=flown)
     return sink.records if sink is not None else records_out
 
 

@@ -13,6 +13,7 @@ import math
 from datetime import datetime
 from pathlib import Path
 
+from rov_hil.files import StagedFile, write_atomic
 from rov_hil.tune.flights import TASKS
 from rov_hil.tune.objective import Score, pareto
 from rov_hil.tune.paramfile import format_value
@@ -88,8 +89,8 @@ def write_report(result: TuneResult, values: dict[str, float], params_path: str 
     js = as_json(result, values, vehicle_name=vehicle_name, vehicle_file=vehicle_file, params_file=str(params_path),
                  diagnosis=diagnosis)
     plot_tradeoff(result, paths["png"])
-    paths["json"].write_text(json.dumps(js, indent=1) + "\n", encoding="utf-8")
-    paths["md"].write_text(markdown(js, paths["png"].name), encoding="utf-8")
+    write_atomic(paths["json"], json.dumps(js, indent=1) + "\n")
+    write_atomic(paths["md"], markdown(js, paths["png"].name))
     return js
 
 
@@ -184,5 +185,8 @@ def plot_tradeoff(result: TuneResult, path: str | Path) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        with StagedFile(path) as tmp:
+            fig.savefig(tmp, dpi=100)
+    finally:
+        plt.close(fig)

@@ -7,12 +7,12 @@ so a stopped tune never leaves half a parameter file.
 
 from __future__ import annotations
 
-import os
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 
 from rov_hil.errors import UserError
+from rov_hil.files import StagedFile
 from rov_hil.model import Vehicle, load_vehicle
 from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.tune.draws import read_diagnosis
@@ -42,15 +42,6 @@ def start_values(vehicle: Vehicle, start_file: str | Path | None) -> tuple[dict[
     check_values(given, vehicle, source=str(start_file))
     values.update(given)
     return values, list(given)
-
-
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    tmp = path.with_name(f".{path.name}.part")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis: str | Path | None = None,
@@ -88,9 +79,11 @@ def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis:
     file_values = {n: result.final[n] for n in dict.fromkeys([*searched, *given])}
     header = [f"hil tune {task} for {vehicle.name} ({vehicle_file})", "MAVProxy: param load FILE"]
     out = Path(out)
-    _atomic(out, lambda p: write_params(p, file_values, header))
+    with StagedFile(out) as tmp:  # whole or not at all (rov_hil.files)
+        write_params(tmp, file_values, header)
     if qgc is not None:
-        _atomic(Path(qgc), lambda p: write_qgc(p, file_values, header=header))
+        with StagedFile(qgc) as tmp:
+            write_qgc(tmp, file_values, header=header)
     write_report(result, file_values, out, vehicle_name=vehicle.name, vehicle_file=str(vehicle_file),
                  diagnosis=str(diagnosis) if diagnosis is not None else None)
     return result, file_values

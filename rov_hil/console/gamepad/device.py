@@ -25,12 +25,13 @@ from typing import Protocol
 from rov_hil.console.gamepad.codes import EV_ABS, EV_KEY, GAME_BUTTONS, INPUT_PROP_ACCELEROMETER, abs_name
 from rov_hil.console.gamepad.mapping import Mapping
 from rov_hil.console.gamepad.reader import AxisRange
+from rov_hil.errors import UserError
 
 EVDEV_HINT = "gamepad support needs python-evdev: pip install 'rov-hil[gamepad]' (or pip install evdev)"
 INPUT_DIR = "/dev/input"
 
 
-class GamepadUnavailable(Exception):
+class GamepadUnavailable(UserError):
     """No usable gamepad; str() is one line saying why and what to do."""
 
 

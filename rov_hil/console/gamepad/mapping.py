@@ -16,6 +16,8 @@ from importlib import resources
 from pathlib import Path
 
 from rov_hil.console.gamepad.codes import ABS_CODES, EV_ABS, EV_KEY, KEY_CODES
+from rov_hil.core.numbers import finite_float, shown
+from rov_hil.errors import UserError
 from rov_hil.telemetry import MODES
 
 AXIS_NAMES = ("forward", "lateral", "vertical", "yaw")
@@ -45,7 +47,7 @@ def pad_label(control: str) -> str:
     return f"{label} ({control})" if label else control
 
 
-class MappingError(ValueError):
+class MappingError(UserError, ValueError):
     """A mapping file that cannot be used; str() is one line naming the file and the key."""
 
 
@@ -125,7 +127,7 @@ def load_mapping(path: str | Path | None = None) -> Mapping:
 def parse_mapping(text: str, where: str = "gamepad mapping") -> Mapping:
     try:
         doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer too long to read
         raise MappingError(f"{where}: not valid TOML: {exc}") from None
 
     def fail(key: str, why: str):
@@ -194,6 +196,7 @@ def parse_mapping(text: str, where: str = "gamepad mapping") -> Mapping:
 
 
 def _number(value, key: str, fail) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        fail(key, f"must be a number, got {value!r}")
-    return float(value)
+    number = finite_float(value)
+    if number is None:
+        fail(key, f"must be a number, got {shown(value)}")
+    return number
