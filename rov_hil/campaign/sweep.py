@@ -141,6 +141,7 @@ class SweepPlan:
     spec: SweepSpec
     out: Path
     store: CampaignStore
+    samples: int
     tasks: tuple[Task, ...]
     todo: tuple[Task, ...]
     resume: bool
@@ -164,7 +165,7 @@ def plan_sweep(spec: SweepSpec, out: Path, *, resume: bool = False, force: bool 
     done = store.succeeded()
     parts = out / PARTS_DIR
     todo = [t for t in tasks if t.id not in done or not (parts / f"{t.id}.parquet").exists()]
-    return SweepPlan(spec, out, store, tuple(tasks), tuple(todo), resume)
+    return SweepPlan(spec, out, store, len(table), tuple(tasks), tuple(todo), resume)
 
 
 def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = None, workers: int | None = None,
@@ -204,7 +205,7 @@ def run_sweep_campaign(spec: SweepSpec, out: Path, *, scheduler: str | None = No
             store.open(PARTS_DIR)
             ok = False
             try:
-                eng.run(sweep_task, todo, record, label=f"sweeping {len(plan.spec.samples_table())} simulations",
+                eng.run(sweep_task, todo, record, label=f"sweeping {plan.samples} simulations",
                         key_prefix=f"sweep-{store.fingerprint}")
                 ok = True
             finally:

@@ -81,45 +81,47 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class Range:
-    """Where a vehicle-file number must lie: a physical range for a small to large ROV, so that
-    a typo (1e308 kg, a negative inertia) is one line here, not a NaN twenty steps into a flight."""
+    """Where a vehicle-file number must lie, lo and hi included: a physical range for a small
+    to a large ROV, so that a typo (1e308 kg, 1e-300 kg, a negative inertia) is one line here,
+    not a NaN twenty steps into a flight."""
 
     lo: float
     hi: float
-    lo_open: bool = False  # lo itself is outside (a mass must be positive, not zero)
 
     def problem(self, v: float) -> str | None:
-        if v <= self.lo if self.lo_open else v < self.lo:
-            if self.lo == 0:
-                return "must be positive" if self.lo_open else "must not be negative"
-            return f"must be {'above' if self.lo_open else 'at least'} {self.lo:g}"
+        if self.lo > 0 >= v:
+            return "must be positive"
+        if self.lo == 0 > v:
+            return "must not be negative"
+        if v < self.lo:
+            return f"must be at least {self.lo:g}"
         if v > self.hi:
             return f"must be at most {self.hi:g}"
         return None
 
 
-POSITIVE_SIZE_M = Range(0.0, 50.0, lo_open=True)
+SIZE_M = Range(0.001, 50.0)
 OFFSET_M = Range(-50.0, 50.0)
-INERTIA_KG_M2 = Range(0.0, 1e5, lo_open=True)
+INERTIA_KG_M2 = Range(1e-6, 1e5)
 COEFFICIENT = Range(0.0, 1e6)  # added mass and damping, kg (kg m^2) and N/(m/s) (N m/(rad/s)) to their squares
 
 # Schema: section -> key -> expected kind: a Range (a number in it), ("vec3", Range), or a word.
 _SCHEMA: dict[str, dict[str, object]] = {
     "vehicle": {
         "name": "str",
-        "length_m": POSITIVE_SIZE_M,
-        "frame_width_m": POSITIVE_SIZE_M,
-        "overall_width_m": POSITIVE_SIZE_M,
-        "height_with_floats_m": POSITIVE_SIZE_M,
+        "length_m": SIZE_M,
+        "frame_width_m": SIZE_M,
+        "overall_width_m": SIZE_M,
+        "height_with_floats_m": SIZE_M,
     },
-    "environment": {"rho_kg_m3": Range(0.0, 2000.0, lo_open=True), "g_m_s2": Range(0.0, 30.0, lo_open=True)},
+    "environment": {"rho_kg_m3": Range(100.0, 2000.0), "g_m_s2": Range(0.1, 30.0)},
     "rigid_body": {
-        "mass_kg": Range(0.0, 1e5, lo_open=True),
+        "mass_kg": Range(0.01, 1e5),
         "Ix_kg_m2": INERTIA_KG_M2,
         "Iy_kg_m2": INERTIA_KG_M2,
         "Iz_kg_m2": INERTIA_KG_M2,
-        "displaced_volume_m3": Range(0.0, 100.0, lo_open=True),
-        "buoyancy_N": Range(0.0, 1e6, lo_open=True),
+        "displaced_volume_m3": Range(1e-6, 100.0),
+        "buoyancy_N": Range(1e-3, 1e6),
         "cg_m": ("vec3", OFFSET_M),
         "cb_m": ("vec3", OFFSET_M),
     },
@@ -128,10 +130,10 @@ _SCHEMA: dict[str, dict[str, object]] = {
     "damping.linear": dict.fromkeys(("Xu", "Yv", "Zw", "Kp", "Mq", "Nr"), COEFFICIENT),
     "damping.quadratic": dict.fromkeys(("Xuu", "Yvv", "Zww", "Kpp", "Mqq", "Nrr"), COEFFICIENT),
     "thrusters": {
-        "supply_V": Range(0.0, 1000.0, lo_open=True),
-        "k_N_per_V": Range(0.0, 1000.0, lo_open=True),
+        "supply_V": Range(0.1, 1000.0),
+        "k_N_per_V": Range(1e-6, 1000.0),
         "deadband_V": Range(0.0, 1000.0),
-        "reverse_ratio": Range(0.0, 2.0, lo_open=True),
+        "reverse_ratio": Range(0.01, 2.0),
         "unit": "units",
     },
     "relays": {"levels": "levels", "switch_delay_s": Range(0.0, 10.0), "min_dwell_s": Range(0.0, 60.0)},
@@ -308,8 +310,8 @@ def vehicle_from_dict(data: dict, source: str = "<dict>") -> Vehicle:
 
 
 # [relays.budget]: every key optional (the defaults are RelayBudget's).
-_BUDGET_KEYS = {"enable_rated_ops": Range(0.0, 1e12, lo_open=True), "reverse_rated_ops": Range(0.0, 1e12, lo_open=True),
-                "target_life_h": Range(0.0, 1e6, lo_open=True), "priority": "str"}
+_BUDGET_KEYS = {"enable_rated_ops": Range(1.0, 1e12), "reverse_rated_ops": Range(1.0, 1e12),
+                "target_life_h": Range(1e-3, 1e6), "priority": "str"}
 BUDGET_PRIORITIES = ("wear", "tracking")
 
 

@@ -11,6 +11,9 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
+from rov_hil.errors import UserError
+from rov_hil.files import write_atomic
+
 EEPROM_BYTES = 4096
 SIGNING_ADDR = 0x200
 SIGNING_MAGIC = b"\x53\x4b"
@@ -41,9 +44,8 @@ def write_image(path: Path, *, signing_key: bytes | None = None, base: bytes | N
     """An EEPROM file: `base` (or erased) with the signing record put in when a key is given."""
     image = bytearray(base) if base is not None else blank()
     if len(image) != EEPROM_BYTES:
-        raise ValueError(f"an ATmega2560 EEPROM image is {EEPROM_BYTES} bytes, got {len(image)}")
+        raise UserError(f"{path}: not an EEPROM image ({len(image)} bytes; an ATmega2560's is {EEPROM_BYTES})")
     if signing_key is not None:
         rec = signing_record(signing_key)
         image[SIGNING_ADDR:SIGNING_ADDR + len(rec)] = rec
-    path.write_bytes(bytes(image))
-    return path
+    return write_atomic(path, bytes(image))
