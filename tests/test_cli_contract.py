@@ -9,7 +9,7 @@ declarations each command gets a matrix of bad inputs:
   truncated .tlog;
 - outputs: a folder that is a file or does not exist, an unwritable folder, a path inside
   the installed package, an existing file (without --force), a FIFO and a character device
-  (with and without --force), each of the command's inputs (with --force);
+  (with and without --force), each of the command's inputs (with --force), another output;
 - folder outputs: a folder already holding each of the command's files (without --force or
   --resume), one of those files a FIFO (with --force), an input lying in the folder under
   one of those names (with --force);
@@ -221,6 +221,14 @@ def bad_cases(words, parser, root: Path, files: dict[str, bytes]):
                     inv.values[key_of(inp)] = [same]
                     yield (f"{key} is the input {key_of(inp)}, --force", _force(parser, inv, root, files).argv(),
                            [Path(same).name])
+            for other in options(parser):
+                if (other is not action and isinstance(other.type, OutputFile) and not other.type.makes_folder
+                        and (not other.type.suffixes or suffix in other.type.suffixes)):
+                    both = root / f"both{suffix}"
+                    inv = with_value(str(both))
+                    inv.values[key_of(other)] = [str(both)]
+                    yield f"{key} is {key_of(other)} too", keep_rules(inv, parser, other.dest, root, files).argv(), \
+                        [both.name]
         elif isinstance(t, OutputFile):  # a folder the command writes its files in
             yield from _folder_cases(parser, root, files, action, with_value, inputs)
             for label, p in {"output parent is a file": root / "a-file" / "out",

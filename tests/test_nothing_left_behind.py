@@ -147,6 +147,21 @@ def test_a_held_tlog_leaves_no_file_until_it_begins_then_replaces_the_old_one_wh
     assert len(list(read_tlog(path))) == 2 and sorted(os.listdir(path.parent)) == ["run.tlog"]
 
 
+def test_a_held_tlog_begins_by_itself_past_its_bound_so_memory_stays_bounded(tmp_path):
+    from rov_hil.link.mavlink_io import TlogWriter
+
+    path = tmp_path / "busy.tlog"
+    tlog = TlogWriter(path, held=True)
+    tlog.HELD_MAX_BYTES = 1000
+    for _ in range(10):
+        tlog.write(bytes(60))
+    assert not path.exists()
+    for _ in range(10):
+        tlog.write(bytes(60))
+    assert tlog.begun and path.stat().st_size > 1000
+    tlog.close()
+
+
 def test_a_run_refused_before_the_vehicle_answers_leaves_no_tlog_and_keeps_the_old_one(tmp_path):
     from rov_hil.link.pty_pair import PtyPair
 
@@ -220,3 +235,21 @@ def test_campaign_folders_holding_earlier_results_need_force_or_resume(tmp_path)
 def _here(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     return Path(tmp_path)
+
+
+def test_a_read_only_file_system_is_called_that(tmp_path):
+    """An output on a read-only mount, new or replaced with --force, is refused as such (not as
+    "permission denied", which sends a user to chmod)."""
+    from cli_harness import refused_in
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(ro)]).returncode:
+        pytest.skip("needs to mount a tmpfs (root)")
+    try:
+        (ro / "v.toml").write_text("an earlier file\n")
+        assert subprocess.run(["mount", "-o", "remount,ro", str(ro)]).returncode == 0
+        refused_in(tmp_path, ["keygen", str(ro / "rov.key")], ["read-only file system"])
+        refused_in(tmp_path, ["vehicle", "init", str(ro / "v.toml"), "--force"], ["read-only file system"])
+    finally:
+        subprocess.run(["umount", str(ro)])

@@ -228,10 +228,10 @@ def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force:
     if not (p.exists() or p.is_symlink()):
         _probe_folder(parent, label)
         return p
-    kind = what_is(p)
+    there = what_is(p)
     if is_dir:
         if not p.is_dir():
-            raise UserError(f"{label}: is {kind or 'a file'}, not a folder")
+            raise UserError(f"{label}: is {there or 'a file'}, not a folder")
         found = _held(p, holds)
         if found and not (force or resume):
             names = ", ".join(f.name for f in found[:3]) + (", ..." if len(found) > 3 else "")
@@ -241,8 +241,8 @@ def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force:
                             "or choose another folder")
         _probe_folder(p, label)
         return p
-    if kind is not None:
-        raise UserError(f"{label}: is {kind}, not a regular file; an output only ever replaces a regular file")
+    if there is not None:
+        raise UserError(f"{label}: is {there}, not a regular file; an output only ever replaces a regular file")
     if not (replaces or force):
         raise UserError(f"{label}: already exists; choose another name, or --force to replace it")
     _probe_folder(parent, label)
@@ -271,11 +271,18 @@ def _flat(values):
 
 
 def check_outputs(config) -> None:
-    """check_output on every OutputPath of a command's config, against every input in it."""
+    """check_output on every OutputPath of a command's config, against every input in it (and
+    no two outputs one file)."""
     values = list(_flat(getattr(config, f.name) for f in dataclasses.fields(config)))
     inputs = [v for v in values if isinstance(v, InputPath)]
     force = bool(getattr(config, "force", False))
     resume = getattr(config, "resume", None)
+    outputs = [v for v in values if isinstance(v, OutputPath)]
+    for i, v in enumerate(outputs):
+        for other in outputs[:i]:
+            if _same_file(v, other):
+                raise UserError(f"{other.option or other} and {v.option or v} are the same file, {v}: "
+                                "each output needs its own")
     for v in values:
         if isinstance(v, OutputPath):
             holds = v.holds(config) if callable(v.holds) else v.holds
