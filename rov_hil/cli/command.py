@@ -93,12 +93,17 @@ def declare(parser: argparse.ArgumentParser, config: type, run: Callable[[Any], 
             rules: tuple[Rule, ...] = ()) -> None:
     """Attach the command's config class, rules and run function to its (leaf) parser.
 
-    Every option's dest must be a field of the config and every field an option, and every
-    rule must name fields: a mismatch is a mistake in the command, raised at once."""
+    Every option's dest must be a field of the config and every field an option, a field's
+    default (where it has one) the option's, and every rule must name fields: a mismatch is
+    a mistake in the command, raised at once."""
     dests = {a.dest: a for a in parser._actions if not isinstance(a, argparse._HelpAction)}
     names = {f.name for f in dataclasses.fields(config)}
     if set(dests) != names:
         raise TypeError(f"{config.__name__}: fields {sorted(names)} != options {sorted(dests)}")
+    for f in dataclasses.fields(config):
+        if f.default is not dataclasses.MISSING and f.default != _frozen(parser.get_default(f.name)):
+            raise TypeError(f"{config.__name__}.{f.name}: default {f.default!r} is not the option's "
+                            f"{parser.get_default(f.name)!r}")
     for rule in rules:
         for name in (rule.option, *(c.partition("=")[0] for c in rule.only_with + rule.not_with)):
             if name not in names:

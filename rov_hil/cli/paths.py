@@ -36,7 +36,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from rov_hil.errors import UserError
-from rov_hil.files import what_is
+from rov_hil.files import refuse_unless_regular, what_is
 
 # The packages whose files a command must never write (rov_hil/vehicles/amc_rov_iv.toml above all).
 PACKAGES = ("rov_hil",)
@@ -182,11 +182,8 @@ def _held(folder: Path, holds) -> list[Path]:
     found = []
     for pattern in holds:
         for p in sorted(folder.glob(pattern.rstrip("/"))):
-            kind = what_is(p)
-            if pattern.endswith("/") and p.is_dir() and not p.is_symlink():
-                kind = None
-            if kind is not None:
-                raise UserError(f"{p}: is {kind}, not a regular file; an output only ever replaces a regular file")
+            if not (pattern.endswith("/") and p.is_dir() and not p.is_symlink()):
+                refuse_unless_regular(p)
             found.append(p)
     return found
 
@@ -228,10 +225,9 @@ def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force:
     if not (p.exists() or p.is_symlink()):
         _probe_folder(parent, label)
         return p
-    there = what_is(p)
     if is_dir:
         if not p.is_dir():
-            raise UserError(f"{label}: is {there or 'a file'}, not a folder")
+            raise UserError(f"{label}: is {what_is(p) or 'a file'}, not a folder")
         found = _held(p, holds)
         if found and not (force or resume):
             names = ", ".join(f.name for f in found[:3]) + (", ..." if len(found) > 3 else "")
@@ -241,8 +237,7 @@ def check_output(path: str | os.PathLike, *, option: str = "", inputs=(), force:
                             "or choose another folder")
         _probe_folder(p, label)
         return p
-    if there is not None:
-        raise UserError(f"{label}: is {there}, not a regular file; an output only ever replaces a regular file")
+    refuse_unless_regular(p, label)
     if not (replaces or force):
         raise UserError(f"{label}: already exists; choose another name, or --force to replace it")
     _probe_folder(parent, label)
