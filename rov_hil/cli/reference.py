@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from rov_hil.cli.main import build_parser
-from rov_hil.cli.options import InputFile, Name, Number, OutputFile
+from rov_hil.cli.options import InputFile, InputFolder, Name, Number, OutputFile
 from rov_hil.files import write_atomic
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "CLI.md"
@@ -41,8 +41,10 @@ def _what(action: argparse.Action) -> str:
     t = action.type
     if isinstance(t, Number):
         parts.append(f"{'A whole number' if t.kind is int else 'A number'}: {t.rule()}.")
+    elif isinstance(t, InputFolder):
+        parts.append(f"Input: {_a(t.kind)} holding {t.holds}.")
     elif isinstance(t, InputFile):
-        parts.append(f"Input: {_a(t.kind)} file.")
+        parts.append(f"Input: {_a(t.kind)}{'' if t.kind.endswith('file') else ' file'}.")
     elif isinstance(t, OutputFile):
         parts.append(f"Output: {_a(t.kind)}" + (" (written into; its files listed below)" if t.makes_folder else "")
                      + (", replaced when it exists" if t.replaces else "") + ".")
