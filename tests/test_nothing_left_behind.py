@@ -148,7 +148,7 @@ def test_a_held_tlog_leaves_no_file_until_it_begins_then_replaces_the_old_one_wh
 
 
 def test_a_held_tlog_begins_by_itself_past_its_bound_so_memory_stays_bounded(tmp_path):
-    from rov_hil.link.mavlink_io import TlogWriter
+    from rov_hil.link.tlog import TlogWriter
 
     path = tmp_path / "busy.tlog"
     tlog = TlogWriter(path, held=True)
