@@ -8,8 +8,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rov_hil.cli.command import Rule, declare
-from rov_hil.cli.diagnose import SEGMENT_MAX_S, WORKERS_MAX
-from rov_hil.cli.options import InputFile, Number, OutputFile
+from rov_hil.cli.diagnose import SEGMENT_MAX_S
+from rov_hil.cli.options import WORKERS_MAX, InputFile, Number, OutputFile
 from rov_hil.cli.paths import flight_log_problem
 from rov_hil.errors import UserError
 

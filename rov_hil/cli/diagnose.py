@@ -7,17 +7,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rov_hil.cli.command import Rule, declare
-from rov_hil.cli.options import InputFile, Number, OutputFile
+from rov_hil.cli.options import WORKERS_MAX, InputFile, Number, OutputFile
 from rov_hil.cli.paths import free_name, require_flight_log
 from rov_hil.diagnose.report import REPORT_FILES
 from rov_hil.model import load_vehicle
 
-WORKERS_MAX = 256
 SEGMENT_MAX_S = 600.0
-
-
-RULES = (Rule("force", "--force replaces the report in an existing --out: give one (the default folder is always "
-                       "a new name)", only_with=("out",)),)
 
 
 @dataclass(frozen=True)
@@ -30,6 +25,10 @@ class DiagnoseConfig:
     segment_s: float | None = None
     no_rrd: bool = False
     system: int | None = None
+
+
+RULES = (Rule("force", "--force replaces the report in an existing --out: give one (the default folder is always "
+                       "a new name)", only_with=("out",)),)
 
 
 def register(sub) -> None:

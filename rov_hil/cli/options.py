@@ -29,6 +29,7 @@ WEEK_S = 7 * DAY_S
 SEED_MAX = 2**32 - 1  # numpy's and the firmware's seeds are 32-bit
 BAUD_RATES = (300, 4_000_000)  # what a UART and Linux's termios carry
 SPEED_MAX = 100.0  # emulated time faster than real time: what the emulators keep up with
+WORKERS_MAX = 256  # processes of a local pool or Dask cluster
 
 
 class InputFile:

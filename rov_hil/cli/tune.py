@@ -17,8 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from rov_hil.cli.command import Rule, declare
-from rov_hil.cli.diagnose import WORKERS_MAX
-from rov_hil.cli.options import BAUD_RATES, SEED_MAX, InputFile, InputFolder, Name, Number, OutputFile
+from rov_hil.cli.options import BAUD_RATES, SEED_MAX, WORKERS_MAX, InputFile, InputFolder, Name, Number, OutputFile
 from rov_hil.cli.paths import check_output, os_errors
 
 
