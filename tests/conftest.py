@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -42,3 +45,30 @@ def target(request):
     if t.is_board:
         require_toolchain()
     return t
+
+
+# MAVProxy as users install it, less its map and plotting extras (VTK, OpenCV, matplotlib: over
+# a gigabyte that the headless console never imports). It runs on this venv's pymavlink and
+# pyserial, which are the versions it requires.
+MAVPROXY_VERSION = "1.8.75"
+
+
+@pytest.fixture(scope="session")
+def mavproxy() -> str:
+    """The path of a runnable mavproxy.py: $MAVPROXY if set, otherwise MAVProxy from PyPI
+    installed once into this venv (`pip install --no-deps --target`) behind a small launcher."""
+    if os.environ.get("MAVPROXY"):
+        return os.environ["MAVPROXY"]
+    home = Path(sys.prefix) / f"mavproxy-{MAVPROXY_VERSION}"
+    launcher = home / "mavproxy"
+    if not launcher.exists():
+        proc = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(home),
+                               f"MAVProxy=={MAVPROXY_VERSION}"], capture_output=True, text=True, timeout=600)
+        if proc.returncode != 0:
+            why = f"MAVProxy {MAVPROXY_VERSION} did not install: {proc.stderr.strip().splitlines()[-1:]}"
+            if os.environ.get("CI"):
+                pytest.fail(why)
+            pytest.skip(why)
+        launcher.write_text(f"#!/bin/sh\nPYTHONPATH={home} exec {sys.executable} {home}/bin/mavproxy.py \"$@\"\n")
+        launcher.chmod(0o755)
+    return str(launcher)

@@ -5,7 +5,6 @@ and the same one-line errors."""
 from __future__ import annotations
 
 import asyncio
-import os
 import signal
 import socket
 import subprocess
@@ -272,14 +271,9 @@ def test_an_unknown_kind_of_link_is_refused_before_anything_opens():
         parse_endpoint("serial:/dev/ttyACM0:115200")
 
 
-MAVPROXY = os.environ.get("MAVPROXY")
-
-
-@pytest.mark.skipif(not MAVPROXY, reason="MAVProxy (over a gigabyte) is not a test dependency: set MAVPROXY to "
-                                         "its mavproxy.py to fly through it")
-def test_hil_run_connect_flies_through_a_real_mavproxy_over_tcp_and_udp():
+def test_hil_run_connect_flies_through_a_real_mavproxy_over_tcp_and_udp(mavproxy):
     tool = Path(__file__).resolve().parents[1] / "tools" / "mavproxy_check.py"
-    out = subprocess.run([sys.executable, str(tool), MAVPROXY, "--forward"], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, str(tool), mavproxy, "--forward"], capture_output=True, text=True,
                          timeout=300, stdin=subprocess.DEVNULL)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
     last = out.stdout.strip().splitlines()[-1]

@@ -1,17 +1,15 @@
 """The parameter file `hil tune` writes: it round-trips, and MAVProxy's own loader reads it.
 
 MAVProxy's `param load` is pymavlink's mavparm.MAVParmDict.load (mavproxy_param.py calls
-it), so that loader reading the file is MAVProxy reading it; where a MAVProxy is installed
-(HIL_MAVPROXY=/path/to/mavproxy.py, or mavproxy.py on PATH) tools/mavproxy_check.py also
-types `param load` into a real MAVProxy connected to the emulated firmware.
+it), so that loader reading the file is MAVProxy reading it; tools/mavproxy_check.py also
+types `param load` into a real MAVProxy (the `mavproxy` fixture) connected to the emulated
+firmware.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -125,16 +123,10 @@ def test_a_name_a_flight_cannot_apply_is_refused_with_the_closest_one(vehicle):
         check_values({"STEER_GAP_S": 99.0}, vehicle, source="f.params")
 
 
-def _mavproxy() -> str | None:
-    return os.environ.get("HIL_MAVPROXY") or shutil.which("mavproxy.py")
-
-
-@pytest.mark.skipif(_mavproxy() is None, reason="no MAVProxy here (HIL_MAVPROXY=/path/to/mavproxy.py; "
-                    "`python -m venv /tmp/mp && /tmp/mp/bin/pip install MAVProxy`)")
-def test_a_real_mavproxy_loads_a_tuned_file_into_the_emulated_firmware(tmp_path):
+def test_a_real_mavproxy_loads_a_tuned_file_into_the_emulated_firmware(tmp_path, mavproxy):
     path = tmp_path / "tuned.params"
     write_params(path, {"HDG_KP": 5.5, "STEER_GAP_S": 0.791, "RELAY_CYCLE_S": 1.5, "DEPTH_KI": 0.0}, ["tuned"])
-    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "mavproxy_check.py"), _mavproxy(), "--param-load",
+    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "mavproxy_check.py"), mavproxy, "--param-load",
                            str(path)], capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "OK: MAVProxy loaded all 4 parameters" in proc.stdout

@@ -3,12 +3,14 @@
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py [--seconds 20]
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --forward
     python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --param-load tuned.params
+    python tools/mavproxy_check.py /path/to/venv/bin/mavproxy.py --target board
 
-MAVProxy is not a test dependency (with its OpenCV and VTK it is over a gigabyte), so this
-check is run by hand where it is installed (`python -m venv /tmp/mp && /tmp/mp/bin/pip install
-MAVProxy`). It starts the emulated firmware on a pty pair, runs MAVProxy headless on the other
-end for a while, and fails (exit 1) if MAVProxy reported a fence breach, a refused command,
-or did not get every parameter.
+The test suite runs it with MAVProxy from PyPI installed without its map and plotting extras
+(tests/conftest.py's `mavproxy` fixture); by hand, `python -m venv /tmp/mp && /tmp/mp/bin/pip
+install MAVProxy` gives the full one. It starts the vehicle on a pty pair (--target: the
+emulated firmware, or the compiled board image on simboard), runs MAVProxy headless on the
+other end for a while, and fails (exit 1) if MAVProxy reported a fence breach, a refused
+command, or did not get every parameter.
 
 --forward: MAVProxy also serves the vehicle on TCP (--out tcpin:) and UDP (--out udpin:), as
 it does for a field ROV's tether, and `hil run --connect` flies a script through each
@@ -41,13 +43,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="fly hil run --connect through MAVProxy's TCP and UDP outputs instead")
     p.add_argument("--param-load", default=None, metavar="FILE",
                    help="load this parameter file with MAVProxy's `param load` and check every value")
+    p.add_argument("--target", choices=("firmware_sim", "board"), default="firmware_sim",
+                   help="the emulated firmware (default) or the compiled firmware on the emulated board")
     args = p.parse_args(argv)
     if args.param_load is not None:
-        return param_load(args.mavproxy, args.param_load, timeout_s=max(args.seconds, 40.0))
+        return param_load(args.mavproxy, args.param_load, target=args.target, timeout_s=max(args.seconds, 40.0))
 
-    from rov_hil.link.pty_pair import SimVehicle
-
-    with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
+    with _vehicle(args.target) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
         command = [args.mavproxy, f"--master={sim.path}", "--baudrate", str(sim.baud), "--non-interactive",
                    "--daemon"]
         if args.forward:
@@ -69,6 +71,17 @@ def main(argv: list[str] | None = None) -> int:
     print("---")
     print("; ".join(problems) if problems else f"OK: {got.group(0)}, no fence breach, nothing refused")
     return 1 if problems else 0
+
+
+def _vehicle(target: str):
+    """The vehicle on its pty: a context manager with .path and .baud, both firmwares in real time."""
+    if target == "board":
+        from rov_hil.simboard.board import SimBoard
+
+        return SimBoard(speed=1.0)
+    from rov_hil.link.pty_pair import SimVehicle
+
+    return SimVehicle(speed=1.0)
 
 
 def _free_port(kind: int) -> int:
@@ -127,8 +140,8 @@ def forward(command: list[str], cwd: Path) -> int:
     return 1 if problems else 0
 
 
-def param_load(mavproxy: str, path: str, *, timeout_s: float = 40.0) -> int:
-    """`param load PATH` typed into MAVProxy's console, connected to the emulated firmware."""
+def param_load(mavproxy: str, path: str, *, target: str = "firmware_sim", timeout_s: float = 40.0) -> int:
+    """`param load PATH` typed into MAVProxy's console, connected to the vehicle."""
     import os
     import select
     import time
@@ -138,9 +151,7 @@ def param_load(mavproxy: str, path: str, *, timeout_s: float = 40.0) -> int:
 
     wanted = read_params(path)
     path = os.path.abspath(path)
-    from rov_hil.link.pty_pair import SimVehicle
-
-    with SimVehicle(speed=1.0) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
+    with _vehicle(target) as sim, tempfile.TemporaryDirectory(prefix="mavproxy-") as cwd:
         master, slave = os.openpty()
         proc = subprocess.Popen([mavproxy, f"--master={sim.path}", "--baudrate", str(sim.baud)], stdin=slave,
                                 stdout=slave, stderr=slave, cwd=cwd, start_new_session=True)
