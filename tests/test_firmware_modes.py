@@ -51,7 +51,21 @@ def any_link(target):
 
 
 def fly(link, vehicle_seconds, manual=(0, 0, 500, 0), until=None):
-    return collect(link, vehicle_seconds / link.vehicle_speed, manual=manual, until=until)
+    """Fly for vehicle_seconds of the vehicle's own clock (ATTITUDE's time_boot_ms): a loaded
+    machine runs the emulation slower than asked, and a flight cut short by the wall clock
+    would fail for want of time. The wall clock only bounds it (three times the nominal)."""
+    start_ms: list[int] = []
+
+    def done(frame) -> bool:
+        if until is not None and until(frame):
+            return True
+        if not isinstance(frame.record, Attitude) or frame.src_system != 1:
+            return False
+        if not start_ms:
+            start_ms.append(frame.record.time_boot_ms)
+        return frame.record.time_boot_ms - start_ms[0] >= vehicle_seconds * 1000.0
+
+    return collect(link, 3.0 * vehicle_seconds / link.vehicle_speed, manual=manual, until=done)
 
 
 def test_alt_hold_keeps_the_depth_the_pilot_leaves_it_at(any_link):

@@ -227,7 +227,9 @@ def test_the_keyboard_and_the_pad_fly_together(vehicle_link):
                 await pilot.pause(0.04)
             assert any(mc.x == -500 for _, mc in rig.manual(t1))
             panel = rig.app.screen.query_one(StickPanel)
-            assert panel.keys[0] == -0.5 and panel.sticks[0] == 0.5 and panel.sent[0] == -0.5
+            # the panel redraws on its own timer: read it once it has caught up with the key
+            assert await until(pilot, lambda: panel.keys[0] == -0.5, 1.0), panel.keys
+            assert panel.sticks[0] == 0.5 and panel.sent[0] == -0.5
             await pilot.pause(1.0)  # keys released: the stick again
             t2 = time.monotonic()
             await pilot.pause(0.3)

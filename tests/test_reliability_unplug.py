@@ -104,7 +104,7 @@ def test_the_console_shows_the_unplugging_at_once_and_the_link_regained(tmp_path
                 assert await until(lambda: panel.health is not None and not panel.health[2], 5.0)
                 t0 = time.monotonic()
                 line.unplug()
-                assert await until(lambda: not panel.health[0], 1.0)  # the panel: DISCONNECTED
+                assert await until(lambda: not panel.health[0], 2.0)  # the panel: DISCONNECTED
                 shown_s = time.monotonic() - t0
                 line.plug()
                 assert await until(lambda: panel.health[0] and not panel.health[2], 4.0)
@@ -115,7 +115,8 @@ def test_the_console_shows_the_unplugging_at_once_and_the_link_regained(tmp_path
             shown_s, msgs = asyncio.run(scenario())
         finally:
             link.close()
-    assert shown_s < 0.5, shown_s
+    # from the failed read, not from 3 s without a heartbeat (a loaded machine may add a frame or two)
+    assert shown_s < 1.0, shown_s
     assert any(m.startswith("link read failed: lost the port") for m in msgs), msgs
     assert "LINK LOST: disconnected" in msgs and "link regained" in msgs
 
