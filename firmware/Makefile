@@ -21,9 +21,10 @@ HOSTCXX  ?= g++
 SRC_LOGIC = src/relays.cpp src/ahrs.cpp src/control.cpp src/failsafe.cpp src/params.cpp src/storage.cpp \
             src/text.cpp src/sensors.cpp src/scheduler.cpp src/mav_table.cpp src/sha256.cpp \
             src/app.cpp src/link.cpp src/gcs.cpp src/signing.cpp src/outbox.cpp src/telemetry.cpp \
-            src/commands.cpp src/gcs_params.cpp src/flight.cpp src/sources.cpp src/nav.cpp src/records.cpp
+            src/commands.cpp src/gcs_params.cpp src/flight.cpp src/sources.cpp src/nav.cpp src/records.cpp src/mission.cpp
 SRC_AVR   = $(SRC_LOGIC) src/hal_avr.cpp src/main_avr.cpp
-SRC_TEST  = tests/test_main.cpp tests/hal_host.cpp tests/fake_bus.cpp
+SRC_TEST  = tests/harness.cpp tests/test_units.cpp tests/test_app.cpp tests/test_link.cpp tests/test_missions.cpp \
+            tests/hal_host.cpp tests/fake_bus.cpp
 
 MAVDIR   = $(BUILD)/mavlink
 MAVSTAMP = $(MAVDIR)/.generated

@@ -26,6 +26,7 @@ MODE_NAMES: dict[int, str] = {v: k for k, v in MODES.items()}
 MAV_TYPE_SUBMARINE = 12
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_GENERIC = 0
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3  # what the vehicle's HEARTBEAT says: ArduSub's conventions (ROV-LINK.md)
 MAV_AUTOPILOT_INVALID = 8
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
@@ -38,6 +39,9 @@ MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_DENIED = 2
 MAV_RESULT_FAILED = 4
 MAV_RESULT_UNSUPPORTED = 3
+MAV_PARAM_TYPE_INT8 = 2
+MAV_PARAM_TYPE_INT16 = 4
+MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
 MAV_SEVERITY_CRITICAL = 2
 MAV_SEVERITY_WARNING = 4
@@ -194,6 +198,8 @@ class CommandLong:
 class CommandAck:
     command: int
     result: int
+    target_system: int = 0  # who asked (0: anyone)
+    target_component: int = 0
 
 
 @dataclass(frozen=True)
@@ -287,9 +293,14 @@ MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_LOCAL_NED = 1
 MAV_MISSION_ACCEPTED = 0
 MAV_MISSION_ERROR = 1
+MAV_MISSION_UNSUPPORTED = 3
+MAV_MISSION_NO_SPACE = 4
 MAV_MISSION_INVALID = 5
 MAV_MISSION_INVALID_SEQUENCE = 13
 MAV_MISSION_DENIED = 14
+MAV_MISSION_OPERATION_CANCELLED = 15
+MAV_MISSION_TYPE_MISSION = 0
+MAV_MISSION_TYPE_ALL = 255
 # MISSION_ITEM_INT carries local x/y as integers: metres * 1e4 (the MAVLink convention).
 LOCAL_XY_SCALE = 1e4
 
@@ -368,6 +379,47 @@ class HomePosition:
     longitude_e7: int = 0
     altitude_mm: int = 0
     time_usec: int = 0
+
+
+@dataclass(frozen=True)
+class MissionClearAll:
+    mission_type: int = 0
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+
+
+@dataclass(frozen=True)
+class Altitude:
+    """The vehicle's height in MAVLink's frames [m, up positive]: for a submarine minus its
+    depth; relative is to home (HOME_POSITION); terrain NaN and bottom clearance -1 (no
+    altimeter)."""
+
+    time_usec: int
+    monotonic_m: float
+    amsl_m: float
+    local_m: float
+    relative_m: float
+    terrain_m: float = float("nan")
+    bottom_clearance_m: float = -1.0
+
+
+@dataclass(frozen=True)
+class FileTransfer:
+    """FILE_TRANSFER_PROTOCOL: MAVLink FTP's 251-byte payload (seq, session, opcode, size,
+    req_opcode, burst_complete, padding, offset, data)."""
+
+    payload: bytes
+    target_system: int = VEHICLE_SYSTEM
+    target_component: int = VEHICLE_COMPONENT
+    target_network: int = 0
+
+
+@dataclass(frozen=True)
+class MessageInterval:
+    """How often the vehicle sends a message: interval_us > 0, or -1 not sent."""
+
+    message_id: int
+    interval_us: int
 
 
 @dataclass(frozen=True)

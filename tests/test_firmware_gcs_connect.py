@@ -24,6 +24,7 @@ from rov_hil.telemetry import (
     AutopilotVersion,
     CommandAck,
     CommandLong,
+    FileTransfer,
     HomePosition,
     MissionAck,
     MissionCount,
@@ -161,3 +162,15 @@ def test_a_claimed_mission_capability_is_real_the_uploaded_mission_comes_back(li
     assert [v for i in down for v in (i.z, *i.params)] == pytest.approx(
         [v for i in sent for v in (i.z, *i.params)], rel=1e-6
     )
+
+
+def test_mavlink_ftp_is_refused_at_once(link):
+    """MAVProxy and QGroundControl try MAVLink FTP first for the parameters: a NAK at once
+    (UnknownCommand, for the request's seq + 1) sends them to PARAM_REQUEST_LIST without
+    waiting out their timeout."""
+    request = bytes([0x34, 0x12, 0, 4]).ljust(251, b"\0")  # seq 0x1234, OpenFileRO
+    frame = link.wait_for(lambda f: isinstance(f.record, FileTransfer) and f.src_system == 1, 1.0,
+                          before=lambda: link.send(FileTransfer(request)))
+    assert frame is not None, "no answer to an FTP request"
+    nak = frame.record.payload
+    assert (nak[0], nak[1], nak[3], nak[4], nak[5], nak[12]) == (0x35, 0x12, 129, 1, 4, 7)

@@ -10,9 +10,18 @@ import statistics
 
 import pytest
 
+from rov_hil.core.parameters import TABLE
 from rov_hil.errors import UserError
 from rov_hil.link.pty_pair import collect, sim_link
-from rov_hil.telemetry import MAV_PARAM_TYPE_REAL32, Attitude, ParamSet, ParamValue, StatusText, SysStatus
+from rov_hil.telemetry import (
+    MAV_PARAM_TYPE_INT8,
+    MAV_PARAM_TYPE_REAL32,
+    Attitude,
+    ParamSet,
+    ParamValue,
+    StatusText,
+    SysStatus,
+)
 
 SPEED = 5.0
 
@@ -48,7 +57,11 @@ def test_param_list_returns_every_parameter_once_with_count_index_and_defaults(l
     values = list(params.values())
     assert sorted(p.param_index for p in values) == list(range(len(values)))
     assert {p.param_count for p in values} == {len(values)}
-    assert all(p.param_type == MAV_PARAM_TYPE_REAL32 for p in values)
+    # Each travels as the table's type: whole-number ones as integers, C-cast into the float.
+    table = {row.name: row for row in TABLE.rows}
+    assert all(p.param_type == table[p.param_id].mav_param_type for p in values)
+    assert params["FS_GCS_ENABLE"].param_type == MAV_PARAM_TYPE_INT8 and params["FS_GCS_ENABLE"].value == 1.0
+    assert params["FS_GCS_TIMEOUT"].param_type == MAV_PARAM_TYPE_REAL32
     assert params["FS_GCS_TIMEOUT"].value == 5.0
     assert params["FS_PILOT_TIMEOUT"].value == 3.0
     assert params["RELAY_MODE"].value == 0.0

@@ -16,6 +16,8 @@ from rov_hil.link.mavlink_io import Codec
 from rov_hil.link.pty_pair import collect, sim_link
 from rov_hil.model import load_vehicle
 from rov_hil.telemetry import (
+    GCS_COMPONENT,
+    GCS_SYSTEM,
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -76,7 +78,7 @@ def test_garbage_and_corrupt_frames_do_not_stop_the_firmware_and_are_counted(lin
 
 def test_an_unsupported_command_is_answered_unsupported_with_a_statustext(link):
     ack = link.command(31000, (1.0,))
-    assert ack == CommandAck(31000, MAV_RESULT_UNSUPPORTED)
+    assert ack == CommandAck(31000, MAV_RESULT_UNSUPPORTED, GCS_SYSTEM, GCS_COMPONENT)  # to whoever asked
     texts = [f.record.text for f in collect(link, 0.2) if isinstance(f.record, StatusText)]
     assert "Command 31000 not supported" in texts
 

@@ -32,6 +32,8 @@ def _strategy(cls):
             fields[f.name] = _FLOAT
         elif hint is str:
             fields[f.name] = _TEXT
+        elif hint is bytes:  # FILE_TRANSFER_PROTOCOL's payload: always its 251 bytes
+            fields[f.name] = st.binary(min_size=251, max_size=251)
         elif origin is tuple:
             args = typing.get_args(hint)
             if len(args) == 2 and args[1] is Ellipsis:  # servo_us: the 16 servos SERVO_OUTPUT_RAW carries

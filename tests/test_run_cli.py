@@ -93,7 +93,7 @@ def test_udp_out_forwards_the_submarine_heartbeat_to_another_process(tmp_path):
         listener.kill()
     assert out.returncode == 0, out.stderr
     assert f"forwarding to udp 127.0.0.1:{port}" in out.stdout
-    assert heard == ["12", "0", "1"]  # submarine, generic autopilot, system 1
+    assert heard == ["12", "3", "1"]  # submarine, ArduPilot's conventions (ROV-LINK.md), system 1
 
 
 @pytest.mark.parametrize("source", ["--sim", "--sim-board"])

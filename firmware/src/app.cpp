@@ -5,12 +5,14 @@
 //   telemetry.cpp   the messages and the telemetry plan            sources.cpp  bus sensors and HIL
 //   flight.cpp      the control tick, relays and pins              nav.cpp      attitude, depth, home
 //   records.cpp     signing and relay-counter records in EEPROM    params.cpp   the parameter table
+//   mission.cpp     the mission microservice (a kept mission, uploads, downloads)
 #include "app.h"
 
 #include "commands.h"
 #include "flight.h"
 #include "hal.h"
 #include "link.h"
+#include "mission.h"
 #include "nav.h"
 #include "outbox.h"
 #include "params.h"
@@ -95,6 +97,7 @@ bool task_housekeeping(uint32_t now_us) {
     hil_check_lost(now);
     if (now - relay_counters.last_save_ms >= COUNTER_SAVE_MS) relay_counters_save(flight.contacts.ops, now);
     signing_announce(now);
+    mission_tick(now);
     if ((int32_t)(now - board.next_sensor_text_ms) >= 0) {
         board.next_sensor_text_ms = now + SENSOR_TEXT_MS;
         // A cable fixed at the bench is found while disarmed.

@@ -26,13 +26,6 @@ struct Unsupported {
 };
 Unsupported unsupported;
 
-// Python's str() of the float firmware_sim prints in its refusal: 7.0, 7.5, nan.
-void float_words(float v, char *out, uint8_t n) {
-    if (isnan(v)) text_format(out, n, FSTR("nan"));
-    else if (is_finite(v) && v == floorf(v) && fabsf(v) < 1e15f) text_format(out, n, FSTR("%.1f"), (double)v);
-    else text_format(out, n, FSTR("%g"), (double)v);
-}
-
 uint8_t arm_disarm(float p1, uint32_t now) {
     if (p1 == 1.0f) return arm(now);
     if (p1 == 0.0f) {
@@ -124,6 +117,8 @@ void mode_name(uint8_t m, char *out, uint8_t n) {
     out[i] = 0;
 }
 
+namespace {
+
 uint8_t set_mode(float custom, bool from_float) {
     char words[20];
     bool whole = is_finite(custom) && custom == floorf(custom) && custom >= 0 && custom < 256;
@@ -147,13 +142,49 @@ uint8_t set_mode(float custom, bool from_float) {
     return MAV_RESULT_ACCEPTED;
 }
 
-void command_long(const mavlink_command_long_t &c, uint32_t now) {
+}  // namespace
+
+uint8_t mode_request(float base, float custom, float sub, bool from_float) {
+    char words[20];
+    bool whole = is_finite(base) && base == floorf(base) && base >= 0 && base < 256;
+    if (!whole || !((uint8_t)base & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)) {
+        if (from_float) float_words(base, words, sizeof(words));
+        else text_format(words, sizeof(words), FSTR("%u"), (unsigned)base);
+        say(MAV_SEVERITY_WARNING, FSTR("Mode change refused: base mode %s not custom"), words);
+        return MAV_RESULT_DENIED;
+    }
+    if (sub != 0.0f) {  // PX4's encoding: main mode in param2, sub mode in param3
+        float_words(sub, words, sizeof(words));
+        say(MAV_SEVERITY_WARNING, FSTR("Mode change refused: sub mode %s"), words);
+        return MAV_RESULT_DENIED;
+    }
+    return set_mode(custom, from_float);
+}
+
+void command_long(const mavlink_command_long_t &c, uint16_t station, uint32_t now) {
     uint8_t result;
     uint8_t then = NO_REPLY;  // the reply that follows the ACK
     uint16_t msg_id = 0;
+    int32_t interval = 0;
     switch (c.command) {
     case MAV_CMD_COMPONENT_ARM_DISARM: result = arm_disarm(c.param1, now); break;
-    case MAV_CMD_DO_SET_MODE: result = set_mode(c.param2, true); break;
+    case MAV_CMD_DO_SET_MODE: result = mode_request(c.param1, c.param2, c.param3, true); break;
+    case MAV_CMD_SET_MESSAGE_INTERVAL: result = set_message_interval(c.param1, c.param2); break;
+    case MAV_CMD_GET_MESSAGE_INTERVAL: {
+        float p = c.param1;
+        if (!(is_finite(p) && p >= 0 && p < 1000000.0f && p == floorf(p))) {
+            char w[20];
+            float_words(p, w, sizeof(w));
+            say(MAV_SEVERITY_WARNING, FSTR("Message %s not a message id"), w);
+            result = MAV_RESULT_DENIED;
+            break;
+        }
+        result = MAV_RESULT_ACCEPTED;
+        then = R_MSG_INTERVAL;
+        msg_id = (uint16_t)p;
+        interval = message_interval_us((uint32_t)p);
+        break;
+    }
     case MAV_CMD_DO_SET_RELAY: result = set_relay(c.param1, c.param2); break;
     case MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         result = MAV_RESULT_ACCEPTED;
@@ -189,6 +220,6 @@ void command_long(const mavlink_command_long_t &c, uint32_t now) {
         result = MAV_RESULT_UNSUPPORTED;
         unsupported_command(c.command);
     }
-    push_reply(R_ACK, c.command, result);
-    if (then != NO_REPLY) push_reply(then, msg_id);
+    push_reply(R_ACK, c.command, result, station);
+    if (then != NO_REPLY) push_reply(then, msg_id, 0, (uint32_t)interval);
 }

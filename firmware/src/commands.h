@@ -22,9 +22,14 @@ static const Pilot NEUTRAL_PILOT = {0, 0, 500, 0};
 bool prearm(uint32_t now_ms, bool report);
 uint8_t arm(uint32_t now_ms);          // a MAV_RESULT
 void disarm(const char *text_P);       // text said only when it was armed (0: none)
-uint8_t set_mode(float custom_mode, bool from_float);
+// A mode request: accepted only when it names one of this vehicle's modes unambiguously
+// (base with the custom-mode flag, an ArduSub mode number, no sub mode); from_float: the
+// numbers came as a command's floats (their words as Python prints them).
+uint8_t mode_request(float base_mode, float custom_mode, float sub_mode, bool from_float);
 
 const char *mode_name_P(uint8_t mode);  // 0 for a number that is no mode of this vehicle
 void mode_name(uint8_t mode, char *out, uint8_t n);
 
-void command_long(const mavlink_command_long_t &c, uint32_t now_ms);
+// A COMMAND_LONG (or a COMMAND_INT taken as one) from station (system << 8 | component):
+// its COMMAND_ACK goes back to that station.
+void command_long(const mavlink_command_long_t &c, uint16_t station, uint32_t now_ms);

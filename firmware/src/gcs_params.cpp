@@ -25,7 +25,9 @@ void say_unknown(const char *id) {
 void send_param(uint16_t index) {
     char name[PARAM_NAME_LEN + 1];
     param_name((uint8_t)index, name);
-    mavlink_msg_param_value_send(MAVLINK_COMM_0, name, param_get((uint8_t)index), MAV_PARAM_TYPE_REAL32, P_COUNT, index);
+    // Integer parameters travel C-cast: their value as the float, their type as it is.
+    mavlink_msg_param_value_send(MAVLINK_COMM_0, name, param_get((uint8_t)index), param_type((uint8_t)index), P_COUNT,
+                                 index);
 }
 
 void param_set_msg(const mavlink_param_set_t &p) {

@@ -3,8 +3,8 @@
 // library's helpers once (MAVLINK_SEPARATE_HELPERS: declarations here, definitions in
 // mav_table.cpp) and keeps one channel status, so the frames every file sends number their
 // sequence in one series. The host tests' ground station defines MAV_OWN_CHANNEL_STATUS
-// before including this: it keeps the library's own static helpers and status, as a
-// separate station would.
+// before including this: it keeps the library's own static helpers, and its own status
+// (tests/harness.h), as a separate station would.
 #pragma once
 #include <stdint.h>
 #define MAVLINK_COMM_NUM_BUFFERS 1

@@ -3,13 +3,14 @@
 #include "gcs_params.h"
 #include "hal.h"
 #include "mav.h"
+#include "mission.h"
 #include "pgm.h"
 #include "telemetry.h"
 
 namespace {
 
 enum {
-    N_REPLIES = 16, N_TEXTS = 8,
+    N_REPLIES = 16, N_TEXTS = 8, FTP_NAK = 129, FTP_ERR_UNKNOWN_COMMAND = 7,
     FRAME_OVERHEAD = MAVLINK_NUM_NON_PAYLOAD_BYTES,  // unsigned MAVLink 2 frame = payload + 12
 };
 
@@ -24,6 +25,9 @@ struct Outbox {
 };
 Outbox box;
 
+uint8_t system_of(uint32_t station) { return (uint8_t)(station >> 8); }
+uint8_t component_of(uint32_t station) { return (uint8_t)station; }
+
 uint16_t payload_len(const Reply &r) {
     switch (r.kind) {
     case R_TEXT: return MAVLINK_MSG_ID_STATUSTEXT_LEN;
@@ -36,6 +40,10 @@ uint16_t payload_len(const Reply &r) {
     case R_HOME: return MAVLINK_MSG_ID_HOME_POSITION_LEN;
     case R_MISSION_COUNT: return MAVLINK_MSG_ID_MISSION_COUNT_LEN;
     case R_MISSION_ACK: return MAVLINK_MSG_ID_MISSION_ACK_LEN;
+    case R_MISSION_REQUEST: return MAVLINK_MSG_ID_MISSION_REQUEST_INT_LEN;
+    case R_MISSION_ITEM: return MAVLINK_MSG_ID_MISSION_ITEM_INT_LEN;
+    case R_MSG_INTERVAL: return MAVLINK_MSG_ID_MESSAGE_INTERVAL_LEN;
+    case R_FTP_NAK: return MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL_LEN;
     default: return MAVLINK_MSG_ID_SYS_STATUS_LEN;  // the largest of the plan's messages
     }
 }
@@ -49,7 +57,7 @@ void send_reply(const Reply &r, uint32_t now) {
         box.t_count--;
         break;
     }
-    case R_ACK: mavlink_msg_command_ack_send(MAVLINK_COMM_0, r.a, r.b, 0, 0, 0, 0); break;
+    case R_ACK: mavlink_msg_command_ack_send(MAVLINK_COMM_0, r.a, r.b, 0, 0, system_of(r.t), component_of(r.t)); break;
     case R_PARAM: send_param(r.a); break;
     case R_HEARTBEAT: send_heartbeat(); break;
     case R_SYS_STATUS: send_sys_status(); break;
@@ -57,12 +65,36 @@ void send_reply(const Reply &r, uint32_t now) {
     case R_AUTOPILOT_VERSION: send_autopilot_version(); break;
     case R_MSG: send_plan_message(r.a, now); break;
     case R_HOME: send_home(); break;
-    case R_MISSION_COUNT:  // an empty list of every type: the board keeps no mission
-        mavlink_msg_mission_count_send(MAVLINK_COMM_0, (uint8_t)(r.a >> 8), (uint8_t)r.a, 0, r.b);
+    case R_MISSION_COUNT:
+        mavlink_msg_mission_count_send(MAVLINK_COMM_0, system_of(r.a), component_of(r.a), (uint16_t)r.t, r.b);
         break;
     case R_MISSION_ACK:
-        mavlink_msg_mission_ack_send(MAVLINK_COMM_0, (uint8_t)(r.a >> 8), (uint8_t)r.a, (uint8_t)r.t, r.b);
+        mavlink_msg_mission_ack_send(MAVLINK_COMM_0, system_of(r.a), component_of(r.a), (uint8_t)r.t, r.b);
         break;
+    case R_MISSION_REQUEST:
+        mavlink_msg_mission_request_int_send(MAVLINK_COMM_0, system_of(r.a), component_of(r.a), (uint16_t)r.t, r.b);
+        break;
+    case R_MISSION_ITEM: {
+        const MissionItem &it = mission_item((uint16_t)r.t);
+        mavlink_msg_mission_item_int_send(MAVLINK_COMM_0, system_of(r.a), component_of(r.a), (uint16_t)r.t, it.frame,
+                                          it.command, it.current, it.autocontinue, it.param[0], it.param[1],
+                                          it.param[2], it.param[3], it.x, it.y, it.z, MAV_MISSION_TYPE_MISSION);
+        break;
+    }
+    case R_MSG_INTERVAL: mavlink_msg_message_interval_send(MAVLINK_COMM_0, r.a, (int32_t)r.t); break;
+    case R_FTP_NAK: {
+        // MAVLink FTP's NAK (opcode 129, size 1, error UnknownCommand): the board has no file system.
+        uint8_t p[MAVLINK_MSG_FILE_TRANSFER_PROTOCOL_FIELD_PAYLOAD_LEN] = {0};
+        p[0] = (uint8_t)r.t;
+        p[1] = (uint8_t)(r.t >> 8);
+        p[2] = (uint8_t)(r.t >> 16);
+        p[3] = FTP_NAK;
+        p[4] = 1;
+        p[5] = r.b;
+        p[12] = FTP_ERR_UNKNOWN_COMMAND;
+        mavlink_msg_file_transfer_protocol_send(MAVLINK_COMM_0, 0, system_of(r.a), component_of(r.a), p);
+        break;
+    }
     }
 }
 

@@ -3,3 +3,5 @@
 #pragma once
 #include <stdint.h>
 void text_format(char *buf, uint8_t n, const char *fmt_P, ...);
+// Python's str() of a float, as firmware_sim prints it in its refusals: 7.0, 7.5, nan, 1e+20.
+void float_words(float v, char *out, uint8_t n);

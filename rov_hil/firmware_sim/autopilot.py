@@ -1,5 +1,6 @@
-"""The onboard autopilot on the emulated board: controllers for every mode but MANUAL,
-the mission protocol, and the guidance telemetry (MISSION_CURRENT, NAV_CONTROLLER_OUTPUT).
+"""The onboard autopilot on the emulated board: controllers for every mode but MANUAL, and
+the guidance telemetry (MISSION_CURRENT, NAV_CONTROLLER_OUTPUT). The mission it flies comes
+from the mission microservice (rov_hil.firmware_sim.missions).
 
 It sees the vehicle only through the messages the board itself reports (attitude,
 pressure depth, external position), as an autopilot on the real Arduino would.
@@ -10,31 +11,17 @@ from __future__ import annotations
 import math
 
 from rov_hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
-from rov_hil.control.mission import Mission
 from rov_hil.control.navigation import Navigator
-from rov_hil.link.mission_protocol import mission_from_items
 from rov_hil.telemetry import (
-    MAV_MISSION_ACCEPTED,
-    MAV_MISSION_DENIED,
-    MAV_MISSION_INVALID,
-    MAV_SEVERITY_INFO,
-    MAV_SEVERITY_WARNING,
     MODES,
     Attitude,
-    Frame,
     ManualControl,
-    MissionAck,
-    MissionCount,
     MissionCurrent,
-    MissionItemInt,
-    MissionRequestInt,
     NavControllerOutput,
     Record,
     SetPositionTargetLocalNed,
-    StatusText,
 )
 
-MAX_MISSION_ITEMS = 200
 CONTROL_PERIOD_S = 0.02  # the autopilot's control rate: 50 Hz, once per ATTITUDE sample
 STALE_CONTROL_S = 2.5 * CONTROL_PERIOD_S  # without samples the laws still run this often
 GUIDANCE_PERIOD_S = 0.5  # MISSION_CURRENT / NAV_CONTROLLER_OUTPUT at 2 Hz in AUTO and GUIDED
@@ -51,38 +38,6 @@ def pilot_input(pilot: ManualControl) -> PilotInput:
     return PilotInput(clamp(pilot.x / 1000.0), clamp(pilot.r / 1000.0), clamp((pilot.z - 500) / 500.0))
 
 
-class MissionReceiver:
-    """The vehicle side of MAVLink's mission upload: COUNT, then REQUEST_INT per item, ACK."""
-
-    def __init__(self) -> None:
-        self.expected = 0
-        self.items: list[MissionItemInt] = []
-        self.active = False
-
-    def start(self, count: int) -> list[Record]:
-        if not 2 <= count <= MAX_MISSION_ITEMS:
-            self.active = False
-            return [MissionAck(MAV_MISSION_DENIED)]
-        self.expected, self.items, self.active = count, [], True
-        return [MissionRequestInt(0)]
-
-    def item(self, item: MissionItemInt) -> tuple[list[Record], Mission | None, str | None]:
-        """Reply to one item; when the last arrives, the Mission (or an error text)."""
-        if not self.active:
-            return [], None, None
-        if item.seq != len(self.items):
-            return [MissionRequestInt(len(self.items))], None, None  # resend what we still need
-        self.items.append(item)
-        if len(self.items) < self.expected:
-            return [MissionRequestInt(len(self.items))], None, None
-        self.active = False
-        try:
-            mission = mission_from_items(self.items)
-        except ValueError as exc:
-            return [MissionAck(MAV_MISSION_INVALID)], None, str(exc)
-        return [MissionAck(MAV_MISSION_ACCEPTED)], mission, None
-
-
 class OnboardAutopilot:
     """Attached to a Board: registers the mode controllers and answers the mission protocol."""
 
@@ -91,7 +46,6 @@ class OnboardAutopilot:
         # Sized from the vehicle file's switching budget, as `hil sim --manoeuvre` flies it.
         self.autopilot = Autopilot(AutopilotParams.for_budget(board.vehicle.relay_budget))
         self.nav = Navigator()
-        self.missions = MissionReceiver()
         self._target_seen: SetPositionTargetLocalNed | None = None
         self._next_guidance_s = 0.0
         self._last_control: tuple[str, float, tuple[float, float, float]] | None = None
@@ -133,27 +87,6 @@ class OnboardAutopilot:
         self.nav.observe(records, t_s)
         if any(isinstance(r, Attitude) for r in records):
             self._samples_seen += 1
-
-    def handle(self, frame: Frame, t_s: float) -> list[Record] | None:
-        """Replies to a mission-protocol frame, or None when the frame is not ours."""
-        rec = frame.record
-        if isinstance(rec, MissionCount):
-            return self.missions.start(rec.count)
-        if isinstance(rec, MissionItemInt):
-            replies, mission, error = self.missions.item(rec)
-            if mission is not None:
-                self.autopilot.set_mission(mission)
-                words = f"Mission: {len(mission.waypoints)} waypoints, {mission.length_m:.0f} m"
-                replies.append(self.board_text(MAV_SEVERITY_INFO, words))
-            elif error is not None:
-                # The reason first, so the ground station has it when the NACK arrives.
-                replies.insert(0, self.board_text(MAV_SEVERITY_WARNING, f"Mission refused: {error}"))
-            return replies
-        return None
-
-    @staticmethod
-    def board_text(severity: int, text: str) -> StatusText:
-        return StatusText(severity, text[:50])
 
     def guidance_telemetry(self, t_s: float, mode: int) -> list[Record]:
         """MISSION_CURRENT and NAV_CONTROLLER_OUTPUT while a guided mode runs (2 Hz)."""

@@ -8,8 +8,8 @@ due telemetry (telemetry()), and the parameter stream (next_param()).
 
 Per-mode control: `controllers` maps an ArduSub custom mode to a function
 (board, t_s) -> (port, starboard, vertical) demands in [-1, 1]. MANUAL maps the pilot's
-MANUAL_CONTROL; every other mode of ROV-LINK.md is accepted and holds neutral until a
-controller is registered for it (register_controller).
+MANUAL_CONTROL; the onboard autopilot (rov_hil.firmware_sim.autopilot) registers the others.
+What the board does with each message is rov_hil.firmware_sim.protocol's (BoardProtocol).
 
 Two plants: the normal board runs the 6-DOF model (rov_hil.model.Simulator) and emulates its
 sensors with rov_hil.sim.sensors (the same code as `hil sim`). With hil_sensors=True the
@@ -31,11 +31,12 @@ from rov_hil.firmware_sim.autopilot import OnboardAutopilot
 from rov_hil.firmware_sim.board_params import NOISE_FIELDS, param_specs
 from rov_hil.firmware_sim.failsafe import Failsafes
 from rov_hil.firmware_sim.gcs import ConnectionAnswers, sensor_bits
+from rov_hil.firmware_sim.missions import MAX_MISSION_ITEMS, MissionService
 from rov_hil.firmware_sim.params import ParamTable
-from rov_hil.firmware_sim.pilot import NEUTRAL_PILOT, Controller, clamp, manual_controller, neutral_controller
+from rov_hil.firmware_sim.pilot import NEUTRAL_PILOT, Controller, manual_controller, neutral_controller
+from rov_hil.firmware_sim.protocol import BoardProtocol
 from rov_hil.firmware_sim.relay_ops import RelayOpsStore
 from rov_hil.link.mavlink_io import Codec, FrameParser
-from rov_hil.link.mission_protocol import mission_to_items
 from rov_hil.model import RelayBank, Simulator, Vehicle, initial_state, plant_params, thrust_law
 from rov_hil.model.simulator import vertical_relays
 from rov_hil.sim.sensors import (
@@ -44,47 +45,28 @@ from rov_hil.sim.sensors import (
     SensorSuite,
     TelemetryPlan,
     VehicleStatus,
+    altitude,
     heartbeat,
     servo_output,
     vehicle_records,
 )
 from rov_hil.telemetry import (
-    GCS_COMPONENT,
-    GCS_SYSTEM,
-    MAV_CMD_COMPONENT_ARM_DISARM,
-    MAV_CMD_DO_SET_MODE,
-    MAV_PARAM_TYPE_REAL32,
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
-    MAV_RESULT_UNSUPPORTED,
     MAV_SEVERITY_CRITICAL,
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_NOTICE,
-    MAV_SEVERITY_WARNING,
     MAV_STATE_ACTIVE,
     MAV_STATE_CRITICAL,
     MAV_STATE_STANDBY,
-    MAV_TYPE_GCS,
     MODE_NAMES,
     MODES,
     VEHICLE_COMPONENT,
     VEHICLE_SYSTEM,
     Attitude,
-    CommandAck,
-    CommandLong,
-    Frame,
     Heartbeat,
     HilSensor,
     HomePosition,
-    ManualControl,
-    MissionItemInt,
-    MissionRequestInt,
-    MissionRequestList,
-    OtherMessage,
-    ParamRequestList,
-    ParamRequestRead,
-    ParamSet,
-    ParamValue,
     Record,
     ScaledImu,
     ScaledPressure2,
@@ -103,7 +85,7 @@ URGENT_TELEMETRY = ("HEARTBEAT", "SYS_STATUS")
 # With signing, these are still accepted unsigned (ROV-LINK.md: HEARTBEAT and data requests).
 UNSIGNED_OK = frozenset({"HEARTBEAT", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "REQUEST_DATA_STREAM"})
 
-class Board:
+class Board(BoardProtocol):
     dt_s = 0.005  # 200 Hz control and plant step
 
     def __init__(self, vehicle: Vehicle, *, seed: int | None = 0, hil_sensors: bool = False, speed: float = 1.0,
@@ -155,9 +137,11 @@ class Board:
         self._last_reset_text_s = -math.inf
         # Every mode but MANUAL flies through the onboard autopilot (rov_hil.control).
         self.autopilot = OnboardAutopilot(self)
-        # What a connecting ground station asks (AUTOPILOT_VERSION, HOME_POSITION, the mission list).
+        # What a connecting ground station asks (AUTOPILOT_VERSION, HOME_POSITION, message rates).
         self.gcs = ConnectionAnswers(self)
         self.home_position = HomePosition(0.0, 0.0, START_DEPTH_M if not hil_sensors else 0.0)
+        self.missions = MissionService(MAX_MISSION_ITEMS, self.autopilot.autopilot.set_mission, lambda: self.speed)
+        self.lights = False  # DO_SET_RELAY 0 (the emulated plant has no lights to switch)
 
     # --- clock --------------------------------------------------------------------------
 
@@ -180,84 +164,6 @@ class Board:
             except Exception:
                 self.handler_errors += 1
 
-    def handle(self, frame: Frame, t_s: float) -> None:
-        rec = frame.record
-        if frame.src_system == VEHICLE_SYSTEM and frame.src_component == VEHICLE_COMPONENT:
-            return  # our own echo
-        replies = self.autopilot.handle(frame, t_s)
-        if replies is not None:
-            self.urgent.extend(replies)
-            return
-        if isinstance(rec, MissionRequestList):
-            if self._for_us(rec.target_system, rec.target_component):
-                self.urgent.extend(self.gcs.mission_request_list(rec))
-            return
-        if isinstance(rec, MissionRequestInt):
-            if self._for_us(rec.target_system, rec.target_component):
-                self.urgent.extend(self.gcs.mission_request(rec))
-            return
-        if isinstance(rec, Heartbeat):
-            if rec.type == MAV_TYPE_GCS:
-                self._events(self.failsafes.gcs_heartbeat(t_s))
-        elif isinstance(rec, ManualControl):
-            if rec.target in (0, VEHICLE_SYSTEM):
-                self.pilot = ManualControl(int(clamp(rec.x, -1000, 1000)), int(clamp(rec.y, -1000, 1000)),
-                                           int(clamp(rec.z, 0, 1000)), int(clamp(rec.r, -1000, 1000)),
-                                           rec.buttons, rec.target)
-                self._events(self.failsafes.pilot_input(t_s))
-        elif isinstance(rec, CommandLong):
-            if self._for_us(rec.target_system, rec.target_component):
-                self._command(rec, t_s)
-        elif isinstance(rec, ParamSet):
-            if self._for_us(rec.target_system, rec.target_component):
-                self._param_set(rec)
-        elif isinstance(rec, ParamRequestList):
-            if self._for_us(rec.target_system, rec.target_component):
-                self._param_stream = deque(range(len(self.params)))
-        elif isinstance(rec, ParamRequestRead):
-            if self._for_us(rec.target_system, rec.target_component):
-                self._param_read(rec)
-        elif isinstance(rec, HilSensor):
-            if self.hil_sensors:
-                self._hil_sensor(rec, t_s)
-        elif isinstance(rec, SetPositionTargetLocalNed):
-            if self._for_us(rec.target_system, rec.target_component):
-                self.position_target = rec
-        elif isinstance(rec, OtherMessage) and rec.name == "SET_MODE":
-            if rec.fields.get("target_system") in (0, VEHICLE_SYSTEM):
-                self._set_mode(rec.fields.get("custom_mode"), t_s)
-
-    @staticmethod
-    def _for_us(system: int, component: int) -> bool:
-        return system in (0, VEHICLE_SYSTEM) and component in (0, VEHICLE_COMPONENT)
-
-    # --- commands -----------------------------------------------------------------------
-
-    def _command(self, cmd: CommandLong, t_s: float) -> None:
-        if cmd.command == MAV_CMD_COMPONENT_ARM_DISARM:
-            p1 = cmd.params[0]
-            if p1 == 1.0:
-                result = self.arm(t_s)
-            elif p1 == 0.0:
-                self.disarm("Disarmed by GCS")
-                result = MAV_RESULT_ACCEPTED
-            else:
-                self._text(MAV_SEVERITY_WARNING, f"Arm/disarm refused: param1 {p1:g} not 1 or 0")
-                result = MAV_RESULT_DENIED
-        elif cmd.command == MAV_CMD_DO_SET_MODE:
-            result = self._set_mode(cmd.params[1], t_s)
-        elif (answer := self.gcs.command(cmd)) is not None:
-            result, replies = answer
-            self.urgent.append(CommandAck(cmd.command, result))
-            self.urgent.extend(replies)  # the requested message follows its ACK
-            return
-        else:
-            result = MAV_RESULT_UNSUPPORTED
-            if cmd.command not in self._unsupported_seen:
-                self._unsupported_seen.add(cmd.command)
-                self._text(MAV_SEVERITY_NOTICE, f"Command {cmd.command} not supported")
-        self.urgent.append(CommandAck(cmd.command, result))
-
     def arm(self, t_s: float) -> int:
         if self.hil_sensors and (self.hil_sample_t_s is None or t_s - self.hil_sample_t_s > HIL_SENSOR_STALE_S):
             self._text(MAV_SEVERITY_CRITICAL, "Arm refused: no HIL_SENSOR (HIL bridge running?)")
@@ -274,62 +180,14 @@ class Board:
             self.armed = False
             if text:
                 self._text(MAV_SEVERITY_INFO, text)
+        self.lights = False
         self._relays_off()
-
-    def _set_mode(self, custom, t_s: float) -> int:
-        try:
-            mode = int(custom) if custom is not None and float(custom) == int(custom) else None
-        except (TypeError, ValueError, OverflowError):
-            mode = None
-        if mode not in MODE_NAMES:
-            self._text(MAV_SEVERITY_WARNING, f"Mode change refused: unknown mode {custom}"[:50])
-            return MAV_RESULT_DENIED
-        if mode != self.custom_mode:
-            self.custom_mode = mode
-            note = "" if mode in self.controllers else " (no controller yet: neutral)"
-            self._text(MAV_SEVERITY_INFO, f"Mode {MODE_NAMES[mode]}{note}")
-        return MAV_RESULT_ACCEPTED
 
     def register_controller(self, mode: int, controller: Controller) -> None:
         """Give a mode its controller: (board, t_s) -> (port, starboard, vertical) demands."""
         self.controllers[mode] = controller
 
     # --- parameters ---------------------------------------------------------------------
-
-    def _param_value(self, name: str) -> ParamValue:
-        return ParamValue(name, self.params[name], MAV_PARAM_TYPE_REAL32, len(self.params), self.params.index(name))
-
-    def _param_read(self, req: ParamRequestRead) -> None:
-        name = req.param_id
-        if req.param_index >= 0:
-            if req.param_index < len(self.params):
-                name = self.params.names[req.param_index]
-            else:
-                self._text(MAV_SEVERITY_WARNING, f"no parameter with index {req.param_index}")
-                return
-        if name in self.params:
-            self.urgent.append(self._param_value(name))
-        else:
-            self._text(MAV_SEVERITY_WARNING, f"unknown parameter {name}")
-
-    def _param_set(self, req: ParamSet) -> None:
-        name = req.param_id
-        reason = self.params.set(name, req.value)
-        if name not in self.params:
-            self._text(MAV_SEVERITY_WARNING, reason or f"unknown parameter {name}")
-            return
-        if reason is not None:
-            self._text(MAV_SEVERITY_WARNING, reason)
-        self.urgent.append(self._param_value(name))  # the new value, or the old one when refused
-
-    @property
-    def param_stream_pending(self) -> bool:
-        return bool(self._param_stream)
-
-    def next_param(self) -> ParamValue | None:
-        if not self._param_stream:
-            return None
-        return self._param_value(self.params.names[self._param_stream.popleft()])
 
     def _cross_check(self, table: ParamTable, name: str, value: float) -> str | None:
         if name == "RELAY_OFF_THR" and value > table["RELAY_ON_THR"]:
@@ -387,6 +245,9 @@ class Board:
             return
         dt = (t_s - self.hil_sample_t_s) if self.hil_sample_t_s is not None else 0.0
         self.ahrs.update(max(0.0, min(dt, 0.1)), rec.acc_m_s2, rec.gyro_rad_s, rec.mag_gauss)
+        if self.hil_sample is None:  # home: where the first sample says the vehicle is, as the board does
+            self.home_position = replace(self.home_position, z_m=depth_from_pressure_m(rec.abs_pressure_hPa),
+                                         time_usec=int(round(t_s * 1e6)))
         self.hil_sample = rec
         self.hil_sample_t_s = t_s
         self.hil_samples += 1
@@ -398,6 +259,7 @@ class Board:
         plant advances to t_s + dt_s."""
         t = self.t_s
         p = self.params
+        self.urgent.extend(self.missions.tick(t))
         self._events(self.failsafes.check(
             t, armed=self.armed, manual=self.custom_mode == MODES["MANUAL"],
             gcs_enabled=p["FS_GCS_ENABLE"] >= 0.5, gcs_timeout_s=p["FS_GCS_TIMEOUT"],
@@ -475,7 +337,8 @@ class Board:
         return VehicleStatus(self.armed, self.custom_mode, sysstat, supply,
                              current_A=sum(abs(lv) for lv in self.relays.levels) * AMPS_PER_THRUSTER,
                              errors_comm=min(65535, st.crc_errors + st.unknown_ids + st.signature_rejects),
-                             drop_rate_comm=min(10000, self.drop_rate_comm), sensors=sensors)
+                             drop_rate_comm=min(10000, self.drop_rate_comm), sensors=sensors,
+                             home_depth_m=self.home_position.z_m)
 
     def _hil_fresh(self) -> bool:
         return self.hil_sample_t_s is not None and self.t_s - self.hil_sample_t_s <= HIL_SENSOR_STALE_S
@@ -485,14 +348,6 @@ class Board:
     def home(self) -> HomePosition:
         """Where the vehicle started, in the local NED frame of its position messages."""
         return self.home_position
-
-    def mission_items(self) -> list[MissionItemInt]:
-        """The stored mission in its upload form, addressed to the ground station."""
-        mission = self.autopilot.autopilot.mission
-        if mission is None:
-            return []
-        return [replace(it, target_system=GCS_SYSTEM, target_component=GCS_COMPONENT)
-                for it in mission_to_items(mission)]
 
     def plan_record(self, name: str) -> Record | None:
         """One message of the telemetry plan, as it would be sent now (REQUEST_MESSAGE)."""
@@ -546,6 +401,9 @@ class Board:
             elif name == "VFR_HUD":
                 heading = round(math.degrees(self.ahrs.yaw)) % 360
                 out.append(VfrHud(heading, -depth_from_pressure_m(sample.abs_pressure_hPa)))
+            elif name == "ALTITUDE":
+                depth = depth_from_pressure_m(sample.abs_pressure_hPa)
+                out.append(altitude(int(round(self.t_s * 1e6)), depth, status.home_depth_m))
         return out
 
 

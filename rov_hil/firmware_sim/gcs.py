@@ -1,16 +1,19 @@
-"""What a ground station asks the firmware when it connects, answered.
+"""What a ground station asks the firmware when it connects, answered, and its message rates.
 
 QGroundControl's initial connection asks, in order: MAV_CMD_REQUEST_MESSAGE (512) for
 AUTOPILOT_VERSION (148) and PROTOCOL_VERSION (300), component metadata and the standard
 modes (all three answered UNSUPPORTED: the message definitions of the pymavlink this project
 frames with have no PROTOCOL_VERSION, and the firmware has neither metadata nor standard
 modes; an UNSUPPORTED ack lets the ground station move on at once, where silence would make
-it wait for its timeout), the parameters
-(PARAM_REQUEST_LIST, answered by the board), then the mission (MISSION_REQUEST_LIST, type
-0) and, where AUTOPILOT_VERSION claims them, the fence and rally lists. Alongside, it and
-MAVProxy ask for HOME_POSITION: REQUEST_MESSAGE 242, or MAV_CMD_GET_HOME_POSITION (410),
-which MAVProxy repeats every 2 s until a HOME_POSITION arrives. Every such command gets a
-COMMAND_ACK, and an accepted request is followed by its message.
+it wait for its timeout), the parameters (PARAM_REQUEST_LIST, answered by the board), then
+the mission (MISSION_REQUEST_LIST, type 0) and, where AUTOPILOT_VERSION claims them, the
+fence and rally lists. Alongside, it and MAVProxy ask for HOME_POSITION: REQUEST_MESSAGE
+242, or MAV_CMD_GET_HOME_POSITION (410), which MAVProxy repeats every 2 s until a
+HOME_POSITION arrives. Every such command gets a COMMAND_ACK, and an accepted request is
+followed by its message. MAVSDK sets message rates with MAV_CMD_SET_MESSAGE_INTERVAL (511);
+MAV_CMD_GET_MESSAGE_INTERVAL (510) answers with MESSAGE_INTERVAL. For an ArduPilot vehicle
+MAVProxy and QGroundControl first try to download the parameters by MAVLink FTP: each FTP
+request is refused at once (ftp_refusal).
 
 The SYS_STATUS sensor bits say what the board really has (sensor_bits): MAVProxy reads an
 unhealthy MAV_SYS_STATUS_GEOFENCE bit as "fence breach", so the fence bit is reported
@@ -19,40 +22,51 @@ healthy (there is no fence, so nothing is breached), never present.
 
 from __future__ import annotations
 
+import math
+
+from rov_hil.sim.sensors import TELEMETRY_RATES_HZ
 from rov_hil.telemetry import (
-    GCS_COMPONENT,
-    GCS_SYSTEM,
     MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
     MAV_RESULT_UNSUPPORTED,
+    MAV_SEVERITY_NOTICE,
+    MAV_SEVERITY_WARNING,
     MODES,
     AutopilotVersion,
     CommandLong,
-    MissionCount,
-    MissionItemInt,
-    MissionRequestInt,
-    MissionRequestList,
+    MessageInterval,
     Record,
+    StatusText,
 )
 
 MAV_CMD_GET_HOME_POSITION = 410
+MAV_CMD_GET_MESSAGE_INTERVAL = 510
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_CMD_REQUEST_PROTOCOL_VERSION = 519
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 MAV_CMD_REQUEST_MESSAGE = 512
 
 MSG_AUTOPILOT_VERSION = 148
 MSG_HOME_POSITION = 242
-# Messages of the telemetry plan, sent once more on request (REQUEST_MESSAGE).
+# Messages of the telemetry plan, sent once more on request (REQUEST_MESSAGE) and at the
+# rate SET_MESSAGE_INTERVAL asks.
 PLAN_MESSAGE_IDS = {0: "HEARTBEAT", 1: "SYS_STATUS", 26: "SCALED_IMU", 30: "ATTITUDE", 32: "LOCAL_POSITION_NED",
-                    36: "SERVO_OUTPUT_RAW", 74: "VFR_HUD", 137: "SCALED_PRESSURE2"}
+                    36: "SERVO_OUTPUT_RAW", 74: "VFR_HUD", 137: "SCALED_PRESSURE2", 141: "ALTITUDE"}
+MAX_RATE_HZ = 50.0  # the sensors' sample rate: faster would only repeat samples
+MAX_INTERVAL_US = 65_535_000  # the board keeps a period in 16-bit milliseconds
+FIXED_RATE = ("HEARTBEAT",)  # the failsafes and every ground station's link supervision count on it
 
 # MAV_PROTOCOL_CAPABILITY bits this firmware really has.
-CAP_PARAM_FLOAT = 2  # parameters are REAL32 values
+CAP_PARAM_FLOAT = 2  # parameter values travel as floats (the deprecated name of C_CAST)
 CAP_MISSION_INT = 4  # missions as MISSION_ITEM_INT, up and down
+CAP_COMMAND_INT = 8  # COMMAND_INT is handled as COMMAND_LONG is
 CAP_SET_POSITION_TARGET_LOCAL_NED = 128  # GUIDED takes local NED targets
 CAP_MAVLINK2 = 8192
-CAPABILITIES = CAP_PARAM_FLOAT | CAP_MISSION_INT | CAP_SET_POSITION_TARGET_LOCAL_NED | CAP_MAVLINK2
-# The HIL board has no position source: no missions, no local targets (ROV-LINK.md).
-HIL_CAPABILITIES = CAP_PARAM_FLOAT | CAP_MAVLINK2
+CAP_PARAM_ENCODE_C_CAST = 131072  # integer parameters: their value cast to the float (as ArduPilot)
+CAPABILITIES = (CAP_PARAM_FLOAT | CAP_MISSION_INT | CAP_COMMAND_INT | CAP_MAVLINK2 | CAP_PARAM_ENCODE_C_CAST
+                | CAP_SET_POSITION_TARGET_LOCAL_NED)
+# The HIL board has no position source: it stores missions but takes no local targets.
+HIL_CAPABILITIES = CAPABILITIES & ~CAP_SET_POSITION_TARGET_LOCAL_NED
 
 FIRMWARE_VERSION = (1, 0, 0)
 FIRMWARE_VERSION_TYPE_OFFICIAL = 255
@@ -110,16 +124,38 @@ def version_word(major: int, minor: int, patch: int, kind: int = FIRMWARE_VERSIO
     return (major << 24) | (minor << 16) | (patch << 8) | kind
 
 
-class ConnectionAnswers:
-    """The requests of a connecting ground station, for one Board.
+FTP_NAK = 129  # MAVLink FTP's negative reply
+FTP_ERR_UNKNOWN_COMMAND = 7
 
-    board needs: hil_sensors, home() -> HomePosition, mission_items() -> list[MissionItemInt],
+
+def ftp_refusal(request: bytes) -> bytes | None:
+    """The NAK of a MAVLink FTP request (this vehicle has no file system: every command is
+    unknown to it), so a ground station that tries FTP first (MAVProxy's and QGroundControl's
+    parameter download for ArduPilot) falls back at once instead of waiting out its timeout.
+    None for a reply (an ACK or NAK is not answered)."""
+    if len(request) < 12 or request[3] >= 128:
+        return None
+    seq = (int.from_bytes(request[0:2], "little") + 1) & 0xFFFF
+    header = seq.to_bytes(2, "little") + bytes([request[2], FTP_NAK, 1, request[3], 0, 0]) + bytes(4)
+    return (header + bytes([FTP_ERR_UNKNOWN_COMMAND])).ljust(251, b"\0")
+
+
+def message_id(param: float) -> int | None:
+    """A command's message-id parameter as a whole number, or None."""
+    if not (math.isfinite(param) and 0 <= param < 1_000_000 and param == int(param)):
+        return None
+    return int(param)
+
+
+class ConnectionAnswers:
+    """The requests of a connecting ground station, and the message rates, for one Board.
+
+    board needs: hil_sensors, plan (TelemetryPlan), home() -> HomePosition,
     plan_record(name) -> Record | None (one message of the telemetry plan, now).
     """
 
     def __init__(self, board) -> None:
         self.board = board
-        self._download: list[MissionItemInt] = []
 
     @property
     def capabilities(self) -> int:
@@ -134,36 +170,60 @@ class ConnectionAnswers:
             return self._request_message(cmd.params[0])
         if cmd.command == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return MAV_RESULT_ACCEPTED, [self.autopilot_version()]
-        if cmd.command == MAV_CMD_REQUEST_PROTOCOL_VERSION:
-            return MAV_RESULT_UNSUPPORTED, []  # no PROTOCOL_VERSION in the message definitions
         if cmd.command == MAV_CMD_GET_HOME_POSITION:
             return MAV_RESULT_ACCEPTED, [self.board.home()]
+        if cmd.command == MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(cmd.params[0], cmd.params[1])
+        if cmd.command == MAV_CMD_GET_MESSAGE_INTERVAL:
+            msg_id = message_id(cmd.params[0])
+            if msg_id is None:
+                return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"Message {cmd.params[0]} not a message id")]
+            return MAV_RESULT_ACCEPTED, [MessageInterval(msg_id, self.interval_us(msg_id))]
         return None
 
+    def interval_us(self, msg_id: int) -> int:
+        """MESSAGE_INTERVAL's interval: > 0 sent that often, -1 stopped, 0 never sent."""
+        name = PLAN_MESSAGE_IDS.get(msg_id)
+        rates = self.board.plan.rates_hz
+        if name not in rates:
+            return 0
+        return round(1e6 / rates[name]) if rates[name] > 0 else -1
+
+    def _set_interval(self, id_param: float, interval_param: float) -> tuple[int, list[Record]]:
+        msg_id = message_id(id_param)
+        name = PLAN_MESSAGE_IDS.get(msg_id) if msg_id is not None else None
+        rates = self.board.plan.rates_hz
+        if name not in rates:
+            words = f"{msg_id}" if msg_id is not None else str(id_param)  # as the board prints it
+            return MAV_RESULT_UNSUPPORTED, [_text(MAV_SEVERITY_NOTICE, f"Message {words} not available")]
+        if name in FIXED_RATE:
+            return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"{name} stays at 1 Hz")]
+        if interval_param == -1:
+            rate = 0.0
+        elif interval_param == 0:
+            rate = TELEMETRY_RATES_HZ[name]
+        elif math.isfinite(interval_param) and 0 < interval_param <= MAX_INTERVAL_US:
+            if interval_param < 1e6 / MAX_RATE_HZ:
+                return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"{name} at most {MAX_RATE_HZ:g} Hz")]
+            rate = 1000.0 / round(interval_param / 1000.0)  # whole milliseconds, as the board keeps them
+        else:
+            return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"Interval {interval_param:g} us not valid")]
+        self.board.plan.set_rate(name, rate)
+        return MAV_RESULT_ACCEPTED, []
+
     def _request_message(self, param1: float) -> tuple[int, list[Record]]:
-        try:
-            msg_id = int(param1)
-        except (TypeError, ValueError, OverflowError):
-            return MAV_RESULT_UNSUPPORTED, []
+        msg_id = message_id(param1)
         if msg_id == MSG_AUTOPILOT_VERSION:
             return MAV_RESULT_ACCEPTED, [self.autopilot_version()]
         if msg_id == MSG_HOME_POSITION:
             return MAV_RESULT_ACCEPTED, [self.board.home()]
-        name = PLAN_MESSAGE_IDS.get(msg_id)
-        record = self.board.plan_record(name) if name else None
+        name = PLAN_MESSAGE_IDS.get(msg_id) if msg_id is not None else None
+        record = self.board.plan_record(name) if name in self.board.plan.rates_hz else None
         if record is None:
-            return MAV_RESULT_UNSUPPORTED, []
+            words = f"{msg_id}" if msg_id is not None else str(param1)  # as the board prints it
+            return MAV_RESULT_UNSUPPORTED, [_text(MAV_SEVERITY_NOTICE, f"Message {words} not available")]
         return MAV_RESULT_ACCEPTED, [record]
 
-    def mission_request_list(self, req: MissionRequestList) -> list[Record]:
-        """MISSION_COUNT of the stored mission (type 0); fence and rally lists are empty."""
-        if req.mission_type != 0:
-            return [MissionCount(0, GCS_SYSTEM, GCS_COMPONENT, req.mission_type)]
-        self._download = self.board.mission_items()
-        return [MissionCount(len(self._download), GCS_SYSTEM, GCS_COMPONENT)]
 
-    def mission_request(self, req: MissionRequestInt) -> list[Record]:
-        """One item of the mission being downloaded."""
-        if req.mission_type != 0 or not 0 <= req.seq < len(self._download):
-            return []
-        return [self._download[req.seq]]
+def _text(severity: int, text: str) -> StatusText:
+    return StatusText(severity, text[:50])

@@ -14,10 +14,11 @@ from rov_hil.core.attitude import ned_to_body
 from rov_hil.model.simulator import SimSnapshot
 from rov_hil.model.vehicle import Vehicle
 from rov_hil.telemetry import (
-    MAV_AUTOPILOT_GENERIC,
+    MAV_AUTOPILOT_ARDUPILOTMEGA,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_TYPE_SUBMARINE,
+    Altitude,
     Attitude,
     Heartbeat,
     LocalPositionNed,
@@ -27,6 +28,7 @@ from rov_hil.telemetry import (
     ServoOutputRaw,
     SysStatus,
     VfrHud,
+    depth_from_pressure_m,
     level_to_servo_us,
     pressure_from_depth_hPa,
 )
@@ -45,6 +47,7 @@ TELEMETRY_RATES_HZ: dict[str, float] = {
     "SERVO_OUTPUT_RAW": 50.0,
     "SYS_STATUS": 1.0,
     "VFR_HUD": 5.0,
+    "ALTITUDE": 10.0,
 }
 
 
@@ -78,6 +81,7 @@ class VehicleStatus:
     errors_comm: int = 0
     drop_rate_comm: int = 0
     sensors: tuple[int, int, int] = (0, 0, 0)  # SYS_STATUS present, enabled, health bits
+    home_depth_m: float = 0.0  # HOME_POSITION's depth: ALTITUDE's relative altitude is to it
 
 
 class SensorSuite:
@@ -92,6 +96,7 @@ class SensorSuite:
             fx.get("gyro_bias", "q_rad_s"),
             fx.get("gyro_bias", "r_rad_s"),
         )
+        self.last_depth_m: float | None = None  # of the last pressure sample
 
     def _n(self, sigma: float) -> float:
         return self._rng.gauss(0.0, sigma) if sigma > 0 else 0.0
@@ -131,7 +136,14 @@ class SensorSuite:
     def scaled_pressure2(self, snap: SimSnapshot, time_boot_ms: int) -> ScaledPressure2:
         depth = snap.position_ned_m[2]
         press = pressure_from_depth_hPa(depth) + self._n(self.noise.pressure_hPa)
+        self.last_depth_m = depth_from_pressure_m(press)
         return ScaledPressure2(time_boot_ms, press, 0.0, 2000)
+
+    def depth_m(self, snap: SimSnapshot) -> float:
+        """The depth of the last pressure sample, as the board computes it (the truth before
+        the first sample): no noise drawn of its own, so adding a message that reports depth
+        leaves every other sample of a seeded flight as it was."""
+        return self.last_depth_m if self.last_depth_m is not None else snap.position_ned_m[2]
 
     def local_position(self, snap: SimSnapshot, time_boot_ms: int) -> LocalPositionNed:
         sp, sv = self.noise.position_m, self.noise.velocity_m_s
@@ -150,7 +162,13 @@ def _clamp16(v: int) -> int:
 def heartbeat(status: VehicleStatus) -> Heartbeat:
     """The vehicle's HEARTBEAT for its current state."""
     base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if status.armed else 0)
-    return Heartbeat(MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_GENERIC, base, status.custom_mode, status.system_status)
+    return Heartbeat(MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_ARDUPILOTMEGA, base, status.custom_mode, status.system_status)
+
+
+def altitude(time_usec: int, depth_m: float, home_depth_m: float) -> Altitude:
+    """ALTITUDE for a submarine: every altitude is minus a depth (the surface is the local
+    origin and the sea level); relative is to home."""
+    return Altitude(time_usec, -depth_m, -depth_m, -depth_m, home_depth_m - depth_m)
 
 
 def servo_output(levels, time_usec: int) -> ServoOutputRaw:
@@ -166,6 +184,13 @@ class TelemetryPlan:
         if not has_position:
             self.rates_hz.pop("LOCAL_POSITION_NED", None)
         self._next_s = dict.fromkeys(self.rates_hz, 0.0)
+
+    def set_rate(self, name: str, rate_hz: float) -> None:
+        """A message of the plan at another rate (0: not sent); its next slot is the next due()."""
+        if name not in self.rates_hz:
+            raise KeyError(name)
+        self.rates_hz[name] = rate_hz
+        self._next_s[name] = 0.0
 
     def due(self, t_s: float) -> list[str]:
         """Names of the messages due at t_s (each advances to its next slot)."""
@@ -214,6 +239,8 @@ def vehicle_records(names: list[str], snap: SimSnapshot, status: VehicleStatus, 
                     *status.sensors,
                 )
             )
+        elif name == "ALTITUDE":
+            out.append(altitude(t_us, sensors.depth_m(snap), status.home_depth_m))
         elif name == "VFR_HUD":
             heading = round(math.degrees(snap.euler_rad[2])) % 360
             speed = math.hypot(snap.velocity_ned_m_s[0], snap.velocity_ned_m_s[1])
