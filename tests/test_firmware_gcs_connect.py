@@ -6,7 +6,9 @@ component metadata and standard modes (answered, UNSUPPORTED is an answer), ever
 parameter, the mission list and each of its items, the fence and rally lists, and
 HOME_POSITION both ways (REQUEST_MESSAGE 242 and MAV_CMD_GET_HOME_POSITION 410, which
 MAVProxy repeats until it has one). SYS_STATUS says what the vehicle has, and nothing that
-MAVProxy reads as a fence breach.
+MAVProxy reads as a fence breach. Then what other clients ask: message intervals (MAVSDK's
+set_rate_*), and MAVLink FTP (MAVProxy's and QGroundControl's parameter download for an
+ArduPilot vehicle), refused at once.
 
 One test body for every firmware: conftest's `target` runs it on the emulated firmware
 (firmware_sim on a pty) and on the compiled board firmware (simboard).
@@ -20,12 +22,14 @@ from rov_hil.control.mission import lawnmower
 from rov_hil.link.mission_protocol import mission_to_items, upload_mission
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
     MAV_RESULT_UNSUPPORTED,
     AutopilotVersion,
     CommandAck,
     CommandLong,
     FileTransfer,
     HomePosition,
+    MessageInterval,
     MissionAck,
     MissionCount,
     MissionItemInt,
@@ -37,6 +41,8 @@ from rov_hil.telemetry import (
 
 MAV_CMD_REQUEST_MESSAGE = 512
 MAV_CMD_GET_HOME_POSITION = 410
+MAV_CMD_GET_MESSAGE_INTERVAL, MAV_CMD_SET_MESSAGE_INTERVAL = 510, 511
+MSG_HEARTBEAT, MSG_ALTITUDE = 0, 141
 MSG_AUTOPILOT_VERSION, MSG_PROTOCOL_VERSION, MSG_HOME_POSITION = 148, 300, 242
 MSG_COMPONENT_METADATA, MSG_AVAILABLE_MODES = 397, 435
 CAP_PARAM_FLOAT, CAP_MISSION_INT, CAP_SET_POSITION_TARGET_LOCAL_NED, CAP_MAVLINK2 = 2, 4, 128, 8192
@@ -174,3 +180,28 @@ def test_mavlink_ftp_is_refused_at_once(link):
     assert frame is not None, "no answer to an FTP request"
     nak = frame.record.payload
     assert (nak[0], nak[1], nak[3], nak[4], nak[5], nak[12]) == (0x35, 0x12, 129, 1, 4, 7)
+
+
+def test_message_intervals_are_set_read_and_refused_alike(link):
+    """SET_MESSAGE_INTERVAL and GET_MESSAGE_INTERVAL on both firmwares, with the same
+    answers: whole milliseconds (20 500 us is kept as 21 ms), -1 stops, 0 restores."""
+    def interval(msg_id: int) -> int:
+        ack, reply = command_with_reply(link, MAV_CMD_GET_MESSAGE_INTERVAL, (msg_id,), MessageInterval)
+        assert ack.result == MAV_RESULT_ACCEPTED and reply is not None and reply.message_id == msg_id
+        return reply.interval_us
+
+    def set_interval(msg_id: int, interval_us: float) -> int:
+        return link.command(MAV_CMD_SET_MESSAGE_INTERVAL, (float(msg_id), interval_us), timeout_s=2.0).result
+
+    assert interval(MSG_ALTITUDE) == 100_000
+    assert set_interval(MSG_ALTITUDE, 20_500.0) == MAV_RESULT_ACCEPTED
+    assert interval(MSG_ALTITUDE) == 21_000
+    assert set_interval(MSG_ALTITUDE, -1.0) == MAV_RESULT_ACCEPTED
+    assert interval(MSG_ALTITUDE) == -1
+    assert set_interval(MSG_ALTITUDE, 0.0) == MAV_RESULT_ACCEPTED
+    assert interval(MSG_ALTITUDE) == 100_000
+    assert set_interval(MSG_ALTITUDE, 10_000.0) == MAV_RESULT_DENIED  # faster than the sensors
+    assert set_interval(MSG_ALTITUDE, -2.0) == MAV_RESULT_DENIED
+    assert set_interval(MSG_HEARTBEAT, 500_000.0) == MAV_RESULT_DENIED
+    assert set_interval(9999, 100_000.0) == MAV_RESULT_UNSUPPORTED
+    assert interval(9999) == 0  # a message the vehicle never sends

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from rov_hil.sim.sensors import TELEMETRY_RATES_HZ
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
@@ -177,7 +179,8 @@ class ConnectionAnswers:
         if cmd.command == MAV_CMD_GET_MESSAGE_INTERVAL:
             msg_id = message_id(cmd.params[0])
             if msg_id is None:
-                return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"Message {cmd.params[0]} not a message id")]
+                refusal = StatusText(MAV_SEVERITY_WARNING, f"Message {cmd.params[0]} not a message id")
+                return MAV_RESULT_DENIED, [refusal]
             return MAV_RESULT_ACCEPTED, [MessageInterval(msg_id, self.interval_us(msg_id))]
         return None
 
@@ -195,19 +198,20 @@ class ConnectionAnswers:
         rates = self.board.plan.rates_hz
         if name not in rates:
             words = f"{msg_id}" if msg_id is not None else str(id_param)  # as the board prints it
-            return MAV_RESULT_UNSUPPORTED, [_text(MAV_SEVERITY_NOTICE, f"Message {words} not available")]
+            return MAV_RESULT_UNSUPPORTED, [StatusText(MAV_SEVERITY_NOTICE, f"Message {words} not available")]
         if name in FIXED_RATE:
-            return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"{name} stays at 1 Hz")]
+            return MAV_RESULT_DENIED, [StatusText(MAV_SEVERITY_WARNING, f"{name} stays at 1 Hz")]
         if interval_param == -1:
             rate = 0.0
         elif interval_param == 0:
             rate = TELEMETRY_RATES_HZ[name]
         elif math.isfinite(interval_param) and 0 < interval_param <= MAX_INTERVAL_US:
             if interval_param < 1e6 / MAX_RATE_HZ:
-                return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"{name} at most {MAX_RATE_HZ:g} Hz")]
-            rate = 1000.0 / round(interval_param / 1000.0)  # whole milliseconds, as the board keeps them
+                return MAV_RESULT_DENIED, [StatusText(MAV_SEVERITY_WARNING, f"{name} at most {MAX_RATE_HZ:g} Hz")]
+            # Whole milliseconds, as the board keeps them: its lroundf of a float32 quotient.
+            rate = 1000.0 / math.floor(float(np.float32(interval_param) / np.float32(1000.0)) + 0.5)
         else:
-            return MAV_RESULT_DENIED, [_text(MAV_SEVERITY_WARNING, f"Interval {interval_param:g} us not valid")]
+            return MAV_RESULT_DENIED, [StatusText(MAV_SEVERITY_WARNING, f"Interval {interval_param:g} us not valid")]
         self.board.plan.set_rate(name, rate)
         return MAV_RESULT_ACCEPTED, []
 
@@ -221,9 +225,5 @@ class ConnectionAnswers:
         record = self.board.plan_record(name) if name in self.board.plan.rates_hz else None
         if record is None:
             words = f"{msg_id}" if msg_id is not None else str(param1)  # as the board prints it
-            return MAV_RESULT_UNSUPPORTED, [_text(MAV_SEVERITY_NOTICE, f"Message {words} not available")]
+            return MAV_RESULT_UNSUPPORTED, [StatusText(MAV_SEVERITY_NOTICE, f"Message {words} not available")]
         return MAV_RESULT_ACCEPTED, [record]
-
-
-def _text(severity: int, text: str) -> StatusText:
-    return StatusText(severity, text[:50])
