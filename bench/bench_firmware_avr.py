@@ -149,8 +149,8 @@ Machine: {machine()} (shared with other sessions' work). The firmware image for 
 ATmega2560 (firmware/), its sizes from avr-size, its cycle costs on simavr, its main loop
 on the emulated board (simboard, real time, the model in the loop through the emulated
 MPU-9250/AK8963/MS5837; armed, driven through partial demands, reversals and yaw; the full
-telemetry plan: ATTITUDE, SCALED_IMU and SERVO_OUTPUT_RAW at 50 Hz, SCALED_PRESSURE2 10 Hz,
-VFR_HUD 5 Hz, HEARTBEAT and SYS_STATUS 1 Hz, plus every relay change).
+telemetry plan: ATTITUDE, SCALED_IMU and SERVO_OUTPUT_RAW at 50 Hz, SCALED_PRESSURE2 and
+ALTITUDE 10 Hz, VFR_HUD 5 Hz, HEARTBEAT and SYS_STATUS 1 Hz, plus every relay change).
 
 | figure | value |
 |---|---|

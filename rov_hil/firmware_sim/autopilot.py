@@ -39,7 +39,7 @@ def pilot_input(pilot: ManualControl) -> PilotInput:
 
 
 class OnboardAutopilot:
-    """Attached to a Board: registers the mode controllers and answers the mission protocol."""
+    """Attached to a Board: registers the mode controllers and reports the guidance."""
 
     def __init__(self, board) -> None:
         self.board = board

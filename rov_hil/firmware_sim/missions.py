@@ -108,7 +108,7 @@ class MissionService:
             return []
         if up.tries >= REQUEST_TRIES:
             self._upload = None
-            return [_text(MAV_SEVERITY_WARNING, f"Mission upload abandoned: no item {len(up.items)}"),
+            return [StatusText(MAV_SEVERITY_WARNING, f"Mission upload abandoned: no item {len(up.items)}"),
                     MissionAck(MAV_MISSION_OPERATION_CANCELLED, *up.station)]
         return [self._ask(up, t_s)]
 
@@ -119,11 +119,11 @@ class MissionService:
             return [MissionAck(MAV_MISSION_UNSUPPORTED, *station, rec.mission_type)]
         up = self._upload
         if up is not None and up.station != station:
-            return [_text(MAV_SEVERITY_WARNING, f"Mission refused: {up.station[0]}/{up.station[1]} is uploading"),
+            return [StatusText(MAV_SEVERITY_WARNING, f"Mission refused: {up.station[0]}/{up.station[1]} is uploading"),
                     MissionAck(MAV_MISSION_DENIED, *station)]
         if rec.count > self.capacity:
             self._upload = None
-            return [_text(MAV_SEVERITY_WARNING, f"Mission refused: {rec.count} items, room for {self.capacity}"),
+            return [StatusText(MAV_SEVERITY_WARNING, f"Mission refused: {rec.count} items, room for {self.capacity}"),
                     MissionAck(MAV_MISSION_NO_SPACE, *station)]
         if rec.count == 0:
             self._upload = None
@@ -149,18 +149,15 @@ class MissionService:
             mission = mission_from_items(up.items)
         except ValueError as exc:
             # The reason first, so the ground station has it when the NACK arrives.
-            return [_text(MAV_SEVERITY_WARNING, f"Mission refused: {exc}"), MissionAck(MAV_MISSION_INVALID, *station)]
+            return [StatusText(MAV_SEVERITY_WARNING, f"Mission refused: {exc}"),
+                    MissionAck(MAV_MISSION_INVALID, *station)]
         self.items = list(up.items)
         self.on_mission(mission)
         words = f"Mission: {len(mission.waypoints)} waypoints, {mission.length_m:.0f} m"
-        return [MissionAck(MAV_MISSION_ACCEPTED, *station), _text(MAV_SEVERITY_INFO, words)]
+        return [MissionAck(MAV_MISSION_ACCEPTED, *station), StatusText(MAV_SEVERITY_INFO, words)]
 
     @staticmethod
     def _ask(up: _Upload, t_s: float) -> MissionRequestInt:
         up.asked_s = t_s
         up.tries += 1
         return MissionRequestInt(len(up.items), *up.station)
-
-
-def _text(severity: int, text: str) -> StatusText:
-    return StatusText(severity, text[:50])
