@@ -29,7 +29,19 @@ def undamped(vehicle: Vehicle) -> Vehicle:
     return dataclasses.replace(vehicle, damping_linear=(0.0,) * 6, damping_quadratic=(0.0,) * 6)
 
 
-@pytest.fixture(params=["firmware_sim", "board"])
+TARGETS = ["firmware_sim", "board"]
+
+
+def _target(kind: str):
+    from rov_hil.simboard.testing import Target, require_toolchain
+
+    t = Target(kind)
+    if t.is_board:
+        require_toolchain()
+    return t
+
+
+@pytest.fixture(params=TARGETS)
 def target(request):
     """The vehicle a contract test runs against: "firmware_sim" (the emulated firmware in
     Python) or "board" (the compiled firmware image on simboard, the emulated ATmega2560).
@@ -39,12 +51,15 @@ def target(request):
     The board runs in real time (rov_hil.simboard.testing.BOARD_SPEED) whatever speed is asked.
     A test that pairs the target with other parameters names it in its own parametrize
     (indirect=["target"]) to leave out combinations the board need not run twice."""
-    from rov_hil.simboard.testing import Target, require_toolchain
+    return _target(request.param)
 
-    t = Target(request.param)
-    if t.is_board:
-        require_toolchain()
-    return t
+
+@pytest.fixture(scope="module", params=TARGETS)
+def module_target(request):
+    """The same two targets, once per module: for a module-scoped fixture that keeps one
+    vehicle running for all of a suite's tests (a vehicle starts in seconds; the board in
+    real time)."""
+    return _target(request.param)
 
 
 # MAVProxy as users install it, less its map and plotting extras (VTK, OpenCV, matplotlib: over
@@ -72,3 +87,4 @@ def mavproxy() -> str:
         launcher.write_text(f"#!/bin/sh\nPYTHONPATH={home} exec {sys.executable} {home}/bin/mavproxy.py \"$@\"\n")
         launcher.chmod(0o755)
     return str(launcher)
+

@@ -8,13 +8,11 @@ import math
 import re
 from pathlib import Path
 
-import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
 from rov_hil.link.pty_pair import collect
-from rov_hil.simboard.testing import Target, require_toolchain
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -55,14 +53,12 @@ def test_the_documented_commands_are_the_dialects():
 PARAM = st.one_of(st.sampled_from(SPECIAL), st.floats(width=32, allow_nan=True, allow_infinity=True))
 
 
-@pytest.mark.parametrize("kind", ["firmware_sim", "board"])
+# One example sends all the dialect's commands, each with seven parameters drawn afresh; the
+# target fixture only names the firmware, so it is safe to share between examples.
 @settings(max_examples=1, deadline=None, database=None, phases=[Phase.generate],
-          suppress_health_check=[HealthCheck.too_slow])
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(data=st.data())
-def test_every_command_is_answered_and_only_documented_ones_change_the_vehicle(kind, data):
-    target = Target(kind)
-    if target.is_board:
-        require_toolchain()
+def test_every_command_is_answered_and_only_documented_ones_change_the_vehicle(target, data):
     may_change = documented()
     with target.link(speed=1.0) as (vehicle, link):
         link.send(NEUTRAL)

@@ -32,15 +32,10 @@ def link(target):
         yield link
 
 
-@pytest.fixture(scope="module", params=["firmware_sim", "board"])
-def refusing_link(request):
+@pytest.fixture(scope="module")
+def refusing_link(module_target):
     """One vehicle of each kind for all the refusal cases: a refused set changes nothing."""
-    from rov_hil.simboard.testing import Target, require_toolchain
-
-    target = Target(request.param)
-    if target.is_board:
-        require_toolchain()
-    with target.link(speed=SPEED) as (sim, link):
+    with module_target.link(speed=SPEED) as (sim, link):
         yield link
 
 

@@ -27,7 +27,6 @@ from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
 from mavsdk.plugins.param import Param, ParamError  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 
-from rov_hil.simboard.testing import Target, require_toolchain  # noqa: E402
 from rov_hil.telemetry import (  # noqa: E402
     MAV_CMD_DO_SET_MODE,
     MAV_RESULT_ACCEPTED,
@@ -128,12 +127,10 @@ def eventually(check, timeout_s: float = 5.0, period_s: float = 0.1):
         time.sleep(period_s)
 
 
-@pytest.fixture(scope="module", params=["firmware_sim", "board"])
-def pair(request):
+@pytest.fixture(scope="module")
+def pair(module_target):
     """(target, our Station, MAVSDK's System) on one vehicle, for the module."""
-    target = Target(request.param)
-    if target.is_board:
-        require_toolchain()
+    target = module_target
     port = free_udp_port()
     with target.link(speed=1.0, udp_out=("127.0.0.1", port)) as (vehicle, link):
         station = Station(link)
@@ -296,11 +293,7 @@ def test_each_of_two_ground_stations_gets_its_own_command_acks(pair):
     assert ours and all(a.target_system == 255 for a in ours)
 
 
-@pytest.mark.parametrize("kind", ["firmware_sim", "board"])
-def test_mavsdk_alone_on_the_serial_line_finds_arms_and_reads_depth(kind):
-    target = Target(kind)
-    if target.is_board:
-        require_toolchain()
+def test_mavsdk_alone_on_the_serial_line_finds_arms_and_reads_depth(target):
     with target.vehicle(speed=1.0) as vehicle:
         sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
