@@ -98,6 +98,34 @@ def test_an_unknown_mode_and_a_bad_arm_argument_are_denied(link):
     assert not link.latest(Heartbeat).armed
 
 
+def test_a_mode_request_that_names_no_mode_of_this_vehicle_is_refused_in_the_same_words(link):
+    """The mode rule (ROV-LINK.md, "Who the vehicle says it is") on both firmwares: the PX4
+    encoding MAVSDK sends, a base mode without the custom flag and an unknown number are
+    refused and change nothing; SET_MODE follows the same rule without an acknowledgement."""
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    assert link.set_mode("STABILIZE").result == MAV_RESULT_ACCEPTED
+    refusals = (((1.0, 4.0, 3.0), "Mode change refused: sub mode 3.0"),  # MAVSDK's "hold" for a PX4
+                ((0.0, 2.0), "Mode change refused: base mode 0.0 not custom"),
+                ((1.0, 77.0), "Mode change refused: unknown mode 77.0"))
+    for params, words in refusals:
+        assert link.command(176, params).result == MAV_RESULT_DENIED, params
+        texts = [f.record.text for f in collect(link, 0.3) if isinstance(f.record, StatusText)]
+        assert words in texts, (params, texts)
+    station = mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM, srcComponent=GCS_COMPONENT)
+    for base, custom, words in ((0, 2, "Mode change refused: base mode 0 not custom"),
+                                (1, 77, "Mode change refused: unknown mode 77")):
+        link.port.write(station.set_mode_encode(1, base, custom).pack(station))
+        texts = [f.record.text for f in collect(link, 0.3) if isinstance(f.record, StatusText)]
+        assert words in texts, (base, custom, texts)
+    collect(link, 1.2 / link.vehicle_speed)
+    assert link.latest(Heartbeat).custom_mode == 0  # STABILIZE throughout
+    link.port.write(station.set_mode_encode(1, 1, 2).pack(station))
+    collect(link, 1.2 / link.vehicle_speed, until=lambda f: isinstance(f.record, Heartbeat) and f.src_system == 1
+            and f.record.custom_mode == 2)
+    assert link.latest(Heartbeat).custom_mode == 2  # ALT_HOLD, by SET_MODE with the custom flag
+
+
 def test_the_board_refuses_the_modes_that_need_a_position_source():
     from rov_hil.simboard import board_link
     from rov_hil.simboard.testing import require_toolchain
