@@ -23,13 +23,17 @@ import numpy as np
 from rov_hil.core.servo import level_to_servo_us
 from rov_hil.errors import UserError
 from rov_hil.link.mavlink_io import enum_name
-from rov_hil.telemetry import MAV_AUTOPILOT_INVALID, MAV_TYPE_GCS, Heartbeat
+from rov_hil.telemetry import (
+    MAV_AUTOPILOT_ARDUPILOTMEGA,
+    MAV_AUTOPILOT_INVALID,
+    MAV_TYPE_GCS,
+    MAV_TYPE_SUBMARINE,
+    Heartbeat,
+)
 
 RELAY_WIDTHS_US = frozenset(level_to_servo_us(level) for level in (-1, 0, 1))
 RELAY_CHANNELS = (1, 2, 3)  # servo1 port, servo2 starboard, servo3 vertical (ROV-LINK.md)
 NO_OUTPUT_US = frozenset((0, 65535))  # what a channel with nothing on it reports
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_TYPE_SUBMARINE = 12
 
 _AUTOPILOT_WORDS = {0: "generic autopilot", MAV_AUTOPILOT_ARDUPILOTMEGA: "ArduPilot", 12: "PX4",
                     MAV_AUTOPILOT_INVALID: "no autopilot"}
