@@ -58,7 +58,7 @@ def test_a_clean_log_reads_whole_and_says_what_it_read(clean):
     assert dict(reading.by_source) == {(1, 1): len(entries)}
     assert reading.read_line().startswith(f"{len(entries)} messages from 1 sender(s), 2.0 s from ")
     said = read_flight(clean).describe()
-    assert said[1:] == ["senders: 1/1 submarine, generic autopilot",
+    assert said[1:] == ["senders: 1/1 submarine, ArduPilot",
                         "the vehicle: 1/1, a submarine on relays (the only autopilot in the log); outputs: relays on "
                         "servo1-3 (1100, 1500, 1900 us only); SERVO_OUTPUT_RAW at 50.0 Hz"]
 
