@@ -1,11 +1,12 @@
 """What a ground station asks the firmware when it connects, answered, and its message rates.
 
 QGroundControl's initial connection asks, in order: MAV_CMD_REQUEST_MESSAGE (512) for
-AUTOPILOT_VERSION (148) and PROTOCOL_VERSION (300), component metadata and the standard
-modes (all three answered UNSUPPORTED: the message definitions of the pymavlink this project
-frames with have no PROTOCOL_VERSION, and the firmware has neither metadata nor standard
-modes; an UNSUPPORTED ack lets the ground station move on at once, where silence would make
-it wait for its timeout), the parameters (PARAM_REQUEST_LIST, answered by the board), then
+AUTOPILOT_VERSION (148), PROTOCOL_VERSION (300: skipped for an ArduPilot vehicle, and other
+stations may ask), component metadata and the standard modes (the last three answered
+UNSUPPORTED: the message definitions of the pymavlink this project frames with have no
+PROTOCOL_VERSION, and the firmware has neither metadata nor standard modes; an UNSUPPORTED
+ack lets the ground station move on at once, where silence would make it wait for its
+timeout), the parameters (PARAM_REQUEST_LIST, answered by the board), then
 the mission (MISSION_REQUEST_LIST, type 0) and, where AUTOPILOT_VERSION claims them, the
 fence and rally lists. Alongside, it and MAVProxy ask for HOME_POSITION: REQUEST_MESSAGE
 242, or MAV_CMD_GET_HOME_POSITION (410), which MAVProxy repeats every 2 s until a
