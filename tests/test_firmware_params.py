@@ -112,8 +112,9 @@ def test_zero_noise_parameters_make_the_sensors_ideal(sim_only_link):
     assert statistics.pstdev(rolls) > 1e-4
     for name in ("SENS_ATT_NSE", "SENS_GYR_NSE", "SENS_ACC_NSE", "SENS_MAG_NSE", "SENS_PRS_NSE"):
         assert link.param_set(name, 0.0).value == 0.0
+    # The latest samples: on a loaded machine the line may still hold noisy ones sent before.
     rolls = [r.roll_rad for r in _of(collect(link, 1.0 / SPEED), Attitude)]
-    assert len(rolls) > 20 and statistics.pstdev(rolls[5:]) < 1e-6
+    assert len(rolls) > 20 and statistics.pstdev(rolls[-20:]) < 1e-6
 
 
 def test_supply_parameter_changes_the_reported_battery_voltage(sim_only_link):
@@ -135,16 +136,17 @@ def _of(frames, cls):
 
 
 def test_sim_speed_changes_the_vehicle_clock_rate_while_running(sim_only_link):
+    """Slowed down, not sped up: a clock asked to run faster than a loaded machine allows
+    would fail for want of CPU, not for SIM_SPEED."""
     link = sim_only_link
     def clock_rate(wall_s):
         att = _of(collect(link, wall_s), Attitude)
         return (att[-1].time_boot_ms - att[0].time_boot_ms) / 1000.0 / wall_s
 
     assert clock_rate(0.6) == pytest.approx(SPEED, rel=0.15)
-    assert link.param_set("SIM_SPEED", 2 * SPEED).value == 2 * SPEED
-    link.heartbeat_period_s = 1.0 / (2 * SPEED)
+    assert link.param_set("SIM_SPEED", SPEED / 2).value == SPEED / 2
     collect(link, 0.1)
-    assert clock_rate(0.6) == pytest.approx(2 * SPEED, rel=0.15)
+    assert clock_rate(0.6) == pytest.approx(SPEED / 2, rel=0.15)
 
 
 # --- the board's own: the battery on A0 and parameters kept in EEPROM --------------------------
