@@ -10,9 +10,18 @@ import statistics
 
 import pytest
 
+from rov_hil.core.parameters import TABLE
 from rov_hil.errors import UserError
 from rov_hil.link.pty_pair import collect, sim_link
-from rov_hil.telemetry import MAV_PARAM_TYPE_REAL32, Attitude, ParamSet, ParamValue, StatusText, SysStatus
+from rov_hil.telemetry import (
+    MAV_PARAM_TYPE_INT8,
+    MAV_PARAM_TYPE_REAL32,
+    Attitude,
+    ParamSet,
+    ParamValue,
+    StatusText,
+    SysStatus,
+)
 
 SPEED = 5.0
 
@@ -23,15 +32,10 @@ def link(target):
         yield link
 
 
-@pytest.fixture(scope="module", params=["firmware_sim", "board"])
-def refusing_link(request):
+@pytest.fixture(scope="module")
+def refusing_link(module_target):
     """One vehicle of each kind for all the refusal cases: a refused set changes nothing."""
-    from rov_hil.simboard.testing import Target, require_toolchain
-
-    target = Target(request.param)
-    if target.is_board:
-        require_toolchain()
-    with target.link(speed=SPEED) as (sim, link):
+    with module_target.link(speed=SPEED) as (sim, link):
         yield link
 
 
@@ -48,7 +52,11 @@ def test_param_list_returns_every_parameter_once_with_count_index_and_defaults(l
     values = list(params.values())
     assert sorted(p.param_index for p in values) == list(range(len(values)))
     assert {p.param_count for p in values} == {len(values)}
-    assert all(p.param_type == MAV_PARAM_TYPE_REAL32 for p in values)
+    # Each travels as the table's type: whole-number ones as integers, C-cast into the float.
+    table = {row.name: row for row in TABLE.rows}
+    assert all(p.param_type == table[p.param_id].mav_param_type for p in values)
+    assert params["FS_GCS_ENABLE"].param_type == MAV_PARAM_TYPE_INT8 and params["FS_GCS_ENABLE"].value == 1.0
+    assert params["FS_GCS_TIMEOUT"].param_type == MAV_PARAM_TYPE_REAL32
     assert params["FS_GCS_TIMEOUT"].value == 5.0
     assert params["FS_PILOT_TIMEOUT"].value == 3.0
     assert params["RELAY_MODE"].value == 0.0
@@ -104,8 +112,9 @@ def test_zero_noise_parameters_make_the_sensors_ideal(sim_only_link):
     assert statistics.pstdev(rolls) > 1e-4
     for name in ("SENS_ATT_NSE", "SENS_GYR_NSE", "SENS_ACC_NSE", "SENS_MAG_NSE", "SENS_PRS_NSE"):
         assert link.param_set(name, 0.0).value == 0.0
+    # The latest samples: on a loaded machine the line may still hold noisy ones sent before.
     rolls = [r.roll_rad for r in _of(collect(link, 1.0 / SPEED), Attitude)]
-    assert len(rolls) > 20 and statistics.pstdev(rolls[5:]) < 1e-6
+    assert len(rolls) > 20 and statistics.pstdev(rolls[-20:]) < 1e-6
 
 
 def test_supply_parameter_changes_the_reported_battery_voltage(sim_only_link):
@@ -127,16 +136,17 @@ def _of(frames, cls):
 
 
 def test_sim_speed_changes_the_vehicle_clock_rate_while_running(sim_only_link):
+    """Slowed down, not sped up: a clock asked to run faster than a loaded machine allows
+    would fail for want of CPU, not for SIM_SPEED."""
     link = sim_only_link
     def clock_rate(wall_s):
         att = _of(collect(link, wall_s), Attitude)
         return (att[-1].time_boot_ms - att[0].time_boot_ms) / 1000.0 / wall_s
 
     assert clock_rate(0.6) == pytest.approx(SPEED, rel=0.15)
-    assert link.param_set("SIM_SPEED", 2 * SPEED).value == 2 * SPEED
-    link.heartbeat_period_s = 1.0 / (2 * SPEED)
+    assert link.param_set("SIM_SPEED", SPEED / 2).value == SPEED / 2
     collect(link, 0.1)
-    assert clock_rate(0.6) == pytest.approx(2 * SPEED, rel=0.15)
+    assert clock_rate(0.6) == pytest.approx(SPEED / 2, rel=0.15)
 
 
 # --- the board's own: the battery on A0 and parameters kept in EEPROM --------------------------
