@@ -56,7 +56,7 @@ def _pair(job: tuple[int, int, float, str]) -> dict:
     import random
 
     from rov_hil.diagnose.harness import draw_effect
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
 
     k, seed, duration, tmp = job
@@ -65,7 +65,7 @@ def _pair(job: tuple[int, int, float, str]) -> dict:
     path = Path(tmp) / f"pair_{seed}.tlog"
     truth = fly_hidden(first, seed, path, duration_s=duration, also={second: second_params})
     t0 = time.perf_counter()
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
     found = {d.decision.chosen: d.chosen} if d.chosen is not None else {}
@@ -127,7 +127,7 @@ def summarise_pairs(results: list[dict]) -> str:
 def _outside(job: tuple[int, int, float, str]) -> dict:
     """Fly one flight with an effect outside the library and diagnose it (a worker process)."""
     from rov_hil.diagnose.outside import OUTSIDE_EFFECTS, fly_outside
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
     from rov_hil.model.effects import EXTRA_FORCE
 
@@ -136,7 +136,7 @@ def _outside(job: tuple[int, int, float, str]) -> dict:
     path = Path(tmp) / f"outside_{seed}.tlog"
     truth = fly_outside(effect, seed, path, duration_s=duration)
     t0 = time.perf_counter()
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
     kept = next((f for f in [d.chosen, *(x.fit for x in d.further)] if f is not None and f.effect == EXTRA_FORCE), None)
@@ -192,7 +192,7 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
     import random
 
     from rov_hil.diagnose.harness import draw_effect, vehicle_with
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
     from rov_hil.model.effects import EFFECT_PARAMETERS
     from rov_hil.model.programmes import programme
@@ -214,7 +214,7 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
         seed=noise_seed,
         state0=initial_state((0.0, 0.0, 5.0)),
     )
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     path.unlink(missing_ok=True)
     return {
         "effect": effect,
@@ -300,14 +300,14 @@ def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | 
 
 def _one(job: tuple[str, int, float, str]) -> dict:
     """Fly one hidden-effect flight and diagnose it (runs in a worker process)."""
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
 
     effect, seed, duration, tmp = job
     path = Path(tmp) / f"{effect}_{seed}.tlog"
     truth = fly_hidden(effect, seed, path, duration_s=duration)
     t0 = time.perf_counter()
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
     fitted, ci95, tied = {}, {}, {}

@@ -11,7 +11,7 @@ import pytest
 
 from rov_hil.diagnose.gap import channels_made_worse
 from rov_hil.diagnose.harness import fly_hidden
-from rov_hil.diagnose.workflow import Options, diagnose
+from rov_hil.diagnose.workflow import diagnose
 from rov_hil.model import load_vehicle
 
 DURATION_S = 75.0
@@ -32,7 +32,7 @@ def diagnosed(tmp_path_factory):
             also = TWO_EFFECTS_ALSO if effect == "tether_drag+gyro_bias" else None
             first = effect.split("+")[0]
             truth = fly_hidden(first, SEEDS[effect], tmp / f"{first}.tlog", duration_s=DURATION_S, also=also)
-            cache[effect] = (truth, diagnose(truth.path, vehicle, Options(progress=False)))
+            cache[effect] = (truth, diagnose(truth.path, vehicle, progress=False))
         return cache[effect]
 
     return get
@@ -162,7 +162,7 @@ def test_an_effect_named_first_in_the_place_of_the_true_one_is_swapped_out(tmp_p
     seed = 20311217
     offset = draw_effect("cb_offset", random.Random(seed + 1))
     truth = fly_hidden("thruster_lag", seed, tmp_path / "pair.tlog", duration_s=120.0, also={"cb_offset": offset})
-    d = diagnose(truth.path, load_vehicle(), Options(progress=False))
+    d = diagnose(truth.path, load_vehicle(), progress=False)
     assert sorted(d.effects) == ["cb_offset", "thruster_lag"], d.set_log
     assert any(line.startswith("swapped to cb_offset + thruster_lag") for line in d.set_log), d.set_log
     # The report says how the lag came in, and that the search's "none" was not the last word.

@@ -13,7 +13,7 @@ import pytest
 
 from rov_hil.diagnose.outside import fly_outside
 from rov_hil.diagnose.report import write_report
-from rov_hil.diagnose.workflow import Options, diagnose
+from rov_hil.diagnose.workflow import diagnose
 from rov_hil.model import load_vehicle
 from rov_hil.model.effects import EXTRA_FORCE
 
@@ -29,7 +29,7 @@ def diagnosed(tmp_path_factory):
     def get(effect: str, seed: int):
         if effect not in cache:
             truth = fly_outside(effect, seed, tmp / f"{effect}.tlog", duration_s=DURATION_S)
-            d = diagnose(truth.path, load_vehicle(), Options(progress=False))
+            d = diagnose(truth.path, load_vehicle(), progress=False)
             cache[effect] = (truth, d, tmp)
         return cache[effect]
 
@@ -104,7 +104,7 @@ def test_terms_the_replay_prefers_win_over_the_windows_first_choice(tmp_path):
     but they leave the replay 14x the noise off; the best terms without them (depth) replay
     better, and the found force is the float's: it follows depth."""
     truth = fly_outside("compressible_float", 20331214, tmp_path / "float.tlog", duration_s=120.0)
-    d = diagnose(truth.path, load_vehicle(), Options(progress=False))
+    d = diagnose(truth.path, load_vehicle(), progress=False)
     assert d.verdict == "unexplained"
     assert d.terms is not None and d.terms.alternative.startswith("heave: ")
     kept = d.chosen if d.chosen is not None and d.chosen.effect == EXTRA_FORCE else None

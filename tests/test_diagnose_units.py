@@ -209,7 +209,7 @@ def test_the_plotted_yaw_tracks_sit_on_the_measured_tracks_branch(tmp_path):
     # The model's yaw track is measured + residual; with the measured samples unwrapped on
     # their own, each segment set started on its own branch and sat whole turns away.
     from rov_hil.diagnose.plots import _tracks
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model.programmes import programme
     from rov_hil.model.simulator import initial_state
     from rov_hil.sim.simflight import fly_programme
@@ -217,7 +217,7 @@ def test_the_plotted_yaw_tracks_sit_on_the_measured_tracks_branch(tmp_path):
     vehicle = load_vehicle()
     path = tmp_path / "turns.tlog"
     fly_programme(vehicle, programme("mixed", seed=7), 75.0, path, seed=4, state0=initial_state((0.0, 0.0, 5.0)))
-    d = diagnose(path, vehicle, Options(workers=1, progress=False))
+    d = diagnose(path, vehicle, workers=1, progress=False)
     ch = d.data.channels["yaw_rad"]
     measured = np.unwrap(ch.values)
     assert np.ptp(measured) > 2 * np.pi  # the flight turns through more than a full circle

@@ -69,16 +69,14 @@ def diagnose_flight(flight: str, vehicle_path: str | None, out_dir: str, rrd: bo
                     segment_s: float | None) -> dict:
     """Diagnose one flight into out_dir (a Dask task); the summary row of its report."""
     from rov_hil.diagnose.report import write_report
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
 
     t0 = time.perf_counter()
     vehicle = load_vehicle(vehicle_path)
     # one process per flight: the cluster is the parallelism, not the fit pool
-    opts = Options(workers=1, progress=False)
-    if segment_s is not None:
-        opts = Options(workers=1, progress=False, segment_s=segment_s)
-    d = diagnose(flight, vehicle, opts)
+    segment = {} if segment_s is None else {"segment_s": segment_s}
+    d = diagnose(flight, vehicle, workers=1, progress=False, **segment)
     js = write_report(d, out_dir, rrd=rrd)
     duration = d.data.flight.duration_s if d.data.flight is not None else d.data.t_end_s - d.data.t_start_s
     return row_from_report(js, flight=flight, vehicle=vehicle.name, out_dir=out_dir, duration_s=duration,

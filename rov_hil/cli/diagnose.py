@@ -59,16 +59,16 @@ def register(sub) -> None:
 
 def run(config: DiagnoseConfig) -> int:
     from rov_hil.diagnose.report import write_report
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.select import Verdict
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.link.flightlog import flight_wear, read_flight
 
     require_flight_log(config.flight)
     vehicle = load_vehicle(config.vehicle)
     out = config.out or free_name(config.flight.with_name(config.flight.stem + "-diagnosis"))
-    opts = Options(workers=config.workers) if config.segment_s is None else Options(workers=config.workers,
-                                                                                    segment_s=config.segment_s)
+    segment = {} if config.segment_s is None else {"segment_s": config.segment_s}
     flight = read_flight(config.flight, system=config.system)  # once: the diagnosis and the wear both read it
-    d = diagnose(config.flight, vehicle, opts, flight=flight)
+    d = diagnose(config.flight, vehicle, flight=flight, workers=config.workers, **segment)
     if flight.pick.others:  # the log holds several vehicles: say which one was diagnosed
         print(f"hil diagnose: {config.flight}: {flight.describe()[-1]}", file=sys.stderr)
     for note in d.data.notes:
@@ -90,7 +90,7 @@ def run(config: DiagnoseConfig) -> int:
             if v["revealed"] and not v.get("held_at_vehicle_value")
         )
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
-    if d.verdict == "unexplained":
+    if d.verdict is Verdict.UNEXPLAINED:
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
     print(
         f"{config.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "

@@ -3,13 +3,13 @@ before and after, the DOF-by-regime map of the gap, the gap per channel, the can
 
 from __future__ import annotations
 
-import multiprocessing
 from pathlib import Path
 
 import numpy as np
 
 from rov_hil.diagnose.gap import unit_of
 from rov_hil.diagnose.localise import DOFS, REGIMES
+from rov_hil.diagnose.parallel import ForkedMap
 from rov_hil.diagnose.select import MIN_IMPROVEMENT
 from rov_hil.diagnose.workflow import Diagnosis
 
@@ -211,47 +211,32 @@ def plot_candidates(d: Diagnosis, path: Path) -> None:
     plt.close(fig)
 
 
-_PLOT_JOBS: list = []
-
-
-def _plot_job(i: int) -> str:
-    fn, *args = _PLOT_JOBS[i]
-    try:
-        fn(*args)
-    except Exception as exc:
-        return f"{args[-1].name}: {type(exc).__name__}: {exc}"
-    return ""
-
-
 class Plotter:
     """The report's PNGs: drawn by `workers` forked processes while the caller goes on
     (matplotlib's layout and text took ~3 s of a 6-minute flight's report on one core), or in
     this process on exit with one worker. `failed`: what went wrong, if anything."""
 
     def __init__(self, jobs: list, workers: int) -> None:
-        self.jobs, self.failed, self.pool, self.pending = jobs, "", None, None
-        self.parallel = workers > 1 and not multiprocessing.current_process().daemon
+        self.jobs, self.failed = jobs, ""
+        self.map = ForkedMap(self._draw, len(jobs), min(workers, 2))
+
+    def _draw(self, i: int) -> str:
+        fn, *args = self.jobs[i]
+        try:
+            fn(*args)
+        except Exception as exc:
+            return f"{args[-1].name}: {type(exc).__name__}: {exc}"
+        return ""
 
     def __enter__(self) -> Plotter:
-        if self.parallel:
+        if self.map.parallel:
             import matplotlib.pyplot  # noqa: F401 - imported once here, inherited by the forked workers
-
-            _PLOT_JOBS[:] = self.jobs
-            self.pool = multiprocessing.get_context("fork").Pool(2)
-            self.pending = self.pool.map_async(_plot_job, range(len(self.jobs)), chunksize=1)
+        self.map.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
         try:
-            if self.pool is not None:
-                results = self.pending.get()
-                self.pool.close()
-                self.pool.join()
-            else:
-                _PLOT_JOBS[:] = self.jobs
-                results = [_plot_job(i) for i in range(len(self.jobs))]
+            results = [r for _, r in self.map] if exc[0] is None else []
         finally:
-            _PLOT_JOBS.clear()
-            if self.pool is not None:
-                self.pool.terminate()
+            self.map.__exit__(*exc)
         self.failed = "; ".join(r for r in results if r)

@@ -25,7 +25,7 @@ from rov_hil.diagnose.plots import (
     plot_residuals,
     plot_tracks,
 )
-from rov_hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT
+from rov_hil.diagnose.select import AMBIGUITY, MIN_BIC_EVIDENCE, MIN_IMPROVEMENT, Verdict
 from rov_hil.diagnose.workflow import Diagnosis
 from rov_hil.files import staged_folder
 from rov_hil.model.effects import EXTRA_FORCE
@@ -87,8 +87,9 @@ def found_terms_json(d: Diagnosis) -> dict:
     proposal did on the held-out segments, and the terms kept (fitted by replay)."""
     ts = d.terms
     if ts is None:
-        return {"searched": False, "why": "the library's effects leave the gap within the naming margin of the noise "
-                                          "floor" if d.verdict != "none" else "the nominal model is at the noise floor"}
+        why = ("the nominal model is at the noise floor" if d.verdict is Verdict.NONE
+               else "the library's effects leave the gap within the naming margin of the noise floor")
+        return {"searched": False, "why": why}
     kept = next((f for f in [d.chosen, *(x.fit for x in d.further)] if f is not None and f.effect == EXTRA_FORCE), None)
     out = {
         "searched": True,
@@ -128,7 +129,7 @@ def report_json(d: Diagnosis, out_dir: Path) -> dict:
     return {
         "flight": d.source,
         "vehicle": d.vehicle.source,
-        "verdict": d.verdict,
+        "verdict": d.verdict.value,
         "headline": d.headline,
         "effect": d.decision.effect,
         "reason": d.decision.reason,
@@ -196,9 +197,9 @@ def _parameter_table(effect: str, params: dict) -> list[str]:
 def report_markdown(d: Diagnosis, js: dict) -> str:
     L = []
     named = " + ".join(f"`{e}`" for e in d.effects)
-    if d.verdict == "unexplained":
+    if d.verdict is Verdict.UNEXPLAINED:
         first = f"unexplained: {d.headline}" + (" (found terms added)" if EXTRA_FORCE in d.effects else "")
-    elif d.verdict == "none":
+    elif d.verdict is Verdict.NONE:
         first = f"none: the model agrees with the flight to the noise floor ({d.gap_before.total:.2f} x noise)"
     else:
         first = f"{d.verdict}: {named} ({d.headline})"
@@ -206,7 +207,7 @@ def report_markdown(d: Diagnosis, js: dict) -> str:
     verdict = d.decision.effect
     also = "".join(f", then `{f.fit.effect}`" for f in d.further)
     L.append(f"**Verdict: `{d.verdict}`** (effect `{verdict}`{also}) - {d.decision.reason}.\n")
-    if d.verdict == "unexplained":
+    if d.verdict is Verdict.UNEXPLAINED:
         L.append(f"No effect of the library closes the held-out gap by the naming margin. Where it is and what it "
                  f"follows: **{d.headline}** (see *What the gap follows*).\n")
     ft = js["found_terms"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from rov_hil.diagnose.data import FlightData
 from rov_hil.diagnose.fit import CandidateFit, Replay
@@ -22,6 +23,17 @@ NOTHING_LEFT_GAP = 1.0 / (1.0 - MIN_IMPROVEMENT)
 MIN_BIC_EVIDENCE = 10.0  # "very strong" on Kass and Raftery's scale
 AMBIGUITY = 0.05  # held-out totals within 5% of each other...
 AMBIGUITY_BIC = 10.0  # ...and BICs within this of each other: the data cannot tell them apart
+
+
+class Verdict(StrEnum):
+    """What a diagnosis concludes about a flight (report.json's "verdict" is the value)."""
+
+    NONE = "none"  # the nominal model agrees with the flight to the noise floor
+    NAMED = "named"  # library effects explain the flight
+    AMBIGUOUS = "ambiguous"  # named, but the first effect ties with another: the flight cannot tell them apart
+    # The gap stays above the floor and no library effect or set closes it: found terms, if
+    # any, are a proposal.
+    UNEXPLAINED = "unexplained"
 
 
 @dataclass
