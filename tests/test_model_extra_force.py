@@ -59,7 +59,8 @@ def test_a_bad_term_table_is_one_line_naming_the_key_and_file(tmp_path, bad, mes
 
 
 def test_every_term_flies_the_same_in_the_simulator_and_the_batch():
-    veh = with_extra({f"{dof}.{t.name}": 0.05 for dof in ("surge", "yaw") for t in TERMS})
+    # The state and input terms (the product terms take their values from the caller: next test).
+    veh = with_extra({f"{dof}.{t.name}": 0.05 for dof in ("surge", "yaw") for t in TERMS if t.kind != "product"})
     sim = Simulator(veh, state=initial_state((0, 0, 2.0), (0.1, 0.05, 0.3)))
     sim.set_levels((1, -1, 1))
     steps = 400
@@ -74,6 +75,57 @@ def test_every_term_flies_the_same_in_the_simulator_and_the_batch():
     assert np.allclose(batch[-1, :, 0], sim.x, atol=1e-9)
     with pytest.raises(ValueError, match="needs inputs"):
         simulate_batch(x0, volts, sim.dt_s, veh)
+
+
+def test_the_product_terms_fly_the_same_in_the_batch_given_the_simulators_values():
+    # Speed products and a swell: Simulator evaluates them from its state at each step's
+    # start; simulate_batch, given those values, flies the same track.
+    from rov_hil.model.force_terms import PRODUCT_TERMS, along_speeds, product_term_values
+    from rov_hil.model.simulator import water_velocity
+    from rov_hil.model.thrusters import allocation_matrix
+
+    table = {f"{dof}.{TERMS[j].name}": -0.4 for dof in ("surge", "heave", "yaw") for j in PRODUCT_TERMS}
+    veh = with_extra(table | {"swell.period_s": 2.5, "swell.decay_m": 1.5})
+    sim = Simulator(veh, state=initial_state((0, 0, 1.0), (0.1, 0.05, 0.3)))
+    sim.set_levels((1, -1, 1))
+    steps = 400
+    alloc = allocation_matrix(veh)
+    delay = int(round(veh.switch_delay_s / sim.dt_s))
+    on = np.r_[np.zeros(delay), np.ones(steps - delay)]
+    levels = [on, -on, on]
+    values: dict[str, list[float]] = {TERMS[j].name: [] for j in PRODUCT_TERMS}
+    for i in range(steps):
+        x = sim.x
+        step = product_term_values([lv[i] for lv in levels], along_speeds(alloc, water_velocity(x, sim.params)),
+                                   i * sim.dt_s, x[2], (2.5, 1.5))
+        for j, v in step.items():
+            values[TERMS[j].name].append(float(v))
+        sim.step()
+    x0 = np.array(initial_state((0, 0, 1.0), (0.1, 0.05, 0.3)))[:, None]
+    volts = np.stack(levels, axis=1)[:, :, None] * veh.supply_V
+    inputs = {"time_s": sim.dt_s * np.arange(steps)[:, None], "supply_sag_V": np.zeros((steps, 1)),
+              **{f"relay_{t}": lv[:, None] for t, lv in zip(("port", "starboard", "vertical"), levels)},
+              **{k: np.array(v)[:, None] for k, v in values.items()}}
+    batch = simulate_batch(x0, volts, sim.dt_s, veh, inputs=inputs)
+    assert np.allclose(batch[-1, :, 0], sim.x, atol=1e-9)
+    plain = simulate_batch(x0, volts, sim.dt_s, load_vehicle())
+    assert np.abs(batch[-1] - plain[-1]).max() > 1e-2  # the terms acted
+    with pytest.raises(ValueError, match="needs inputs"):
+        simulate_batch(x0, volts, sim.dt_s, veh, inputs={k: a for k, a in inputs.items() if k != "swell_sin"})
+
+
+def test_a_swell_is_worded_as_one_wave_and_needs_its_period_and_decay(tmp_path):
+    table = {"heave.swell_sin": 0.8, "heave.swell_cos": 0.0, "swell.period_s": 3.0, "swell.decay_m": 0.6}
+    assert words(table) == ["heave force = 0.8 N x sin(2 pi t / 3 s) x exp(-depth / 0.6 m)"]
+    path = tmp_path / "v.toml"
+    path.write_text(vehicle_text(table))
+    assert dict(load_vehicle(path).effects.values["extra_force"]) == table
+    path.write_text(vehicle_text({"heave.swell_sin": 0.8}))
+    with pytest.raises(VehicleFileError, match=r"needs \[effects.extra_force.swell\] with period_s and decay_m"):
+        load_vehicle(path)
+    path.write_text(vehicle_text(table | {"swell.period_s": -1.0}))
+    with pytest.raises(VehicleFileError, match=r"'period_s' in \[effects.extra_force.swell\] must be in"):
+        load_vehicle(path)
 
 
 def test_a_depth_term_changes_the_dive_and_nothing_else_does_without_it():

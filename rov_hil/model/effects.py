@@ -67,7 +67,8 @@ class Effects:
     def get(self, effect: str, parameter: str) -> float:
         """The parameter's value, or its neutral value when the effect is absent."""
         if effect == EXTRA_FORCE:
-            force_terms.parse_key(parameter)
+            if not force_terms.is_setting(parameter):
+                force_terms.parse_key(parameter)
             return float(self.values.get(effect, {}).get(parameter, 0.0))
         neutral = EFFECT_PARAMETERS[effect][parameter]
         return float(self.values.get(effect, {}).get(parameter, neutral))
@@ -97,6 +98,9 @@ def check_effect(effect: str, parameters: Mapping[str, object]) -> None:
     """Raise ValueError (one line) unless the effect and its parameters are known and sane."""
     if effect == EXTRA_FORCE:
         for key, value in parameters.items():
+            if force_terms.is_setting(key):
+                force_terms.check_setting(key, value)
+                continue
             force_terms.parse_key(key)
             where = f"term '{key.partition('.')[2]}' in [effects.extra_force.{key.partition('.')[0]}]"
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -105,6 +109,11 @@ def check_effect(effect: str, parameters: Mapping[str, object]) -> None:
             if number is None or abs(number) > force_terms.COEFFICIENT_BOUND:
                 raise ValueError(f"{where} must be finite and within +-{force_terms.COEFFICIENT_BOUND:g}, "
                                  f"got {shown(value)}")
+        swell = [key.partition(".") for key in parameters if key.endswith((".swell_sin", ".swell_cos"))]
+        if swell and force_terms.swell_settings(parameters) is None:
+            dof, _, term = swell[0]
+            raise ValueError(f"term '{term}' in [effects.extra_force.{dof}] needs [effects.extra_force.swell] "
+                             "with period_s and decay_m")
         return
     if effect not in EFFECT_PARAMETERS:
         import difflib
@@ -149,7 +158,7 @@ def flatten_extra_force(tables: Mapping[str, object]) -> dict[str, object]:
     """{dof: {term: coefficient}} of a vehicle file -> {'dof.term': coefficient}."""
     flat: dict[str, object] = {}
     for dof, terms in tables.items():
-        if dof not in force_terms.DOFS:
+        if dof not in force_terms.DOFS and dof != force_terms.SWELL:
             force_terms.parse_key(f"{dof}.constant")  # raises the one-line error with a hint
         if not isinstance(terms, Mapping):
             raise ValueError(f"[effects.extra_force.{dof}] must be a table of term = coefficient")

@@ -14,8 +14,18 @@ import numpy as np
 
 from rov_hil.core.attitude import euler_from_quaternion, quaternion_from_euler
 from rov_hil.model import batch_kernel
-from rov_hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, stack_params
-from rov_hil.model.force_terms import INPUT_TERMS, TERMS, input_force, input_term_values
+from rov_hil.model.dynamics import STATE_SIZE, PlantParams, plant_params, rates, rotation_elements, stack_params
+from rov_hil.model.force_terms import (
+    PRODUCT_TERMS,
+    STEP_TERMS,
+    TERM_INDEX,
+    TERMS,
+    along_speeds,
+    input_force,
+    input_term_values,
+    product_term_values,
+    swell_settings,
+)
 from rov_hil.model.integrate import rk4_step, rk4_step_batch
 from rov_hil.model.relays import RelayBank, RelayMode, to_us
 from rov_hil.model.thrusters import allocation_matrix, thrust_law
@@ -90,8 +100,12 @@ class Simulator:
         self._forced = False
         self.tau_disturbance: Sequence[float] | None = None
         self._tau = [0.0] * 6
-        # [effects.extra_force] terms of time, supply and relay states: added to tau per step.
+        # [effects.extra_force] terms of time, supply and relay states, and their products with
+        # the state (at the step's start): added to tau per step.
         self._input_coef = self.params.extra_coef if _has_input_terms(self.params) else None
+        self._products = _has_product_terms(self.params)
+        self._swell = swell_settings(vehicle.effects.values.get("extra_force", {}))
+        self._alloc = allocation_matrix(vehicle)
         self._input_coef_source = self.params.extra_coef
         self.t_start_s: float | None = None  # the clock at the first step: "time since the start"
 
@@ -143,9 +157,14 @@ class Simulator:
             # The params were replaced (a firmware parameter change): look again.
             self._input_coef_source = self.params.extra_coef
             self._input_coef = self.params.extra_coef if _has_input_terms(self.params) else None
+            self._products = _has_product_terms(self.params)
         if self._input_coef is not None:
-            extra = input_force(self._input_coef, input_term_values(
-                self.t_s - self.t_start_s, self.vehicle.supply_V - self.supply_V, contacts))
+            since = self.t_s - self.t_start_s
+            values = input_term_values(since, self.vehicle.supply_V - self.supply_V, contacts)
+            if self._products:
+                speeds = along_speeds(self._alloc, water_velocity(self.x, self.params))
+                values.update(product_term_values(contacts, speeds, since, self.x[2], self._swell))
+            extra = input_force(self._input_coef, values)
             self._tau = [a + float(b) for a, b in zip(self._tau, extra)]
         x = rk4_step(self.x, self._tau, self.dt_s, self.params, self.tau_disturbance)
         if self.params.has_extra:
@@ -208,13 +227,33 @@ class Simulator:
 
 
 def _has_input_terms(p: PlantParams) -> bool:
-    return bool(p.has_extra and np.any(np.asarray(p.extra_coef)[..., list(INPUT_TERMS)]))
+    return bool(p.has_extra and np.any(np.asarray(p.extra_coef)[..., list(STEP_TERMS)]))
+
+
+def _has_product_terms(p: PlantParams) -> bool:
+    return bool(p.has_extra and np.any(np.asarray(p.extra_coef)[..., list(PRODUCT_TERMS)]))
 
 
 def input_term_names(vehicle: Vehicle) -> tuple[str, ...]:
-    """Input terms (time, supply, relays) the vehicle's [effects.extra_force] uses."""
-    coef = vehicle.effects.extra_force_matrix()
-    return tuple(TERMS[j].name for j in INPUT_TERMS if np.any(coef[:, j]))
+    """Terms held over a step (time, supply, relays, and their products with the state)
+    the vehicle's [effects.extra_force] uses."""
+    table = vehicle.effects.values.get("extra_force")
+    if not table:
+        return ()  # a batch asks this of every column: most carry no extra force
+    names = {key.partition(".")[2] for key, value in table.items() if value != 0}
+    return tuple(TERMS[j].name for j in STEP_TERMS if TERMS[j].name in names)
+
+
+def water_velocity(x, params: PlantParams) -> tuple:
+    """Body velocity through the water (u, v, w, p, q, r): the state's over ground less the
+    current in body axes."""
+    u, v, w, p, q, r = x[7:13]
+    if not params.has_current:
+        return (u, v, w, p, q, r)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_elements(*x[3:7])
+    cn, ce, cd = params.current_n, params.current_e, params.current_d
+    return (u - (r00 * cn + r10 * ce + r20 * cd), v - (r01 * cn + r11 * ce + r21 * cd),
+            w - (r02 * cn + r12 * ce + r22 * cd), p, q, r)
 
 
 def snapshot_from_state(t_s, x, xdot, g_m_s2, levels, contacts, thrust) -> SimSnapshot:
@@ -273,7 +312,9 @@ def simulate_batch(
     layout. Voltages are the terminal voltages the contacts apply during each step.
     `inputs`: what [effects.extra_force]'s input terms need, each (steps, N) per step:
     "time_s" (since the start), "supply_sag_V", "relay_port" ... (contact levels, step
-    means); a vehicle whose extra force uses one that is not given is refused.
+    means), and each product term it uses by name ("on_port_x_speed", "swell_sin" ...: the
+    caller evaluates them, at the step's start); a vehicle whose extra force uses one that is
+    not given is refused.
     `kernel`: "auto" steps on the compiled kernel (rov_hil.model.batch_kernel) when numba is
     installed and the vehicles allow it, else on numpy; "numpy" or "compiled" insist.
     """
@@ -320,18 +361,20 @@ def simulate_batch(
 
     input_coef = params.extra_coef if _has_input_terms(params) else None
     if input_coef is not None:
-        names = tuple(TERMS[j].name for j in INPUT_TERMS if np.any(np.asarray(input_coef)[..., j]))
+        names = tuple(TERMS[j].name for j in STEP_TERMS if np.any(np.asarray(input_coef)[..., j]))
         given = inputs or {}
         for name in names:
-            source = f"relay_{name[3:]}" if name.startswith("on_") else name
+            product = TERMS[TERM_INDEX[name]].kind == "product"
+            source = f"relay_{name[3:]}" if name.startswith("on_") and not product else name
             if source not in given:
                 raise ValueError(f"[effects.extra_force] uses '{name}': simulate_batch needs inputs['{source}']")
     thrust = np.zeros((alloc.shape[1], n)) if thrust0_N is None else np.array(thrust0_N, dtype=float)
     tau_in = None  # (steps, 6, N): the input terms' force of every step, added to the thrusters'
     if input_coef is not None:
         levels = [inputs[f"relay_{t}"] if f"relay_{t}" in inputs else 0.0 for t in ("port", "starboard", "vertical")]
-        extra = input_force(input_coef, input_term_values(inputs.get("time_s", 0.0), inputs.get("supply_sag_V", 0.0),
-                                                          levels))
+        values = input_term_values(inputs.get("time_s", 0.0), inputs.get("supply_sag_V", 0.0), levels)
+        values.update({j: inputs[TERMS[j].name] for j in PRODUCT_TERMS if TERMS[j].name in inputs})
+        extra = input_force(input_coef, values)
         tau_in = np.stack([np.broadcast_to(e, (steps, n)) for e in extra], axis=1)
     if kernel not in ("auto", "numpy", "compiled"):
         raise ValueError(f"kernel must be auto, numpy or compiled, not {kernel!r}")
