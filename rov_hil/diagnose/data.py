@@ -7,12 +7,22 @@ the report can say which channels were unavailable instead of failing.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from rov_hil.core.attitude import ned_to_body, quaternion_from_euler
+from rov_hil.diagnose.logcheck import LogQuality, log_quality
+from rov_hil.diagnose.servo_timing import (
+    VELOCITY,
+    ServoStream,
+    needed_s,
+    on_change,
+    place_changes,
+    records_were_exact,
+)
 from rov_hil.errors import UserError
 from rov_hil.link.flightlog import Flight, Series, relay_mismatch
 from rov_hil.model.vehicle import Vehicle
@@ -44,7 +54,8 @@ class Stream:
 
     name: str
     median_step_s: float
-    holes: list[tuple[float, float]]  # its pauses longer than MAX_PAUSE_S[name]
+    holes: list[tuple[float, float]]  # its pauses longer than pause_s
+    pause_s: float  # the longest pause a segment may span (MAX_PAUSE_S, or a coarse stream's own)
 
 
 @dataclass(frozen=True)
@@ -78,6 +89,8 @@ class FlightData:
     streams: list[Stream] = field(default_factory=list)  # what cut span_s into valid_s
     has_position: bool = True
     flight: Flight | None = None
+    log: LogQuality | None = None  # what the log lost on its way: losses, gaps, reboots, other senders
+    servo: ServoStream | None = None  # how the actuator record places the relays' changes
 
     @property
     def t_start_s(self) -> float:
@@ -196,6 +209,32 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
         for name in ("north_m", "east_m", "u_m_s", "v_m_s", "w_m_s"):
             unavailable[name] = "no LOCAL_POSITION_NED (external positioning)"
 
+    # A stream without a record at each relay change: the changes placed from the rates.
+    stream = None
+    if len(srv) >= 3:
+        sent_at_changes, rate = on_change(srv.t_s, srv.values)
+        noise = {n: c.noise for n, c in channels.items() if n in VELOCITY}
+        stream = ServoStream(rate, sent_at_changes, needed_s(vehicle, noise, vehicle.supply_V))
+        if not sent_at_changes:
+            imu = flight.imu
+            accel = {k: (imu.t_s, imu.values[:, k], max(noise_sigma(imu.values[:, k]), 0.005)) for k in range(3)
+                     } if len(imu) >= 8 else None
+            moved, located, spreads = place_changes(srv.t_s, srv.values, {n: channels[n] for n in noise}, vehicle,
+                                                   vehicle.supply_V, vehicle.switch_delay_s, accel)
+            if records_were_exact(srv.t_s, moved, srv.values, located):
+                # The relays changed on the stream's own ticks (a firmware that switches
+                # them in the loop that reports them): its records were the instants.
+                stream = dataclasses.replace(stream, on_change=True)
+            else:
+                changes = int(np.sum(np.any(np.diff(srv.values, axis=0) != 0, axis=1)))
+                srv = Series(moved, srv.values, srv.names)
+                stream = ServoStream(rate, False, stream.needed_s, changes, int(located.sum()),
+                                     float(np.median(spreads)) if spreads else 0.0)
+                notes.append(stream.words())
+    # A stream at a fixed rate pauses between its records by design: only a longer silence is a gap.
+    servo_pause_s = (MAX_PAUSE_S["SERVO_OUTPUT_RAW"] if stream is None or stream.on_change
+                     else max(MAX_PAUSE_S["SERVO_OUTPUT_RAW"], 2.5 / max(stream.rate_hz, 1e-3)))
+
     # Valid spans: where attitude, relay states and depth all keep arriving.
     spans: list[tuple[float, float]] = []
     span_s = None
@@ -214,8 +253,9 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
             timed.append(("LOCAL_POSITION_NED", pos.t_s))
         for name, t in timed:
             step = float(np.median(np.diff(t))) if len(t) > 1 else float("inf")
-            streams.append(Stream(name, step, _gaps(t, MAX_PAUSE_S[name])))
-        holes = [h for stream in streams for h in stream.holes] + list(flight.gaps)
+            pause = servo_pause_s if name == "SERVO_OUTPUT_RAW" else MAX_PAUSE_S[name]
+            streams.append(Stream(name, step, _gaps(t, pause), pause))
+        holes = [h for st in streams for h in st.holes] + list(flight.gaps)
         holes += [(t - 1.0, t) for t in flight.clock_resets_s]
         spans = _subtract(spans, holes)
 
@@ -239,6 +279,9 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
         notes.append(f"no SYS_STATUS: thruster supply taken as the vehicle's {vehicle.supply_V:g} V")
         supply_t, supply_v = np.array([0.0]), np.array([vehicle.supply_V])
 
+    quality = log_quality(flight)
+    quality.usable_s = sum(b - a for a, b in spans)
+    notes += quality.notes()
     return FlightData(
         source=flight.source,
         channels=channels,
@@ -253,6 +296,8 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
         flight=flight,
         span_s=span_s,
         streams=streams,
+        log=quality,
+        servo=stream,
     )
 
 
@@ -271,7 +316,7 @@ def why_short(data: FlightData, segments_in: Callable[[list[tuple[float, float]]
     if segments_in(_subtract([data.span_s], worst.holes)) >= needed:
         cutters = [st.name for st in data.streams if st.holes]
         return f"pauses of {' and '.join(cutters) or 'the telemetry'} together leave too little between them"
-    pause = MAX_PAUSE_S[worst.name]
+    pause = worst.pause_s
     if worst.median_step_s > pause:
         return (f"{worst.name} comes at {1 / worst.median_step_s:.1f} Hz, too slow: a segment needs one at "
                 f"least every {pause:g} s")
