@@ -12,7 +12,7 @@ from pathlib import Path
 import tomlkit
 
 from rov_hil.model.effects import EFFECT_PARAMETERS, EXTRA_FORCE, nest_extra_force
-from rov_hil.model.force_terms import coefficient_unit, words
+from rov_hil.model.force_terms import SWELL, coefficient_unit, words
 from rov_hil.model.vehicle import Vehicle, default_vehicle_path, vehicle_from_dict
 
 
@@ -55,11 +55,15 @@ def augmented_vehicle_text(base: Vehicle, augmented: Vehicle, effect: str | None
                 # One sub-table per degree of freedom, its force in words above it.
                 for dof, terms in nest_extra_force(values).items():
                     sub = tomlkit.table()
-                    for line in words({f"{dof}.{t}": v for t, v in terms.items()}, dof):
-                        sub.add(tomlkit.comment(line))
+                    if dof == SWELL:
+                        sub.add(tomlkit.comment("the swell terms' period [s] and decay depth [m]"))
+                    else:
+                        for line in words(values, dof):
+                            sub.add(tomlkit.comment(line))
                     for term, value in terms.items():
                         sub.add(term, value)
-                        sub[term].comment(coefficient_unit(dof, term))
+                        sub[term].comment("s" if term == "period_s" else "m" if dof == SWELL
+                                          else coefficient_unit(dof, term))
                     table.add(dof, sub)
             else:
                 for key, value in values.items():

@@ -44,17 +44,37 @@ class Candidate:
         return len(self.params)
 
     @property
+    def key(self) -> str:
+        """What a fitted set calls this candidate: its effect (one that changes during the
+        flight adds its time: it and the unchanging effect are two fits)."""
+        return self.effect
+
+    @property
     def resolution(self) -> tuple[float, ...]:
         """Smallest change from the vehicle file worth reporting (a tenth of the plausible size)."""
         return tuple(p / 10.0 for p in self.plausible)
 
     def vehicle(self, base: Vehicle, theta) -> Vehicle:
-        """The base vehicle with this effect at theta (merged over any effects it carries)."""
+        """The base vehicle with this effect at theta (merged over any effects it carries);
+        for physics that changes during the flight, as it is at the end."""
         table = self.to_effect(np.asarray(theta, dtype=float))
         return dataclasses.replace(base, effects=base.effects.with_effect(self.effect, table))
 
+    def change_times(self) -> tuple[float, ...]:
+        """When the physics this candidate fits changes during the flight (none: never)."""
+        return ()
+
+    def vehicle_at(self, base: Vehicle, theta, t_s: float) -> Vehicle:
+        """The vehicle as it is at t_s (the same all flight unless the physics changes)."""
+        return self.vehicle(base, theta)
+
     def variant(self, base: Vehicle, theta) -> Variant:
-        return variant_of(self.vehicle(base, theta))
+        times = self.change_times()
+        if not times:
+            return variant_of(self.vehicle(base, theta))
+        first = self.vehicle_at(base, theta, -np.inf)
+        later = tuple((t, self.vehicle_at(base, theta, t)) for t in times)
+        return dataclasses.replace(variant_of(first), later=later)
 
     def tied(self, tie: np.ndarray) -> Candidate:
         """The candidate with parameters i where tie[i] >= 0 following parameter tie[i]."""

@@ -79,8 +79,7 @@ class Replay:
 def _problem(ctx: Context, sset: SegmentSet, cand: Candidate | None, theta_fixed=None) -> Problem:
     """Residual problem of a candidate (free parameters) or of a frozen model (none free)."""
     if cand is None or theta_fixed is not None:
-        vehicle = ctx.vehicle if cand is None else cand.vehicle(ctx.vehicle, theta_fixed)
-        fixed = variant_of(vehicle)
+        fixed = variant_of(ctx.vehicle) if cand is None else cand.variant(ctx.vehicle, theta_fixed)
         return Problem(ctx.data, sset, lambda th: fixed, ctx.nuis, row_layout(ctx.data, sset),
                        np.zeros(0), np.zeros(0), np.zeros(0))
     return Problem(ctx.data, sset, lambda th: cand.variant(ctx.vehicle, th), ctx.nuis, row_layout(ctx.data, sset),

@@ -34,6 +34,10 @@ def label(term: str) -> str:
     for a in "uvwpqr":  # a |a| and a^2 follow the same speed as a
         if term in (f"{a}_abs_{a}", f"{a}2"):
             return _LABEL[next(k for k in _LABEL if k.startswith(a + "_"))]
+    if term.endswith("_x_speed"):
+        return f"the {term.split('_')[1]} thruster times its speed"
+    if term.startswith("swell_"):
+        return "a periodic swell"
     if term.startswith(("relay_", "on_")):
         return f"the {term.split('_', 1)[1]} thruster"
     t = next(t for t in TERMS if t.name == term)

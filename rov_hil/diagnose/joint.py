@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rov_hil.diagnose.candidates import Candidate, variant_of
+from rov_hil.diagnose.candidates import Candidate
 from rov_hil.diagnose.regression import TermFit
-from rov_hil.diagnose.segments import Variant
 from rov_hil.model.effects import EXTRA_FORCE
+from rov_hil.model.force_terms import is_setting
 from rov_hil.model.vehicle import Vehicle
 
 
@@ -49,8 +49,14 @@ class JointCandidate(Candidate):
             v = part.vehicle(v, th)
         return v
 
-    def variant(self, base: Vehicle, theta) -> Variant:
-        return variant_of(self.vehicle(base, theta))
+    def change_times(self) -> tuple[float, ...]:
+        return tuple(sorted({t for p in self.parts for t in p.change_times()}))
+
+    def vehicle_at(self, base: Vehicle, theta, t_s: float) -> Vehicle:
+        v = base
+        for part, th in zip(self.parts, self.split(theta)):
+            v = part.vehicle_at(v, th, t_s)
+        return v
 
     def tied(self, tie: np.ndarray) -> JointCandidate:
         tie = np.asarray(tie, dtype=int)
@@ -94,17 +100,25 @@ def extra_force_candidate(base: Vehicle, fits: list[TermFit]) -> Candidate:
             step.append(max(0.01 * size, 1e-7))
             plausible.append(size)
     keys = tuple(names)
+    settings = {k: v for f in fits for k, v in f.settings.items()}
     return Candidate(EXTRA_FORCE, keys, tuple(start), tuple(lo), tuple(hi), tuple(step), tuple(plausible),
-                     lambda th, _k=keys: {k: float(v) for k, v in zip(_k, th)},
-                     note="terms proposed by the sparse regression of the residual forces")
+                     _term_table(keys, settings), note="terms proposed by the sparse regression of the residual forces")
+
+
+def _term_table(keys: tuple[str, ...], settings: dict[str, float]):
+    """theta -> the [effects.extra_force] table: the coefficients, and the swell's settings
+    when a swell term is among them."""
+    fixed = settings if any(k.endswith(("swell_sin", "swell_cos")) for k in keys) else {}
+    return lambda th: {k: float(v) for k, v in zip(keys, th)} | fixed
 
 
 def extra_force_candidate_from(cand: Candidate, keep: list[int]) -> Candidate:
     """The extra_force candidate with only the parameters `keep` (indices)."""
     pick = lambda name: tuple(getattr(cand, name)[i] for i in keep)  # noqa: E731
     keys = pick("params")
+    settings = {k: v for k, v in cand.to_effect(np.array(cand.start)).items() if is_setting(k)}
     return Candidate(EXTRA_FORCE, keys, pick("start"), pick("lo"), pick("hi"), pick("step"), pick("plausible"),
-                     lambda th, _k=keys: {k: float(v) for k, v in zip(_k, th)}, note=cand.note)
+                     _term_table(keys, settings), note=cand.note)
 
 
 def part_fits(cand: Candidate, theta) -> list[tuple[Candidate, np.ndarray]]:

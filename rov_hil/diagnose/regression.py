@@ -37,6 +37,7 @@ class TermFit:
     # The best support sharing no term with the chosen one (its own fit, no alternative of
     # its own): what the replay tries when the chosen terms leave the gap above the floor.
     alternative: TermFit | None = None
+    settings: dict[str, float] = field(default_factory=dict)  # the swell's period and decay, if one is among the terms
 
     @property
     def explained_rms(self) -> float:
@@ -52,7 +53,7 @@ class TermFit:
         return {f"{self.dof}.{t}": float(c) for t, c in zip(self.terms, self.coef)}
 
     def words(self) -> str:
-        return words(self.table(), self.dof)[0] if self.terms else f"{self.dof}: no term"
+        return words(self.table() | self.settings, self.dof)[0] if self.terms else f"{self.dof}: no term"
 
     def with_intervals(self) -> list[str]:
         out = []
@@ -61,18 +62,20 @@ class TermFit:
         return out
 
 
-def _stlsq(X: np.ndarray, y: np.ndarray, threshold: float, ridge: float = 1e-6, iters: int = 10) -> np.ndarray:
-    """Sequentially thresholded least squares on standardised columns."""
-    k = X.shape[1]
+def _stlsq(G: np.ndarray, b: np.ndarray, n: int, threshold: float, ridge: float = 1e-6, iters: int = 10) -> np.ndarray:
+    """Sequentially thresholded least squares on standardised columns, from the training
+    Gram matrix G = Z'Z and b = Z'y of n rows (the normal equations of every active set are
+    G's sub-blocks: no pass over the rows per iteration)."""
+    k = len(b)
     active = np.ones(k, dtype=bool)
     coef = np.zeros(k)
     for _ in range(iters):
         if not active.any():
             return np.zeros(k)
-        A = X[:, active]
-        sol = np.linalg.solve(A.T @ A + ridge * len(y) * np.eye(A.shape[1]), A.T @ y)
+        idx = np.nonzero(active)[0]
+        sol = np.linalg.solve(G[np.ix_(idx, idx)] + ridge * n * np.eye(len(idx)), b[idx])
         coef = np.zeros(k)
-        coef[active] = sol
+        coef[idx] = sol
         small = np.abs(coef) < threshold
         if not (small & active).any():
             break
@@ -169,18 +172,20 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
     scale[scale < 1e-12] = 1.0
     Z = X / scale
     base = np.mean(y[test] ** 2)
-    full = _ols(Z[train], y[train])
+    Zt, yt, Zh, yh = Z[train], y[train], Z[test], y[test]
+    G, b = Zt.T @ Zt, Zt.T @ yt
+    full = _ols(Zt, yt)
     top = float(np.max(np.abs(full))) if len(full) else 0.0
     supports: dict[tuple[int, ...], float] = {(): base}
     path = []
     seg = rf.segment
     for thr in np.geomspace(max(top, 1e-9) * 1e-3, max(top, 1e-9) * 1.01, 40):
-        c = _stlsq(Z[train], y[train], thr)
+        c = _stlsq(G, b, len(yt), thr)
         sup = tuple(int(i) for i in np.nonzero(c)[0])
         if len(sup) > max_terms or sup in supports:
             continue
-        sol = _ols(Z[train][:, list(sup)], y[train])
-        err = y[test] - Z[test][:, list(sup)] @ sol
+        sol = _ols(Zt[:, list(sup)], yt)
+        err = yh - Zh[:, list(sup)] @ sol
         supports[sup] = float(np.mean(err ** 2))
         path.append((float(thr), tuple(TERMS[cols[i]].name for i in sup), supports[sup]))
     # Every support of up to EXHAUSTIVE terms too (closed form from the Gram matrices, all at
@@ -188,7 +193,7 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
     # the heave speed w, which the missing force drives) and may never visit the right pair.
     # A support the path scored keeps the path's score; of the thousands of others only those
     # within one standard error of the best can be chosen, so only those become tuples.
-    groups = _exhaustive(Z[train], y[train], Z[test], y[test], min(EXHAUSTIVE, max_terms))
+    groups = _exhaustive(Zt, yt, Zh, yh, min(EXHAUSTIVE, max_terms))
     for combos, mse in groups:
         for sup in supports:
             if len(sup) == combos.shape[1]:
@@ -196,8 +201,8 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
 
     # Held-out error per segment, for the standard error of the best.
     def per_segment(sup):
-        sol = _ols(Z[train][:, list(sup)], y[train]) if sup else np.zeros(0)
-        err = y[test] - (Z[test][:, list(sup)] @ sol if sup else 0.0)
+        sol = _ols(Zt[:, list(sup)], yt) if sup else np.zeros(0)
+        err = yh - (Zh[:, list(sup)] @ sol if sup else 0.0)
         s = seg[test]
         u = np.unique(s)
         return np.array([np.mean(err[s == g] ** 2) for g in u])
@@ -223,8 +228,10 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
         # Final coefficients on every window (train and held out), in the terms' own units.
         Xs = X[:, list(sup)]
         coef = _ols(Xs, y)
-        return TermFit(dof, tuple(TERMS[cols[i]].name for i in sup), coef, _cluster_intervals(Xs, y, coef, seg),
-                       mse, base, list(record), alternative)
+        names = tuple(TERMS[cols[i]].name for i in sup)
+        settings = rf.settings if any(n.startswith("swell_") for n in names) else {}
+        return TermFit(dof, names, coef, _cluster_intervals(Xs, y, coef, seg), mse, base, list(record), alternative,
+                       dict(settings))
 
     alternative = term_fit(alt, alt_mse) if alt is not None else None
     return term_fit(chosen, supports[chosen], alternative, path)
@@ -232,7 +239,7 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
 
 def find_terms(rf: ResidualForces, max_terms: int = 4) -> dict[str, TermFit]:
     """The sparse fit of every measured DOF's residual force."""
-    return {dof: sparse_terms(rf, dof, max_terms) for dof in rf.dofs}
+    return {dof: sparse_terms(rf, dof, max_terms, rf.allowed.get(dof)) for dof in rf.dofs}
 
 
 __all__ = ["TermFit", "find_terms", "sparse_terms"]

@@ -8,8 +8,8 @@ the earlier ones added). Two things keep it honest:
   absorbed of a later one is given back.
 - **Pruning.** Before reporting, each effect of the set is dropped in turn (the others
   refitted without it); one whose removal does not worsen the held-out gap by the naming
-  margin goes. Of several that may go, the found terms go first (a named effect that fits
-  as well is preferred), then the one whose removal costs least.
+  margin goes. Of several that may go, the one whose removal costs least goes first (a
+  found term and a library effect alike: they compete on the held-out gap alone).
 - **Swap.** A set of two or more that still leaves the gap above the floor may hold a wrong
   first name in a right one's place (added mass for a thruster lag: both slow the response).
   Each of its library effects is replaced in turn by each effect that lowered the nominal
@@ -17,11 +17,11 @@ the earlier ones added). Two things keep it honest:
   beats the set's held-out gap by the naming margin (and the set is pruned again).
 
 When the set so found leaves a gap above the noise floor (by the naming margin), the term
-search (rov_hil.diagnose.terms, rov_hil.diagnose.regression) proposes the missing force as a
-few catalogue terms; they are
-fitted as an `[effects.extra_force]` candidate against the model with the set added, by
-the same replay and the same naming rules as a library effect, and, if they qualify, join
-the set (jointly refitted and pruned again).
+search (rov_hil.diagnose.terms, rov_hil.diagnose.regression, rov_hil.diagnose.periodic)
+proposes the missing force as a few catalogue terms; they are fitted as an
+`[effects.extra_force]` candidate against the model with the set added, by the same replay
+and the same naming rules as a library effect, and, if they qualify, join the set (jointly
+refitted and pruned again).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from rov_hil.diagnose.data import FlightData
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from rov_hil.diagnose.gap import total_of
 from rov_hil.diagnose.joint import extra_force_candidate, joint
+from rov_hil.diagnose.periodic import find_swell, with_swell
 from rov_hil.diagnose.regression import TermFit, find_terms
 from rov_hil.diagnose.segments import SegmentPlan
 from rov_hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Score, score
@@ -64,6 +65,11 @@ class SetFit:
     @property
     def effects(self) -> tuple[str, ...]:
         return tuple(p.effect for p in self.parts)
+
+    @property
+    def key(self) -> tuple[str, ...]:
+        """The set's key in a cache of fitted sets: its parts' keys, sorted."""
+        return tuple(sorted(p.key for p in self.parts))
 
     @property
     def gap(self) -> float:
@@ -122,28 +128,27 @@ def prune(
     data: FlightData,
 ) -> Pruning:
     """Drop, one at a time, effects whose removal does not worsen the held-out gap by the
-    naming margin (found terms first, then the cheapest); refit the rest each time."""
+    naming margin (the cheapest first); refit the rest each time."""
     log: list[str] = []
     while len(current.parts) > 1:
         alts: dict[str, SetFit] = {}
         missing = []
         for i, p in enumerate(current.parts):
-            rest = tuple(e for e in current.effects if e != p.effect)
-            key = tuple(sorted(rest))
+            key = tuple(sorted(q.key for j, q in enumerate(current.parts) if j != i))
             if key in cache:
                 alts[p.effect] = cache[key]
             else:
                 thetas = current.thetas()
                 missing.append((p.effect, [(q, thetas[j]) for j, q in enumerate(current.parts) if j != i]))
         for (effect, _), sf in zip(missing, fit_sets(ctx, ntr, nte, [m for _, m in missing], fit_many, data)):
-            cache[tuple(sorted(sf.effects))] = sf
+            cache[sf.key] = sf
             alts[effect] = sf
         droppable = [(e, a) for e, a in alts.items() if a.ok and a.gap * (1.0 - MIN_IMPROVEMENT) < current.gap]
         for e, a in alts.items():
             log.append(f"without {e}: held-out gap {a.gap:.2f} (with it {current.gap:.2f})")
         if not droppable:
             break
-        droppable.sort(key=lambda ea: (ea[0] != EXTRA_FORCE, ea[1].gap))
+        droppable.sort(key=lambda ea: ea[1].gap)
         effect, alt = droppable[0]
         log.append(
             f"dropped {effect}: without it the held-out gap is {alt.gap:.2f} x noise, "
@@ -180,7 +185,7 @@ def swap(
         for cand, theta in pool:
             if cand.effect in current.effects:
                 continue
-            key = tuple(sorted([q.effect for q, _ in rest] + [cand.effect]))
+            key = tuple(sorted([q.key for q, _ in rest] + [cand.key]))
             if key in keys:
                 continue
             keys.add(key)
@@ -191,7 +196,7 @@ def swap(
     log: list[str] = []
     fitted = fit_sets(ctx, ntr, nte, sets, fit_many, data)
     for f in fitted:
-        cache[tuple(sorted(f.effects))] = f
+        cache[f.key] = f
     fits = [f for f in fitted + known if f.ok]
     if not fits:
         return Pruning(current, log)
@@ -249,6 +254,9 @@ def term_search(
     (None: nothing found); only terms that do are refined by their alternatives."""
     bias = variant_of(model).gyro_bias_rad_s
     rf = forces if forces is not None else residual_forces(data, model, plan, gyro_bias_rad_s=bias)
+    swell = find_swell(rf)
+    if swell is not None:
+        rf = with_swell(rf, swell)
     fits = find_terms(rf)
     proposed = [
         f

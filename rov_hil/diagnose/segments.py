@@ -15,9 +15,10 @@ import numpy as np
 
 from rov_hil.diagnose.data import CHANNELS, FlightData, body_velocity, quaternion_rows, smoothed_at, why_short
 from rov_hil.errors import UserError
-from rov_hil.model.effects import Effects
+from rov_hil.model.effects import EXTRA_FORCE, Effects
+from rov_hil.model.force_terms import TERM_INDEX, TERMS, along_speeds, product_term_values, swell_settings
 from rov_hil.model.simulator import input_term_names, simulate_batch
-from rov_hil.model.thrusters import thrust_law
+from rov_hil.model.thrusters import allocation_matrix, thrust_law
 from rov_hil.model.vehicle import Vehicle
 
 DEFAULT_SEGMENT_S = 3.0
@@ -27,10 +28,20 @@ RATE_CHANNELS = ("p_rad_s", "q_rad_s", "r_rad_s")
 
 @dataclass(frozen=True)
 class Variant:
-    """One model to replay: a vehicle (plant effects) and a gyro bias (a sensor effect)."""
+    """One model to replay: a vehicle (plant effects) and a gyro bias (a sensor effect);
+    `later`: when the physics changed during the flight, (t_s, vehicle) from t_s on, in
+    time order (a segment takes the vehicle in force at its middle)."""
 
     vehicle: Vehicle
     gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    later: tuple[tuple[float, Vehicle], ...] = ()
+
+    def vehicle_at(self, t_s: float) -> Vehicle:
+        out = self.vehicle
+        for t, v in self.later:
+            if t_s >= t:
+                out = v
+        return out
 
 
 @dataclass(frozen=True)
@@ -293,21 +304,36 @@ def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
     x0 = np.tile(sset.x0, (1, K))
     x0[10:13] -= np.repeat(bias.T, S, axis=1)
     volts = np.tile(sset.volts, (1, 1, K))
+    # Each segment's vehicle: the variant's, or the one in force at the segment's middle.
+    middle = sset.t_grid0_s + plan.warmup_s + 0.5 * plan.length_s
+    columns = [[v.vehicle] * S if not v.later else [v.vehicle_at(t) for t in middle] for v in variants]
     vehicles = []
     lagged: dict[int, np.ndarray] = {}  # the correction columns repeat their base variant's vehicle
-    for k, v in enumerate(variants):
-        veh = v.vehicle
-        if veh.effects.get("thruster_lag", "time_constant_s") > 0:
-            if id(veh) not in lagged:
-                lagged[id(veh)] = lagged_voltages(data, sset, veh)
-            volts[:, :, k * S:(k + 1) * S] = lagged[id(veh)]
-            veh = _without_lag(veh)
-        vehicles.extend([veh] * S)
+    for k, per_segment in enumerate(columns):
+        for veh in {id(v): v for v in per_segment}.values():  # each distinct vehicle of the variant once
+            if veh.effects.get("thruster_lag", "time_constant_s") > 0:
+                if id(veh) not in lagged:
+                    lagged[id(veh)] = lagged_voltages(data, sset, veh)
+                mine = np.array([c is veh for c in per_segment])
+                volts[:, :, k * S + np.nonzero(mine)[0]] = lagged[id(veh)][:, :, mine]
+        vehicles.extend(_without_lag(veh) if veh.effects.get("thruster_lag", "time_constant_s") > 0 else veh
+                        for veh in per_segment)
 
     inputs = None
-    if any(input_term_names(v.vehicle) for v in variants):
-        one = segment_inputs(data, sset, variants[0].vehicle)
-        inputs = {k: np.tile(a, (1, K)) for k, a in one.items()}
+    if any(input_term_names(veh) for v in variants for veh in (v.vehicle, *(w for _, w in v.later))):
+        # Each column's own vehicle's (a product term takes its vehicle's current and swell);
+        # a vehicle without one of them has no use for it (zeros).
+        distinct = {id(veh): veh for v in variants for veh in (v.vehicle, *(w for _, w in v.later))}
+        each = {i: segment_inputs(data, sset, veh) for i, veh in distinct.items()}
+        names = set().union(*each.values())
+        zeros = np.zeros_like(sset.volts[:, 0, :])
+
+        def block(v: Variant, per_segment: list[Vehicle], name: str) -> np.ndarray:
+            if not v.later:
+                return each[id(v.vehicle)].get(name, zeros)
+            return np.stack([each[id(veh)].get(name, zeros)[:, s] for s, veh in enumerate(per_segment)], axis=1)
+
+        inputs = {n: np.concatenate([block(v, ps, n) for v, ps in zip(variants, columns)], axis=1) for n in names}
     off = None
     if offsets is not None and any(o is not None for o in offsets):
         off = np.concatenate([o if o is not None else np.zeros((13, S)) for o in offsets], axis=1)
@@ -336,8 +362,12 @@ def simulate(data: FlightData, sset: SegmentSet, variants: Sequence[Variant],
 def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict[str, np.ndarray]:
     """What [effects.extra_force]'s input terms need per replay step (steps, S): the time
     since the flight's start, the supply's sag below the vehicle file's value, and each
-    relay's step-mean contact level (from the step-mean voltages)."""
-    key = ("inputs", vehicle.supply_V, vehicle.deadband_V)
+    relay's step-mean contact level (from the step-mean voltages); and the product terms the
+    vehicle uses, from the measured track at each step (measured_products)."""
+    products = [n for n in input_term_names(vehicle) if TERMS[TERM_INDEX[n]].kind == "product"]
+    swell = swell_settings(vehicle.effects.values.get(EXTRA_FORCE, {}))
+    current = tuple(vehicle.effects.get("current", c) for c in ("north_m_s", "east_m_s", "down_m_s"))
+    key = ("inputs", vehicle.supply_V, vehicle.deadband_V) + ((swell, current) if products else ())
     if key in sset.cache:
         return sset.cache[key]
     plan = sset.plan
@@ -350,8 +380,40 @@ def segment_inputs(data: FlightData, sset: SegmentSet, vehicle: Vehicle) -> dict
         v = sset.volts[:, k, :]
         above_deadband = np.clip((np.abs(v) - vehicle.deadband_V) / span, 0, 1)
         out[f"relay_{name}"] = np.where(np.abs(v) > 0, np.sign(v) * above_deadband, 0.0)
+    if products:
+        levels = [out[f"relay_{n}"] for n in ("port", "starboard", "vertical")]
+        values = measured_products(data, vehicle, mid, levels, swell)
+        out.update({TERMS[j].name: a for j, a in values.items()})
     sset.cache[key] = out
     return out
+
+
+def measured_products(data: FlightData, vehicle: Vehicle, t_s: np.ndarray, levels: list,
+                      swell) -> dict[int, np.ndarray]:
+    """The product terms of [effects.extra_force] at times t_s from the measured track: the
+    water's speed along each thruster (the measured body velocity less the vehicle's current)
+    times its level, and the swell at the measured depth; terms whose quantities the flight
+    does not measure are left out."""
+    ch = data.channels
+    shape = np.shape(t_s)
+    flat = np.ravel(t_s)
+
+    def at(name: str) -> np.ndarray:
+        c = ch[name]
+        return np.interp(flat, c.t_s, np.unwrap(c.values) if name == "yaw_rad" else c.values).reshape(shape)
+
+    speeds = None
+    if all(n in ch for n in ("u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s")):
+        nu = [at(n) for n in ("u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s")]
+        fx = vehicle.effects
+        cur = np.array([fx.get("current", c) for c in ("north_m_s", "east_m_s", "down_m_s")])
+        if np.any(cur):
+            euler = np.stack([np.ravel(at(n)) for n in ("roll_rad", "pitch_rad", "yaw_rad")], axis=1)
+            body = body_velocity(np.broadcast_to(cur, (len(flat), 3)), euler)
+            nu[:3] = [nu[i] - body[:, i].reshape(shape) for i in range(3)]
+        speeds = along_speeds(allocation_matrix(vehicle), nu)
+    depth = at("depth_m") if "depth_m" in ch else None
+    return product_term_values(levels, speeds, t_s - data.t_start_s, depth, swell)
 
 
 __all__ = [

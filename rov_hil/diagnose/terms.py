@@ -27,14 +27,20 @@ from rov_hil.diagnose.smoothing import savgol_coefficients, savgol_smooth
 from rov_hil.model.dynamics import plant_params, rates
 from rov_hil.model.force_terms import (
     DOFS,
-    INPUT_TERMS,
     N_TERMS,
+    PRODUCT_TERMS,
     STATE_TERMS,
+    STEP_TERMS,
+    SWELL_TERMS,
+    TERM_INDEX,
     TERMS,
     THRUSTER_TERMS,
+    along_speeds,
     input_force,
     input_term_values,
+    product_term_values,
     state_term_values,
+    swell_settings,
 )
 from rov_hil.model.thrusters import allocation_matrix, thrust_law
 from rov_hil.model.vehicle import Vehicle
@@ -83,9 +89,25 @@ class ResidualForces:
     # What sensor noise alone puts into a window's residual force (one sigma), per DOF: the
     # smoothed velocity's noise at the window's two ends, over the window, times the inertia.
     floor: dict[str, float] = field(default_factory=dict)
+    # The grid the windows average over: its first step of each window, the steps a window
+    # spans, and the time since the flight's start and the depth at each step's middle (what
+    # a periodic term's columns are made of, rov_hil.diagnose.periodic).
+    starts: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    steps: int = 1
+    grid_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    grid_depth_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    settings: dict[str, float] = field(default_factory=dict)  # the swell's period and decay, once found
+    # The terms that may act on each DOF: a thruster's speed product only where the thruster
+    # pushes (its allocation column's non-zero rows); every other term everywhere.
+    allowed: dict[str, np.ndarray] = field(default_factory=dict)
 
     def rms(self, dof: str) -> float:
         return float(np.sqrt(np.mean(self.force[dof] ** 2)))
+
+    def window_means(self, grid_values: np.ndarray) -> np.ndarray:
+        """The windows' means of a quantity given at every grid step's middle."""
+        cum = np.concatenate([[0.0], np.cumsum(grid_values)])
+        return (cum[self.starts + self.steps] - cum[self.starts]) / self.steps
 
 
 def _thrust(data: FlightData, vehicle: Vehicle, t0: float, steps: int, dt: float):
@@ -128,7 +150,9 @@ def residual_forces(
     dofs = tuple(d for d in DOFS if _VELOCITY_CHANNEL[d] in ch)
     dt = GRID_DT_S
     t0, t1 = float(plan.t0_s.min()), float(plan.t0_s.max() + plan.length_s)
-    steps = int(np.floor((t1 - t0) / dt))
+    # The grid's last edge and each segment's last window end are rounded alike (the
+    # segments of a flight with a gap or a reboot in it do not start on one grid).
+    steps = int(np.floor((t1 - t0) / dt + 1e-9))
     edges = t0 + dt * np.arange(steps + 1)
     mid = edges[:-1] + 0.5 * dt
 
@@ -158,7 +182,22 @@ def residual_forces(
     tau = allocation_matrix(vehicle) @ thrust.T  # (6, steps)
     supply = np.interp(mid, data.supply_t_s, data.supply_V)
     t_since = mid - data.t_start_s
-    inputs = input_term_values(t_since, vehicle.supply_V - supply, [level[:, k] for k in range(3)])
+    levels = [level[:, k] for k in range(3)]
+    inputs = input_term_values(t_since, vehicle.supply_V - supply, levels)
+    # The product terms at the measured states (the speeds through the water need every
+    # body velocity measured); the swell's only once its period is known.
+    speeds = None
+    if all(_VELOCITY_CHANNEL[d] in ch for d in DOFS):
+        nu = list(x[7:13])
+        cur = np.array([vehicle.effects.get("current", c) for c in ("north_m_s", "east_m_s", "down_m_s")])
+        if np.any(cur):
+            from rov_hil.diagnose.data import body_velocity
+
+            body = body_velocity(np.broadcast_to(cur, (steps, 3)), np.stack([roll, pitch, yaw], axis=1))
+            nu[:3] = [nu[i] - body[:, i] for i in range(3)]
+        speeds = along_speeds(allocation_matrix(vehicle), nu)
+    swell = swell_settings(vehicle.effects.values.get("extra_force", {}))
+    inputs.update(product_term_values(levels, speeds, t_since, x[2], swell))
     if params.has_extra:
         extra = input_force(params.extra_coef, inputs)
         tau = tau + np.array([np.broadcast_to(e, (steps,)) for e in extra])
@@ -167,8 +206,9 @@ def residual_forces(
     theta_mid = np.zeros((steps, N_TERMS))
     for j, val in zip(STATE_TERMS, state_term_values(STATE_TERMS, x)):
         theta_mid[:, j] = val
-    for j in INPUT_TERMS:
-        theta_mid[:, j] = inputs[j]
+    for j in STEP_TERMS:
+        if j in inputs:
+            theta_mid[:, j] = inputs[j]
 
     # Windows inside each segment, aligned with the grid.
     n_w, n_s = int(round(window_s / dt)), int(round(step_s / dt))
@@ -200,12 +240,14 @@ def residual_forces(
     floor = {d: float(inertia[d]) * np.sqrt(2.0) * gain * ch[_VELOCITY_CHANNEL[d]].noise / window_s for d in dofs}
     spread = theta.std(axis=0)
     usable = spread > 1e-9
+    usable[[j for j in PRODUCT_TERMS if j not in inputs]] = False
+    usable[list(SWELL_TERMS)] = False  # proposed only with a period found in the residual (periodic.py)
     # A thruster that only ever ran one way has its on/off term equal to (plus or minus) its
     # level: the level stands for both (one of two identical columns, chosen the same way).
     for k, name in enumerate(THRUSTER_TERMS):
         lv = level[:, k]
         if np.all(lv >= -1e-9) or np.all(lv <= 1e-9):
-            usable[TERMS.index(next(t for t in TERMS if t.name == f"on_{name}"))] = False
+            usable[TERM_INDEX[f"on_{name}"]] = False
     # The supply reading's own noise (after the reader's minute-long running mean) is not a
     # sag: a term of it would only fit chance.
     usable[TERMS.index(next(t for t in TERMS if t.name == "supply_sag_V"))] &= (
@@ -222,7 +264,24 @@ def residual_forces(
         usable,
         {d: float(v) for d, v in inertia.items()},
         floor,
+        starts,
+        n_w,
+        t_since,
+        x[2].copy(),
+        {"swell.period_s": swell[0], "swell.decay_m": swell[1]} if swell else {},
+        _allowed(allocation_matrix(vehicle), dofs),
     )
+
+
+def _allowed(alloc: np.ndarray, dofs: tuple[str, ...]) -> dict[str, np.ndarray]:
+    out = {}
+    for dof in dofs:
+        mask = np.ones(N_TERMS, dtype=bool)
+        for k, name in enumerate(THRUSTER_TERMS[: alloc.shape[1]]):
+            if alloc[DOFS.index(dof), k] == 0:
+                mask[TERM_INDEX[f"on_{name}_x_speed"]] = False
+        out[dof] = mask
+    return out
 
 
 __all__ = ["THRUSTER_TERMS", "ResidualForces", "residual_forces"]

@@ -15,13 +15,13 @@ evaluated inside the rate function from the state components (so every RK4 stage
 own state); input terms (time, supply voltage, relay states) are constant over a step and
 are added to the thrusters' generalised force by the simulators.
 
-Product terms multiply an input by the state: a thruster's relay level (or whether it runs)
-times the water's speed along that thruster (a propeller whose thrust falls with its
-advance speed), and a swell, sin or cos(2 pi t / T) x exp(-depth / L) (a surface wave's
-force decays with depth). They too are held over a step, evaluated at the step's start:
-Simulator takes the state it is at, simulate_batch takes their values from its caller (a
-diagnosis's replay takes them from the measured track). A swell's period and decay depth are
-the settings of the table [effects.extra_force.swell] (period_s, decay_m).
+Product terms multiply an input by the state: whether a thruster runs times the water's
+speed along it (a propeller whose thrust falls with its advance speed), and a swell, sin or
+cos(2 pi t / T) x exp(-depth / L) (a surface wave's force decays with depth). They too are
+held over a step, evaluated at the step's start: Simulator takes the state it is at,
+simulate_batch takes their values from its caller (a diagnosis's replay takes them from the
+measured track). A swell's period and decay depth are the settings of the table
+[effects.extra_force.swell] (period_s, decay_m).
 """
 
 from __future__ import annotations
@@ -66,8 +66,10 @@ def _catalogue() -> tuple[Term, ...]:
             Term("supply_sag_V", "supply below the vehicle file's", "V", "input")]
     out += [Term(f"relay_{n}", f"{n} relay level (-1, 0, +1)", "", "input") for n in THRUSTER_TERMS]
     out += [Term(f"on_{n}", f"{n} thruster on (0 or 1)", "", "input") for n in THRUSTER_TERMS]
-    out += [Term(f"relay_{n}_x_speed", f"{n} relay level x water speed along the {n} thruster", "m/s", "product")
-            for n in THRUSTER_TERMS]
+    # |thrust| x speed, not the relay's signed level x speed: a propeller loses thrust with
+    # the water's speed along its thrust (K_T = K_T0 (1 - J / J0)), forward or reversed, so
+    # the loss is -c |T| V_a either way; the signed product would make a reversed propeller
+    # stronger as the vehicle backs, a law no propeller follows.
     out += [Term(f"on_{n}_x_speed", f"{n} thruster on x water speed along it", "m/s", "product")
             for n in THRUSTER_TERMS]
     out += [Term("swell_sin", "sin(2 pi t / T) x exp(-depth / L)", "", "product"),
@@ -234,7 +236,6 @@ def product_term_values(levels, speeds=None, time_s=None, depth_m=None, swell=No
     if speeds is not None:
         for k, n in enumerate(THRUSTER_TERMS):
             if k < len(levels) and k < len(speeds):
-                out[TERM_INDEX[f"relay_{n}_x_speed"]] = levels[k] * speeds[k]
                 out[TERM_INDEX[f"on_{n}_x_speed"]] = abs(levels[k]) * speeds[k]
     if swell is not None and time_s is not None and depth_m is not None:
         period, decay = swell
