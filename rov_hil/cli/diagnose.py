@@ -92,6 +92,8 @@ def run(config: DiagnoseConfig) -> int:
         verdict += f" + {f['effect']}" + (f" ({more})" if more else "")
     if d.verdict is Verdict.UNEXPLAINED:
         verdict = f"unexplained ({d.headline})" + (f"; found {verdict}" if d.chosen is not None else "")
+    elif d.verdict is Verdict.PARTIAL:
+        verdict = f"partial: {verdict}; {d.left.split('; ', 1)[-1]}"
     print(
         f"{config.flight}: {verdict}; held-out gap {d.gap_before.total:.2f} -> {d.gap_after.total:.2f} x noise "
         f"[{d.timings_s.get('total_s', 0):.1f} s] -> {out}/report.md"

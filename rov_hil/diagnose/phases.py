@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rov_hil.diagnose.candidates import Candidate, library
+from rov_hil.diagnose.changes import CHANGEABLE, changed, detect_change
 from rov_hil.diagnose.data import FlightData
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from rov_hil.diagnose.gap import Gap, gap_of
@@ -21,7 +22,15 @@ from rov_hil.diagnose.localise import Localisation, localise
 from rov_hil.diagnose.parallel import fit_all
 from rov_hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, swap, term_search
 from rov_hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan
-from rov_hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Decision, Score, decide, lowers_the_cost, score
+from rov_hil.diagnose.select import (
+    MIN_IMPROVEMENT,
+    NOTHING_LEFT_GAP,
+    Decision,
+    Score,
+    decide,
+    lowers_the_cost,
+    score,
+)
 from rov_hil.diagnose.terms import ResidualForces, residual_forces
 from rov_hil.model.effects import EXTRA_FORCE
 from rov_hil.model.vehicle import Vehicle
@@ -92,7 +101,8 @@ class Run:
     swapped_in: dict[str, str] = field(default_factory=dict)  # effect -> how the swap brought it in
     search: str = ""  # how the search for a further effect ended
     log: list[str] = field(default_factory=list)  # joint refits and pruning, in words
-    terms: TermSearch | None = None
+    terms: TermSearch | None = None  # the term search whose terms are kept (or the last one)
+    left_terms: TermSearch | None = None  # the term search with the set in place: what is left, what it follows
 
     @property
     def nothing_left(self) -> bool:
@@ -150,13 +160,43 @@ def phase_library(run: Run) -> None:
     run.decision = decide(run.scores)
     for c, f, sc in zip(run.candidates, run.fits, run.scores):
         if sc.status == "fitted":
-            run.cache[(c.effect,)] = single(c, f, sc)
+            run.cache[(c.key,)] = single(c, f, sc)
     run.current = run.cache.get((run.decision.chosen,)) if run.decision.chosen is not None else None
     # The further rounds try only the effects whose fit against the nominal model already
     # lowered its cost by more than their parameters' worth: a flight's second effect does
     # (tested on the two-effect blind set), and each round costs as many fits as it has
     # candidates.
     run.promising = {f.effect for f in run.fits if lowers_the_cost(f, ntr)}
+    _changed_round(run)
+
+
+def _changed_round(run: Run) -> None:
+    """When the nominal model's residual shows physics that changed during the flight
+    (changes.detect_change), each changeable effect fitted before and after that time; the
+    best is named in place of the first name when it qualifies and cuts the gap the first
+    name leaves by the naming margin."""
+    found = detect_change(run.forces)
+    if found is None:
+        return
+    at_s, evidence = found
+    cands = [changed(c, at_s) for c in run.candidates if c.effect in CHANGEABLE]
+    ntr, nte = run.nominal_train, run.nominal_test
+    with run.timed("change_s"):
+        fits = run.fit_many(run.ctx, cands, ntr, nte)
+    scores = [score(f, ntr, nte, run.data) for f in fits]
+    ok = [(c, f, sc) for c, f, sc in zip(cands, fits, scores) if sc.qualifies]
+    run.log.append(f"the residual changes at {at_s:.1f} s (evidence {evidence:.0f}): "
+                   + ("; ".join(f"{c.key} {sc.heldout_total:.2f} x noise" for c, _, sc in zip(cands, fits, scores))
+                      or "nothing changeable to fit"))
+    if not ok:
+        return
+    c, f, sc = min(ok, key=lambda x: x[2].heldout_total)
+    run.cache[(c.key,)] = single(c, f, sc)
+    if run.current is None or sc.heldout_total < (1.0 - MIN_IMPROVEMENT) * run.current.gap:
+        was = f" (in place of {run.decision.chosen}, {run.current.gap:.2f})" if run.current is not None else ""
+        run.current = run.cache[(c.key,)]
+        run.decision = Decision(c.effect, c.effect, [], f"{c.effect} changing during the flight at {at_s:.1f} s cuts "
+                                f"the held-out gap by {100 * sc.improvement:.0f}% (dBIC {sc.delta_bic:+.0f}){was}")
 
 
 def phase_further(run: Run) -> None:
@@ -181,7 +221,7 @@ def phase_further(run: Run) -> None:
         run.log.append(f"{step.fit.effect} found against {' + '.join(current.effects)}; refitted together: "
                        f"held-out gap {joint_fit.gap:.2f} x noise")
         run.current = joint_fit
-        run.cache[tuple(sorted(joint_fit.effects))] = joint_fit
+        run.cache[joint_fit.key] = joint_fit
     if run.current is not None and len(run.current.parts) > 1:
         run.current = run.prune(run.current)
 
@@ -235,53 +275,70 @@ def phase_swap(run: Run) -> None:
 def phase_terms(run: Run) -> None:
     """The term search, when what the library found leaves a gap above the floor.
 
-    The terms are sought against the nominal model (an effect the library lacks is often
-    "explained" in part by a wrong one, whose residual no longer shows the right term), and
-    replace the library's set only if they close the gap better by the margin; the library's
-    effects then get a chance to stay beside them (refit, prune)."""
+    The terms are sought against the nominal model first (an effect the library lacks is
+    often "explained" in part by a wrong one, whose residual no longer shows the right
+    term). When they do not bring the gap to the floor and a set was named, they are sought
+    again with the set in place (the residual of the model with the set added: what the set
+    leaves), and the set and those terms are refitted together and pruned. The options
+    compete on the held-out gap alone (compete): no rule prefers the library's names or the
+    found terms. (With the terms alone at the floor, nothing the set could add beats them:
+    the search with the set in place is not run.)"""
     current = run.current
     left = current.gap if current is not None else run.gap_before.total
     if left <= NOTHING_LEFT_GAP:
         return
     with run.timed("terms_s"):
-        to_beat = None if current is None else (1 - MIN_IMPROVEMENT) * left
-        terms = run.terms = term_search(run.data, run.plan, run.vehicle, run.vehicle, run.fit_many, run.ctx,
-                                        (run.nominal_train, run.nominal_test), run.forces, to_beat=to_beat)
-        run.log.append(f"term search: {terms.reason}")
-        if terms.qualifies and (to_beat is None or terms.score.heldout_total < to_beat):
-            alone = single(terms.candidate, terms.fit, terms.score)
-            run.cache[(EXTRA_FORCE,)] = alone
-            if current is None:
-                run.current = alone
-            elif alone.gap <= NOTHING_LEFT_GAP:
-                # Beside terms that leave the gap within the margin of the noise floor, no
-                # library effect can worsen it by the margin when dropped: the pruning would
-                # drop each, so the set is not refitted to find that out.
-                run.log.append(
-                    f"the found terms alone leave {alone.gap:.2f} x noise, within "
-                    f"{100 * MIN_IMPROVEMENT:.0f}% of the noise floor: "
-                    f"{' + '.join(current.effects)} not kept beside them"
-                )
-                run.current = alone
-            else:
-                run.log.append(
-                    f"the found terms alone leave {alone.gap:.2f} x noise against "
-                    f"{left:.2f} with {' + '.join(current.effects)}"
-                )
+        options = [current] if current is not None else []
+        found_by: dict[int, TermSearch] = {}  # option -> the search that found its terms
+        alone = run.terms = _search(run, run.vehicle)
+        if alone.qualifies:
+            # Not in the cache: the terms found with the set in place are other terms of the
+            # same effect name, which the set's pruning refits on their own.
+            options.append(single(alone.candidate, alone.fit, alone.score))
+            found_by[id(options[-1])] = alone
+        if current is not None and min(o.gap for o in options) > NOTHING_LEFT_GAP:
+            with_set = run.left_terms = _search(run, current.vehicle(run.vehicle), against=current)
+            if not alone.qualifies:
+                run.terms = with_set
+            if with_set.qualifies:
                 (joint_fit,) = run.fit_sets(
-                    [list(zip(current.parts, current.thetas())) + [(terms.candidate, terms.fit.theta)]]
-                )
-                if joint_fit.ok and joint_fit.gap < alone.gap:
-                    run.cache[tuple(sorted(joint_fit.effects))] = joint_fit
-                    run.current = run.prune(joint_fit)
-                else:
-                    run.current = alone
-        elif terms.qualifies:
-            run.log.append(
-                f"the found terms leave {terms.score.heldout_total:.2f} x noise: not better than "
-                f"{left:.2f} with {' + '.join(current.effects)} by the margin; the library's set stays"
-            )
+                    [list(zip(current.parts, current.thetas())) + [(with_set.candidate, with_set.fit.theta)]])
+                if joint_fit.ok:
+                    run.log.append(f"{' + '.join(current.effects)} and the terms found with them, refitted "
+                                   f"together: held-out gap {joint_fit.gap:.2f} x noise")
+                    run.cache[joint_fit.key] = joint_fit
+                    options.append(run.prune(joint_fit))
+                    found_by[id(options[-1])] = with_set
+        if options:
+            run.current = compete(options, run.log)
+            if EXTRA_FORCE in run.current.effects:
+                run.terms = found_by[id(run.current)]
 
 
-__all__ = ["FurtherEffect", "Options", "Run", "phase_further", "phase_library", "phase_localise", "phase_swap",
-           "phase_terms"]
+def _search(run: Run, model: Vehicle, against: SetFit | None = None) -> TermSearch:
+    """The term search against `model` (the nominal vehicle, or the one with the set
+    `against` added), its outcome in the log."""
+    if against is None:
+        ts = term_search(run.data, run.plan, run.vehicle, run.vehicle, run.fit_many, run.ctx,
+                         (run.nominal_train, run.nominal_test), run.forces)
+        run.log.append(f"term search against the nominal model: {ts.reason}")
+    else:
+        ts = term_search(run.data, run.plan, run.vehicle, model, run.fit_many)
+        run.log.append(f"term search with {' + '.join(against.effects)} in place: {ts.reason}")
+    return ts
+
+
+def compete(options: list[SetFit], log: list[str]) -> SetFit:
+    """The option of lowest held-out gap; of those within the naming margin of it, the one
+    with the fewest parts (a found term and a library effect count alike)."""
+    best = min(options, key=lambda o: o.gap)
+    close = [o for o in options if o.gap * (1.0 - MIN_IMPROVEMENT) <= best.gap]
+    chosen = min(close, key=lambda o: (len(o.parts), o.gap))
+    if len(options) > 1:
+        log.append("compared on the held-out gap: " + "; ".join(
+            f"{' + '.join(o.effects)} {o.gap:.2f} x noise" for o in options) + f"; kept {' + '.join(chosen.effects)}")
+    return chosen
+
+
+__all__ = ["FurtherEffect", "Options", "Run", "compete", "phase_further", "phase_library", "phase_localise",
+           "phase_swap", "phase_terms"]

@@ -29,10 +29,13 @@ class Verdict(StrEnum):
     """What a diagnosis concludes about a flight (report.json's "verdict" is the value)."""
 
     NONE = "none"  # the nominal model agrees with the flight to the noise floor
-    NAMED = "named"  # library effects explain the flight
+    NAMED = "named"  # library effects (found terms beside them, if any) bring the gap to the floor
     AMBIGUOUS = "ambiguous"  # named, but the first effect ties with another: the flight cannot tell them apart
-    # The gap stays above the floor and no library effect or set closes it: found terms, if
-    # any, are a proposal.
+    # Library effects explain part of the gap, and what is left stays above the floor: the
+    # report says how much they explain and what is left, where, and what it follows.
+    PARTIAL = "partial"
+    # No library effect is kept: found terms, if any, are a proposal (they may bring the gap
+    # to the floor); without them the gap is left above the floor, localised.
     UNEXPLAINED = "unexplained"
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rov_hil.diagnose.candidates import Candidate
+from rov_hil.diagnose.changes import ChangePoint, change_point, is_changed
 from rov_hil.diagnose.data import FlightData, prepare
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from rov_hil.diagnose.follows import follows_words
@@ -32,7 +33,7 @@ from rov_hil.diagnose.phases import (
 )
 from rov_hil.diagnose.search import SetFit, TermSearch
 from rov_hil.diagnose.segments import DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
-from rov_hil.diagnose.select import Decision, Score, Verdict
+from rov_hil.diagnose.select import NOTHING_LEFT_GAP, Decision, Score, Verdict
 from rov_hil.diagnose.terms import ResidualForces
 from rov_hil.errors import UserError
 from rov_hil.link.flightlog import Flight, read_flight
@@ -65,6 +66,7 @@ class Diagnosis:
     unrevealed: dict[str, str]
     verdict: Verdict
     headline: str  # where the gap is and what it follows: "sway: 19x noise, follows roll"
+    left: str  # partial: how much the set explains, and what is left, where, and what it follows
     # the augmented model's replays (all effects kept): what "after" plots and gaps use
     after_train: Replay
     after_test: Replay
@@ -74,6 +76,7 @@ class Diagnosis:
     terms: TermSearch | None = None  # the term search, when it ran
     set_log: list[str] = field(default_factory=list)  # joint refits and pruning, in words
     final: SetFit | None = None  # every effect kept, fitted together
+    change: ChangePoint | None = None  # physics that changed during the flight: when, from what to what
     timings_s: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -121,6 +124,8 @@ def _start(flight_path: str | Path, vehicle: Vehicle, options: Options, flight: 
             raise UserError(f"{flight_path}: {data.unavailable.get(needed, 'no attitude')}: nothing to compare")
     if len(data.servo_t_s) == 0:
         raise UserError(f"{flight_path}: no SERVO_OUTPUT_RAW: the thruster states to replay are unknown")
+    if data.servo is not None and not data.servo.usable:
+        raise UserError(data.servo.refusal(str(flight_path)))
     plan = plan_segments(data, length_s=options.segment_s, dt_s=options.dt_s, hold_out_every=options.hold_out_every)
     ctx = make_context(data, vehicle, plan)
     timings = {"read_s": time.perf_counter() - t0}
@@ -182,32 +187,71 @@ def phase_report(run: Run) -> Diagnosis:
         nominal_train=run.nominal_train, nominal_test=run.nominal_test, candidates=run.candidates, fits=run.fits,
         scores=run.scores, decision=decision, chosen=chosen, gap_before=run.gap_before, gap_after=gap_after,
         before=run.before, after=after, unrevealed=run.unrevealed, verdict=verdict,
-        headline=_headline(run.before, run.forces), after_train=after_train, after_test=after_test,
+        headline=_headline(run.before, run.forces, run.gap_before), left=_left(run, verdict, after, gap_after),
+        after_train=after_train, after_test=after_test,
         forces=run.forces, further=further, further_search=run.search, terms=run.terms, set_log=run.log,
-        final=current, timings_s=run.timings_s,
+        final=current, change=_change(run), timings_s=run.timings_s,
     )
 
 
 def _verdict(run: Run) -> Verdict:
-    """none: the nominal model is at the floor; named (or ambiguous, when the first name was
-    a tie): library effects are kept; unexplained: no library effect is (found terms, if
-    any, are a proposal)."""
+    """none: the nominal model is at the floor; unexplained: no library effect is kept (found
+    terms, if any, are a proposal); partial: library effects are kept but the gap left is
+    above the floor (within the naming margin); named (or ambiguous, when the first name was
+    a tie): the kept set brings the gap to the floor."""
     if run.nothing_left:
         return Verdict.NONE
     kept = [p.effect for p in run.current.parts] if run.current is not None else []
     if not [e for e in kept if e != EXTRA_FORCE]:
         return Verdict.UNEXPLAINED
+    if run.current.gap > NOTHING_LEFT_GAP:
+        return Verdict.PARTIAL
     if run.decision.effect == "ambiguous" and run.decision.chosen in kept:
         return Verdict.AMBIGUOUS
     return Verdict.NAMED
 
 
-def _headline(loc: Localisation, forces: ResidualForces) -> str:
-    """'sway: 19x noise, follows roll': the worst DOF of what is left, and what its force follows."""
+def _change(run: Run) -> ChangePoint | None:
+    """The physics that changed during the flight, if an effect kept changes."""
+    if run.current is None:
+        return None
+    for part, theta in zip(run.current.parts, run.current.thetas()):
+        if is_changed(part):
+            return change_point(part, theta, run.data.log.t0_s if run.data.log is not None else run.data.t_start_s)
+    return None
+
+
+def _left(run: Run, verdict: Verdict, after: Localisation, gap_after: Gap) -> str:
+    """What a partial set leaves: how much of the gap above the floor it explains, and where
+    the rest is and what it follows (the residual forces with the set in place)."""
+    if verdict is not Verdict.PARTIAL:
+        return ""
+    above = run.gap_before.total - 1.0
+    share = (run.gap_before.total - gap_after.total) / above if above > 0 else 0.0
+    forces = run.left_terms.forces if run.left_terms is not None else run.forces
+    where = _headline(after, forces, gap_after)
+    return (f"{' + '.join(run.current.effects)} explain {100 * share:.0f}% of the held-out gap above the noise "
+            f"floor ({run.gap_before.total:.2f} -> {gap_after.total:.2f} x noise); left: {where}")
+
+
+# A DOF's angle and the rate that integrates to it, as the sensors measure them.
+_ANGLE_RATE = {"roll": ("roll_rad", "p_rad_s"), "pitch": ("pitch_rad", "q_rad_s"), "yaw": ("yaw_rad", "r_rad_s")}
+SENSOR_RATIO = 3.0  # an angle this many times further off than its rate: the angle's sensor
+
+
+def _headline(loc: Localisation, forces: ResidualForces, gap: Gap) -> str:
+    """'sway: 19x noise, follows roll': the worst DOF of what is left, and what its force
+    follows; an angle far off while its rate agrees is a sensor's error, not a force."""
     dofs = sorted(((v, k) for k, v in loc.dof_total.items() if v is not None), reverse=True)
     if not dofs:
         return ""
-    gap, dof = dofs[0]
+    gap_total, dof = dofs[0]
+    angle, rate = _ANGLE_RATE.get(dof, (None, None))
+    off, agree = gap.normalised.get(angle), gap.normalised.get(rate)
+    if off is not None and agree is not None and off > SENSOR_RATIO * max(agree, 1.0):
+        return (f"{dof}: {gap_total:.1f}x noise, the {angle.split('_')[0]} angle {off:.0f}x off while its rate agrees "
+                f"({agree:.1f}x): a sensor's error, not a force")
+    gap = gap_total
     follows = follows_words(forces, dof) if dof in forces.force else "its velocity is not measured"
     return f"{dof}: {gap:.0f}x noise, {follows}" if gap >= 10 else f"{dof}: {gap:.1f}x noise, {follows}"
 
