@@ -10,6 +10,8 @@ with no effect; the diagnosis gets only the .tlog. Flights run in parallel over 
     python bench/bench_diagnose.py --flights 0 --pairs 10 --no-speed   # two hidden effects a flight
     python bench/bench_diagnose.py --flights 0 --outside 10 --no-speed # effects outside the library
     python bench/bench_diagnose.py --flights 0 --limits 2 --no-speed   # detection-limit curves (plot)
+    python bench/bench_diagnose.py --flights 0 --no-speed --families swell,lossy  # flights as they really are
+    python bench/bench_diagnose.py --flights 0 --no-speed --families all --family-scales 0.3,1
 
 Bars: on flights with an effect outside the library, `unexplained` or a correct
 found term, never a confident wrong library name (>= 9/10); on two-effect flights exactly
@@ -37,6 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 from _results import append_results  # noqa: E402  (bench/ is the script's folder)
+from diagnose_families import family_job, summarise_families  # noqa: E402
 
 from rov_hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
 
@@ -553,6 +556,11 @@ def main() -> int:
         help="also N flights per library effect and magnitude for the detection-limit curves",
     )
     ap.add_argument("--limit-effects", default=None, help="comma-separated effects for --limits (default: all)")
+    ap.add_argument("--families", default=None, metavar="A,B|all",
+                    help="also the families of flights as they really are (rov_hil.diagnose.families.FAMILIES)")
+    ap.add_argument("--family-flights", type=int, default=10, metavar="N", help="flights per family and scale")
+    ap.add_argument("--family-scales", default="1", metavar="S,S",
+                    help="magnitudes of the families' effects (1: as drawn; smaller: the detection limit)")
     ap.add_argument(
         "--limits-full",
         type=Path,
@@ -674,6 +682,25 @@ def main() -> int:
             text = "\n".join(lines)
             print("\n" + text)
             text_parts.append(text)
+        if args.families and not args.only_speed:
+            from rov_hil.diagnose.families import FAMILIES
+
+            names = FAMILIES if args.families == "all" else tuple(args.families.split(","))
+            scales = [float(x) for x in args.family_scales.split(",")]
+            jobs = [(f, args.seed + 110_000 + 1000 * FAMILIES.index(f) + j, duration, sc, tmp)
+                    for f in names for sc in scales for j in range(args.family_flights)]
+            with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+                fams = []
+                for k, r in enumerate(pool.imap_unordered(family_job, jobs), 1):
+                    fams.append(r)
+                    print(f"[family {k}/{len(jobs)}] {r['family']:>16s} x{r['scale']:<4g} seed {r['seed']}: "
+                          f"{'right' if r['right'] else 'WRONG'} {r['outcome'][:160]} ({r['seconds']:.0f} s)",
+                          flush=True)
+            text = summarise_families(fams)
+            print("\n" + text)
+            text_parts.append(text)
+            if args.json:
+                args.json.with_suffix(".families.json").write_text(json.dumps(fams, indent=1, default=str))
     if args.record:
         cpu = platform.processor() or platform.machine()
         try:

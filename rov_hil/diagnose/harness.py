@@ -82,17 +82,42 @@ def vehicle_with(effect: str, parameters: dict[str, float], base: Vehicle | None
 
 def fly_hidden(effect: str, seed: int, out: str | Path, *, duration_s: float = 90.0,
                has_position: bool = True, programme_name: str = "mixed",
-               also: dict[str, dict[str, float]] | None = None) -> HiddenFlight:
-    """Fly the mixed relay programme with one randomly drawn effect (or none) into out;
-    `also`: further effects the vehicle carries, with given parameters."""
+               also: dict[str, dict[str, float]] | None = None, params: dict[str, float] | None = None,
+               change: tuple[float, dict[str, dict[str, float]]] | None = None, mess=None,
+               start_depth_m: float = 5.0) -> HiddenFlight:
+    """Fly the mixed relay programme with one randomly drawn effect (or none, or `params`)
+    into out; `also`: further effects the vehicle carries, with given parameters; `change`:
+    (t_s, {effect: parameters}): the physics changes during the flight (weed wraps a
+    propeller), the vehicle carrying those effects from t_s on; `mess`: a
+    rov_hil.sim.messy.Mess for the log on its way to the ground."""
+    from rov_hil.model.dynamics import plant_params
+    from rov_hil.model.thrusters import thrust_law
     from rov_hil.sim.simflight import fly_programme
 
     rng = random.Random(seed)
-    params = draw_effect(effect, rng) if effect != "none" else {}
+    drawn = draw_effect(effect, rng) if effect != "none" else {}
+    params = dict(params) if params is not None else drawn
     vehicle = vehicle_with(effect, params)
     for name, values in (also or {}).items():
         vehicle = vehicle_with(name, values, vehicle)
     prog_seed, noise_seed = rng.randrange(1, 10**6), rng.randrange(1, 10**6)
+    observer = None
+    if change is not None:
+        at_s, later = change
+        after = vehicle
+        for name, values in later.items():
+            after = vehicle_with(name, values, after)
+
+        def observer(sim) -> None:
+            if sim.t_s >= at_s and sim.vehicle is not after:
+                # What a step reads of the vehicle: its plant constants, thrust law and lag.
+                sim.vehicle, sim.params, sim.law = after, plant_params(after), thrust_law(after)
+                sim.lag_time_constant_s = after.effects.get("thruster_lag", "time_constant_s")
+
     fly_programme(vehicle, programme(programme_name, seed=prog_seed), duration_s, out, seed=noise_seed,
-                  has_position=has_position, state0=initial_state((0.0, 0.0, 5.0)))
+                  has_position=has_position, state0=initial_state((0.0, 0.0, start_depth_m)), observer=observer)
+    if mess is not None:
+        from rov_hil.sim.messy import mess_up
+
+        mess_up(out, mess)
     return HiddenFlight(effect, params, Path(out), duration_s, prog_seed, noise_seed)
