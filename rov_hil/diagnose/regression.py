@@ -20,7 +20,12 @@ import numpy as np
 
 from rov_hil.diagnose.intervals import interval_quantile
 from rov_hil.diagnose.terms import ResidualForces
-from rov_hil.model.force_terms import TERMS, coefficient_unit, words
+from rov_hil.model.force_terms import PRODUCT_TERMS, SWELL_TERMS, TERM_INDEX, TERMS, coefficient_unit, words
+
+# A thruster running times the water's speed along it (on_NAME_x_speed): kept only where a
+# support with one lowers the DOF's held-out error by this share (speed_products).
+SPEED_TERMS = tuple(j for j in PRODUCT_TERMS if j not in SWELL_TERMS)
+SPEED_MARGIN = 0.20
 
 
 @dataclass
@@ -238,8 +243,27 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
 
 
 def find_terms(rf: ResidualForces, max_terms: int = 4) -> dict[str, TermFit]:
-    """The sparse fit of every measured DOF's residual force."""
-    return {dof: sparse_terms(rf, dof, max_terms, rf.allowed.get(dof)) for dof in rf.dofs}
+    """The sparse fit of every measured DOF's residual force; the thrusters' speed products
+    kept only where they beat the catalogue without them by SPEED_MARGIN (speed_products)."""
+    return {dof: speed_products(rf, dof, max_terms) for dof in rf.dofs}
+
+
+def speed_products(rf: ResidualForces, dof: str, max_terms: int) -> TermFit:
+    """The fit of one DOF without the speed products, and with them when they are usable: a
+    thruster running times its speed correlates with what a thruster's run does to the
+    state (a dive's depth and heave speed), so with them offered the one-standard-error rule
+    may trade a right simple term for a product, or a best support of more terms may make a
+    right single term fall outside its standard error. They are kept only when a support
+    with one of them lowers the held-out error by the margin."""
+    allowed = rf.allowed.get(dof, np.ones(len(rf.usable), dtype=bool))
+    plain_mask = allowed.copy()
+    plain_mask[list(SPEED_TERMS)] = False
+    plain = sparse_terms(rf, dof, max_terms, plain_mask)
+    if not (rf.usable & allowed)[list(SPEED_TERMS)].any():
+        return plain
+    full = sparse_terms(rf, dof, max_terms, allowed)
+    with_speed = any(TERM_INDEX[t] in SPEED_TERMS for t in full.terms)
+    return full if with_speed and full.heldout_mse < (1.0 - SPEED_MARGIN) * plain.heldout_mse else plain
 
 
 __all__ = ["TermFit", "find_terms", "sparse_terms"]
