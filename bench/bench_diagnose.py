@@ -28,7 +28,6 @@ import json
 import math
 import multiprocessing
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -38,7 +37,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
-from _results import append_results  # noqa: E402  (bench/ is the script's folder)
+from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
 from diagnose_families import family_job, summarise_families  # noqa: E402
 
 from rov_hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
@@ -702,17 +701,17 @@ def main() -> int:
             if args.json:
                 args.json.with_suffix(".families.json").write_text(json.dumps(fams, indent=1, default=str))
     if args.record:
-        cpu = platform.processor() or platform.machine()
-        try:
-            model = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
-        except (OSError, StopIteration):
-            model = cpu
+        # A run of the families alone records in its own section (one per family list), so
+        # families measured one at a time keep each other's figures and the blind run's.
+        only_families = args.families and n == 0 and not (args.pairs or args.outside or args.limits) and (
+            args.no_speed or args.quick)
+        key = f"bench_diagnose_families_{args.families.replace(',', '_')}" if only_families else None
         head = (
-            f"\n## hil diagnose: blind benchmark ({dt.date.today().isoformat()})\n\n"
-            f"Machine: {model}, {os.cpu_count()} cores, Python {platform.python_version()}. "
-            f"Command: `python bench/bench_diagnose.py{' --quick' if args.quick else ''}`.\n\n"
+            f"\n## hil diagnose: blind benchmark{' (families ' + args.families + ')' if only_families else ''} "
+            f"({dt.date.today().isoformat()})\n\n"
+            f"Machine: {machine()}. Command: `python bench/bench_diagnose.py {' '.join(sys.argv[1:])}`.\n\n"
         )
-        append_results(head + "```\n" + "\n\n".join(text_parts) + "\n```\n")
+        append_results(head + "```\n" + "\n\n".join(text_parts) + "\n```\n", key=key)
     return 0
 
 

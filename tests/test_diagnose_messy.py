@@ -73,7 +73,7 @@ def test_a_crowded_link_keeps_the_vehicles_records_and_names_the_others(tidy, tm
     assert np.array_equal(mine.attitude.values, crowded.attitude.values)
     assert np.array_equal(mine.servo.values, crowded.servo.values)
     note = next(n for n in prepare(crowded, load_vehicle()).notes if "several senders" in n)
-    assert "1/191 (companion computer" in note and "2/1 (submarine" in note and "255/190 (ground station" in note
+    assert "1/191 (onboard controller" in note and "2/1 (submarine" in note and "255/190 (ground station" in note
 
 
 def test_a_reboot_restarts_the_clock_and_the_two_flights_are_read_as_one(tidy, tmp_path):
