@@ -21,7 +21,7 @@ import numpy as np
 from rov_hil.diagnose.candidates import Candidate
 from rov_hil.diagnose.regression import TermFit
 from rov_hil.model.effects import EXTRA_FORCE
-from rov_hil.model.force_terms import is_setting
+from rov_hil.model.force_terms import SETTINGS, is_setting
 from rov_hil.model.vehicle import Vehicle
 
 
@@ -99,16 +99,58 @@ def extra_force_candidate(base: Vehicle, fits: list[TermFit]) -> Candidate:
             hi.append(s0 + bound)
             step.append(max(0.01 * size, 1e-7))
             plausible.append(size)
-    keys = tuple(names)
+    # A swell's sine and cosine are one wave whose phase the pair carries: the regression's
+    # one-standard-error rule may keep one alone, the replay fits both.
+    for i, key in enumerate(list(names)):
+        dof, _, term = key.partition(".")
+        partner = f"{dof}.{'swell_cos' if term == 'swell_sin' else 'swell_sin'}"
+        if term in ("swell_sin", "swell_cos") and partner not in names:
+            s0 = base.effects.get(EXTRA_FORCE, partner)
+            names.append(partner)
+            start.append(s0)
+            lo.append(s0 - (hi[i] - start[i]))
+            hi.append(s0 + (hi[i] - start[i]))
+            step.append(step[i])
+            plausible.append(plausible[i])
     settings = {k: v for f in fits for k, v in f.settings.items()}
+    keys = tuple(names)
     return Candidate(EXTRA_FORCE, keys, tuple(start), tuple(lo), tuple(hi), tuple(step), tuple(plausible),
                      _term_table(keys, settings), note="terms proposed by the sparse regression of the residual forces")
 
 
+# How far the replay may move a swell setting from its estimate (a share of it).
+SETTING_FREEDOM = {"swell.period_s": 0.03, "swell.decay_m": 0.5}
+
+
+def with_free_swell(cand: Candidate, theta) -> Candidate:
+    """The fitted terms `cand` (at theta) with the swell's period and decay free beside them,
+    from their estimates: the spectrum's period is good to a few thousandths, and a period
+    off by one drifts the wave's phase over a long flight by more than its noise allows. The
+    coefficients start at their fit (at zero amplitude the settings would show nothing)."""
+    settings = {k: v for k, v in cand.to_effect(np.asarray(theta, dtype=float)).items() if is_setting(k)}
+    names, start = list(cand.params), [float(v) for v in theta]
+    lo, hi, step, plausible = list(cand.lo), list(cand.hi), list(cand.step), list(cand.plausible)
+    for key, value in settings.items():
+        rel, (low, high) = SETTING_FREEDOM[key], SETTINGS[key]
+        names.append(key)
+        start.append(value)
+        lo.append(max(value * (1.0 - rel), low))
+        hi.append(min(value * (1.0 + rel), high))
+        step.append(value * rel * 1e-2)
+        plausible.append(value * rel)
+    keys = tuple(names)
+    return dataclasses.replace(cand, params=keys, start=tuple(start), lo=tuple(lo), hi=tuple(hi), step=tuple(step),
+                               plausible=tuple(plausible), to_effect=_term_table(keys, settings), ties=())
+
+
+def _has_swell(keys) -> bool:
+    return any(k.endswith(("swell_sin", "swell_cos")) for k in keys)
+
+
 def _term_table(keys: tuple[str, ...], settings: dict[str, float]):
-    """theta -> the [effects.extra_force] table: the coefficients, and the swell's settings
-    when a swell term is among them."""
-    fixed = settings if any(k.endswith(("swell_sin", "swell_cos")) for k in keys) else {}
+    """theta -> the [effects.extra_force] table: the coefficients (and the swell's settings
+    the replay refines), and the swell's other settings when a swell term is among them."""
+    fixed = {k: v for k, v in settings.items() if k not in keys} if _has_swell(keys) else {}
     return lambda th: {k: float(v) for k, v in zip(keys, th)} | fixed
 
 

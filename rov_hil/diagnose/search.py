@@ -35,13 +35,14 @@ from rov_hil.diagnose.candidates import Candidate, variant_of
 from rov_hil.diagnose.data import FlightData
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from rov_hil.diagnose.gap import total_of
-from rov_hil.diagnose.joint import extra_force_candidate, joint
+from rov_hil.diagnose.joint import extra_force_candidate, joint, with_free_swell
 from rov_hil.diagnose.periodic import find_swell, with_swell
 from rov_hil.diagnose.regression import TermFit, find_terms
 from rov_hil.diagnose.segments import SegmentPlan
 from rov_hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Score, score
 from rov_hil.diagnose.terms import ResidualForces, residual_forces
 from rov_hil.model.effects import EXTRA_FORCE
+from rov_hil.model.force_terms import is_setting
 from rov_hil.model.vehicle import Vehicle
 
 # A DOF's terms are proposed when they explain at least this share of its held-out residual
@@ -286,6 +287,12 @@ def term_search(
     if sc.qualifies and cand.k > 1:
         cand, fit, sc, dropped = _prune_terms(ctx, data, cand, fit, sc, ntr, nte, fit_many)
         out.dropped = dropped
+    if sc.qualifies and any(p.endswith(SWELL_KEYS) for p in cand.params):
+        tuned = with_free_swell(cand, fit.theta)
+        (tfit,) = fit_many(ctx, [tuned], ntr, nte, [np.array(tuned.start)])
+        tsc = score(tfit, ntr, nte, data)
+        if tsc.qualifies and tsc.heldout_total < sc.heldout_total:
+            cand, fit, sc = tuned, tfit, tsc
     out.candidate, out.fit, out.score = cand, fit, sc
     s = out.score
     if s.status != "fitted":
@@ -363,18 +370,26 @@ def _prune_terms(
     the model's own terms proposes a term no replay notices)."""
     from rov_hil.diagnose.joint import extra_force_candidate_from
 
+    groups, settings = _term_groups(cand.params)
     models = []
-    for j in range(cand.k):
+    for group in groups:
         th = np.array(fit.theta, dtype=float)
-        th[j] = cand.start[j]
+        th[group] = np.array(cand.start)[group]
         models.append((cand, th))
     reps = replay_frozen(ctx, "test", models, starts=(nte.eta,))
-    keep = []
+    kept_groups = []
     for rep in reps:
         without = total_of(rep.stats, data) if not isinstance(rep, Exception) else float("inf")
-        keep.append(without * (1.0 - MIN_IMPROVEMENT) >= sc.heldout_total)
-    if all(keep) or not any(keep):
+        kept_groups.append(without * (1.0 - MIN_IMPROVEMENT) >= sc.heldout_total)
+    if all(kept_groups) or not any(kept_groups):
         return cand, fit, sc, []
+    keep = [False] * cand.k
+    for group, kept in zip(groups, kept_groups):
+        for j in group:
+            keep[j] = kept
+    swell_kept = any(keep[j] for j, p in enumerate(cand.params) if p.endswith(SWELL_KEYS))
+    for j in settings:
+        keep[j] = swell_kept
     dropped = [p for p, k in zip(cand.params, keep) if not k]
     reduced = extra_force_candidate_from(cand, [i for i, k in enumerate(keep) if k])
     (refit,) = fit_many(ctx, [reduced], ntr, nte, [np.array([fit.theta[i] for i, k in enumerate(keep) if k])])
@@ -382,6 +397,30 @@ def _prune_terms(
     if rsc.status != "fitted":
         return cand, fit, sc, []
     return reduced, refit, rsc, dropped
+
+
+SWELL_KEYS = (".swell_sin", ".swell_cos")
+
+
+def _term_groups(params: tuple[str, ...]) -> tuple[list[list[int]], list[int]]:
+    """The terms pruned together (a DOF's swell sine and cosine are one wave whose phase the
+    pair carries: dropping one alone leaves a wave of the wrong phase), and the swell's
+    settings (not terms: kept while a swell term is)."""
+    groups: list[list[int]] = []
+    swell: dict[str, list[int]] = {}
+    settings = []
+    for j, p in enumerate(params):
+        if is_setting(p):
+            settings.append(j)
+        elif p.endswith(SWELL_KEYS):
+            dof = p.partition(".")[0]
+            if dof not in swell:
+                swell[dof] = []
+                groups.append(swell[dof])
+            swell[dof].append(j)
+        else:
+            groups.append([j])
+    return groups, settings
 
 
 def gap_total(rep: Replay, data: FlightData) -> float:
