@@ -44,8 +44,6 @@ from rov_hil.model.simulator import initial_state, water_velocity
 from rov_hil.model.vehicle import Vehicle, load_vehicle
 
 OUTSIDE_EFFECTS = ("compressible_float", "hull_lift", "vertical_wash", "compass_deviation")
-# The effects of the issue-26 families, drawn by the bench's new families (not in the old outside set).
-MORE_OUTSIDE_EFFECTS = ("speed_thrust", "swell", "thruster_compass")
 START_DEPTH_M = 5.0
 SWELL_START_DEPTH_M = 0.8  # a swell is felt near the surface
 ATMOSPHERE_M = 10.33  # metres of fresh water per atmosphere
@@ -228,5 +226,5 @@ def fly_outside(
     return OutsideFlight(effect, params, out, duration_s, frozenset(EXPECTED_TERMS[effect]))
 
 
-__all__ = ["EXPECTED_TERMS", "MORE_OUTSIDE_EFFECTS", "OUTSIDE_EFFECTS", "SENSOR_EFFECTS", "OutsideFlight",
+__all__ = ["EXPECTED_TERMS", "OUTSIDE_EFFECTS", "SENSOR_EFFECTS", "OutsideFlight",
            "deviate_compass", "draw_outside", "fly_outside"]
