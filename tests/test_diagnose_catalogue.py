@@ -4,6 +4,7 @@ and physics that changes during the flight (the two-phase candidate's pieces).""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -74,3 +75,21 @@ def test_a_changed_candidate_flies_the_earlier_values_before_its_time_and_the_la
     assert two.vehicle(vehicle, theta).effects.get("thruster_gain", "port") == 0.6  # the file keeps the later
 
 
+def test_a_swells_sine_and_cosine_are_fitted_and_pruned_as_one_wave_with_its_settings_beside():
+    from rov_hil.diagnose.joint import extra_force_candidate, with_free_swell
+    from rov_hil.diagnose.regression import TermFit
+    from rov_hil.diagnose.search import _term_groups
+
+    wave = {"swell.period_s": 4.2, "swell.decay_m": 0.8}
+    alone = TermFit("heave", ("swell_cos",), np.array([0.5]), np.array([[0.4, 0.6]]), 0.1, 1.0, settings=wave)
+    cand = extra_force_candidate(load_vehicle(), [alone])
+    assert cand.params == ("heave.swell_cos", "heave.swell_sin")  # the one-standard-error rule kept one
+    assert cand.to_effect(np.array([0.5, 0.0])) == {"heave.swell_cos": 0.5, "heave.swell_sin": 0.0, **wave}
+
+    tuned = with_free_swell(cand, np.array([0.5, -0.1]))
+    assert tuned.params[2:] == ("swell.period_s", "swell.decay_m") and tuned.start == (0.5, -0.1, 4.2, 0.8)
+    assert tuned.lo[2] == pytest.approx(4.2 * 0.97) and tuned.hi[2] == pytest.approx(4.2 * 1.03)
+    assert tuned.to_effect(np.array([0.5, -0.1, 4.25, 0.7]))["swell.period_s"] == 4.25
+
+    groups, kept_with_swell = _term_groups(("heave.swell_sin", "surge.u_abs_u", "heave.swell_cos", *wave))
+    assert groups == [[0, 2], [1]] and kept_with_swell == [3, 4]
