@@ -14,6 +14,7 @@ the held-out segments (rov_hil.diagnose.search).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +44,9 @@ class TermFit:
     # its own): what the replay tries when the chosen terms leave the gap above the floor.
     alternative: TermFit | None = None
     settings: dict[str, float] = field(default_factory=dict)  # the swell's period and decay, if one is among the terms
+    # The support with a thruster's speed product that the margin turned down (speed_products):
+    # a second thing for the replay to try when the chosen terms leave the gap above the floor.
+    with_speed: TermFit | None = None
 
     @property
     def explained_rms(self) -> float:
@@ -254,7 +258,8 @@ def speed_products(rf: ResidualForces, dof: str, max_terms: int) -> TermFit:
     state (a dive's depth and heave speed), so with them offered the one-standard-error rule
     may trade a right simple term for a product, or a best support of more terms may make a
     right single term fall outside its standard error. They are kept only when a support
-    with one of them lowers the held-out error by the margin."""
+    with one of them lowers the held-out error by the margin; one that lowers it by less is
+    kept beside (with_speed), for the replay to try."""
     allowed = rf.allowed.get(dof, np.ones(len(rf.usable), dtype=bool))
     plain_mask = allowed.copy()
     plain_mask[list(SPEED_TERMS)] = False
@@ -262,8 +267,11 @@ def speed_products(rf: ResidualForces, dof: str, max_terms: int) -> TermFit:
     if not (rf.usable & allowed)[list(SPEED_TERMS)].any():
         return plain
     full = sparse_terms(rf, dof, max_terms, allowed)
-    with_speed = any(TERM_INDEX[t] in SPEED_TERMS for t in full.terms)
-    return full if with_speed and full.heldout_mse < (1.0 - SPEED_MARGIN) * plain.heldout_mse else plain
+    if not any(TERM_INDEX[t] in SPEED_TERMS for t in full.terms) or full.heldout_mse >= plain.heldout_mse:
+        return plain
+    if full.heldout_mse < (1.0 - SPEED_MARGIN) * plain.heldout_mse:
+        return full
+    return dataclasses.replace(plain, with_speed=dataclasses.replace(full, alternative=None, path=[]))
 
 
 __all__ = ["TermFit", "find_terms", "sparse_terms"]

@@ -328,26 +328,28 @@ def _alternatives(
     fit_many: FitMany,
 ):
     """When the proposed terms leave the gap above the floor: each DOF's terms replaced in
-    turn by that DOF's best support sharing none of them, all fitted by replay in one go; the
+    turn by that DOF's best support sharing none of them (or by its support with a speed
+    product that the regression's margin turned down), all fitted by replay in one go; the
     lowest held-out gap wins (the regression scores the force on windows at the measured
     states, the replay what the force does, and the two can disagree). Returns the winner
     and, when an alternative won, what was swapped, in words."""
     trials = []
     for i, f in enumerate(proposed):
-        if f.alternative is not None:
-            trials.append((f, extra_force_candidate(base, proposed[:i] + [f.alternative] + proposed[i + 1 :])))
+        for alt in (f.alternative, f.with_speed):
+            if alt is not None:
+                trials.append((f, alt, extra_force_candidate(base, proposed[:i] + [alt] + proposed[i + 1 :])))
     if not trials:
         return cand, fit, sc, ""
-    fits = fit_many(ctx, [c for _, c in trials], ntr, nte, None)
+    fits = fit_many(ctx, [c for _, _, c in trials], ntr, nte, None)
     best = (cand, fit, sc, "")
-    for (f, c), af in zip(trials, fits):
+    for (f, alt, c), af in zip(trials, fits):
         asc = score(af, ntr, nte, data)
         if asc.qualifies and asc.heldout_total < best[2].heldout_total:
             best = (
                 c,
                 af,
                 asc,
-                f"{f.dof}: {', '.join(f.alternative.terms)} in place of {', '.join(f.terms)}, "
+                f"{f.dof}: {', '.join(alt.terms)} in place of {', '.join(f.terms)}, "
                 f"held-out gap {asc.heldout_total:.2f} against {sc.heldout_total:.2f}",
             )
     return best
