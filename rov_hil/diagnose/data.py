@@ -16,6 +16,7 @@ import numpy as np
 from rov_hil.core.attitude import ned_to_body, quaternion_from_euler
 from rov_hil.diagnose.logcheck import LogQuality, log_quality
 from rov_hil.diagnose.servo_timing import (
+    GAP_S,
     VELOCITY,
     ServoStream,
     needed_s,
@@ -45,7 +46,7 @@ CHANNELS: dict[str, tuple[str, str, float]] = {
 }
 ANGLE_CHANNELS = ("roll_rad", "pitch_rad", "yaw_rad")
 # The longest pause [s] of each stream that a segment may span: a longer one cuts the valid spans.
-MAX_PAUSE_S = {"ATTITUDE": 0.25, "SERVO_OUTPUT_RAW": 0.5, "SCALED_PRESSURE2": 0.6, "LOCAL_POSITION_NED": 0.6}
+MAX_PAUSE_S = {"ATTITUDE": 0.25, "SERVO_OUTPUT_RAW": GAP_S, "SCALED_PRESSURE2": 0.6, "LOCAL_POSITION_NED": 0.6}
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ WINDOW_S = 0.6  # measured velocities this far either side of the interval
 MIN_KINK = 25.0  # the kink must lower the noise-weighted squared error by this (5 sigma)
 MAX_UNPLACED = 0.05  # share of changes that may stay unplaced (put at their interval's middle)
 ON_CHANGE_OFF_GRID = 0.5  # share of change records off the stream's periodic grid: sent at changes
+GAP_S = 0.5  # a longer silence of SERVO_OUTPUT_RAW is a gap: the valid spans leave it out (data.py)
 LINK_RATE_HZ = 50.0  # ROV-LINK.md's SERVO_OUTPUT_RAW rate (and a record at every change besides)
 EXACT_S = 0.003  # placed this close to their records, the records were the instants
 
@@ -104,10 +105,12 @@ def on_change(t_s: np.ndarray, levels: np.ndarray) -> tuple[bool, float]:
     idx = _changes(levels)
     if period <= 0 or len(idx) == 0:
         return True, 1.0 / period if period > 0 else 0.0
-    if 1.0 / period >= LINK_RATE_HZ * (1.0 - 1e-3) and np.all(np.diff(t_s)[idx - 1] <= 1.5 * period):
+    before = np.diff(t_s)[idx - 1]
+    if 1.0 / period >= LINK_RATE_HZ * (1.0 - 1e-3) and np.all((before <= 1.5 * period) | (before > GAP_S)):
         # ROV-LINK.md's stream: 50 Hz, and at once at every relay change. A change on a tick
         # (a programme run on the board's 50 Hz loop) is its own record, unless the record
-        # before it was lost (the change may then have come in the lost one's place).
+        # before it was lost (the change may then have come in the lost one's place); after
+        # a gap the valid spans start again past it.
         return True, 1.0 / period
     phase = (t_s - t_s[0]) / period
     off = np.abs(phase - np.round(phase)) * period
