@@ -10,6 +10,8 @@ with no effect; the diagnosis gets only the .tlog. Flights run in parallel over 
     python bench/bench_diagnose.py --flights 0 --pairs 10 --no-speed   # two hidden effects a flight
     python bench/bench_diagnose.py --flights 0 --outside 10 --no-speed # effects outside the library
     python bench/bench_diagnose.py --flights 0 --limits 2 --no-speed   # detection-limit curves (plot)
+    python bench/bench_diagnose.py --flights 0 --no-speed --families swell,lossy  # flights as they really are
+    python bench/bench_diagnose.py --flights 0 --no-speed --families all --family-scales 0.3,1
 
 Bars: on flights with an effect outside the library, `unexplained` or a correct
 found term, never a confident wrong library name (>= 9/10); on two-effect flights exactly
@@ -26,7 +28,6 @@ import json
 import math
 import multiprocessing
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -36,7 +37,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
-from _results import append_results  # noqa: E402  (bench/ is the script's folder)
+from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
+from diagnose_families import family_job, summarise_families  # noqa: E402
 
 from rov_hil.diagnose.harness import HARNESS_EFFECTS, fly_hidden  # noqa: E402
 
@@ -56,7 +58,7 @@ def _pair(job: tuple[int, int, float, str]) -> dict:
     import random
 
     from rov_hil.diagnose.harness import draw_effect
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
 
     k, seed, duration, tmp = job
@@ -65,7 +67,7 @@ def _pair(job: tuple[int, int, float, str]) -> dict:
     path = Path(tmp) / f"pair_{seed}.tlog"
     truth = fly_hidden(first, seed, path, duration_s=duration, also={second: second_params})
     t0 = time.perf_counter()
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
     found = {d.decision.chosen: d.chosen} if d.chosen is not None else {}
@@ -127,7 +129,7 @@ def summarise_pairs(results: list[dict]) -> str:
 def _outside(job: tuple[int, int, float, str]) -> dict:
     """Fly one flight with an effect outside the library and diagnose it (a worker process)."""
     from rov_hil.diagnose.outside import OUTSIDE_EFFECTS, fly_outside
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
     from rov_hil.model.effects import EXTRA_FORCE
 
@@ -136,7 +138,7 @@ def _outside(job: tuple[int, int, float, str]) -> dict:
     path = Path(tmp) / f"outside_{seed}.tlog"
     truth = fly_outside(effect, seed, path, duration_s=duration)
     t0 = time.perf_counter()
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
     kept = next((f for f in [d.chosen, *(x.fit for x in d.further)] if f is not None and f.effect == EXTRA_FORCE), None)
@@ -192,7 +194,7 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
     import random
 
     from rov_hil.diagnose.harness import draw_effect, vehicle_with
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
     from rov_hil.model.effects import EFFECT_PARAMETERS
     from rov_hil.model.programmes import programme
@@ -214,7 +216,7 @@ def _limit(job: tuple[str, float, int, float, str]) -> dict:
         seed=noise_seed,
         state0=initial_state((0.0, 0.0, 5.0)),
     )
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     path.unlink(missing_ok=True)
     return {
         "effect": effect,
@@ -300,14 +302,14 @@ def summarise_limits(results: list[dict], plot: Path | None, full: list[dict] | 
 
 def _one(job: tuple[str, int, float, str]) -> dict:
     """Fly one hidden-effect flight and diagnose it (runs in a worker process)."""
-    from rov_hil.diagnose.workflow import Options, diagnose
+    from rov_hil.diagnose.workflow import diagnose
     from rov_hil.model import load_vehicle
 
     effect, seed, duration, tmp = job
     path = Path(tmp) / f"{effect}_{seed}.tlog"
     truth = fly_hidden(effect, seed, path, duration_s=duration)
     t0 = time.perf_counter()
-    d = diagnose(path, load_vehicle(), Options(workers=1, progress=False))
+    d = diagnose(path, load_vehicle(), workers=1, progress=False)
     seconds = time.perf_counter() - t0
     path.unlink(missing_ok=True)
     fitted, ci95, tied = {}, {}, {}
@@ -553,6 +555,11 @@ def main() -> int:
         help="also N flights per library effect and magnitude for the detection-limit curves",
     )
     ap.add_argument("--limit-effects", default=None, help="comma-separated effects for --limits (default: all)")
+    ap.add_argument("--families", default=None, metavar="A,B|all",
+                    help="also the families of flights as they really are (rov_hil.diagnose.families.FAMILIES)")
+    ap.add_argument("--family-flights", type=int, default=10, metavar="N", help="flights per family and scale")
+    ap.add_argument("--family-scales", default="1", metavar="S,S",
+                    help="magnitudes of the families' effects (1: as drawn; smaller: the detection limit)")
     ap.add_argument(
         "--limits-full",
         type=Path,
@@ -674,18 +681,37 @@ def main() -> int:
             text = "\n".join(lines)
             print("\n" + text)
             text_parts.append(text)
+        if args.families and not args.only_speed:
+            from rov_hil.diagnose.families import FAMILIES
+
+            names = FAMILIES if args.families == "all" else tuple(args.families.split(","))
+            scales = [float(x) for x in args.family_scales.split(",")]
+            jobs = [(f, args.seed + 110_000 + 1000 * FAMILIES.index(f) + j, duration, sc, tmp)
+                    for f in names for sc in scales for j in range(args.family_flights)]
+            with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+                fams = []
+                for k, r in enumerate(pool.imap_unordered(family_job, jobs), 1):
+                    fams.append(r)
+                    print(f"[family {k}/{len(jobs)}] {r['family']:>16s} x{r['scale']:<4g} seed {r['seed']}: "
+                          f"{'right' if r['right'] else 'WRONG'} {r['outcome'][:160]} ({r['seconds']:.0f} s)",
+                          flush=True)
+            text = summarise_families(fams)
+            print("\n" + text)
+            text_parts.append(text)
+            if args.json:
+                args.json.with_suffix(".families.json").write_text(json.dumps(fams, indent=1, default=str))
     if args.record:
-        cpu = platform.processor() or platform.machine()
-        try:
-            model = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
-        except (OSError, StopIteration):
-            model = cpu
+        # A run of the families alone records in its own section (one per family list), so
+        # families measured one at a time keep each other's figures and the blind run's.
+        only_families = args.families and n == 0 and not (args.pairs or args.outside or args.limits) and (
+            args.no_speed or args.quick)
+        key = f"bench_diagnose_families_{args.families.replace(',', '_')}" if only_families else None
         head = (
-            f"\n## hil diagnose: blind benchmark ({dt.date.today().isoformat()})\n\n"
-            f"Machine: {model}, {os.cpu_count()} cores, Python {platform.python_version()}. "
-            f"Command: `python bench/bench_diagnose.py{' --quick' if args.quick else ''}`.\n\n"
+            f"\n## hil diagnose: blind benchmark{' (families ' + args.families + ')' if only_families else ''} "
+            f"({dt.date.today().isoformat()})\n\n"
+            f"Machine: {machine()}. Command: `python bench/bench_diagnose.py {' '.join(sys.argv[1:])}`.\n\n"
         )
-        append_results(head + "```\n" + "\n\n".join(text_parts) + "\n```\n")
+        append_results(head + "```\n" + "\n\n".join(text_parts) + "\n```\n", key=key)
     return 0
 
 

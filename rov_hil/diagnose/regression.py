@@ -14,13 +14,19 @@ the held-out segments (rov_hil.diagnose.search).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from rov_hil.diagnose.intervals import interval_quantile
 from rov_hil.diagnose.terms import ResidualForces
-from rov_hil.model.force_terms import TERMS, coefficient_unit, words
+from rov_hil.model.force_terms import PRODUCT_TERMS, SWELL_TERMS, TERM_INDEX, TERMS, coefficient_unit, words
+
+# A thruster running times the water's speed along it (on_NAME_x_speed): kept only where a
+# support with one lowers the DOF's held-out error by this share (speed_products).
+SPEED_TERMS = tuple(j for j in PRODUCT_TERMS if j not in SWELL_TERMS)
+SPEED_MARGIN = 0.20
 
 
 @dataclass
@@ -37,6 +43,10 @@ class TermFit:
     # The best support sharing no term with the chosen one (its own fit, no alternative of
     # its own): what the replay tries when the chosen terms leave the gap above the floor.
     alternative: TermFit | None = None
+    settings: dict[str, float] = field(default_factory=dict)  # the swell's period and decay, if one is among the terms
+    # The support with a thruster's speed product that the margin turned down (speed_products):
+    # a second thing for the replay to try when the chosen terms leave the gap above the floor.
+    with_speed: TermFit | None = None
 
     @property
     def explained_rms(self) -> float:
@@ -52,7 +62,7 @@ class TermFit:
         return {f"{self.dof}.{t}": float(c) for t, c in zip(self.terms, self.coef)}
 
     def words(self) -> str:
-        return words(self.table(), self.dof)[0] if self.terms else f"{self.dof}: no term"
+        return words(self.table() | self.settings, self.dof)[0] if self.terms else f"{self.dof}: no term"
 
     def with_intervals(self) -> list[str]:
         out = []
@@ -61,18 +71,20 @@ class TermFit:
         return out
 
 
-def _stlsq(X: np.ndarray, y: np.ndarray, threshold: float, ridge: float = 1e-6, iters: int = 10) -> np.ndarray:
-    """Sequentially thresholded least squares on standardised columns."""
-    k = X.shape[1]
+def _stlsq(G: np.ndarray, b: np.ndarray, n: int, threshold: float, ridge: float = 1e-6, iters: int = 10) -> np.ndarray:
+    """Sequentially thresholded least squares on standardised columns, from the training
+    Gram matrix G = Z'Z and b = Z'y of n rows (the normal equations of every active set are
+    G's sub-blocks: no pass over the rows per iteration)."""
+    k = len(b)
     active = np.ones(k, dtype=bool)
     coef = np.zeros(k)
     for _ in range(iters):
         if not active.any():
             return np.zeros(k)
-        A = X[:, active]
-        sol = np.linalg.solve(A.T @ A + ridge * len(y) * np.eye(A.shape[1]), A.T @ y)
+        idx = np.nonzero(active)[0]
+        sol = np.linalg.solve(G[np.ix_(idx, idx)] + ridge * n * np.eye(len(idx)), b[idx])
         coef = np.zeros(k)
-        coef[active] = sol
+        coef[idx] = sol
         small = np.abs(coef) < threshold
         if not (small & active).any():
             break
@@ -169,18 +181,20 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
     scale[scale < 1e-12] = 1.0
     Z = X / scale
     base = np.mean(y[test] ** 2)
-    full = _ols(Z[train], y[train])
+    Zt, yt, Zh, yh = Z[train], y[train], Z[test], y[test]
+    G, b = Zt.T @ Zt, Zt.T @ yt
+    full = _ols(Zt, yt)
     top = float(np.max(np.abs(full))) if len(full) else 0.0
     supports: dict[tuple[int, ...], float] = {(): base}
     path = []
     seg = rf.segment
     for thr in np.geomspace(max(top, 1e-9) * 1e-3, max(top, 1e-9) * 1.01, 40):
-        c = _stlsq(Z[train], y[train], thr)
+        c = _stlsq(G, b, len(yt), thr)
         sup = tuple(int(i) for i in np.nonzero(c)[0])
         if len(sup) > max_terms or sup in supports:
             continue
-        sol = _ols(Z[train][:, list(sup)], y[train])
-        err = y[test] - Z[test][:, list(sup)] @ sol
+        sol = _ols(Zt[:, list(sup)], yt)
+        err = yh - Zh[:, list(sup)] @ sol
         supports[sup] = float(np.mean(err ** 2))
         path.append((float(thr), tuple(TERMS[cols[i]].name for i in sup), supports[sup]))
     # Every support of up to EXHAUSTIVE terms too (closed form from the Gram matrices, all at
@@ -188,7 +202,7 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
     # the heave speed w, which the missing force drives) and may never visit the right pair.
     # A support the path scored keeps the path's score; of the thousands of others only those
     # within one standard error of the best can be chosen, so only those become tuples.
-    groups = _exhaustive(Z[train], y[train], Z[test], y[test], min(EXHAUSTIVE, max_terms))
+    groups = _exhaustive(Zt, yt, Zh, yh, min(EXHAUSTIVE, max_terms))
     for combos, mse in groups:
         for sup in supports:
             if len(sup) == combos.shape[1]:
@@ -196,8 +210,8 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
 
     # Held-out error per segment, for the standard error of the best.
     def per_segment(sup):
-        sol = _ols(Z[train][:, list(sup)], y[train]) if sup else np.zeros(0)
-        err = y[test] - (Z[test][:, list(sup)] @ sol if sup else 0.0)
+        sol = _ols(Zt[:, list(sup)], yt) if sup else np.zeros(0)
+        err = yh - (Zh[:, list(sup)] @ sol if sup else 0.0)
         s = seg[test]
         u = np.unique(s)
         return np.array([np.mean(err[s == g] ** 2) for g in u])
@@ -223,16 +237,41 @@ def sparse_terms(rf: ResidualForces, dof: str, max_terms: int = 4, allowed: np.n
         # Final coefficients on every window (train and held out), in the terms' own units.
         Xs = X[:, list(sup)]
         coef = _ols(Xs, y)
-        return TermFit(dof, tuple(TERMS[cols[i]].name for i in sup), coef, _cluster_intervals(Xs, y, coef, seg),
-                       mse, base, list(record), alternative)
+        names = tuple(TERMS[cols[i]].name for i in sup)
+        settings = rf.settings if any(n.startswith("swell_") for n in names) else {}
+        return TermFit(dof, names, coef, _cluster_intervals(Xs, y, coef, seg), mse, base, list(record), alternative,
+                       dict(settings))
 
     alternative = term_fit(alt, alt_mse) if alt is not None else None
     return term_fit(chosen, supports[chosen], alternative, path)
 
 
 def find_terms(rf: ResidualForces, max_terms: int = 4) -> dict[str, TermFit]:
-    """The sparse fit of every measured DOF's residual force."""
-    return {dof: sparse_terms(rf, dof, max_terms) for dof in rf.dofs}
+    """The sparse fit of every measured DOF's residual force; the thrusters' speed products
+    kept only where they beat the catalogue without them by SPEED_MARGIN (speed_products)."""
+    return {dof: speed_products(rf, dof, max_terms) for dof in rf.dofs}
+
+
+def speed_products(rf: ResidualForces, dof: str, max_terms: int) -> TermFit:
+    """The fit of one DOF without the speed products, and with them when they are usable: a
+    thruster running times its speed correlates with what a thruster's run does to the
+    state (a dive's depth and heave speed), so with them offered the one-standard-error rule
+    may trade a right simple term for a product, or a best support of more terms may make a
+    right single term fall outside its standard error. They are kept only when a support
+    with one of them lowers the held-out error by the margin; one that lowers it by less is
+    kept beside (with_speed), for the replay to try."""
+    allowed = rf.allowed.get(dof, np.ones(len(rf.usable), dtype=bool))
+    plain_mask = allowed.copy()
+    plain_mask[list(SPEED_TERMS)] = False
+    plain = sparse_terms(rf, dof, max_terms, plain_mask)
+    if not (rf.usable & allowed)[list(SPEED_TERMS)].any():
+        return plain
+    full = sparse_terms(rf, dof, max_terms, allowed)
+    if not any(TERM_INDEX[t] in SPEED_TERMS for t in full.terms) or full.heldout_mse >= plain.heldout_mse:
+        return plain
+    if full.heldout_mse < (1.0 - SPEED_MARGIN) * plain.heldout_mse:
+        return full
+    return dataclasses.replace(plain, with_speed=dataclasses.replace(full, alternative=None, path=[]))
 
 
 __all__ = ["TermFit", "find_terms", "sparse_terms"]

@@ -8,8 +8,8 @@ the earlier ones added). Two things keep it honest:
   absorbed of a later one is given back.
 - **Pruning.** Before reporting, each effect of the set is dropped in turn (the others
   refitted without it); one whose removal does not worsen the held-out gap by the naming
-  margin goes. Of several that may go, the found terms go first (a named effect that fits
-  as well is preferred), then the one whose removal costs least.
+  margin goes. Of several that may go, the one whose removal costs least goes first (a
+  found term and a library effect alike: they compete on the held-out gap alone).
 - **Swap.** A set of two or more that still leaves the gap above the floor may hold a wrong
   first name in a right one's place (added mass for a thruster lag: both slow the response).
   Each of its library effects is replaced in turn by each effect that lowered the nominal
@@ -17,11 +17,11 @@ the earlier ones added). Two things keep it honest:
   beats the set's held-out gap by the naming margin (and the set is pruned again).
 
 When the set so found leaves a gap above the noise floor (by the naming margin), the term
-search (rov_hil.diagnose.terms, rov_hil.diagnose.regression) proposes the missing force as a
-few catalogue terms; they are
-fitted as an `[effects.extra_force]` candidate against the model with the set added, by
-the same replay and the same naming rules as a library effect, and, if they qualify, join
-the set (jointly refitted and pruned again).
+search (rov_hil.diagnose.terms, rov_hil.diagnose.regression, rov_hil.diagnose.periodic)
+proposes the missing force as a few catalogue terms; they are fitted as an
+`[effects.extra_force]` candidate against the model with the set added, by the same replay
+and the same naming rules as a library effect, and, if they qualify, join the set (jointly
+refitted and pruned again).
 """
 
 from __future__ import annotations
@@ -35,12 +35,14 @@ from rov_hil.diagnose.candidates import Candidate, variant_of
 from rov_hil.diagnose.data import FlightData
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from rov_hil.diagnose.gap import total_of
-from rov_hil.diagnose.joint import extra_force_candidate, joint
+from rov_hil.diagnose.joint import extra_force_candidate, joint, with_free_swell
+from rov_hil.diagnose.periodic import find_swell, with_swell
 from rov_hil.diagnose.regression import TermFit, find_terms
 from rov_hil.diagnose.segments import SegmentPlan
 from rov_hil.diagnose.select import MIN_IMPROVEMENT, NOTHING_LEFT_GAP, Score, score
 from rov_hil.diagnose.terms import ResidualForces, residual_forces
 from rov_hil.model.effects import EXTRA_FORCE
+from rov_hil.model.force_terms import is_setting
 from rov_hil.model.vehicle import Vehicle
 
 # A DOF's terms are proposed when they explain at least this share of its held-out residual
@@ -64,6 +66,11 @@ class SetFit:
     @property
     def effects(self) -> tuple[str, ...]:
         return tuple(p.effect for p in self.parts)
+
+    @property
+    def key(self) -> tuple[str, ...]:
+        """The set's key in a cache of fitted sets: its parts' keys, sorted."""
+        return tuple(sorted(p.key for p in self.parts))
 
     @property
     def gap(self) -> float:
@@ -122,28 +129,27 @@ def prune(
     data: FlightData,
 ) -> Pruning:
     """Drop, one at a time, effects whose removal does not worsen the held-out gap by the
-    naming margin (found terms first, then the cheapest); refit the rest each time."""
+    naming margin (the cheapest first); refit the rest each time."""
     log: list[str] = []
     while len(current.parts) > 1:
         alts: dict[str, SetFit] = {}
         missing = []
         for i, p in enumerate(current.parts):
-            rest = tuple(e for e in current.effects if e != p.effect)
-            key = tuple(sorted(rest))
+            key = tuple(sorted(q.key for j, q in enumerate(current.parts) if j != i))
             if key in cache:
                 alts[p.effect] = cache[key]
             else:
                 thetas = current.thetas()
                 missing.append((p.effect, [(q, thetas[j]) for j, q in enumerate(current.parts) if j != i]))
         for (effect, _), sf in zip(missing, fit_sets(ctx, ntr, nte, [m for _, m in missing], fit_many, data)):
-            cache[tuple(sorted(sf.effects))] = sf
+            cache[sf.key] = sf
             alts[effect] = sf
         droppable = [(e, a) for e, a in alts.items() if a.ok and a.gap * (1.0 - MIN_IMPROVEMENT) < current.gap]
         for e, a in alts.items():
             log.append(f"without {e}: held-out gap {a.gap:.2f} (with it {current.gap:.2f})")
         if not droppable:
             break
-        droppable.sort(key=lambda ea: (ea[0] != EXTRA_FORCE, ea[1].gap))
+        droppable.sort(key=lambda ea: ea[1].gap)
         effect, alt = droppable[0]
         log.append(
             f"dropped {effect}: without it the held-out gap is {alt.gap:.2f} x noise, "
@@ -180,7 +186,7 @@ def swap(
         for cand, theta in pool:
             if cand.effect in current.effects:
                 continue
-            key = tuple(sorted([q.effect for q, _ in rest] + [cand.effect]))
+            key = tuple(sorted([q.key for q, _ in rest] + [cand.key]))
             if key in keys:
                 continue
             keys.add(key)
@@ -191,7 +197,7 @@ def swap(
     log: list[str] = []
     fitted = fit_sets(ctx, ntr, nte, sets, fit_many, data)
     for f in fitted:
-        cache[tuple(sorted(f.effects))] = f
+        cache[f.key] = f
     fits = [f for f in fitted + known if f.ok]
     if not fits:
         return Pruning(current, log)
@@ -249,6 +255,9 @@ def term_search(
     (None: nothing found); only terms that do are refined by their alternatives."""
     bias = variant_of(model).gyro_bias_rad_s
     rf = forces if forces is not None else residual_forces(data, model, plan, gyro_bias_rad_s=bias)
+    swell = find_swell(rf)
+    if swell is not None:
+        rf = with_swell(rf, swell)
     fits = find_terms(rf)
     proposed = [
         f
@@ -278,6 +287,12 @@ def term_search(
     if sc.qualifies and cand.k > 1:
         cand, fit, sc, dropped = _prune_terms(ctx, data, cand, fit, sc, ntr, nte, fit_many)
         out.dropped = dropped
+    if sc.qualifies and any(p.endswith(SWELL_KEYS) for p in cand.params):
+        tuned = with_free_swell(cand, fit.theta)
+        (tfit,) = fit_many(ctx, [tuned], ntr, nte, [np.array(tuned.start)])
+        tsc = score(tfit, ntr, nte, data)
+        if tsc.qualifies and tsc.heldout_total < sc.heldout_total:
+            cand, fit, sc = tuned, tfit, tsc
     out.candidate, out.fit, out.score = cand, fit, sc
     s = out.score
     if s.status != "fitted":
@@ -313,26 +328,28 @@ def _alternatives(
     fit_many: FitMany,
 ):
     """When the proposed terms leave the gap above the floor: each DOF's terms replaced in
-    turn by that DOF's best support sharing none of them, all fitted by replay in one go; the
+    turn by that DOF's best support sharing none of them (or by its support with a speed
+    product that the regression's margin turned down), all fitted by replay in one go; the
     lowest held-out gap wins (the regression scores the force on windows at the measured
     states, the replay what the force does, and the two can disagree). Returns the winner
     and, when an alternative won, what was swapped, in words."""
     trials = []
     for i, f in enumerate(proposed):
-        if f.alternative is not None:
-            trials.append((f, extra_force_candidate(base, proposed[:i] + [f.alternative] + proposed[i + 1 :])))
+        for alt in (f.alternative, f.with_speed):
+            if alt is not None:
+                trials.append((f, alt, extra_force_candidate(base, proposed[:i] + [alt] + proposed[i + 1 :])))
     if not trials:
         return cand, fit, sc, ""
-    fits = fit_many(ctx, [c for _, c in trials], ntr, nte, None)
+    fits = fit_many(ctx, [c for _, _, c in trials], ntr, nte, None)
     best = (cand, fit, sc, "")
-    for (f, c), af in zip(trials, fits):
+    for (f, alt, c), af in zip(trials, fits):
         asc = score(af, ntr, nte, data)
         if asc.qualifies and asc.heldout_total < best[2].heldout_total:
             best = (
                 c,
                 af,
                 asc,
-                f"{f.dof}: {', '.join(f.alternative.terms)} in place of {', '.join(f.terms)}, "
+                f"{f.dof}: {', '.join(alt.terms)} in place of {', '.join(f.terms)}, "
                 f"held-out gap {asc.heldout_total:.2f} against {sc.heldout_total:.2f}",
             )
     return best
@@ -355,18 +372,26 @@ def _prune_terms(
     the model's own terms proposes a term no replay notices)."""
     from rov_hil.diagnose.joint import extra_force_candidate_from
 
+    groups, settings = _term_groups(cand.params)
     models = []
-    for j in range(cand.k):
+    for group in groups:
         th = np.array(fit.theta, dtype=float)
-        th[j] = cand.start[j]
+        th[group] = np.array(cand.start)[group]
         models.append((cand, th))
     reps = replay_frozen(ctx, "test", models, starts=(nte.eta,))
-    keep = []
+    kept_groups = []
     for rep in reps:
         without = total_of(rep.stats, data) if not isinstance(rep, Exception) else float("inf")
-        keep.append(without * (1.0 - MIN_IMPROVEMENT) >= sc.heldout_total)
-    if all(keep) or not any(keep):
+        kept_groups.append(without * (1.0 - MIN_IMPROVEMENT) >= sc.heldout_total)
+    if all(kept_groups) or not any(kept_groups):
         return cand, fit, sc, []
+    keep = [False] * cand.k
+    for group, kept in zip(groups, kept_groups):
+        for j in group:
+            keep[j] = kept
+    swell_kept = any(keep[j] for j, p in enumerate(cand.params) if p.endswith(SWELL_KEYS))
+    for j in settings:
+        keep[j] = swell_kept
     dropped = [p for p, k in zip(cand.params, keep) if not k]
     reduced = extra_force_candidate_from(cand, [i for i, k in enumerate(keep) if k])
     (refit,) = fit_many(ctx, [reduced], ntr, nte, [np.array([fit.theta[i] for i, k in enumerate(keep) if k])])
@@ -374,6 +399,30 @@ def _prune_terms(
     if rsc.status != "fitted":
         return cand, fit, sc, []
     return reduced, refit, rsc, dropped
+
+
+SWELL_KEYS = (".swell_sin", ".swell_cos")
+
+
+def _term_groups(params: tuple[str, ...]) -> tuple[list[list[int]], list[int]]:
+    """The terms pruned together (a DOF's swell sine and cosine are one wave whose phase the
+    pair carries: dropping one alone leaves a wave of the wrong phase), and the swell's
+    settings (not terms: kept while a swell term is)."""
+    groups: list[list[int]] = []
+    swell: dict[str, list[int]] = {}
+    settings = []
+    for j, p in enumerate(params):
+        if is_setting(p):
+            settings.append(j)
+        elif p.endswith(SWELL_KEYS):
+            dof = p.partition(".")[0]
+            if dof not in swell:
+                swell[dof] = []
+                groups.append(swell[dof])
+            swell[dof].append(j)
+        else:
+            groups.append([j])
+    return groups, settings
 
 
 def gap_total(rep: Replay, data: FlightData) -> float:
