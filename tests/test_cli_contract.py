@@ -350,6 +350,14 @@ def test_unknown_command_is_one_line():
     assert code == 2 and len(err.strip().splitlines()) == 1 and "no-such-command" in err
 
 
+@pytest.mark.parametrize("words", list(LEAVES), ids=LEAF_IDS)
+def test_an_unknown_option_is_named_by_the_command_it_was_given_to(words):
+    code, err = run_in_process([*words, "--no-such-option"])
+    prog = "hil " + " ".join(words)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"{prog}: ") and err.strip().endswith(f"(see {prog} --help)"), err
+
+
 # --- drawn inputs --------------------------------------------------------------------------
 
 INPUT_ACTIONS = [(words, key_of(a)) for words, p in LEAVES.items() for a in options(p)

@@ -58,12 +58,27 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _command_parser(parser: argparse.ArgumentParser, given: list[str]) -> argparse.ArgumentParser:
+    """The innermost sub-parser the words of `given` name (`hil campaign sweep` -> its parser)."""
+    words = iter(given)
+    while True:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs:
+            return parser
+        word = next((w for w in words if w in subs[0].choices), None)
+        if word is None:
+            return parser
+        parser = subs[0].choices[word]
+
+
 def main(argv: list[str] | None = None) -> int:
     given = sys.argv[1:] if argv is None else argv
     # Each module registers the command of its own name (tests/test_cli_contract.py holds that).
     parser = build_parser(given[0] if given and f"rov_hil.cli.{given[0]}" in COMMAND_MODULES else None)
     try:
-        args = parser.parse_args(given)
+        args, extra = parser.parse_known_args(given)
+        if extra:  # said by the command that was given them, not by `hil`
+            _command_parser(parser, given).error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # --help (0) or a one-line usage error (2): a return code like any other
         return exc.code if isinstance(exc.code, int) else 2
     declared = getattr(args, "declared", None)
