@@ -9,6 +9,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from rov_hil.core.depth import (  # noqa: F401 (re-exported: the link's depth rule)
+    G_DEPTH_M_S2,
+    RHO_DEPTH_KG_M3,
+    SEA_LEVEL_HPA,
+    depth_from_pressure_m,
+    pressure_from_depth_hPa,
+)
 from rov_hil.core.servo import SERVO_NEUTRAL_US, SERVO_SPAN_US, level_to_servo_us, servo_us_to_level  # noqa: F401 (re-exported)
 
 # ArduSub's mode numbers (ROV-LINK.md)
@@ -50,22 +57,6 @@ MAV_SEVERITY_INFO = 6
 
 VEHICLE_SYSTEM, VEHICLE_COMPONENT = 1, 1
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
-
-SEA_LEVEL_HPA = 1013.25
-RHO_DEPTH_KG_M3 = 1000.0
-G_DEPTH_M_S2 = 9.81
-
-
-
-def depth_from_pressure_m(press_abs_hPa: float) -> float:
-    """Depth [m] from absolute pressure by ROV-LINK.md's fixed rule (rho 1000, g 9.81)."""
-    return (press_abs_hPa - SEA_LEVEL_HPA) * 100.0 / (RHO_DEPTH_KG_M3 * G_DEPTH_M_S2)
-
-
-def pressure_from_depth_hPa(depth_m: float) -> float:
-    """Absolute pressure [hPa] at a depth, inverse of depth_from_pressure_m."""
-    return SEA_LEVEL_HPA + depth_m * RHO_DEPTH_KG_M3 * G_DEPTH_M_S2 / 100.0
-
 
 
 @dataclass(frozen=True)

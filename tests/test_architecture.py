@@ -16,7 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-PURE = {"rov_hil.core"}
+PURE = {"rov_hil.core", "rov_hil.law"}
 # The one-line errors and the atomic writer: every room may raise the one and write through the other.
 BASE = {"rov_hil.errors", "rov_hil.files"}
 RECORDS = PURE | BASE | {"rov_hil.telemetry"}
@@ -27,6 +27,7 @@ LIBRARY = RECORDS | {"rov_hil.progress", "rov_hil.model", "rov_hil.control", "ro
 ROOMS: dict[str, set[str]] = {
     # the library
     "rov_hil.core": set(),  # pure maths: nothing of the project
+    "rov_hil.law": {"rov_hil.core"},  # the onboard law, written once: every runner flies it
     "rov_hil.telemetry": PURE,  # the typed records every room speaks
     "rov_hil.errors": set(),
     "rov_hil.files": {"rov_hil.errors"},

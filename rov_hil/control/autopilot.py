@@ -1,4 +1,5 @@
-"""The onboard autopilot: ArduSub's modes on a vehicle whose thrusters are relays.
+"""The onboard autopilot of one vehicle: its parameters, its records, and the mode laws of
+rov_hil.law.autopilot (ArduSub's modes on a vehicle whose thrusters are relays).
 
 Inputs are what the board measures (NavState) and what the pilot asks (PilotInput); the
 output is three continuous demands (port, starboard, vertical) in [-1, 1] for the relay
@@ -8,19 +9,18 @@ bank. Positive vertical demand pushes the vehicle down (ROV-LINK.md sign convent
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
 
 from rov_hil.control.mission import Mission
-from rov_hil.control.pid import Pid, PidGains
-from rov_hil.control.steering import SteeringParams, TimedSteering
+from rov_hil.control.steering import SteeringParams
+from rov_hil.core.floats import wrap
 from rov_hil.core.parameters import autopilot_parameters
-
-MAX_SURGE_M_S = 0.78  # steady speed at full relay thrust (MODEL.md)
-
-
-def wrap(angle_rad: float) -> float:
-    """Wrap to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+from rov_hil.law import autopilot as law
+from rov_hil.law.autopilot import MAX_SURGE_M_S, mix
+from rov_hil.law.navigation import Nav
 
 
 @dataclass(frozen=True)
@@ -102,8 +102,7 @@ class AutopilotParams:
         return cls(**{"steer_gap_s": min(30.0, gap), "steer_surge_cycle_s": surge_cycle, **overrides})
 
     def steering_params(self) -> SteeringParams:
-        return SteeringParams(band_rad=self.steer_band_rad, lead_s=self.steer_lead_s, min_gap_s=self.steer_gap_s,
-                              surge_cycle_s=self.steer_surge_cycle_s)
+        return law.steering_params(self)
 
     def as_parameters(self) -> dict[str, float]:
         """Parameter-protocol view: MAVLink id (<= 16 chars) -> value."""
@@ -134,261 +133,114 @@ class GuidanceStatus:
     finished: bool = False
 
 
-def mix(surge: float, yaw: float) -> tuple[float, float]:
-    """Differential mixing; yaw keeps its authority when the sum would saturate."""
-    surge = max(-1.0, min(1.0, surge))
-    yaw = max(-1.0, min(1.0, yaw))
-    room = 1.0 - abs(yaw)
-    surge = max(-room, min(room, surge))
-    return surge + yaw, surge - yaw
+PARAMS_DTYPE = np.dtype([(f.name, "f8") for f in fields(AutopilotParams)])
+NO_MISSION = np.zeros((0, 5))
+
+
+def params_records(params: Sequence[AutopilotParams]) -> np.ndarray:
+    """The law's parameter records, one per vehicle (rov_hil.law.autopilot reads them by name)."""
+    return np.array([astuple(p) for p in params], dtype=PARAMS_DTYPE)
+
+
+def mission_rows(mission: Mission | None) -> np.ndarray:
+    """A mission as the law's waypoint rows (north, east, depth, speed, acceptance radius)."""
+    if mission is None:
+        return NO_MISSION
+    return np.array([(w.north_m, w.east_m, w.depth_m, w.speed_m_s, w.acceptance_radius_m) for w in mission.waypoints],
+                    dtype=float)
+
+
+def nav_tuple(nav: NavState) -> Nav:
+    """A NavState as the law reads it (NaN where a source has not been heard)."""
+    def known(v: float | None) -> float:
+        return math.nan if v is None else float(v)
+
+    return Nav(float(nav.t_s), float(nav.depth_m), float(nav.depth_rate_m_s), float(nav.yaw_rad),
+               float(nav.yaw_rate_rad_s), known(nav.north_m), known(nav.east_m), known(nav.vn_m_s), known(nav.ve_m_s))
+
+
+def _known(v: float) -> float | None:
+    return None if math.isnan(v) else float(v)
 
 
 class Autopilot:
-    """Runs the controller of the active mode; call update() at the control rate."""
+    """Runs the law of the active mode; call update() at the control rate.
+
+    Set parameters with set_parameter (or give new params): the law reads a copy of them."""
 
     def __init__(self, params: AutopilotParams | None = None) -> None:
+        self._state = law.new_autopilots(1)
+        self._v = self._state[0]
         self.params = params or AutopilotParams()
-        self._depth = Pid(PidGains(0.0))
-        self._heading = Pid(PidGains(0.0))
-        self._refresh_gains()
-        self.heading_target_rad: float | None = None
-        self.depth_target_m: float | None = None
-        self.position_target: tuple[float, float] | None = None
-        self.guided_yaw_rad: float | None = None
         self.mission: Mission | None = None
-        self.guidance = GuidanceStatus()
-        self._los_integral = 0.0
-        self._drift = 0.0
-        self._last_mode: str | None = None
-        self._last_t: float | None = None
-        self.steering = TimedSteering(self.params.steering_params())
+        self._wps = NO_MISSION
 
-    def _refresh_gains(self) -> None:
-        p = self.params
-        self._depth.gains = PidGains(p.depth_kp, p.depth_ki, p.depth_kd, 1.0, p.depth_boundary_m, p.depth_deadzone)
-        self._heading.gains = PidGains(p.heading_kp, p.heading_ki, p.heading_kd, 1.0, p.heading_boundary_rad,
-                                       p.heading_deadzone)
-        if hasattr(self, "steering"):
-            self.steering.params = p.steering_params()
+    @property
+    def params(self) -> AutopilotParams:
+        return self._params
+
+    @params.setter
+    def params(self, value: AutopilotParams) -> None:
+        self._params = value
+        self._P = params_records([value])
 
     def set_parameter(self, name: str, value: float) -> bool:
         ok = self.params.set_parameter(name, value)
         if ok:
-            self._refresh_gains()
+            self._P = params_records([self.params])
         return ok
 
     def set_mission(self, mission: Mission) -> None:
         self.mission = mission
-        self.guidance = GuidanceStatus(active_waypoint=0)
-        self._los_integral = 0.0
+        self._wps = mission_rows(mission)
+        law.set_mission_of(self._state, 0)
 
     def set_guided_target(self, north_m: float, east_m: float, depth_m: float, yaw_rad: float | None) -> None:
         self.position_target = (north_m, east_m)
         self.depth_target_m = depth_m
         self.guided_yaw_rad = yaw_rad
 
+    # -- what the law holds -------------------------------------------------------------------
+
+    def _target(name: str, doc: str):
+        def get(self) -> float | None:
+            return _known(float(self._v[name]))
+
+        def put(self, value: float | None) -> None:
+            self._v[name] = math.nan if value is None else value
+
+        return property(get, put, doc=doc)
+
+    heading_target_rad = _target("heading_target_rad", "The heading the laws hold (None: none yet).")
+    depth_target_m = _target("depth_target_m", "The depth the laws hold (None: none yet).")
+    guided_yaw_rad = _target("guided_yaw_rad", "The heading to hold on a position target (None: as arrived).")
+    del _target
+
+    @property
+    def position_target(self) -> tuple[float, float] | None:
+        north = _known(float(self._v["target_north_m"]))
+        return None if north is None else (north, float(self._v["target_east_m"]))
+
+    @position_target.setter
+    def position_target(self, value: tuple[float, float] | None) -> None:
+        self._v["target_north_m"], self._v["target_east_m"] = (math.nan, math.nan) if value is None else value
+
+    @property
+    def guidance(self) -> GuidanceStatus:
+        v = self._v
+        k = int(v["active_waypoint"])
+        return GuidanceStatus(None if k < 0 else k, float(v["cross_track_m"]), float(v["along_track_m"]),
+                              bool(v["finished"]))
+
     # -- the per-mode laws -----------------------------------------------------------------
 
     def update(self, mode: str, nav: NavState, pilot: PilotInput) -> tuple[float, float, float]:
         """Demands (port, starboard, vertical) for the mode."""
-        if mode != self._last_mode:
-            self._enter(mode, nav)
-        self._last_mode = mode
-        self._last_t = nav.t_s
-        if mode == "MANUAL":
-            port, stbd = mix(pilot.forward, pilot.yaw)
-            return port, stbd, -pilot.vertical
-        if mode == "SURFACE":
-            up = -1.0 if nav.depth_m > self.params.surface_depth_m else 0.0
-            return 0.0, 0.0, up
-        if mode == "STABILIZE":
-            return (*self._main_pair(nav, pilot.forward, pilot.yaw), -pilot.vertical)
-        if mode == "ALT_HOLD":
-            return (*self._main_pair(nav, pilot.forward, pilot.yaw), self._depth_demand(nav, pilot.vertical))
-        if mode in ("POSHOLD", "GUIDED"):
-            return self._goto(nav, pilot)
-        if mode == "AUTO":
-            return self._auto(nav)
-        return 0.0, 0.0, 0.0
+        port, stbd, vertical = law.update_of(
+            self._state, 0, self._P, law.MODE_IDS.get(mode, law.NO_LAW), nav_tuple(nav),
+            law.Pilot(float(pilot.forward), float(pilot.yaw), float(pilot.vertical)), self._wps)
+        return float(port), float(stbd), float(vertical)
 
-    def _main_pair(self, nav: NavState, surge: float, pilot_yaw: float = 0.0,
-                   timed: bool | None = None) -> tuple[float, float]:
-        """Port and starboard demands that hold the heading target at a surge demand."""
-        timed = self.params.steer_timed >= 0.5 if timed is None else timed
-        if not timed or abs(pilot_yaw) > 0.05:
-            if abs(pilot_yaw) > 0.05:
-                self.steering.reset()
-            elif self.params.pivot_turn_rad > 0 and self.heading_target_rad is not None:
-                error = wrap(self.heading_target_rad - nav.yaw_rad)
-                if abs(error) > self.params.pivot_turn_rad:
-                    # Far off: pivot on one thruster at full (no reversing relay moves), the
-                    # law takes over again within the angle.
-                    self._heading.reset()
-                    return (1.0, 0.0) if error > 0 else (0.0, 1.0)
-            return mix(surge, self._heading_demand(nav, pilot_yaw))
-        if self.heading_target_rad is None:
-            self.heading_target_rad = nav.yaw_rad
-        error = wrap(self.heading_target_rad - nav.yaw_rad)
-        if abs(error) > self.params.steer_turn_rad:
-            # Far off (a lane end): spin on the spot at full, both thrusters opposed; the
-            # timed corrections stop the spin on the new heading.
-            self.steering.reset()
-            return (1.0, -1.0) if error > 0 else (-1.0, 1.0)
-        return self.steering.update(nav.t_s, surge, error, nav.yaw_rate_rad_s)
 
-    def _enter(self, mode: str, nav: NavState) -> None:
-        self._depth.reset()
-        self._heading.reset()
-        self.steering.reset()
-        self.heading_target_rad = nav.yaw_rad
-        if mode != "GUIDED" or self.depth_target_m is None:
-            self.depth_target_m = nav.depth_m
-        if mode == "POSHOLD" or (mode == "GUIDED" and self.position_target is None):
-            if nav.north_m is not None:
-                self.position_target = (nav.north_m, nav.east_m)
-                self.guided_yaw_rad = nav.yaw_rad
-        if mode == "AUTO" and self.mission is not None:
-            self.guidance = GuidanceStatus(active_waypoint=self.guidance.active_waypoint or 0)
-            self._los_integral = 0.0
-
-    def _heading_demand(self, nav: NavState, pilot_yaw: float = 0.0) -> float:
-        if abs(pilot_yaw) > 0.05:
-            # The pilot is turning: follow the stick, and hold wherever they stop.
-            self.heading_target_rad = nav.yaw_rad
-            self._heading.reset()
-            return pilot_yaw
-        if self.heading_target_rad is None:
-            self.heading_target_rad = nav.yaw_rad
-        error = wrap(self.heading_target_rad - nav.yaw_rad)
-        return self._heading.update(nav.t_s, error, -nav.yaw_rate_rad_s)
-
-    def _depth_demand(self, nav: NavState, pilot_vertical: float = 0.0) -> float:
-        if abs(pilot_vertical) > 0.05:
-            self.depth_target_m = nav.depth_m
-            self._depth.reset()
-            return -pilot_vertical
-        if self.depth_target_m is None:
-            self.depth_target_m = nav.depth_m
-        error = self.depth_target_m - nav.depth_m
-        return self._depth.update(nav.t_s, error, -nav.depth_rate_m_s)
-
-    def _drive_to_heading(
-        self, nav: NavState, heading_rad: float, speed_demand: float, timed: bool | None = None
-    ) -> tuple[float, float]:
-        self.heading_target_rad = heading_rad
-        err = wrap(heading_rad - nav.yaw_rad)
-        timed = self.params.steer_timed >= 0.5 if timed is None else timed
-        # Turn on the spot when far off course; drive only when roughly pointed.
-        if timed:
-            # Full ahead or nothing: a part surge would be rounded to off and on again.
-            surge = speed_demand if abs(err) < self.params.steer_turn_rad else 0.0
-        else:
-            surge = speed_demand * max(0.0, math.cos(err)) ** 4 if abs(err) < math.radians(60) else 0.0
-        return self._main_pair(nav, surge, timed=timed)
-
-    def _drift_angle(self, nav: NavState) -> float | None:
-        """Low-passed angle between course over ground and heading (None without velocity)."""
-        if nav.vn_m_s is None or nav.ve_m_s is None:
-            return None
-        speed = math.hypot(nav.vn_m_s, nav.ve_m_s)
-        # Only while making way: slow or stopped, the ground velocity is mostly the current's
-        # and its angle to the heading says nothing about the crab needed at speed.
-        if speed > 0.3:
-            raw = wrap(math.atan2(nav.ve_m_s, nav.vn_m_s) - nav.yaw_rad)
-            raw = max(-0.6, min(0.6, raw))
-            a = 0.02 / self.params.drift_filter_s
-            self._drift = self._drift + a * wrap(raw - self._drift)
-        return self._drift
-
-    def _crab_speed(self) -> float:
-        """Lateral current [m/s] the ILOS integral has learnt, at the nominal survey speed."""
-        beta = math.atan(self.params.los_integral_gain * self._los_integral / self.params.los_lookahead_m)
-        return 0.45 * math.sin(beta)
-
-    def _carry_crab(self, old_alpha: float, a, b) -> None:
-        # The integral is a lateral current in the old leg's frame; express it in the new
-        # leg's frame so a reversed lane starts with the right crab angle, not from zero.
-        cn, ce = -math.sin(old_alpha) * self._crab_speed(), math.cos(old_alpha) * self._crab_speed()
-        alpha = math.atan2(b.east_m - a.east_m, b.north_m - a.north_m)
-        lateral = -cn * math.sin(alpha) + ce * math.cos(alpha)
-        ratio = max(-0.9, min(0.9, lateral / 0.45))
-        if self.params.los_integral_gain <= 0:
-            self._los_integral = 0.0
-            return
-        self._los_integral = math.tan(math.asin(ratio)) * self.params.los_lookahead_m / self.params.los_integral_gain
-
-    def _goto(self, nav: NavState, pilot: PilotInput) -> tuple[float, float, float]:
-        vertical = self._depth_demand(nav)
-        if self.position_target is None or nav.north_m is None:
-            return (*mix(pilot.forward, self._heading_demand(nav, pilot.yaw)), vertical)
-        dn, de = self.position_target[0] - nav.north_m, self.position_target[1] - nav.east_m
-        dist = math.hypot(dn, de)
-        if dist > 0.3:
-            speed = min(1.0, self.params.pos_kp * dist)
-            return (*self._drive_to_heading(nav, math.atan2(de, dn), speed), vertical)
-        if self.guided_yaw_rad is not None:
-            self.heading_target_rad = self.guided_yaw_rad
-        return (*self._main_pair(nav, 0.0), vertical)
-
-    def _auto(self, nav: NavState) -> tuple[float, float, float]:
-        m = self.mission
-        g = self.guidance
-        if m is None or nav.north_m is None:
-            return 0.0, 0.0, self._depth_demand(nav)
-        if g.finished:
-            # Mission complete: hold station on the last waypoint rather than drift away.
-            last = m.waypoints[-1]
-            self.position_target = (last.north_m, last.east_m)
-            self.guided_yaw_rad = None
-            return self._goto(nav, PilotInput())
-        k = g.active_waypoint or 0
-        if k == 0:
-            # Reach the first waypoint directly, then follow the legs.
-            wp = m.waypoints[0]
-            self.depth_target_m = wp.depth_m
-            dn, de = wp.north_m - nav.north_m, wp.east_m - nav.east_m
-            if math.hypot(dn, de) < wp.acceptance_radius_m:
-                g.active_waypoint = 1
-                self._los_integral = 0.0
-                return self._auto(nav)
-            g.cross_track_m = 0.0
-            speed = min(1.0, wp.speed_m_s / MAX_SURGE_M_S, self.params.pos_kp * math.hypot(dn, de))
-            return (*self._drive_to_heading(nav, math.atan2(de, dn), speed), self._depth_demand(nav))
-        a, b = m.waypoints[k - 1], m.waypoints[k]
-        self.depth_target_m = b.depth_m
-        alpha = math.atan2(b.east_m - a.east_m, b.north_m - a.north_m)
-        length = math.hypot(b.east_m - a.east_m, b.north_m - a.north_m)
-        rn, re = nav.north_m - a.north_m, nav.east_m - a.east_m
-        along = rn * math.cos(alpha) + re * math.sin(alpha)
-        cross = -rn * math.sin(alpha) + re * math.cos(alpha)
-        g.cross_track_m, g.along_track_m = cross, along
-        if along >= length - b.acceptance_radius_m * 0.5:
-            if k + 1 >= len(m.waypoints):
-                g.finished = True
-                return self._auto(nav)
-            g.active_waypoint = k + 1
-            self._carry_crab(alpha, m.waypoints[k], m.waypoints[k + 1])
-            return self._auto(nav)
-        # Line-of-sight guidance on the course over ground. A vehicle with no sway thruster
-        # can only meet a cross current by crabbing; the crab (drift) angle is measured from
-        # the positioning source's ground velocity, filtered, and subtracted from the course
-        # the LOS law asks for. With no ground velocity, integral LOS learns it instead.
-        delta = self.params.los_lookahead_m
-        course = alpha - math.atan(cross / delta)
-        drift = self._drift_angle(nav)
-        if drift is None:
-            sigma = self.params.los_integral_gain
-            self._los_integral += 0.02 * delta * cross / (delta * delta + (cross + sigma * self._los_integral) ** 2)
-            heading = alpha - math.atan((cross + sigma * self._los_integral) / delta)
-        else:
-            heading = course - drift
-        remaining = length - along
-        speed = min(1.0, b.speed_m_s / MAX_SURGE_M_S)
-        timed = self.params.auto_steer_timed >= 0.5
-        if timed or self.params.auto_full_thrust >= 0.5:
-            # Timed steering flies the legs at full thrust: a relay cannot hold part speed
-            # without switching, and coasting in a cross current costs cross-track.
-            speed = 1.0
-        elif remaining < 1.0:
-            speed *= max(0.4, remaining)
-        return (*self._drive_to_heading(nav, heading, speed, timed), self._depth_demand(nav))
+__all__ = ["MAX_SURGE_M_S", "PARAMETERS", "Autopilot", "AutopilotParams", "GuidanceStatus", "NavState", "PilotInput",
+           "mission_rows", "mix", "nav_tuple", "params_records", "wrap"]

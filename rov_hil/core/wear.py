@@ -29,6 +29,8 @@ from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from rov_hil.core.jit import jitable
+
 THRUSTER_LETTERS = ("P", "S", "V")  # port, starboard, vertical
 # The six physical relays in the order the counters travel (parameter names RLY_OPS_<name>).
 RELAY_NAMES = ("P_EN", "P_REV", "S_EN", "S_REV", "V_EN", "V_REV")
@@ -40,6 +42,7 @@ DEFAULT_TARGET_LIFE_H = 10.0  # flight hours the relays should last at the contr
 WARN_LIFE_H = DEFAULT_TARGET_LIFE_H
 
 
+@jitable
 def relay_states(level: int) -> tuple[int, int]:
     """(EN, REV) contact states for a thruster level -1, 0 or +1."""
     if level > 0:
@@ -49,6 +52,7 @@ def relay_states(level: int) -> tuple[int, int]:
     return 0, 0
 
 
+@jitable
 def transition_ops(before: int, after: int) -> tuple[int, int]:
     """(EN operations, REV operations) of a level change, in the board's safe sequence."""
     en0, rev0 = relay_states(before)

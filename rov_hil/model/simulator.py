@@ -27,7 +27,7 @@ from rov_hil.model.force_terms import (
     swell_settings,
 )
 from rov_hil.model.integrate import rk4_step, rk4_step_batch
-from rov_hil.model.relays import RelayBank, RelayMode, to_us
+from rov_hil.model.relays import RelayBank, RelayMode, to_us, vertical_channels
 from rov_hil.model.thrusters import allocation_matrix, thrust_law
 from rov_hil.model.vehicle import Vehicle
 
@@ -35,12 +35,8 @@ DEFAULT_DT_S = 0.005  # 200 Hz: resolves the 10 ms relay delay and 50 ms dwell
 
 
 def vertical_relays(bank: RelayBank, vehicle: Vehicle) -> None:
-    """Vertical thrusters keep the sigma-delta at 4 x min dwell: a depth law asks for rare,
-    small pushes, which a short cycle gives as short pulses (a long one would overshoot and
-    chatter); the main pair shares the budget's long synchronous cycle."""
-    for i, unit in enumerate(vehicle.thrusters):
-        if abs(unit.direction[2]) > 0.5:
-            bank.set_channel(i, "proportional", 4.0 * max(vehicle.min_dwell_s, 1e-3))
+    """The vertical thrusters' own modulation (rov_hil.model.relays.vertical_channels)."""
+    vertical_channels(bank.banks, 0, vehicle)
 
 
 def initial_state(

@@ -7,10 +7,11 @@ over the serial link carry the same messages, rates, units and noise.
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass
 
 from rov_hil.core.attitude import ned_to_body
+from rov_hil.law import sensors
+from rov_hil.law.noise import streams as noise_streams
 from rov_hil.model.simulator import SimSnapshot
 from rov_hil.model.vehicle import Vehicle
 from rov_hil.telemetry import (
@@ -30,7 +31,6 @@ from rov_hil.telemetry import (
     VfrHud,
     depth_from_pressure_m,
     level_to_servo_us,
-    pressure_from_depth_hPa,
 )
 
 G0_M_S2 = 9.80665  # 1 G for the mG unit of SCALED_IMU
@@ -85,57 +85,44 @@ class VehicleStatus:
 
 
 class SensorSuite:
-    """Turns plant snapshots into the integer-unit messages of the real electronics."""
+    """Turns plant snapshots into the integer-unit messages of the real electronics; the noise
+    is the law's (rov_hil.law.sensors), drawn from this vehicle's own stream."""
 
     def __init__(self, vehicle: Vehicle, noise: SensorNoise | None = None, seed: int | None = 0) -> None:
         self.noise = noise or SensorNoise()
-        self._rng = random.Random(seed)
-        fx = vehicle.effects
-        self.gyro_bias_rad_s = (
-            fx.get("gyro_bias", "p_rad_s"),
-            fx.get("gyro_bias", "q_rad_s"),
-            fx.get("gyro_bias", "r_rad_s"),
-        )
+        self._streams = noise_streams([seed])
+        self.gyro_bias_rad_s = gyro_bias(vehicle)
         self.last_depth_m: float | None = None  # of the last pressure sample
 
-    def _n(self, sigma: float) -> float:
-        return self._rng.gauss(0.0, sigma) if sigma > 0 else 0.0
-
     def gyro_rad_s(self, snap: SimSnapshot) -> tuple[float, float, float]:
-        b, s = self.gyro_bias_rad_s, self.noise.gyro_rad_s
-        return tuple(snap.nu[3 + i] + b[i] + self._n(s) for i in range(3))  # type: ignore[return-value]
+        b = self.gyro_bias_rad_s
+        p, q, r = snap.nu[3:6]
+        return sensors.vector_of(self._streams, 0, self.noise.gyro_rad_s, p + b[0], q + b[1], r + b[2])
 
     def attitude(self, snap: SimSnapshot, time_boot_ms: int) -> Attitude:
-        s = self.noise.attitude_rad
-        roll, pitch, yaw = (a + self._n(s) for a in snap.euler_rad)
-        yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
-        p, q, r = self.gyro_rad_s(snap)
-        return Attitude(time_boot_ms, roll, pitch, yaw, p, q, r)
+        n, b = self.noise, self.gyro_bias_rad_s
+        return Attitude(time_boot_ms, *sensors.attitude_of(self._streams, 0, n.attitude_rad, n.gyro_rad_s,
+                                                            *snap.euler_rad, *snap.nu[3:6], *b))
 
     def accel_m_s2(self, snap: SimSnapshot) -> tuple[float, float, float]:
-        s = self.noise.accel_m_s2
-        return tuple(f + self._n(s) for f in snap.specific_force_body_m_s2)  # type: ignore[return-value]
+        return sensors.vector_of(self._streams, 0, self.noise.accel_m_s2, *snap.specific_force_body_m_s2)
 
     def mag_gauss(self, snap: SimSnapshot) -> tuple[float, float, float]:
-        roll, pitch, yaw = snap.euler_rad
-        x, y, z = ned_to_body(*EARTH_FIELD_NED_GAUSS, roll, pitch, yaw)  # the Earth's field in body axes
-        s = self.noise.mag_gauss
-        return (x + self._n(s), y + self._n(s), z + self._n(s))
+        return sensors.vector_of(self._streams, 0, self.noise.mag_gauss, *_field_body(snap))
 
     def scaled_imu(self, snap: SimSnapshot, time_boot_ms: int) -> ScaledImu:
-        acc = self.accel_m_s2(snap)
-        gyro = self.gyro_rad_s(snap)
-        mag = self.mag_gauss(snap)
+        n, b = self.noise, self.gyro_bias_rad_s
+        v = sensors.imu_of(self._streams, 0, n.accel_m_s2, n.gyro_rad_s, n.mag_gauss, *snap.specific_force_body_m_s2,
+                           *snap.nu[3:6], *b, *_field_body(snap))
         return ScaledImu(
             time_boot_ms,
-            *(_clamp16(round(a / G0_M_S2 * 1000.0)) for a in acc),
-            *(_clamp16(round(g * 1000.0)) for g in gyro),
-            *(_clamp16(round(m * 1000.0)) for m in mag),
+            *(_clamp16(round(a / G0_M_S2 * 1000.0)) for a in v[0:3]),
+            *(_clamp16(round(g * 1000.0)) for g in v[3:6]),
+            *(_clamp16(round(m * 1000.0)) for m in v[6:9]),
         )
 
     def scaled_pressure2(self, snap: SimSnapshot, time_boot_ms: int) -> ScaledPressure2:
-        depth = snap.position_ned_m[2]
-        press = pressure_from_depth_hPa(depth) + self._n(self.noise.pressure_hPa)
+        press = sensors.pressure_of(self._streams, 0, self.noise.pressure_hPa, snap.position_ned_m[2])
         self.last_depth_m = depth_from_pressure_m(press)
         return ScaledPressure2(time_boot_ms, press, 0.0, 2000)
 
@@ -146,13 +133,23 @@ class SensorSuite:
         return self.last_depth_m if self.last_depth_m is not None else snap.position_ned_m[2]
 
     def local_position(self, snap: SimSnapshot, time_boot_ms: int) -> LocalPositionNed:
-        sp, sv = self.noise.position_m, self.noise.velocity_m_s
-        x, y, z = (c + self._n(sp) for c in snap.position_ned_m)
-        vx, vy, vz = (c + self._n(sv) for c in snap.velocity_ned_m_s)
-        return LocalPositionNed(time_boot_ms, x, y, z, vx, vy, vz)
+        n = self.noise
+        return LocalPositionNed(time_boot_ms, *sensors.position_of(self._streams, 0, n.position_m, n.velocity_m_s,
+                                                                    *snap.position_ned_m, *snap.velocity_ned_m_s))
 
     def supply_mV(self, supply_V: float) -> int:
-        return max(0, round((supply_V + self._n(self.noise.voltage_V)) * 1000.0))
+        return max(0, round(sensors.supply_of(self._streams, 0, self.noise.voltage_V, float(supply_V)) * 1000.0))
+
+
+def gyro_bias(vehicle: Vehicle) -> tuple[float, float, float]:
+    """The gyro's constant bias [rad/s] (the vehicle file's gyro_bias effect)."""
+    fx = vehicle.effects
+    return (fx.get("gyro_bias", "p_rad_s"), fx.get("gyro_bias", "q_rad_s"), fx.get("gyro_bias", "r_rad_s"))
+
+
+def _field_body(snap: SimSnapshot) -> tuple[float, float, float]:
+    """The Earth's field in body axes at the snapshot's attitude."""
+    return ned_to_body(*EARTH_FIELD_NED_GAUSS, *snap.euler_rad)
 
 
 def _clamp16(v: int) -> int:

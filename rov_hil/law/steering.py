@@ -1,0 +1,207 @@
+"""Steering a differential relay vehicle within a switching budget: timed pulses, not PWM.
+
+A relay-switched pair of main thrusters cannot give a small yaw torque: the smallest thing it
+can do is one thruster on (or off) for one minimum dwell, which at rest turns AMC ROV-IV by
+about 13 degrees. Time-proportioning a yaw demand therefore switches several times a
+second. The timed steering spends operations only where they buy heading:
+
+- the surge demand is rounded to off or full with memory (a sigma-delta on the common mode
+  with a hysteresis set by the budget): both main thrusters switch together, so surging
+  costs no yaw, and the mean thrust still equals the demand;
+- heading is held by single, timed corrections: each control tick predicts where the
+  heading would settle (error - rate x lead time); when that leaves the band and the last
+  correction is far enough back, one thruster is switched (off when surging, on when
+  coasting) for the time that changes the yaw rate to the rate that brings the heading back
+  (width = rate change / yaw acceleration of one thruster). Each correction costs two
+  ENABLE operations; the band and the shortest gap between corrections come from the budget.
+- corrections finer than a minimum pulse ride on the surge's own edges: when the surge
+  switches (both thrusters together, two operations it spends anyway), one thruster follows
+  the other later by the time the correction needs, any length, no operation added. While
+  such a correction is wanted, the surge's next edge is brought forward within its
+  hysteresis (from 30% of it on; the memory still gives the mean). Without this the finest
+  move is a minimum pulse, which turns AMC ROV-IV by about 13 degrees from rest: a hold either
+  sat up to half of that off (a pulse would overshoot further) or bounced between two
+  corrections at every gap, up to 190 operations a minute (bench/RESULTS.md, relay wear).
+
+Pure logic on measurements; outputs are port and starboard demands in {-1, 0, 1}. The state
+of one vehicle's steering is a record of STEER_DTYPE; its parameters a SteeringParams.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from rov_hil.core.floats import clamp, greater, lesser
+from rov_hil.core.jit import jitable, kernel
+
+
+class SteeringParams(NamedTuple):
+    band_rad: float = 0.02  # predicted settle error that earns a correction
+    lead_s: float = 0.2  # control and contact delay: the rate runs on this long before a pulse acts
+    # Coasting yaw: I r' = -(Nr r + Nrr r|r|), so the heading still gained from a rate r is
+    # A ln(1 + B |r|) with A = I / Nrr, B = Nrr / Nr (AMC ROV-IV: 0.0754 / 0.2, 0.2 / 0.05).
+    coast_a_rad: float = 0.377
+    coast_b_s_rad: float = 4.0
+    max_rate_rad_s: float = 0.8  # a correction never asks for more yaw rate than this
+    yaw_accel_rad_s2: float = 4.4  # one main thruster's yaw acceleration (AMC ROV-IV: 0.34 N m / 0.075 kg m^2)
+    min_pulse_s: float = 0.05  # the relays' minimum dwell
+    max_pulse_s: float = 0.4
+    min_gap_s: float = 0.5  # shortest time between two corrections (from the budget)
+    surge_cycle_s: float = 6.0  # common-mode rounding cycle at half demand (from the budget)
+    # Share of the surge hysteresis from which a wanted fine correction brings the surge's edge
+    # forward (1: never). 0.3: heading hold 1.65 deg RMS at 133 operations a minute over 10
+    # seeds (0.5: 1.90 at 132, 0.2: 1.55 at 145, the worst seed at 168).
+    early_edge: float = 0.3
+
+
+DEFAULTS = SteeringParams()
+
+STEER_DTYPE = np.dtype([
+    ("surge_level", "i8"), ("surge_error_s", "f8"),
+    ("last_t_s", "f8"),  # NaN: not updated since the reset
+    ("pulse_end_s", "f8"), ("pulse_dir", "i8"), ("last_pulse_s", "f8"),
+    ("corrections", "i8"),
+    ("edge_corrections", "i8"),  # corrections made on a surge edge (no operation of their own)
+    ("lag_index", "i8"),  # 0 port, 1 starboard: the thruster that follows the surge edge late (-1: none)
+    ("lag_level", "i8"), ("lag_end_s", "f8"),
+])
+
+
+@jitable
+def reset(s):
+    s.surge_level = 0
+    s.surge_error_s = 0.0
+    s.last_t_s = np.nan
+    s.pulse_end_s = -np.inf
+    s.pulse_dir = 0
+    s.last_pulse_s = -np.inf
+    s.corrections = 0
+    s.edge_corrections = 0
+    s.lag_index = -1
+    s.lag_level = 0
+    s.lag_end_s = -np.inf
+
+
+@jitable
+def _surge(s, p, dt, demand, early):
+    d = clamp(demand, -1.0, 1.0)
+    if abs(d) >= 0.97:
+        s.surge_error_s = 0.0
+        return 1 if d > 0 else -1
+    if abs(d) <= 0.03:
+        s.surge_error_s = 0.0
+        return 0
+    sign = 1 if d > 0 else -1
+    if s.surge_level != 0 and s.surge_level != sign:
+        s.surge_level = 0
+        s.surge_error_s = 0.0
+    h = p.surge_cycle_s / 8.0  # sigma-delta hysteresis: one cycle at d = 0.5 is 8 h
+    s.surge_error_s += (abs(d) - abs(s.surge_level)) * dt
+    s.surge_error_s = clamp(s.surge_error_s, -2 * h, 2 * h)
+    edge = p.early_edge * h if early else h
+    if s.surge_level == 0 and s.surge_error_s > edge:
+        return sign
+    if s.surge_level != 0 and s.surge_error_s < -edge:
+        return 0
+    return s.surge_level
+
+
+@jitable
+def still_to_turn(p, rate):
+    """Heading the vehicle still gains from yaw rate `rate` if nothing more is done."""
+    return rate * p.lead_s + math.copysign(p.coast_a_rad * math.log1p(p.coast_b_s_rad * abs(rate)), rate)
+
+
+@jitable
+def _rate_change(p, heading_error_rad, yaw_rate_rad_s):
+    """The yaw-rate change whose coast ends on the target (the wanted rate capped)."""
+    e = heading_error_rad - yaw_rate_rad_s * p.lead_s
+    wanted = math.copysign(
+        lesser(p.max_rate_rad_s, math.expm1(lesser(abs(e) / p.coast_a_rad, 20.0)) / p.coast_b_s_rad), e)
+    return wanted - yaw_rate_rad_s
+
+
+@jitable
+def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
+    """(port, starboard) in {-1, 0, 1}; heading_error = target - heading (positive: turn right)."""
+    last = s.last_t_s
+    dt = 0.0 if last != last else lesser(greater(t_s - last, 0.0), 0.5)
+    s.last_t_s = t_s
+    predicted = heading_error_rad - still_to_turn(p, yaw_rate_rad_s)
+    change = _rate_change(p, heading_error_rad, yaw_rate_rad_s)
+    # A correction finer than a minimum pulse is wanted: bring the surge's edge forward.
+    fine = t_s >= s.pulse_end_s and abs(predicted) > p.band_rad and abs(change) / p.yaw_accel_rad_s2 < p.min_pulse_s
+    old_surge = s.surge_level
+    s.surge_level = _surge(s, p, dt, surge_demand, fine)
+    if t_s >= s.pulse_end_s:
+        s.pulse_dir = 0
+        if abs(predicted) > p.band_rad and t_s - s.last_pulse_s >= p.min_gap_s:
+            # The rate whose coast ends on the target (capped), and the pulse that sets it.
+            pulse = change
+            width = abs(pulse) / p.yaw_accel_rad_s2
+            if width < p.min_pulse_s and pulse * predicted > 0:
+                # The smallest pulse gives more than is wanted: make it only when the
+                # heading it leads to is nearer the target than the one we are heading for.
+                after = yaw_rate_rad_s + math.copysign(p.yaw_accel_rad_s2 * p.min_pulse_s, pulse)
+                if abs(heading_error_rad - still_to_turn(p, after)) >= abs(predicted):
+                    pulse = 0.0
+            if pulse * predicted > 0:
+                width = greater(p.min_pulse_s, lesser(p.max_pulse_s, width))
+                s.pulse_dir = 1 if pulse > 0 else -1
+                s.pulse_end_s = t_s + width
+                s.last_pulse_s = t_s
+                s.corrections += 1
+    level = s.surge_level
+    if level != old_surge and s.pulse_dir == 0 and abs(predicted) > p.band_rad and change * predicted > 0:
+        # The surge edge carries the correction: the thruster that should push less (on the
+        # way up) or more (on the way down) keeps its old level for the time the rate change
+        # needs. Turning right wants port above starboard.
+        right = change > 0
+        if level > old_surge:
+            s.lag_index = 1 if right else 0
+        else:
+            s.lag_index = 0 if right else 1
+        s.lag_level = old_surge
+        s.lag_end_s = t_s + lesser(p.max_pulse_s, abs(change) / p.yaw_accel_rad_s2)
+        s.edge_corrections += 1
+    if s.pulse_dir != 0 or t_s >= s.lag_end_s:
+        s.lag_index = -1
+    port = stbd = float(level)
+    if s.lag_index == 0:
+        port = float(s.lag_level)
+    elif s.lag_index == 1:
+        stbd = float(s.lag_level)
+    if s.pulse_dir != 0:
+        # Turning right (positive yaw) wants port > starboard: drop starboard when surging
+        # ahead, run port when coasting (and mirror for reverse surge).
+        right = s.pulse_dir > 0
+        if level > 0:
+            if right:
+                stbd = 0.0
+            else:
+                port = 0.0
+        elif level < 0:
+            if right:
+                port = 0.0
+            else:
+                stbd = 0.0
+        else:
+            port, stbd = (1.0, 0.0) if right else (0.0, 1.0)
+    return port, stbd
+
+
+@kernel
+def update_of(states, j, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
+    """update() of steering j of an array of steering states (the entry point Python calls)."""
+    return update(states[j], p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s)
+
+
+@kernel
+def reset_of(states, j):
+    reset(states[j])
+
+
+__all__ = ["DEFAULTS", "STEER_DTYPE", "SteeringParams", "reset", "reset_of", "still_to_turn", "update", "update_of"]
