@@ -9,6 +9,9 @@ import math
 
 import numpy as np
 
+from rov_hil.core.floats import clamp
+from rov_hil.core.jit import jitable
+
 
 def quaternion_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) body->NED for zyx Euler angles."""
@@ -23,14 +26,19 @@ def quaternion_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> 
     )
 
 
+@jitable
+def euler_of(qw, qx, qy, qz):
+    """zyx Euler angles (roll, pitch, yaw) [rad] of a unit quaternion of floats."""
+    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    pitch = math.asin(clamp(2.0 * (qw * qy - qz * qx), -1.0, 1.0))
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return roll, pitch, yaw
+
+
 def euler_from_quaternion(qw, qx, qy, qz):
     """zyx Euler angles (roll, pitch, yaw) [rad] of a unit quaternion; floats or arrays."""
     if isinstance(qw, float):
-        roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-        s = max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx)))
-        pitch = math.asin(s)
-        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        return roll, pitch, yaw
+        return euler_of(qw, qx, qy, qz)
     roll = np.arctan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
     pitch = np.arcsin(np.clip(2.0 * (qw * qy - qz * qx), -1.0, 1.0))
     yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))

@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from rov_hil.core.jit import jitable
 
+
+@jitable
 def thrust_N(voltage_V: float, k_N_per_V: float, deadband_V: float, reverse_ratio: float = 1.0,
              gain: float = 1.0) -> float:
     """Thrust [N] of one thruster at a terminal voltage [V] (Python floats)."""

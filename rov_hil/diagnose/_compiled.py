@@ -3,15 +3,15 @@
 normal_equations (lm.py) needs, per segment, the sums of products of the parameter and
 correction Jacobian columns over that segment's rows. numpy does them as 30-odd bincounts,
 each a pass over every row; one compiled pass does them all, in the same row order (so the
-same sums to the last bit). Cached on disk as rov_hil.model._compiled's kernels are.
+same sums to the last bit). Cached on disk (rov_hil.core.jit).
 """
 
 from __future__ import annotations
 
-from rov_hil.model._compiled import _cached
+from rov_hil.core.jit import kernel
 
 
-@_cached
+@kernel
 def segment_sums(seg, jt, je, r, B, D, g_eta):
     """B[s] += jt_i^T je_i, D[s] += je_i^T je_i (upper triangle, mirrored after) and
     g_eta[s] += je_i r_i over samples i of segment s = seg[i]; the arrays start at zero.

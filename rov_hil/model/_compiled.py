@@ -1,56 +1,27 @@
-"""The compiled kernels behind rov_hil.model.batch_kernel (numba), defined at module level so
-numba can keep them in an on-disk cache.
+"""The compiled loops of the batch model (numba through rov_hil.core.jit, or plain Python where
+numba is missing): one RK4 step of a vehicle in a batch's state columns, the diagnosis's
+replay plant (terminal voltages -> thrust -> RK4) and its sample interpolation.
 
-Importing this module compiles nothing: a kernel compiles on its first call in a process
-(about 4 s) and is stored, and every later process loads it (a few tenths of a second).
-That start-up is what makes the kernel usable by short commands such as `hil diagnose`.
+The physics is not restated: rov_hil.model.dynamics.rates is compiled as it is written (a
+jitable function), given a ScalarParams (a namedtuple of PlantParams' fields, one vehicle's
+values) in place of the PlantParams dataclass. The one part of the rate function that is
+Python only, the extra force's per-array plan cache (dynamics._extra_state_force), has a
+compiled implementation here, extra_state_force, which numba uses in its place (an
+overload: numba's way to give a Python function a compiled body); it reads the same term
+catalogue, checked at import.
 
-numba invalidates a cached kernel when *this* file changes, not when the physics it inlines
-(rov_hil.model.dynamics.rates) does. So the cache lives in a folder named by a hash of both
-sources and numba's version: an edited model can never run a stale kernel.
-
-Only batch_kernel imports this module (after checking numba is installed).
+Compiled, a kernel is kept in numba's on-disk cache (rov_hil.core.jit): a process loads it in
+tenths of a second; the first one after an edit compiles it (a few seconds).
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import tempfile
-import types
-from pathlib import Path
 
-import numba
-import numpy as np
-
+from rov_hil.core.jit import HAVE_NUMBA, jitable, kernel
 from rov_hil.model import dynamics, force_terms
 from rov_hil.model.batch_kernel import _FIELDS, _SCALARS, ScalarParams
-
-
-def _cache_dir() -> str | None:
-    """The kernel cache folder for these sources, or None when nothing writable is at hand
-    (the kernels then compile in each process: slower to start, the same numbers)."""
-    digest = hashlib.sha256()
-    for path in (Path(__file__), Path(dynamics.__file__)):
-        digest.update(path.read_bytes())
-    digest.update(numba.__version__.encode())
-    base = os.environ.get("ROV_HIL_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "rov-hil")
-    folder = os.path.join(base, f"numba-{digest.hexdigest()[:16]}")
-    try:
-        os.makedirs(folder, exist_ok=True)
-        with tempfile.TemporaryFile(dir=folder):
-            pass
-    except OSError:
-        return None
-    return folder
-
-
-CACHE_DIR = _cache_dir()
-
-rotation_elements = numba.njit(inline="always")(dynamics.rotation_elements)
-
+from rov_hil.model.thrusters import lagged
 
 # The state terms of [effects.extra_force] in the catalogue's order (force_terms.TERMS), as
 # force_terms.state_term_values computes them; checked against the catalogue at import.
@@ -64,7 +35,7 @@ if tuple(force_terms.TERMS[j].name for j in force_terms.STATE_TERMS) != _STATE_T
 _STATE_TERM_INDEX = tuple(force_terms.STATE_TERMS)
 
 
-@numba.njit(inline="always")
+@jitable
 def state_terms(x):
     """The values of every state term at state x, in _STATE_TERM_NAMES' order."""
     n, e, d, qw, qx, qy, qz, u, v, w, p, q, r = x
@@ -114,7 +85,7 @@ def state_terms(x):
     )
 
 
-@numba.njit(inline="always")
+@jitable
 def extra_state_force(x, coef, f):
     """dynamics._extra_state_force compiled: f plus coef[dof, term] x term, the terms in the
     catalogue's order as numpy adds them. Six scalar accumulators, not a loop over an array
@@ -139,15 +110,6 @@ def extra_state_force(x, coef, f):
             f5 = f5 + coef[5, j] * val
     return (f0, f1, f2, f3, f4, f5)
 
-
-# dynamics.rates itself, compiled: the same code object with the compiled rotation and
-# extra_force state terms.
-_globals = dict(dynamics.rates.__globals__)
-_globals["rotation_elements"] = rotation_elements
-_globals["_extra_state_force"] = extra_state_force
-rates = numba.njit(inline="always")(
-    types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__)
-)
 
 _NS = len(_SCALARS)
 _IX = {name: i for i, name in enumerate(_SCALARS)}
@@ -175,12 +137,20 @@ _I = tuple(
         "anchor_e",
     )
 )
-_DUMMY = np.zeros((6, force_terms.N_TERMS))  # the extra_force coefficients of a vehicle without one
-_NO_EXTRA = np.zeros((1, 6, force_terms.N_TERMS))
 assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
 
+if HAVE_NUMBA:
+    from numba.core import types
+    from numba.extending import overload
 
-@numba.njit(inline="always")
+    @overload(dynamics._extra_state_force, jit_options={"error_model": "numpy"})
+    def _compiled_extra_state_force(x, coef, f):
+        if isinstance(coef, types.NoneType):  # a batch without the effect: nothing to add
+            return lambda x, coef, f: f
+        return extra_state_force
+
+
+@jitable
 def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     """Thruster c of vehicle j at terminal voltage `volts`: the step-mean force (the lag's
     exact mean over the step), and the lag's end-of-step state in thrust[c, j].
@@ -191,128 +161,21 @@ def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     excess = excess if excess > 0.0 else 0.0
     target_N = k[j] * excess * gains[c, j]
     target_N = target_N if volts > 0.0 else (-target_N * ratio[j] if volts < 0.0 else 0.0)
-    before = thrust[c, j]
-    thrust[c, j] = target_N + (before - target_N) * decay[j]
-    return target_N + (before - target_N) * mean_gain[j]
+    step_N, thrust[c, j] = lagged(thrust[c, j], target_N, decay[j], mean_gain[j])
+    return step_N
 
 
-# error_model="numpy": a division is IEEE (no zero check per divide; the model divides by
-# inertias and a quaternion norm that are never zero): about 30% faster, the same numbers.
-# No fastmath: reassociation moves the relays' sigma-delta ties and so the tracks.
-_JIT = dict(cache=CACHE_DIR is not None, fastmath=False, error_model="numpy")
-
-
-def _cached(fn):
-    """njit with the on-disk cache in CACHE_DIR (numba picks the folder when decorating)."""
-    before = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = CACHE_DIR or before
-    try:
-        return numba.njit(**_JIT)(fn)
-    finally:
-        numba.config.CACHE_DIR = before
-
-
-@_cached
-def run_chain(
-    x,
-    PT,
-    has_current,
-    has_tether,
-    k,
-    dead,
-    ratio,
-    gains,
-    supply,
-    decay,
-    mean_gain,
-    alloc,
-    thrust,
-    level,
-    last_switch,
-    error,
-    last_update,
-    pend_t,
-    pend_level,
-    contact,
-    switches,
-    demands,
-    step0,
-    dt,
-    steps,
-    min_dwell,
-    delay,
-    h,
-):
-    """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
-    `steps` steps at held demands; every state array is updated in place.
-
-    Each step runs two loops across vehicles: the relay law and thrust (branchy, scalar) into
-    tau, then RK4 on tuples, which LLVM vectorises (run_plant's loop)."""
-    n = x.shape[1]
-    nthr = alloc.shape[1]
-    tau_s = np.empty((6, n))
-    step_N = np.empty((nthr, n))
-    for s in range(steps):
-        t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
-        # thruster by thruster, across vehicles (unit stride: these rows are contiguous)
-        for c in range(nthr):
-            for j in range(n):
-                d = demands[c, j]
-                d = d if math.isfinite(d) else 0.0
-                d = 1.0 if d > 1.0 else (-1.0 if d < -1.0 else d)
-                lu = last_update[c, j]
-                if not math.isnan(lu):
-                    dt_u = t - lu
-                    error[c, j] += (d - level[c, j]) * (dt_u if dt_u > 0.0 else 0.0)
-                last_update[c, j] = t
-                if t - last_switch[c, j] + 1e-12 >= min_dwell:
-                    lo, hi = math.floor(d), math.ceil(d)
-                    lv = level[c, j]
-                    if lo == hi:
-                        error[c, j] = 0.0
-                        target = lo
-                    else:
-                        e = error[c, j]
-                        e = 2.0 * h if e > 2.0 * h else (-2.0 * h if e < -2.0 * h else e)
-                        error[c, j] = e
-                        if lv != lo and lv != hi:
-                            target = lo if abs(d - lo) <= abs(d - hi) else hi
-                        elif lv == hi and e < -h:
-                            target = lo
-                        elif lv == lo and e > h:
-                            target = hi
-                        else:
-                            target = lv
-                    if target != lv:
-                        level[c, j] = target
-                        last_switch[c, j] = t
-                        switches[c, j] += 1
-                        pend_t[c, j] = t + delay
-                        pend_level[c, j] = target
-                if pend_t[c, j] <= t + 1e-12:
-                    contact[c, j] = pend_level[c, j]
-                    pend_t[c, j] = np.inf
-                step_N[c, j] = thrust_step(
-                    c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay, mean_gain, thrust
-                )
-        for r_ in range(6):
-            for j in range(n):
-                acc_r = 0.0
-                for c in range(nthr):
-                    acc_r += alloc[r_, c] * step_N[c, j]
-                tau_s[r_, j] = acc_r
-        for j in range(n):
-            p = params_column(PT, _NO_EXTRA, j, has_current, has_tether, False)
-            rk4_column(x, j, (tau_s[0, j], tau_s[1, j], tau_s[2, j], tau_s[3, j], tau_s[4, j], tau_s[5, j]), p, dt)
-    return x
-
-
-@numba.njit(inline="always")
+@jitable
 def params_column(PT, CO, j, has_current, has_tether, has_extra):
     """Vehicle j's ScalarParams from column j of the pack (PT = batch_kernel.pack(...)) and
-    its extra_force coefficients CO[j] (CO[0] for all without one), for the loops that run
-    across vehicles."""
+    its extra_force coefficients CO[j] (CO[0] for all without one; CO None: no vehicle has
+    the effect, and the compiled rate function has no extra force to add), for the loops
+    that run across vehicles."""
     I, ns = _I, _NS  # noqa: E741 (I: the field index, as in the kernels)
+    if CO is None:
+        coef = None
+    else:
+        coef = CO[j if has_extra else 0]
     return ScalarParams(
         PT[I[0], j],
         PT[I[1], j],
@@ -335,14 +198,14 @@ def params_column(PT, CO, j, has_current, has_tether, has_extra):
         PT[I[16], j],
         PT[I[17], j],
         PT[I[18], j],
-        CO[j if has_extra else 0],
+        coef,
         has_current,
         has_tether,
         has_extra,
     )
 
 
-@numba.njit(inline="always")
+@jitable
 def rk4_column(X, j, tau, p, dt):
     """One RK4 step of vehicle j, column j of the state X (13, N), in place: rk4_step_batch's
     arithmetic in its order, on tuples so the loop across vehicles around it vectorises."""
@@ -361,10 +224,10 @@ def rk4_column(X, j, tau, p, dt):
         X[11, j],
         X[12, j],
     )
-    k1 = rates(xs, tau, p)
-    k2 = rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
-    k3 = rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
-    k4 = rates(_axpy13(xs, dt, k3), tau, p)
+    k1 = dynamics.rates(xs, tau, p)
+    k2 = dynamics.rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
+    k3 = dynamics.rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
+    k4 = dynamics.rates(_axpy13(xs, dt, k3), tau, p)
     h6 = dt / 6.0
     for i in range(13):
         X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
@@ -373,7 +236,7 @@ def rk4_column(X, j, tau, p, dt):
         X[i, j] /= qn
 
 
-@numba.njit(inline="always")
+@jitable
 def _axpy13(x, h, k):
     """x + h k on 13-tuples (a tuple, not an array: the loop over vehicles stays in registers)."""
     return (
@@ -393,7 +256,7 @@ def _axpy13(x, h, k):
     )
 
 
-@_cached
+@kernel
 def run_plant(
     x0,
     PT,
@@ -454,7 +317,7 @@ def run_plant(
     return out
 
 
-@_cached
+@kernel
 def sample_states(traj, rows, S, seg, step, frac, K, out):
     """Linear interpolation of state rows `rows` between steps at each sample, for K variants
     of S segments (diagnose.sampling.residual_rows): out[r, k, m] from column k * S + seg[m]."""

@@ -1,26 +1,19 @@
-"""Compiled kernels for the batch model (numba): the campaign's chain (relays -> contacts ->
-thrust -> RK4) and the diagnosis's replay plant (voltages -> thrust -> RK4).
+"""The door to the batch model's compiled loops (rov_hil.model._compiled): the diagnosis's
+replay plant (terminal voltages -> thrust -> RK4) and its sample interpolation.
 
-numba is a dependency; where it cannot be installed everything runs on numpy (BatchPlant,
-RelayBankBatch, simulate_batch's loop) and nothing changes but the speed. The kernels
-themselves are in _compiled.py, cached on disk. The kernel does not restate the
-physics: it compiles rov_hil.model.dynamics.rates itself (the same source, given a namedtuple of
-the same fields in place of the PlantParams dataclass). What is restated, on scalars, is
-the relay bank's time-proportioning law and the thrust law with its lag; tests hold them
-to RelayBank and BatchPlant step for step.
-
-Vehicles carrying the generic extra_force effect are not compiled here (its terms are numpy
-code); `supported()` says so and the caller stays on numpy.
+numba is a dependency; where it cannot be installed, simulate_batch and the sampling run on
+numpy (available() says which) and nothing changes but the speed. The campaign's flights,
+the onboard law and the relay chain with it, are rov_hil.sim.batch's.
 """
 
 from __future__ import annotations
 
-import importlib.util
 from collections import namedtuple
 from dataclasses import fields
 
 import numpy as np
 
+from rov_hil.core.jit import HAVE_NUMBA, WITHOUT_NUMBA
 from rov_hil.model.dynamics import PlantParams
 
 _FIELDS = [f.name for f in fields(PlantParams)]
@@ -30,17 +23,12 @@ _SCALARS = [n for n in _FIELDS if n not in ("lin", "quad", "extra_coef") and not
 
 
 def available() -> bool:
-    return importlib.util.find_spec("numba") is not None
+    return HAVE_NUMBA
 
 
-def supported(params: PlantParams, kernel: str = "chain") -> str | None:
-    """None when the kernel ("chain": the campaign's relays-to-RK4 chain; "plant": the
-    replays' voltages-to-RK4 plant) can run these parameters, else why not (one line)."""
-    if not available():
-        return "numba is not installed (pip install numba)"
-    if kernel == "chain" and getattr(params, "has_extra", False):
-        return "the extra_force effect runs on numpy only in the relay chain"
-    return None
+def supported(params: PlantParams | None = None, kernel: str = "plant") -> str | None:
+    """None when the compiled loops can run, else why not (one line)."""
+    return None if HAVE_NUMBA else WITHOUT_NUMBA
 
 
 def pack(params: PlantParams, n: int) -> np.ndarray:
@@ -52,16 +40,9 @@ def pack(params: PlantParams, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.vstack(rows))
 
 
-def kernel():
-    """The compiled chain (relays -> thrust -> RK4): loaded from numba's on-disk cache, or
-    compiled on first use (about 4 s) and stored."""
-    from rov_hil.model import _compiled
-
-    return _compiled.run_chain
-
-
 def plant_kernel():
-    """The compiled plant (terminal voltages -> thrust -> RK4), cached as kernel()."""
+    """The compiled plant (terminal voltages -> thrust -> RK4), from numba's on-disk cache or
+    compiled on first use."""
     from rov_hil.model import _compiled
 
     return _compiled.run_plant
@@ -70,7 +51,7 @@ def plant_kernel():
 def sampler():
     """The compiled sample interpolator of the diagnosis's replays (state rows between steps
     at each sample), or None without numba (sampling.residual_rows then interpolates on numpy)."""
-    if not available():
+    if not HAVE_NUMBA:
         return None
     from rov_hil.model import _compiled
 
@@ -105,64 +86,4 @@ def run_plant(params: PlantParams, x0: np.ndarray, voltages_V: np.ndarray, dt_s:
                           np.ascontiguousarray(voltages_V, dtype=float), tau_in, has_input, float(dt_s), out)
 
 
-def run_chain(plant, relays, x: np.ndarray, demands: np.ndarray, step0: int, dt_s: float, steps: int) -> np.ndarray:
-    """Advance a BatchPlant behind its RelayBankBatch by `steps` steps at held demands, from
-    step number step0 (time step0 x dt_s), in place of steps x (relays.command,
-    relays.contacts, plant.step); returns the new state."""
-    why = supported(plant.params)
-    if why is not None:
-        raise RuntimeError(f"the compiled kernel cannot run this batch: {why}")
-    n = x.shape[1]
-    decay, mean_gain = plant._lag_factors(dt_s)
-    # the per-vehicle constants, packed once per batch composition (BatchPlant.take resets it)
-    key = (id(plant.params), dt_s)
-    cache = getattr(plant, "_kernel_pack", None)
-    if cache is None or cache[0] != key:
-        f = lambda a: np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)  # noqa: E731
-        cache = (
-            key,
-            (
-                pack(plant.params, n),
-                bool(plant.params.has_current),
-                bool(plant.params.has_tether),
-                f(plant.k[0]),
-                f(plant.dead[0]),
-                f(plant.ratio[0]),
-                np.ascontiguousarray(plant.gains, dtype=float),
-                f(plant.supply_V[0]),
-                f(decay[0]),
-                f(mean_gain[0]),
-                np.ascontiguousarray(plant.alloc, dtype=float),
-            ),
-        )
-        plant._kernel_pack = cache
-    for name in ("level", "last_switch_s", "error_s", "last_update_s", "pending_t_s", "pending_level", "contact"):
-        arr = getattr(relays, name)
-        if not (arr.flags.c_contiguous and arr.dtype == np.float64):
-            setattr(relays, name, np.ascontiguousarray(arr, dtype=float))
-    relays.switches = np.ascontiguousarray(relays.switches, dtype=np.int64)
-    plant.thrust_N = np.ascontiguousarray(plant.thrust_N, dtype=float)
-    x = np.array(x, dtype=float, order="C")  # a copy: the kernel steps it in place
-    return kernel()(
-        x,
-        *cache[1],
-        plant.thrust_N,
-        relays.level,
-        relays.last_switch_s,
-        relays.error_s,
-        relays.last_update_s,
-        relays.pending_t_s,
-        relays.pending_level,
-        relays.contact,
-        relays.switches,
-        np.ascontiguousarray(demands, dtype=float),
-        int(step0),
-        float(dt_s),
-        int(steps),
-        relays.min_dwell_s,
-        relays.switch_delay_s,
-        relays.h,
-    )
-
-
-__all__ = ["available", "kernel", "pack", "plant_kernel", "run_chain", "run_plant", "sampler", "supported"]
+__all__ = ["ScalarParams", "available", "pack", "plant_kernel", "run_plant", "sampler", "supported"]

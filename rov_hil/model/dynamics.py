@@ -12,11 +12,13 @@ or log segments side by side). Attitude is a unit quaternion: no trigonometry, n
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from rov_hil.core.jit import jitable
 from rov_hil.model.force_terms import STATE_TERMS, state_term_values
 from rov_hil.model.vehicle import Vehicle
 
@@ -125,6 +127,7 @@ def stack_params(params: Sequence[PlantParams]) -> PlantParams:
     return PlantParams(**out)
 
 
+@jitable
 def rotation_elements(qw, qx, qy, qz):
     """Rotation matrix body->NED from a unit quaternion, row-major 9-tuple."""
     xx, yy, zz = qx * qx, qy * qy, qz * qz
@@ -137,8 +140,13 @@ def rotation_elements(qw, qx, qy, qz):
     )
 
 
+@jitable
 def rates(x, tau, p: PlantParams, tau_disturbance=None):
-    """State derivative on components: x is 13 floats or 13 (N,) rows; returns a 13-tuple."""
+    """State derivative on components: x is 13 floats or 13 (N,) rows; returns a 13-tuple.
+
+    Compiled (rov_hil.model._compiled), p is a ScalarParams of one vehicle and the extra
+    force's state terms are _compiled.extra_state_force (numba's overload of this module's
+    _extra_state_force, whose plan cache is Python)."""
     n, e, d, qw, qx, qy, qz, u, v, w, pr, qr, rr = x
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_elements(qw, qx, qy, qz)
 
@@ -180,8 +188,10 @@ def rates(x, tau, p: PlantParams, tau_disturbance=None):
         vn = r00 * ur + r01 * vr + r02 * wr
         ve = r10 * ur + r11 * vr + r12 * wr
         dn, de = n - p.anchor_n, e - p.anchor_e
-        length = (dn * dn + de * de + d * d) ** 0.5
-        k = p.tether_c * length * (vn * vn + ve * ve) ** 0.5
+        # np.sqrt, not ** 0.5: C's pow(s, 0.5) is not always the square root, and compiled
+        # code and numpy take the square root.
+        length = np.sqrt(dn * dn + de * de + d * d)
+        k = p.tether_c * length * np.sqrt(vn * vn + ve * ve)
         fn, fe = -k * vn, -k * ve
         f1 = f1 + r00 * fn + r10 * fe
         f2 = f2 + r01 * fn + r11 * fe
@@ -270,8 +280,12 @@ def p_sq(a):
 
 
 def normalise_quaternion(x):
-    """Scale the quaternion part of a component list/array to unit norm (in place for lists)."""
-    norm = (x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]) ** 0.5
+    """Scale the quaternion part of a component list/array to unit norm (in place for lists).
+
+    A square root, not ** 0.5: C's pow(s, 0.5) is not always sqrt(s), and the compiled RK4
+    (rov_hil.model._compiled.rk4_column) takes the square root."""
+    s = x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]
+    norm = math.sqrt(s) if isinstance(s, float) else np.sqrt(s)
     x[3], x[4], x[5], x[6] = x[3] / norm, x[4] / norm, x[5] / norm, x[6] / norm
     return x
 

@@ -28,7 +28,7 @@ from rov_hil.model.force_terms import (
 )
 from rov_hil.model.integrate import rk4_step, rk4_step_batch
 from rov_hil.model.relays import RelayBank, RelayMode, to_us, vertical_channels
-from rov_hil.model.thrusters import allocation_matrix, thrust_law
+from rov_hil.model.thrusters import allocation_matrix, lag_factors, lag_piece, lagged, thrust_law
 from rov_hil.model.vehicle import Vehicle
 
 DEFAULT_DT_S = 0.005  # 200 Hz: resolves the 10 ms relay delay and 50 ms dwell
@@ -138,12 +138,9 @@ class Simulator:
             target = self.law.thrust_N([c * self.supply_V for c in contacts])
             tc = self.lag_time_constant_s
             if tc > 0.0:
-                # The step's force is the lag's exact mean over the step (target held); the
-                # end-of-step value would lead the true lag by half a step.
-                decay = math.exp(-self.dt_s / tc)
-                mean_gain = tc / self.dt_s * (1.0 - decay)
-                thrust = [g + (t - g) * mean_gain for t, g in zip(self.thrust_N, target)]
-                self.thrust_N = [g + (t - g) * decay for t, g in zip(self.thrust_N, target)]
+                decay, mean_gain = lag_factors(self.dt_s, tc)
+                thrust, self.thrust_N = map(list, zip(*(lagged(t, g, decay, mean_gain)
+                                                         for t, g in zip(self.thrust_N, target))))
             else:
                 thrust = self.thrust_N = target
         self._tau = [sum(b * t for b, t in zip(row, thrust)) for row in self._alloc_rows]
@@ -199,9 +196,8 @@ class Simulator:
             for k, g in enumerate(target):
                 mean_level[k] += level[k] * h
                 if tc > 0.0:
-                    decay = math.exp(-h / tc)
-                    total[k] += g * h + (self.thrust_N[k] - g) * tc * (1.0 - decay)
-                    self.thrust_N[k] = g + (self.thrust_N[k] - g) * decay
+                    integral, self.thrust_N[k] = lag_piece(self.thrust_N[k], g, h, tc)
+                    total[k] += integral
                 else:
                     total[k] += g * h
         if tc <= 0.0:

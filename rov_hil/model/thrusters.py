@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from rov_hil.core.jit import jitable
 from rov_hil.core.thrust import thrust_N, thrust_N_array
 from rov_hil.model.vehicle import Vehicle
 
@@ -40,6 +42,31 @@ def thrust_law(vehicle: Vehicle) -> ThrustLaw:
     if "reverse_thrust_ratio" in fx.values:
         ratio = fx.get("reverse_thrust_ratio", "ratio")
     return ThrustLaw(vehicle.k_N_per_V, vehicle.deadband_V, ratio, gains)
+
+
+@jitable
+def lag_factors(dt_s, time_constant_s):
+    """(decay, mean gain) of the first-order thrust lag over a step (both 0 without a lag)."""
+    if time_constant_s <= 0.0:
+        return 0.0, 0.0
+    decay = math.exp(-dt_s / time_constant_s)
+    return decay, time_constant_s / dt_s * (1.0 - decay)
+
+
+@jitable
+def lagged(thrust_N, target_N, decay, mean_gain):
+    """A step with the target held: the lag's exact mean thrust over the step (the end-of-step
+    value would lead the true lag by half a step) and its thrust at the end."""
+    return target_N + (thrust_N - target_N) * mean_gain, target_N + (thrust_N - target_N) * decay
+
+
+@jitable
+def lag_piece(thrust_N, target_N, h_s, time_constant_s):
+    """A piece of h_s of a step with the target held: the lag's integral over it [N s] and its
+    thrust at the end (a contact that changes inside a step cuts the step into pieces)."""
+    decay = math.exp(-h_s / time_constant_s)
+    return (target_N * h_s + (thrust_N - target_N) * time_constant_s * (1.0 - decay),
+            target_N + (thrust_N - target_N) * decay)
 
 
 def allocation_matrix(vehicle: Vehicle) -> np.ndarray:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from rov_hil.control.autopilot import Autopilot, AutopilotParams, PilotInput
-from rov_hil.control.mission import lawnmower, survey_errors
+from rov_hil.control.mission import survey_errors
 from rov_hil.control.navigation import Navigator
 from rov_hil.core.wear import RELAY_NAMES, WearReport, format_life_h
 from rov_hil.files import StagedFile
@@ -26,6 +26,7 @@ from rov_hil.model import Simulator, Vehicle, initial_state
 from rov_hil.model.programmes import programme
 from rov_hil.sim.sensors import SensorNoise
 from rov_hil.sim.simflight import fly
+from rov_hil.sim.tasks import TASKS, Task, survey_mission
 from rov_hil.telemetry import Record
 
 
@@ -118,16 +119,8 @@ MANOEUVRES: dict[str, str] = {
     "zigzag": "20/20 zigzag: swap the main thrusters at +/-20 deg of heading change (open loop)",
     "spiral_dive": "spiral dive: turning circle with the vertical thruster at half demand down (open loop)",
     "prbs": "pseudo-random relay sequence for identification, 120 s (open loop)",
-    "depth_hold": "depth hold (ALT_HOLD): step from 1 m to 2 m, hold 60 s (closed loop)",
-    "heading_hold": "heading hold (STABILIZE): turn to 90 deg while driving at half demand, hold (closed loop)",
-    "survey": "lawnmower survey (AUTO): 4 lanes of 10 m, 2 m apart, at 1.5 m depth (closed loop)",
+    **{name: task.description for name, task in TASKS.items()},
 }
-
-
-def survey_mission():
-    """The survey of the README's table: 4 lanes of 10 m, 2 m apart, at 1.5 m depth, 0.45 m/s,
-    from where the vehicle starts (the origin). `hil run --script survey` flies the same."""
-    return lawnmower(lanes=4, lane_length_m=10.0, lane_spacing_m=2.0, depth_m=1.5, speed_m_s=0.45)
 
 
 def with_current(vehicle: Vehicle, north_m_s: float, east_m_s: float) -> Vehicle:
@@ -256,46 +249,35 @@ def fly_manoeuvre(
         overshoot = max(float(yaw.max()) - 20.0, float(-yaw.min()) - 20.0)
         metrics.append(Metric("heading overshoot", overshoot, "deg"))
         metrics += wear_metrics(rec.wear(0.0, 60.0))
-    elif name == "depth_hold":
-        ap = Autopilot(_params(autopilot_params, v))
-        ctrl = OnboardController(ap, "ALT_HOLD")
-        ap.update("ALT_HOLD", ctrl.nav.state(0.0), PilotInput())
-        ap._last_mode = "ALT_HOLD"
-        ap.depth_target_m = 2.0
-        fly(v, None, 90.0, out, controller=ctrl, mode="ALT_HOLD", state0=start, **common)
+    elif name in ("depth_hold", "heading_hold"):
+        task = TASKS[name]
+        ap = hold_autopilot(task, _params(autopilot_params, v))
+        fly(v, None, task.duration_s, out, controller=OnboardController(ap, task.mode, task.pilot), mode=task.mode,
+            state0=start, **common)
         tr = rec.track
-        err = tr[:, 3] - 2.0
-        steady = tr[:, 0] > 30.0
-        w = rec.wear(0.0, 90.0)
+        if name == "depth_hold":
+            err = tr[:, 3] - task.depth_target_m
+            words, unit = "depth", "m"
+        else:
+            err = np.degrees(wrap_array(tr[:, 4] - math.radians(task.heading_target_deg)))
+            words, unit = "heading", "deg"
+        steady = tr[:, 0] > task.steady_after_s
+        w = rec.wear(0.0, task.duration_s)
         metrics += [
-            Metric("settling time", _settling_time(tr[:, 0], err, 0.05), "s"),
-            Metric("steady depth error", float(np.mean(np.abs(err[steady]))), "m"),
-            Metric("depth RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), "m"),
+            Metric("settling time", _settling_time(tr[:, 0], err, task.band), "s"),
+            Metric(f"steady {words} error", float(np.mean(np.abs(err[steady]))), unit),
+            Metric(f"{words} RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), unit),
             *wear_metrics(w),
-            Metric("vertical relay switches", w.per_min("V_EN") + w.per_min("V_REV"), "per minute"),
         ]
-    elif name == "heading_hold":
-        ap = Autopilot(_params(autopilot_params, v))
-        ctrl = OnboardController(ap, "STABILIZE", PilotInput(forward=0.5))
-        ap.update("STABILIZE", ctrl.nav.state(0.0), PilotInput())
-        ap._last_mode = "STABILIZE"
-        ap.heading_target_rad = math.radians(90.0)
-        fly(v, None, 60.0, out, controller=ctrl, mode="STABILIZE", state0=start, **common)
-        tr = rec.track
-        err = np.degrees(wrap_array(tr[:, 4] - math.radians(90.0)))
-        steady = tr[:, 0] > 20.0
-        metrics += [
-            Metric("settling time", _settling_time(tr[:, 0], err, 3.0), "s"),
-            Metric("steady heading error", float(np.mean(np.abs(err[steady]))), "deg"),
-            Metric("heading RMSE", float(np.sqrt(np.mean(err[steady] ** 2))), "deg"),
-            *wear_metrics(rec.wear(0.0, 60.0)),
-        ]
+        if name == "depth_hold":
+            metrics.append(Metric("vertical relay switches", w.per_min("V_EN") + w.per_min("V_REV"), "per minute"))
     else:  # survey
+        task = TASKS[name]
         mission = survey_mission()
         planned = np.array([(w.north_m, w.east_m) for w in mission.waypoints])
         ap = Autopilot(_params(autopilot_params, v))
         ap.set_mission(mission)
-        ctrl = OnboardController(ap, "AUTO")
+        ctrl = OnboardController(ap, task.mode)
         finished_at: list[float] = []
 
         def done(t: float) -> bool:
@@ -303,23 +285,36 @@ def fly_manoeuvre(
                 finished_at.append(t)
             return stop_when_done and bool(finished_at) and t >= finished_at[0] + 2.0
 
-        fly(v, None, 240.0, out, controller=ctrl, mode="AUTO", state0=start, stop=done, **common)
+        fly(v, None, task.duration_s, out, controller=ctrl, mode=task.mode, state0=start, stop=done, **common)
         tr = rec.track
         xte, depth_err, legs_t = survey_errors(tr, mission)
         done_t = float(legs_t[-1]) if ap.guidance.finished else float("inf")
         if not ap.guidance.finished:
-            notes.append("the survey did not finish within 240 s")
+            notes.append(f"the survey did not finish within {task.duration_s:.0f} s")
         metrics += [
             Metric("cross-track RMSE", float(np.sqrt(np.mean(xte**2))) if len(xte) else float("nan"), "m"),
             Metric("maximum cross-track error", float(np.max(np.abs(xte))) if len(xte) else float("nan"), "m"),
             Metric("depth RMSE", float(np.sqrt(np.mean(depth_err**2))) if len(depth_err) else float("nan"), "m"),
             Metric("survey time", done_t, "s"),
             # Counted until the last lane ends: the station keeping after it is not the survey.
-            *wear_metrics(rec.wear(0.0, min(done_t, 240.0))),
+            *wear_metrics(rec.wear(0.0, min(done_t, task.duration_s))),
         ]
     return ManoeuvreResult(
         name, MANOEUVRES[name], metrics, rec.track, planned, rec.sim.relays.switch_count, notes, rec._last_wear
     )
+
+
+def hold_autopilot(task: Task, params: AutopilotParams) -> Autopilot:
+    """The autopilot of a hold task, in its mode with its target: the mode is entered from
+    power-on (no sensor heard yet) and the target set, as a pilot does on the console."""
+    ap = Autopilot(params)
+    nav = Navigator().state(0.0)
+    ap.update(task.mode, nav, PilotInput())
+    if task.depth_target_m is not None:
+        ap.depth_target_m = task.depth_target_m
+    if task.heading_target_deg is not None:
+        ap.heading_target_rad = math.radians(task.heading_target_deg)
+    return ap
 
 
 def wrap_array(a: np.ndarray) -> np.ndarray:
