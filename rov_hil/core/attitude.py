@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 
-from rov_hil.core.floats import clamp
 from rov_hil.core.jit import jitable
 
 
@@ -27,12 +26,17 @@ def quaternion_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> 
 
 
 @jitable
+def yaw_of(qw, qx, qy, qz):
+    """The zyx Euler yaw (heading) [rad] of a unit quaternion of floats."""
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+@jitable
 def euler_of(qw, qx, qy, qz):
     """zyx Euler angles (roll, pitch, yaw) [rad] of a unit quaternion of floats."""
     roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    pitch = math.asin(clamp(2.0 * (qw * qy - qz * qx), -1.0, 1.0))
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return roll, pitch, yaw
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
+    return roll, pitch, yaw_of(qw, qx, qy, qz)
 
 
 def euler_from_quaternion(qw, qx, qy, qz):

@@ -1,14 +1,14 @@
 """Python's float rules, for code that runs as Python and compiled alike (rov_hil.core.jit).
 
 A law that runs on Python floats for one vehicle and compiled for many must round alike in
-both, or one vehicle of a batch drifts from the same vehicle flown alone. Most of Python's
-float arithmetic is IEEE and compiles to the same instructions; these are the exceptions:
+both, or one vehicle of a batch drifts from the same vehicle flown alone. Python's float
+arithmetic is IEEE and numba compiles it to the same instructions (min and max included,
+ties and signed zeros alike), with these exceptions:
 
-- min() and max() keep the first of two equal arguments (which decides the sign of a zero);
-  lesser() and greater() say so explicitly rather than trust a compiler's choice.
 - math.hypot is CPython's own correctly rounded algorithm, not the C library's; hypot() is it.
-- x ** 2 is C's pow() in Python, which is not always x * x; write the product (a square)
-  or a float exponent other than 2 (a compiler keeps pow for those).
+- x ** 2 and x ** 0.5 are C's pow() in Python, which is not always x * x or the square
+  root, and compiled they are the product and the root: write those (math.sqrt, x * x), or
+  a float exponent such as ** 4.0, which compiled code leaves to pow().
 """
 
 from __future__ import annotations
@@ -18,24 +18,6 @@ import math
 from rov_hil.core.jit import jitable
 
 _DBL_MIN = 2.2250738585072014e-308
-
-
-@jitable
-def lesser(a, b):
-    """min(a, b): b only when it is smaller."""
-    return b if b < a else a
-
-
-@jitable
-def greater(a, b):
-    """max(a, b): b only when it is larger."""
-    return b if b > a else a
-
-
-@jitable
-def clamp(x, lo, hi):
-    """max(lo, min(hi, x))."""
-    return greater(lo, lesser(hi, x))
 
 
 @jitable
@@ -90,4 +72,4 @@ def hypot(x, y):
     return tiny * (h / scale)
 
 
-__all__ = ["clamp", "greater", "hypot", "lesser", "wrap"]
+__all__ = ["hypot", "wrap"]

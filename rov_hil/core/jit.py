@@ -71,6 +71,21 @@ CACHE_DIR = _cache_dir() if HAVE_NUMBA else None
 
 
 _UNREGISTERED: list = []  # jitable helpers not yet known to numba
+_LLVM_SET = False
+
+
+def _vectorise_wide_loops() -> None:
+    """A batch's RK4 loop across vehicles reads some fifty rows of arrays and writes thirteen:
+    LLVM vectorises it only behind a runtime check that no row written overlaps one read,
+    and by default gives up beyond 128 such checks, when the loop runs five times slower.
+    The limits are LLVM's, for the whole process (other numba code may vectorise more)."""
+    global _LLVM_SET
+    if not _LLVM_SET:
+        import llvmlite.binding as llvm
+
+        llvm.set_option("rov-hil", "-vectorize-memory-check-threshold=4096")
+        llvm.set_option("rov-hil", "-runtime-memory-check-threshold=4096")
+        _LLVM_SET = True
 
 
 def kernel(fn=None, **options):
@@ -83,9 +98,11 @@ def kernel(fn=None, **options):
     import numba
     from numba.extending import register_jitable
 
+    _vectorise_wide_loops()
     # A kernel's helpers are imported (so marked) before the kernel is defined.
     while _UNREGISTERED:
-        register_jitable(**_OPTIONS)(_UNREGISTERED.pop())
+        helper, inline = _UNREGISTERED.pop()
+        register_jitable(**_OPTIONS, inline="always" if inline else "never")(helper)
 
     before = numba.config.CACHE_DIR
     numba.config.CACHE_DIR = CACHE_DIR or before
@@ -93,6 +110,17 @@ def kernel(fn=None, **options):
         return numba.njit(cache=CACHE_DIR is not None, **{**_OPTIONS, **options})(fn)
     finally:
         numba.config.CACHE_DIR = before
+
+
+def inlined(fn):
+    """fn compiled into the body of each compiled caller (numba's inline="always"), for the
+    hot loops across vehicles, which vectorise only when nothing in them is a call. Only
+    compiled code calls the result (fn itself without numba)."""
+    if not HAVE_NUMBA:
+        return fn
+    import numba
+
+    return numba.njit(inline="always", **_OPTIONS)(fn)
 
 
 def _with_records(fn):
@@ -110,10 +138,20 @@ def _with_records(fn):
 
 
 def jitable(fn):
-    """fn for Python callers, compiled into the kernels that call it (or fn without numba)."""
+    """fn for Python callers, compiled for the kernels that call it (or fn without numba).
+    A compiled caller calls it; inlined(fn) is a copy compiled into each caller's body."""
     if HAVE_NUMBA:
-        _UNREGISTERED.append(fn)
+        _UNREGISTERED.append((fn, False))
     return fn
 
 
-__all__ = ["CACHE_DIR", "HAVE_NUMBA", "WITHOUT_NUMBA", "jitable", "kernel"]
+def straight_jitable(fn):
+    """jitable, and compiled into the body of each compiled caller, for a helper of straight-line
+    arithmetic (one return, no branch) that a vectorised loop calls: numba's inliner of such
+    helpers mishandles branches, so this is for the straight-line ones only."""
+    if HAVE_NUMBA:
+        _UNREGISTERED.append((fn, True))
+    return fn
+
+
+__all__ = ["CACHE_DIR", "HAVE_NUMBA", "WITHOUT_NUMBA", "inlined", "jitable", "kernel", "straight_jitable"]

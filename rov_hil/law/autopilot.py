@@ -27,8 +27,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.floats import clamp, greater, hypot, lesser, wrap
-from rov_hil.core.jit import jitable, kernel
+from rov_hil.core.floats import hypot, wrap
+from rov_hil.core.jit import inlined, jitable, kernel
 from rov_hil.law import pid, steering
 from rov_hil.law.pid import PID_DTYPE, PidGains
 from rov_hil.law.steering import STEER_DTYPE, SteeringParams
@@ -95,7 +95,7 @@ def reset(s):
     s.last_mode = -1
 
 
-@jitable
+@inlined
 def set_mission(s):
     """A new mission: guidance from its first waypoint."""
     s.active_waypoint = 0
@@ -108,10 +108,10 @@ def set_mission(s):
 @jitable
 def mix(surge, yaw):
     """Differential mixing; yaw keeps its authority when the sum would saturate."""
-    surge = clamp(surge, -1.0, 1.0)
-    yaw = clamp(yaw, -1.0, 1.0)
+    surge = max(-1.0, min(1.0, surge))
+    yaw = max(-1.0, min(1.0, yaw))
     room = 1.0 - abs(yaw)
-    surge = clamp(surge, -room, room)
+    surge = max(-room, min(room, surge))
     return surge + yaw, surge - yaw
 
 
@@ -124,12 +124,12 @@ def steering_params(P):
                           d.early_edge)
 
 
-@jitable
+@inlined
 def _depth_gains(P):
     return PidGains(P.depth_kp, P.depth_ki, P.depth_kd, 1.0, P.depth_boundary_m, P.depth_deadzone, 0.3)
 
 
-@jitable
+@inlined
 def _heading_gains(P):
     return PidGains(P.heading_kp, P.heading_ki, P.heading_kd, 1.0, P.heading_boundary_rad, P.heading_deadzone, 0.3)
 
@@ -193,11 +193,11 @@ def _drive_to_heading(s, P, nav, heading_rad, speed_demand, timed):
         # Full ahead or nothing: a part surge would be rounded to off and on again.
         surge = speed_demand if abs(err) < P.steer_turn_rad else 0.0
     else:
-        surge = speed_demand * greater(0.0, math.cos(err)) ** 4.0 if abs(err) < _STEER_CUTOFF_RAD else 0.0
+        surge = speed_demand * max(0.0, math.cos(err)) ** 4.0 if abs(err) < _STEER_CUTOFF_RAD else 0.0
     return _main_pair(s, P, nav, surge, 0.0, timed)
 
 
-@jitable
+@inlined
 def _drift_angle(s, P, nav):
     """Low-passed angle between course over ground and heading (NaN without velocity)."""
     if nav.vn_m_s != nav.vn_m_s or nav.ve_m_s != nav.ve_m_s:
@@ -205,13 +205,13 @@ def _drift_angle(s, P, nav):
     # Only while making way: slow or stopped, the ground velocity is mostly the current's
     # and its angle to the heading says nothing about the crab needed at speed.
     if hypot(nav.vn_m_s, nav.ve_m_s) > _DRIFT_MIN_SPEED_M_S:
-        raw = clamp(wrap(math.atan2(nav.ve_m_s, nav.vn_m_s) - nav.yaw_rad), -0.6, 0.6)
+        raw = max(-0.6, min(0.6, wrap(math.atan2(nav.ve_m_s, nav.vn_m_s) - nav.yaw_rad)))
         a = 0.02 / P.drift_filter_s
         s.drift_rad = s.drift_rad + a * wrap(raw - s.drift_rad)
     return s.drift_rad
 
 
-@jitable
+@inlined
 def _crab_speed(s, P):
     """Lateral current [m/s] the ILOS integral has learnt, at the nominal survey speed."""
     beta = math.atan(P.los_integral_gain * s.los_integral / P.los_lookahead_m)
@@ -225,7 +225,7 @@ def _carry_crab(s, P, old_alpha, a_north, a_east, b_north, b_east):
     cn, ce = -math.sin(old_alpha) * _crab_speed(s, P), math.cos(old_alpha) * _crab_speed(s, P)
     alpha = math.atan2(b_east - a_east, b_north - a_north)
     lateral = -cn * math.sin(alpha) + ce * math.cos(alpha)
-    ratio = clamp(lateral / _NOMINAL_SPEED_M_S, -0.9, 0.9)
+    ratio = max(-0.9, min(0.9, lateral / _NOMINAL_SPEED_M_S))
     if P.los_integral_gain <= 0:
         s.los_integral = 0.0
         return
@@ -241,7 +241,7 @@ def _goto(s, P, nav, pilot):
     dn, de = s.target_north_m - nav.north_m, s.target_east_m - nav.east_m
     dist = hypot(dn, de)
     if dist > 0.3:
-        speed = lesser(1.0, P.pos_kp * dist)
+        speed = min(1.0, P.pos_kp * dist)
         port, stbd = _drive_to_heading(s, P, nav, math.atan2(de, dn), speed, P.steer_timed >= 0.5)
         return port, stbd, vertical
     if s.guided_yaw_rad == s.guided_yaw_rad:
@@ -271,7 +271,7 @@ def _auto(s, P, nav, wps):
                 s.los_integral = 0.0
                 continue
             s.cross_track_m = 0.0
-            speed = lesser(lesser(1.0, wps[0, SPEED] / MAX_SURGE_M_S), P.pos_kp * hypot(dn, de))
+            speed = min(min(1.0, wps[0, SPEED] / MAX_SURGE_M_S), P.pos_kp * hypot(dn, de))
             port, stbd = _drive_to_heading(s, P, nav, math.atan2(de, dn), speed, P.steer_timed >= 0.5)
             return port, stbd, _depth_demand(s, P, nav, 0.0)
         s.depth_target_m = wps[k, DEPTH]
@@ -304,14 +304,14 @@ def _auto(s, P, nav, wps):
     else:
         heading = course - drift
     remaining = length - along
-    speed = lesser(1.0, wps[k, SPEED] / MAX_SURGE_M_S)
+    speed = min(1.0, wps[k, SPEED] / MAX_SURGE_M_S)
     timed = P.auto_steer_timed >= 0.5
     if timed or P.auto_full_thrust >= 0.5:
         # Timed steering flies the legs at full thrust: a relay cannot hold part speed
         # without switching, and coasting in a cross current costs cross-track.
         speed = 1.0
     elif remaining < 1.0:
-        speed *= greater(0.4, remaining)
+        speed *= max(0.4, remaining)
     port, stbd = _drive_to_heading(s, P, nav, heading, speed, timed)
     return port, stbd, _depth_demand(s, P, nav, 0.0)
 

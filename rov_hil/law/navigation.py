@@ -12,8 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.floats import lesser
-from rov_hil.core.jit import jitable, kernel
+from rov_hil.core.jit import inlined, kernel
 
 DEPTH_RATE_TAU_S = 0.3
 
@@ -47,25 +46,25 @@ def new_navs(vehicles: int, depth_rate_tau_s: float = DEPTH_RATE_TAU_S) -> np.nd
     return s
 
 
-@jitable
+@inlined
 def attitude(s, yaw_rad, yaw_rate_rad_s):
     s.yaw_rad = yaw_rad
     s.yaw_rate_rad_s = yaw_rate_rad_s
 
 
-@jitable
+@inlined
 def depth(s, t_s, depth_m):
     """A pressure-sensor depth; its rate is a filtered difference (no velocity sensor)."""
     last, last_t = s.depth_m, s.depth_t_s
     if last == last and last_t == last_t and t_s > last_t:
         raw = (depth_m - last) / (t_s - last_t)
-        a = lesser(1.0, (t_s - last_t) / s.depth_rate_tau_s)
+        a = min(1.0, (t_s - last_t) / s.depth_rate_tau_s)
         s.depth_rate_m_s += a * (raw - s.depth_rate_m_s)
     s.depth_m = depth_m
     s.depth_t_s = t_s
 
 
-@jitable
+@inlined
 def position(s, north_m, east_m, vn_m_s, ve_m_s):
     s.north_m = north_m
     s.east_m = east_m
@@ -73,7 +72,7 @@ def position(s, north_m, east_m, vn_m_s, ve_m_s):
     s.ve_m_s = ve_m_s
 
 
-@jitable
+@inlined
 def state(s, t_s):
     """The estimate at t_s (depth 0 before the first pressure sample)."""
     d = s.depth_m

@@ -6,6 +6,10 @@ itself (seed_stream), and `gauss` is random.Random.gauss to the last bit: the Tw
 tempering, random()'s 53-bit double, and the Box-Muller pair with its cached half. So one
 vehicle of a batch draws the noise `hil sim` and firmware_sim draw with the same seed, and
 a vehicle's noise is its own whatever the rest of the batch does.
+
+A draw whose value nobody reads (a batch flies the onboard law, which reads a few of a
+message's fields) is `skip`ped: the stream advances exactly as the draw advances it, without
+the logarithm, root and sines of its pair; a pair's second half is computed only if used.
 """
 
 from __future__ import annotations
@@ -15,11 +19,17 @@ import random
 
 import numpy as np
 
-from rov_hil.core.jit import jitable, kernel
+from rov_hil.core.jit import inlined, jitable, kernel
 
 _N = 624
 _M = 397
-RNG_DTYPE = np.dtype([("mt", "u4", _N), ("index", "i8"), ("gauss_next", "f8"), ("has_gauss_next", "b1")])
+_UPPER, _LOWER, _MATRIX = 0x80000000, 0x7FFFFFFF, 0x9908B0DF
+RNG_DTYPE = np.dtype([
+    ("mt", "u4", _N), ("index", "i8"),
+    ("has_next", "b1"),  # a Gaussian is cached: the pair's second half
+    ("next_known", "b1"),  # ... its value is next_value; else sin(pair_x2pi) x sqrt(-2 log(1 - pair_u2))
+    ("next_value", "f8"), ("pair_x2pi", "f8"), ("pair_u2", "f8"),
+])
 TWO_PI = 2.0 * math.pi  # random.py's TWOPI (math.tau)
 
 
@@ -29,13 +39,13 @@ def seed_stream(streams: np.ndarray, j: int, seed: int | None) -> None:
     rec = streams[j]
     rec["mt"] = internal[:_N]
     rec["index"] = internal[_N]
-    rec["gauss_next"] = 0.0 if gauss_next is None else gauss_next
-    rec["has_gauss_next"] = gauss_next is not None
+    rec["has_next"] = rec["next_known"] = gauss_next is not None
+    rec["next_value"] = 0.0 if gauss_next is None else gauss_next
 
 
 def streams(seeds) -> np.ndarray:
     """One stream per seed, as a record array (RNG_DTYPE)."""
-    out = np.zeros(len(seeds), RNG_DTYPE).view(np.recarray)
+    out = np.zeros(len(seeds), RNG_DTYPE)
     for j, seed in enumerate(seeds):
         seed_stream(out, j, None if seed is None else int(seed))
     return out
@@ -43,13 +53,18 @@ def streams(seeds) -> np.ndarray:
 
 @jitable
 def _twist(mt):
-    for k in range(_N):
-        y = (mt[k] & 0x80000000) | (mt[(k + 1) % _N] & 0x7FFFFFFF)
-        mag = 0x9908B0DF if y & 1 else 0
-        mt[k] = mt[(k + _M) % _N] ^ (y >> 1) ^ mag
+    """The next 624 words (mt19937ar.c's three loops: each vectorises)."""
+    for k in range(_N - _M):
+        y = (mt[k] & _UPPER) | (mt[k + 1] & _LOWER)
+        mt[k] = mt[k + _M] ^ (y >> 1) ^ (_MATRIX * (y & 1))
+    for k in range(_N - _M, _N - 1):
+        y = (mt[k] & _UPPER) | (mt[k + 1] & _LOWER)
+        mt[k] = mt[k + (_M - _N)] ^ (y >> 1) ^ (_MATRIX * (y & 1))
+    y = (mt[_N - 1] & _UPPER) | (mt[0] & _LOWER)
+    mt[_N - 1] = mt[_M - 1] ^ (y >> 1) ^ (_MATRIX * (y & 1))
 
 
-@jitable
+@inlined
 def next_u32(r):
     """The Twister's next tempered 32-bit word (genrand_uint32)."""
     if r.index >= _N:
@@ -64,7 +79,7 @@ def next_u32(r):
     return y
 
 
-@jitable
+@inlined
 def uniform(r):
     """random.random(): a double in [0, 1) from two words, 53 bits."""
     a = next_u32(r) >> 5
@@ -73,24 +88,55 @@ def uniform(r):
 
 
 @jitable
-def gauss(r, mu, sigma):
-    """random.gauss(mu, sigma): Box-Muller, the pair's second half kept for the next call."""
-    if r.has_gauss_next:
-        z = r.gauss_next
-        r.has_gauss_next = False
-    else:
-        x2pi = uniform(r) * TWO_PI
-        g2rad = math.sqrt(-2.0 * math.log(1.0 - uniform(r)))
-        z = math.cos(x2pi) * g2rad
-        r.gauss_next = math.sin(x2pi) * g2rad
-        r.has_gauss_next = True
-    return mu + z * sigma
+def _new_pair(r):
+    """Draw a Box-Muller pair's two uniforms; its second half is left cached (lazily)."""
+    x2pi = uniform(r) * TWO_PI
+    u2 = uniform(r)
+    r.has_next = True
+    r.next_known = False
+    r.pair_x2pi = x2pi
+    r.pair_u2 = u2
+    return x2pi, u2
 
 
 @jitable
+def gauss(r, mu, sigma):
+    """random.gauss(mu, sigma): Box-Muller, the pair's second half kept for the next call."""
+    if r.has_next:
+        r.has_next = False
+        if r.next_known:
+            z = r.next_value
+        else:
+            z = math.sin(r.pair_x2pi) * math.sqrt(-2.0 * math.log(1.0 - r.pair_u2))
+    else:
+        x2pi, u2 = _new_pair(r)
+        z = math.cos(x2pi) * math.sqrt(-2.0 * math.log(1.0 - u2))
+    return mu + z * sigma
+
+
+@inlined
 def draw(r, sigma):
     """One sensor's white noise of standard deviation sigma; nothing drawn when sigma is 0."""
     return gauss(r, 0.0, sigma) if sigma > 0 else 0.0
+
+
+@inlined
+def skip(r, sigma):
+    """draw() for a value nobody reads: the stream advances the same, nothing is computed."""
+    if sigma > 0:
+        if r.has_next:
+            r.has_next = False
+        else:
+            _new_pair(r)
+
+
+@inlined
+def noise(r, sigma, needed):
+    """draw() when the value is needed, skip() (and 0) when not."""
+    if needed:
+        return draw(r, sigma)
+    skip(r, sigma)
+    return 0.0
 
 
 @kernel
@@ -102,4 +148,4 @@ def draws(s, j, sigma, out):
     return out
 
 
-__all__ = ["RNG_DTYPE", "draw", "draws", "gauss", "seed_stream", "streams", "uniform"]
+__all__ = ["RNG_DTYPE", "draw", "draws", "gauss", "noise", "seed_stream", "skip", "streams", "uniform"]

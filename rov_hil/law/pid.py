@@ -10,8 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.floats import clamp, greater, lesser
-from rov_hil.core.jit import jitable, kernel
+from rov_hil.core.jit import inlined, jitable, kernel
 
 PID_DTYPE = np.dtype([("integral", "f8"), ("last_t_s", "f8")])
 
@@ -30,7 +29,7 @@ class PidGains(NamedTuple):
     integral_limit: float = 0.3  # anti-windup: the integral's share of the output
 
 
-@jitable
+@inlined
 def reset(s):
     s.integral = 0.0
     s.last_t_s = np.nan
@@ -40,7 +39,7 @@ def reset(s):
 def update(s, g, t_s, error, error_rate):
     """Demand in [-limit, limit] for an error and its measured rate of change."""
     last = s.last_t_s
-    dt = 0.0 if last != last else lesser(greater(t_s - last, 0.0), 0.5)
+    dt = 0.0 if last != last else min(max(t_s - last, 0.0), 0.5)
     s.last_t_s = t_s
     if abs(error) <= g.boundary:
         shaped = 0.0
@@ -49,11 +48,11 @@ def update(s, g, t_s, error, error_rate):
     if g.ki > 0:
         s.integral += error * dt
         cap = g.integral_limit / g.ki
-        s.integral = clamp(s.integral, -cap, cap)
+        s.integral = max(-cap, min(cap, s.integral))
     out = g.kp * shaped + g.ki * s.integral + g.kd * error_rate
     if abs(out) < g.output_deadzone:
         return 0.0
-    return clamp(out, -g.limit, g.limit)
+    return max(-g.limit, min(g.limit, out))
 
 
 @kernel

@@ -34,7 +34,7 @@ from functools import cache
 
 import numpy as np
 
-from rov_hil.core.jit import jitable, kernel
+from rov_hil.core.jit import inlined, jitable, kernel
 from rov_hil.core.wear import transition_ops
 
 PROPORTIONAL, THRESHOLD, SYNCHRONOUS = 0, 1, 2  # the firmware's RELAY_MODE numbering
@@ -103,16 +103,19 @@ def to_us(t_s):
     return int(round(t_s * 1e6))
 
 
-@jitable
+_to_us = inlined(to_us)  # compiled into the law's body (it runs at every step)
+_transition_ops = inlined(transition_ops)
+
+
+@inlined
 def min_pulse(b):
     """Synchronous mode: pulses and gaps shorter than this round to off / full (remembered)."""
     if b.min_pulse_s == b.min_pulse_s:
         return b.min_pulse_s
-    share = MIN_PULSE_OF_CYCLE * b.cycle_s
-    return b.min_dwell_s if b.min_dwell_s > share else share
+    return max(b.min_dwell_s, MIN_PULSE_OF_CYCLE * b.cycle_s)
 
 
-@jitable
+@inlined
 def _refill(b, t_s):
     if not b.has_budget:
         return
@@ -120,25 +123,23 @@ def _refill(b, t_s):
     if last == last and t_s > last:
         dt = t_s - last
         for c in range(b.level.shape[0]):
-            en = b.en_tokens[c] + b.en_rate_per_s * dt
-            rev = b.rev_tokens[c] + b.rev_rate_per_s * dt
-            b.en_tokens[c] = en if en < b.en_capacity else b.en_capacity
-            b.rev_tokens[c] = rev if rev < b.rev_capacity else b.rev_capacity
+            b.en_tokens[c] = min(b.en_capacity, b.en_tokens[c] + b.en_rate_per_s * dt)
+            b.rev_tokens[c] = min(b.rev_capacity, b.rev_tokens[c] + b.rev_rate_per_s * dt)
     if last != last or t_s > last:
         b.bucket_t_s = t_s
 
 
-@jitable
+@inlined
 def _affordable(b, c, target):
     """Priority "wear": a switch-on needs the operations it costs and the drop-out after it."""
     if not b.has_budget or not b.wear_priority or target == 0:
         return True  # switching off is always allowed: off is the safe state
-    en, rev = transition_ops(b.level[c], target)
-    back_en, back_rev = transition_ops(target, 0)
+    en, rev = _transition_ops(b.level[c], target)
+    back_en, back_rev = _transition_ops(target, 0)
     return b.en_tokens[c] >= en + back_en and b.rev_tokens[c] >= rev + back_rev
 
 
-@jitable
+@inlined
 def _queue(b, c, at_us, level):
     k = b.pending[c]
     if k == IN_FLIGHT:
@@ -154,11 +155,11 @@ def _queue(b, c, at_us, level):
     b.pending[c] = k + 1
 
 
-@jitable
+@inlined
 def _switch(b, c, t_s, target):
     if target == b.level[c]:
         return
-    en, rev = transition_ops(b.level[c], target)
+    en, rev = _transition_ops(b.level[c], target)
     b.en_ops[c] += en
     b.rev_ops[c] += rev
     b.en_tokens[c] -= en
@@ -166,16 +167,15 @@ def _switch(b, c, t_s, target):
     b.level[c] = target
     b.last_switch_s[c] = t_s
     b.switches[c] += 1
-    _queue(b, c, to_us(t_s) + to_us(b.switch_delay_s), target)
+    _queue(b, c, _to_us(t_s) + _to_us(b.switch_delay_s), target)
 
 
-@jitable
+@inlined
 def _new_cycle(b, c, k, sign):
     if sign != b.cycle_sign[c]:
         b.error_s[c] = 0.0  # what a forward demand was owed means nothing in reverse
     cap = 0.5 * b.cycle_s
-    e = b.error_s[c]
-    b.error_s[c] = -cap if e < -cap else (cap if e > cap else e)
+    b.error_s[c] = max(-cap, min(cap, b.error_s[c]))
     b.cycle_valid[c] = True
     b.cycle_k[c] = k
     b.cycle_sign[c] = sign
@@ -184,7 +184,7 @@ def _new_cycle(b, c, k, sign):
     b.cycle_done[c] = False
 
 
-@jitable
+@inlined
 def _synchronous(b, c, d, t_s):
     cycle = b.cycle_s
     k = math.floor(t_s / cycle + 1e-9)
@@ -214,7 +214,7 @@ def _synchronous(b, c, d, t_s):
     return sign if b.cycle_on_s[c] + 1e-9 < request else 0
 
 
-@jitable
+@inlined
 def _proportional(b, c, d):
     lo, hi = math.floor(d), math.ceil(d)
     if lo == hi:
@@ -225,8 +225,7 @@ def _proportional(b, c, d):
     # level is the demand and a demand of 0.5 makes one cycle of the channel's cycle.
     own = b.ch_cycle_s[c]
     h = (own if own > 0 else b.cycle_s) / 8.0
-    e = b.error_s[c]
-    e = -2.0 * h if e < -2.0 * h else (2.0 * h if e > 2.0 * h else e)
+    e = max(-2.0 * h, min(2.0 * h, b.error_s[c]))
     b.error_s[c] = e
     level = b.level[c]
     if level != lo and level != hi:
@@ -239,7 +238,7 @@ def _proportional(b, c, d):
     return level
 
 
-@jitable
+@inlined
 def _threshold(b, c, d):
     mag = abs(d)
     level = b.level[c]
@@ -251,17 +250,16 @@ def _threshold(b, c, d):
 
 
 @jitable
-def command(b, t_s, demands):
-    """Update with continuous demands (one per channel, in [-1, 1]) at time t_s."""
+def command(b, t_s, demands, row):
+    """Update with continuous demands (demands[row], one per channel, in [-1, 1]) at time t_s."""
     _refill(b, t_s)
-    for c in range(min(b.level.shape[0], demands.shape[0])):
-        x = demands[c]
-        d = 0.0 if not math.isfinite(x) else (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x))
+    for c in range(min(b.level.shape[0], demands.shape[1])):
+        x = demands[row, c]
+        d = 0.0 if not math.isfinite(x) else max(-1.0, min(1.0, x))
         dt = 0.0
         last = b.last_update_s[c]
         if last == last:
-            dt = t_s - last
-            dt = dt if dt >= 0.0 else 0.0
+            dt = max(t_s - last, 0.0)
             b.error_s[c] += (d - b.level[c]) * dt
         b.last_update_s[c] = t_s
         mode = b.ch_mode[c] if b.ch_mode[c] != BANK_MODE else b.mode
@@ -285,11 +283,11 @@ def command(b, t_s, demands):
 
 
 @jitable
-def force(b, t_s, levels):
-    """Set levels directly (a replayed log, a board's reported relays, a disarm)."""
+def force(b, t_s, levels, row):
+    """Set levels directly (levels[row]: a replayed log, a board's reported relays, a disarm)."""
     _refill(b, t_s)
-    for c in range(min(b.level.shape[0], levels.shape[0])):
-        _switch(b, c, t_s, levels[c])
+    for c in range(min(b.level.shape[0], levels.shape[1])):
+        _switch(b, c, t_s, levels[row, c])
         b.last_update_s[c] = t_s
 
 
@@ -309,35 +307,33 @@ def contacts_at(b, now_us):
             b.pending[c] = k - done
 
 
-@jitable
-def next_change_us(b, c, after_us):
-    """The first change of channel c in flight that acts after after_us (-1: none)."""
-    for i in range(b.pending[c]):
-        if b.pending_us[c, i] > after_us:
-            return b.pending_us[c, i]
-    return -1
-
-
 # -- the entry points Python calls (one vehicle j of an array of banks) ------------------------
 
 
 @kernel
 def command_bank(banks, j, t_s, demands):
-    command(banks[j], t_s, demands)
+    """command() of bank j, demands[0] its demands."""
+    command(banks[j], t_s, demands, 0)
 
 
 @kernel
 def force_bank(banks, j, t_s, levels):
-    force(banks[j], t_s, levels)
+    """force() of bank j, levels[0] its levels."""
+    force(banks[j], t_s, levels, 0)
 
 
 @kernel
 def contacts_bank(banks, j, t_s):
-    contacts_at(banks[j], to_us(t_s))
+    contacts_at(banks[j], _to_us(t_s))
+
+
+@kernel
+def min_pulse_of(banks, j):
+    return min_pulse(banks[j])
 
 
 __all__ = [
     "BANK_MODE", "BUCKET_S", "MIN_PULSE_OF_CYCLE", "MODE_NAMES", "MODULATION_SHARE", "PROPORTIONAL", "SYNCHRONOUS",
     "THRESHOLD", "bank_dtype", "command", "command_bank", "contacts_at", "contacts_bank", "cycle_for_budget",
-    "force", "force_bank", "min_pulse", "new_banks", "next_change_us", "to_us",
+    "force", "force_bank", "min_pulse", "min_pulse_of", "new_banks", "to_us",
 ]

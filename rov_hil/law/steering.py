@@ -34,8 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.floats import clamp, greater, lesser
-from rov_hil.core.jit import jitable, kernel
+from rov_hil.core.jit import inlined, jitable, kernel
 
 
 class SteeringParams(NamedTuple):
@@ -85,9 +84,9 @@ def reset(s):
     s.lag_end_s = -np.inf
 
 
-@jitable
+@inlined
 def _surge(s, p, dt, demand, early):
-    d = clamp(demand, -1.0, 1.0)
+    d = max(-1.0, min(1.0, demand))
     if abs(d) >= 0.97:
         s.surge_error_s = 0.0
         return 1 if d > 0 else -1
@@ -100,7 +99,7 @@ def _surge(s, p, dt, demand, early):
         s.surge_error_s = 0.0
     h = p.surge_cycle_s / 8.0  # sigma-delta hysteresis: one cycle at d = 0.5 is 8 h
     s.surge_error_s += (abs(d) - abs(s.surge_level)) * dt
-    s.surge_error_s = clamp(s.surge_error_s, -2 * h, 2 * h)
+    s.surge_error_s = max(-2 * h, min(2 * h, s.surge_error_s))
     edge = p.early_edge * h if early else h
     if s.surge_level == 0 and s.surge_error_s > edge:
         return sign
@@ -109,18 +108,18 @@ def _surge(s, p, dt, demand, early):
     return s.surge_level
 
 
-@jitable
+@inlined
 def still_to_turn(p, rate):
     """Heading the vehicle still gains from yaw rate `rate` if nothing more is done."""
     return rate * p.lead_s + math.copysign(p.coast_a_rad * math.log1p(p.coast_b_s_rad * abs(rate)), rate)
 
 
-@jitable
+@inlined
 def _rate_change(p, heading_error_rad, yaw_rate_rad_s):
     """The yaw-rate change whose coast ends on the target (the wanted rate capped)."""
     e = heading_error_rad - yaw_rate_rad_s * p.lead_s
     wanted = math.copysign(
-        lesser(p.max_rate_rad_s, math.expm1(lesser(abs(e) / p.coast_a_rad, 20.0)) / p.coast_b_s_rad), e)
+        min(p.max_rate_rad_s, math.expm1(min(abs(e) / p.coast_a_rad, 20.0)) / p.coast_b_s_rad), e)
     return wanted - yaw_rate_rad_s
 
 
@@ -128,7 +127,7 @@ def _rate_change(p, heading_error_rad, yaw_rate_rad_s):
 def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
     """(port, starboard) in {-1, 0, 1}; heading_error = target - heading (positive: turn right)."""
     last = s.last_t_s
-    dt = 0.0 if last != last else lesser(greater(t_s - last, 0.0), 0.5)
+    dt = 0.0 if last != last else min(max(t_s - last, 0.0), 0.5)
     s.last_t_s = t_s
     predicted = heading_error_rad - still_to_turn(p, yaw_rate_rad_s)
     change = _rate_change(p, heading_error_rad, yaw_rate_rad_s)
@@ -149,7 +148,7 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
                 if abs(heading_error_rad - still_to_turn(p, after)) >= abs(predicted):
                     pulse = 0.0
             if pulse * predicted > 0:
-                width = greater(p.min_pulse_s, lesser(p.max_pulse_s, width))
+                width = max(p.min_pulse_s, min(p.max_pulse_s, width))
                 s.pulse_dir = 1 if pulse > 0 else -1
                 s.pulse_end_s = t_s + width
                 s.last_pulse_s = t_s
@@ -165,7 +164,7 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
         else:
             s.lag_index = 0 if right else 1
         s.lag_level = old_surge
-        s.lag_end_s = t_s + lesser(p.max_pulse_s, abs(change) / p.yaw_accel_rad_s2)
+        s.lag_end_s = t_s + min(p.max_pulse_s, abs(change) / p.yaw_accel_rad_s2)
         s.edge_corrections += 1
     if s.pulse_dir != 0 or t_s >= s.lag_end_s:
         s.lag_index = -1

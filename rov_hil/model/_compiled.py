@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import math
 
-from rov_hil.core.jit import HAVE_NUMBA, jitable, kernel
+import numpy as np
+
+from rov_hil.core.jit import HAVE_NUMBA, inlined, kernel
 from rov_hil.model import dynamics, force_terms
 from rov_hil.model.batch_kernel import _FIELDS, _SCALARS, ScalarParams
 from rov_hil.model.thrusters import lagged
@@ -35,7 +37,7 @@ if tuple(force_terms.TERMS[j].name for j in force_terms.STATE_TERMS) != _STATE_T
 _STATE_TERM_INDEX = tuple(force_terms.STATE_TERMS)
 
 
-@jitable
+@inlined
 def state_terms(x):
     """The values of every state term at state x, in _STATE_TERM_NAMES' order."""
     n, e, d, qw, qx, qy, qz, u, v, w, p, q, r = x
@@ -85,9 +87,9 @@ def state_terms(x):
     )
 
 
-@jitable
 def extra_state_force(x, coef, f):
-    """dynamics._extra_state_force compiled: f plus coef[dof, term] x term, the terms in the
+    """dynamics._extra_state_force compiled (its overload below compiles this, a plain
+    function as numba's overload wants it, called by the rate function): f plus coef[dof, term] x term, the terms in the
     catalogue's order as numpy adds them. Six scalar accumulators, not a loop over an array
     of DOFs: an array here would be allocated inside the loop across vehicles that LLVM
     vectorises."""
@@ -150,7 +152,10 @@ if HAVE_NUMBA:
         return extra_state_force
 
 
-@jitable
+rates = inlined(dynamics.rates)  # the rate function as written, compiled into each RK4 stage
+
+
+@inlined
 def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     """Thruster c of vehicle j at terminal voltage `volts`: the step-mean force (the lag's
     exact mean over the step), and the lag's end-of-step state in thrust[c, j].
@@ -165,17 +170,12 @@ def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     return step_N
 
 
-@jitable
-def params_column(PT, CO, j, has_current, has_tether, has_extra):
+@inlined
+def params_column(PT, coef, j, has_current, has_tether, has_extra):
     """Vehicle j's ScalarParams from column j of the pack (PT = batch_kernel.pack(...)) and
-    its extra_force coefficients CO[j] (CO[0] for all without one; CO None: no vehicle has
-    the effect, and the compiled rate function has no extra force to add), for the loops
-    that run across vehicles."""
+    its extra_force coefficients (None: no vehicle of the batch has the effect, and the
+    compiled rate function has no extra force to add), for the loops across vehicles."""
     I, ns = _I, _NS  # noqa: E741 (I: the field index, as in the kernels)
-    if CO is None:
-        coef = None
-    else:
-        coef = CO[j if has_extra else 0]
     return ScalarParams(
         PT[I[0], j],
         PT[I[1], j],
@@ -205,38 +205,40 @@ def params_column(PT, CO, j, has_current, has_tether, has_extra):
     )
 
 
-@jitable
-def rk4_column(X, j, tau, p, dt):
-    """One RK4 step of vehicle j, column j of the state X (13, N), in place: rk4_step_batch's
-    arithmetic in its order, on tuples so the loop across vehicles around it vectorises."""
-    xs = (
-        X[0, j],
-        X[1, j],
-        X[2, j],
-        X[3, j],
-        X[4, j],
-        X[5, j],
-        X[6, j],
-        X[7, j],
-        X[8, j],
-        X[9, j],
-        X[10, j],
-        X[11, j],
-        X[12, j],
-    )
-    k1 = dynamics.rates(xs, tau, p)
-    k2 = dynamics.rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
-    k3 = dynamics.rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
-    k4 = dynamics.rates(_axpy13(xs, dt, k3), tau, p)
+@inlined
+def rk4_into(Y, X, j, tau, p, dt):
+    """One RK4 step of vehicle j from column j of X (13, N) into column j of Y (not X): the
+    arithmetic of rk4_step, in its order, on tuples. A loop across vehicles around it
+    vectorises (four vehicles at a time on AVX2) because it only reads X and writes Y, each
+    row written once: written in place, or with a loop over the rows, it does not."""
+    xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j], X[10, j],
+          X[11, j], X[12, j])
+    k1 = rates(xs, tau, p)
+    k2 = rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
+    k3 = rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
+    k4 = rates(_axpy13(xs, dt, k3), tau, p)
     h6 = dt / 6.0
-    for i in range(13):
-        X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-    qn = math.sqrt(X[3, j] * X[3, j] + X[4, j] * X[4, j] + X[5, j] * X[5, j] + X[6, j] * X[6, j])
-    for i in range(3, 7):
-        X[i, j] /= qn
+    qw = xs[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+    qx = xs[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+    qy = xs[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+    qz = xs[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+    qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    Y[0, j] = xs[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+    Y[1, j] = xs[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+    Y[2, j] = xs[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+    Y[3, j] = qw / qn
+    Y[4, j] = qx / qn
+    Y[5, j] = qy / qn
+    Y[6, j] = qz / qn
+    Y[7, j] = xs[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+    Y[8, j] = xs[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+    Y[9, j] = xs[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
+    Y[10, j] = xs[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10])
+    Y[11, j] = xs[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11])
+    Y[12, j] = xs[12] + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12])
 
 
-@jitable
+@inlined
 def _axpy13(x, h, k):
     """x + h k on 13-tuples (a tuple, not an array: the loop over vehicles stays in registers)."""
     return (
@@ -257,13 +259,28 @@ def _axpy13(x, h, k):
 
 
 @kernel
+def rk4_batch(Y, X, PT, CO, tau, current, tether, dt):
+    """One RK4 step of every vehicle from X into Y (13, N) with its force tau (6, N). The
+    batch's effects come as types, so that each combination compiles its own loop with no
+    branch on them: `current` and `tether` are True (some vehicle has the effect) or None,
+    CO the extra force's coefficients (N, 6, terms) or None.
+
+    A function of its own, called once a step: LLVM vectorises its loop across vehicles
+    (rk4_into) where, inlined in a larger loop or branching at each vehicle, it does not."""
+    has_current, has_tether, has_extra = current is not None, tether is not None, CO is not None
+    for j in range(X.shape[1]):
+        coef = None if CO is None else CO[j]
+        rk4_into(Y, X, j, (tau[0, j], tau[1, j], tau[2, j], tau[3, j], tau[4, j], tau[5, j]),
+                 params_column(PT, coef, j, has_current, has_tether, has_extra), dt)
+
+
+@kernel
 def run_plant(
     x0,
     PT,
     CO,
-    has_current,
-    has_tether,
-    has_extra,
+    current,
+    tether,
     k,
     dead,
     ratio,
@@ -280,18 +297,16 @@ def run_plant(
 ):
     """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
     out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
-    updated in place. PT is the pack (fields, N), CO the extra_force coefficients
-    (N, 6, terms), tau_in (steps, 6, N) the input terms' force when has_input.
+    updated in place. PT is the pack (fields, N); CO, current and tether the batch's effects
+    as rk4_batch takes them; tau_in (steps, 6, N) the input terms' force when has_input.
 
-    The loop runs across vehicles inside each step, on tuples, so LLVM vectorises it (3x the
-    vehicle-at-a-time loop of run_chain); the arithmetic is rk4_step_batch's, in its order."""
+    Each step is two loops across vehicles: the thrust law and its lag into tau (branchy,
+    scalar), then RK4 from out[s] into out[s + 1], which vectorises (rk4_into)."""
     n = x0.shape[1]
     steps = volts.shape[0]
     nthr = alloc.shape[1]
-    X = x0.copy()  # the state apart from `out`: loads and stores that cannot alias vectorise
-    for i in range(13):
-        for j in range(n):
-            out[0, i, j] = X[i, j]
+    tau = np.empty((6, n))
+    out[0] = x0
     for s in range(steps):
         for j in range(n):
             t0 = t1 = t2 = t3 = t4 = t5 = 0.0
@@ -310,10 +325,8 @@ def run_plant(
                 t3 += tau_in[s, 3, j]
                 t4 += tau_in[s, 4, j]
                 t5 += tau_in[s, 5, j]
-            tau = (t0, t1, t2, t3, t4, t5)
-            rk4_column(X, j, tau, params_column(PT, CO, j, has_current, has_tether, has_extra), dt)
-            for i in range(13):
-                out[s + 1, i, j] = X[i, j]
+            tau[0, j], tau[1, j], tau[2, j], tau[3, j], tau[4, j], tau[5, j] = t0, t1, t2, t3, t4, t5
+        rk4_batch(out[s + 1], out[s], PT, CO, tau, current, tether, dt)
     return out
 
 

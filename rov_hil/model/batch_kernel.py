@@ -71,15 +71,14 @@ def run_plant(params: PlantParams, x0: np.ndarray, voltages_V: np.ndarray, dt_s:
     n = x0.shape[1]
     row = lambda a: np.ascontiguousarray(np.broadcast_to(np.ravel(a), (n,)), dtype=float)  # noqa: E731
     out = np.empty((voltages_V.shape[0] + 1, 13, n))
+    coef = None
     if params.has_extra:
         coef = np.ascontiguousarray(np.broadcast_to(params.extra_coef, (n, *np.shape(params.extra_coef)[-2:])),
                                     dtype=float)
-    else:
-        coef = np.zeros((1, 6, np.shape(params.extra_coef)[-1]))
     has_input = tau_in is not None
     tau_in = np.ascontiguousarray(tau_in, dtype=float) if has_input else np.zeros((0, 6, n))
     return plant_kernel()(np.ascontiguousarray(x0, dtype=float), pack(params, n), coef,
-                          bool(params.has_current), bool(params.has_tether), bool(params.has_extra),
+                          True if params.has_current else None, True if params.has_tether else None,
                           row(k), row(dead), row(ratio),
                           np.ascontiguousarray(np.broadcast_to(gains, (alloc.shape[1], n)), dtype=float),
                           row(decay), row(mean_gain), np.ascontiguousarray(alloc, dtype=float), thrust_N,

@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from rov_hil.core.jit import jitable
+from rov_hil.core.jit import straight_jitable
 from rov_hil.model.force_terms import STATE_TERMS, state_term_values
 from rov_hil.model.vehicle import Vehicle
 
@@ -127,7 +127,7 @@ def stack_params(params: Sequence[PlantParams]) -> PlantParams:
     return PlantParams(**out)
 
 
-@jitable
+@straight_jitable
 def rotation_elements(qw, qx, qy, qz):
     """Rotation matrix body->NED from a unit quaternion, row-major 9-tuple."""
     xx, yy, zz = qx * qx, qy * qy, qz * qz
@@ -140,13 +140,12 @@ def rotation_elements(qw, qx, qy, qz):
     )
 
 
-@jitable
 def rates(x, tau, p: PlantParams, tau_disturbance=None):
     """State derivative on components: x is 13 floats or 13 (N,) rows; returns a 13-tuple.
 
-    Compiled (rov_hil.model._compiled), p is a ScalarParams of one vehicle and the extra
-    force's state terms are _compiled.extra_state_force (numba's overload of this module's
-    _extra_state_force, whose plan cache is Python)."""
+    Compiled (rov_hil.model._compiled.rates, this function as written), p is a ScalarParams
+    of one vehicle and the extra force's state terms are _compiled.extra_state_force
+    (numba's overload of this module's _extra_state_force, whose plan cache is Python)."""
     n, e, d, qw, qx, qy, qz, u, v, w, pr, qr, rr = x
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_elements(qw, qx, qy, qz)
 
@@ -283,7 +282,7 @@ def normalise_quaternion(x):
     """Scale the quaternion part of a component list/array to unit norm (in place for lists).
 
     A square root, not ** 0.5: C's pow(s, 0.5) is not always sqrt(s), and the compiled RK4
-    (rov_hil.model._compiled.rk4_column) takes the square root."""
+    (rov_hil.model._compiled.rk4_into) takes the square root."""
     s = x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6]
     norm = math.sqrt(s) if isinstance(s, float) else np.sqrt(s)
     x[3], x[4], x[5], x[6] = x[3] / norm, x[4] / norm, x[5] / norm, x[6] / norm

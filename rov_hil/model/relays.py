@@ -98,8 +98,8 @@ class RelayBank:
         self._v = {name: self.banks[name][0] for name in ("level", "contact", "switches", "en_ops", "rev_ops",
                                                           "refused", "pending", "pending_us", "pending_level",
                                                           "ch_mode", "ch_cycle_s", "last_switch_s")}
-        self._in = np.zeros(n)
-        self._levels_in = np.zeros(n, dtype=np.int64)
+        self._in = np.zeros((1, n))
+        self._levels_in = np.zeros((1, n), dtype=np.int64)
 
     # -- configuration (the firmware's parameters) --------------------------------------------
 
@@ -130,7 +130,7 @@ class RelayBank:
     @property
     def min_pulse_s(self) -> float:
         """Synchronous mode: pulses and gaps shorter than this round to off or full."""
-        return float(law.min_pulse(self.banks.view(np.recarray)[0]))
+        return float(law.min_pulse_of(self.banks, 0))
 
     def set_channel(self, index: int, mode: RelayMode | None, cycle_s: float | None = None) -> None:
         """Give one thruster its own modulation (None: the bank's mode and cycle)."""
@@ -180,8 +180,8 @@ class RelayBank:
 
     def command(self, t_s: float, demands: Sequence[float]) -> tuple[int, ...]:
         """Update with continuous demands in [-1, 1] at time t_s; return commanded levels."""
-        d = self._in if len(demands) == len(self._in) else np.zeros(len(demands))
-        d[:] = demands
+        d = self._in if len(demands) == self._in.shape[1] else np.zeros((1, len(demands)))
+        d[0] = demands
         law.command_bank(self.banks, 0, float(t_s), d)
         return self.levels
 
@@ -190,8 +190,8 @@ class RelayBank:
         for level in levels:
             if level not in LEVELS:
                 raise ValueError(f"relay level must be -1, 0 or 1, got {level!r}")
-        lv = self._levels_in if len(levels) == len(self._levels_in) else np.zeros(len(levels), dtype=np.int64)
-        lv[:] = levels
+        lv = self._levels_in if len(levels) == self._levels_in.shape[1] else np.zeros((1, len(levels)), dtype=np.int64)
+        lv[0] = levels
         law.force_bank(self.banks, 0, float(t_s), lv)
         return self.levels
 

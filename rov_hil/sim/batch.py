@@ -119,9 +119,11 @@ class _Fleet:
         plants = [plant_params(v) for v in kinds]
         stacked = stack_params(plants)
         self.PT = batch_kernel.pack(stacked, len(kinds))[:, which].copy()
-        self.has_current, self.has_tether, self.has_extra = (bool(stacked.has_current), bool(stacked.has_tether),
-                                                              bool(stacked.has_extra))
-        self.CO = (np.ascontiguousarray(np.asarray(stacked.extra_coef)[which]) if self.has_extra else None)
+        # The batch's effects as the compiled loops take them (rov_hil.model._compiled.rk4_batch):
+        # True where some vehicle has one, else None; the extra force's coefficients, or None.
+        self.current = True if stacked.has_current else None
+        self.tether = True if stacked.has_tether else None
+        self.CO = np.ascontiguousarray(np.asarray(stacked.extra_coef)[which]) if stacked.has_extra else None
         laws = [thrust_law(v) for v in kinds]
         self.k = np.array([law_.k_N_per_V for law_ in laws])[which]
         self.dead = np.array([law_.deadband_V for law_ in laws])[which]
@@ -218,8 +220,8 @@ def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[
         f = fleet
         f.X = batch_loop.fly_ticks(
             k, stop, steps_per_tick, round(dt_s * 1e6), due, _TASK_IDS[task], mode, pilot, wps, t.band,
-            t.steady_after_s, target, f.X, f.PT, f.CO, f.has_current, f.has_tether, f.has_extra, f.k, f.dead, f.ratio,
-            f.gains, f.supply, f.tc, f.decay, f.mean_gain, f.alloc, f.thrust, f.banks, f.aps, f.P, f.navs, f.rngs,
+            t.steady_after_s, target, f.X, f.PT, f.CO, f.current, f.tether, f.k, f.dead, f.ratio, f.gains,
+            f.supply, f.tc, f.decay, f.mean_gain, f.alloc, f.thrust, f.banks, f.aps, f.P, f.navs, f.rngs,
             f.sig, f.bias, f.demands, f.metrics, track)
         flown = min(stop, ticks - 1) - k
         done["steps"] += flown * steps_per_tick * len(f.alive)

@@ -16,15 +16,18 @@ import math
 
 import numpy as np
 
-from rov_hil.core.attitude import euler_of
+from rov_hil.core.attitude import yaw_of
 from rov_hil.core.depth import depth_from_pressure_m
 from rov_hil.core.floats import hypot, wrap
-from rov_hil.core.jit import jitable, kernel
-from rov_hil.core.thrust import thrust_N
+from rov_hil.core.jit import inlined, jitable, kernel
+from rov_hil.core.thrust import thrust_N as _thrust_N
 from rov_hil.law import autopilot, navigation, relays, sensors
-from rov_hil.model._compiled import params_column, rk4_column
+from rov_hil.model._compiled import rk4_batch
 from rov_hil.model.dynamics import rotation_elements
-from rov_hil.model.thrusters import lag_piece, lagged
+from rov_hil.model.thrusters import lag_piece as _lag_piece
+from rov_hil.model.thrusters import lagged as _lagged
+
+thrust_N, lagged, lag_piece = inlined(_thrust_N), inlined(_lagged), inlined(_lag_piece)  # into the step's body
 
 # the due table's columns: the messages that draw noise or feed the navigation, in plan order
 ATTITUDE, SCALED_IMU, SCALED_PRESSURE2, LOCAL_POSITION_NED, SYS_STATUS = range(5)
@@ -32,6 +35,11 @@ ATTITUDE, SCALED_IMU, SCALED_PRESSURE2, LOCAL_POSITION_NED, SYS_STATUS = range(5
 ACCEL, GYRO, MAG, ATT, PRESS, POS, VEL, VOLT = range(8)
 # tasks: what the metrics measure
 SURVEY, HEADING_HOLD, DEPTH_HOLD, NO_METRICS = range(4)
+# the fields the onboard law reads: the heading and yaw rate of ATTITUDE, the position and
+# ground velocity of LOCAL_POSITION_NED (the others' noise is drawn, not computed)
+_ATTITUDE_READ = (False, False, True, False, False, True, False, False, False)
+_POSITION_READ = (True, True, False, True, True, False, False, False, False)
+_NONE_READ = (False, False, False, False, False, False, False, False, False)
 
 METRICS_DTYPE = np.dtype([
     ("outside_last", "i8"),  # hold tasks: the last tick the error was outside the band (-1: none)
@@ -45,7 +53,7 @@ METRICS_DTYPE = np.dtype([
 ])
 
 
-@jitable
+@inlined
 def _record_ops(b, m, last):
     """The bank's operations per relay and level changes so far, into the metrics record."""
     ops = m.ops_last if last else m.ops_end
@@ -86,7 +94,7 @@ def _survey_row(m, wps, t_s, north, east, down):
         return
 
 
-@jitable
+@inlined
 def _hold_row(m, k, t_s, err, band, steady_after_s):
     if abs(err) > band:
         m.outside_last = k
@@ -98,25 +106,26 @@ def _hold_row(m, k, t_s, err, band, steady_after_s):
 
 @jitable
 def _measure(k, t_s, X, j, due, rng, sig, bias, nav, supply):
-    """The tick's due messages of vehicle j, measured and taken by its navigation filter."""
-    roll, pitch, yaw = euler_of(X[3, j], X[4, j], X[5, j], X[6, j])
+    """The tick's due messages of vehicle j, measured and taken by its navigation filter;
+    returns the true heading."""
+    yaw = yaw_of(X[3, j], X[4, j], X[5, j], X[6, j])
     if due[k, ATTITUDE]:
-        a = sensors.attitude(rng, sig[j, ATT], sig[j, GYRO], roll, pitch, yaw, X[10, j], X[11, j], X[12, j],
-                             bias[j, 0], bias[j, 1], bias[j, 2])
+        a = sensors.attitude(rng, sig[j, ATT], sig[j, GYRO], 0.0, 0.0, yaw, X[10, j], X[11, j], X[12, j],
+                             bias[j, 0], bias[j, 1], bias[j, 2], _ATTITUDE_READ)
         navigation.attitude(nav, a[2], a[5])
-    if due[k, SCALED_IMU]:  # its values feed nothing onboard; its noise is drawn in turn
+    if due[k, SCALED_IMU]:  # it feeds nothing onboard; its noise is drawn in turn
         sensors.imu(rng, sig[j, ACCEL], sig[j, GYRO], sig[j, MAG], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                    0.0, 0.0, 0.0)
+                    0.0, 0.0, 0.0, _NONE_READ)
     if due[k, SCALED_PRESSURE2]:
-        navigation.depth(nav, t_s, depth_from_pressure_m(sensors.pressure_hPa(rng, sig[j, PRESS], X[2, j])))
+        navigation.depth(nav, t_s, depth_from_pressure_m(sensors.pressure_hPa(rng, sig[j, PRESS], X[2, j], True)))
     if due[k, LOCAL_POSITION_NED]:
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_elements(X[3, j], X[4, j], X[5, j], X[6, j])
+        r00, r01, r02, r10, r11, r12, _, _, _ = rotation_elements(X[3, j], X[4, j], X[5, j], X[6, j])
         u, v, w = X[7, j], X[8, j], X[9, j]
-        p = sensors.position(rng, sig[j, POS], sig[j, VEL], X[0, j], X[1, j], X[2, j], r00 * u + r01 * v + r02 * w,
-                             r10 * u + r11 * v + r12 * w, r20 * u + r21 * v + r22 * w)
+        p = sensors.position(rng, sig[j, POS], sig[j, VEL], X[0, j], X[1, j], 0.0, r00 * u + r01 * v + r02 * w,
+                             r10 * u + r11 * v + r12 * w, 0.0, _POSITION_READ)
         navigation.position(nav, p[0], p[1], p[3], p[4])
     if due[k, SYS_STATUS]:
-        sensors.supply_V(rng, sig[j, VOLT], supply[j])
+        sensors.supply_V(rng, sig[j, VOLT], supply[j], False)
     return yaw
 
 
@@ -180,12 +189,13 @@ def _step_thrust(b, j, now_us, step_us, dt, supply, k, dead, ratio, gains, tc, d
 
 @kernel
 def fly_ticks(k0, k1, steps_per_tick, step_us, due, task, mode, pilot, wps, band, steady_after_s, target,
-              X, PT, CO, has_current, has_tether, has_extra, k, dead, ratio, gains, supply, tc, decay, mean_gain,
+              X, PT, CO, current, tether, k, dead, ratio, gains, supply, tc, decay, mean_gain,
               alloc, thrust, banks, aps, P, navs, rngs, sig, bias, demands, metrics, track):
     """Ticks k0 .. k1 - 1 of the flight, and the steps after each but the last tick of the
-    flight (k1 = the due table's length - 1 flies no steps after it), in place. `track`
+    flight, in place; returns the state (X or the buffer the last RK4 step wrote). `track`
     (ticks, 5, N) takes t, north, east, down, yaw at every tick, or is None."""
     n = X.shape[1]
+    Y = np.empty_like(X)  # RK4 writes the next state here, then the two swap
     nthr = alloc.shape[1]
     dt = step_us / 1e6
     tau = np.empty((6, n))
@@ -222,7 +232,7 @@ def fly_ticks(k0, k1, steps_per_tick, step_us, due, task, mode, pilot, wps, band
             ts = now_us / 1e6
             for j in range(n):
                 b = banks[j]
-                relays.command(b, ts, demands[j])
+                relays.command(b, ts, demands, j)
                 _step_thrust(b, j, now_us, step_us, dt, supply, k, dead, ratio, gains, tc, decay, mean_gain,
                              thrust, step_N)
                 for r in range(6):
@@ -230,9 +240,8 @@ def fly_ticks(k0, k1, steps_per_tick, step_us, due, task, mode, pilot, wps, band
                     for c in range(nthr):
                         acc += alloc[r, c] * step_N[c]
                     tau[r, j] = acc
-            for j in range(n):
-                rk4_column(X, j, (tau[0, j], tau[1, j], tau[2, j], tau[3, j], tau[4, j], tau[5, j]),
-                           params_column(PT, CO, j, has_current, has_tether, has_extra), dt)
+            rk4_batch(Y, X, PT, CO, tau, current, tether, dt)
+            X, Y = Y, X
         for j in range(n):
             if not metrics[j].diverged:
                 for i in range(13):
