@@ -1,4 +1,4 @@
-"""The optional compiled kernel steps the batch chain exactly as numpy does."""
+"""The compiled replay plant (the diagnosis's simulate_batch) steps exactly as numpy does."""
 
 from __future__ import annotations
 
@@ -7,11 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rov_hil.campaign.batch_flight import fly_survey_batch
-from rov_hil.control.autopilot import AutopilotParams
-from rov_hil.control.mission import lawnmower
 from rov_hil.model import batch_kernel, initial_state
-from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch
 from rov_hil.sim.manoeuvres import with_current
 
 pytestmark = pytest.mark.skipif(
@@ -31,59 +27,11 @@ def _fleet(vehicle):
     ]
 
 
-def test_the_compiled_chain_matches_numpy_step_for_step(vehicle):
-    fleet = _fleet(vehicle)
-    n = len(fleet)
-    rng = np.random.default_rng(3)
-    runs = []
-    for compiled in (False, True):
-        plant = BatchPlant(fleet)
-        relays = RelayBankBatch(3, n, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s)
-        x = np.tile(np.array(initial_state((0.0, 0.0, 2.0), (0.1, 0.0, 0.3)))[:, None], (1, n))
-        rng = np.random.default_rng(3)
-        for tick in range(150):  # demands change every 4 steps, as the autopilot's do, sign changes too
-            demands = rng.uniform(-1.2, 1.2, (3, n))
-            if compiled:
-                x = batch_kernel.run_chain(plant, relays, x, demands, 4 * tick, 0.005, 4)
-            else:
-                for s in range(4):
-                    t = (4 * tick + s) * 0.005
-                    relays.command(t, demands)
-                    x = plant.step(x, relays.contacts(t), 0.005)
-        runs.append((x, relays.switches.copy(), plant.thrust_N.copy()))
-    (xa, sa, ta), (xb, sb, tb) = runs
-    assert np.array_equal(sa, sb)
-    assert np.allclose(xa, xb, rtol=0, atol=1e-10)
-    assert np.allclose(ta, tb, rtol=0, atol=1e-10)
-
-
-def test_a_survey_on_the_compiled_kernel_gives_the_numpy_metrics(vehicle):
-    mission = lawnmower(lanes=2, lane_length_m=6.0, lane_spacing_m=2.0, depth_m=1.5, speed_m_s=0.45)
-    fleet = [with_current(vehicle, 0.0, c) for c in (-0.2, 0.0, 0.15)]
-    params = [AutopilotParams()] * 3
-    a = fly_survey_batch(fleet, params, mission, duration_s=80.0, kernel="numpy")
-    b = fly_survey_batch(fleet, params, mission, duration_s=80.0, kernel="compiled")
-    assert np.array_equal(a.finished, b.finished)
-    assert np.allclose(a.cross_track_rmse_m, b.cross_track_rmse_m, atol=1e-9)
-    assert np.array_equal(a.survey_time_s, b.survey_time_s)
-
-
-def _with_extra(vehicle):
-    return dataclasses.replace(
-        vehicle, effects=vehicle.effects.with_effect("extra_force", {"sway.sin_roll": -0.3, "yaw.u_abs_u": 0.4})
-    )
-
-
 def _tethered(vehicle):
     return dataclasses.replace(
         vehicle,
         effects=vehicle.effects.with_effect("tether_drag", {"coefficient_N_s2_m3": 1.0, "anchor_north_m": -2.0}),
     )
-
-
-def test_what_the_kernel_cannot_run_is_said(vehicle):
-    assert "extra_force" in batch_kernel.supported(BatchPlant([_with_extra(vehicle), vehicle]).params)
-    assert batch_kernel.supported(BatchPlant([vehicle, _tethered(vehicle)]).params) is None
 
 
 def test_the_compiled_replay_plant_matches_numpy_step_for_step(vehicle):
@@ -135,8 +83,3 @@ def test_the_compiled_replay_plant_flies_every_extra_force_term_as_numpy(vehicle
     assert np.allclose(a, b, rtol=0, atol=1e-10)
     plain = simulate_batch(x0, volts, 0.02, [vehicle] * n, kernel="compiled")
     assert np.abs(b[-1] - plain[-1])[:, 1:].max() > 1e-3  # the terms acted
-
-
-def test_the_relay_chain_stays_on_numpy_for_the_extra_force(vehicle):
-    assert "extra_force" in batch_kernel.supported(BatchPlant([_with_extra(vehicle), vehicle]).params)
-    assert batch_kernel.supported(BatchPlant([_with_extra(vehicle), vehicle]).params, "plant") is None

@@ -68,3 +68,54 @@ def test_a_batch_refuses_what_it_cannot_fly(vehicle):
         fly_task("loop", vehicle, seeds=[0])
     with pytest.raises(ValueError, match="2 currents for 1 vehicles"):
         fly_task("survey", vehicle, seeds=[0], currents=[(0.0, 0.0)] * 2)
+
+
+def test_a_one_point_campaign_sweep_reports_what_hil_sim_reports_for_its_vehicle_current_and_seed(tmp_path, vehicle):
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    import pyarrow.parquet as pq
+
+    spec = tmp_path / "one.toml"
+    spec.write_text(textwrap.dedent("""
+        [sweep]
+        manoeuvre = "survey"
+        draw = "grid"
+        seed = 2
+
+        [vary]
+        "current.east_m_s" = { values = [0.15] }
+        """), encoding="utf-8")
+    proc = subprocess.run([sys.executable, "-m", "rov_hil.cli.main", "campaign", "sweep", str(spec), "--out",
+                           str(tmp_path / "out"), "--workers", "1"], capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "RERUN_ANALYTICS": "0"})
+    assert proc.returncode == 0, proc.stderr
+    row = {k: v[0] for k, v in pq.read_table(tmp_path / "out" / "results.parquet").to_pydict().items()}
+    alone = fly_manoeuvre("survey", vehicle, seed=int(row["seed"]), current_east_m_s=0.15)
+    assert row["cross_track_rmse_m"] == pytest.approx(alone.metric("cross-track RMSE"), rel=1e-12)
+    assert row["max_cross_track_m"] == alone.metric("maximum cross-track error")
+    assert row["depth_rmse_m"] == pytest.approx(alone.metric("depth RMSE"), rel=1e-12)
+    assert row["survey_time_s"] == alone.metric("survey time")
+    assert row["relay_switches_per_min"] == pytest.approx(alone.metric("relay switches"), rel=1e-12)
+
+
+def test_without_numba_the_law_flies_the_same_numbers_as_plain_python(vehicle):
+    # Where numba cannot be installed the same source runs as Python (slowly) and says so.
+    import json
+    import subprocess
+    import sys
+
+    code = ("import sys, json; sys.modules['numba'] = None\n"
+            "from rov_hil.model import load_vehicle\n"
+            "from rov_hil.sim.batch import fly_task\n"
+            "r = fly_task('heading_hold', load_vehicle(), seeds=[4, 5], duration_s=3.0)\n"
+            "print(json.dumps({k: [float(x) for x in v] for k, v in r.metrics.items()}))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "numba is not installed" in proc.stderr
+    python = json.loads(proc.stdout)
+    compiled = fly_task("heading_hold", vehicle, seeds=[4, 5], duration_s=3.0, kernel="compiled")
+    for name, values in compiled.metrics.items():
+        assert all(_same(a, float(b)) for a, b in zip(python[name], values)), name

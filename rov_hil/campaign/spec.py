@@ -34,10 +34,9 @@ MANOEUVRES = ("survey",)  # closed-loop manoeuvres the batch flies; programmes a
 TOP_KEYS = {"sweep", "vary", "mission", "success"}
 SWEEP_KEYS = {"name", "manoeuvre", "programme", "duration_s", "draw", "samples", "repeats", "seed",
               "vehicles_per_task", "vehicle", "dt_s", "kernel"}
-KERNELS = ("auto", "numpy", "compiled")
-# "auto" compiles (numba, when installed) a task of at least this many vehicle-steps: below
-# it the few seconds of compiling per worker cost more than they save.
-AUTO_COMPILE_VEHICLE_STEPS = 2e7
+# the onboard law and the batch plant run compiled (numba, a dependency) or, where numba is
+# missing, as plain Python ("auto", slowly); "compiled" insists on numba
+KERNELS = ("auto", "compiled")
 VARY_KEYS = {"min", "max", "steps", "values"}
 MISSION_KEYS = LAWNMOWER_BOUNDS
 # [sweep]'s numbers and their ranges (lo, hi), the whole-number ones in INTEGER_KEYS.
@@ -101,15 +100,10 @@ class SweepSpec:
     kernel: str = "auto"
 
     def task_kernel(self, vehicles: int) -> str:
-        """The batch kernel a task of `vehicles` flies on (numpy, or compiled with numba)."""
-        from rov_hil.model.batch_kernel import available
+        """What a task of `vehicles` flies on: "compiled" (numba) or "python" (numba missing)."""
+        from rov_hil.core.jit import HAVE_NUMBA
 
-        if not self.is_survey:
-            return "numpy"  # forced relay levels: the kernel runs demands only
-        if self.kernel == "auto":
-            big = vehicles * self.duration_s / self.dt_s >= AUTO_COMPILE_VEHICLE_STEPS
-            return "compiled" if big and available() else "numpy"
-        return self.kernel
+        return "compiled" if HAVE_NUMBA else "python"
 
     @property
     def is_survey(self) -> bool:
@@ -328,6 +322,9 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
     default_duration = 240.0 if survey else _programme_period(sw["programme"])
     duration = _sweep_number(src, sw, "duration_s", default_duration)
     dt_s = _sweep_number(src, sw, "dt_s", 0.005)  # the relays' 10 ms delay needs at least two steps
+    if survey and abs(round(0.02 / dt_s) * dt_s - 0.02) > 1e-12:
+        raise SpecError(f"{src}: [sweep] dt_s must divide the autopilot's 20 ms tick (0.005, 0.004, 0.002 ...), "
+                        f"got {dt_s:g}")
     seed = _sweep_number(src, sw, "seed", 1)
     per_task = _sweep_number(src, sw, "vehicles_per_task", 1000)
     vary_t = data.get("vary", {})
@@ -383,8 +380,6 @@ def parse_spec(data: dict, src: str = "<spec>", base: Path | None = None) -> Swe
             raise SpecError(
                 f'{src}: [sweep] kernel = "compiled" needs numba, which is not installed: pip install numba'
             )
-        if not survey:
-            raise SpecError(f'{src}: [sweep] kernel = "compiled" runs the survey; programmes fly on numpy')
     name = sw.get("name", Path(src).stem)
     if not isinstance(name, str):
         raise SpecError(f"{src}: [sweep] name must be a string")

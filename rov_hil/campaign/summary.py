@@ -338,7 +338,7 @@ def write_sweep_summary(out: Path, spec, table, records: list[dict]) -> dict:
         L.append("")
     secs = [r["seconds"] for r in records if r.get("ok") and r.get("seconds")]
     if secs:
-        kernels = sorted({r.get("kernel") or "numpy" for r in records if r.get("ok")})
+        kernels = sorted({r.get("kernel") or "compiled" for r in records if r.get("ok")})
         L.append(
             f"Task time: median {np.median(secs):.1f} s over {len(secs)} tasks of up to "
             f"{spec.vehicles_per_task} vehicles (batch kernel: {', '.join(kernels)}).\n"

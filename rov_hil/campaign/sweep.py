@@ -2,8 +2,9 @@
 
 The spec's samples (one row of varied values each) are cut into tasks of
 `vehicles_per_task` consecutive samples; each task builds its vehicles and controller
-settings and flies them all at once in the batch model (rov_hil.campaign.batch_flight), so a
-task is thousands of vehicles. Each finished task's rows go to DIR/parts/ID.parquet at once;
+settings and flies them all at once on the onboard law (rov_hil.campaign.batch_flight: the
+survey `hil sim` flies, N at a time, sample j with noise seed `seed` of its row), so a task
+is thousands of vehicles. Each finished task's rows go to DIR/parts/ID.parquet at once;
 DIR/results.parquet is every part, in sample order.
 """
 
@@ -56,9 +57,8 @@ def build_sample(base, names: list[str], values):
     v = dataclasses.replace(base, **vfields) if vfields else base
     for effect, params in effects.items():
         v = dataclasses.replace(v, effects=v.effects.with_effect(effect, params))
-    # the batch flies the PD steering path: say so in the settings it flies
-    pd = {k: 0.0 for k in ("steer_timed", "auto_steer_timed") if k in AutopilotParams.__dataclass_fields__}
-    return v, AutopilotParams(**{**pd, **ctrl})
+    # the autopilot `hil sim` flies the vehicle with (sized from its switching budget), as varied
+    return v, dataclasses.replace(AutopilotParams.for_budget(v.relay_budget), **ctrl)
 
 
 def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
@@ -95,13 +95,8 @@ def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
             mission = dataclasses.replace(mission, waypoints=tuple(
                 dataclasses.replace(w, acceptance_radius_m=ms["acceptance_radius_m"]) for w in mission.waypoints))
         kernel = spec.task_kernel(m)
-        if kernel == "compiled":
-            from rov_hil.model.batch_chain import BatchPlant
-            from rov_hil.model.batch_kernel import supported
-
-            if supported(BatchPlant(vehicles).params) is not None:
-                kernel = "numpy"  # e.g. an extra_force effect in the sweep: its terms are numpy code
-        r = fly_survey_batch(vehicles, params, mission, spec.duration_s, spec.dt_s, kernel=kernel)
+        r = fly_survey_batch(vehicles, params, mission, spec.duration_s, spec.dt_s, seeds=seeds,
+                             kernel="compiled" if kernel == "compiled" else "auto")
         for metric in spec.metrics:
             cols[metric] = getattr(r, metric)
         cols["finished"] = r.finished
@@ -118,7 +113,7 @@ def sweep_task(spec: SweepSpec, start: int, values: np.ndarray) -> dict:
 
         seeded = spec.programme in ("prbs", "mixed")
         progs = [programme(spec.programme, seed=int(s)) for s in seeds] if seeded else [programme(spec.programme)] * m
-        kernel = "numpy"
+        kernel = spec.task_kernel(m)
         r = fly_programme_batch(vehicles, progs, spec.duration_s, spec.dt_s)
         for metric in (*spec.metrics, "final_north_m", "final_east_m"):
             cols[metric] = getattr(r, metric)

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rov_hil.control.autopilot import AutopilotParams, mission_rows, nav_tuple, params_records
+from rov_hil.control.mission import Mission
 from rov_hil.core.jit import HAVE_NUMBA, WITHOUT_NUMBA
 from rov_hil.core.wear import RELAY_NAMES, WearReport
 from rov_hil.law import autopilot as law
@@ -34,6 +35,7 @@ from rov_hil.law.noise import streams
 from rov_hil.law.relays import new_banks
 from rov_hil.model import batch_kernel, initial_state
 from rov_hil.model.dynamics import plant_params, stack_params
+from rov_hil.model.programmes import Programme
 from rov_hil.model.relays import configure, vertical_channels
 from rov_hil.model.simulator import DEFAULT_DT_S, input_term_names
 from rov_hil.model.thrusters import allocation_matrix, lag_factors, thrust_law
@@ -103,8 +105,9 @@ def telemetry_due(ticks: int, has_position: bool = True) -> np.ndarray:
 class _Fleet:
     """The per-vehicle arrays of a batch: plant constants, law records, state."""
 
-    def __init__(self, vehicles: list[Vehicle], params: list[AutopilotParams], seeds, noise: SensorNoise,
+    def __init__(self, vehicles: list[Vehicle], params: list[AutopilotParams] | None, seeds, noise: SensorNoise,
                  dt_s: float) -> None:
+        """params None: open loop (relay levels forced), no autopilot, navigation or sensors."""
         n = len(vehicles)
         kinds, which = _distinct(vehicles)
         named = sorted({t for v in kinds for t in input_term_names(v)})
@@ -139,12 +142,14 @@ class _Fleet:
             configure(self.banks, j, mode="synchronous", min_dwell_s=v.min_dwell_s, switch_delay_s=v.switch_delay_s,
                       budget=v.relay_budget)
             vertical_channels(self.banks, j, v)
-        self.aps = law.new_autopilots(n)
-        self.P = params_records(params)
-        self.navs = navigation.new_navs(n)
-        self.rngs = streams(seeds)
-        self.sig = np.tile(np.array(dataclasses.astuple(noise), dtype=float), (n, 1))
-        self.bias = np.array([gyro_bias(v) for v in kinds])[which].reshape(n, 3)
+        self.aps = self.P = self.navs = self.rngs = self.sig = self.bias = None
+        if params is not None:
+            self.aps = law.new_autopilots(n)
+            self.P = params_records(params)
+            self.navs = navigation.new_navs(n)
+            self.rngs = streams(seeds)
+            self.sig = np.tile(np.array(dataclasses.astuple(noise), dtype=float), (n, 1))
+            self.bias = np.array([gyro_bias(v) for v in kinds])[which].reshape(n, 3)
         self.X = np.tile(np.array(initial_state(START))[:, None], (1, n))
         self.thrust = np.zeros((nthr, n))
         self.demands = np.zeros((n, nthr))
@@ -167,24 +172,38 @@ class _Fleet:
 
 def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[AutopilotParams] | None = None, *,
              seeds: Sequence[int | None], noise: SensorNoise | None = None,
-             currents: Sequence[tuple[float, float]] | None = None, record_track: bool = False,
+             currents: Sequence[tuple[float, float]] | None = None, mission: Mission | None = None,
+             duration_s: float | None = None, dt_s: float = DEFAULT_DT_S, record_track: bool = False,
              kernel: str = "auto", stream=None) -> BatchResult:
     """Fly a closed-loop task (rov_hil.sim.tasks: survey, heading_hold, depth_hold) with N vehicles.
 
     `vehicles` is one vehicle for all or N; `params` the autopilot parameters of each (None:
     sized from each vehicle's switching budget, as `hil sim` flies it); `seeds` each
-    vehicle's noise seed; `currents` each vehicle's (north, east) current [m/s]. kernel:
-    "auto" (compiled where numba is installed, else plain Python, slowly), "compiled" insists.
+    vehicle's noise seed; `currents` each vehicle's (north, east) current [m/s]; `mission`
+    the survey's (None: the task's, survey_mission()); `duration_s` the flight's (None: the
+    task's). dt_s is the model's step; the autopilot's 20 ms tick must be a whole number of
+    them. kernel: "auto" (compiled where numba is installed, else plain Python, slowly),
+    "compiled" insists on numba.
+
+    This is the entry point of every batch flight of the onboard law (`hil campaign sweep`,
+    `hil tune`): metrics per vehicle by hil sim's names, relay operations in `wear`.
     """
     if task not in TASKS:
         raise ValueError(f"unknown task '{task}'; choose one of: {', '.join(TASKS)}")
+    if mission is not None and task != "survey":
+        raise ValueError(f"a mission is flown by the survey, not by {task}")
+    steps_per_tick = round(TICK_S / dt_s)
+    if not 0 < dt_s <= TICK_S or abs(steps_per_tick * dt_s - TICK_S) > 1e-12:
+        raise ValueError(f"dt_s must divide the autopilot's {TICK_S * 1e3:g} ms tick, got {dt_s:g} s")
+    if duration_s is not None and not 0 < duration_s <= 3600:
+        raise ValueError(f"duration_s must be in (0, 3600], got {duration_s:g}")
     if kernel not in ("auto", "compiled"):
         raise ValueError(f"kernel must be auto or compiled, not {kernel!r}")
     if not HAVE_NUMBA:
         if kernel == "compiled":
             raise RuntimeError(WITHOUT_NUMBA)
         print(f"hil: {WITHOUT_NUMBA}", file=stream or sys.stderr)
-    t = TASKS[task]
+    t = TASKS[task] if duration_s is None else dataclasses.replace(TASKS[task], duration_s=float(duration_s))
     fleet_v = _vehicles(vehicles, len(seeds))
     n = len(fleet_v)
     if len(seeds) != n:
@@ -198,12 +217,11 @@ def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[
     params = list(params)
     if len(params) != n:
         raise ValueError(f"{len(params)} parameter sets for {n} vehicles")
-    dt_s = DEFAULT_DT_S
-    steps_per_tick = round(TICK_S / dt_s)
     ticks = round(t.duration_s / TICK_S) + 1
     fleet = _Fleet(fleet_v, params, seeds, noise or SensorNoise(), dt_s)
     mode = law.MODE_IDS[t.mode]
-    mission = survey_mission() if task == "survey" else None
+    if task == "survey" and mission is None:
+        mission = survey_mission()
     wps = mission_rows(mission)
     _enter(fleet, t, mode, wps)
     due = telemetry_due(ticks)
@@ -237,6 +255,42 @@ def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[
     if track is not None:
         result.track = np.moveaxis(track, 2, 0).copy()
     return result
+
+
+@dataclass
+class ProgrammeResult:
+    """Per-vehicle figures of open-loop relay programmes (arrays of N)."""
+
+    distance_m: np.ndarray  # horizontal path length of the 50 Hz track
+    max_depth_m: np.ndarray
+    final_state: np.ndarray  # (13, N)
+    simulated_s: float
+    vehicle_steps: int
+
+
+def fly_programmes(vehicles: Sequence[Vehicle], programmes: Sequence[Programme], duration_s: float, *,
+                   dt_s: float = DEFAULT_DT_S, start_depth_m: float = START[2]) -> ProgrammeResult:
+    """Open-loop relay programmes, one per vehicle (e.g. differently seeded prbs): each
+    vehicle's levels forced on its relay bank at every step, as Simulator.set_levels does,
+    then the contacts after the switch delay, the thrust law, lag and RK4."""
+    vehicles = list(vehicles)
+    n = len(vehicles)
+    if len(programmes) != n:
+        raise ValueError(f"{len(programmes)} programmes for {n} vehicles")
+    fleet = _Fleet(vehicles, None, None, SensorNoise(), dt_s)
+    fleet.X[2] = start_depth_m
+    steps = round(duration_s / dt_s)
+    progs, which = _distinct(programmes)
+    t_grid = np.arange(steps) * dt_s
+    levels = np.ascontiguousarray(np.array([[p.levels_at(t) for p in progs] for t in t_grid], dtype=np.int64)
+                                  .reshape(steps, len(progs), -1))
+    distance = np.zeros(n)
+    max_depth = fleet.X[2].copy()
+    f = fleet
+    X = batch_loop.fly_levels(levels, which.astype(np.int64), round(dt_s * 1e6), max(1, round(TICK_S / dt_s)), f.X,
+                              f.PT, f.CO, f.current, f.tether, f.k, f.dead, f.ratio, f.gains, f.supply, f.tc, f.decay,
+                              f.mean_gain, f.alloc, f.thrust, f.banks, distance, max_depth)
+    return ProgrammeResult(distance, max_depth, X, steps * dt_s, steps * n)
 
 
 def _with_currents(vehicles: list[Vehicle], currents) -> list[Vehicle]:
@@ -345,4 +399,4 @@ def _result(task, done: dict, vehicles: list[Vehicle], steps_per_tick: int, step
                        done["flown_s"], done["steps"], notes=notes)
 
 
-__all__ = ["BatchResult", "fly_task", "telemetry_due"]
+__all__ = ["BatchResult", "ProgrammeResult", "fly_programmes", "fly_task", "telemetry_due"]

@@ -251,3 +251,42 @@ def fly_ticks(k0, k1, steps_per_tick, step_us, due, task, mode, pilot, wps, band
                         X[3, j] = 1.0
                         break
     return X
+
+
+@kernel
+def fly_levels(levels, which, step_us, every, X, PT, CO, current, tether, k, dead, ratio, gains, supply, tc, decay,
+               mean_gain, alloc, thrust, banks, distance, max_depth):
+    """Open-loop relay programmes: levels (steps, P, n_thr) forced on each vehicle's bank at
+    every step (vehicle j flies programme which[j]), as Simulator.set_levels then step do;
+    the relay chain, thrust law, lag and RK4 after. distance (N) and max_depth (N) take the
+    horizontal path at every `every` steps (the 50 Hz track) and the deepest point, in
+    place; returns the final state."""
+    n = X.shape[1]
+    Y = np.empty_like(X)
+    nthr = alloc.shape[1]
+    dt = step_us / 1e6
+    tau = np.empty((6, n))
+    step_N = np.empty(nthr)
+    last_n, last_e = X[0].copy(), X[1].copy()
+    steps = levels.shape[0]
+    for s in range(steps):
+        now_us = s * step_us
+        ts = now_us / 1e6
+        for j in range(n):
+            b = banks[j]
+            relays.force(b, ts, levels[s], which[j])
+            _step_thrust(b, j, now_us, step_us, dt, supply, k, dead, ratio, gains, tc, decay, mean_gain, thrust,
+                         step_N)
+            for r in range(6):
+                acc = 0.0
+                for c in range(nthr):
+                    acc += alloc[r, c] * step_N[c]
+                tau[r, j] = acc
+        rk4_batch(Y, X, PT, CO, tau, current, tether, dt)
+        X, Y = Y, X
+        if (s + 1) % every == 0 or s == steps - 1:
+            for j in range(n):
+                distance[j] += hypot(X[0, j] - last_n[j], X[1, j] - last_e[j])
+                last_n[j], last_e[j] = X[0, j], X[1, j]
+                max_depth[j] = max(max_depth[j], X[2, j])
+    return X
