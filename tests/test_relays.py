@@ -77,3 +77,38 @@ def test_saturated_demand_never_chatters():
 def test_forcing_a_fourth_level_is_refused():
     with pytest.raises(ValueError, match="-1, 0 or 1"):
         RelayBank(1).force(0.0, (2,))
+
+
+_BANKS_SCRIPT = """
+import sys
+from rov_hil.model.relays import RelayBank
+
+def fly(n):
+    bank = RelayBank(n, mode="synchronous", min_dwell_s=0.05, switch_delay_s=0.01, cycle_s=1.0)
+    out = []
+    for i in range(2000):
+        out.append(bank.command(i * 0.005, [0.3, -0.6, 0.45][:n]))
+        out.append(bank.contacts(i * 0.005))
+    return out
+
+sizes = [int(a) for a in sys.argv[1:]]
+runs = [fly(n) for n in sizes]
+print(repr(runs[-1]))
+"""
+
+
+def test_a_bank_flies_the_same_whatever_size_of_bank_flew_before_it_in_the_process():
+    # Banks of every size are one record type (rov_hil.law.relays.BANK_DTYPE): a bank of three
+    # channels flown after smaller ones, the law loaded from numba's cache, flies as one alone.
+    import subprocess
+    import sys
+
+    def run(*sizes):
+        proc = subprocess.run([sys.executable, "-c", _BANKS_SCRIPT, *map(str, sizes)], capture_output=True,
+                              text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        return proc.stdout
+
+    alone = run(3)
+    assert alone == run(2, 3) == run(1, 2, 3)
+    assert "(-1" in alone or ", -1" in alone  # the bank switched (reverse included)

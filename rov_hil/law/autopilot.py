@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from rov_hil.core.floats import hypot, wrap
-from rov_hil.core.jit import inlined, jitable, kernel
+from rov_hil.core.jit import jitable, kernel
 from rov_hil.law import pid, steering
 from rov_hil.law.pid import PID_DTYPE, PidGains
 from rov_hil.law.steering import STEER_DTYPE, SteeringParams
@@ -95,7 +95,7 @@ def reset(s):
     s.last_mode = -1
 
 
-@inlined
+@jitable
 def set_mission(s):
     """A new mission: guidance from its first waypoint."""
     s.active_waypoint = 0
@@ -124,12 +124,12 @@ def steering_params(P):
                           d.early_edge)
 
 
-@inlined
+@jitable
 def _depth_gains(P):
     return PidGains(P.depth_kp, P.depth_ki, P.depth_kd, 1.0, P.depth_boundary_m, P.depth_deadzone, 0.3)
 
 
-@inlined
+@jitable
 def _heading_gains(P):
     return PidGains(P.heading_kp, P.heading_ki, P.heading_kd, 1.0, P.heading_boundary_rad, P.heading_deadzone, 0.3)
 
@@ -197,7 +197,7 @@ def _drive_to_heading(s, P, nav, heading_rad, speed_demand, timed):
     return _main_pair(s, P, nav, surge, 0.0, timed)
 
 
-@inlined
+@jitable
 def _drift_angle(s, P, nav):
     """Low-passed angle between course over ground and heading (NaN without velocity)."""
     if nav.vn_m_s != nav.vn_m_s or nav.ve_m_s != nav.ve_m_s:
@@ -211,7 +211,7 @@ def _drift_angle(s, P, nav):
     return s.drift_rad
 
 
-@inlined
+@jitable
 def _crab_speed(s, P):
     """Lateral current [m/s] the ILOS integral has learnt, at the nominal survey speed."""
     beta = math.atan(P.los_integral_gain * s.los_integral / P.los_lookahead_m)

@@ -12,7 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.jit import inlined, kernel
+from rov_hil.core.jit import jitable, kernel
 
 DEPTH_RATE_TAU_S = 0.3
 
@@ -46,13 +46,13 @@ def new_navs(vehicles: int, depth_rate_tau_s: float = DEPTH_RATE_TAU_S) -> np.nd
     return s
 
 
-@inlined
+@jitable
 def attitude(s, yaw_rad, yaw_rate_rad_s):
     s.yaw_rad = yaw_rad
     s.yaw_rate_rad_s = yaw_rate_rad_s
 
 
-@inlined
+@jitable
 def depth(s, t_s, depth_m):
     """A pressure-sensor depth; its rate is a filtered difference (no velocity sensor)."""
     last, last_t = s.depth_m, s.depth_t_s
@@ -64,7 +64,7 @@ def depth(s, t_s, depth_m):
     s.depth_t_s = t_s
 
 
-@inlined
+@jitable
 def position(s, north_m, east_m, vn_m_s, ve_m_s):
     s.north_m = north_m
     s.east_m = east_m
@@ -72,7 +72,7 @@ def position(s, north_m, east_m, vn_m_s, ve_m_s):
     s.ve_m_s = ve_m_s
 
 
-@inlined
+@jitable
 def state(s, t_s):
     """The estimate at t_s (depth 0 before the first pressure sample)."""
     d = s.depth_m

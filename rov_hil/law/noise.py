@@ -19,7 +19,7 @@ import random
 
 import numpy as np
 
-from rov_hil.core.jit import inlined, jitable, kernel
+from rov_hil.core.jit import jitable, kernel
 
 _N = 624
 _M = 397
@@ -64,7 +64,7 @@ def _twist(mt):
     mt[_N - 1] = mt[_M - 1] ^ (y >> 1) ^ (_MATRIX * (y & 1))
 
 
-@inlined
+@jitable
 def next_u32(r):
     """The Twister's next tempered 32-bit word (genrand_uint32)."""
     if r.index >= _N:
@@ -79,7 +79,7 @@ def next_u32(r):
     return y
 
 
-@inlined
+@jitable
 def uniform(r):
     """random.random(): a double in [0, 1) from two words, 53 bits."""
     a = next_u32(r) >> 5
@@ -114,13 +114,13 @@ def gauss(r, mu, sigma):
     return mu + z * sigma
 
 
-@inlined
+@jitable
 def draw(r, sigma):
     """One sensor's white noise of standard deviation sigma; nothing drawn when sigma is 0."""
     return gauss(r, 0.0, sigma) if sigma > 0 else 0.0
 
 
-@inlined
+@jitable
 def skip(r, sigma):
     """draw() for a value nobody reads: the stream advances the same, nothing is computed."""
     if sigma > 0:
@@ -130,7 +130,7 @@ def skip(r, sigma):
             _new_pair(r)
 
 
-@inlined
+@jitable
 def noise(r, sigma, needed):
     """draw() when the value is needed, skip() (and 0) when not."""
     if needed:

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.jit import inlined, jitable, kernel
+from rov_hil.core.jit import jitable, kernel
 
 PID_DTYPE = np.dtype([("integral", "f8"), ("last_t_s", "f8")])
 
@@ -29,7 +29,7 @@ class PidGains(NamedTuple):
     integral_limit: float = 0.3  # anti-windup: the integral's share of the output
 
 
-@inlined
+@jitable
 def reset(s):
     s.integral = 0.0
     s.last_t_s = np.nan

@@ -22,19 +22,22 @@ Contacts follow the commanded level after the switch delay, on the integer-micro
 clock (a change stamped t acts at exactly t + delay, on any clock and after any number of
 steps): each channel queues its changes in flight, oldest first.
 
-The state of one vehicle's bank is one record of bank_dtype(channels); the functions here
-take that record (`b`). The C++ port (firmware/src/relays.cpp) is held to this law tick by
+The state of one vehicle's bank is one record of BANK_DTYPE, room for MAX_CHANNELS channels
+of which the first `channels` are used; the functions here take that record (`b`). Every
+bank has the one record type, whatever its size: numba names a compiled helper by its
+argument types without a record's layout, so helpers compiled for two layouts would share a
+name, and a process that loads both from the cache runs one layout's code on the other's
+records (wrong levels, or a crash). The C++ port (firmware/src/relays.cpp) is held to this law tick by
 tick (tests/test_firmware_board_host.py).
 """
 
 from __future__ import annotations
 
 import math
-from functools import cache
 
 import numpy as np
 
-from rov_hil.core.jit import inlined, jitable, kernel
+from rov_hil.core.jit import jitable, kernel
 from rov_hil.core.wear import transition_ops
 
 PROPORTIONAL, THRESHOLD, SYNCHRONOUS = 0, 1, 2  # the firmware's RELAY_MODE numbering
@@ -48,11 +51,12 @@ MIN_PULSE_OF_CYCLE = 0.15  # synchronous pulses and gaps shorter than this share
 IN_FLIGHT = 8  # contact changes a channel can have on their way at once (a dwell allows one)
 
 
-@cache
-def bank_dtype(channels: int) -> np.dtype:
-    """The record of one vehicle's bank: its configuration, then each channel's state."""
-    n = channels
+MAX_CHANNELS = 4  # relay channels a bank has room for (the vehicles have three thrusters)
+
+
+def _bank_dtype(n: int) -> np.dtype:
     return np.dtype([
+        ("channels", "i8"),  # how many of the n channels the bank uses
         ("mode", "i8"), ("min_dwell_s", "f8"), ("switch_delay_s", "f8"), ("on_threshold", "f8"),
         ("off_threshold", "f8"), ("cycle_s", "f8"),
         ("min_pulse_s", "f8"),  # NaN: max(dwell, MIN_PULSE_OF_CYCLE x cycle), as the firmware derives it
@@ -73,6 +77,9 @@ def bank_dtype(channels: int) -> np.dtype:
     ])
 
 
+BANK_DTYPE = _bank_dtype(MAX_CHANNELS)  # the record of one vehicle's bank: its configuration, then its channels'
+
+
 def cycle_for_budget(enable_per_min: float, min_dwell_s: float) -> float:
     """Time-proportioning cycle that keeps a steady partial demand within the budget.
 
@@ -87,7 +94,10 @@ def cycle_for_budget(enable_per_min: float, min_dwell_s: float) -> float:
 
 def new_banks(vehicles: int, channels: int) -> np.ndarray:
     """Banks at rest, to be configured (rov_hil.model.relays.configure): levels 0, never switched."""
-    b = np.zeros(vehicles, bank_dtype(channels))
+    if not 1 <= channels <= MAX_CHANNELS:
+        raise ValueError(f"a relay bank has 1 to {MAX_CHANNELS} channels, not {channels}")
+    b = np.zeros(vehicles, BANK_DTYPE)
+    b["channels"] = channels
     b["min_pulse_s"] = np.nan
     b["bucket_t_s"] = np.nan
     b["ch_mode"] = BANK_MODE
@@ -103,11 +113,7 @@ def to_us(t_s):
     return int(round(t_s * 1e6))
 
 
-_to_us = inlined(to_us)  # compiled into the law's body (it runs at every step)
-_transition_ops = inlined(transition_ops)
-
-
-@inlined
+@jitable
 def min_pulse(b):
     """Synchronous mode: pulses and gaps shorter than this round to off / full (remembered)."""
     if b.min_pulse_s == b.min_pulse_s:
@@ -115,31 +121,31 @@ def min_pulse(b):
     return max(b.min_dwell_s, MIN_PULSE_OF_CYCLE * b.cycle_s)
 
 
-@inlined
+@jitable
 def _refill(b, t_s):
     if not b.has_budget:
         return
     last = b.bucket_t_s
     if last == last and t_s > last:
         dt = t_s - last
-        for c in range(b.level.shape[0]):
+        for c in range(b.channels):
             b.en_tokens[c] = min(b.en_capacity, b.en_tokens[c] + b.en_rate_per_s * dt)
             b.rev_tokens[c] = min(b.rev_capacity, b.rev_tokens[c] + b.rev_rate_per_s * dt)
     if last != last or t_s > last:
         b.bucket_t_s = t_s
 
 
-@inlined
+@jitable
 def _affordable(b, c, target):
     """Priority "wear": a switch-on needs the operations it costs and the drop-out after it."""
     if not b.has_budget or not b.wear_priority or target == 0:
         return True  # switching off is always allowed: off is the safe state
-    en, rev = _transition_ops(b.level[c], target)
-    back_en, back_rev = _transition_ops(target, 0)
+    en, rev = transition_ops(b.level[c], target)
+    back_en, back_rev = transition_ops(target, 0)
     return b.en_tokens[c] >= en + back_en and b.rev_tokens[c] >= rev + back_rev
 
 
-@inlined
+@jitable
 def _queue(b, c, at_us, level):
     k = b.pending[c]
     if k == IN_FLIGHT:
@@ -155,11 +161,11 @@ def _queue(b, c, at_us, level):
     b.pending[c] = k + 1
 
 
-@inlined
+@jitable
 def _switch(b, c, t_s, target):
     if target == b.level[c]:
         return
-    en, rev = _transition_ops(b.level[c], target)
+    en, rev = transition_ops(b.level[c], target)
     b.en_ops[c] += en
     b.rev_ops[c] += rev
     b.en_tokens[c] -= en
@@ -167,10 +173,10 @@ def _switch(b, c, t_s, target):
     b.level[c] = target
     b.last_switch_s[c] = t_s
     b.switches[c] += 1
-    _queue(b, c, _to_us(t_s) + _to_us(b.switch_delay_s), target)
+    _queue(b, c, to_us(t_s) + to_us(b.switch_delay_s), target)
 
 
-@inlined
+@jitable
 def _new_cycle(b, c, k, sign):
     if sign != b.cycle_sign[c]:
         b.error_s[c] = 0.0  # what a forward demand was owed means nothing in reverse
@@ -184,7 +190,7 @@ def _new_cycle(b, c, k, sign):
     b.cycle_done[c] = False
 
 
-@inlined
+@jitable
 def _synchronous(b, c, d, t_s):
     cycle = b.cycle_s
     k = math.floor(t_s / cycle + 1e-9)
@@ -214,7 +220,7 @@ def _synchronous(b, c, d, t_s):
     return sign if b.cycle_on_s[c] + 1e-9 < request else 0
 
 
-@inlined
+@jitable
 def _proportional(b, c, d):
     lo, hi = math.floor(d), math.ceil(d)
     if lo == hi:
@@ -238,7 +244,7 @@ def _proportional(b, c, d):
     return level
 
 
-@inlined
+@jitable
 def _threshold(b, c, d):
     mag = abs(d)
     level = b.level[c]
@@ -253,7 +259,7 @@ def _threshold(b, c, d):
 def command(b, t_s, demands, row):
     """Update with continuous demands (demands[row], one per channel, in [-1, 1]) at time t_s."""
     _refill(b, t_s)
-    for c in range(min(b.level.shape[0], demands.shape[1])):
+    for c in range(min(b.channels, demands.shape[1])):
         x = demands[row, c]
         d = 0.0 if not math.isfinite(x) else max(-1.0, min(1.0, x))
         dt = 0.0
@@ -286,7 +292,7 @@ def command(b, t_s, demands, row):
 def force(b, t_s, levels, row):
     """Set levels directly (levels[row]: a replayed log, a board's reported relays, a disarm)."""
     _refill(b, t_s)
-    for c in range(min(b.level.shape[0], levels.shape[1])):
+    for c in range(min(b.channels, levels.shape[1])):
         _switch(b, c, t_s, levels[row, c])
         b.last_update_s[c] = t_s
 
@@ -294,7 +300,7 @@ def force(b, t_s, levels, row):
 @jitable
 def contacts_at(b, now_us):
     """Bring each channel's contacts to the changes due by now_us."""
-    for c in range(b.level.shape[0]):
+    for c in range(b.channels):
         k = b.pending[c]
         done = 0
         while done < k and b.pending_us[c, done] <= now_us:
@@ -324,7 +330,7 @@ def force_bank(banks, j, t_s, levels):
 
 @kernel
 def contacts_bank(banks, j, t_s):
-    contacts_at(banks[j], _to_us(t_s))
+    contacts_at(banks[j], to_us(t_s))
 
 
 @kernel
@@ -333,7 +339,7 @@ def min_pulse_of(banks, j):
 
 
 __all__ = [
-    "BANK_MODE", "BUCKET_S", "MIN_PULSE_OF_CYCLE", "MODE_NAMES", "MODULATION_SHARE", "PROPORTIONAL", "SYNCHRONOUS",
-    "THRESHOLD", "bank_dtype", "command", "command_bank", "contacts_at", "contacts_bank", "cycle_for_budget",
-    "force", "force_bank", "min_pulse", "min_pulse_of", "new_banks", "to_us",
+    "BANK_DTYPE", "BANK_MODE", "BUCKET_S", "MAX_CHANNELS", "MIN_PULSE_OF_CYCLE", "MODE_NAMES", "MODULATION_SHARE",
+    "PROPORTIONAL", "SYNCHRONOUS", "THRESHOLD", "command", "command_bank", "contacts_at", "contacts_bank",
+    "cycle_for_budget", "force", "force_bank", "min_pulse", "min_pulse_of", "new_banks", "to_us",
 ]

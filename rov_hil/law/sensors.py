@@ -13,20 +13,20 @@ from __future__ import annotations
 
 from rov_hil.core.depth import pressure_from_depth_hPa
 from rov_hil.core.floats import wrap
-from rov_hil.core.jit import inlined, kernel
+from rov_hil.core.jit import jitable, kernel
 from rov_hil.law.noise import noise
 
 ALL = (True, True, True, True, True, True, True, True, True)  # every field read (a message sent)
 
 
-@inlined
+@jitable
 def vector(r, sigma, x, y, z, need, first):
     """A three-axis sensor: each axis plus its own draw, x first (need[first:first + 3])."""
     return (x + noise(r, sigma, need[first]), y + noise(r, sigma, need[first + 1]),
             z + noise(r, sigma, need[first + 2]))
 
 
-@inlined
+@jitable
 def attitude(r, attitude_sigma, gyro_sigma, roll, pitch, yaw, p, q, rr, bias_p, bias_q, bias_r, need):
     """ATTITUDE: the attitude estimate (heading wrapped) and the gyro rates with their bias."""
     roll, pitch, yaw = vector(r, attitude_sigma, roll, pitch, yaw, need, 0)
@@ -34,7 +34,7 @@ def attitude(r, attitude_sigma, gyro_sigma, roll, pitch, yaw, p, q, rr, bias_p, 
     return roll, pitch, wrap(yaw), p, q, rr
 
 
-@inlined
+@jitable
 def imu(r, accel_sigma, gyro_sigma, mag_sigma, fx, fy, fz, p, q, rr, bias_p, bias_q, bias_r, mx, my, mz, need):
     """SCALED_IMU: specific force, gyro rates with their bias, and the magnetic field, in body axes."""
     fx, fy, fz = vector(r, accel_sigma, fx, fy, fz, need, 0)
@@ -43,13 +43,13 @@ def imu(r, accel_sigma, gyro_sigma, mag_sigma, fx, fy, fz, p, q, rr, bias_p, bia
     return fx, fy, fz, p, q, rr, mx, my, mz
 
 
-@inlined
+@jitable
 def pressure_hPa(r, sigma, depth_m, needed):
     """SCALED_PRESSURE2's absolute pressure at a depth."""
     return pressure_from_depth_hPa(depth_m) + noise(r, sigma, needed)
 
 
-@inlined
+@jitable
 def position(r, position_sigma, velocity_sigma, north, east, down, vn, ve, vd, need):
     """LOCAL_POSITION_NED: the positioning source's position and ground velocity."""
     north, east, down = vector(r, position_sigma, north, east, down, need, 0)
@@ -57,7 +57,7 @@ def position(r, position_sigma, velocity_sigma, north, east, down, vn, ve, vd, n
     return north, east, down, vn, ve, vd
 
 
-@inlined
+@jitable
 def supply_V(r, sigma, volts, needed):
     """SYS_STATUS's battery voltage."""
     return volts + noise(r, sigma, needed)

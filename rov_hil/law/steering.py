@@ -34,7 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rov_hil.core.jit import inlined, jitable, kernel
+from rov_hil.core.jit import jitable, kernel
 
 
 class SteeringParams(NamedTuple):
@@ -84,7 +84,7 @@ def reset(s):
     s.lag_end_s = -np.inf
 
 
-@inlined
+@jitable
 def _surge(s, p, dt, demand, early):
     d = max(-1.0, min(1.0, demand))
     if abs(d) >= 0.97:
@@ -108,13 +108,13 @@ def _surge(s, p, dt, demand, early):
     return s.surge_level
 
 
-@inlined
+@jitable
 def still_to_turn(p, rate):
     """Heading the vehicle still gains from yaw rate `rate` if nothing more is done."""
     return rate * p.lead_s + math.copysign(p.coast_a_rad * math.log1p(p.coast_b_s_rad * abs(rate)), rate)
 
 
-@inlined
+@jitable
 def _rate_change(p, heading_error_rad, yaw_rate_rad_s):
     """The yaw-rate change whose coast ends on the target (the wanted rate capped)."""
     e = heading_error_rad - yaw_rate_rad_s * p.lead_s

@@ -95,7 +95,7 @@ class RelayBank:
                   on_threshold=on_threshold, off_threshold=off_threshold, cycle_s=cycle_s, budget=budget,
                   min_pulse_s=min_pulse_s)
         # Views of the record's fields, for reading without a copy.
-        self._v = {name: self.banks[name][0] for name in ("level", "contact", "switches", "en_ops", "rev_ops",
+        self._v = {name: self.banks[name][0][:n] for name in ("level", "contact", "switches", "en_ops", "rev_ops",
                                                           "refused", "pending", "pending_us", "pending_level",
                                                           "ch_mode", "ch_cycle_s", "last_switch_s")}
         self._in = np.zeros((1, n))

@@ -53,12 +53,12 @@ METRICS_DTYPE = np.dtype([
 ])
 
 
-@inlined
+@jitable
 def _record_ops(b, m, last):
     """The bank's operations per relay and level changes so far, into the metrics record."""
     ops = m.ops_last if last else m.ops_end
     n = 0
-    for c in range(b.level.shape[0]):
+    for c in range(b.channels):
         ops[2 * c] = b.en_ops[c]
         ops[2 * c + 1] = b.rev_ops[c]
         n += b.switches[c]
@@ -94,7 +94,7 @@ def _survey_row(m, wps, t_s, north, east, down):
         return
 
 
-@inlined
+@jitable
 def _hold_row(m, k, t_s, err, band, steady_after_s):
     if abs(err) > band:
         m.outside_last = k
