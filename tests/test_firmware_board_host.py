@@ -292,6 +292,22 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
     assert close / len(got) >= 0.999, f"{len(got) - close} of {len(got)} ticks differ"
 
 
+def test_the_firmware_manual_mode_is_the_laws():
+    """MANUAL of the firmware against rov_hil/law/autopilot.py's manual_demands (what
+    firmware_sim flies in MANUAL) on sticks inside, at and beyond MANUAL_CONTROL's range."""
+    _require_toolchain()
+    from rov_hil.law.autopilot import manual_demands
+
+    rng = random.Random(19)
+    edges = (-32768, -1500, -1000, -999, -1, 0, 1, 499, 500, 501, 999, 1000, 1001, 32767)
+    sticks = [(x, z, r) for x in edges for z in edges[::3] for r in edges[::2]]
+    sticks += [(rng.randint(-1200, 1200), rng.randint(-200, 1200), rng.randint(-1200, 1200)) for _ in range(2000)]
+    got = _logic([f"M {x} {z} {r}" for x, z, r in sticks])
+    assert len(got) == len(sticks)
+    for (x, z, r), g in zip(sticks, got):
+        assert g == pytest.approx(manual_demands(x, r, z), abs=1e-6), (x, z, r)
+
+
 def test_the_firmware_refuses_switch_ons_its_relay_budget_cannot_pay_for_as_the_model_does():
     """A pilot flapping a thruster every 60 ms for a minute: both banks make the same
     switches and refuse the same switch-ons once the budget's bucket is empty."""

@@ -4,6 +4,7 @@
 //   A DT AX AY AZ GX GY GZ MX MY MZ              -> ROLL PITCH YAW        (Ahrs::update)
 //   C MODE T_MS DEPTH DEPTH_RATE YAW YAW_RATE X Z R  -> PORT STBD VERTICAL (Autopilot::update,
 //                                                  the default gains of the parameter table)
+//   M X Z R                                      -> PORT STBD VERTICAL (manual_demands: MANUAL)
 #include <stdio.h>
 #include "ahrs.h"
 #include "control.h"
@@ -43,6 +44,13 @@ int main() {
                 return 2;
             a.update(dt, f, w, m, true);
             printf("%.7g %.7g %.7g\n", a.roll, a.pitch, a.yaw);
+        } else if (line[0] == 'M') {
+            int x, z, r;
+            if (sscanf(line + 1, "%d %d %d", &x, &z, &r) != 3) return 2;
+            Pilot p = {(int16_t)x, 0, (int16_t)z, (int16_t)r};
+            float d[3];
+            manual_demands(p, d);
+            printf("%.7g %.7g %.7g\n", d[0], d[1], d[2]);
         } else if (line[0] == 'C') {
             unsigned mode;
             unsigned long t;

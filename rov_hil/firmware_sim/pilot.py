@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from rov_hil.law import autopilot as law
 from rov_hil.telemetry import ManualControl
 
 if TYPE_CHECKING:
@@ -19,15 +20,8 @@ def clamp(v: float, lo: float = -1.0, hi: float = 1.0) -> float:
 
 
 def manual_demands(pilot: ManualControl) -> tuple[float, float, float]:
-    """ArduSub MANUAL for a differential relay vehicle; out-of-range inputs are clamped.
-
-    port = x + r, starboard = x - r (per 1000), vertical = -(z - 500) / 500: z above 500
-    asks for up, and positive vertical thrust pushes down (ROV-LINK.md sign convention).
-    """
-    x = clamp(pilot.x, -1000, 1000) / 1000.0
-    r = clamp(pilot.r, -1000, 1000) / 1000.0
-    z = clamp(pilot.z, 0, 1000)
-    return clamp(x + r), clamp(x - r), clamp(-(z - 500) / 500.0)
+    """MANUAL_CONTROL as MANUAL's demands (the onboard law's, rov_hil.law.autopilot)."""
+    return law.manual_demands(pilot.x, pilot.r, pilot.z)
 
 
 def manual_controller(board: Board, t_s: float) -> tuple[float, float, float]:

@@ -106,6 +106,22 @@ def set_mission(s):
 
 
 @jitable
+def manual_demands(x, r, z):
+    """The board's MANUAL: ArduSub's MANUAL for a differential relay vehicle, from
+    MANUAL_CONTROL's x and r (per 1000) and z (0 .. 1000, 500 neutral), each clamped to its
+    range first: port = x + r, starboard = x - r, vertical = -(z - 500) / 500 (z above 500
+    asks for up; positive vertical thrust pushes down), each clamped to [-1, 1]. Unlike
+    mix(), the sum saturates (the C++ port's manual_demands does the same)."""
+    x = (-1000 if x < -1000 else (1000 if x > 1000 else x)) / 1000.0
+    r = (-1000 if r < -1000 else (1000 if r > 1000 else r)) / 1000.0
+    z = 0 if z < 0 else (1000 if z > 1000 else z)
+    port, stbd, vertical = x + r, x - r, -(z - 500) / 500.0
+    return (-1.0 if port < -1.0 else (1.0 if port > 1.0 else port),
+            -1.0 if stbd < -1.0 else (1.0 if stbd > 1.0 else stbd),
+            -1.0 if vertical < -1.0 else (1.0 if vertical > 1.0 else vertical))
+
+
+@jitable
 def mix(surge, yaw):
     """Differential mixing; yaw keeps its authority when the sum would saturate."""
     surge = max(-1.0, min(1.0, surge))
@@ -391,6 +407,7 @@ __all__ = [
     "STABILIZE",
     "SURFACE",
     "Pilot",
+    "manual_demands",
     "mix",
     "new_autopilots",
     "reset",
