@@ -2,7 +2,7 @@
 resumes where it stopped, to the same result.
 
 Small: the heading hold (the cheapest flight, 60 s of vehicle time), one search draw, two
-generations of four candidates, one check draw: 21 flights through the scalar Simulator.
+generations of four candidates, one check draw: 21 flights, a batch per draw.
 """
 
 from __future__ import annotations

@@ -106,7 +106,7 @@ class _Fleet:
     """The per-vehicle arrays of a batch: plant constants, law records, state."""
 
     def __init__(self, vehicles: list[Vehicle], params: list[AutopilotParams] | None, seeds, noise: SensorNoise,
-                 dt_s: float) -> None:
+                 dt_s: float, relay_cycles_s: Sequence[float | None] | None = None) -> None:
         """params None: open loop (relay levels forced), no autopilot, navigation or sensors."""
         n = len(vehicles)
         kinds, which = _distinct(vehicles)
@@ -140,7 +140,7 @@ class _Fleet:
         for j, v in enumerate(vehicles):
             # as the Simulator sets up its bank (the budget chooses the cycle)
             configure(self.banks, j, mode="synchronous", min_dwell_s=v.min_dwell_s, switch_delay_s=v.switch_delay_s,
-                      budget=v.relay_budget)
+                      cycle_s=None if relay_cycles_s is None else relay_cycles_s[j], budget=v.relay_budget)
             vertical_channels(self.banks, j, v)
         self.aps = self.P = self.navs = self.rngs = self.sig = self.bias = None
         if params is not None:
@@ -173,7 +173,8 @@ class _Fleet:
 def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[AutopilotParams] | None = None, *,
              seeds: Sequence[int | None], noise: SensorNoise | None = None,
              currents: Sequence[tuple[float, float]] | None = None, mission: Mission | None = None,
-             duration_s: float | None = None, dt_s: float = DEFAULT_DT_S, record_track: bool = False,
+             duration_s: float | None = None, dt_s: float = DEFAULT_DT_S,
+             relay_cycles_s: Sequence[float | None] | None = None, record_track: bool = False,
              kernel: str = "auto", stream=None) -> BatchResult:
     """Fly a closed-loop task (rov_hil.sim.tasks: survey, heading_hold, depth_hold) with N vehicles.
 
@@ -181,7 +182,8 @@ def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[
     sized from each vehicle's switching budget, as `hil sim` flies it); `seeds` each
     vehicle's noise seed; `currents` each vehicle's (north, east) current [m/s]; `mission`
     the survey's (None: the task's, survey_mission()); `duration_s` the flight's (None: the
-    task's). dt_s is the model's step; the autopilot's 20 ms tick must be a whole number of
+    task's); `relay_cycles_s` each vehicle's relay cycle (None: chosen by its budget, as
+    `hil sim --relay-cycle` leaves it). dt_s is the model's step; the autopilot's 20 ms tick must be a whole number of
     them. kernel: "auto" (compiled where numba is installed, else plain Python, slowly),
     "compiled" insists on numba.
 
@@ -218,7 +220,9 @@ def fly_task(task: str, vehicles: Vehicle | Sequence[Vehicle], params: Sequence[
     if len(params) != n:
         raise ValueError(f"{len(params)} parameter sets for {n} vehicles")
     ticks = round(t.duration_s / TICK_S) + 1
-    fleet = _Fleet(fleet_v, params, seeds, noise or SensorNoise(), dt_s)
+    if relay_cycles_s is not None and len(relay_cycles_s) != n:
+        raise ValueError(f"{len(relay_cycles_s)} relay cycles for {n} vehicles")
+    fleet = _Fleet(fleet_v, params, seeds, noise or SensorNoise(), dt_s, relay_cycles_s)
     mode = law.MODE_IDS[t.mode]
     if task == "survey" and mission is None:
         mission = survey_mission()

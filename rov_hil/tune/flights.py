@@ -4,16 +4,20 @@ Each task is a named manoeuvre of `hil sim` (rov_hil.sim.manoeuvres), flown thro
 onboard autopilot on the vehicle's own noisy sensors, measured on the true track: the
 tracking figure the issue's bars use, and the relay operations over the measured stretch.
 
-The evaluator is the one seam between the search and the simulator. `ScalarEvaluator` flies
-one vehicle per engine task through the scalar Simulator (about 1 s of CPU per flight:
-bench/RESULTS.md, `hil tune`); a batch evaluator would hand the engine one task per draw
-with every candidate of a generation as one batch of vehicles, and return the same records.
+The evaluator is the one seam between the search and the simulator. `BatchEvaluator` (the
+default) hands the engine one task per draw carrying every candidate of a generation, flown
+as one batch of vehicles on the compiled onboard law (rov_hil.sim.batch.fly_task: each
+vehicle its own parameter vector, relay cycle, current and seed); `ScalarEvaluator` flies one
+vehicle per engine task through the scalar Simulator (about 1 s of CPU per flight). Both
+fly the same law on the same numbers and return the same records (tests/test_tune_search.py).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
+
+import numpy as np
 
 from rov_hil.campaign.engine import Task
 from rov_hil.model import Vehicle
@@ -56,7 +60,6 @@ class FlightResult:
 
 def fly_task(task: str, vehicle: Vehicle, values: Mapping[str, float], draw: Draw) -> FlightResult:
     """Fly one task with the parameter values in one draw's conditions."""
-    import math
     import time
 
     from rov_hil.sim.manoeuvres import fly_manoeuvre
@@ -67,14 +70,71 @@ def fly_task(task: str, vehicle: Vehicle, values: Mapping[str, float], draw: Dra
     r = fly_manoeuvre(spec.manoeuvre, draw.vehicle(vehicle), seed=draw.seed, current_north_m_s=draw.current_north_m_s,
                       current_east_m_s=draw.current_east_m_s, autopilot_params=params, relay_cycle_s=cycle,
                       stop_when_done=True)
-    wear = r.wear
+    finished = not r.notes  # a survey that did not end within 240 s says so
+    return _result(r.wear, r.metric(spec.metric), finished, time.process_time() - cpu0)
+
+
+def _result(wear, tracking: float, finished: bool, cpu_s: float) -> FlightResult:
+    """A FlightResult from a flight's relay operations (WearReport) and tracking figure."""
+    import math
+
     budget = wear.budget
     use = max(wear.per_min(n) / budget.allowed_per_min(n) for n in wear.ops)
     busiest = max(wear.ops, key=lambda n: wear.per_min(n) / budget.allowed_per_min(n))
-    finished = not r.notes  # a survey that did not end within 240 s says so
+    return FlightResult(tracking if math.isfinite(tracking) else math.inf, wear.per_min(), use, busiest, finished,
+                        cpu_s)
+
+
+def fly_batch(task: str, vehicle: Vehicle, candidates: Sequence[Mapping[str, float]], draw: Draw) -> list[FlightResult]:
+    """Fly one task with every candidate's parameter values at once, in one draw's conditions:
+    a batch of vehicles on the compiled onboard law, each with its own parameters and relay
+    cycle, all with the draw's model, current and seed."""
+    import time
+
+    from rov_hil.sim.batch import fly_task as fly_batch_task
+
+    cpu0 = time.process_time()
+    spec = TASKS[task]
+    settings = [flight_settings(values, vehicle) for values in candidates]
+    n = len(settings)
+    r = fly_batch_task(spec.manoeuvre, draw.vehicle(vehicle), [p for p, _ in settings], seeds=[draw.seed] * n,
+                       currents=[(draw.current_north_m_s, draw.current_east_m_s)] * n,
+                       relay_cycles_s=[c for _, c in settings])
     tracking = r.metric(spec.metric)
-    return FlightResult(tracking if math.isfinite(tracking) else math.inf, wear.per_min(), use, busiest,
-                        finished, time.process_time() - cpu0)
+    # as the scalar flight says: a survey that did not end within its time is not finished
+    finished = np.isfinite(r.metric("survey time")) if task == "survey" else np.ones(n, dtype=bool)
+    cpu_s = (time.process_time() - cpu0) / max(n, 1)
+    return [_result(r.wear[j], float(tracking[j]), bool(finished[j]), cpu_s) for j in range(n)]
+
+
+def _fly_batch_job(task: str, vehicle: Vehicle, candidates: list[dict[str, float]], draw: Draw) -> list[dict]:
+    """The batch evaluator's unit of work: every candidate in one draw."""
+    return [f.as_json() for f in fly_batch(task, vehicle, candidates, draw)]
+
+
+class BatchEvaluator:
+    """One engine task per draw: every candidate of the generation as one batch of vehicles."""
+
+    name = "batch of vehicles on the compiled law, one task per draw"
+
+    def jobs(self, task: str, vehicle: Vehicle,
+             pairs: Sequence[tuple[str, str, dict[str, float], Draw]]) -> tuple[object, list[Task]]:
+        """The engine's function and tasks for (candidate key, draw tag, values, draw) pairs."""
+        by_draw: dict[str, tuple[Draw, list[tuple[str, dict[str, float]]]]] = {}
+        for key, tag, values, draw in pairs:
+            by_draw.setdefault(tag, (draw, []))[1].append((key, values))
+        tasks = []
+        for tag, (draw, cands) in by_draw.items():
+            keys = "|".join(k for k, _ in cands)
+            tasks.append(Task(f"{tag}||{keys}", (task, vehicle, [v for _, v in cands], draw),
+                              f"{task} {len(cands)} candidates {tag}"))
+        return _fly_batch_job, tasks
+
+    @staticmethod
+    def results(outcome) -> list[tuple[str, str, FlightResult]]:
+        """(candidate key, draw tag, result) for every candidate of one engine outcome."""
+        tag, _, keys = outcome.task.id.partition("||")
+        return [(key, tag, FlightResult(**d)) for key, d in zip(keys.split("|"), outcome.value)]
 
 
 def _fly_job(task: str, vehicle: Vehicle, values: dict[str, float], draw: Draw) -> dict:

@@ -31,7 +31,7 @@ from rov_hil.model import Vehicle
 from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.progress import Progress
 from rov_hil.tune.draws import Draw, Uncertain, robust_draws
-from rov_hil.tune.flights import TASKS, FlightResult, ScalarEvaluator
+from rov_hil.tune.flights import TASKS, BatchEvaluator, FlightResult
 from rov_hil.tune.journal import Journal
 from rov_hil.tune.objective import Score, choose, score
 from rov_hil.tune.paramfile import format_value
@@ -174,7 +174,7 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
     """Search, choose, measure each parameter's sensitivity, check before and after."""
     import cma
 
-    evaluator = evaluator or ScalarEvaluator()
+    evaluator = evaluator or BatchEvaluator()
     t0 = time.monotonic()
     search = robust_draws(settings.draws, current_max_m_s=settings.current_max_m_s, uncertain=list(uncertain),
                           seed=settings.seed, first_noise_seed=1000 * (settings.seed + 1))
