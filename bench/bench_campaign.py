@@ -162,7 +162,6 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=360.0, help="seconds per flight (default 360)")
     ap.add_argument("--surveys", type=int, default=10_000)
     ap.add_argument("--per-task", type=int, default=1250, help="surveys per sweep task (default 1250)")
-    ap.add_argument("--numpy-surveys", type=int, default=1000, help="also this many on the numpy kernel (0: skip)")
     ap.add_argument("--no-diagnose", action="store_true")
     ap.add_argument("--no-sweep", action="store_true")
     ap.add_argument("--record", action="store_true")
@@ -200,24 +199,19 @@ def main() -> int:
                 f"{(one['wall_s'] - one['task_sum_s']) / args.flights:.2f} s per flight",
             ]
         if not args.no_sweep:
-            from rov_hil.model.batch_kernel import available
+            from rov_hil.core.jit import HAVE_NUMBA
 
-            kernel = "compiled" if available() else "numpy"
+            kernel = "compiled" if HAVE_NUMBA else "auto"
             s = sweep_run(args.surveys, args.per_task, kernel, tmp)
             lines += [
-                f"sweep: {s['n']} lawnmower surveys (4 x 10 m lanes; random current and heading gain), "
+                f"sweep: {s['n']} lawnmower surveys (4 x 10 m lanes; random current and heading gain) on the onboard "
+                f"law (timed steering, budgeted relays, noisy sensors: what hil sim flies), "
                 f"{s['tasks']} tasks on 2 workers, kernel {kernel}: {s['wall_s']:.1f} s wall, "
                 f"{s['vehicle_minutes']:,.0f} vehicle-minutes: **{s['vmin_per_s']:,.1f} vehicle-minutes/s** "
                 f"({s['steps_per_s']:,.0f} vehicle-steps/s); {s['vmin_per_cpu_s']:,.1f} vehicle-minutes per CPU second; "
                 f"task median {s['task_median_s']:.1f} s; "
                 f"{s['bytes_per_row']:.0f} bytes per result row; {s['success']}"
             ]
-            if args.numpy_surveys:
-                s2 = sweep_run(args.numpy_surveys, max(1, args.numpy_surveys // 2), "numpy", tmp)
-                lines.append(
-                    f"  the same on numpy, {s2['n']} surveys in 2 tasks: {s2['wall_s']:.1f} s wall, "
-                    f"{s2['vmin_per_s']:,.1f} vehicle-minutes/s, {s2['vmin_per_cpu_s']:,.1f} per CPU second"
-                )
             print(lines[-1], flush=True)
     load1 = os.getloadavg()
     head = (

@@ -10,9 +10,15 @@ prints our figures alone.
 Everything runs in this one process, pinned to one core, and the contenders are measured in
 alternating rounds (best of each, and the median of the per-round ratios), so a busy
 neighbour on a shared machine slows both alike. Ours: one vehicle (RK4 on Python floats;
-the full chain of relays, thrust law, lag and RK4), and a batch of 1024 with the full chain
-on numpy and, when numba is installed, on the compiled kernel (rov_hil.model.batch_kernel).
-Bar: the batch of 1024 with the full chain >= 400x the peer's step.
+the full chain of relays, thrust law, lag and RK4: Simulator.step), a batch of 1024 on numpy
+RK4, and a batch of 1024 with the whole onboard law in the loop (rov_hil.sim.batch.fly_task:
+the survey's AUTO mode with the timed steering, navigation, the noisy sensor suite at the
+telemetry plan's rates, the budgeted synchronous relay bank, thrust law, lag and RK4, set-up
+included), compiled with numba. Bar: that batch >= 1,000x the peer's step.
+
+The roofline: about 1,000 flops a vehicle-step (four evaluations of the rate function and the
+RK4 sums, mostly multiply-adds) against a core's ~40 G double flops/s with AVX2 FMA: ~40 M
+vehicle-steps/s a core.
 """
 
 from __future__ import annotations
@@ -32,18 +38,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 from _results import append_results, machine
 
-from rov_hil.model import (
-    Simulator,
-    batch_kernel,
-    initial_state,
-    load_vehicle,
-    plant_params,
-    rk4_step,
-    rk4_step_batch,
-)
-from rov_hil.model.batch_chain import BatchPlant, RelayBankBatch
+from rov_hil.core.jit import HAVE_NUMBA
+from rov_hil.model import Simulator, initial_state, load_vehicle, plant_params, rk4_step, rk4_step_batch
+from rov_hil.sim.batch import fly_task
 
-BAR_BATCH_OVER_PEER = 400.0
+BAR_BATCH_OVER_PEER = 1000.0
+ROOFLINE_STEPS_PER_S = 40e6  # a core, ~1,000 flops a step (the docstring)
+LAW_FLIGHT_S = 20.0  # of survey per call: no vehicle finishes, so all 1024 fly every step
 N_BATCH = 1024
 DT_S = 0.005
 
@@ -100,47 +101,22 @@ def contenders(peer_path: Path | None) -> tuple[dict, list[str]]:
         for _ in range(n):
             x = rk4_step_batch(x, taub, DT_S, p)
 
-    # demands that keep every relay switching (time-proportioning at part demand)
-    rng = np.random.default_rng(1)
-    demands = rng.uniform(-0.9, 0.9, (3, N_BATCH))
-
-    def chain_setup():
-        plant = BatchPlant(vehicle, N_BATCH)
-        relays = RelayBankBatch(3, N_BATCH, min_dwell_s=vehicle.min_dwell_s, switch_delay_s=vehicle.switch_delay_s)
-        return plant, relays, np.array(xb)
-
-    np_state = {"k": 0}
-    plant_np, relays_np, x_np = chain_setup()
-
-    def batch_chain(n=200):
-        nonlocal x_np
-        k0 = np_state["k"]
-        for i in range(k0, k0 + n):
-            t = i * DT_S
-            relays_np.command(t, demands)
-            x_np = plant_np.step(x_np, relays_np.contacts(t), DT_S)
-        np_state["k"] = k0 + n
-
     out["single RK4"] = (20000, single)
     out["single chain"] = (10000, single_chain)
     out["batch RK4"] = (200 * N_BATCH, batch_rk4)
-    out["batch chain numpy"] = (200 * N_BATCH, batch_chain)
-    if batch_kernel.available():
-        plant_c, relays_c, x_c = chain_setup()
+    if HAVE_NUMBA:
+        seeds = list(range(N_BATCH))
         t0 = time.perf_counter()
-        x_c = batch_kernel.run_chain(plant_c, relays_c, x_c, demands, 0, DT_S, 1)
-        notes.append(f"compiled kernel: compiled in {time.perf_counter() - t0:.1f} s (once per process)")
-        c_state = {"k": 1, "x": x_c}
+        fly_task("survey", vehicle, seeds=seeds, duration_s=0.1, kernel="compiled")
+        notes.append(f"onboard law: loaded or compiled in {time.perf_counter() - t0:.1f} s (once per process)")
+        work = fly_task("survey", vehicle, seeds=seeds, duration_s=LAW_FLIGHT_S, kernel="compiled").vehicle_steps
 
-        def batch_chain_compiled(n=1000):
-            # the demands held for 4 steps per call, as the survey's 50 Hz autopilot holds them
-            for _j in range(n // 4):
-                c_state["x"] = batch_kernel.run_chain(plant_c, relays_c, c_state["x"], demands, c_state["k"], DT_S, 4)
-                c_state["k"] += 4
+        def batch_law(n=None):
+            fly_task("survey", vehicle, seeds=seeds, duration_s=LAW_FLIGHT_S, kernel="compiled")
 
-        out["batch chain compiled"] = (1000 * N_BATCH, batch_chain_compiled)
+        out["batch law"] = (work, batch_law)
     else:
-        notes.append("compiled kernel: not measured (numba not installed: pip install numba)")
+        notes.append("onboard law batch: not measured (numba not installed: pip install numba)")
     return out, notes
 
 
@@ -192,8 +168,8 @@ def main() -> int:
               "single RK4": "single vehicle, RK4 step (Python floats)",
               "single chain": "single vehicle, relays + thrust + lag + RK4 (Simulator.step)",
               "batch RK4": f"batch of {N_BATCH}, RK4 (numpy)",
-              "batch chain numpy": f"batch of {N_BATCH}, relays + thrust + lag + RK4 (numpy)",
-              "batch chain compiled": f"batch of {N_BATCH}, relays + thrust + lag + RK4 (compiled kernel)"}
+              "batch law": f"batch of {N_BATCH}, the onboard law + sensors + relays + thrust + lag + RK4 "
+                           "(survey, compiled)"}
     table = ["| figure | best (vehicle-)steps/s | median | x peer (best / median of round ratios) |",
              "|---|---|---|---|"]
     verdict = []
@@ -205,11 +181,14 @@ def main() -> int:
         if "peer" in best and name != "peer":
             paired = statistics.median(a / b for a, b in zip(rates[name], rates["peer"]))
             ratio = f"{best[name] / best['peer']:.1f}x / {paired:.1f}x"
-            if name.startswith("batch chain"):
+            if name == "batch law":
                 ok = min(best[name] / best["peer"], paired) >= BAR_BATCH_OVER_PEER
                 verdict.append(f"{label}: {min(best[name] / best['peer'], paired):.0f}x the peer "
                                f"(bar {BAR_BATCH_OVER_PEER:.0f}x): {'pass' if ok else 'miss'}")
         table.append(f"| {label} | {best[name]:,.0f} | {med:,.0f} | {ratio} |")
+    if "batch law" in best:
+        verdict.append(f"{labels['batch law']}: {best['batch law'] / ROOFLINE_STEPS_PER_S:.1%} of the roofline "
+                       f"(~{ROOFLINE_STEPS_PER_S / 1e6:.0f} M vehicle-steps/s a core)")
     text = "\n".join(lines + [""] + table + [""] + verdict)
     print(text)
     if args.record:
