@@ -50,6 +50,7 @@ from rov_hil.sim.sensors import (
     servo_output,
     vehicle_records,
 )
+from rov_hil.sim.warm import load_law
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_DENIED,
@@ -100,6 +101,7 @@ class Board(BoardProtocol):
         self.parser = FrameParser(self.codec)
         self.sensors = SensorSuite(vehicle, noise, seed)
         self.plan = TelemetryPlan(has_position=not hil_sensors)
+        load_law(vehicle)  # before the first heartbeat: the vehicle clock must not wait for it
         self.sim: Simulator | None
         if hil_sensors:
             self.sim = None

@@ -24,6 +24,7 @@ from rov_hil.errors import UserError
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.model import SimSnapshot, Simulator, Vehicle, initial_state
 from rov_hil.sim.sensors import SensorNoise, SensorSuite
+from rov_hil.sim.warm import load_law
 from rov_hil.telemetry import HilSensor, ServoOutputRaw
 
 START_DEPTH_M = 1.0
@@ -34,6 +35,7 @@ class HilBridge:
     def __init__(self, link: VehicleLink, vehicle: Vehicle, *, sensor_rate_hz: float = 50.0,
                  seed: int | None = 0, noise: SensorNoise | None = None, speed: float = 1.0) -> None:
         self.link = link
+        load_law(vehicle)  # before the model's clock starts: it must not wait for the first load
         self.sim = Simulator(vehicle, state=initial_state((0.0, 0.0, START_DEPTH_M)))
         self.sensors = SensorSuite(vehicle, noise, seed)
         self.sensor_period_s = 1.0 / sensor_rate_hz
