@@ -1,56 +1,29 @@
-"""The compiled kernels behind rov_hil.model.batch_kernel (numba), defined at module level so
-numba can keep them in an on-disk cache.
+"""The compiled loops of the batch model (numba through rov_hil.core.jit, or plain Python where
+numba is missing): one RK4 step of a vehicle in a batch's state columns, the diagnosis's
+replay plant (terminal voltages -> thrust -> RK4) and its sample interpolation.
 
-Importing this module compiles nothing: a kernel compiles on its first call in a process
-(about 4 s) and is stored, and every later process loads it (a few tenths of a second).
-That start-up is what makes the kernel usable by short commands such as `hil diagnose`.
+The physics is not restated: rov_hil.model.dynamics.rates is compiled as it is written (a
+jitable function), given a ScalarParams (a namedtuple of PlantParams' fields, one vehicle's
+values) in place of the PlantParams dataclass. The one part of the rate function that is
+Python only, the extra force's per-array plan cache (dynamics._extra_state_force), has a
+compiled implementation here, extra_state_force, which numba uses in its place (an
+overload: numba's way to give a Python function a compiled body); it reads the same term
+catalogue, checked at import.
 
-numba invalidates a cached kernel when *this* file changes, not when the physics it inlines
-(rov_hil.model.dynamics.rates) does. So the cache lives in a folder named by a hash of both
-sources and numba's version: an edited model can never run a stale kernel.
-
-Only batch_kernel imports this module (after checking numba is installed).
+Compiled, a kernel is kept in numba's on-disk cache (rov_hil.core.jit): a process loads it in
+tenths of a second; the first one after an edit compiles it (a few seconds).
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import tempfile
-import types
-from pathlib import Path
 
-import numba
 import numpy as np
 
+from rov_hil.core.jit import HAVE_NUMBA, inlined, kernel
 from rov_hil.model import dynamics, force_terms
 from rov_hil.model.batch_kernel import _FIELDS, _SCALARS, ScalarParams
-
-
-def _cache_dir() -> str | None:
-    """The kernel cache folder for these sources, or None when nothing writable is at hand
-    (the kernels then compile in each process: slower to start, the same numbers)."""
-    digest = hashlib.sha256()
-    for path in (Path(__file__), Path(dynamics.__file__)):
-        digest.update(path.read_bytes())
-    digest.update(numba.__version__.encode())
-    base = os.environ.get("ROV_HIL_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "rov-hil")
-    folder = os.path.join(base, f"numba-{digest.hexdigest()[:16]}")
-    try:
-        os.makedirs(folder, exist_ok=True)
-        with tempfile.TemporaryFile(dir=folder):
-            pass
-    except OSError:
-        return None
-    return folder
-
-
-CACHE_DIR = _cache_dir()
-
-rotation_elements = numba.njit(inline="always")(dynamics.rotation_elements)
-
+from rov_hil.model.thrusters import lagged
 
 # The state terms of [effects.extra_force] in the catalogue's order (force_terms.TERMS), as
 # force_terms.state_term_values computes them; checked against the catalogue at import.
@@ -64,7 +37,7 @@ if tuple(force_terms.TERMS[j].name for j in force_terms.STATE_TERMS) != _STATE_T
 _STATE_TERM_INDEX = tuple(force_terms.STATE_TERMS)
 
 
-@numba.njit(inline="always")
+@inlined
 def state_terms(x):
     """The values of every state term at state x, in _STATE_TERM_NAMES' order."""
     n, e, d, qw, qx, qy, qz, u, v, w, p, q, r = x
@@ -114,9 +87,9 @@ def state_terms(x):
     )
 
 
-@numba.njit(inline="always")
 def extra_state_force(x, coef, f):
-    """dynamics._extra_state_force compiled: f plus coef[dof, term] x term, the terms in the
+    """dynamics._extra_state_force compiled (its overload below compiles this, a plain
+    function as numba's overload wants it, called by the rate function): f plus coef[dof, term] x term, the terms in the
     catalogue's order as numpy adds them. Six scalar accumulators, not a loop over an array
     of DOFs: an array here would be allocated inside the loop across vehicles that LLVM
     vectorises."""
@@ -139,15 +112,6 @@ def extra_state_force(x, coef, f):
             f5 = f5 + coef[5, j] * val
     return (f0, f1, f2, f3, f4, f5)
 
-
-# dynamics.rates itself, compiled: the same code object with the compiled rotation and
-# extra_force state terms.
-_globals = dict(dynamics.rates.__globals__)
-_globals["rotation_elements"] = rotation_elements
-_globals["_extra_state_force"] = extra_state_force
-rates = numba.njit(inline="always")(
-    types.FunctionType(dynamics.rates.__code__, _globals, "rates", dynamics.rates.__defaults__)
-)
 
 _NS = len(_SCALARS)
 _IX = {name: i for i, name in enumerate(_SCALARS)}
@@ -175,12 +139,23 @@ _I = tuple(
         "anchor_e",
     )
 )
-_DUMMY = np.zeros((6, force_terms.N_TERMS))  # the extra_force coefficients of a vehicle without one
-_NO_EXTRA = np.zeros((1, 6, force_terms.N_TERMS))
 assert "extra_coef" in _FIELDS  # ScalarParams below is built field by field in this order
 
+if HAVE_NUMBA:
+    from numba.core import types
+    from numba.extending import overload
 
-@numba.njit(inline="always")
+    @overload(dynamics._extra_state_force, jit_options={"error_model": "numpy"})
+    def _compiled_extra_state_force(x, coef, f):
+        if isinstance(coef, types.NoneType):  # a batch without the effect: nothing to add
+            return lambda x, coef, f: f
+        return extra_state_force
+
+
+rates = inlined(dynamics.rates)  # the rate function as written, compiled into each RK4 stage
+
+
+@inlined
 def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     """Thruster c of vehicle j at terminal voltage `volts`: the step-mean force (the lag's
     exact mean over the step), and the lag's end-of-step state in thrust[c, j].
@@ -191,127 +166,15 @@ def thrust_step(c, j, volts, k, dead, ratio, gains, decay, mean_gain, thrust):
     excess = excess if excess > 0.0 else 0.0
     target_N = k[j] * excess * gains[c, j]
     target_N = target_N if volts > 0.0 else (-target_N * ratio[j] if volts < 0.0 else 0.0)
-    before = thrust[c, j]
-    thrust[c, j] = target_N + (before - target_N) * decay[j]
-    return target_N + (before - target_N) * mean_gain[j]
+    step_N, thrust[c, j] = lagged(thrust[c, j], target_N, decay[j], mean_gain[j])
+    return step_N
 
 
-# error_model="numpy": a division is IEEE (no zero check per divide; the model divides by
-# inertias and a quaternion norm that are never zero): about 30% faster, the same numbers.
-# No fastmath: reassociation moves the relays' sigma-delta ties and so the tracks.
-_JIT = dict(cache=CACHE_DIR is not None, fastmath=False, error_model="numpy")
-
-
-def _cached(fn):
-    """njit with the on-disk cache in CACHE_DIR (numba picks the folder when decorating)."""
-    before = numba.config.CACHE_DIR
-    numba.config.CACHE_DIR = CACHE_DIR or before
-    try:
-        return numba.njit(**_JIT)(fn)
-    finally:
-        numba.config.CACHE_DIR = before
-
-
-@_cached
-def run_chain(
-    x,
-    PT,
-    has_current,
-    has_tether,
-    k,
-    dead,
-    ratio,
-    gains,
-    supply,
-    decay,
-    mean_gain,
-    alloc,
-    thrust,
-    level,
-    last_switch,
-    error,
-    last_update,
-    pend_t,
-    pend_level,
-    contact,
-    switches,
-    demands,
-    step0,
-    dt,
-    steps,
-    min_dwell,
-    delay,
-    h,
-):
-    """Relays (RelayBank's time-proportioning, contacts after the delay) -> thrust -> RK4,
-    `steps` steps at held demands; every state array is updated in place.
-
-    Each step runs two loops across vehicles: the relay law and thrust (branchy, scalar) into
-    tau, then RK4 on tuples, which LLVM vectorises (run_plant's loop)."""
-    n = x.shape[1]
-    nthr = alloc.shape[1]
-    tau_s = np.empty((6, n))
-    step_N = np.empty((nthr, n))
-    for s in range(steps):
-        t = (step0 + s) * dt  # as the numpy loops: step index x dt (ties fall alike)
-        # thruster by thruster, across vehicles (unit stride: these rows are contiguous)
-        for c in range(nthr):
-            for j in range(n):
-                d = demands[c, j]
-                d = d if math.isfinite(d) else 0.0
-                d = 1.0 if d > 1.0 else (-1.0 if d < -1.0 else d)
-                lu = last_update[c, j]
-                if not math.isnan(lu):
-                    dt_u = t - lu
-                    error[c, j] += (d - level[c, j]) * (dt_u if dt_u > 0.0 else 0.0)
-                last_update[c, j] = t
-                if t - last_switch[c, j] + 1e-12 >= min_dwell:
-                    lo, hi = math.floor(d), math.ceil(d)
-                    lv = level[c, j]
-                    if lo == hi:
-                        error[c, j] = 0.0
-                        target = lo
-                    else:
-                        e = error[c, j]
-                        e = 2.0 * h if e > 2.0 * h else (-2.0 * h if e < -2.0 * h else e)
-                        error[c, j] = e
-                        if lv != lo and lv != hi:
-                            target = lo if abs(d - lo) <= abs(d - hi) else hi
-                        elif lv == hi and e < -h:
-                            target = lo
-                        elif lv == lo and e > h:
-                            target = hi
-                        else:
-                            target = lv
-                    if target != lv:
-                        level[c, j] = target
-                        last_switch[c, j] = t
-                        switches[c, j] += 1
-                        pend_t[c, j] = t + delay
-                        pend_level[c, j] = target
-                if pend_t[c, j] <= t + 1e-12:
-                    contact[c, j] = pend_level[c, j]
-                    pend_t[c, j] = np.inf
-                step_N[c, j] = thrust_step(
-                    c, j, contact[c, j] * supply[j], k, dead, ratio, gains, decay, mean_gain, thrust
-                )
-        for r_ in range(6):
-            for j in range(n):
-                acc_r = 0.0
-                for c in range(nthr):
-                    acc_r += alloc[r_, c] * step_N[c, j]
-                tau_s[r_, j] = acc_r
-        for j in range(n):
-            p = params_column(PT, _NO_EXTRA, j, has_current, has_tether, False)
-            rk4_column(x, j, (tau_s[0, j], tau_s[1, j], tau_s[2, j], tau_s[3, j], tau_s[4, j], tau_s[5, j]), p, dt)
-    return x
-
-
-@numba.njit(inline="always")
-def params_column(PT, CO, j, has_current, has_tether, has_extra):
+@inlined
+def params_column(PT, coef, j, has_current, has_tether, has_extra):
     """Vehicle j's ScalarParams from column j of the pack (PT = batch_kernel.pack(...)) and
-    its extra_force coefficients CO[j] (CO[0] for all without one), for the loops that run
-    across vehicles."""
+    its extra_force coefficients (None: no vehicle of the batch has the effect, and the
+    compiled rate function has no extra force to add), for the loops across vehicles."""
     I, ns = _I, _NS  # noqa: E741 (I: the field index, as in the kernels)
     return ScalarParams(
         PT[I[0], j],
@@ -335,45 +198,47 @@ def params_column(PT, CO, j, has_current, has_tether, has_extra):
         PT[I[16], j],
         PT[I[17], j],
         PT[I[18], j],
-        CO[j if has_extra else 0],
+        coef,
         has_current,
         has_tether,
         has_extra,
     )
 
 
-@numba.njit(inline="always")
-def rk4_column(X, j, tau, p, dt):
-    """One RK4 step of vehicle j, column j of the state X (13, N), in place: rk4_step_batch's
-    arithmetic in its order, on tuples so the loop across vehicles around it vectorises."""
-    xs = (
-        X[0, j],
-        X[1, j],
-        X[2, j],
-        X[3, j],
-        X[4, j],
-        X[5, j],
-        X[6, j],
-        X[7, j],
-        X[8, j],
-        X[9, j],
-        X[10, j],
-        X[11, j],
-        X[12, j],
-    )
+@inlined
+def rk4_into(Y, X, j, tau, p, dt):
+    """One RK4 step of vehicle j from column j of X (13, N) into column j of Y (not X): the
+    arithmetic of rk4_step, in its order, on tuples. A loop across vehicles around it
+    vectorises (four vehicles at a time on AVX2) because it only reads X and writes Y, each
+    row written once: written in place, or with a loop over the rows, it does not."""
+    xs = (X[0, j], X[1, j], X[2, j], X[3, j], X[4, j], X[5, j], X[6, j], X[7, j], X[8, j], X[9, j], X[10, j],
+          X[11, j], X[12, j])
     k1 = rates(xs, tau, p)
     k2 = rates(_axpy13(xs, 0.5 * dt, k1), tau, p)
     k3 = rates(_axpy13(xs, 0.5 * dt, k2), tau, p)
     k4 = rates(_axpy13(xs, dt, k3), tau, p)
     h6 = dt / 6.0
-    for i in range(13):
-        X[i, j] = xs[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-    qn = math.sqrt(X[3, j] * X[3, j] + X[4, j] * X[4, j] + X[5, j] * X[5, j] + X[6, j] * X[6, j])
-    for i in range(3, 7):
-        X[i, j] /= qn
+    qw = xs[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+    qx = xs[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+    qy = xs[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+    qz = xs[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+    qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    Y[0, j] = xs[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+    Y[1, j] = xs[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+    Y[2, j] = xs[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+    Y[3, j] = qw / qn
+    Y[4, j] = qx / qn
+    Y[5, j] = qy / qn
+    Y[6, j] = qz / qn
+    Y[7, j] = xs[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+    Y[8, j] = xs[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+    Y[9, j] = xs[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
+    Y[10, j] = xs[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10])
+    Y[11, j] = xs[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11])
+    Y[12, j] = xs[12] + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12])
 
 
-@numba.njit(inline="always")
+@inlined
 def _axpy13(x, h, k):
     """x + h k on 13-tuples (a tuple, not an array: the loop over vehicles stays in registers)."""
     return (
@@ -393,14 +258,29 @@ def _axpy13(x, h, k):
     )
 
 
-@_cached
+@kernel
+def rk4_batch(Y, X, PT, CO, tau, current, tether, dt):
+    """One RK4 step of every vehicle from X into Y (13, N) with its force tau (6, N). The
+    batch's effects come as types, so that each combination compiles its own loop with no
+    branch on them: `current` and `tether` are True (some vehicle has the effect) or None,
+    CO the extra force's coefficients (N, 6, terms) or None.
+
+    A function of its own, called once a step: LLVM vectorises its loop across vehicles
+    (rk4_into) where, inlined in a larger loop or branching at each vehicle, it does not."""
+    has_current, has_tether, has_extra = current is not None, tether is not None, CO is not None
+    for j in range(X.shape[1]):
+        coef = None if CO is None else CO[j]
+        rk4_into(Y, X, j, (tau[0, j], tau[1, j], tau[2, j], tau[3, j], tau[4, j], tau[5, j]),
+                 params_column(PT, coef, j, has_current, has_tether, has_extra), dt)
+
+
+@kernel
 def run_plant(
     x0,
     PT,
     CO,
-    has_current,
-    has_tether,
-    has_extra,
+    current,
+    tether,
     k,
     dead,
     ratio,
@@ -417,18 +297,16 @@ def run_plant(
 ):
     """Terminal voltages (steps, n_thr, N) -> thrust -> RK4 (simulator.simulate_batch):
     out[0] = x0 and out[s + 1] the state after step s; thrust (n_thr, N) is the lag's state,
-    updated in place. PT is the pack (fields, N), CO the extra_force coefficients
-    (N, 6, terms), tau_in (steps, 6, N) the input terms' force when has_input.
+    updated in place. PT is the pack (fields, N); CO, current and tether the batch's effects
+    as rk4_batch takes them; tau_in (steps, 6, N) the input terms' force when has_input.
 
-    The loop runs across vehicles inside each step, on tuples, so LLVM vectorises it (3x the
-    vehicle-at-a-time loop of run_chain); the arithmetic is rk4_step_batch's, in its order."""
+    Each step is two loops across vehicles: the thrust law and its lag into tau (branchy,
+    scalar), then RK4 from out[s] into out[s + 1], which vectorises (rk4_into)."""
     n = x0.shape[1]
     steps = volts.shape[0]
     nthr = alloc.shape[1]
-    X = x0.copy()  # the state apart from `out`: loads and stores that cannot alias vectorise
-    for i in range(13):
-        for j in range(n):
-            out[0, i, j] = X[i, j]
+    tau = np.empty((6, n))
+    out[0] = x0
     for s in range(steps):
         for j in range(n):
             t0 = t1 = t2 = t3 = t4 = t5 = 0.0
@@ -447,14 +325,12 @@ def run_plant(
                 t3 += tau_in[s, 3, j]
                 t4 += tau_in[s, 4, j]
                 t5 += tau_in[s, 5, j]
-            tau = (t0, t1, t2, t3, t4, t5)
-            rk4_column(X, j, tau, params_column(PT, CO, j, has_current, has_tether, has_extra), dt)
-            for i in range(13):
-                out[s + 1, i, j] = X[i, j]
+            tau[0, j], tau[1, j], tau[2, j], tau[3, j], tau[4, j], tau[5, j] = t0, t1, t2, t3, t4, t5
+        rk4_batch(out[s + 1], out[s], PT, CO, tau, current, tether, dt)
     return out
 
 
-@_cached
+@kernel
 def sample_states(traj, rows, S, seg, step, frac, K, out):
     """Linear interpolation of state rows `rows` between steps at each sample, for K variants
     of S segments (diagnose.sampling.residual_rows): out[r, k, m] from column k * S + seg[m]."""
