@@ -81,3 +81,26 @@ def test_permission_denied_says_how_to_join_the_dialout_group():
 def test_a_bad_baud_rate_is_refused_before_opening():
     with pytest.raises(UserError, match="baud rate must be a positive whole number"):
         SerialPort("/dev/null", 0)
+
+
+def test_the_emulated_firmware_serves_when_start_returns_or_says_why_it_could_not(tmp_path):
+    """start() waits for the firmware's word that it serves (its first start compiles the law),
+    so the first heartbeat follows at once; a firmware that cannot start is named in one line."""
+    import time
+
+    from rov_hil.link.pty_pair import SimVehicle
+    from rov_hil.telemetry import Heartbeat
+
+    with SimVehicle(speed=1.0) as sim:
+        link = VehicleLink.open(sim.path, sim.baud)
+        try:
+            t0 = time.monotonic()
+            assert isinstance(link.wait_heartbeat(timeout_s=3.0), Heartbeat)
+            assert time.monotonic() - t0 < 2.0  # its 1 Hz heartbeat, not a load
+        finally:
+            link.close()
+    broken = tmp_path / "broken.toml"
+    broken.write_text("mass_kg = [")
+    with pytest.raises(UserError, match=r"^the emulated firmware failed to start: firmware_sim: .*broken\.toml") as err:
+        SimVehicle(vehicle=broken).start()
+    assert "\n" not in str(err.value)

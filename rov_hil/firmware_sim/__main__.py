@@ -11,6 +11,7 @@ Every error is one line `firmware_sim: ...` and exit code 2, wrong options inclu
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -40,6 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start the plant turning at these body rates [rad/s] (default at rest)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S wall seconds")
     p.add_argument("--stats-json", default=None, metavar="PATH", help="write run statistics here at exit")
+    p.add_argument("--ready-fd", type=int, default=None, metavar="N",
+                   help="write one byte to this inherited descriptor once the firmware serves its port")
     p.add_argument("--stats-every", type=float, default=None, metavar="S",
                    help="with --stats-json: also rewrite it every S wall seconds while running")
 
@@ -120,6 +123,12 @@ def main(argv: list[str] | None = None) -> int:
     runner = Runner(board, uart, speed=board.params["SIM_SPEED"])
     runner.stats_path, runner.stats_every_s = args.stats_json, args.stats_every
     install_signal_handlers(runner)
+    if args.ready_fd is not None:  # the law is loaded and the port open: the clock starts now
+        try:
+            os.write(args.ready_fd, b"R")
+            os.close(args.ready_fd)
+        except OSError:
+            pass  # the starter stopped listening: the vehicle serves all the same
     stats = runner.run(args.duration)
     transport.close()
     write_stats(stats, args.stats_json)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import subprocess
 import sys
 import tempfile
@@ -206,22 +207,58 @@ class SimVehicle(ChildProcess):
             cmd += ["--stats-json", self.stats_json]
         return cmd + list(self.extra_args)
 
+    # How long start() waits for the firmware to serve: its first start on a machine compiles
+    # the onboard law (about 15 s on 2 cores; cached for every later start, about 1 s).
+    READY_TIMEOUT_S = 180.0
+    READY_NOTICE_S = 3.0
+
     def start(self) -> str:
-        """Start the firmware; return the slave path to open. Raises UserError if it dies at once."""
+        """Start the firmware and wait until it serves; return the slave path to open.
+        Raises UserError if it dies or never says it is ready."""
         self.pty = PtyPair(self.baud)
         master = self.pty.master
         os.set_blocking(master, True)  # the firmware sets its own mode
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (str(_PROJECT_ROOT), env.get("PYTHONPATH", "")) if p)
         self._stderr = tempfile.TemporaryFile(mode="w+b")
-        self.process = subprocess.Popen(self.command(f"fd:{master}"), pass_fds=(master,), stdin=subprocess.DEVNULL,
-                                        stdout=subprocess.DEVNULL, stderr=self._stderr, env=env, close_fds=True)
-        self.pty.close_master()  # the firmware holds it now
-        self.path = self.pty.path
-        time.sleep(0.05)
-        if self.process.poll() is not None:
-            raise UserError(f"the emulated firmware failed to start: {self.last_error() or 'no message'}")
+        ready_r, ready_w = os.pipe()
+        try:
+            self.process = subprocess.Popen(
+                self.command(f"fd:{master}") + ["--ready-fd", str(ready_w)], pass_fds=(master, ready_w),
+                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self._stderr, env=env, close_fds=True)
+            os.close(ready_w)
+            ready_w = -1
+            self.pty.close_master()  # the firmware holds it now
+            self.path = self.pty.path
+            self._wait_ready(ready_r)
+        finally:
+            os.close(ready_r)
+            if ready_w >= 0:
+                os.close(ready_w)
         return self.path
+
+    def _wait_ready(self, ready_r: int) -> None:
+        """Block until the firmware writes its ready byte (or dies), saying once on stderr why
+        a start takes long: the pilot would otherwise look at a silent terminal."""
+        start = time.monotonic()
+        noticed = False
+        while True:
+            waited = time.monotonic() - start
+            if waited > self.READY_TIMEOUT_S:
+                self.stop()
+                raise UserError(f"the emulated firmware did not start within {self.READY_TIMEOUT_S:g} s")
+            ready, _, _ = select.select([ready_r], [], [], 0.1)
+            if ready:
+                if os.read(ready_r, 1) == b"R":
+                    return
+                self.process.wait(5.0)  # the pipe closed without a byte: it has ended
+                why = self.last_error() or "no message"
+                self.stop()
+                raise UserError(f"the emulated firmware failed to start: {why}")
+            if not noticed and waited > self.READY_NOTICE_S:
+                print("starting the emulated firmware (a first start compiles the onboard law: "
+                      "about 15 s, once)", file=sys.stderr, flush=True)
+                noticed = True
 
     def stop(self, timeout_s: float = 5.0) -> int | None:
         """Stop the firmware (SIGTERM, then SIGKILL) and close the pty; return its exit code."""

@@ -36,6 +36,10 @@ def load_law(vehicle: Vehicle) -> None:
     sensors.scaled_pressure2(snap, 0)
     sensors.local_position(snap, 0)
     sensors.supply_mV(12.0)
+    sensors.accel_m_s2(snap)  # the raw samples HIL_SENSOR and the emulated board's bus carry
+    sensors.gyro_rad_s(snap)
+    sensors.mag_gauss(snap)
+    sensors.depth_m(snap)
     nav = Navigator()
     nav.attitude(0.0, 0.0)
     nav.depth(0.0, 1.0)

@@ -138,6 +138,10 @@ class SimBoard(ChildProcess):
             vehicle = load_vehicle(self.vehicle_path)
             if self.battery_V is None:
                 self.battery_V = vehicle.supply_V
+        if self.sensors == "model":
+            from rov_hil.sim.warm import load_law
+
+            load_law(vehicle)  # before the board boots: its sensors must not wait for the model's first load
         if self.signing_key is not None:
             self._tmp = tempfile.TemporaryDirectory(prefix="simboard-")
             if self.eeprom is None:
