@@ -69,6 +69,16 @@ def test_a_thruster_that_loses_gain_mid_flight_is_named_with_when_and_from_what_
     assert "changed during the flight" in (tmp_path / "out" / "vehicle.toml").read_text()
 
 
+def test_a_thruster_that_gains_a_lag_mid_flight_is_named_with_its_time_constant_and_when(diagnosed):
+    # Weed on a propeller slows its response: the nominal model's residual follows the relay
+    # levels' lagged differences, differently after the change (bench seed of the change family).
+    ff, d = diagnosed("change", 20374214)
+    assert ff.effect == "thruster_lag"
+    right, outcome = judge(ff, d)
+    assert right, outcome
+    assert d.change.changed == ("time_constant_s",)
+
+
 LOSSY_MISS = pytest.mark.xfail(strict=True, reason="a known miss: with 10% of its records lost at random this flight's "
                                "effect is named with its parameter right (0.1%) but 1.21 x noise is left, above the "
                                "floor (1.176); the blind lossy family is 8/10 (bench/RESULTS.md)")

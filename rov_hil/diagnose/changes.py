@@ -31,12 +31,14 @@ from rov_hil.model.vehicle import Vehicle
 CHANGEABLE = ("current", "buoyancy_offset", "cb_offset", "reverse_thrust_ratio", "thruster_lag", "thruster_gain",
               "tether_drag")
 BEFORE = "_before"  # a parameter's value before the change: name + BEFORE
-# What the changeable effects act through: the residual force's regressors of the scan.
+# What the changeable effects act through: the residual force's regressors of the scan
+# (and, for a thruster's lag, ResidualForces.lag_probe).
 SIGNATURE = ("constant", "relay_port", "relay_starboard", "relay_vertical", "on_port", "on_starboard", "on_vertical",
              "u_m_s", "v_m_s", "w_m_s", "sin_roll", "sin_pitch")
 # The scan's evidence a change must show: flights without one (one library effect, two,
 # or one outside the library, 120 s to 360 s) reached 880 at most; a thruster gain going
-# from 1.0 to 0.6 at minute 2 of 4, 17,500.
+# from 1.0 to 0.6 at minute 2 of 4, 17,500; a thruster lag from none to 0.2 s - 0.65 s,
+# 31,000 - 41,000 (with the lag probes; flights without a change, 525 at most of those tried).
 CHANGE_EVIDENCE = 2000.0
 WINDOW_OVERLAP = 5.0  # 0.5 s windows every 0.1 s: each sample of the force counts five times
 EDGE = 0.1  # no change is sought in the flight's first or last tenth
@@ -85,14 +87,16 @@ def detect_change(rf: ResidualForces) -> tuple[float, float] | None:
     the split fit, so a model that misses something else all flight long gains nothing),
     over the windows' overlap (WINDOW_OVERLAP)."""
     cols = [TERM_INDEX[c] for c in SIGNATURE if rf.usable[TERM_INDEX[c]]]
+    X = rf.theta[:, cols]
+    if len(rf.lag_probe) == len(X):
+        X = np.hstack([X, rf.lag_probe[:, rf.lag_probe.std(axis=0) > 1e-9]])
+    p = X.shape[1]
     t = rf.t_s
-    if len(t) < 20 * max(len(cols), 1):
+    if len(t) < 20 * max(p, 1):
         return None
 
     def scan(grid: np.ndarray) -> np.ndarray:
         out = np.zeros(len(grid))
-        X = rf.theta[:, cols]
-        p = X.shape[1]
         for dof in rf.dofs:
             y = rf.force[dof]
             whole = _sse(X, y)

@@ -48,6 +48,9 @@ from rov_hil.model.vehicle import Vehicle
 GRID_DT_S = 0.02
 WINDOW_S = 0.5
 WINDOW_STEP_S = 0.1
+# The lags' time constants the change scan probes with (ResidualForces.lag_probe): two
+# bracket the lags a propeller shows (0.2 s to 0.65 s on the blind bench's flights).
+LAG_PROBES_S = (0.25, 0.8)
 SMOOTH_HALF_S = 0.12  # half-width of the local quadratic fit of the measured velocities
 # DOF -> the measured channel of its body velocity (heave and surge/sway need positioning).
 _VELOCITY_CHANNEL = {"surge": "u_m_s", "sway": "v_m_s", "heave": "w_m_s",
@@ -100,6 +103,12 @@ class ResidualForces:
     # The terms that may act on each DOF: a thruster's speed product only where the thruster
     # pushes (its allocation column's non-zero rows); every other term everywhere.
     allowed: dict[str, np.ndarray] = field(default_factory=dict)
+    # What a thruster's lag acts through, which no term of the catalogue follows (W, 3 x
+    # len(LAG_PROBES_S)): each thruster's contact level through a first-order lag of each
+    # probe's time constant, less the level itself, over each window. A lagged thrust trails
+    # the level by about that much times its gain, so a lag that changes during the flight
+    # changes how the residual follows these (rov_hil.diagnose.changes).
+    lag_probe: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def rms(self, dof: str) -> float:
         return float(np.sqrt(np.mean(self.force[dof] ** 2)))
@@ -270,7 +279,24 @@ def residual_forces(
         x[2].copy(),
         {"swell.period_s": swell[0], "swell.decay_m": swell[1]} if swell else {},
         _allowed(allocation_matrix(vehicle), dofs),
+        _window_means(np.hstack([lagged(level, tc, dt) - level for tc in LAG_PROBES_S]), starts, n_w),
     )
+
+
+def lagged(level: np.ndarray, time_constant_s: float, dt_s: float) -> np.ndarray:
+    """`level` (steps, k) through a first-order lag of the time constant, from its first value."""
+    decay = np.exp(-dt_s / time_constant_s)
+    out = np.empty_like(level)
+    y = level[0].copy()
+    for i in range(len(level)):
+        y = level[i] + (y - level[i]) * decay
+        out[i] = y
+    return out
+
+
+def _window_means(values: np.ndarray, starts: np.ndarray, steps: int) -> np.ndarray:
+    cum = np.concatenate([np.zeros((1, values.shape[1])), np.cumsum(values, axis=0)], axis=0)
+    return (cum[starts + steps] - cum[starts]) / steps
 
 
 def _allowed(alloc: np.ndarray, dofs: tuple[str, ...]) -> dict[str, np.ndarray]:
