@@ -79,12 +79,7 @@ def test_a_thruster_that_gains_a_lag_mid_flight_is_named_with_its_time_constant_
     assert d.change.changed == ("time_constant_s",)
 
 
-LOSSY_MISS = pytest.mark.xfail(strict=True, reason="a known miss: with 10% of its records lost at random this flight's "
-                               "effect is named with its parameter right (0.1%) but 1.21 x noise is left, above the "
-                               "floor (1.176); the blind lossy family is 8/10 (bench/RESULTS.md)")
-
-
-@pytest.mark.parametrize("family, seed", [pytest.param("lossy", 4, marks=LOSSY_MISS), ("gapped", 5), ("reboot", 6),
+@pytest.mark.parametrize("family, seed", [("lossy", 4), ("lossy", 20375216), ("gapped", 5), ("reboot", 6),
                                           ("crowded", 7), ("coarse", 8)])
 def test_a_messy_log_is_diagnosed_around_what_it_lost(diagnosed, family, seed):
     ff, d = diagnosed(family, seed)

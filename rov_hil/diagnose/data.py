@@ -19,6 +19,7 @@ from rov_hil.diagnose.servo_timing import (
     GAP_S,
     VELOCITY,
     ServoStream,
+    after_lost,
     needed_s,
     on_change,
     place_changes,
@@ -216,10 +217,17 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
         sent_at_changes, rate = on_change(srv.t_s, srv.values)
         noise = {n: c.noise for n, c in channels.items() if n in VELOCITY}
         stream = ServoStream(rate, sent_at_changes, needed_s(vehicle, noise, vehicle.supply_V))
+        imu = flight.imu
+        accel = {k: (imu.t_s, imu.values[:, k], max(noise_sigma(imu.values[:, k]), 0.005)) for k in range(3)
+                 } if len(imu) >= 8 else None
+        lost = after_lost(srv.t_s, srv.values) if sent_at_changes else None
+        if lost is not None and lost.any():
+            # A change whose own record may have been lost: its next record came up to a
+            # period late, so it is placed from the rates between the two records kept.
+            moved, _, _ = place_changes(srv.t_s, srv.values, {n: channels[n] for n in noise}, vehicle,
+                                        vehicle.supply_V, vehicle.switch_delay_s, accel, only=lost)
+            srv = Series(moved, srv.values, srv.names)
         if not sent_at_changes:
-            imu = flight.imu
-            accel = {k: (imu.t_s, imu.values[:, k], max(noise_sigma(imu.values[:, k]), 0.005)) for k in range(3)
-                     } if len(imu) >= 8 else None
             moved, located, spreads = place_changes(srv.t_s, srv.values, {n: channels[n] for n in noise}, vehicle,
                                                    vehicle.supply_V, vehicle.switch_delay_s, accel)
             if records_were_exact(srv.t_s, moved, srv.values, located):

@@ -117,6 +117,18 @@ def on_change(t_s: np.ndarray, levels: np.ndarray) -> tuple[bool, float]:
     return bool(np.mean(off[idx] > max(0.002, 0.05 * period)) >= ON_CHANGE_OFF_GRID), 1.0 / period
 
 
+def after_lost(t_s: np.ndarray, levels: np.ndarray) -> np.ndarray:
+    """Per change of a stream with a record at every change: whether a record was lost just
+    before it (a longer step than the stream's period, shorter than a gap). The change may
+    have been in the lost record, so it is known only to lie between the two records kept."""
+    idx = _changes(levels)
+    if len(t_s) < 3 or len(idx) == 0:
+        return np.zeros(len(idx), dtype=bool)
+    period = float(np.median(np.diff(t_s)))
+    before = np.diff(t_s)[idx - 1]
+    return (before > 1.5 * period) & (before <= GAP_S)
+
+
 def records_were_exact(t_s: np.ndarray, placed: np.ndarray, levels: np.ndarray, located: np.ndarray) -> bool:
     """Whether the changes the rates placed (`located`, per change) sit at their records
     (within EXACT_S, most of them): a stream on its grid whose relays changed on its ticks."""
@@ -125,12 +137,14 @@ def records_were_exact(t_s: np.ndarray, placed: np.ndarray, levels: np.ndarray, 
 
 
 def place_changes(t_s: np.ndarray, levels: np.ndarray, channels: dict, vehicle: Vehicle, supply_V: float,
-                  delay_s: float, accel: dict | None = None) -> tuple[np.ndarray, np.ndarray, list[float]]:
+                  delay_s: float, accel: dict | None = None,
+                  only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, list[float]]:
     """The records' times with each change moved to where the measured velocities kink
     and the accelerometers step (commanded: less the switch delay); which changes were
     placed (a change that shows in nothing stays at its interval's middle), and the placed
     ones' fits' spreads. `channels`: name -> data.Channel of the measured velocities;
-    `accel`: axis (0, 1, 2) -> (t_s, specific force, noise) of SCALED_IMU, if logged."""
+    `accel`: axis (0, 1, 2) -> (t_s, specific force, noise) of SCALED_IMU, if logged;
+    `only` (per change): the changes to place, the others kept at their records."""
     idx = _changes(levels)
     out = np.array(t_s, dtype=float)
     names = [n for n in VELOCITY if n in channels]
@@ -138,6 +152,9 @@ def place_changes(t_s: np.ndarray, levels: np.ndarray, channels: dict, vehicle: 
     previous = -np.inf
     for m, i in enumerate(idx):
         a, b = float(t_s[i - 1]), float(t_s[i])
+        if only is not None and not only[m]:
+            previous = b + delay_s
+            continue
         following = float(t_s[idx[m + 1] - 1]) if m + 1 < len(idx) else b + WINDOW_S
         lo, hi = max(a - WINDOW_S, previous + 0.02), min(b + WINDOW_S, following + delay_s)
         kick = _kick(vehicle, levels[i - 1], levels[i], supply_V)
@@ -216,4 +233,4 @@ def _kink(pieces: list, taus: np.ndarray) -> tuple[float, float] | None:
     return float(taus[j]), float(0.5 * (within.max() - within.min()) + 0.5 * GRID_S)
 
 
-__all__ = ["ServoStream", "needed_s", "on_change", "place_changes", "records_were_exact"]
+__all__ = ["ServoStream", "after_lost", "needed_s", "on_change", "place_changes", "records_were_exact"]
