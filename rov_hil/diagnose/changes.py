@@ -86,10 +86,21 @@ def detect_change(rf: ResidualForces) -> tuple[float, float] | None:
     The evidence is the Chow statistic summed over the DOFs (the residual's variance from
     the split fit, so a model that misses something else all flight long gains nothing),
     over the windows' overlap (WINDOW_OVERLAP)."""
-    cols = [TERM_INDEX[c] for c in SIGNATURE if rf.usable[TERM_INDEX[c]]]
-    X = rf.theta[:, cols]
+    X = rf.theta[:, [TERM_INDEX[c] for c in SIGNATURE if rf.usable[TERM_INDEX[c]]]]
+    designs = [X]
     if len(rf.lag_probe) == len(X):
-        X = np.hstack([X, rf.lag_probe[:, rf.lag_probe.std(axis=0) > 1e-9]])
+        # A lag's change is scanned for with the lag probes beside the signature; the
+        # signature alone keeps its own evidence (the probes take up part of a gain's change).
+        designs.append(np.hstack([X, rf.lag_probe[:, rf.lag_probe.std(axis=0) > 1e-9]]))
+    found = [f for f in (_scan(rf, D) for D in designs) if f is not None]
+    if not found:
+        return None
+    best = max(found, key=lambda f: f[1])
+    return best if best[1] >= CHANGE_EVIDENCE else None
+
+
+def _scan(rf: ResidualForces, X: np.ndarray) -> tuple[float, float] | None:
+    """(time, evidence) of the strongest split of the residual forces' law over X."""
     p = X.shape[1]
     t = rf.t_s
     if len(t) < 20 * max(p, 1):
@@ -114,8 +125,6 @@ def detect_change(rf: ResidualForces) -> tuple[float, float] | None:
     fine = np.linspace(coarse[max(i - 1, 0)], coarse[min(i + 1, len(coarse) - 1)], 21)
     fstat = scan(fine)
     j = int(np.argmax(fstat))
-    if fstat[j] < CHANGE_EVIDENCE:
-        return None
     return float(fine[j]), float(fstat[j])
 
 
