@@ -37,8 +37,7 @@ def diagnose_error(path, tmp_path, capsys) -> str:
     return err[0]
 
 
-def test_servo_output_raw_at_one_hertz_is_named_too_slow(flight, tmp_path, capsys):
-    slow = tmp_path / "slow.tlog"
+def one_hertz_servo(source, path) -> None:
     last = [-1.0]
 
     def keep(e, t):
@@ -49,10 +48,29 @@ def test_servo_output_raw_at_one_hertz_is_named_too_slow(flight, tmp_path, capsy
             return True
         return False
 
-    rewritten(flight, slow, keep)
+    rewritten(source, path, keep)
+
+
+def test_servo_output_raw_at_one_hertz_is_used_where_the_rates_place_its_changes(flight, tmp_path, capsys):
+    """A coarse actuator stream is not refused for its rate alone: the 12 s flight's one relay
+    change is placed from the measured velocities, and the diagnosis says how it was."""
+    slow = tmp_path / "slow.tlog"
+    one_hertz_servo(flight, slow)
+    capsys.readouterr()
+    assert main(["diagnose", str(slow), "--out", str(tmp_path / "d"), "--no-rrd"]) == 0
+    err = capsys.readouterr().err
+    assert "SERVO_OUTPUT_RAW at 1 Hz with no record at the relays' changes: 1 of 1 changes placed" in err, err
+
+
+def test_servo_output_raw_at_one_hertz_is_refused_with_the_rate_needed_where_a_change_cannot_be_placed(tmp_path,
+                                                                                                      capsys):
+    longer = tmp_path / "flight30.tlog"
+    assert main(["sim", "--programme", "mixed", "--duration", "30", "--out", str(longer)]) == 0
+    slow = tmp_path / "slow.tlog"
+    one_hertz_servo(longer, slow)
     line = diagnose_error(slow, tmp_path, capsys)
-    assert "too little usable flight for a diagnosis" in line
-    assert line.endswith("SERVO_OUTPUT_RAW comes at 1.0 Hz, too slow: a segment needs one at least every 0.5 s")
+    assert re.search(r"SERVO_OUTPUT_RAW comes at 1 Hz with no record at the relays' changes, and \d+ of \d+ "
+                     r"changes cannot be placed .* \(SERVO_OUTPUT_RAW at every change, or at \d+ Hz\)$", line), line
 
 
 def test_pauses_of_attitude_are_named_with_their_count(flight, tmp_path, capsys):
