@@ -36,8 +36,6 @@ def test_thrust_that_falls_with_speed_is_found_as_each_thruster_on_times_its_spe
     assert surge and all(v == pytest.approx(-3.73 / ff.parameters["v0_m_s"], rel=0.15) for v in surge.values())
 
 
-@pytest.mark.xfail(strict=True, reason="a known miss: the swell's found wave leaves this flight at 1.18 x noise, just "
-                   "above the floor (1.176); 6 of 10 blind swell flights are right (bench/RESULTS.md)")
 def test_a_swell_is_found_at_its_period_and_worded_as_a_wave_that_decays_with_depth(diagnosed):
     ff, d = diagnosed("swell", 3)
     right, outcome = judge(ff, d)
@@ -62,6 +60,9 @@ def test_a_thruster_that_loses_gain_mid_flight_is_named_with_when_and_from_what_
     right, outcome = judge(ff, d)
     assert right, outcome
     assert d.change is not None and " -> " in d.change.words()
+    # no segment is replayed across the change: it would hold both physics
+    assert not any(t0 - 1.0 <= d.change.at_s <= t0 + d.plan.length_s + 1.0 for t0 in d.plan.t0_s)
+    assert any("left out of the replay" in n for n in d.data.notes)
     from rov_hil.diagnose.report import write_report
 
     js = write_report(d, tmp_path / "out", rrd=False)

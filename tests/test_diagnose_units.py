@@ -58,6 +58,22 @@ def test_start_state_smoothing_is_unbiased_on_a_curve_and_quieter_than_a_sample(
     assert err.std() < 0.7 * 0.002
 
 
+@pytest.mark.parametrize("after_switch_s", [0.02, 0.06, 0.10])
+def test_a_start_rate_just_after_a_relay_switch_is_read_from_the_rate_after_it(after_switch_s):
+    # A spin reversed: from the switch on the yaw rate swings from -1.7 to +1.7 rad/s as a
+    # first-order response. A window across the kink misses the rate by tens of times the
+    # gyro's noise (0.002 rad/s); one that stops at the switch, by less than three.
+    t = np.arange(0, 4, 0.02)
+    switch_s = 2.0
+    truth = lambda s: np.where(s < switch_s, -1.7, -1.7 + 3.4 * (1 - np.exp(-(s - switch_s) / 0.25)))
+    ch = Channel("r_rad_s", t, truth(t), 0.002)
+    at = np.array([switch_s + after_switch_s])
+    across = smoothed_at(ch, at, 0.15) - truth(at)
+    stopped = smoothed_at(ch, at, 0.15, breaks_s=np.array([1.0, switch_s, 3.5])) - truth(at)
+    assert abs(across[0]) > 10 * 0.002
+    assert abs(stopped[0]) < 3 * 0.002
+
+
 def _score(effect, total, bic=-100.0, status="fitted"):
     return Score(effect, status, total, 1.0 - total / 10.0, bic, bic, 1)
 

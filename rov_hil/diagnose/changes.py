@@ -35,11 +35,14 @@ BEFORE = "_before"  # a parameter's value before the change: name + BEFORE
 # (and, for a thruster's lag, ResidualForces.lag_probe).
 SIGNATURE = ("constant", "relay_port", "relay_starboard", "relay_vertical", "on_port", "on_starboard", "on_vertical",
              "u_m_s", "v_m_s", "w_m_s", "sin_roll", "sin_pitch")
-# The scan's evidence a change must show: flights without one (one library effect, two,
-# or one outside the library, 120 s to 360 s) reached 880 at most; a thruster gain going
-# from 1.0 to 0.6 at minute 2 of 4, 17,500; a thruster lag from none to 0.2 s - 0.65 s,
-# 31,000 - 41,000 (with the lag probes; flights without a change, 525 at most of those tried).
-CHANGE_EVIDENCE = 2000.0
+# The scan's evidence a change must show: flights without one reached 1015 at most (45
+# flights: each library effect and none at 120, 240 and 360 s, and the three families outside
+# the library; the highest a compass that reads off while a thruster runs); a thruster gain
+# going from 1.0 to 0.6 at minute 2 of 4, 17,500, the vertical one's to 0.64 (a thruster the
+# flight runs a quarter of the time), 1,604; a thruster lag from none to 0.2 s - 0.65 s,
+# 31,000 - 41,000. A false alarm costs little: 4 s of flight left out (phases.phase_change),
+# and the changed fits compete by the naming rules like any other.
+CHANGE_EVIDENCE = 1300.0
 WINDOW_OVERLAP = 5.0  # 0.5 s windows every 0.1 s: each sample of the force counts five times
 EDGE = 0.1  # no change is sought in the flight's first or last tenth
 

@@ -119,7 +119,7 @@ def _gaps(t: np.ndarray, max_step_s: float) -> list[tuple[float, float]]:
     return [(float(t[i]), float(t[i + 1])) for i in np.nonzero(d > max_step_s)[0]]
 
 
-def _subtract(spans: list[tuple[float, float]], holes: list[tuple[float, float]]) -> list[tuple[float, float]]:
+def subtract_spans(spans: list[tuple[float, float]], holes: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """Spans minus holes (all closed intervals on one clock)."""
     out = spans
     for a, b in holes:
@@ -266,7 +266,7 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
             streams.append(Stream(name, step, _gaps(t, pause), pause))
         holes = [h for st in streams for h in st.holes] + list(flight.gaps)
         holes += [(t - 1.0, t) for t in flight.clock_resets_s]
-        spans = _subtract(spans, holes)
+        spans = subtract_spans(spans, holes)
 
     # Supply: a running median (one wild SYS_STATUS must not move the thrust), then a 1-minute
     # running mean: thrust goes with (V - deadband), so 0.02 V of reading noise would otherwise
@@ -321,8 +321,8 @@ def why_short(data: FlightData, segments_in: Callable[[list[tuple[float, float]]
         bounding = [st.name for st in data.streams if st.name != "LOCAL_POSITION_NED"]
         return f"the flight is {b - a:.1f} s long where {', '.join(bounding)} all report"
     # The stream whose pauses alone leave the fewest segments is the one that cut it short.
-    worst = min(data.streams, key=lambda st: segments_in(_subtract([data.span_s], st.holes)))
-    if segments_in(_subtract([data.span_s], worst.holes)) >= needed:
+    worst = min(data.streams, key=lambda st: segments_in(subtract_spans([data.span_s], st.holes)))
+    if segments_in(subtract_spans([data.span_s], worst.holes)) >= needed:
         cutters = [st.name for st in data.streams if st.holes]
         return f"pauses of {' and '.join(cutters) or 'the telemetry'} together leave too little between them"
     pause = worst.pause_s
@@ -341,17 +341,29 @@ def _running_mean(t: np.ndarray, y: np.ndarray, half_window_s: float) -> np.ndar
     return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
 
 
-def smoothed_at(ch: Channel, t_s: np.ndarray, half_window_s: float, degree: int = 2) -> np.ndarray:
+def smoothed_at(ch: Channel, t_s: np.ndarray, half_window_s: float, degree: int = 2,
+                breaks_s: np.ndarray | None = None) -> np.ndarray:
     """Local polynomial fit of a channel at each time (noise-reduced initial states).
 
     Quadratic by default: a straight line through a roll oscillation or a dive's curve would
-    bias the start state by more than the noise it removes.
+    bias the start state by more than the noise it removes. `breaks_s` (sorted): instants
+    where the signal kinks (a relay switching changes the accelerations at once); a window
+    stops at the nearest break either side, since a quadratic through a kink misses the
+    value at its centre by many times the noise (a spin reversed 40 ms before a segment's
+    start put 33 times the gyro's noise into its start rate).
     """
     y = np.unwrap(ch.values) if ch.name == "yaw_rad" else ch.values
     t = ch.t_s
     out = np.empty(len(t_s))
-    lo = np.searchsorted(t, t_s - half_window_s, side="left")
-    hi = np.searchsorted(t, t_s + half_window_s, side="right")
+    a_s, b_s = t_s - half_window_s, t_s + half_window_s
+    if breaks_s is not None and len(breaks_s):
+        k = np.searchsorted(breaks_s, t_s, side="right")  # breaks_s[k - 1] <= t < breaks_s[k]
+        before = breaks_s[np.maximum(k - 1, 0)]
+        after = breaks_s[np.minimum(k, len(breaks_s) - 1)]
+        a_s = np.where((k > 0) & (before > a_s), before, a_s)
+        b_s = np.where((k < len(breaks_s)) & (after < b_s), after, b_s)
+    lo = np.searchsorted(t, a_s, side="left")
+    hi = np.searchsorted(t, b_s, side="right")
     for i, (a, b) in enumerate(zip(lo, hi)):
         if b - a < degree + 2:
             out[i] = np.interp(t_s[i], t, y)

@@ -9,19 +9,20 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from rov_hil.diagnose.candidates import Candidate, library
 from rov_hil.diagnose.changes import CHANGEABLE, changed, detect_change
-from rov_hil.diagnose.data import FlightData
+from rov_hil.diagnose.data import FlightData, subtract_spans
 from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
 from rov_hil.diagnose.gap import Gap, gap_of
 from rov_hil.diagnose.localise import Localisation, localise
+from rov_hil.diagnose.logcheck import clock_words
 from rov_hil.diagnose.parallel import fit_all
 from rov_hil.diagnose.search import SetFit, TermSearch, fit_sets, prune, single, swap, term_search
-from rov_hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan
+from rov_hil.diagnose.segments import DEFAULT_DT_S, DEFAULT_SEGMENT_S, SegmentPlan, plan_segments
 from rov_hil.diagnose.select import (
     MIN_IMPROVEMENT,
     NOTHING_LEFT_GAP,
@@ -32,6 +33,7 @@ from rov_hil.diagnose.select import (
     score,
 )
 from rov_hil.diagnose.terms import ResidualForces, residual_forces
+from rov_hil.errors import UserError
 from rov_hil.model.effects import EXTRA_FORCE
 from rov_hil.model.vehicle import Vehicle
 
@@ -39,6 +41,11 @@ REPLAY_DT_S = DEFAULT_DT_S  # replay step (20 ms): the gap it adds is far below 
 # After the first effect, look for more (a real vehicle may miss a tether's drag *and* have a
 # gyro bias), each against the model augmented so far, by the same naming rules.
 MAX_FURTHER_EFFECTS = 2
+# Either side of a detected change, the flight is left out of the replay: a segment across
+# the change holds both physics, which no one vehicle replays (its held-out gap alone kept
+# a right answer above the floor). The scan places the change within 1.3 s of the truth on
+# the blind change family; 2 s either side covers that.
+CHANGE_HOLE_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -103,6 +110,7 @@ class Run:
     log: list[str] = field(default_factory=list)  # joint refits and pruning, in words
     terms: TermSearch | None = None  # the term search whose terms are kept (or the last one)
     left_terms: TermSearch | None = None  # the term search with the set in place: what is left, what it follows
+    change_found: tuple[float, float] | None = None  # phase_change: (time, evidence) of a change in the residual
 
     @property
     def nothing_left(self) -> bool:
@@ -141,6 +149,36 @@ def phase_localise(run: Run) -> None:
                           run.plan.t0_s, run.plan.length_s)
 
 
+def phase_change(run: Run) -> None:
+    """When the nominal model's residual shows physics that changed during the flight
+    (changes.detect_change), the flight around that time is left out (CHANGE_HOLE_S) and the
+    nominal model replayed again on the segments either side, before any effect is fitted:
+    every model is then compared on the same segments, none of them across the change."""
+    found = detect_change(run.forces)
+    if found is None:
+        return
+    run.change_found = found
+    at_s, _ = found
+    hole = (at_s - CHANGE_HOLE_S, at_s + CHANGE_HOLE_S)
+    t_first = run.data.log.t0_s if run.data.log is not None else run.data.t_start_s
+    note = (f"physics changes at {clock_words(at_s - t_first)}: {2 * CHANGE_HOLE_S:g} s around it are left out of "
+            "the replay (a segment across the change would hold both)")
+    data = replace(run.data, valid_s=subtract_spans(run.data.valid_s, [hole]), notes=[*run.data.notes, note])
+    with run.timed("change_hole_s"):
+        try:
+            plan = plan_segments(data, length_s=run.plan.length_s, dt_s=run.plan.dt_s,
+                                 hold_out_every=run.options.hold_out_every)
+        except UserError:
+            return  # too little flight either side: the change is fitted across its segment
+        ctx = make_context(data, run.vehicle, plan)
+        ntr = replay_frozen(ctx, "train", [(None, None)])[0]
+        nte = replay_frozen(ctx, "test", [(None, None)])[0]
+        if isinstance(ntr, Exception) or isinstance(nte, Exception):
+            return
+        run.data, run.plan, run.ctx, run.nominal_train, run.nominal_test = data, plan, ctx, ntr, nte
+        phase_localise(run)
+
+
 def phase_library(run: Run) -> None:
     """Every effect of the library fitted against the nominal model, scored held out, and
     the first named by the rules of select.decide (none when nothing is left to find)."""
@@ -175,10 +213,9 @@ def _changed_round(run: Run) -> None:
     (changes.detect_change), each changeable effect fitted before and after that time; the
     best is named in place of the first name when it qualifies and cuts the gap the first
     name leaves by the naming margin."""
-    found = detect_change(run.forces)
-    if found is None:
+    if run.change_found is None:
         return
-    at_s, evidence = found
+    at_s, evidence = run.change_found
     cands = [changed(c, at_s) for c in run.candidates if c.effect in CHANGEABLE]
     ntr, nte = run.nominal_train, run.nominal_test
     with run.timed("change_s"):

@@ -185,12 +185,23 @@ def voltage_grid(data: FlightData, t_start_s: np.ndarray, steps: int, dt_s: floa
     return np.transpose(np.sign(net) * mag, (0, 2, 1)).copy()
 
 
-def measured_states(data: FlightData, t_s: np.ndarray) -> np.ndarray:
+def relay_kinks_s(data: FlightData, switch_delay_s: float) -> np.ndarray:
+    """When the thrust steps: each relay level change of the record, after the contacts close."""
+    levels = data.servo_levels
+    if len(levels) < 2:
+        return np.zeros(0)
+    moved = np.any(levels[1:] != levels[:-1], axis=1)
+    return data.servo_t_s[1:][moved] + switch_delay_s
+
+
+def measured_states(data: FlightData, t_s: np.ndarray, vehicle_switch_delay_s: float = 0.0) -> np.ndarray:
     """(13, S) model states from smoothed measurements; unmeasured velocities start at rest."""
     ch = data.channels
     n = len(t_s)
+    kinks = relay_kinks_s(data, vehicle_switch_delay_s)
     euler = np.stack([smoothed_at(ch[c], t_s, 0.15) for c in ("roll_rad", "pitch_rad", "yaw_rad")], axis=1)
-    rates = np.stack([smoothed_at(ch[c], t_s, 0.15) for c in RATE_CHANNELS], axis=0)
+    # The velocities kink where a relay switches: their windows stop there (smoothed_at).
+    rates = np.stack([smoothed_at(ch[c], t_s, 0.15, breaks_s=kinks) for c in RATE_CHANNELS], axis=0)
     x = np.zeros((13, n))
     x[3:7] = quaternion_rows(euler)
     x[10:13] = rates
@@ -199,9 +210,9 @@ def measured_states(data: FlightData, t_s: np.ndarray) -> np.ndarray:
     if data.has_position:
         x[0] = smoothed_at(ch["north_m"], t_s, 0.25)
         x[1] = smoothed_at(ch["east_m"], t_s, 0.25)
-        x[7] = smoothed_at(ch["u_m_s"], t_s, 0.25)
-        x[8] = smoothed_at(ch["v_m_s"], t_s, 0.25)
-        x[9] = smoothed_at(ch["w_m_s"], t_s, 0.25)
+        x[7] = smoothed_at(ch["u_m_s"], t_s, 0.25, breaks_s=kinks)
+        x[8] = smoothed_at(ch["v_m_s"], t_s, 0.25, breaks_s=kinks)
+        x[9] = smoothed_at(ch["w_m_s"], t_s, 0.25, breaks_s=kinks)
     elif "depth_m" in ch:
         # Heave velocity from the depth rate: the one velocity the pressure sensor gives.
         d = ch["depth_m"]
@@ -235,8 +246,8 @@ def segment_set(data: FlightData, plan: SegmentPlan, index: Sequence[int], vehic
             ts.append(tt)
         samples[name] = Samples(name, np.concatenate(segs), np.concatenate(steps_i), np.concatenate(fracs),
                                 np.concatenate(ys), np.concatenate(ts))
-    x0 = measured_states(data, t_sim0)
-    anchor = measured_states(data, t0) if w > 0 else None
+    x0 = measured_states(data, t_sim0, vehicle.switch_delay_s)
+    anchor = measured_states(data, t0, vehicle.switch_delay_s) if w > 0 else None
     volts = voltage_grid(data, t_sim0, total, plan.dt_s, vehicle)
     return SegmentSet(plan, index, samples, x0, anchor, volts, t_sim0)
 

@@ -25,6 +25,7 @@ from rov_hil.diagnose.phases import (
     FurtherEffect,
     Options,
     Run,
+    phase_change,
     phase_further,
     phase_library,
     phase_localise,
@@ -100,6 +101,7 @@ def diagnose(flight_path: str | Path, vehicle: Vehicle, *, flight: Flight | None
             bar.enabled = False
         run = _start(flight_path, vehicle, options, flight, bar)
         phase_localise(run)
+        phase_change(run)
         phase_library(run)
         if not run.nothing_left:
             phase_further(run)
