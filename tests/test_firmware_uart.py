@@ -58,6 +58,10 @@ def test_a_ground_station_at_the_wrong_baud_sees_only_unreadable_data(target):
     with target.vehicle(speed=SPEED, baud=115200) as sim:
         link = VehicleLink.open(sim.path, 57600, heartbeat_period_s=None)
         try:
+            # What the firmware wrote before this end set 57600 waited in the pty at the
+            # pair's own 115200; a real port keeps nothing from before it was opened.
+            while link.port.read(65536):
+                pass
             with pytest.raises(LinkTimeout, match=r"only unreadable data .* at 57600 baud.*wrong --baud"):
                 link.wait_heartbeat(1.5)
             assert link.health().bad_bytes > 100

@@ -299,6 +299,9 @@ class Uart:
     def _emit(self, frames: list[bytes]) -> None:
         data = b"".join(frames)
         wire = data
+        # Looked at again at every write (one tcgetattr): the runner's periodic look leaves
+        # a window after a ground station sets its baud in which clean frames would get out.
+        self.check_peer_baud()
         if self.peer_baud is not None and self.peer_baud != self.baud:
             wire = resample(data, self.baud, self.peer_baud)
         self.stats.tx_frames += len(frames)
