@@ -124,3 +124,19 @@ def test_a_coarse_stream_whose_changes_cannot_be_placed_is_refused_in_one_line(t
         diagnose(coarse, load_vehicle(), workers=1, progress=False)
     msg = str(err.value)
     assert "SERVO_OUTPUT_RAW comes at 2 Hz" in msg and "Hz)" in msg and "\n" not in msg
+
+
+def test_no_segment_starts_before_the_thrusts_lag_has_settled_after_a_gap(tidy, tmp_path):
+    # A relay may have switched unseen inside the gap: the lag state after it is unknown.
+    from rov_hil.diagnose.data import ACTUATOR_SETTLE_S
+    from rov_hil.diagnose.segments import plan_segments
+
+    path = tmp_path / "gapped.tlog"
+    mess_up(tidy, Mess(gaps=((20.3, 2.0),)), path)
+    data = prepare(read_flight(path), load_vehicle())
+    servo = data.servo_t_s
+    gap_end = float(servo[np.argmax(np.diff(servo)) + 1])
+    assert 1.9 < gap_end - float(servo[np.argmax(np.diff(servo))]) < 2.2
+    starts = plan_segments(data).t0_s
+    assert not np.any((starts > gap_end - 3.0) & (starts < gap_end + ACTUATOR_SETTLE_S))
+    assert np.any((starts >= gap_end + ACTUATOR_SETTLE_S) & (starts < gap_end + ACTUATOR_SETTLE_S + 3.5))

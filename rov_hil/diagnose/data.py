@@ -48,6 +48,12 @@ CHANNELS: dict[str, tuple[str, str, float]] = {
 ANGLE_CHANNELS = ("roll_rad", "pitch_rad", "yaw_rad")
 # The longest pause [s] of each stream that a segment may span: a longer one cuts the valid spans.
 MAX_PAUSE_S = {"ATTITUDE": 0.25, "SERVO_OUTPUT_RAW": GAP_S, "SCALED_PRESSURE2": 0.6, "LOCAL_POSITION_NED": 0.6}
+# After a gap in the actuator record the thrust's lag state is unknown (a relay may have
+# switched unseen inside it): no segment starts until a lag's memory has died away, four
+# time constants of a 0.8 s lag (a pump's slow spin-up, the slowest the blind test draws),
+# 2% left. One segment just after a 3.5 s gap otherwise left a right thruster_lag at 10x
+# noise in depth. A slower lag (the fit allows 2 s) keeps some memory past this.
+ACTUATOR_SETTLE_S = 3.2
 
 
 @dataclass(frozen=True)
@@ -265,6 +271,8 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
             pause = servo_pause_s if name == "SERVO_OUTPUT_RAW" else MAX_PAUSE_S[name]
             streams.append(Stream(name, step, _gaps(t, pause), pause))
         holes = [h for st in streams for h in st.holes] + list(flight.gaps)
+        holes += [(a, b + ACTUATOR_SETTLE_S) for st in streams if st.name == "SERVO_OUTPUT_RAW" for a, b in st.holes]
+        holes += [(a, b + ACTUATOR_SETTLE_S) for a, b in flight.gaps]
         holes += [(t - 1.0, t) for t in flight.clock_resets_s]
         spans = subtract_spans(spans, holes)
 
