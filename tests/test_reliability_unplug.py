@@ -79,7 +79,10 @@ def test_an_unplugged_device_is_seen_at_once_the_vehicle_fails_safe_and_the_link
     damage = TlogReading()
     entries = list(read_tlog(tlog, damage))
     assert damage.clean
-    assert entries[-1].t_wall_usec - entries[0].t_wall_usec > 1.5e6 + 0.5e6  # both sides of the outage
+    # Both sides of the outage: the log's longest silence is the 1.5 s (6 s / SPEED) unplugged,
+    # with records before and after it.
+    silences_us = [b.t_wall_usec - a.t_wall_usec for a, b in zip(entries, entries[1:])]
+    assert 1.4e6 < max(silences_us) < 3.0e6, max(silences_us)
 
 
 def test_the_console_shows_the_unplugging_at_once_and_the_link_regained(tmp_path):
