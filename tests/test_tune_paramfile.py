@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -136,7 +137,7 @@ def test_the_choice_keeps_wear_low_near_the_best_and_never_tracks_worse_when_non
     from rov_hil.tune.objective import Score, choose
 
     def s(track, ops, use):
-        return Score(0.6, track, track, ops, ops, use, 0, 1)
+        return Score(0.6, math.inf, track, track, ops, ops, use, 0, 1)
 
     # feasible: the fewest operations within 5 % of the best tracking, not the best itself
     assert choose([("start", s(0.20, 300, 0.9)), ("best", s(0.100, 280, 0.55)), ("near", s(0.104, 150, 0.3)),
@@ -145,3 +146,23 @@ def test_the_choice_keeps_wear_low_near_the_best_and_never_tracks_worse_when_non
     assert choose([("start", s(9.0, 344, 1.5)), ("worse", s(23.0, 192, 0.8)), ("better", s(7.0, 250, 1.1))],
                   0.05) == "better"
     assert choose([("start", s(9.0, 344, 1.5)), ("worse", s(23.0, 192, 0.8))], 0.05) == "start"
+
+
+def test_a_candidate_over_the_tasks_operations_cap_is_infeasible_even_within_each_relays_budget():
+    from rov_hil.tune.flights import FlightResult
+    from rov_hil.tune.objective import choose, score
+
+    def flights(track, ops, use):
+        return [FlightResult(track, ops, use, "P_EN", True)]
+
+    # each relay within its budget, but 445 operations a minute in all against the cap of 300
+    busy = score(flights(0.128, 445, 0.90), 1.0, 300.0)
+    calm = score(flights(0.140, 280, 0.85), 1.0, 300.0)
+    assert not busy.feasible and calm.feasible
+    assert busy.violation == pytest.approx(445 / 300 - 1)
+    assert busy.fitness > calm.fitness
+    assert choose([("start", busy), ("calm", calm)], 0.05) == "calm"
+    # without a cap, the busy one tracks best and is the choice
+    assert choose([("start", score(flights(0.128, 445, 0.90))), ("calm", score(flights(0.140, 280, 0.85)))],
+                  0.05) == "start"
+    assert score(flights(0.1, 100, 0.5)).as_json()["ops_max_per_min"] is None

@@ -36,7 +36,8 @@ class TuneConfig:
     generations: int = 6
     population: int | None = None
     tolerance: float = 0.05
-    budget_share: float = 0.6
+    budget_share: float = 1.0
+    ops_max_per_min: float | None = None
     seed: int = 0
     scheduler: str | None = None
     workers: int | None = None
@@ -99,9 +100,13 @@ def register(sub) -> None:
     p.add_argument("--tolerance", type=Number(float, at_least=0, at_most=1.0), default=0.05, metavar="SHARE",
                    help="the chosen point: the fewest relay operations within this share of the best tracking "
                         "(default 0.05)")
-    p.add_argument("--budget-share", type=Number(float, above=0, at_most=1.0), default=0.6, metavar="SHARE",
-                   help="the constraint: in every draw the busiest relay within this share of the rate its budget "
-                        "allows (default 0.6, what the relay bank plans its own modulation for)")
+    p.add_argument("--budget-share", type=Number(float, above=0, at_most=1.0), default=1.0, metavar="SHARE",
+                   help="a constraint: in every draw the busiest relay within this share of the rate the vehicle "
+                        "file's relay budget allows (default 1: all of it)")
+    p.add_argument("--ops-max", dest="ops_max_per_min", type=Number(float, above=0, at_most=100000, unit="/min"),
+                   default=None, metavar="PER_MIN",
+                   help="a constraint: in every draw all relays together within this many operations a minute, for "
+                        "every task tuned (default each task's own: survey 300, heading_hold 180, depth_hold none)")
     p.add_argument("--seed", type=Number(int, at_least=0, at_most=SEED_MAX), default=0,
                    help="seed of the draws and of CMA-ES")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -154,9 +159,11 @@ def _run(cfg: TuneConfig) -> int:
         result, values = run_tune(**cfg.search_keywords())
     for t in result.tasks:
         if not t.chosen.score.feasible:
+            cap = result.settings.ops_cap(t.task)
             print(f"hil tune: {t.task}: no candidate kept the busiest relay within {cfg.budget_share:g} of its "
-                  f"budget in every draw; kept the one nearest to it that tracks no worse than the start "
-                  f"(more --generations, or a larger --budget-share)", file=sys.stderr)
+                  f"budget and all relays within {cap:.0f} operations a minute in every draw; kept the one nearest "
+                  f"to that that tracks no worse than the start (more --generations, or a larger --budget-share or "
+                  f"--ops-max)", file=sys.stderr)
         unit = TASKS[t.task].unit
         print(f"{t.task}: {TASKS[t.task].metric} {t.before.tracking_mean:.3g} -> {t.after.tracking_mean:.3g} {unit} "
               f"(worst {t.before.tracking_worst:.3g} -> {t.after.tracking_worst:.3g}), relay operations "

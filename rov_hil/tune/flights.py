@@ -14,6 +14,7 @@ fly the same law on the same numbers and return the same records (tests/test_tun
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
@@ -31,12 +32,18 @@ class TaskSpec:
     metric: str  # the tracking figure (a metric of the manoeuvre)
     unit: str
     words: str
+    # All relays' operations a minute the task may cost (inf: the budget alone bounds it).
+    ops_max_per_min: float = math.inf
 
 
+# The caps are the wear a pilot accepts for each task on a vehicle of this class: a survey's
+# lane turns and crab corrections earn more switching than holding a heading at rest. At
+# AMC ROV-IV's budget (167 a minute per relay, 10 h of 100,000 operations) they keep the two
+# main ENABLE relays, which do most of the switching, near or under their budget together.
 TASKS: dict[str, TaskSpec] = {
-    "survey": TaskSpec("survey", "cross-track RMSE", "m", "lawnmower survey (AUTO), cross-track RMSE"),
+    "survey": TaskSpec("survey", "cross-track RMSE", "m", "lawnmower survey (AUTO), cross-track RMSE", 300.0),
     "heading_hold": TaskSpec("heading_hold", "heading RMSE", "deg",
-                             "heading hold (STABILIZE at half demand), heading RMSE after 20 s"),
+                             "heading hold (STABILIZE at half demand), heading RMSE after 20 s", 180.0),
     "depth_hold": TaskSpec("depth_hold", "depth RMSE", "m", "depth hold (ALT_HOLD) 1 m to 2 m, depth RMSE after 30 s"),
 }
 

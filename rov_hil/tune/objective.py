@@ -1,14 +1,19 @@
 """The objective: tracking error over the draws, with the relay budget as a constraint.
 
 A candidate's score is the mean of its tracking figure over the draws (every candidate flies
-the same draws); it is feasible when, in every draw, the busiest relay stays within a share
-of the rate that lets it last the vehicle file's target life ([relays.budget]) and the task
-ends (a survey that does not finish within 240 s tracks nothing). The share is the one the
-relay bank sizes its own modulation for (rov_hil.model.relays.MODULATION_SHARE, 0.6): a task
-flown alone may not spend the margin the budget keeps for turns, mode changes and the pilot. The optimiser ranks by the
-feasibility rule (Deb, 2000): feasible candidates by their tracking, all of them before
-any infeasible one, infeasible ones by how far they break the constraint. CMA-ES only
-uses the ranking, so one number carries the rule.
+the same draws); it is feasible when, in every draw, the task ends (a survey that does not
+finish within 240 s tracks nothing) and the relays keep two limits:
+
+- the busiest relay within a share (default 1: all of it) of the rate that lets it last the
+  vehicle file's target life ([relays.budget]): the wear the vehicle file allows;
+- all the relays together within the task's operations a minute (rov_hil.tune.flights'
+  TASKS, or --ops-max): the wear a pilot sees as "relay switches". The busiest relay alone
+  does not bound it: a law that spreads its switching over both main relays can keep each
+  within its budget while switching twice as often in all.
+
+The optimiser ranks by the feasibility rule (Deb, 2000): feasible candidates by their
+tracking, all of them before any infeasible one, infeasible ones by how far they break the
+constraints. CMA-ES only uses the ranking, so one number carries the rule.
 
 The chosen point is the feasible candidate with the fewest relay operations among those
 whose tracking is within `tolerance` of the best: on the trade-off curve, where a little
@@ -21,7 +26,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
-from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.tune.flights import FlightResult
 
 INFEASIBLE = 1e6  # above every tracking figure in every unit
@@ -30,6 +34,7 @@ INFEASIBLE = 1e6  # above every tracking figure in every unit
 @dataclass(frozen=True)
 class Score:
     budget_share: float  # the share of the budget a feasible candidate may use
+    ops_max_per_min: float  # all relays' operations a minute a feasible candidate may make (inf: no cap)
     tracking_mean: float
     tracking_worst: float
     ops_mean: float
@@ -40,11 +45,13 @@ class Score:
 
     @property
     def feasible(self) -> bool:
-        return self.budget_use_worst <= self.budget_share and self.unfinished == 0
+        return (self.budget_use_worst <= self.budget_share and self.ops_worst <= self.ops_max_per_min
+                and self.unfinished == 0)
 
     @property
     def violation(self) -> float:
-        return max(0.0, self.budget_use_worst - self.budget_share) + self.unfinished
+        over_ops = max(0.0, self.ops_worst / self.ops_max_per_min - 1.0) if math.isfinite(self.ops_max_per_min) else 0.0
+        return max(0.0, self.budget_use_worst - self.budget_share) + over_ops + self.unfinished
 
     @property
     def fitness(self) -> float:
@@ -54,15 +61,18 @@ class Score:
         return INFEASIBLE * (1.0 + self.violation)
 
     def as_json(self) -> dict:
-        return {**asdict(self), "feasible": self.feasible}
+        d = {**asdict(self), "feasible": self.feasible}
+        if not math.isfinite(self.ops_max_per_min):
+            d["ops_max_per_min"] = None  # JSON has no infinity
+        return d
 
 
-def score(results: Sequence[FlightResult], budget_share: float = MODULATION_SHARE) -> Score:
+def score(results: Sequence[FlightResult], budget_share: float = 1.0, ops_max_per_min: float = math.inf) -> Score:
     track = [r.tracking for r in results]
     ops = [r.ops_per_min for r in results]
     mean = sum(track) / len(track) if all(math.isfinite(t) for t in track) else math.inf
-    return Score(budget_share, mean, max(track), sum(ops) / len(ops), max(ops), max(r.budget_use for r in results),
-                 sum(not r.finished for r in results), len(results))
+    return Score(budget_share, ops_max_per_min, mean, max(track), sum(ops) / len(ops), max(ops),
+                 max(r.budget_use for r in results), sum(not r.finished for r in results), len(results))
 
 
 def choose(scored: Sequence[tuple[str, Score]], tolerance: float) -> str:

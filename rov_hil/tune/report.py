@@ -63,11 +63,14 @@ def as_json(result: TuneResult, values: dict[str, float], *, vehicle_name: str, 
         "vehicle": vehicle_name, "vehicle_file": vehicle_file, "params_file": params_file, "diagnosis": diagnosis,
         "written": datetime.now().isoformat(timespec="seconds"),
         "objective": "mean tracking error over the draws; in every draw the busiest relay at most "
-                     f"{s.budget_share:.0%} of its allowed rate (the vehicle file's relay budget) and the task ended; "
+                     f"{s.budget_share:.0%} of its allowed rate (the vehicle file's relay budget), all relays within "
+                     "the task's operations a minute (" + ", ".join(_cap_words(t, s.ops_cap(t)) for t in s.tasks)
+                     + ") and the task ended; "
                      f"chosen: the fewest relay operations within {s.tolerance:.0%} of the best tracking",
         "settings": {"tasks": list(s.tasks), "draws": s.draws, "check_draws": s.check_draws,
                      "current_max_m_s": s.current_max_m_s, "generations": s.generations, "population": s.population,
-                     "seed": s.seed, "sigma0": s.sigma0, "tolerance": s.tolerance, "budget_share": s.budget_share},
+                     "seed": s.seed, "sigma0": s.sigma0, "tolerance": s.tolerance, "budget_share": s.budget_share,
+                     "ops_max_per_min": {t: _num(s.ops_cap(t)) for t in s.tasks}},
         "search_draws": [d.words() for d in result.search_draws],
         "check_draws": [d.words() for d in result.check_draws],
         "tasks": tasks,
@@ -77,6 +80,10 @@ def as_json(result: TuneResult, values: dict[str, float], *, vehicle_name: str, 
                    "cpu_s_per_flight": _num(result.cpu_s / result.flights_flown) if result.flights_flown else None,
                    "evaluator": result.evaluator, "workers": result.workers},
     }
+
+
+def _cap_words(task: str, cap: float) -> str:
+    return f"{task} {cap:.0f}" if math.isfinite(cap) else f"{task} no cap"
 
 
 def _sens(s: dict) -> dict:

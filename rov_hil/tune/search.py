@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 
 from rov_hil.errors import UserError
 from rov_hil.model import Vehicle
-from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.progress import Progress
 from rov_hil.tune.draws import Draw, Uncertain, robust_draws
 from rov_hil.tune.flights import TASKS, BatchEvaluator, FlightResult
@@ -53,7 +52,12 @@ class TuneSettings:
     seed: int = 0
     sigma0: float = 0.2  # the first step, as a share of each parameter's range
     tolerance: float = 0.05  # tracking within this share of the best: the fewest relay operations wins
-    budget_share: float = MODULATION_SHARE  # of the busiest relay's allowed rate (rov_hil.tune.objective)
+    budget_share: float = 1.0  # of the busiest relay's allowed rate (rov_hil.tune.objective)
+    ops_max_per_min: float | None = None  # all relays, every task (None: each task's own, flights.TASKS)
+
+    def ops_cap(self, task: str) -> float:
+        """All relays' operations a minute a candidate of `task` may make."""
+        return self.ops_max_per_min if self.ops_max_per_min is not None else TASKS[task].ops_max_per_min
 
     def journal_settings(self, vehicle: Vehicle, start: Mapping[str, float], uncertain: Sequence[Uncertain]) -> dict:
         return {"tasks": list(self.tasks), "draws": self.draws, "check_draws": self.check_draws,
@@ -200,7 +204,8 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
                                   + (f"{best:.3g} {unit}" if math.isfinite(best) else "-"))
                 res = runner.fly(task, [(c.key, c.values) for c in cands], s_tags)
                 for c in cands:
-                    c.score = score([res[(c.key, tag)] for tag, _ in s_tags], settings.budget_share)
+                    c.score = score([res[(c.key, tag)] for tag, _ in s_tags], settings.budget_share,
+                                    settings.ops_cap(task))
                 out.candidates += cands
                 feasible = [c.score.tracking_mean for c in out.candidates if c.score.feasible]
                 out.best_by_generation.append(min(feasible) if feasible else math.inf)
@@ -225,20 +230,22 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
         status["text"] = "sensitivities and the check on fresh draws"
         bar.label = runner.label()
         for out in outcomes:
-            _sensitivity(out, runner, s_tags[:SENSITIVITY_DRAWS], settings.budget_share)
+            share, cap = settings.budget_share, settings.ops_cap(out.task)
+            _sensitivity(out, runner, s_tags[:SENSITIVITY_DRAWS], share, cap)
             before = dict(values)
             before.update(out.start)
             res = runner.fly(out.task, [(values_key(out.task, before), before), (values_key(out.task, values), values)],
                              c_tags)
             out.before_flights = [res[(values_key(out.task, before), t)] for t, _ in c_tags]
             out.after_flights = [res[(values_key(out.task, values), t)] for t, _ in c_tags]
-            out.before = score(out.before_flights, settings.budget_share)
-            out.after = score(out.after_flights, settings.budget_share)
+            out.before = score(out.before_flights, share, cap)
+            out.after = score(out.after_flights, share, cap)
     return TuneResult(settings, dict(start), values, outcomes, search, check, runner.flown, journal.reused,
                       runner.cpu_s, time.monotonic() - t0, evaluator.name, getattr(engine, "n_workers", 0))
 
 
-def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Draw]], share: float) -> None:
+def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Draw]], share: float,
+                 cap: float) -> None:
     """Each parameter one step up and one down from the chosen point (a tenth more and less,
     or a tenth of the range for a linear parameter at zero), on the first search draws."""
     centre = out.chosen.values
@@ -254,11 +261,11 @@ def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Dr
             trial[d.name] = s
             cands.append((d.name, s, values_key(out.task, trial), trial))
     res = runner.fly(out.task, [(k, t) for _, _, k, t in cands] + [(out.chosen.key, centre)], tags)
-    base = score([res[(out.chosen.key, t)] for t, _ in tags], share)
+    base = score([res[(out.chosen.key, t)] for t, _ in tags], share, cap)
     for i in range(0, len(cands), 2):
         (name, up, k_up, _), (_, down, k_down, _) = cands[i], cands[i + 1]
-        s_up = score([res[(k_up, t)] for t, _ in tags], share)
-        s_down = score([res[(k_down, t)] for t, _ in tags], share)
+        s_up = score([res[(k_up, t)] for t, _ in tags], share, cap)
+        s_down = score([res[(k_down, t)] for t, _ in tags], share, cap)
         out.sensitivity.append({
             "parameter": name, "value": centre[name], "up": up, "down": down,
             "tracking": base.tracking_mean, "tracking_up": s_up.tracking_mean, "tracking_down": s_down.tracking_mean,

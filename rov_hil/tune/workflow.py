@@ -14,7 +14,6 @@ from pathlib import Path
 from rov_hil.errors import UserError
 from rov_hil.files import StagedFile
 from rov_hil.model import Vehicle, load_vehicle
-from rov_hil.model.relays import MODULATION_SHARE
 from rov_hil.tune.draws import read_diagnosis
 from rov_hil.tune.journal import Journal
 from rov_hil.tune.paramfile import read_params, write_params, write_qgc
@@ -47,7 +46,7 @@ def start_values(vehicle: Vehicle, start_file: str | Path | None) -> tuple[dict[
 def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis: str | Path | None = None,
              start: str | Path | None = None, current_max_m_s: float = 0.15, draws: int = 4, check_draws: int = 5,
              generations: int = 6, population: int | None = None, seed: int = 0, tolerance: float = 0.05,
-             budget_share: float = MODULATION_SHARE,
+             budget_share: float = 1.0, ops_max_per_min: float | None = None,
              scheduler: str | None = None, workers: int | None = None, resume: bool = False,
              qgc: str | Path | None = None, print_fn=print, stream=None) -> tuple[TuneResult, dict[str, float]]:
     """Tune, write the parameter file (and its QGC copy), the report; return the result and
@@ -59,7 +58,8 @@ def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis:
     values, given = start_values(vehicle, start)
     settings = TuneSettings(tasks=tasks_of(task), draws=draws, check_draws=check_draws,
                             current_max_m_s=current_max_m_s, generations=generations, population=population,
-                            seed=seed, tolerance=tolerance, budget_share=budget_share)
+                            seed=seed, tolerance=tolerance, budget_share=budget_share,
+                            ops_max_per_min=ops_max_per_min)
     jsettings = settings.journal_settings(vehicle, values, uncertain)
     jpath = journal_path(out)
     journal = Journal.resume(jpath, jsettings) if resume else Journal.create(jpath, jsettings)
