@@ -270,8 +270,10 @@ def prepare(flight: Flight, vehicle: Vehicle) -> FlightData:
             step = float(np.median(np.diff(t))) if len(t) > 1 else float("inf")
             pause = servo_pause_s if name == "SERVO_OUTPUT_RAW" else MAX_PAUSE_S[name]
             streams.append(Stream(name, step, _gaps(t, pause), pause))
-        holes = [h for st in streams for h in st.holes] + list(flight.gaps)
-        holes += [(a, b + ACTUATOR_SETTLE_S) for st in streams if st.name == "SERVO_OUTPUT_RAW" for a, b in st.holes]
+        # After a hole in the relay record (or in the whole log) a thruster lag's state is
+        # unknown for a while: those holes run on by the settle time.
+        settle = {st.name: ACTUATOR_SETTLE_S if st.name == "SERVO_OUTPUT_RAW" else 0.0 for st in streams}
+        holes = [(a, b + settle[st.name]) for st in streams for a, b in st.holes]
         holes += [(a, b + ACTUATOR_SETTLE_S) for a, b in flight.gaps]
         holes += [(t - 1.0, t) for t in flight.clock_resets_s]
         spans = subtract_spans(spans, holes)

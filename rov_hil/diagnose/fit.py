@@ -118,6 +118,17 @@ def replay_frozen(ctx: Context, which: str, models: list[tuple[Candidate | None,
     return reps
 
 
+def replay_nominal(data: FlightData, vehicle: Vehicle, plan: SegmentPlan) -> tuple[Context, Replay, Replay] | None:
+    """A plan's context and the nominal model replayed on its train and test segments; None
+    when the nominal model does not run from the flight's states."""
+    ctx = make_context(data, vehicle, plan)
+    ntr = replay_frozen(ctx, "train", [(None, None)])[0]
+    nte = replay_frozen(ctx, "test", [(None, None)])[0]
+    if isinstance(ntr, Exception) or isinstance(nte, Exception):
+        return None
+    return ctx, ntr, nte
+
+
 @dataclass
 class CandidateFit:
     """One candidate effect fitted to the training segments and scored on the held-out ones."""

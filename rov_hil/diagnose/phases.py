@@ -16,7 +16,7 @@ import numpy as np
 from rov_hil.diagnose.candidates import Candidate, library
 from rov_hil.diagnose.changes import CHANGEABLE, changed, detect_change
 from rov_hil.diagnose.data import FlightData, subtract_spans
-from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
+from rov_hil.diagnose.fit import CandidateFit, Context, Replay, replay_nominal
 from rov_hil.diagnose.gap import Gap, gap_of
 from rov_hil.diagnose.localise import Localisation, localise
 from rov_hil.diagnose.logcheck import clock_words
@@ -170,12 +170,11 @@ def phase_change(run: Run) -> None:
                                  hold_out_every=run.options.hold_out_every)
         except UserError:
             return  # too little flight either side: the change is fitted across its segment
-        ctx = make_context(data, run.vehicle, plan)
-        ntr = replay_frozen(ctx, "train", [(None, None)])[0]
-        nte = replay_frozen(ctx, "test", [(None, None)])[0]
-        if isinstance(ntr, Exception) or isinstance(nte, Exception):
+        nominal = replay_nominal(data, run.vehicle, plan)
+        if nominal is None:
             return
-        run.data, run.plan, run.ctx, run.nominal_train, run.nominal_test = data, plan, ctx, ntr, nte
+        run.data, run.plan = data, plan
+        run.ctx, run.nominal_train, run.nominal_test = nominal
         phase_localise(run)
 
 
@@ -273,11 +272,10 @@ def _further_effect(run: Run, current: SetFit) -> FurtherEffect | str:
             "by more than its parameters' worth"
         )
     model = current.vehicle(run.vehicle)
-    ctx = make_context(run.data, model, run.plan)
-    ntr = replay_frozen(ctx, "train", [(None, None)])[0]
-    nte = replay_frozen(ctx, "test", [(None, None)])[0]
-    if isinstance(ntr, Exception) or isinstance(nte, Exception):
+    nominal = replay_nominal(run.data, model, run.plan)
+    if nominal is None:
         return "no further effect sought: the augmented model does not run from this flight's states"
+    ctx, ntr, nte = nominal
     cands = [c for c in library(model, run.data)[0] if c.effect not in found and c.effect in run.promising]
     if not cands:
         return "no further effect sought: every promising candidate is already in the model"

@@ -14,7 +14,7 @@ from pathlib import Path
 from rov_hil.diagnose.candidates import Candidate
 from rov_hil.diagnose.changes import ChangePoint, change_point, is_changed
 from rov_hil.diagnose.data import FlightData, prepare
-from rov_hil.diagnose.fit import CandidateFit, Context, Replay, make_context, replay_frozen
+from rov_hil.diagnose.fit import CandidateFit, Context, Replay, replay_nominal
 from rov_hil.diagnose.follows import follows_words
 from rov_hil.diagnose.gap import Gap, gap_of
 from rov_hil.diagnose.joint import split_fit
@@ -129,15 +129,13 @@ def _start(flight_path: str | Path, vehicle: Vehicle, options: Options, flight: 
     if data.servo is not None and not data.servo.usable:
         raise UserError(data.servo.refusal(str(flight_path)))
     plan = plan_segments(data, length_s=options.segment_s, dt_s=options.dt_s, hold_out_every=options.hold_out_every)
-    ctx = make_context(data, vehicle, plan)
     timings = {"read_s": time.perf_counter() - t0}
     bar.update(5)
     t1 = time.perf_counter()
-    ntr = replay_frozen(ctx, "train", [(None, None)])[0]
-    bar.update(12)
-    nte = replay_frozen(ctx, "test", [(None, None)])[0]
-    if isinstance(ntr, Exception) or isinstance(nte, Exception):
+    nominal = replay_nominal(data, vehicle, plan)
+    if nominal is None:
         raise UserError(f"{flight_path}: the nominal model does not run from this flight's states")
+    ctx, ntr, nte = nominal
     timings["nominal_s"] = time.perf_counter() - t1
     bar.update(20)
     return Run(str(flight_path), vehicle, options, data, plan, ctx, ntr, nte, progress=bar.update, timings_s=timings)
