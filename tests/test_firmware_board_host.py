@@ -231,17 +231,22 @@ def test_the_firmware_attitude_filter_is_firmware_sims():
     assert worst < 1e-3, f"largest difference {worst:.2e} rad"
 
 
-@pytest.mark.parametrize("steer_timed", [1.0, 0.0], ids=["timed_steering", "pd_steering"])
-def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
+@pytest.mark.parametrize(
+    ("steer_timed", "trim", "trim_ki"),
+    [(1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.3, 0.0), (1.0, -0.2, 0.8)],
+    ids=["timed_steering", "pd_steering", "timed_steering_trimmed", "timed_steering_trim_learnt"],
+)
+def test_the_firmware_mode_laws_are_the_autopilots(steer_timed, trim, trim_ki):
     """STABILIZE, ALT_HOLD and SURFACE of the firmware against rov_hil/control/autopilot.py's
     Autopilot with the same default gains, on the same navigation states and sticks, with
-    either steering of the main pair (STEER_TIMED)."""
+    either steering of the main pair (STEER_TIMED), and the timed one with a fixed or a
+    learnt trim (STEER_TRIM, STEER_TRIM_KI)."""
     _require_toolchain()
     import math
 
     from rov_hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
 
-    params = AutopilotParams(steer_timed=steer_timed)
+    params = AutopilotParams(steer_timed=steer_timed, steer_trim=trim, steer_trim_ki=trim_ki)
     py = Autopilot(params)
     rng = random.Random(8)
     modes = {0: "STABILIZE", 2: "ALT_HOLD", 9: "SURFACE"}
@@ -264,6 +269,8 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed):
         params.steer_surge_cycle_s,
         params.steer_turn_rad,
         params.pivot_turn_rad,
+        params.steer_trim,
+        params.steer_trim_ki,
     )
     lines, expected = ["G " + " ".join(repr(float(v)) for v in gains)], []
     mode = 2

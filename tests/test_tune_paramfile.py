@@ -92,8 +92,12 @@ def test_comments_and_commas_are_read_as_mavproxy_reads_them(tmp_path):
     assert read_params(path) == {"HDG_KP": 5.5, "STEER_GAP_S": 0.8}
 
 
+MOST_DIMENSIONS = max(len(d) for d in TASK_DIMENSIONS.values())
+
+
 @settings(max_examples=40, deadline=None)
-@given(x=st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6), task=st.sampled_from(list(TASK_DIMENSIONS)))
+@given(x=st.lists(st.floats(0.0, 1.0), min_size=MOST_DIMENSIONS, max_size=MOST_DIMENSIONS),
+       task=st.sampled_from(list(TASK_DIMENSIONS)))
 def test_every_point_of_the_search_is_a_value_the_vehicle_accepts(vehicle, x, task):
     dims = TASK_DIMENSIONS[task]
     chosen = {d.name: d.value(xi) for d, xi in zip(dims, x)}

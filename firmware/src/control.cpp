@@ -46,6 +46,34 @@ void TimedSteering::reset() {
     lag_level = 0;
     lagging_ever = false;  // lag_end = -inf
     edge_corrections = 0;
+    trim_off = false;
+    trim_error_s = 0.0f;  // the trim learnt is kept (forget_trim: power-on)
+}
+
+int8_t TimedSteering::trim_held_off(float dt, int8_t level, float error) {
+    // The main thruster held off this tick while surging (0 port, 1 starboard, -1 none): the
+    // stronger one, by a sigma-delta at duty 1 - |trim| whose hysteresis is a quarter of the
+    // gap between corrections. Astern the same thruster is the stronger, but holding it off
+    // turns the other way: the learning's sign follows the surge.
+    if (level == 0) {
+        trim_off = false;
+        trim_error_s = 0.0f;
+        return -1;
+    }
+    trim_learned = clampf(trim_learned + p.trim_ki * error * (float)level * dt, -0.6f, 0.6f);
+    float trim = clampf(p.trim + trim_learned, -0.9f, 0.9f);
+    if (trim == 0.0f) {
+        trim_off = false;
+        trim_error_s = 0.0f;
+        return -1;
+    }
+    float h = (p.min_gap_s > p.min_pulse_s ? p.min_gap_s : p.min_pulse_s) / 4.0f;
+    trim_error_s += (1.0f - fabsf(trim) - (trim_off ? 0.0f : 1.0f)) * dt;
+    trim_error_s = clampf(trim_error_s, -2 * h, 2 * h);
+    if (!trim_off && trim_error_s < -h) trim_off = true;
+    else if (trim_off && trim_error_s > h) trim_off = false;
+    if (!trim_off) return -1;
+    return trim > 0 ? 1 : 0;
 }
 
 int8_t TimedSteering::surge(float dt, float demand, bool early) {
@@ -80,6 +108,9 @@ float TimedSteering::still_to_turn(float rate) const {
 void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, float rate, float *port, float *stbd) {
     float dt = clock.step_s(now_ms);
     float predicted = error - still_to_turn(rate);
+    // Trimmed surging: the trim's ripple turns the vehicle back within its cycle, no coast to
+    // rest follows, so the corrections see the lead alone.
+    if (surge_level != 0 && (p.trim != 0.0f || p.trim_ki > 0.0f)) predicted = error - rate * p.lead_s;
     // The rate whose coast ends on the target (capped), and the change that sets it.
     float e = error - rate * p.lead_s;
     float x = fabsf(e) / p.coast_a_rad;
@@ -133,6 +164,11 @@ void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, flo
     if (pulse_dir || !lagging_ever || (now_ms - lag_start_ms) * 0.001f >= lag_width_s) lag_index = -1;
     float s = (float)surge_level;
     float pt = s, sb = s;
+    int8_t off = trim_held_off(dt, surge_level, error);
+    if (off >= 0 && lag_index < 0 && pulse_dir == 0) {
+        if (off == 1) sb = 0.0f;
+        else pt = 0.0f;
+    }
     if (lag_index == 0) pt = (float)lag_level;
     else if (lag_index == 1) sb = (float)lag_level;
     if (pulse_dir) {
@@ -174,6 +210,8 @@ void Autopilot::set_gains(const AutopilotGains &a) {
     steering.p.min_pulse_s = 0.05f;
     steering.p.max_pulse_s = 0.4f;
     steering.p.early_edge = 0.3f;
+    steering.p.trim = a.steer_trim;
+    steering.p.trim_ki = a.steer_trim_ki;
 }
 
 void Autopilot::main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd) {

@@ -52,6 +52,10 @@ struct SteeringParams {
     // Fixed in the model (SteeringParams' defaults): AMC ROV-IV's coasting and thrust.
     float coast_a_rad, coast_b_s_rad, max_rate_rad_s, yaw_accel_rad_s2, min_pulse_s, max_pulse_s;
     float early_edge;  // share of the surge hysteresis from which a fine correction brings the edge forward
+    // A steady yaw torque while surging (a weak thruster): the share of the surge the stronger
+    // thruster is held off (+ starboard, - port), and how fast the trim is learnt from the
+    // heading error while surging (0: fixed). rov_hil/law/steering.py's _trim.
+    float trim, trim_ki;
 };
 
 class TimedSteering {
@@ -72,13 +76,20 @@ public:
     uint32_t lag_start_ms;
     float lag_width_s;
     uint32_t edge_corrections;
+    // The trim's sigma-delta: the stronger thruster held off, its memory, and the trim learnt.
+    bool trim_off;
+    float trim_error_s, trim_learned;
 
     void reset();
+    // Power-on: the trim learnt is forgotten (a spin, a pilot's turn or a mode change resets
+    // the steering but keeps it: it is the vehicle's, not the manoeuvre's).
+    void forget_trim() { trim_learned = 0.0f; }
     void update(uint32_t now_ms, float surge_demand, float heading_error_rad, float yaw_rate_rad_s, float *port,
                 float *stbd);
 
 private:
     int8_t surge(float dt, float demand, bool early);
+    int8_t trim_held_off(float dt, int8_t level, float error);
     float still_to_turn(float rate) const;
 };
 
@@ -88,6 +99,7 @@ struct AutopilotGains {
     float surface_depth_m;
     float steer_timed, steer_band_rad, steer_lead_s, steer_gap_s, steer_surge_cycle_s, steer_turn_rad;
     float pivot_turn_rad;  // PD steering: beyond this heading error pivot on one thruster (0: never)
+    float steer_trim, steer_trim_ki;
 };
 
 void manual_demands(const Pilot &p, float out[3]);

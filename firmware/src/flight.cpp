@@ -53,7 +53,7 @@ AutopilotGains gains() {
                         g_param[P_HDG_BAND_RAD], g_param[P_HDG_DEADZONE], g_param[P_SURFACE_DEPTH_M],
                         g_param[P_STEER_TIMED], g_param[P_STEER_BAND_RAD], g_param[P_STEER_LEAD_S],
                         g_param[P_STEER_GAP_S], g_param[P_STEER_SURGE_CYC], g_param[P_STEER_TURN_RAD],
-                        g_param[P_PIVOT_TURN_RAD]};
+                        g_param[P_PIVOT_TURN_RAD], g_param[P_STEER_TRIM], g_param[P_STEER_TRIM_KI]};
     return g;
 }
 
@@ -92,6 +92,7 @@ void flight_setup() {
     // The vertical thruster keeps its own short sigma-delta; the main pair shares the cycle.
     flight.bank.set_channel(RELAY_VERTICAL_CHANNEL, RELAY_PROPORTIONAL, RELAY_VERTICAL_CYCLE_S);
     flight.autopilot.reset();
+    flight.autopilot.steering.forget_trim();
     flight.fs.reset();
 }
 

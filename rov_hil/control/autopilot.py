@@ -83,6 +83,8 @@ class AutopilotParams:
     steer_gap_s: float = 0.576  # for_budget(RelayBudget()): 1.6 / (100000 / (10 h x 3600 s))
     steer_surge_cycle_s: float = 10.8  # for_budget(RelayBudget())
     steer_turn_rad: float = 0.25
+    steer_trim: float = 0.0  # share of the surge the stronger main thruster is held off (rov_hil.law.steering)
+    steer_trim_ki: float = 0.0  # the trim learnt from the heading error while surging (0: fixed)
     pivot_turn_rad: float = 0.0  # PD steering: beyond this heading error pivot on one thruster (0: never)
 
     @classmethod

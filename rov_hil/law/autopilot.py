@@ -77,10 +77,11 @@ def new_autopilots(vehicles: int) -> np.ndarray:
 
 @jitable
 def reset(s):
-    """Power-on: no targets, no mission guidance, no mode."""
+    """Power-on: no targets, no mission guidance, no mode, no trim learnt."""
     pid.reset(s.depth_pid)
     pid.reset(s.heading_pid)
     steering.reset(s.steer)
+    steering.forget_trim(s.steer)
     s.heading_target_rad = np.nan
     s.depth_target_m = np.nan
     s.target_north_m = np.nan
@@ -137,7 +138,7 @@ def steering_params(P):
     d = steering.DEFAULTS
     return SteeringParams(P.steer_band_rad, P.steer_lead_s, d.coast_a_rad, d.coast_b_s_rad, d.max_rate_rad_s,
                           d.yaw_accel_rad_s2, d.min_pulse_s, d.max_pulse_s, P.steer_gap_s, P.steer_surge_cycle_s,
-                          d.early_edge)
+                          d.early_edge, P.steer_trim, P.steer_trim_ki)
 
 
 @jitable

@@ -54,6 +54,14 @@ class SteeringParams(NamedTuple):
     # forward (1: never). 0.3: heading hold 1.65 deg RMS at 133 operations a minute over 10
     # seeds (0.5: 1.90 at 132, 0.2: 1.55 at 145, the worst seed at 168).
     early_edge: float = 0.3
+    # A steady yaw torque while surging (a weak or fouled thruster: `hil diagnose`'s
+    # thruster_gain): the share of the surge's on-time the stronger thruster is held off,
+    # so the pair's mean yaw torque is nil and the corrections only mend the ripple.
+    # Positive: starboard held off (the port thruster is the weak one); 0: none. Without it
+    # a port thruster at 0.70 of nominal held heading 13.6 deg RMS at best within 180
+    # operations a minute (hil tune); with it 2.8 deg.
+    trim: float = 0.0
+    trim_ki: float = 0.0  # the trim learnt: per rad of heading error per second while surging (0: fixed)
 
 
 DEFAULTS = SteeringParams()
@@ -66,6 +74,8 @@ STEER_DTYPE = np.dtype([
     ("edge_corrections", "i8"),  # corrections made on a surge edge (no operation of their own)
     ("lag_index", "i8"),  # 0 port, 1 starboard: the thruster that follows the surge edge late (-1: none)
     ("lag_level", "i8"), ("lag_end_s", "f8"),
+    # the trim's sigma-delta (the stronger thruster held off, its memory) and the trim learnt
+    ("trim_off", "b1"), ("trim_error_s", "f8"), ("trim_learned", "f8"),
 ])
 
 
@@ -82,6 +92,48 @@ def reset(s):
     s.lag_index = -1
     s.lag_level = 0
     s.lag_end_s = -np.inf
+    s.trim_off = False
+    s.trim_error_s = 0.0
+    # The trim learnt is kept: it is the vehicle's (a weak thruster), not the manoeuvre's,
+    # and a spin, a pilot's turn or a mode change resets the steering. forget_trim clears it
+    # (power-on).
+
+
+@jitable
+def forget_trim(s):
+    s.trim_learned = 0.0
+
+
+@jitable
+def _trim(s, p, dt, level, error_rad):
+    """Which main thruster is held off this tick while surging (0 port, 1 starboard, -1
+    none): the stronger one, by a sigma-delta at duty 1 - |trim|, so the pair's mean yaw
+    torque is nil. The trim is the parameter's plus what the integral of the heading error
+    while surging has learnt (positive: starboard held off). The hysteresis is a quarter of
+    the gap between corrections: at duty one half a trim cycle is two gaps."""
+    if level == 0:
+        s.trim_off = False
+        s.trim_error_s = 0.0
+        return -1
+    # Ahead, holding starboard off turns right (a positive error asks for more trim); astern
+    # it turns left: the same thruster is the stronger, the learning's sign follows the surge.
+    s.trim_learned = max(-0.6, min(0.6, s.trim_learned + p.trim_ki * error_rad * level * dt))
+    trim = max(-0.9, min(0.9, p.trim + s.trim_learned))
+    if trim == 0.0:
+        s.trim_off = False
+        s.trim_error_s = 0.0
+        return -1
+    h = max(p.min_gap_s, p.min_pulse_s) / 4.0
+    on = 0.0 if s.trim_off else 1.0
+    s.trim_error_s += (1.0 - abs(trim) - on) * dt
+    s.trim_error_s = max(-2 * h, min(2 * h, s.trim_error_s))
+    if not s.trim_off and s.trim_error_s < -h:
+        s.trim_off = True
+    elif s.trim_off and s.trim_error_s > h:
+        s.trim_off = False
+    if not s.trim_off:
+        return -1
+    return 1 if trim > 0 else 0
 
 
 @jitable
@@ -130,6 +182,10 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
     dt = 0.0 if last != last else min(max(t_s - last, 0.0), 0.5)
     s.last_t_s = t_s
     predicted = heading_error_rad - still_to_turn(p, yaw_rate_rad_s)
+    if s.surge_level != 0 and (p.trim != 0.0 or p.trim_ki > 0.0):
+        # Trimmed surging: the trim's own ripple turns the vehicle back within its cycle; a
+        # coast to rest is not what follows, so the corrections see the lead alone.
+        predicted = heading_error_rad - yaw_rate_rad_s * p.lead_s
     change = _rate_change(p, heading_error_rad, yaw_rate_rad_s)
     # A correction finer than a minimum pulse is wanted: bring the surge's edge forward.
     fine = t_s >= s.pulse_end_s and abs(predicted) > p.band_rad and abs(change) / p.yaw_accel_rad_s2 < p.min_pulse_s
@@ -169,6 +225,12 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
     if s.pulse_dir != 0 or t_s >= s.lag_end_s:
         s.lag_index = -1
     port = stbd = float(level)
+    off = _trim(s, p, dt, level, heading_error_rad)
+    if off >= 0 and s.lag_index < 0 and s.pulse_dir == 0:
+        if off == 1:
+            stbd = 0.0
+        else:
+            port = 0.0
     if s.lag_index == 0:
         port = float(s.lag_level)
     elif s.lag_index == 1:
@@ -203,4 +265,5 @@ def reset_of(states, j):
     reset(states[j])
 
 
-__all__ = ["DEFAULTS", "STEER_DTYPE", "SteeringParams", "reset", "reset_of", "still_to_turn", "update", "update_of"]
+__all__ = ["DEFAULTS", "STEER_DTYPE", "SteeringParams", "forget_trim", "reset", "reset_of", "still_to_turn", "update",
+           "update_of"]

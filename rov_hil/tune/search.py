@@ -14,7 +14,9 @@ evaluations for the same progress on a handful of dimensions and has no ask/tell
 The tasks are tuned one after another, each on its own parameters (rov_hil.tune.space), the
 later ones flying with the earlier ones' result. Every candidate flies the same search
 draws; the start (the vehicle's defaults, or --start) is a candidate too, so the chosen
-point is never worse than the start on those draws. Then each parameter's sensitivity
+point is never worse than the start on those draws. The model may add starting points of its
+own (rov_hil.tune.space.model_guesses: the heading hold's trim for a weak thruster), and the
+search begins from the best of them. Then each parameter's sensitivity
 (one at a time, up and down) and a check, before and after, on draws the search never saw.
 """
 
@@ -34,7 +36,7 @@ from rov_hil.tune.flights import TASKS, BatchEvaluator, FlightResult
 from rov_hil.tune.journal import Journal
 from rov_hil.tune.objective import Score, choose, score
 from rov_hil.tune.paramfile import format_value
-from rov_hil.tune.space import TASK_DIMENSIONS, Dimension, round_value
+from rov_hil.tune.space import TASK_DIMENSIONS, Dimension, model_guesses, round_value
 
 SENSITIVITY_DRAWS = 2  # the first search draws: enough to tell a parameter that matters
 
@@ -162,9 +164,10 @@ def _population(settings: TuneSettings, n: int) -> int:
     return settings.population or 4 + int(3 * math.log(n))
 
 
-def total_flights(settings: TuneSettings) -> int:
-    """Flights a tune asks for (some may come from a journal)."""
-    total = 0
+def total_flights(settings: TuneSettings, guesses: int = 0) -> int:
+    """Flights a tune asks for (some may come from a journal), with `guesses` candidates the
+    model adds to the first generations."""
+    total = guesses * settings.draws
     for task in settings.tasks:
         n = len(TASK_DIMENSIONS[task])
         total += (1 + settings.generations * _population(settings, n)) * settings.draws
@@ -189,7 +192,8 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
     values = dict(start)
     outcomes: list[TaskOutcome] = []
     status = {"text": "starting"}
-    bar = Progress("hil tune", total_flights(settings), stream=stream)
+    guesses = sum(len(model_guesses(task, vehicle, values)) for task in settings.tasks)
+    bar = Progress("hil tune", total_flights(settings, guesses), stream=stream)
     runner = _Runner(engine, journal, vehicle, evaluator, bar, lambda: f"hil tune: {status['text']}")
     with bar:
         for index, task in enumerate(settings.tasks):
@@ -211,8 +215,12 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
                 out.best_by_generation.append(min(feasible) if feasible else math.inf)
 
             first = dict(values)
-            flown([Candidate(values_key(task, first), first, 0)])
-            es = cma.CMAEvolutionStrategy([d.position(values[d.name]) for d in dims], settings.sigma0,
+            zero = [Candidate(values_key(task, first), first, 0)]
+            zero += [Candidate(values_key(task, g), g, 0) for g in model_guesses(task, vehicle, first)]
+            flown(zero)
+            # CMA-ES starts from the best of the start and the model's guesses.
+            origin = min(zero, key=lambda c: c.score.fitness).values
+            es = cma.CMAEvolutionStrategy([d.position(origin[d.name]) for d in dims], settings.sigma0,
                                           {"bounds": [0.0, 1.0], "seed": settings.seed * 100 + index + 1,
                                            "popsize": _population(settings, len(dims)), "verbose": -9})
             for g in range(1, settings.generations + 1):

@@ -84,6 +84,8 @@ TASK_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
         # cycle; a longer cycle holds heading by hardly driving within the 60 s flight.
         Dimension("STEER_SURGE_CYC", 2.0, 30.0, unit="s"),
         Dimension("STEER_TURN_RAD", 0.15, 1.5, unit="rad"),
+        Dimension("STEER_TRIM", -0.5, 0.5, log=False),
+        Dimension("STEER_TRIM_KI", 0.0, 2.0, log=False, unit="1/(rad s)"),
     ),
     "depth_hold": (
         Dimension("DEPTH_KP", 0.5, 25.0),
@@ -93,6 +95,36 @@ TASK_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
     ),
 }
 TASK_NAMES = tuple(TASK_DIMENSIONS)
+TRIM = "STEER_TRIM"
+
+
+def model_trim(vehicle: Vehicle) -> float:
+    """The timed steering's trim the model asks for: the share of the surge the stronger main
+    thruster must be held off for the pair's yaw moments at full thrust to cancel (positive:
+    starboard, the port thruster the weaker), from the thrust law's gains and the thrusters'
+    yaw arms. 0 for a vehicle whose pair is matched."""
+    from rov_hil.model.thrusters import allocation_matrix, thrust_law
+
+    names = [t.name for t in vehicle.thrusters]
+    if "port" not in names or "starboard" not in names:
+        return 0.0
+    yaw_row = allocation_matrix(vehicle)[5]
+    gains = thrust_law(vehicle).gains
+    port, stbd = (abs(yaw_row[names.index(n)] * gains[names.index(n)]) for n in ("port", "starboard"))
+    if max(port, stbd) <= 0:
+        return 0.0
+    return 1.0 - port / stbd if stbd > port else -(1.0 - stbd / port)
+
+
+def model_guesses(task: str, vehicle: Vehicle, values: Mapping[str, float]) -> list[dict[str, float]]:
+    """Starting points the model gives besides the start itself (the search begins from the
+    best of them): for heading hold, the start with the model's trim when it is not nil."""
+    if task != "heading_hold":
+        return []
+    trim = round_value(max(-0.5, min(0.5, model_trim(vehicle))))
+    if abs(trim) < 0.02 or values.get(TRIM) == trim:
+        return []
+    return [{**values, TRIM: trim}]
 TASK_CHOICES = (*TASK_NAMES, "all")
 
 
