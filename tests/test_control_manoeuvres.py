@@ -166,3 +166,23 @@ def test_a_heading_correction_finer_than_a_pulse_rides_on_a_surge_edge_at_no_ope
     first_edge = lambda rs: next(r[0] for r in rs if r[3] != 0)
     assert first_edge(rows) < first_edge(calm)
     assert _level_changes([r[3] for r in calm]) > 0
+
+
+def test_a_lagging_vehicle_that_slows_into_each_lane_end_overshoots_the_next_lane_less():
+    """A thruster lag of 0.35 s turns the vehicle late: at full thrust it overshoots each new
+    lane; slowing over AUTO_SLOW_M before each lane's end (AUTO_FULL_THR off) keeps it closer."""
+    import dataclasses
+
+    from rov_hil.control.autopilot import AutopilotParams
+
+    vehicle = load_vehicle()
+    lagged = dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("thruster_lag", {"time_constant_s": 0.35}))
+
+    def worst(**params):
+        ap = AutopilotParams.for_budget(lagged.relay_budget, **params)
+        r = fly_manoeuvre("survey", lagged, seed=1, current_east_m_s=0.1, autopilot_params=ap, stop_when_done=True)
+        return r.metric("maximum cross-track error"), r.metric("cross-track RMSE")
+
+    full_max, full_rms = worst()
+    slow_max, slow_rms = worst(auto_full_thrust=0.0, auto_slow_m=2.6)
+    assert slow_max < 0.8 * full_max and slow_rms < full_rms

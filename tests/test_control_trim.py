@@ -39,7 +39,9 @@ def test_the_model_trim_holds_the_stronger_thruster_off_by_the_weaker_ones_short
     # the model's guess is offered only where a trim is wanted, and only for the heading hold
     assert model_guesses("heading_hold", load_vehicle(), {"STEER_TRIM": 0.0}) == []
     assert model_guesses("heading_hold", weak("port", 0.7), {"STEER_TRIM": 0.0}) == [{"STEER_TRIM": pytest.approx(0.3)}]
-    assert model_guesses("survey", weak("port", 0.7), {"STEER_TRIM": 0.0}) == []
+    assert model_guesses("depth_hold", weak("port", 0.7), {"STEER_TRIM": 0.0}) == []
+    # a switch is tried the other way from its start too: CMA-ES's small steps may not cross it
+    assert model_guesses("survey", load_vehicle(), {"AUTO_FULL_THR": 1.0}) == [{"AUTO_FULL_THR": 0.0}]
 
 
 def test_a_weak_port_thruster_pulls_the_hold_off_course_and_a_trim_brings_it_back():

@@ -2,7 +2,7 @@
 as a parameter file MAVProxy loads, report, and (with --upload) set them on the vehicle.
 
     hil tune VEHICLE.toml --task survey|heading_hold|depth_hold|all --out tuned.params
-        [--diagnosis DIR] [--current-max 0.15] [--draws 4] [--generations 6] [--start FILE]
+        [--diagnosis DIR] [--current-max 0.15] [--draws 8] [--generations 10] [--start FILE]
         [--scheduler ADDRESS | --workers N] [--resume] [--upload --port DEVICE]
 
 The library does the work (rov_hil.tune.workflow); this module declares the command (its
@@ -31,9 +31,9 @@ class TuneConfig:
     diagnosis: Path | None = None
     start: Path | None = None
     current_max_m_s: float = 0.15
-    draws: int = 4
+    draws: int = 8
     check_draws: int = 5
-    generations: int = 6
+    generations: int = 10
     population: int | None = None
     tolerance: float = 0.05
     budget_share: float = 1.0
@@ -89,12 +89,12 @@ def register(sub) -> None:
     p.add_argument("--current-max", dest="current_max_m_s", type=Number(float, at_least=0, at_most=2.0, unit="m/s"),
                    default=0.15,
                    metavar="M_S", help="currents up to this speed, any direction (default 0.15 m/s)")
-    p.add_argument("--draws", type=Number(int, at_least=1, at_most=200), default=4, metavar="N",
-                   help="conditions (current, noise seed, diagnosis draw) every candidate flies (default 4)")
+    p.add_argument("--draws", type=Number(int, at_least=1, at_most=200), default=8, metavar="N",
+                   help="conditions (current, noise seed, diagnosis draw) every candidate flies (default 8)")
     p.add_argument("--check-draws", type=Number(int, at_least=1, at_most=200), default=5, metavar="N",
                    help="fresh conditions for the before/after check (default 5)")
-    p.add_argument("--generations", type=Number(int, at_least=1, at_most=1000), default=6, metavar="N",
-                   help="CMA-ES generations per task (default 6)")
+    p.add_argument("--generations", type=Number(int, at_least=1, at_most=1000), default=10, metavar="N",
+                   help="CMA-ES generations per task (default 10)")
     p.add_argument("--population", type=Number(int, at_least=2, at_most=1000), default=None, metavar="N",
                    help="candidates per generation (default CMA-ES's: 8 or 9 for these tasks)")
     p.add_argument("--tolerance", type=Number(float, at_least=0, at_most=1.0), default=0.05, metavar="SHARE",
@@ -106,7 +106,7 @@ def register(sub) -> None:
     p.add_argument("--ops-max", dest="ops_max_per_min", type=Number(float, above=0, at_most=100000, unit="/min"),
                    default=None, metavar="PER_MIN",
                    help="a constraint: in every draw all relays together within this many operations a minute, for "
-                        "every task tuned (default each task's own: survey 300, heading_hold 180, depth_hold none)")
+                        "every task tuned (default each task's own: survey 300, heading_hold 180, depth_hold 30)")
     p.add_argument("--seed", type=Number(int, at_least=0, at_most=SEED_MAX), default=0,
                    help="seed of the draws and of CMA-ES")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -78,6 +78,7 @@ class AutopilotParams:
     steer_timed: float = 1.0
     auto_steer_timed: float = 0.0  # the same choice for AUTO's legs (0: measured better, see README)
     auto_full_thrust: float = 1.0  # AUTO's legs at full thrust (relays hold part speed only by switching)
+    auto_slow_m: float = 1.0  # not at full thrust: AUTO slows over this distance before each leg's end
     steer_band_rad: float = 0.035
     steer_lead_s: float = 0.2
     steer_gap_s: float = 0.576  # for_budget(RelayBudget()): 1.6 / (100000 / (10 h x 3600 s))

@@ -327,8 +327,9 @@ def _auto(s, P, nav, wps):
         # Timed steering flies the legs at full thrust: a relay cannot hold part speed
         # without switching, and coasting in a cross current costs cross-track.
         speed = 1.0
-    elif remaining < 1.0:
-        speed *= max(0.4, remaining)
+    elif remaining < P.auto_slow_m:
+        # Slowing into the lane's end: a vehicle that turns late overshoots the next lane.
+        speed *= max(0.4, remaining / P.auto_slow_m)
     port, stbd = _drive_to_heading(s, P, nav, heading, speed, timed)
     return port, stbd, _depth_demand(s, P, nav, 0.0)
 

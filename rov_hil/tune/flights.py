@@ -40,11 +40,15 @@ class TaskSpec:
 # lane turns and crab corrections earn more switching than holding a heading at rest. At
 # AMC ROV-IV's budget (167 a minute per relay, 10 h of 100,000 operations) they keep the two
 # main ENABLE relays, which do most of the switching, near or under their budget together.
+# The depth hold's is a sixth of its relay's budget: the untuned law spends 7-11 a minute,
+# and a tune that bought a millimetre with 140 (seen) made every survey pay for it.
 TASKS: dict[str, TaskSpec] = {
     "survey": TaskSpec("survey", "cross-track RMSE", "m", "lawnmower survey (AUTO), cross-track RMSE", 300.0),
     "heading_hold": TaskSpec("heading_hold", "heading RMSE", "deg",
                              "heading hold (STABILIZE at half demand), heading RMSE after 20 s", 180.0),
-    "depth_hold": TaskSpec("depth_hold", "depth RMSE", "m", "depth hold (ALT_HOLD) 1 m to 2 m, depth RMSE after 30 s"),
+    # The depth PID holds depth in every task: what it switches, AUTO's survey pays too.
+    "depth_hold": TaskSpec("depth_hold", "depth RMSE", "m", "depth hold (ALT_HOLD) 1 m to 2 m, depth RMSE after 30 s",
+                           30.0),
 }
 
 

@@ -46,10 +46,10 @@ class TuneSettings:
     """What decides the flights (and so what a journal must match to be resumed)."""
 
     tasks: tuple[str, ...]
-    draws: int = 4
+    draws: int = 8
     check_draws: int = 5
     current_max_m_s: float = 0.15
-    generations: int = 6
+    generations: int = 10
     population: int | None = None  # None: CMA-ES's default for the dimension (8-9 here)
     seed: int = 0
     sigma0: float = 0.2  # the first step, as a share of each parameter's range

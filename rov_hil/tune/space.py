@@ -4,16 +4,21 @@ The parameters are the vehicle's own (rov_hil.firmware_sim.board_params: the aut
 and RELAY_CYCLE_S, with their defaults and bounds for this vehicle file), so a tuned value is
 one the vehicle accepts. Each task searches the parameters its flight depends on:
 
-- survey (AUTO): the heading PD on the legs (gains, boundary layer, deadzone), the LOS
-  look-ahead and the main pair's relay cycle (AUTO's legs steer through time-proportioning);
-- heading_hold (STABILIZE): the timed steering: its band, lead, the gap between corrections,
-  the surge's rounding cycle and the angle beyond which it spins on the spot;
 - depth_hold (ALT_HOLD): the depth PID and its deadzone (the vertical relay keeps its own
-  short cycle, rov_hil.model.simulator.vertical_relays).
+  short cycle, rov_hil.model.simulator.vertical_relays);
+- heading_hold (STABILIZE): the timed steering: its band, lead, the gap between corrections,
+  the surge's rounding cycle, the angle beyond which it spins on the spot, and the trim for
+  a weak thruster (fixed and learnt);
+- survey (AUTO): the heading PD on the legs (gains, boundary layer, deadzone), the LOS
+  look-ahead, the main pair's relay cycle (AUTO's legs steer through time-proportioning),
+  and whether the legs are flown at full thrust or slow into each lane's end, over how far.
 
 No parameter is in two tasks, so `--task all` tunes each task's own parameters on that
-task's flights. The search ranges sit inside the table's bounds; gains and times are
-searched on a log scale (a factor matters, not a difference). The optimiser works in [0, 1]
+task's flights; but the laws are shared (the depth PID holds depth in AUTO too, and the
+timed steering takes the survey to its first waypoint), so the tasks are tuned inner law
+first: depth hold, heading hold, then the survey with both in place. The search ranges sit
+inside the table's bounds; gains and times are searched on a log scale (a factor matters,
+not a difference); a switch is off or on. The optimiser works in [0, 1]
 per parameter; a point becomes values rounded to three significant figures, and those
 rounded values are what is flown and what the file says.
 """
@@ -45,15 +50,20 @@ class Dimension:
     hi: float
     log: bool = True
     unit: str = ""
+    switch: bool = False  # a choice, off (lo) or on (hi): the search tries both from its start
 
     def value(self, x: float) -> float:
         """The value at x in [0, 1], rounded as it will be flown and written."""
         x = min(1.0, max(0.0, float(x)))
+        if self.switch:
+            return self.hi if x >= 0.5 else self.lo
         v = self.lo * (self.hi / self.lo) ** x if self.log else self.lo + (self.hi - self.lo) * x
         return round_value(v)
 
     def position(self, value: float) -> float:
         """Where value sits in [0, 1] (clipped: a start outside the range starts at its edge)."""
+        if self.switch:
+            return 0.75 if value >= 0.5 * (self.lo + self.hi) else 0.25  # inside its half, not on the edge
         if self.log:
             x = math.log(max(value, self.lo) / self.lo) / math.log(self.hi / self.lo)
         else:
@@ -68,13 +78,11 @@ def round_value(v: float) -> float:
 
 
 TASK_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
-    "survey": (
-        Dimension("HDG_KP", 0.8, 16.0),
-        Dimension("HDG_KD", 0.03, 3.0, unit="s"),
-        Dimension("HDG_BAND_RAD", 0.002, 0.08, unit="rad"),
-        Dimension("HDG_DEADZONE", 0.005, 0.2),
-        Dimension("LOS_LOOKAHEAD_M", 0.6, 5.0, unit="m"),
-        Dimension(RELAY_CYCLE, 0.4, 5.0, unit="s"),
+    "depth_hold": (
+        Dimension("DEPTH_KP", 0.5, 25.0),
+        Dimension("DEPTH_KI", 0.0, 1.5, log=False),
+        Dimension("DEPTH_KD", 0.2, 15.0, unit="s"),
+        Dimension("DEPTH_DEADZONE", 0.01, 0.3),
     ),
     "heading_hold": (
         Dimension("STEER_BAND_RAD", 0.008, 0.12, unit="rad"),
@@ -87,11 +95,17 @@ TASK_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
         Dimension("STEER_TRIM", -0.5, 0.5, log=False),
         Dimension("STEER_TRIM_KI", 0.0, 2.0, log=False, unit="1/(rad s)"),
     ),
-    "depth_hold": (
-        Dimension("DEPTH_KP", 0.5, 25.0),
-        Dimension("DEPTH_KI", 0.0, 1.5, log=False),
-        Dimension("DEPTH_KD", 0.2, 15.0, unit="s"),
-        Dimension("DEPTH_DEADZONE", 0.01, 0.3),
+    "survey": (
+        Dimension("HDG_KP", 0.8, 16.0),
+        Dimension("HDG_KD", 0.03, 3.0, unit="s"),
+        Dimension("HDG_BAND_RAD", 0.002, 0.08, unit="rad"),
+        Dimension("HDG_DEADZONE", 0.005, 0.2),
+        Dimension("LOS_LOOKAHEAD_M", 0.6, 5.0, unit="m"),
+        Dimension(RELAY_CYCLE, 0.4, 5.0, unit="s"),
+        # Full thrust on the legs (>= 0.5) or slowing into each lane's end: a vehicle whose
+        # thrusters lag turns late and overshoots the next lane at full speed.
+        Dimension("AUTO_FULL_THR", 0.0, 1.0, log=False, switch=True),
+        Dimension("AUTO_SLOW_M", 0.5, 4.0, unit="m"),
     ),
 }
 TASK_NAMES = tuple(TASK_DIMENSIONS)
@@ -117,14 +131,19 @@ def model_trim(vehicle: Vehicle) -> float:
 
 
 def model_guesses(task: str, vehicle: Vehicle, values: Mapping[str, float]) -> list[dict[str, float]]:
-    """Starting points the model gives besides the start itself (the search begins from the
-    best of them): for heading hold, the start with the model's trim when it is not nil."""
-    if task != "heading_hold":
-        return []
-    trim = round_value(max(-0.5, min(0.5, model_trim(vehicle))))
-    if abs(trim) < 0.02 or values.get(TRIM) == trim:
-        return []
-    return [{**values, TRIM: trim}]
+    """Starting points besides the start itself (the search begins from the best of them):
+    the start with each of the task's switches the other way (CMA-ES moves by small steps,
+    and a step function's other side may never be reached from one side), and for heading
+    hold the start with the model's trim when it is not nil."""
+    out = []
+    for d in TASK_DIMENSIONS[task]:
+        if d.switch:
+            out.append({**values, d.name: d.lo if values.get(d.name, d.lo) >= 0.5 * (d.lo + d.hi) else d.hi})
+    if task == "heading_hold":
+        trim = round_value(max(-0.5, min(0.5, model_trim(vehicle))))
+        if abs(trim) >= 0.02 and values.get(TRIM) != trim:
+            out.append({**values, TRIM: trim})
+    return out
 TASK_CHOICES = (*TASK_NAMES, "all")
 
 
