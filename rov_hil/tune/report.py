@@ -45,7 +45,7 @@ def as_json(result: TuneResult, values: dict[str, float], *, vehicle_name: str, 
             "task": t.task, "words": TASKS[t.task].words, "unit": TASKS[t.task].unit,
             "parameters": [{"name": d.name, "unit": d.unit, "old": _num(t.start[d.name]),
                             "new": _num(t.chosen.values[d.name]), "search_range": [d.lo, d.hi],
-                            "scale": "log" if d.log else "linear",
+                            "scale": "switch" if d.switch else ("log" if d.log else "linear"),
                             "sensitivity": next((_sens(s) for s in t.sensitivity if s["parameter"] == d.name), None)}
                            for d in t.dimensions],
             "before": _score(t.before), "after": _score(t.after),
@@ -142,7 +142,7 @@ def markdown(js: dict, png_name: str) -> str:
                        f"{p['search_range'][0]:g}-{p['search_range'][1]:g} ({p['scale']}) | {up} | {down} |")
     out += ["", "Sensitivity: the change of the task's tracking and relay operations when the parameter alone is "
             "a tenth higher (+10 %) or lower (-10 %) than chosen (a linear parameter at zero: a tenth of its range "
-            "up), on the first two search draws.", "", "## The search", ""]
+            "up; a switch: the other way, under +10 %), on the first two search draws.", "", "## The search", ""]
     for t in js["tasks"]:
         if not t["chosen"]["search_score"]["feasible"]:
             out.append(f"- {t['task']}: **no candidate stayed within the budget share in every draw**; the one "

@@ -14,9 +14,9 @@ evaluations for the same progress on a handful of dimensions and has no ask/tell
 The tasks are tuned one after another, each on its own parameters (rov_hil.tune.space), the
 later ones flying with the earlier ones' result. Every candidate flies the same search
 draws; the start (the vehicle's defaults, or --start) is a candidate too, so the chosen
-point is never worse than the start on those draws. The model may add starting points of its
-own (rov_hil.tune.space.model_guesses: the heading hold's trim for a weak thruster), and the
-search begins from the best of them. Then each parameter's sensitivity
+point is never worse than the start on those draws. Other starting points join the start
+(rov_hil.tune.space.model_guesses: each switch the other way, the heading hold's trim the
+model asks for), and the search begins from the best of them. Then each parameter's sensitivity
 (one at a time, up and down) and a check, before and after, on draws the search never saw.
 """
 
@@ -255,12 +255,15 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
 def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Draw]], share: float,
                  cap: float) -> None:
     """Each parameter one step up and one down from the chosen point (a tenth more and less,
-    or a tenth of the range for a linear parameter at zero), on the first search draws."""
+    or a tenth of the range for a linear parameter at zero; a switch the other way), on the
+    first search draws."""
     centre = out.chosen.values
     cands = []
     for d in out.dimensions:
         v = centre[d.name]
-        if d.log or v > 0:
+        if d.switch:  # the other way, and (a repeat of the centre) this way
+            steps = (d.lo if v >= 0.5 * (d.lo + d.hi) else d.hi, v)
+        elif d.log or v > 0:
             steps = (round_value(v * 1.1), round_value(v / 1.1))
         else:
             steps = (round_value(v + 0.1 * (d.hi - d.lo)), v)
