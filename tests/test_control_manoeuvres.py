@@ -176,7 +176,8 @@ def test_a_lagging_vehicle_that_slows_into_each_lane_end_overshoots_the_next_lan
     from rov_hil.control.autopilot import AutopilotParams
 
     vehicle = load_vehicle()
-    lagged = dataclasses.replace(vehicle, effects=vehicle.effects.with_effect("thruster_lag", {"time_constant_s": 0.35}))
+    lag = vehicle.effects.with_effect("thruster_lag", {"time_constant_s": 0.35})
+    lagged = dataclasses.replace(vehicle, effects=lag)
 
     def worst(**params):
         ap = AutopilotParams.for_budget(lagged.relay_budget, **params)
