@@ -386,6 +386,7 @@ def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
         "DRIFT_FILTER_S",
         "AUTO_STEER_TIMED",
         "AUTO_FULL_THR",
+        "AUTO_SLOW_M",
     }
     assert set(board) - set(sim) <= board_only, (
         f"board parameters firmware_sim lacks: {set(board) - set(sim) - board_only}"
