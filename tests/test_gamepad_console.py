@@ -222,14 +222,17 @@ def test_the_keyboard_and_the_pad_fly_together(vehicle_link):
                 await pilot.pause(0.04)
             assert any(mc.x == 500 and mc.r == 500 for _, mc in rig.manual(t0))  # both at once
             t1 = time.monotonic()
-            for _ in range(8):  # a held key wins its axis: back, over the stick's forward
+            panel = rig.app.screen.query_one(StickPanel)
+            shown = []  # the panel's rows while the key is held (it redraws on its own timer)
+            for presses in range(40):  # a held key wins its axis: back, over the stick's forward
                 await pilot.press("s")
                 await pilot.pause(0.04)
+                shown.append((panel.keys[0], panel.sticks[0], panel.sent[0]))
+                if presses >= 7 and (-0.5, 0.5, -0.5) in shown:
+                    break
             assert any(mc.x == -500 for _, mc in rig.manual(t1))
-            panel = rig.app.screen.query_one(StickPanel)
-            # the panel redraws on its own timer: read it once it has caught up with the key
-            assert await until(pilot, lambda: panel.keys[0] == -0.5, 1.0), panel.keys
-            assert panel.sticks[0] == 0.5 and panel.sent[0] == -0.5
+            # keys, stick and sent side by side: the key's back, the stick's forward, the key sent
+            assert (-0.5, 0.5, -0.5) in shown, shown[-3:]
             await pilot.pause(1.0)  # keys released: the stick again
             t2 = time.monotonic()
             await pilot.pause(0.3)
