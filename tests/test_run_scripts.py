@@ -13,7 +13,10 @@ SPEED = 20.0
 
 @pytest.fixture
 def link():
-    with sim_link(speed=SPEED) as (sim, link):
+    # At 20x the GCS failsafe's 5 vehicle seconds are a quarter of a wall second: a CI machine
+    # that stalls this process that long would disarm the vehicle. The failsafe is not what
+    # these tests are about (test_a_failsafe_that_disarms_the_vehicle_stops_the_script is).
+    with sim_link(speed=SPEED, extra_args=("--param", "FS_GCS_TIMEOUT=60")) as (sim, link):
         yield link
 
 
@@ -45,6 +48,14 @@ def test_depth_hold_script_holds_within_5_cm():
         metrics = {m.name: m.value for m in run_script(link, "depth_hold", speed=5.0, print_fn=lambda s: None)}
     assert metrics["steady depth error"] <= 0.05
     assert metrics["relay switches"] <= 60
+
+
+def test_a_failsafe_that_disarms_the_vehicle_stops_the_script_and_says_why():
+    # No GCS heartbeat from this end: the vehicle's GCS failsafe disarms it a second after arming.
+    quiet = sim_link(speed=5.0, heartbeat=False, extra_args=("--param", "FS_GCS_TIMEOUT=1"))
+    said = r"script: the vehicle disarmed at [\d.]+ s: GCS failsafe"
+    with quiet as (sim, link), pytest.raises(UserError, match=said):
+        run_script(link, "heading_hold", speed=5.0, print_fn=lambda s: None)
 
 
 def test_unknown_script_is_one_line(link):

@@ -21,10 +21,12 @@ from rov_hil.sim.manoeuvres import Metric, survey_mission, wear_metrics
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,
+    Heartbeat,
     LocalPositionNed,
     MissionCurrent,
     ScaledPressure2,
     ServoOutputRaw,
+    StatusText,
 )
 
 SCRIPTS: dict[str, str] = {
@@ -51,6 +53,8 @@ class _Recorder:
         self.yaw: list[tuple[float, float]] = []
         self.servo: list[tuple[float, tuple[int, ...]]] = []  # (vehicle time, relay levels) of SERVO_OUTPUT_RAW
         self.vehicle_s: float | None = None  # the vehicle's clock: the latest stamp it reported
+        self.armed: bool | None = None  # as the vehicle's HEARTBEAT last said
+        self.last_text = ""  # the vehicle's latest STATUSTEXT (a failsafe says why it disarmed)
 
     def take(self, frames) -> None:
         if self.on_frames is not None and frames:
@@ -62,7 +66,11 @@ class _Recorder:
             stamp = getattr(r, "time_boot_ms", None)
             if stamp is not None and (self.vehicle_s is None or stamp / 1000.0 > self.vehicle_s):
                 self.vehicle_s = stamp / 1000.0
-            if isinstance(r, LocalPositionNed):
+            if isinstance(r, Heartbeat):
+                self.armed = r.armed
+            elif isinstance(r, StatusText):
+                self.last_text = r.text
+            elif isinstance(r, LocalPositionNed):
                 self.pos.append((r.time_boot_ms / 1000.0, r.x_m, r.y_m, r.z_m))
             elif isinstance(r, MissionCurrent):
                 self.mission_seq = max(self.mission_seq, r.seq)
@@ -101,6 +109,7 @@ def _fly(link, rec: _Recorder, vehicle_s: float, speed: float, manual=None, unti
     wall_limit = wall_start + vehicle_s / speed * 10.0 + CLOCK_PATIENCE_S
     start = None
     rec.vehicle_s = None
+    was_armed = rec.armed
     next_manual = 0.0
     while True:
         now = time.monotonic()
@@ -108,6 +117,12 @@ def _fly(link, rec: _Recorder, vehicle_s: float, speed: float, manual=None, unti
             link.manual_control(*manual)
             next_manual = now + 0.05
         rec.take(link.poll(0.01))
+        if was_armed and rec.armed is False:
+            # The script never disarms mid-stretch: a failsafe did, and the rest would be a
+            # flight of a vehicle sitting still, measured as if it flew.
+            said = f": {rec.last_text}" if rec.last_text else ""
+            raise UserError(f"script: the vehicle disarmed at {rec.vehicle_s or 0.0:.1f} s{said}")
+        was_armed = rec.armed if rec.armed is not None else was_armed
         if start is None:
             start = rec.vehicle_s  # the first stamp: the stretch starts there
         if until is not None and until():
