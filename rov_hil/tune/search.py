@@ -262,7 +262,7 @@ def _sensitivity(out: TaskOutcome, runner: _Runner, tags: Sequence[tuple[str, Dr
     for d in out.dimensions:
         v = centre[d.name]
         if d.switch:  # the other way, and (a repeat of the centre) this way
-            steps = (d.lo if v >= 0.5 * (d.lo + d.hi) else d.hi, v)
+            steps = (d.other_way(v), v)
         elif d.log or v > 0:
             steps = (round_value(v * 1.1), round_value(v / 1.1))
         else:

@@ -60,10 +60,18 @@ class Dimension:
         v = self.lo * (self.hi / self.lo) ** x if self.log else self.lo + (self.hi - self.lo) * x
         return round_value(v)
 
+    def is_on(self, value: float) -> bool:
+        """A switch's state at value: on in the upper half of its range."""
+        return value >= 0.5 * (self.lo + self.hi)
+
+    def other_way(self, value: float) -> float:
+        """A switch at value, flipped."""
+        return self.lo if self.is_on(value) else self.hi
+
     def position(self, value: float) -> float:
         """Where value sits in [0, 1] (clipped: a start outside the range starts at its edge)."""
         if self.switch:
-            return 0.75 if value >= 0.5 * (self.lo + self.hi) else 0.25  # inside its half, not on the edge
+            return 0.75 if self.is_on(value) else 0.25  # inside its half, not on the edge
         if self.log:
             x = math.log(max(value, self.lo) / self.lo) / math.log(self.hi / self.lo)
         else:
@@ -138,7 +146,7 @@ def model_guesses(task: str, vehicle: Vehicle, values: Mapping[str, float]) -> l
     out = []
     for d in TASK_DIMENSIONS[task]:
         if d.switch:
-            out.append({**values, d.name: d.lo if values.get(d.name, d.lo) >= 0.5 * (d.lo + d.hi) else d.hi})
+            out.append({**values, d.name: d.other_way(values.get(d.name, d.lo))})
     if task == "heading_hold":
         trim = round_value(max(-0.5, min(0.5, model_trim(vehicle))))
         if abs(trim) >= 0.02 and values.get(TRIM) != trim:
