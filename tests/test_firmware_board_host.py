@@ -358,41 +358,26 @@ def test_the_firmware_parameters_have_firmware_sims_names_defaults_and_ranges():
     """Every parameter both firmwares have: the same default, range, whole-number rule and
     read-only flag (the board's EEPROM table against firmware_sim's, HIL flavour: the board
     has no simulated plant)."""
+    from rov_hil.core.parameters import load_table
     from rov_hil.firmware_sim.board_params import param_specs
     from rov_hil.model import load_vehicle
 
     board = _firmware_table()
     assert len(board) >= 40, "the table was not found in params.cpp"
     sim = {s.name: s for s in param_specs(load_vehicle(), 1.0, True)}
-    # The board's own, and firmware_sim's that need a position source or a simulated plant.
-    board_only = {
-        "AHRS_DECL_DEG",
-        "BATT_DIV_RATIO",
-        "BATT_VREF_V",
-        "BATT_ARM_V",
-        "COMPASS_OFS_X",
-        "COMPASS_OFS_Y",
-        "COMPASS_OFS_Z",
-        "LOOP_MAX_US",
-        "LOOP_IDLE_PCT",
-        "STACK_FREE_B",
-        "RESET_CAUSE",
-    }
-    sim_only = {
-        "SIM_SPEED",
-        "POS_KP",
-        "LOS_LOOKAHEAD_M",
-        "LOS_INT_GAIN",
-        "DRIFT_FILTER_S",
-        "AUTO_STEER_TIMED",
-        "AUTO_FULL_THR",
-        "AUTO_SLOW_M",
-    }
-    assert set(board) - set(sim) <= board_only, (
-        f"board parameters firmware_sim lacks: {set(board) - set(sim) - board_only}"
+    # The board's own, and firmware_sim's that need a position source or a simulated plant:
+    # as the one table's `on` lists say (HIL flavour), and each generated table follows them.
+    table = load_table()
+    board_only = {r.name for r in table.on("board")} - {r.name for r in table.on("hil")}
+    sim_only = {r.name for r in table.on("hil")} - {r.name for r in table.on("board")}
+    assert board_only and sim_only  # the flavours differ (no sets that pass by being empty)
+    assert set(board) - set(sim) == board_only, (
+        f"board parameters firmware_sim lacks: {set(board) - set(sim) - board_only}; "
+        f"board-only parameters firmware_sim has: {board_only - (set(board) - set(sim))}"
     )
-    assert set(sim) - set(board) <= sim_only, (
-        f"firmware_sim parameters the board lacks: {set(sim) - set(board) - sim_only}"
+    assert set(sim) - set(board) == sim_only, (
+        f"firmware_sim parameters the board lacks: {set(sim) - set(board) - sim_only}; "
+        f"firmware_sim-only parameters the board has: {sim_only - (set(sim) - set(board))}"
     )
     for name in set(board) & set(sim):
         default, lo, hi, whole, read_only, mav_type = board[name]

@@ -50,28 +50,32 @@ void TimedSteering::reset() {
     trim_error_s = 0.0f;  // the trim learnt is kept (forget_trim: power-on)
 }
 
+// One step of a two-state sigma-delta at `duty` (0..1): the integral of what was asked less
+// what was given, clamped to +-2h, turns the state on above +edge and off below -edge.
+static bool sigma_delta(float &error_s, bool on, float duty, float dt, float edge, float h) {
+    error_s = clampf(error_s + (duty - (on ? 1.0f : 0.0f)) * dt, -2 * h, 2 * h);
+    if (!on && error_s > edge) return true;
+    if (on && error_s < -edge) return false;
+    return on;
+}
+
 int8_t TimedSteering::trim_held_off(float dt, int8_t level, float error) {
     // The main thruster held off this tick while surging (0 port, 1 starboard, -1 none): the
     // stronger one, by a sigma-delta at duty 1 - |trim| whose hysteresis is a quarter of the
     // gap between corrections. Astern the same thruster is the stronger, but holding it off
     // turns the other way: the learning's sign follows the surge.
-    if (level == 0) {
-        trim_off = false;
-        trim_error_s = 0.0f;
-        return -1;
+    float trim = 0.0f;
+    if (level != 0) {
+        trim_learned = clampf(trim_learned + p.trim_ki * error * (float)level * dt, -0.6f, 0.6f);
+        trim = clampf(p.trim + trim_learned, -0.9f, 0.9f);
     }
-    trim_learned = clampf(trim_learned + p.trim_ki * error * (float)level * dt, -0.6f, 0.6f);
-    float trim = clampf(p.trim + trim_learned, -0.9f, 0.9f);
-    if (trim == 0.0f) {
+    if (trim == 0.0f) {  // not surging, or nothing to trim
         trim_off = false;
         trim_error_s = 0.0f;
         return -1;
     }
     float h = (p.min_gap_s > p.min_pulse_s ? p.min_gap_s : p.min_pulse_s) / 4.0f;
-    trim_error_s += (1.0f - fabsf(trim) - (trim_off ? 0.0f : 1.0f)) * dt;
-    trim_error_s = clampf(trim_error_s, -2 * h, 2 * h);
-    if (!trim_off && trim_error_s < -h) trim_off = true;
-    else if (trim_off && trim_error_s > h) trim_off = false;
+    trim_off = !sigma_delta(trim_error_s, !trim_off, 1.0f - fabsf(trim), dt, h, h);
     if (!trim_off) return -1;
     return trim > 0 ? 1 : 0;
 }
@@ -92,12 +96,8 @@ int8_t TimedSteering::surge(float dt, float demand, bool early) {
         surge_error_s = 0.0f;
     }
     float h = p.surge_cycle_s / 8.0f;  // sigma-delta hysteresis: one cycle at d = 0.5 is 8 h
-    surge_error_s += (fabsf(d) - (surge_level != 0 ? 1.0f : 0.0f)) * dt;
-    surge_error_s = clampf(surge_error_s, -2 * h, 2 * h);
     float edge = early ? p.early_edge * h : h;  // a fine correction waiting brings the edge forward
-    if (surge_level == 0 && surge_error_s > edge) return sign;
-    if (surge_level != 0 && surge_error_s < -edge) return 0;
-    return surge_level;
+    return sigma_delta(surge_error_s, surge_level != 0, fabsf(d), dt, edge, h) ? sign : 0;
 }
 
 float TimedSteering::still_to_turn(float rate) const {
@@ -107,10 +107,10 @@ float TimedSteering::still_to_turn(float rate) const {
 
 void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, float rate, float *port, float *stbd) {
     float dt = clock.step_s(now_ms);
-    float predicted = error - still_to_turn(rate);
     // Trimmed surging: the trim's ripple turns the vehicle back within its cycle, no coast to
     // rest follows, so the corrections see the lead alone.
-    if (surge_level != 0 && (p.trim != 0.0f || p.trim_ki > 0.0f)) predicted = error - rate * p.lead_s;
+    bool trimmed = surge_level != 0 && (p.trim != 0.0f || p.trim_ki > 0.0f);
+    float predicted = trimmed ? error - rate * p.lead_s : error - still_to_turn(rate);
     // The rate whose coast ends on the target (capped), and the change that sets it.
     float e = error - rate * p.lead_s;
     float x = fabsf(e) / p.coast_a_rad;

@@ -59,7 +59,7 @@ class SteeringParams(NamedTuple):
     # so the pair's mean yaw torque is nil and the corrections only mend the ripple.
     # Positive: starboard held off (the port thruster is the weak one); 0: none. Without it
     # a port thruster at 0.70 of nominal held heading 13.6 deg RMS at best within 180
-    # operations a minute (hil tune); with it 2.8 deg.
+    # operations a minute (hil tune); with it 2.45 deg at 176 (bench/RESULTS.md, hil tune).
     trim: float = 0.0
     trim_ki: float = 0.0  # the trim learnt: per rad of heading error per second while surging (0: fixed)
 
@@ -105,33 +105,39 @@ def forget_trim(s):
 
 
 @jitable
+def _sigma_delta(error_s, on, duty, dt, edge, h):
+    """One step of a two-state sigma-delta at `duty` (0..1): the integral of what was asked
+    less what was given, clamped to +-2h, turns the state on above +edge and off below -edge.
+    (error_s, on) after the step."""
+    error_s = max(-2 * h, min(2 * h, error_s + (duty - (1.0 if on else 0.0)) * dt))
+    if not on and error_s > edge:
+        return error_s, True
+    if on and error_s < -edge:
+        return error_s, False
+    return error_s, on
+
+
+@jitable
 def _trim(s, p, dt, level, error_rad):
     """Which main thruster is held off this tick while surging (0 port, 1 starboard, -1
     none): the stronger one, by a sigma-delta at duty 1 - |trim|, so the pair's mean yaw
     torque is nil. The trim is the parameter's plus what the integral of the heading error
     while surging has learnt (positive: starboard held off). The hysteresis is a quarter of
     the gap between corrections: at duty one half a trim cycle is two gaps."""
-    if level == 0:
-        s.trim_off = False
-        s.trim_error_s = 0.0
-        return -1
-    # Ahead, holding starboard off turns right (a positive error asks for more trim); astern
-    # it turns left: the same thruster is the stronger, the learning's sign follows the surge.
-    s.trim_learned = max(-0.6, min(0.6, s.trim_learned + p.trim_ki * error_rad * level * dt))
-    trim = max(-0.9, min(0.9, p.trim + s.trim_learned))
-    if trim == 0.0:
+    trim = 0.0
+    if level != 0:
+        # Ahead, holding starboard off turns right (a positive error asks for more trim); astern
+        # it turns left: the same thruster is the stronger, the learning's sign follows the surge.
+        s.trim_learned = max(-0.6, min(0.6, s.trim_learned + p.trim_ki * error_rad * level * dt))
+        trim = max(-0.9, min(0.9, p.trim + s.trim_learned))
+    if trim == 0.0:  # not surging, or nothing to trim
         s.trim_off = False
         s.trim_error_s = 0.0
         return -1
     h = max(p.min_gap_s, p.min_pulse_s) / 4.0
-    on = 0.0 if s.trim_off else 1.0
-    s.trim_error_s += (1.0 - abs(trim) - on) * dt
-    s.trim_error_s = max(-2 * h, min(2 * h, s.trim_error_s))
-    if not s.trim_off and s.trim_error_s < -h:
-        s.trim_off = True
-    elif s.trim_off and s.trim_error_s > h:
-        s.trim_off = False
-    if not s.trim_off:
+    s.trim_error_s, on = _sigma_delta(s.trim_error_s, not s.trim_off, 1.0 - abs(trim), dt, h, h)
+    s.trim_off = not on
+    if on:
         return -1
     return 1 if trim > 0 else 0
 
@@ -150,14 +156,9 @@ def _surge(s, p, dt, demand, early):
         s.surge_level = 0
         s.surge_error_s = 0.0
     h = p.surge_cycle_s / 8.0  # sigma-delta hysteresis: one cycle at d = 0.5 is 8 h
-    s.surge_error_s += (abs(d) - abs(s.surge_level)) * dt
-    s.surge_error_s = max(-2 * h, min(2 * h, s.surge_error_s))
-    edge = p.early_edge * h if early else h
-    if s.surge_level == 0 and s.surge_error_s > edge:
-        return sign
-    if s.surge_level != 0 and s.surge_error_s < -edge:
-        return 0
-    return s.surge_level
+    edge = p.early_edge * h if early else h  # a fine correction waiting brings the edge forward
+    s.surge_error_s, on = _sigma_delta(s.surge_error_s, s.surge_level != 0, abs(d), dt, edge, h)
+    return sign if on else 0
 
 
 @jitable
@@ -181,11 +182,12 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
     last = s.last_t_s
     dt = 0.0 if last != last else min(max(t_s - last, 0.0), 0.5)
     s.last_t_s = t_s
-    predicted = heading_error_rad - still_to_turn(p, yaw_rate_rad_s)
     if s.surge_level != 0 and (p.trim != 0.0 or p.trim_ki > 0.0):
         # Trimmed surging: the trim's own ripple turns the vehicle back within its cycle; a
         # coast to rest is not what follows, so the corrections see the lead alone.
         predicted = heading_error_rad - yaw_rate_rad_s * p.lead_s
+    else:
+        predicted = heading_error_rad - still_to_turn(p, yaw_rate_rad_s)
     change = _rate_change(p, heading_error_rad, yaw_rate_rad_s)
     # A correction finer than a minimum pulse is wanted: bring the surge's edge forward.
     fine = t_s >= s.pulse_end_s and abs(predicted) > p.band_rad and abs(change) / p.yaw_accel_rad_s2 < p.min_pulse_s
