@@ -18,6 +18,7 @@ from rov_hil.core.wear import RelayBudget, WearReport, wear_from_levels
 from rov_hil.errors import UserError
 from rov_hil.link.mission_protocol import upload_mission
 from rov_hil.sim.manoeuvres import Metric, survey_mission, wear_metrics
+from rov_hil.sim.tasks import TASKS
 from rov_hil.telemetry import (
     MAV_RESULT_ACCEPTED,
     Attitude,
@@ -34,7 +35,7 @@ SCRIPTS: dict[str, str] = {
     "turn": "turn: full yaw to starboard for 10 s (MANUAL)",
     "dive": "dive: full down 6 s, neutral 3 s, full up 6 s (MANUAL)",
     "depth_hold": "depth hold (ALT_HOLD): stick down 0.8 m (easing off for the last 0.2), let go, hold 40 s",
-    "heading_hold": "heading hold: STABILIZE at half forward demand for 30 s",
+    "heading_hold": "heading hold: STABILIZE at half forward demand for 60 s, RMSE from 20 s on",
     "survey": "lawnmower survey (AUTO): upload 4 lanes of 10 m, 2 m apart, at 1.5 m depth, fly it",
 }
 
@@ -217,9 +218,12 @@ def run_script(link, name: str, *, speed: float = 1.0, print_fn=print,
             target = rec.yaw[-1][1]
             _require(link.set_mode("STABILIZE"), "STABILIZE")
             t0 = rec.yaw[-1][0]
-            _fly(link, rec, 30.0, speed, manual=(500, 0, 500, 0))
+            # The task's timing (`hil sim --manoeuvre heading_hold`, what `hil tune` tunes): the
+            # same window, since a trim that learns holds closer the longer it has flown.
+            task = TASKS["heading_hold"]
+            _fly(link, rec, task.duration_s, speed, manual=(500, 0, 500, 0))
             y = np.array(rec.yaw)
-            err = np.degrees((y[y[:, 0] > t0 + 10, 1] - target + np.pi) % (2 * np.pi) - np.pi)
+            err = np.degrees((y[y[:, 0] > t0 + task.steady_after_s, 1] - target + np.pi) % (2 * np.pi) - np.pi)
             metrics += [
                 Metric("steady heading error", float(np.mean(np.abs(err))), "deg"),
                 Metric("heading RMSE", float(np.sqrt(np.mean(err**2))), "deg"),
