@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _results import RESULTS, append_results, machine
 
 from rov_hil.firmware_sim.board import Board
-from rov_hil.link.mavlink_io import message_name
+from rov_hil.link.frame_codec import message_name
 from rov_hil.link.pty_pair import SimVehicle, collect
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.model import load_vehicle

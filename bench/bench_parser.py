@@ -1,4 +1,4 @@
-"""Framing under bad bytes: pymavlink's own parser against rov_hil.link.mavlink_io.FrameParser.
+"""Framing under bad bytes: pymavlink's own parser against rov_hil.link.frame_codec.FrameParser.
 
     python bench/bench_parser.py [--rounds 200] [--megabytes 1] [--no-results]
 
@@ -17,7 +17,7 @@
    real frame is refused; ours checks first.
 
 This script (a benchmark) may import pymavlink; the project's code does so only in
-rov_hil/link/mavlink_io.py. Appends a section to bench/RESULTS.md unless --no-results.
+rov_hil/link/frame_codec.py. Appends a section to bench/RESULTS.md unless --no-results.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ sys.path.insert(0, str(ROOT))
 from _results import append_results, machine  # noqa: E402  (bench/ is the script's folder)
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
+from rov_hil.link.frame_codec import Codec, FrameParser  # noqa: E402
 from rov_hil.link.fuzz_streams import ber_stream, rounds_stream  # noqa: E402
-from rov_hil.link.mavlink_io import Codec, FrameParser  # noqa: E402
 from rov_hil.telemetry import Attitude, CommandLong, Heartbeat  # noqa: E402
 
 CHUNK = 64

@@ -2,7 +2,7 @@
 
 Fields keep the wire's integer units where the wire has them, and say so in their names
 (`zacc_mG`, `voltage_battery_mV`), so a record converts to and from a MAVLink message
-without loss; properties give SI values. Only rov_hil.link.mavlink_io turns these into bytes.
+without loss; properties give SI values. Only rov_hil.link.frame_codec turns these into bytes.
 """
 
 from __future__ import annotations

@@ -52,10 +52,12 @@ ROOMS: dict[str, set[str]] = {
     "rov_hil.cli": {"*"},
 }
 
-# only these may import the third-party I/O and UI libraries
+# only these may import the third-party I/O and UI libraries. The link wraps each of its two in
+# one module of its own (the codec knows no port, the port no MAVLink): LINK_WRAPPERS.
+LINK_WRAPPERS = {"pymavlink": "rov_hil.link.frame_codec", "serial": "rov_hil.link.serial_port"}
 THIRD_PARTY = {
-    "pymavlink": {"rov_hil.link.mavlink_io"},
-    "serial": {"rov_hil.link.mavlink_io"},
+    "pymavlink": {LINK_WRAPPERS["pymavlink"]},
+    "serial": {LINK_WRAPPERS["serial"]},
     "textual": {"rov_hil.console"},
     "rerun": {"rov_hil.recording"},
     "evdev": {"rov_hil.console.gamepad.device"},  # optional: the console runs without it
@@ -138,10 +140,11 @@ def test_third_party_io_and_ui_libraries_stay_in_their_rooms():
     assert not wrong, wrong
 
 
-def test_exactly_one_module_wraps_pymavlink_and_pyserial():
-    users = {path.relative_to(ROOT).as_posix() for path in SOURCES
-             if any(m.split(".")[0] in ("pymavlink", "serial") for m in _imports(path))}
-    assert users == {"rov_hil/link/mavlink_io.py"}
+@pytest.mark.parametrize("library", sorted(LINK_WRAPPERS))
+def test_exactly_one_module_wraps_each_of_pymavlink_and_pyserial(library):
+    # each library has exactly its one wrapper: not zero (a wrapper that no longer wraps), not two
+    users = {_module_name(path) for path in SOURCES if any(m.split(".")[0] == library for m in _imports(path))}
+    assert users == {LINK_WRAPPERS[library]}
 
 
 # Below the CLI nothing sees argparse: the CLI builds one frozen config per command and passes

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from rov_hil.link.mavlink_io import Codec, FrameParser
+from rov_hil.link.frame_codec import Codec, FrameParser
 from rov_hil.link.pty_pair import PtyPair
 from rov_hil.telemetry import Heartbeat
 

@@ -150,7 +150,7 @@ def test_the_onboard_laws_run_on_the_attitude_samples_whatever_tick_the_mode_cha
     # phase to the 50 Hz attitude samples all the same (as `hil sim --manoeuvre` runs them),
     # or each live flight is a different flight.
     from rov_hil.firmware_sim.board import Board
-    from rov_hil.link.mavlink_io import Codec
+    from rov_hil.link.frame_codec import Codec
     from rov_hil.model import load_vehicle
     from rov_hil.telemetry import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MODES, CommandLong
 

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rov_hil.firmware_sim.board import Board
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.pty_pair import collect, sim_link
 from rov_hil.model import load_vehicle
 from rov_hil.telemetry import (

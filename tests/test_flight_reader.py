@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from rov_hil.link.flightlog import read_flight
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.tlog import TlogWriter
 from rov_hil.telemetry import Attitude, ScaledPressure2, ServoOutputRaw
 

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.pty_pair import PtyPair, collect
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import (

@@ -21,8 +21,9 @@ from rov_hil.console.app import build_app
 from rov_hil.console.widgets import DepthGauge, StatusPanel
 from rov_hil.errors import UserError
 from rov_hil.link.flightlog import read_flight
-from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost
+from rov_hil.link.frame_codec import Codec, FrameParser
 from rov_hil.link.network import TcpPort, UdpInPort, parse_endpoint
+from rov_hil.link.serial_port import PortLost
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import (
     MAV_AUTOPILOT_GENERIC,

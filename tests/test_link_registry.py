@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rov_hil.telemetry as telemetry
-from rov_hil.link.mavlink_io import REGISTRY, Codec, FrameParser, message_name
+from rov_hil.link.frame_codec import REGISTRY, Codec, FrameParser, message_name
 
 # Values that survive the wire exactly: small integers fit every MAVLink integer type, and
 # binary fractions are exact in float32.

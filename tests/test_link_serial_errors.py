@@ -8,8 +8,8 @@ import pwd
 import pytest
 
 from rov_hil.errors import UserError
-from rov_hil.link.mavlink_io import SerialPort
 from rov_hil.link.pty_pair import PtyPair
+from rov_hil.link.serial_port import SerialPort
 from rov_hil.link.vehicle_link import VehicleLink
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from rov_hil.link.mavlink_io import signing_key_from_text
+from rov_hil.link.frame_codec import signing_key_from_text
 from rov_hil.link.pty_pair import collect
 from rov_hil.link.vehicle_link import LinkTimeout
 from rov_hil.telemetry import Heartbeat

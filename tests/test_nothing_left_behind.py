@@ -126,7 +126,7 @@ def test_a_simulated_flight_that_fails_leaves_no_file_and_the_old_one_whole(tmp_
 
 
 def test_a_held_tlog_leaves_no_file_until_it_begins_then_replaces_the_old_one_whole(tmp_path):
-    from rov_hil.link.mavlink_io import Codec
+    from rov_hil.link.frame_codec import Codec
     from rov_hil.link.tlog import TlogWriter, read_tlog
     from rov_hil.telemetry import Heartbeat
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rov_hil.link.frame_codec import Codec, FrameParser
 from rov_hil.link.fuzz_streams import SUB_HEARTBEAT, ber_stream, rounds_stream
-from rov_hil.link.mavlink_io import Codec, FrameParser
 from rov_hil.telemetry import Attitude, Heartbeat, OtherMessage
 
 

@@ -16,8 +16,8 @@ import time
 
 import pytest
 
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.fuzz_streams import flip_bits
-from rov_hil.link.mavlink_io import Codec
 from rov_hil.link.pty_pair import PtyPair
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import Attitude, Heartbeat, OtherMessage, ParamRequestRead, ParamValue, SysStatus

@@ -18,8 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from rov_hil.link.mavlink_io import FrameParser, PortLost
+from rov_hil.link.frame_codec import FrameParser
 from rov_hil.link.pty_pair import SimVehicle, UnpluggableLine, collect
+from rov_hil.link.serial_port import PortLost
 from rov_hil.link.tlog import TlogReading, read_tlog
 from rov_hil.link.vehicle_link import VehicleLink
 from rov_hil.telemetry import Attitude, Heartbeat, ServoOutputRaw, StatusText

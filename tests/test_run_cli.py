@@ -124,7 +124,7 @@ def test_no_such_port_is_one_line_and_exit_2():
 
 
 def test_a_busy_port_is_one_line_and_exit_2():
-    from rov_hil.link.mavlink_io import SerialPort
+    from rov_hil.link.serial_port import SerialPort
 
     with PtyPair() as pty, SerialPort(pty.path, 115200):
         out = hil("--port", pty.path, "--headless", "--duration", "1")

@@ -19,7 +19,7 @@ import time
 import pytest
 
 from rov_hil.cli.headless import status_line
-from rov_hil.link.mavlink_io import Codec, FrameParser
+from rov_hil.link.frame_codec import Codec, FrameParser
 from rov_hil.link.pty_pair import PtyPair, collect, sim_link
 from rov_hil.link.signing import generate_key_file
 from rov_hil.link.tlog import read_tlog

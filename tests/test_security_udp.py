@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.network import UdpForward
 from rov_hil.link.pty_pair import collect, sim_link
 from rov_hil.telemetry import ParamRequestRead, ParamValue

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from rov_hil.link.mavlink_io import SerialPort
+from rov_hil.link.serial_port import SerialPort
 from rov_hil.simboard import SimBoard
 from rov_hil.simboard.build import PROBE_ELF
 from rov_hil.simboard.testing import require_toolchain

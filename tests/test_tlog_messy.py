@@ -15,7 +15,7 @@ from pymavlink.dialects.v10 import ardupilotmega as mavlink1
 from rov_hil.cli.main import main
 from rov_hil.errors import UserError
 from rov_hil.link.flightlog import read_flight
-from rov_hil.link.mavlink_io import Codec, message_name_of
+from rov_hil.link.frame_codec import Codec, message_name_of
 from rov_hil.link.tlog import TlogReading, TlogWriter, read_tlog
 from rov_hil.telemetry import MAV_AUTOPILOT_GENERIC, MAV_STATE_ACTIVE, MAV_TYPE_SUBMARINE, Attitude, Heartbeat
 

@@ -39,7 +39,7 @@ def fly_script(link, script: str, *, speed: float, recorder=None) -> None:
 def fly_headless(link, bridge, sim, *, duration_s: float | None, recorder=None) -> int:
     """Status lines until duration_s (None: until interrupted); the emulator dying is a RunFailure."""
     from rov_hil.errors import RunFailure
-    from rov_hil.link.mavlink_io import PortLost
+    from rov_hil.link.serial_port import PortLost
     from rov_hil.telemetry import CommandLong, StatusText
 
     start = time.monotonic()

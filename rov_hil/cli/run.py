@@ -154,7 +154,7 @@ def register(sub) -> None:
 
 
 def run(config: RunConfig) -> int:
-    from rov_hil.link.mavlink_io import PortLost
+    from rov_hil.link.serial_port import PortLost
 
     try:
         return _run(config)

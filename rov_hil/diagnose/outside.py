@@ -145,7 +145,7 @@ def deviate_compass(path: Path, sin_deg: float = 0.0, cos_deg: float = 0.0,
     (A sin(heading) + B cos(heading)) and per running thruster (the relay levels of the last
     SERVO_OUTPUT_RAW: its motor current's field)."""
     from rov_hil.core.attitude import wrap_pi
-    from rov_hil.link.mavlink_io import Codec
+    from rov_hil.link.frame_codec import Codec
     from rov_hil.link.tlog import TlogWriter, read_tlog
     from rov_hil.telemetry import Attitude, ServoOutputRaw
 

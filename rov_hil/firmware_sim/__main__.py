@@ -1,7 +1,7 @@
 """`python -m rov_hil.firmware_sim --port DEVICE [--baud 115200] [--vehicle FILE] [--seed N] [--speed X]`.
 
 DEVICE is a serial device path (a pty slave, a USB-serial adapter), opened through
-rov_hil.link.mavlink_io.SerialPort, or `fd:N`, an inherited file descriptor such as the master end of
+rov_hil.link.serial_port.SerialPort, or `fd:N`, an inherited file descriptor such as the master end of
 a pty pair (what rov_hil.link.pty_pair.SimVehicle passes, so that the ground station opens the slave
 path through the same pyserial code as a real /dev/ttyACM0).
 

@@ -36,7 +36,7 @@ from rov_hil.firmware_sim.params import ParamTable
 from rov_hil.firmware_sim.pilot import NEUTRAL_PILOT, Controller, manual_controller, neutral_controller
 from rov_hil.firmware_sim.protocol import BoardProtocol
 from rov_hil.firmware_sim.relay_ops import RelayOpsStore
-from rov_hil.link.mavlink_io import Codec, FrameParser
+from rov_hil.link.frame_codec import Codec, FrameParser
 from rov_hil.model import RelayBank, Simulator, Vehicle, initial_state, plant_params, thrust_law
 from rov_hil.model.simulator import vertical_relays
 from rov_hil.sim.sensors import (

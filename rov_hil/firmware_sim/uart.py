@@ -96,10 +96,10 @@ class FdTransport:
 
 
 class PortTransport:
-    """A device path opened through rov_hil.link.mavlink_io.SerialPort (a pty slave, a USB adapter)."""
+    """A device path opened through rov_hil.link.serial_port.SerialPort (a pty slave, a USB adapter)."""
 
     def __init__(self, path: str, baud: int) -> None:
-        from rov_hil.link.mavlink_io import SerialPort
+        from rov_hil.link.serial_port import SerialPort
 
         self.port = SerialPort(path, baud)
         self.name = path
@@ -108,7 +108,7 @@ class PortTransport:
         return self.port.fileno()
 
     def read(self) -> bytes:
-        from rov_hil.link.mavlink_io import PortLost
+        from rov_hil.link.serial_port import PortLost
 
         try:
             return self.port.read(65536)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import random
 
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.telemetry import Attitude, Heartbeat
 
 SUB_HEARTBEAT = Heartbeat(12, 0, 129, 19, 4)

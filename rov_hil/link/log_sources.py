@@ -22,7 +22,7 @@ import numpy as np
 
 from rov_hil.core.servo import level_to_servo_us
 from rov_hil.errors import UserError
-from rov_hil.link.mavlink_io import enum_name
+from rov_hil.link.frame_codec import enum_name
 from rov_hil.telemetry import (
     MAV_AUTOPILOT_ARDUPILOTMEGA,
     MAV_AUTOPILOT_INVALID,

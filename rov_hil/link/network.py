@@ -1,6 +1,6 @@
 """Network links: MAVLink over UDP and TCP, the way field ROVs reach the surface (an
 Ethernet tether, often through mavlink-router or MAVProxy), and the UDP forward of
-`hil run --udp-out`. Sockets only: no MAVLink here (frames are rov_hil.link.mavlink_io's).
+`hil run --udp-out`. Sockets only: no MAVLink here (frames are rov_hil.link.frame_codec's).
 
 `hil run --connect URL` takes the words of MAVProxy and mavlink-router:
 
@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 
 from rov_hil.errors import UserError
-from rov_hil.link.mavlink_io import PortLost
+from rov_hil.link.serial_port import PortLost
 
 KINDS = ("udpin", "udpout", "tcp")
 CONNECT_HELP = "udpin:HOST:PORT, udpout:HOST:PORT or tcp:HOST:PORT (e.g. udpin:0.0.0.0:14550, tcp:127.0.0.1:5760)"

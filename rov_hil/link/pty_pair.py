@@ -4,7 +4,7 @@ Which end gets what, and why:
 
     ground station  --pyserial-->  /dev/pts/N (slave)  ==pty==  master fd  <--os.read/write--  firmware_sim
 
-- The ground station opens the SLAVE path through rov_hil.link.mavlink_io.SerialPort, exactly as it
+- The ground station opens the SLAVE path through rov_hil.link.serial_port.SerialPort, exactly as it
   opens /dev/ttyACM0: pyserial, exclusive lock, termios, the same reads and writes. That is
   the code under test and the code users run against real boards, so it gets the real tty.
 - The emulated firmware gets the MASTER fd, inherited by the subprocess (`--port fd:N`). It
@@ -298,7 +298,7 @@ class UnpluggableLine:
     def __init__(self, target: str, link_path: str | Path, baud: int = 115200) -> None:
         import threading
 
-        from rov_hil.link.mavlink_io import SerialPort
+        from rov_hil.link.serial_port import SerialPort
 
         self.path = str(link_path)
         self.baud = baud
@@ -410,7 +410,7 @@ def sim_link(*, connect_timeout_s: float = 10.0, tlog=None, udp_out=None, heartb
     signing_key_text gives the firmware its key (hex or passphrase; a SimVehicle option
     signing_key, bytes or a key file, does the same).
     """
-    from rov_hil.link.mavlink_io import signing_key_from_text
+    from rov_hil.link.frame_codec import signing_key_from_text
     from rov_hil.link.vehicle_link import VehicleLink
 
     if signing_key_text is not None:

@@ -30,7 +30,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import BinaryIO
 
-from rov_hil.link.mavlink_io import (
+from rov_hil.link.frame_codec import (
     MAGIC_V1,
     MAGIC_V2,
     Codec,

@@ -1,6 +1,6 @@
 """VehicleLink: the ground station's end of the ROV link (rov_hil.link.records.Link).
 
-One object owns the port (rov_hil.link.mavlink_io.SerialPort, the same for a real board and
+One object owns the port (rov_hil.link.serial_port.SerialPort, the same for a real board and
 for the emulated firmware's pty; or a network port of rov_hil.link.network), the two-way
 .tlog, the optional UDP forward to QGroundControl/MAVProxy, and the link-health figures. Consumers see typed records
 (rov_hil.telemetry) and a small send API; nothing here exposes a pymavlink object.
@@ -37,10 +37,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 from rov_hil.errors import UserError
-from rov_hil.link.mavlink_io import Codec, FrameParser, PortLost, SerialPort, message_name
+from rov_hil.link.frame_codec import Codec, FrameParser, message_name
 from rov_hil.link.network import Endpoint, UdpForward, open_endpoint
 from rov_hil.link.records import LinkHealth
 from rov_hil.link.requests import LinkTimeout, VehicleRequests  # noqa: F401 (LinkTimeout re-exported)
+from rov_hil.link.serial_port import PortLost, SerialPort
 from rov_hil.link.tlog import TlogWriter
 from rov_hil.telemetry import (
     GCS_COMPONENT,

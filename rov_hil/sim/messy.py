@@ -25,7 +25,7 @@ import random
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.tlog import TlogWriter, read_tlog
 from rov_hil.telemetry import (
     MAV_AUTOPILOT_GENERIC,

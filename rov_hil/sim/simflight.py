@@ -13,7 +13,7 @@ from pathlib import Path
 
 from rov_hil.files import StagedFile
 from rov_hil.link.flightlog import Flight, measured_state_at
-from rov_hil.link.mavlink_io import Codec
+from rov_hil.link.frame_codec import Codec
 from rov_hil.link.tlog import TlogWriter
 from rov_hil.model import Simulator, Vehicle, initial_state
 from rov_hil.model.programmes import Programme

@@ -86,7 +86,7 @@ def _board_link(
 ):
     import contextlib
 
-    from rov_hil.link.mavlink_io import signing_key_from_text
+    from rov_hil.link.frame_codec import signing_key_from_text
     from rov_hil.simboard.board import board_link
 
     if baud not in (None, 115200):

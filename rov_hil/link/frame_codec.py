@@ -1,5 +1,4 @@
-"""The one module that touches pymavlink and pyserial: encoding, robust framing, the serial
-port and the signing hooks.
+"""The one module that touches pymavlink: the record REGISTRY and Codec, signing, and robust framing.
 
 Everything else in the project speaks rov_hil.telemetry records. Messages are those of the
 ardupilotmega dialect: a superset of common (which is all the vehicle sends, ROV-LINK.md),
@@ -8,33 +7,25 @@ decode too. Framing is our own, not pymavlink's parse_char: after a false start 
 from the next byte, it never hands on a frame whose CRC it could not check (unknown message
 ids), and it counts what it drops.
 
-SerialPort is the one way the project opens a serial device (a real /dev/ttyACM0 or the
-slave end of a pty to the emulated firmware): pyserial, exclusive, non-blocking, and every
-failure a user can meet turned into a one-line UserError.
-
-Why one long file: the guide asks for exactly one place that wraps pymavlink and pyserial,
-so that a change of either library is a change here and nowhere else. Its parts are in
-this order: the record REGISTRY and Codec, signing, framing (FrameParser), the serial port.
-What needs neither library lives beside it: .tlog files in rov_hil.link.tlog, UDP and TCP
-in rov_hil.link.network.
+Why one module for all of it: the guide asks for exactly one place that wraps pymavlink, so
+that a change of the library is a change here and nowhere else. Its parts are in this order:
+the record REGISTRY and Codec, signing, framing (FrameParser). It owns bytes <-> records and
+nothing of where the bytes travel: the serial device is rov_hil.link.serial_port's (the one
+place that wraps pyserial), UDP and TCP are rov_hil.link.network's, .tlog files
+rov_hil.link.tlog's.
 """
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import hmac
-import os
-import select
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import serial
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from rov_hil.errors import UserError
 from rov_hil.telemetry import (
     Altitude,
     Attitude,
@@ -572,133 +563,6 @@ def signing_key_from_text(text: str) -> bytes:
         except ValueError:
             pass
     return hashlib.sha256(t.encode("utf-8")).digest()
-
-
-# --- serial ports -------------------------------------------------------------------------
-
-
-class PortLost(UserError):
-    """The open port went away (board unplugged, emulated firmware gone): a runtime failure."""
-
-
-DIALOUT_HINT = "add yourself to the dialout group: sudo usermod -aG dialout $USER, then log in again"
-
-
-def _available_ports() -> list[str]:
-    try:
-        from serial.tools import list_ports
-
-        return sorted(p.device for p in list_ports.comports())
-    except Exception:  # listing is a courtesy; never let it hide the real error
-        return []
-
-
-def port_error(path: str, exc: BaseException) -> UserError:
-    """One-line UserError for a failure to open a serial port."""
-    code = getattr(exc, "errno", None)
-    text = str(exc)
-    low = text.lower()
-    if code == errno.ENOENT or "no such file" in low:
-        ports = _available_ports()
-        hint = f"ports found: {', '.join(ports)}" if ports else "no serial ports found: is the board plugged in?"
-        return UserError(f"no such port {path} ({hint})")
-    if code in (errno.EACCES, errno.EPERM) or "permission denied" in low:
-        return UserError(f"permission denied on {path}: {DIALOUT_HINT}")
-    if code in (errno.EBUSY, errno.EAGAIN) or "exclusively lock" in low or "busy" in low:
-        return UserError(f"port {path} is busy: another program has it open "
-                         "(QGroundControl, MAVProxy, another hil run?); close it and try again")
-    if code == errno.ENOTTY or "inappropriate ioctl" in low:
-        return UserError(f"{path} is not a serial port")
-    if code == errno.EISDIR:
-        return UserError(f"{path} is a directory, not a serial port")
-    reason = getattr(exc, "strerror", None) or text.split(": ", 1)[-1] or type(exc).__name__
-    return UserError(f"cannot open port {path}: {reason}")
-
-
-class SerialPort:
-    """A serial device opened through pyserial: exclusive, non-blocking reads.
-
-    The same class opens a real board (/dev/ttyACM0, /dev/ttyUSB0) and the slave end of the
-    pty pair that `hil run --sim` makes for the emulated firmware, so both go through one
-    code path. Opening errors are one-line UserErrors; a port that disappears while open
-    raises PortLost.
-    """
-
-    def __init__(self, path: str, baud: int = 115200, *, exclusive: bool = True) -> None:
-        self.path = str(path)
-        if not isinstance(baud, int) or baud <= 0:
-            raise UserError(f"baud rate must be a positive whole number, got {baud!r}")
-        self.baud = baud
-        try:
-            self._ser = serial.Serial(self.path, baud, timeout=0, write_timeout=2.0, exclusive=exclusive)
-        except (serial.SerialException, OSError) as exc:
-            raise port_error(self.path, exc) from None
-        except ValueError as exc:
-            raise UserError(f"cannot open port {self.path} at {baud} baud: {exc}") from None
-        self.rx_bytes = 0
-        self.tx_bytes = 0
-
-    def fileno(self) -> int:
-        return self._ser.fileno()
-
-    @property
-    def is_open(self) -> bool:
-        return bool(self._ser.is_open)
-
-    def wait_readable(self, timeout_s: float) -> bool:
-        """Wait until bytes are available (or timeout_s passes)."""
-        if self._ser.in_waiting:
-            return True
-        try:
-            ready, _, _ = select.select([self._ser.fileno()], [], [], max(timeout_s, 0.0))
-        except (OSError, ValueError):
-            return False
-        return bool(ready)
-
-    def read(self, max_bytes: int = 4096) -> bytes:
-        """Whatever bytes have arrived, without waiting (b"" when none)."""
-        try:
-            data = self._ser.read(max_bytes)
-        except (serial.SerialException, OSError) as exc:
-            raise PortLost(f"lost the port {self.path} (unplugged, or the other end closed): {exc}") from None
-        self.rx_bytes += len(data)
-        return bytes(data)
-
-    def write(self, data: bytes) -> None:
-        try:
-            self._ser.write(data)
-        except serial.SerialTimeoutException:
-            raise PortLost(f"writing to {self.path} timed out (flow control, or nothing reading?)") from None
-        except (serial.SerialException, OSError) as exc:
-            raise PortLost(f"lost the port {self.path} while writing: {exc}") from None
-        self.tx_bytes += len(data)
-
-    def write_nowait(self, data: bytes) -> int:
-        """Write what the OS accepts now, without waiting; return the count (a UART's view:
-        bytes that find no room are lost, as on a line nobody reads)."""
-        try:
-            n = os.write(self._ser.fileno(), data)
-        except BlockingIOError:
-            n = 0
-        except OSError as exc:
-            if exc.errno in (errno.EIO, errno.EAGAIN):
-                n = 0
-            else:
-                raise PortLost(f"lost the port {self.path} while writing: {exc}") from None
-        self.tx_bytes += n
-        return n
-
-    def close(self) -> None:
-        try:
-            self._ser.close()
-        except Exception:
-            pass
-
-    def __enter__(self) -> SerialPort:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def mavlink_version() -> str:
