@@ -15,7 +15,7 @@ from rov_hil.control.autopilot import AutopilotParams
 from rov_hil.control.steering import SteeringParams, TimedSteering
 from rov_hil.model import load_vehicle
 from rov_hil.sim.manoeuvres import fly_manoeuvre
-from rov_hil.tune.space import model_guesses, model_trim
+from rov_hil.tune.space import MODEL_TRIM_KP, model_guesses, model_trim
 
 
 def weak(thruster: str, gain: float):
@@ -38,7 +38,9 @@ def test_the_model_trim_holds_the_stronger_thruster_off_by_the_weaker_ones_short
     assert model_trim(weak("starboard", 0.8)) == pytest.approx(-0.2, abs=1e-6)
     # the model's guess is offered only where a trim is wanted, and only for the heading hold
     assert model_guesses("heading_hold", load_vehicle(), {"STEER_TRIM": 0.0}) == []
-    assert model_guesses("heading_hold", weak("port", 0.7), {"STEER_TRIM": 0.0}) == [{"STEER_TRIM": pytest.approx(0.3)}]
+    # the model's trim alone, and steering by the heading error too
+    assert model_guesses("heading_hold", weak("port", 0.7), {"STEER_TRIM": 0.0}) == [
+        {"STEER_TRIM": pytest.approx(0.3)}, {"STEER_TRIM": pytest.approx(0.3), "STEER_TRIM_KP": MODEL_TRIM_KP}]
     assert model_guesses("depth_hold", weak("port", 0.7), {"STEER_TRIM": 0.0}) == []
     # a switch is tried the other way from its start too: CMA-ES's small steps may not cross it
     assert model_guesses("survey", load_vehicle(), {"AUTO_FULL_THR": 1.0}) == [{"AUTO_FULL_THR": 0.0}]
@@ -77,10 +79,40 @@ def test_a_learnt_trim_takes_the_offset_away_without_being_told_the_weak_side():
 
 
 def test_a_matched_pair_flies_as_before_with_no_trim():
-    # no trim and no learning: the same flight, tick for tick, as the law without the term
+    # no trim, no learning, no steering by it: the same flight, tick for tick, as the law without the term
     err0, ops0 = hold(load_vehicle())
-    err1, ops1 = hold(load_vehicle(), steer_trim=0.0, steer_trim_ki=0.0)
+    err1, ops1 = hold(load_vehicle(), steer_trim=0.0, steer_trim_ki=0.0, steer_trim_kp=0.0)
     assert np.array_equal(err0, err1) and ops0 == ops1
+
+
+def test_a_trim_that_steers_by_the_heading_error_holds_as_close_with_fewer_operations():
+    # The weak-thruster hold of `hil tune`'s timing: the trim's own cycling steers it finely
+    # (STEER_TRIM_KP), so fewer corrections are wanted. Over ten seeds at this timing:
+    # 2.18 -> 1.87 deg mean, 183 -> 148 operations a minute.
+    vehicle = weak("port", 0.7)
+    timing = dict(steer_band_rad=0.0804, steer_lead_s=0.146, steer_gap_s=0.268, steer_surge_cycle_s=8.0,
+                  steer_turn_rad=0.176, steer_trim=0.254, steer_trim_ki=0.256)
+    alone = [hold(vehicle, seed=s, **timing) for s in (1, 2, 3)]
+    steering = [hold(vehicle, seed=s, steer_trim_kp=2.0, **timing) for s in (1, 2, 3)]
+    rmse = lambda rows: np.mean([np.sqrt(np.mean(e**2)) for e, _ in rows])
+    ops = lambda rows: np.mean([o for _, o in rows])
+    assert ops(steering) < 0.9 * ops(alone)
+    assert rmse(steering) <= 1.05 * rmse(alone)
+
+
+@settings(max_examples=30, deadline=None)
+@given(error_rad=st.floats(0.02, 0.4), astern=st.booleans())
+def test_the_trim_steers_by_its_share_per_radian_towards_the_target_ahead_and_astern(error_rad, astern):
+    """With no trim of its own, a trim_kp trim holds off for kp x error of the surge the
+    thruster whose absence turns the vehicle to the target: starboard ahead, port astern
+    (holding starboard off turns right ahead and left astern)."""
+    kp = 1.5
+    steer = TimedSteering(SteeringParams(trim_kp=kp, band_rad=10.0, min_gap_s=0.5))  # no corrections
+    demand = -1.0 if astern else 1.0
+    levels = np.array([steer.update(0.02 * k, demand, error_rad, 0.0) for k in range(3000)])
+    held, runs = (levels[:, 0], levels[:, 1]) if astern else (levels[:, 1], levels[:, 0])
+    assert np.all(runs == demand)
+    assert np.mean(held == 0.0) == pytest.approx(min(0.9, kp * error_rad), abs=0.01)
 
 
 @settings(max_examples=30, deadline=None)

@@ -232,21 +232,23 @@ def test_the_firmware_attitude_filter_is_firmware_sims():
 
 
 @pytest.mark.parametrize(
-    ("steer_timed", "trim", "trim_ki"),
-    [(1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.3, 0.0), (1.0, -0.2, 0.8)],
-    ids=["timed_steering", "pd_steering", "timed_steering_trimmed", "timed_steering_trim_learnt"],
+    ("steer_timed", "trim", "trim_ki", "trim_kp"),
+    [(1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0), (1.0, 0.3, 0.0, 0.0), (1.0, -0.2, 0.8, 0.0), (1.0, 0.25, 0.3, 1.5)],
+    ids=["timed_steering", "pd_steering", "timed_steering_trimmed", "timed_steering_trim_learnt",
+         "timed_steering_trim_steers"],
 )
-def test_the_firmware_mode_laws_are_the_autopilots(steer_timed, trim, trim_ki):
+def test_the_firmware_mode_laws_are_the_autopilots(steer_timed, trim, trim_ki, trim_kp):
     """STABILIZE, ALT_HOLD and SURFACE of the firmware against rov_hil/control/autopilot.py's
     Autopilot with the same default gains, on the same navigation states and sticks, with
     either steering of the main pair (STEER_TIMED), and the timed one with a fixed or a
-    learnt trim (STEER_TRIM, STEER_TRIM_KI)."""
+    learnt trim (STEER_TRIM, STEER_TRIM_KI), and one that steers by the heading error too
+    (STEER_TRIM_KP)."""
     _require_toolchain()
     import math
 
     from rov_hil.control.autopilot import Autopilot, AutopilotParams, NavState, PilotInput
 
-    params = AutopilotParams(steer_timed=steer_timed, steer_trim=trim, steer_trim_ki=trim_ki)
+    params = AutopilotParams(steer_timed=steer_timed, steer_trim=trim, steer_trim_ki=trim_ki, steer_trim_kp=trim_kp)
     py = Autopilot(params)
     rng = random.Random(8)
     modes = {0: "STABILIZE", 2: "ALT_HOLD", 9: "SURFACE"}
@@ -271,6 +273,7 @@ def test_the_firmware_mode_laws_are_the_autopilots(steer_timed, trim, trim_ki):
         params.pivot_turn_rad,
         params.steer_trim,
         params.steer_trim_ki,
+        params.steer_trim_kp,
     )
     lines, expected = ["G " + " ".join(repr(float(v)) for v in gains)], []
     mode = 2

@@ -59,15 +59,16 @@ static bool sigma_delta(float &error_s, bool on, float duty, float dt, float edg
     return on;
 }
 
-int8_t TimedSteering::trim_held_off(float dt, int8_t level, float error) {
+int8_t TimedSteering::trim_held_off(float dt, int8_t level, float error, float lead_error) {
     // The main thruster held off this tick while surging (0 port, 1 starboard, -1 none): the
     // stronger one, by a sigma-delta at duty 1 - |trim| whose hysteresis is a quarter of the
     // gap between corrections. Astern the same thruster is the stronger, but holding it off
-    // turns the other way: the learning's sign follows the surge.
+    // turns the other way: the learning's sign follows the surge. trim_kp steers finely with the
+    // same cycling, on the error the lead predicts.
     float trim = 0.0f;
     if (level != 0) {
         trim_learned = clampf(trim_learned + p.trim_ki * error * (float)level * dt, -0.6f, 0.6f);
-        trim = clampf(p.trim + trim_learned, -0.9f, 0.9f);
+        trim = clampf(p.trim + trim_learned + p.trim_kp * lead_error * (float)level, -0.9f, 0.9f);
     }
     if (trim == 0.0f) {  // not surging, or nothing to trim
         trim_off = false;
@@ -109,8 +110,9 @@ void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, flo
     float dt = clock.step_s(now_ms);
     // Trimmed surging: the trim's ripple turns the vehicle back within its cycle, no coast to
     // rest follows, so the corrections see the lead alone.
-    bool trimmed = surge_level != 0 && (p.trim != 0.0f || p.trim_ki > 0.0f);
-    float predicted = trimmed ? error - rate * p.lead_s : error - still_to_turn(rate);
+    float lead_error = error - rate * p.lead_s;
+    bool trimmed = surge_level != 0 && (p.trim != 0.0f || p.trim_ki > 0.0f || p.trim_kp > 0.0f);
+    float predicted = trimmed ? lead_error : error - still_to_turn(rate);
     // The rate whose coast ends on the target (capped), and the change that sets it.
     float e = error - rate * p.lead_s;
     float x = fabsf(e) / p.coast_a_rad;
@@ -164,7 +166,7 @@ void TimedSteering::update(uint32_t now_ms, float surge_demand, float error, flo
     if (pulse_dir || !lagging_ever || (now_ms - lag_start_ms) * 0.001f >= lag_width_s) lag_index = -1;
     float s = (float)surge_level;
     float pt = s, sb = s;
-    int8_t off = trim_held_off(dt, surge_level, error);
+    int8_t off = trim_held_off(dt, surge_level, error, lead_error);
     if (off >= 0 && lag_index < 0 && pulse_dir == 0) {
         if (off == 1) sb = 0.0f;
         else pt = 0.0f;
@@ -212,6 +214,7 @@ void Autopilot::set_gains(const AutopilotGains &a) {
     steering.p.early_edge = 0.3f;
     steering.p.trim = a.steer_trim;
     steering.p.trim_ki = a.steer_trim_ki;
+    steering.p.trim_kp = a.steer_trim_kp;
 }
 
 void Autopilot::main_pair(uint32_t now_ms, const Nav &nav, float surge, float pilot_yaw, float *port, float *stbd) {

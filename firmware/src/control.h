@@ -56,6 +56,7 @@ struct SteeringParams {
     // thruster is held off (+ starboard, - port), and how fast the trim is learnt from the
     // heading error while surging (0: fixed). rov_hil/law/steering.py's _trim.
     float trim, trim_ki;
+    float trim_kp;  // the trim's share per rad of heading error after the lead, while surging
 };
 
 class TimedSteering {
@@ -89,7 +90,7 @@ public:
 
 private:
     int8_t surge(float dt, float demand, bool early);
-    int8_t trim_held_off(float dt, int8_t level, float error);
+    int8_t trim_held_off(float dt, int8_t level, float error, float lead_error);
     float still_to_turn(float rate) const;
 };
 
@@ -99,7 +100,7 @@ struct AutopilotGains {
     float surface_depth_m;
     float steer_timed, steer_band_rad, steer_lead_s, steer_gap_s, steer_surge_cycle_s, steer_turn_rad;
     float pivot_turn_rad;  // PD steering: beyond this heading error pivot on one thruster (0: never)
-    float steer_trim, steer_trim_ki;
+    float steer_trim, steer_trim_ki, steer_trim_kp;
 };
 
 void manual_demands(const Pilot &p, float out[3]);

@@ -53,7 +53,8 @@ AutopilotGains gains() {
                         g_param[P_HDG_BAND_RAD], g_param[P_HDG_DEADZONE], g_param[P_SURFACE_DEPTH_M],
                         g_param[P_STEER_TIMED], g_param[P_STEER_BAND_RAD], g_param[P_STEER_LEAD_S],
                         g_param[P_STEER_GAP_S], g_param[P_STEER_SURGE_CYC], g_param[P_STEER_TURN_RAD],
-                        g_param[P_PIVOT_TURN_RAD], g_param[P_STEER_TRIM], g_param[P_STEER_TRIM_KI]};
+                        g_param[P_PIVOT_TURN_RAD], g_param[P_STEER_TRIM], g_param[P_STEER_TRIM_KI],
+                        g_param[P_STEER_TRIM_KP]};
     return g;
 }
 

@@ -18,7 +18,7 @@ int main() {
     ap.reset();
     ap.steering.forget_trim();
     AutopilotGains g = {4.0f, 0.0f, 3.0f, 0.02f, 0.08f, 4.0f, 0.0f, 0.6f, 0.015f, 0.04f, 0.1f,
-                        1.0f, 0.035f, 0.2f, 0.576f, 10.8f, 0.25f, 0.0f, 0.0f, 0.0f};
+                        1.0f, 0.035f, 0.2f, 0.576f, 10.8f, 0.25f, 0.0f, 0.0f, 0.0f, 0.0f};
     char line[512];
     // "G STEER_TIMED": the PD path (0) or the timed corrections (1).
     (void)line;
@@ -28,11 +28,12 @@ int main() {
             // G DEPTH_KP DEPTH_KI DEPTH_KD DEPTH_BAND_M DEPTH_DEADZONE HDG_KP HDG_KI HDG_KD
             //   HDG_BAND_RAD HDG_DEADZONE SURFACE_DEPTH_M STEER_TIMED STEER_BAND_RAD STEER_LEAD_S
             //   STEER_GAP_S STEER_SURGE_CYC STEER_TURN_RAD PIVOT_TURN_RAD STEER_TRIM STEER_TRIM_KI
-            if (sscanf(line + 1, "%f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f", &g.depth_kp,
+            //   STEER_TRIM_KP
+            if (sscanf(line + 1, "%f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f %f", &g.depth_kp,
                        &g.depth_ki, &g.depth_kd, &g.depth_band_m, &g.depth_deadzone, &g.hdg_kp, &g.hdg_ki, &g.hdg_kd,
                        &g.hdg_band_rad, &g.hdg_deadzone, &g.surface_depth_m, &g.steer_timed, &g.steer_band_rad,
                        &g.steer_lead_s, &g.steer_gap_s, &g.steer_surge_cycle_s, &g.steer_turn_rad,
-                       &g.pivot_turn_rad, &g.steer_trim, &g.steer_trim_ki) != 20)
+                       &g.pivot_turn_rad, &g.steer_trim, &g.steer_trim_ki, &g.steer_trim_kp) != 21)
                 return 2;
             ap.set_gains(g);
         } else if (line[0] == 'T') {

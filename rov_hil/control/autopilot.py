@@ -86,6 +86,7 @@ class AutopilotParams:
     steer_turn_rad: float = 0.25
     steer_trim: float = 0.0  # share of the surge the stronger main thruster is held off (rov_hil.law.steering)
     steer_trim_ki: float = 0.0  # the trim learnt from the heading error while surging (0: fixed)
+    steer_trim_kp: float = 0.0  # the trim's share per rad of heading error while surging (0: none)
     pivot_turn_rad: float = 0.0  # PD steering: beyond this heading error pivot on one thruster (0: never)
 
     @classmethod

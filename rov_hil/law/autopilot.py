@@ -138,7 +138,7 @@ def steering_params(P):
     d = steering.DEFAULTS
     return SteeringParams(P.steer_band_rad, P.steer_lead_s, d.coast_a_rad, d.coast_b_s_rad, d.max_rate_rad_s,
                           d.yaw_accel_rad_s2, d.min_pulse_s, d.max_pulse_s, P.steer_gap_s, P.steer_surge_cycle_s,
-                          d.early_edge, P.steer_trim, P.steer_trim_ki)
+                          d.early_edge, P.steer_trim, P.steer_trim_ki, P.steer_trim_kp)
 
 
 @jitable

@@ -62,6 +62,12 @@ class SteeringParams(NamedTuple):
     # operations a minute (hil tune); with it 2.45 deg at 176 (bench/RESULTS.md, hil tune).
     trim: float = 0.0
     trim_ki: float = 0.0  # the trim learnt: per rad of heading error per second while surging (0: fixed)
+    # The trim's proportional part: per rad of heading error after the lead, while surging.
+    # The relay cycling that balances the pair then steers it finely too, and fewer
+    # corrections are wanted: on the port-at-0.70 vehicle at hil tune's timing (8 s surge
+    # cycle), over ten seeds, 2.18 -> 1.87 deg RMS and 183 -> 148 operations a minute with 2/rad
+    # (tests/test_control_trim.py).
+    trim_kp: float = 0.0
 
 
 DEFAULTS = SteeringParams()
@@ -118,18 +124,20 @@ def _sigma_delta(error_s, on, duty, dt, edge, h):
 
 
 @jitable
-def _trim(s, p, dt, level, error_rad):
+def _trim(s, p, dt, level, error_rad, lead_error_rad):
     """Which main thruster is held off this tick while surging (0 port, 1 starboard, -1
     none): the stronger one, by a sigma-delta at duty 1 - |trim|, so the pair's mean yaw
-    torque is nil. The trim is the parameter's plus what the integral of the heading error
-    while surging has learnt (positive: starboard held off). The hysteresis is a quarter of
-    the gap between corrections: at duty one half a trim cycle is two gaps."""
+    torque is nil. The trim is the parameter's, plus what the integral of the heading error
+    while surging has learnt, plus trim_kp times the error the lead predicts (positive:
+    starboard held off): the relay cycling that balances the pair steers it finely too. The
+    hysteresis is a quarter of the gap between corrections: at duty one half a trim cycle is
+    two gaps."""
     trim = 0.0
     if level != 0:
         # Ahead, holding starboard off turns right (a positive error asks for more trim); astern
         # it turns left: the same thruster is the stronger, the learning's sign follows the surge.
         s.trim_learned = max(-0.6, min(0.6, s.trim_learned + p.trim_ki * error_rad * level * dt))
-        trim = max(-0.9, min(0.9, p.trim + s.trim_learned))
+        trim = max(-0.9, min(0.9, p.trim + s.trim_learned + p.trim_kp * lead_error_rad * level))
     if trim == 0.0:  # not surging, or nothing to trim
         s.trim_off = False
         s.trim_error_s = 0.0
@@ -182,10 +190,11 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
     last = s.last_t_s
     dt = 0.0 if last != last else min(max(t_s - last, 0.0), 0.5)
     s.last_t_s = t_s
-    if s.surge_level != 0 and (p.trim != 0.0 or p.trim_ki > 0.0):
+    lead_error = heading_error_rad - yaw_rate_rad_s * p.lead_s
+    if s.surge_level != 0 and (p.trim != 0.0 or p.trim_ki > 0.0 or p.trim_kp > 0.0):
         # Trimmed surging: the trim's own ripple turns the vehicle back within its cycle; a
         # coast to rest is not what follows, so the corrections see the lead alone.
-        predicted = heading_error_rad - yaw_rate_rad_s * p.lead_s
+        predicted = lead_error
     else:
         predicted = heading_error_rad - still_to_turn(p, yaw_rate_rad_s)
     change = _rate_change(p, heading_error_rad, yaw_rate_rad_s)
@@ -227,7 +236,7 @@ def update(s, p, t_s, surge_demand, heading_error_rad, yaw_rate_rad_s):
     if s.pulse_dir != 0 or t_s >= s.lag_end_s:
         s.lag_index = -1
     port = stbd = float(level)
-    off = _trim(s, p, dt, level, heading_error_rad)
+    off = _trim(s, p, dt, level, heading_error_rad, lead_error)
     if off >= 0 and s.lag_index < 0 and s.pulse_dir == 0:
         if off == 1:
             stbd = 0.0

@@ -102,6 +102,7 @@ TASK_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
         Dimension("STEER_TURN_RAD", 0.15, 1.5, unit="rad"),
         Dimension("STEER_TRIM", -0.5, 0.5, log=False),
         Dimension("STEER_TRIM_KI", 0.0, 2.0, log=False, unit="1/(rad s)"),
+        Dimension("STEER_TRIM_KP", 0.0, 4.0, log=False, unit="1/rad"),
     ),
     "survey": (
         Dimension("HDG_KP", 0.8, 16.0),
@@ -118,6 +119,8 @@ TASK_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
 }
 TASK_NAMES = tuple(TASK_DIMENSIONS)
 TRIM = "STEER_TRIM"
+TRIM_KP = "STEER_TRIM_KP"
+MODEL_TRIM_KP = 1.0  # the proportional part tried with the model's trim (rov_hil.law.steering)
 
 
 def model_trim(vehicle: Vehicle) -> float:
@@ -142,7 +145,8 @@ def model_guesses(task: str, vehicle: Vehicle, values: Mapping[str, float]) -> l
     """Starting points besides the start itself (the search begins from the best of them):
     the start with each of the task's switches the other way (CMA-ES moves by small steps,
     and a step function's other side may never be reached from one side), and for heading
-    hold the start with the model's trim when it is not nil."""
+    hold the start with the model's trim when it is not nil, alone and steering by the
+    heading error too (STEER_TRIM_KP at MODEL_TRIM_KP)."""
     out = []
     for d in TASK_DIMENSIONS[task]:
         if d.switch:
@@ -151,6 +155,7 @@ def model_guesses(task: str, vehicle: Vehicle, values: Mapping[str, float]) -> l
         trim = round_value(max(-0.5, min(0.5, model_trim(vehicle))))
         if abs(trim) >= 0.02 and values.get(TRIM) != trim:
             out.append({**values, TRIM: trim})
+            out.append({**values, TRIM: trim, TRIM_KP: MODEL_TRIM_KP})
     return out
 TASK_CHOICES = (*TASK_NAMES, "all")
 
