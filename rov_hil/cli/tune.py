@@ -2,7 +2,7 @@
 as a parameter file MAVProxy loads, report, and (with --upload) set them on the vehicle.
 
     hil tune VEHICLE.toml --task survey|heading_hold|depth_hold|all --out tuned.params
-        [--diagnosis DIR] [--current-max 0.15] [--draws 8] [--generations 10] [--start FILE]
+        [--diagnosis DIR] [--current-max 0.15] [--draws 8] [--generations 20] [--start FILE]
         [--scheduler ADDRESS | --workers N] [--resume] [--upload --port DEVICE]
 
 The library does the work (rov_hil.tune.workflow); this module declares the command (its
@@ -33,7 +33,7 @@ class TuneConfig:
     current_max_m_s: float = 0.15
     draws: int = 8
     check_draws: int = 5
-    generations: int = 10
+    generations: int = 20
     population: int | None = None
     tolerance: float = 0.05
     budget_share: float = 1.0
@@ -93,8 +93,8 @@ def register(sub) -> None:
                    help="conditions (current, noise seed, diagnosis draw) every candidate flies (default 8)")
     p.add_argument("--check-draws", type=Number(int, at_least=1, at_most=200), default=5, metavar="N",
                    help="fresh conditions for the before/after check (default 5)")
-    p.add_argument("--generations", type=Number(int, at_least=1, at_most=1000), default=10, metavar="N",
-                   help="CMA-ES generations per task (default 10)")
+    p.add_argument("--generations", type=Number(int, at_least=1, at_most=1000), default=20, metavar="N",
+                   help="CMA-ES generations per task (default 20)")
     p.add_argument("--population", type=Number(int, at_least=2, at_most=1000), default=None, metavar="N",
                    help="candidates per generation (default CMA-ES's: 8 or 9 for these tasks)")
     p.add_argument("--tolerance", type=Number(float, at_least=0, at_most=1.0), default=0.05, metavar="SHARE",

@@ -49,7 +49,7 @@ class TuneSettings:
     draws: int = 8
     check_draws: int = 5
     current_max_m_s: float = 0.15
-    generations: int = 10
+    generations: int = 20
     population: int | None = None  # None: CMA-ES's default for the dimension (8-9 here)
     seed: int = 0
     sigma0: float = 0.2  # the first step, as a share of each parameter's range

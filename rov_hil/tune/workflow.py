@@ -45,7 +45,7 @@ def start_values(vehicle: Vehicle, start_file: str | Path | None) -> tuple[dict[
 
 def run_tune(*, vehicle_file: str | Path, task: str, out: str | Path, diagnosis: str | Path | None = None,
              start: str | Path | None = None, current_max_m_s: float = 0.15, draws: int = 8, check_draws: int = 5,
-             generations: int = 10, population: int | None = None, seed: int = 0, tolerance: float = 0.05,
+             generations: int = 20, population: int | None = None, seed: int = 0, tolerance: float = 0.05,
              budget_share: float = 1.0, ops_max_per_min: float | None = None,
              scheduler: str | None = None, workers: int | None = None, resume: bool = False,
              qgc: str | Path | None = None, print_fn=print, stream=None) -> tuple[TuneResult, dict[str, float]]:
