@@ -152,6 +152,23 @@ def test_the_choice_keeps_wear_low_near_the_best_and_never_tracks_worse_when_non
     assert choose([("start", s(9.0, 344, 1.5)), ("worse", s(23.0, 192, 0.8))], 0.05) == "start"
 
 
+def test_a_tune_is_confirmed_only_where_it_tracks_no_worse_in_the_mean_and_the_worst_draw():
+    from rov_hil.tune.objective import Score, confirmed
+
+    def s(mean, worst, use=0.5):
+        return Score(1.0, math.inf, mean, worst, 100, 100, use, 0, 5)
+
+    assert confirmed(s(0.02, 0.03), s(0.015, 0.025))
+    assert confirmed(s(0.02, 0.03), s(0.02, 0.03))  # the start chosen again
+    assert not confirmed(s(0.0185, 0.0192), s(0.0149, 0.0196))  # better in the mean, worse in the worst draw
+    assert not confirmed(s(0.02, 0.03), s(0.025, 0.028))
+    assert not confirmed(s(0.02, 0.03), s(0.01, 0.02, use=1.2))  # tracks better, wears the relays out
+    # a start over its budget: any tune that breaks it less is progress, whatever it tracks
+    assert confirmed(s(9.0, 9.6, use=1.5), s(12.0, 13.0, use=0.8))
+    assert confirmed(s(9.0, 9.6, use=1.5), s(8.0, 9.0, use=1.2))
+    assert not confirmed(s(9.0, 9.6, use=1.5), s(8.0, 9.0, use=1.6))
+
+
 def test_a_candidate_over_the_tasks_operations_cap_is_infeasible_even_within_each_relays_budget():
     from rov_hil.tune.flights import FlightResult
     from rov_hil.tune.objective import choose, score

@@ -126,3 +126,21 @@ def test_the_command_stops_on_a_signal_and_resumes(bad_start, tmp_path):
     assert f"resuming from {journal_path(out)} ({kept} flights kept)" in done.stdout
     assert "heading_hold: heading RMSE" in done.stdout
     assert read_params(out)
+
+
+def test_a_choice_the_fresh_draws_do_not_confirm_leaves_the_parameters_as_they_were(tmp_path):
+    # The reference vehicle's depth hold, its defaults already good: searched on one draw, the
+    # search's choice (seed 1: 0.0201 -> 0.0265 m on the two check draws) is not confirmed.
+    out = tmp_path / "depth.params"
+    argv = [str(HIL), "tune", str(default_vehicle_path()), "--out", str(out), "--task", "depth_hold", "--draws", "1",
+            "--check-draws", "2", "--generations", "1", "--population", "4", "--workers", "1", "--seed", "1"]
+    done = subprocess.run(argv, capture_output=True, text=True, env={**os.environ, "RERUN_ANALYTICS": "0"},
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "hil tune: depth_hold: the fresh draws did not confirm the search's choice (depth RMSE" in done.stdout
+    js = json.loads(out.with_suffix(".report.json").read_text())
+    (task,) = js["tasks"]
+    assert task["kept_start"] and task["tuned"]["tracking_mean"] > task["before"]["tracking_mean"]
+    assert all(p["new"] == p["old"] for p in task["parameters"])  # what is written is what it flew before
+    assert read_params(out) == pytest.approx({p["name"]: p["old"] for p in task["parameters"]})
+    assert "**the check draws did not confirm the search's choice**" in out.with_suffix(".report.md").read_text()

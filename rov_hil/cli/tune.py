@@ -170,6 +170,10 @@ def _run(cfg: TuneConfig) -> int:
               f"{t.before.ops_mean:.0f} -> {t.after.ops_mean:.0f} per minute, budget use "
               f"{t.before.budget_use_worst:.2f} -> {t.after.budget_use_worst:.2f} "
               f"({cfg.check_draws} fresh draws)")
+        if t.kept_start:
+            print(f"hil tune: {t.task}: the fresh draws did not confirm the search's choice ({TASKS[t.task].metric} "
+                  f"{t.before.tracking_mean:.3g} -> {t.tuned.tracking_mean:.3g} {unit}, worst "
+                  f"{t.before.tracking_worst:.3g} -> {t.tuned.tracking_worst:.3g}): its parameters kept as they were")
     print(f"{len(values)} parameters -> {cfg.out}; report -> {report_paths(cfg.out)['md']} "
           f"({result.flights_flown} flights flown, {result.flights_reused} from the journal, {result.wall_s:.0f} s)")
     if not cfg.upload:

@@ -18,6 +18,12 @@ constraints. CMA-ES only uses the ranking, so one number carries the rule.
 The chosen point is the feasible candidate with the fewest relay operations among those
 whose tracking is within `tolerance` of the best: on the trade-off curve, where a little
 tracking buys a lot of wear, the wear is kept.
+
+The chosen point is then flown, beside the start, on draws the search never saw. Unless they
+confirm it (`confirmed`), the task keeps its start: a search ranks candidates on a few draws,
+and one that wins there by a hair can lose on others (the reference vehicle's depth hold,
+tuned on 8 draws: 0.0185 -> 0.0149 m on fresh ones, its worst 0.0192 -> 0.0196, and 7 % worse
+than the defaults in `hil sim`'s cross current). A tune must not leave a vehicle flying worse.
 """
 
 from __future__ import annotations
@@ -73,6 +79,16 @@ def score(results: Sequence[FlightResult], budget_share: float = 1.0, ops_max_pe
     mean = sum(track) / len(track) if all(math.isfinite(t) for t in track) else math.inf
     return Score(budget_share, ops_max_per_min, mean, max(track), sum(ops) / len(ops), max(ops),
                  max(r.budget_use for r in results), sum(not r.finished for r in results), len(results))
+
+
+def confirmed(before: Score, after: Score) -> bool:
+    """Whether the check draws confirm a tune over its start: where the start kept the
+    constraints, the tune keeps them too and tracks no worse, in the mean and in the worst
+    draw; where it broke them, the tune breaks them less, or not at all."""
+    if not before.feasible:
+        return after.feasible or after.violation < before.violation
+    no_worse = after.tracking_mean <= before.tracking_mean and after.tracking_worst <= before.tracking_worst
+    return after.feasible and no_worse
 
 
 def choose(scored: Sequence[tuple[str, Score]], tolerance: float) -> str:

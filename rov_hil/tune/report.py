@@ -52,6 +52,8 @@ def as_json(result: TuneResult, values: dict[str, float], *, vehicle_name: str, 
             "before_flights": [f.as_json() for f in t.before_flights],
             "after_flights": [f.as_json() for f in t.after_flights],
             "chosen": {"generation": t.chosen.generation, "search_score": _score(t.chosen.score)},
+            # the check draws did not confirm the search's choice (its check: "tuned"); the start kept
+            "kept_start": t.kept_start, "tuned": _score(t.tuned) if t.tuned is not None else None,
             "best_by_generation": [_num(b) for b in t.best_by_generation],
             "candidates": [{"generation": c.generation, "score": _score(c.score),
                             "values": {d.name: _num(c.values[d.name]) for d in t.dimensions}} for c in t.candidates],
@@ -147,6 +149,11 @@ def markdown(js: dict, png_name: str) -> str:
         if not t["chosen"]["search_score"]["feasible"]:
             out.append(f"- {t['task']}: **no candidate stayed within the budget share in every draw**; the one "
                        "nearest to it that tracks no worse than the start was kept.")
+        if t["kept_start"]:
+            b, a, u = t["before"], t["tuned"], t["unit"]
+            out.append(f"- {t['task']}: **the check draws did not confirm the search's choice** (tracking "
+                       f"{_fmt(b['tracking_mean'], u)} -> {_fmt(a['tracking_mean'], u)}, worst "
+                       f"{_fmt(b['tracking_worst'], u)} -> {_fmt(a['tracking_worst'], u)}): the start was kept.")
         best = ", ".join(_fmt(b) for b in t["best_by_generation"])
         out.append(f"- {t['task']}: {len(t['candidates'])} candidates; best feasible tracking by generation "
                    f"(start first): {best} {t['unit']}; chosen from generation {t['chosen']['generation']}.")

@@ -34,7 +34,7 @@ from rov_hil.progress import Progress
 from rov_hil.tune.draws import Draw, Uncertain, robust_draws
 from rov_hil.tune.flights import TASKS, BatchEvaluator, FlightResult
 from rov_hil.tune.journal import Journal
-from rov_hil.tune.objective import Score, choose, score
+from rov_hil.tune.objective import Score, choose, confirmed, score
 from rov_hil.tune.paramfile import format_value
 from rov_hil.tune.space import TASK_DIMENSIONS, Dimension, model_guesses, round_value
 
@@ -89,6 +89,8 @@ class TaskOutcome:
     sensitivity: list[dict] = field(default_factory=list)
     before: Score | None = None  # on the check draws
     after: Score | None = None
+    kept_start: bool = False  # the check draws did not confirm the chosen point: the start is kept
+    tuned: Score | None = None  # the chosen point's check when it was not kept
     before_flights: list[FlightResult] = field(default_factory=list)
     after_flights: list[FlightResult] = field(default_factory=list)
 
@@ -234,20 +236,24 @@ def tune(vehicle: Vehicle, settings: TuneSettings, *, start: Mapping[str, float]
                 es.tell(xs, [c.score.fitness for c in cands])
             key = choose([(c.key, c.score) for c in out.candidates], settings.tolerance)
             out.chosen = next(c for c in out.candidates if c.key == key)
-            values = dict(out.chosen.values)
-        status["text"] = "sensitivities and the check on fresh draws"
-        bar.label = runner.label()
-        for out in outcomes:
-            share, cap = settings.budget_share, settings.ops_cap(out.task)
-            _sensitivity(out, runner, s_tags[:SENSITIVITY_DRAWS], share, cap)
-            before = dict(values)
-            before.update(out.start)
-            res = runner.fly(out.task, [(values_key(out.task, before), before), (values_key(out.task, values), values)],
-                             c_tags)
-            out.before_flights = [res[(values_key(out.task, before), t)] for t, _ in c_tags]
-            out.after_flights = [res[(values_key(out.task, values), t)] for t, _ in c_tags]
+            # The check, before the next task is tuned on top: the start and the chosen point
+            # on draws the search never flew.
+            status["text"] = f"{task}: the check on fresh draws"
+            share, cap = settings.budget_share, settings.ops_cap(task)
+            tuned = out.chosen.values
+            res = runner.fly(task, [(zero[0].key, first), (out.chosen.key, tuned)], c_tags)
+            out.before_flights = [res[(zero[0].key, t)] for t, _ in c_tags]
+            out.after_flights = [res[(out.chosen.key, t)] for t, _ in c_tags]
             out.before = score(out.before_flights, share, cap)
             out.after = score(out.after_flights, share, cap)
+            if not confirmed(out.before, out.after):
+                out.kept_start, out.tuned = True, out.after
+                out.chosen, out.after, out.after_flights = zero[0], out.before, out.before_flights
+            values = dict(out.chosen.values)
+        status["text"] = "sensitivities"
+        bar.label = runner.label()
+        for out in outcomes:
+            _sensitivity(out, runner, s_tags[:SENSITIVITY_DRAWS], settings.budget_share, settings.ops_cap(out.task))
     return TuneResult(settings, dict(start), values, outcomes, search, check, runner.flown, journal.reused,
                       runner.cpu_s, time.monotonic() - t0, evaluator.name, getattr(engine, "n_workers", 0))
 
